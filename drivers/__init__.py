@@ -1,0 +1,1 @@
+"""drivers: real devices (OpenCV cameras, serial light controller) and the replay backend."""

@@ -1,0 +1,130 @@
+"""The device seam: camera and light-controller protocols, and ``open_backend(url)``.
+
+Simulation (``twin``) and hardware (``drivers``) both implement these protocols; ``pwb``
+depends on nothing else. Backends are plugins found by URL scheme through the
+``pwb.backends`` entry-point group (see ``pyproject.toml``), so this module never imports
+``twin`` or ``drivers``:
+
+    ``twin:scenes/scenarios/demo.toml``    the Mitsuba digital twin playing a scenario
+    ``replay:recordings/run1/``            a recorded folder through ``cv2.VideoCapture``
+
+Ground truth travels beside a frame, never inside it (Gymnasium's ``obs, info``):
+``Camera.read()`` returns ``(frame, info)``; ``info`` is ``{}`` on hardware and holds the
+twin's truth in simulation. The pipeline must not read ``info``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any, Protocol, runtime_checkable
+
+from pwb.errors import BackendError
+from pwb.types import CameraModel, Frame, LightState
+
+
+@runtime_checkable
+class Camera(Protocol):
+    """A camera delivering :class:`~pwb.types.Frame` objects.
+
+    ``read()`` blocks until the next frame and returns ``(frame, info)``. Frame indices
+    increase by one and timestamps strictly increase. Raises :class:`BackendError` when the
+    device is gone (the message says how to reconnect) and ``StopIteration`` at the end of
+    a finite source (a recording, a scenario).
+    """
+
+    name: str
+    width: int
+    height: int
+
+    def read(self) -> tuple[Frame, dict[str, Any]]: ...
+
+    def close(self) -> None: ...
+
+
+@runtime_checkable
+class LightController(Protocol):
+    """Switches the IR lights. At any time either ceiling lights or under lights are on.
+
+    ``set_ceiling(k)`` turns ceiling light ``k`` on and every other ceiling light and the
+    under lights off; ``set_ceiling(None)`` turns all ceiling lights off. ``set_under(True)``
+    turns the under lights on and all ceiling lights off. ``state()`` reports what is on.
+    """
+
+    count: int
+
+    def set_ceiling(self, k: int | None) -> None: ...
+
+    def set_under(self, on: bool) -> None: ...
+
+    def set_side(self, on: bool) -> None: ...
+
+    def state(self) -> LightState: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass
+class Backend:
+    """An opened set of devices: cameras by name and the light controller.
+
+    Attributes
+    ----------
+    cameras : dict of str to Camera
+        ``"under"`` (always) and ``"side"`` (where fitted).
+    lights : LightController or None
+        None for sources that cannot switch lights (a replay).
+    nominal_models : dict of str to CameraModel
+        The rig's nominal camera models, a starting point for calibration.
+    url : str
+        What was opened.
+    """
+
+    cameras: dict[str, Camera]
+    lights: LightController | None
+    nominal_models: dict[str, CameraModel] = field(default_factory=dict)
+    url: str = ""
+    rig: Any = None
+
+    def close(self) -> None:
+        for cam in self.cameras.values():
+            cam.close()
+        if self.lights is not None:
+            self.lights.close()
+
+    def __enter__(self) -> Backend:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def available_schemes() -> dict[str, str]:
+    """Backend URL schemes installed, mapped to their entry point target."""
+    return {ep.name: ep.value for ep in entry_points(group="pwb.backends")}
+
+
+def open_backend(url: str, **options: Any) -> Backend:
+    """Open a backend from a URL-like string ``scheme:argument``.
+
+    Parameters
+    ----------
+    url : str
+        e.g. ``"twin:scenes/scenarios/demo.toml"`` or ``"replay:out/demo"``.
+    **options
+        Passed to the backend's opener (``realism=True``, ``seed=0``, ...).
+
+    Raises
+    ------
+    BackendError
+        Unknown scheme (the message lists the installed ones) or the backend failed to open.
+    """
+    scheme, sep, arg = url.partition(":")
+    schemes = available_schemes()
+    if not sep or scheme not in schemes:
+        known = ", ".join(f"{s}:..." for s in sorted(schemes)) or "none (is pwb installed?)"
+        raise BackendError(f"unknown backend {url!r}. Use one of: {known} "
+                           "(e.g. twin:scenes/scenarios/demo.toml)")
+    (ep,) = [e for e in entry_points(group="pwb.backends") if e.name == scheme]
+    opener = ep.load()
+    return opener(arg, **options)

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# Make this checkout runnable: LLVM 19 for drjit, a .venv with the locked packages, pwb
+# installed in editable mode. Idempotent; a second run takes well under a second:
+#   - apt is skipped when /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 exists (or
+#     DRJIT_LIBLLVM_PATH names an existing file);
+#   - pip is skipped when .venv/.setup-stamp holds the sha256 of requirements.lock +
+#     pyproject.toml and pwb imports from this checkout.
+# Environment: PYTHON (default python3, must be >= 3.11) creates the venv.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT=$(pwd -P)
+LLVM19=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1
+VENV=.venv
+STAMP=$VENV/.setup-stamp
+PYTHON=${PYTHON:-python3}
+
+say() { echo "setup: $*"; }
+die() { echo "setup: error: $*" >&2; exit 1; }
+
+apt_install() {  # apt_install PKG...: as root only; says how to get root otherwise
+    if [[ $(id -u) -ne 0 ]]; then
+        die "need apt-get install -y $*; run this script as root or with sudo"
+    fi
+    command -v apt-get >/dev/null || die "apt-get not found; install $* with your package manager"
+    say "apt-get update"
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq
+    say "apt-get install -y $*"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
+}
+
+# 1. LLVM 19: drjit 1.5 aborts on Debian's LLVM 14/15 ("Cannot select ... fminimum").
+if [[ -f $LLVM19 ]]; then
+    say "LLVM 19 present ($LLVM19), skipping apt"
+elif [[ -n ${DRJIT_LIBLLVM_PATH:-} && -f ${DRJIT_LIBLLVM_PATH} ]]; then
+    say "using DRJIT_LIBLLVM_PATH=$DRJIT_LIBLLVM_PATH, skipping apt"
+else
+    apt_install libllvm19
+    [[ -f $LLVM19 ]] || die "libllvm19 installed but $LLVM19 is missing"
+    say "LLVM 19 installed"
+fi
+
+# 2. The virtual environment.
+if [[ -x $VENV/bin/python ]] && "$VENV/bin/python" -c "" 2>/dev/null; then
+    say "venv $VENV present"
+else
+    command -v "$PYTHON" >/dev/null || die "$PYTHON not found; install Python >= 3.11"
+    "$PYTHON" -c 'import sys; sys.exit(sys.version_info < (3, 11))' \
+        || die "$PYTHON is $("$PYTHON" -V 2>&1); pwb needs Python >= 3.11 (set PYTHON=...)"
+    if ! "$PYTHON" -c 'import ensurepip, venv' 2>/dev/null; then
+        apt_install python3-venv  # Debian splits venv/ensurepip out of python3
+    fi
+    say "creating $VENV with $("$PYTHON" -V 2>&1)"
+    rm -f "$STAMP"
+    "$PYTHON" -m venv --clear "$VENV"
+fi
+
+# 3. Packages, keyed on the lock and the project file.
+want=$(cat requirements.lock pyproject.toml | sha256sum | cut -d' ' -f1)
+have=$(cat "$STAMP" 2>/dev/null || true)
+from_here() {  # does `import pwb` resolve to this checkout?
+    "$VENV/bin/python" - "$ROOT" 2>/dev/null <<'PY'
+import pathlib, sys
+import pwb
+sys.exit(pathlib.Path(pwb.__file__).resolve().parent != pathlib.Path(sys.argv[1]) / "pwb")
+PY
+}
+PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
+if [[ $want == "$have" ]] && from_here; then
+    say "packages match requirements.lock + pyproject.toml (stamp $STAMP), skipping pip"
+else
+    rm -f "$STAMP"
+    say "pip install -r requirements.lock"
+    "${PIP[@]}" install -r requirements.lock
+    say "pip install -e . --no-deps"
+    "${PIP[@]}" install -e . --no-deps
+    from_here || die "pwb does not import from $ROOT after pip install -e ."
+    echo "$want" > "$STAMP"
+    say "packages installed (stamp $STAMP)"
+fi
+say "ready: $VENV/bin/pwb doctor checks the rest"

@@ -1,0 +1,1 @@
+"""twin: the Mitsuba digital twin of the workbench."""

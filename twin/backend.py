@@ -1,0 +1,107 @@
+"""The twin as a pwb backend: simulated cameras and light controller on one clock.
+
+Opened by ``pwb.backends.open_backend("twin:scenes/scenarios/demo.toml")`` (entry point
+``twin``). The two cameras free-run at the rig's frame rate, the side camera half a period
+behind the under-desk one (the paper's cameras are not synchronised). Each ``read()``
+renders the next exposure of that camera at its own timestamp, with the lights as the
+controller had them then, and returns ``(frame, truth)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pwb.backends import Backend
+from pwb.errors import BackendError, ConfigError
+from pwb.types import Frame
+from twin.lights import SimClock, TwinLights
+from twin.scenario import load_scenario
+from twin.world import TwinWorld
+
+
+class TwinCamera:
+    """A simulated camera (Camera protocol).
+
+    Parameters
+    ----------
+    world : TwinWorld
+    lights : TwinLights
+    name : str
+        ``"under"`` or ``"side"``.
+    period : float
+        Seconds between exposures.
+    phase : float
+        Time of the first exposure.
+    loop : bool
+        Restart the scenario at its end instead of raising StopIteration (timestamps keep
+        increasing).
+    """
+
+    def __init__(self, world: TwinWorld, lights: TwinLights, name: str, period: float,
+                 phase: float = 0.0, *, loop: bool = False):
+        self.world, self.lights, self.name = world, lights, name
+        spec = world.rig.camera(name)
+        self.width, self.height = spec.width, spec.height
+        self.period, self.phase, self.loop = period, phase, loop
+        self.index = 0
+        self.model = world.models[name]
+        self._closed = False
+
+    def read(self):
+        if self._closed:
+            raise BackendError(f"twin camera {self.name!r} is closed; open the backend again")
+        t = self.phase + self.index * self.period
+        duration = self.world.scenario.duration
+        if t > duration + 1e-9 and not self.loop:
+            raise StopIteration
+        t_scene = t % (duration + self.period) if self.loop else t
+        self.lights.clock.advance_to(t)
+        weights = self.lights.weights_at(t)
+        image, truth = self.world.render(self.name, t_scene, weights, self.index)
+        truth["timestamp"] = t
+        frame = Frame(image, self.index, t, self.name)
+        self.index += 1
+        return frame, truth
+
+    def close(self) -> None:
+        self._closed = True
+
+
+def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None = None,
+                      resolution: tuple[int, int] | None = None, loop: bool = False,
+                      fps: float | None = None) -> Backend:
+    """Open the twin on a scenario file.
+
+    Parameters
+    ----------
+    arg : str
+        Path of a scenario TOML (``scenes/scenarios/demo.toml``).
+    realism : bool, optional
+        Sensor realism; default from the scenario.
+    seed : int, optional
+        Default from the scenario.
+    resolution : (width, height), optional
+        Under-desk camera resolution (e.g. (640, 480)); default from the rig.
+    """
+    if not arg:
+        raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
+    path = Path(arg)
+    try:
+        scenario = load_scenario(path)
+    except ConfigError as e:
+        raise BackendError(f"twin: cannot open scenario: {e}") from e
+    from pwb.rig import load_rig
+
+    rig = load_rig(scenario.rig_path)
+    if resolution is not None:
+        rig = rig.with_resolution(int(resolution[0]), int(resolution[1]))
+    world = TwinWorld(scenario, rig, realism=scenario.realism if realism is None else realism,
+                      seed=scenario.seed if seed is None else seed)
+    clock = SimClock()
+    lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock, scenario.light_keys,
+                        under_count=len(rig.under_light_positions))
+    rate = fps or scenario.fps or rig.render.fps
+    period = 1.0 / rate
+    cams = {"under": TwinCamera(world, lights, "under", period, 0.0, loop=loop),
+            "side": TwinCamera(world, lights, "side", period, period / 2, loop=loop)}
+    return Backend(cams, lights, dict(world.models), url=f"twin:{arg}", rig=rig)

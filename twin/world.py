@@ -1,0 +1,183 @@
+"""The simulated world: a scenario played on the Mitsuba scene, frame by frame.
+
+``TwinWorld.render(camera, t, weights, index)`` poses everything as the scenario says at
+time ``t``, renders the camera with the emitters at the given output levels, applies the
+sensor model, and returns the image with its ground truth (a plain dict, JSON-ready). The
+truth goes beside the frame; the pipeline never sees it.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from pwb.rig import Rig, load_rig
+from pwb.types import CameraModel
+from twin.arm import ArmPose, arm_keypoints, arm_mesh, pointing_direction
+from twin.objects import ObjectLibrary, load_mesh
+from twin.reflection import DiffuserModel, GlassToCamera
+from twin.scenario import Scenario, SceneState
+from twin.scene import SENSOR_ORTHO, SENSOR_SIDE, SENSOR_UNDER, TwinScene, ortho_raster_size
+from twin.sensor import SensorModel, SensorOptions
+
+log = logging.getLogger(__name__)
+
+LIBRARY_DIR = Path(__file__).resolve().parent.parent / "scenes" / "objects"
+#: A light at or below this output level is treated as off (not rendered).
+LIGHT_OFF_LEVEL = 1e-4
+
+
+def _pose_dict(pose) -> dict:
+    return {"t": np.asarray(pose.t).tolist(), "R": np.asarray(pose.R).tolist(),
+            "yaw": float(np.arctan2(pose.R[1, 0], pose.R[0, 0]))}
+
+
+def _arm_dict(pose: ArmPose) -> dict:
+    return {"shoulder": np.asarray(pose.shoulder).tolist(), "yaw": pose.yaw,
+            "pitch": pose.pitch, "elbow": pose.elbow, "wrist_pitch": pose.wrist_pitch,
+            "wrist_yaw": pose.wrist_yaw, "roll": getattr(pose, "roll", 0.0), "hand": pose.hand}
+
+
+class TwinWorld:
+    """A rig, a scenario and the loaded scene.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rig : Rig, optional
+        Defaults to the scenario's rig file.
+    realism : bool
+        Sensor realism on (noise, vignetting, distortion, bit depth, exposure).
+    seed : int
+    """
+
+    def __init__(self, scenario: Scenario, rig: Rig | None = None, *, realism: bool = True,
+                 seed: int = 0, library_dir: Path | str = LIBRARY_DIR):
+        self.scenario = scenario
+        self.rig = rig or load_rig(scenario.rig_path)
+        self.seed = int(seed)
+        self.realism = bool(realism)
+        lib = ObjectLibrary.load(library_dir)
+        self.meshes = {}
+        self.mesh_names = {}
+        for oid, mesh in scenario.objects.items():
+            m = lib.mesh(mesh) if mesh in lib.names else load_mesh(mesh)
+            self.meshes[oid] = m
+            self.mesh_names[oid] = mesh
+        topo = []
+        for _ in scenario.arms:
+            v, f = arm_mesh(ArmPose(shoulder=np.array([0.0, -0.75, 0.45])))
+            topo.append((len(v), f))
+        self.scene = TwinScene(
+            self.rig, {k: (np.asarray(m.vertices), np.asarray(m.faces))
+                       for k, m in self.meshes.items()}, topo)
+        opts = SensorOptions.on() if realism else SensorOptions.off()
+        self.models: dict[str, CameraModel] = {}
+        self.sensors: dict[str, SensorModel] = {}
+        for name in ("under", "side"):
+            spec = self.rig.camera(name)
+            dist = (spec.distortion + self.rig.sensor.distortion) if realism else np.zeros(5)
+            self.models[name] = spec.model(dist=dist)
+            self.sensors[name] = SensorModel(self.rig.sensor, self.models[name], opts, seed)
+        raster = ortho_raster_size(self.rig)
+        self.diffuser = DiffuserModel(self.rig, (raster[1], raster[0]))
+        self.glass_to_cam = GlassToCamera(self.rig, self.models["under"], (raster[1], raster[0]))
+        self._posed_t: float | None = None
+        self._state: SceneState | None = None
+
+    # -- posing ---------------------------------------------------------------------------
+    def pose_at(self, t: float) -> SceneState:
+        """Move every shape to the scenario's state at ``t`` (cached per time)."""
+        if self._posed_t == t and self._state is not None:
+            return self._state
+        st = self.scenario.state_at(t)
+        for oid, pose in st.objects.items():
+            self.scene.set_object_pose(oid, None if pose is None else pose.matrix)
+        for i, aid in enumerate(self.scenario.arms):
+            ap = st.arms.get(aid)
+            self.scene.set_arm_vertices(i, None if ap is None else arm_mesh(ap)[0])
+        self.scene.commit()
+        self._posed_t, self._state = t, st
+        return st
+
+    # -- rendering ------------------------------------------------------------------------
+    def _seed(self, camera: str, index: int) -> int:
+        return (self.seed * 1_000_003 + (1 if camera == "under" else 2) * 7_919 + index) \
+            & 0x7FFFFFFF
+
+    def reflection_image(self, under_weights: dict[str, float], seed: int) -> np.ndarray:
+        """Under-lit view through the frosted glass, already in the camera's (distorted) image."""
+        rad = None
+        height = None
+        for i, (key, w) in enumerate(sorted(under_weights.items())):
+            out = self.scene.render_pass(SENSOR_ORTHO, key, seed * 31 + i, aov=True, glass=False)
+            rad = out[..., 0] * w if rad is None else rad + out[..., 0] * w
+            height = out[..., 3] - self.rig.desk.z
+        glass = self.diffuser.glass_irradiance(rad, height)
+        level = max(under_weights.values())
+        return self.glass_to_cam(glass) - self.glass_to_cam.glow * np.float32(1.0 - level)
+
+    def render(self, camera: str, t: float, weights: dict[str, float], index: int):
+        """One frame of ``camera`` at time ``t`` with emitter output levels ``weights``.
+
+        Returns
+        -------
+        image : (H, W) float32 in [0, 1]
+        truth : dict
+        """
+        st = self.pose_at(t)
+        seed = self._seed(camera, index)
+        on = {k: w for k, w in weights.items() if w > LIGHT_OFF_LEVEL}
+        under_w = {k: w for k, w in on.items() if k.startswith("under")}
+        other_w = {k: w for k, w in on.items() if not k.startswith("under")}
+        sensor = self.sensors[camera]
+        if camera == "under":
+            img = self.scene.render_lights(SENSOR_UNDER, other_w, seed) if other_w else None
+            if img is not None:
+                img = sensor.warp(img) if sensor.options.distortion else img
+            if under_w:
+                refl = self.reflection_image(under_w, seed)
+                img = refl if img is None else img + refl
+            if img is None:
+                spec = self.rig.under_camera
+                img = np.zeros((spec.height, spec.width), np.float32)
+            image = sensor.apply(img, index, warped=True)
+        elif camera == "side":
+            img = self.scene.render_lights(SENSOR_SIDE, on, seed)
+            image = sensor.apply(img, index)
+        else:
+            raise KeyError(f"no camera {camera!r}; the twin has 'under' and 'side'")
+        return image, self.truth(camera, st, on, index)
+
+    def truth(self, camera: str, st: SceneState, on: dict[str, float], index: int) -> dict:
+        """Ground truth of one frame as a JSON-ready dict."""
+        ceiling = sorted(int(k[4:]) for k in on if k.startswith("ceil"))
+        under = any(k.startswith("under") for k in on)
+        side = "sidelight" in on
+        if camera == "side":
+            kind = "side"
+        elif under:
+            kind = "reflection"
+        elif ceiling:
+            kind = "shadow"
+        else:
+            kind = "dark"
+        objects = []
+        for oid, pose in st.objects.items():
+            if pose is not None:
+                objects.append({"id": oid, "mesh": self.mesh_names[oid], "pose": _pose_dict(pose)})
+        arms = []
+        for aid, ap in st.arms.items():
+            if ap is not None:
+                kp = arm_keypoints(ap)
+                arms.append({"id": aid, "pose": _arm_dict(ap),
+                             "keypoints": {k: np.asarray(v).tolist() for k, v in kp.items()},
+                             "direction": np.asarray(pointing_direction(ap)).tolist()})
+        return {"t": st.t, "camera": camera, "index": index, "kind": kind,
+                "lights": {"ceiling": ceiling, "under": under, "side": side,
+                           "levels": {k: float(v) for k, v in on.items()}},
+                "camera_model": self.models[camera].to_dict(),
+                "realism": self.realism, "seed": self.seed,
+                "objects": objects, "arms": arms}
