@@ -78,6 +78,12 @@ class Backend:
         The rig's nominal camera models, a starting point for calibration.
     url : str
         What was opened.
+    rig : Rig or None
+        The rig the devices belong to, where known.
+    duration : float or None
+        Length in seconds of a finite source (a scenario, a recording); None when live.
+    frame_period : float or None
+        Nominal seconds between frames of one camera.
     """
 
     cameras: dict[str, Camera]
@@ -85,6 +91,8 @@ class Backend:
     nominal_models: dict[str, CameraModel] = field(default_factory=dict)
     url: str = ""
     rig: Any = None
+    duration: float | None = None
+    frame_period: float | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

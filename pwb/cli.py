@@ -66,18 +66,75 @@ def cmd_plot_rig(args: argparse.Namespace) -> int:
     return 0
 
 
-# --- placeholders the pipeline will fill -----------------------------------------------
+# --- render / run ------------------------------------------------------------------------
 
-def _args_passthrough(p: argparse.ArgumentParser) -> None:
-    p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
-
-
-def _not_implemented(args: argparse.Namespace) -> int:
-    raise SystemExit(f"pwb {args.command}: not implemented yet")
+DEFAULT_SCENARIO = "scenes/scenarios/demo.toml"
 
 
-cmd_render = _not_implemented
-cmd_run = _not_implemented
+def _args_render(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+                   help="scenario TOML (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: out/<scenario name>)")
+    p.add_argument("--bit-depth", type=int, choices=(8, 16), default=8)
+    p.add_argument("--no-exr", action="store_true", help="skip the OpenEXR float copies")
+    p.add_argument("--frames", type=int, default=None, help="at most this many per camera")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--resolution", default=None, metavar="WxH",
+                   help="under-desk camera resolution, e.g. 640x480")
+    realism = p.add_mutually_exclusive_group()
+    realism.add_argument("--realism", dest="realism", action="store_true", default=None)
+    realism.add_argument("--no-realism", dest="realism", action="store_false")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing recording")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _render(args: argparse.Namespace, *, overwrite: bool) -> Path:
+    from pwb.backends import open_backend
+    from pwb.errors import ConfigError
+    from pwb.record import record_backend
+
+    opts = {}
+    if args.seed is not None:
+        opts["seed"] = args.seed
+    if args.realism is not None:
+        opts["realism"] = args.realism
+    if args.resolution:
+        try:
+            w, h = (int(x) for x in args.resolution.lower().split("x"))
+        except ValueError:
+            raise ConfigError("--resolution", "value", f"{args.resolution!r} is not WxH",
+                              "write e.g. --resolution 640x480") from None
+        opts["resolution"] = (w, h)
+    scenario = Path(args.scenario)
+    out = args.out or Path("out") / scenario.stem
+    with open_backend(f"twin:{scenario}", **opts) as backend:
+        total = None
+        if backend.duration and backend.frame_period:
+            total = len(backend.cameras) * (int(backend.duration / backend.frame_period) + 1)
+        counts = record_backend(backend, out, max_frames=args.frames, bit_depth=args.bit_depth,
+                                exr=not args.no_exr, overwrite=overwrite or args.overwrite,
+                                progress=not args.quiet, total_hint=total)
+    say(f"wrote {sum(counts.values())} frames ({', '.join(f'{k}: {v}' for k, v in counts.items())})"
+        f" with ground truth to {out}/")
+    say(f"play it back through the replay backend: replay:{out}")
+    return out
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    _render(args, overwrite=False)
+    return 0
+
+
+def _args_run(p: argparse.ArgumentParser) -> None:
+    _args_render(p)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """The main job. Until the live pipeline lands, it renders the demo scenario to a folder."""
+    say("pwb run: the live pipeline is not built yet; rendering the demo scenario instead")
+    _render(args, overwrite=True)
+    return 0
 
 
 # --- registry ---------------------------------------------------------------------------
@@ -97,10 +154,10 @@ COMMANDS: list[Command] = [
             cmd_doctor, _args_doctor),
     Command("plot-rig", "draw the rig from above and from the side into a PNG",
             cmd_plot_rig, _args_plot_rig),
-    Command("render", "render frames from the twin (not implemented yet)", cmd_render,
-            _args_passthrough),
-    Command("run", "run the pipeline on a backend (not implemented yet)", cmd_run,
-            _args_passthrough),
+    Command("render", "render a scenario on the twin to a folder (PNG, EXR, truth JSON)",
+            cmd_render, _args_render),
+    Command("run", "the main job (for now: render the demo scenario and say where)", cmd_run,
+            _args_run),
 ]
 
 
@@ -127,7 +184,11 @@ def _setup_logging(verbosity: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` (default ``sys.argv[1:]``), run the subcommand, return its exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "extra_ok", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
     _setup_logging(args.verbose)
     try:
         return int(args.func(args))

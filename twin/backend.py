@@ -104,4 +104,5 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     period = 1.0 / rate
     cams = {"under": TwinCamera(world, lights, "under", period, 0.0, loop=loop),
             "side": TwinCamera(world, lights, "side", period, period / 2, loop=loop)}
-    return Backend(cams, lights, dict(world.models), url=f"twin:{arg}", rig=rig)
+    return Backend(cams, lights, dict(world.models), url=f"twin:{arg}", rig=rig,
+                   duration=scenario.duration, frame_period=period)

@@ -65,6 +65,7 @@ class Keyframe:
     t: float
     kind: str  # "set" (appear / jump), "move" (interpolate from previous), "remove"
     value: object = None
+    where: str = ""  # the event's field in the file, for error messages
 
 
 @dataclass(frozen=True)
@@ -255,12 +256,14 @@ def _add_event(sc: Scenario, e, path, where) -> None:
         if e.get("remove"):
             keys.append(Keyframe(t, "remove"))
         elif "place" in e:
-            keys.append(Keyframe(t, "set", _pose(e["place"], path, f"{where}.place")))
+            keys.append(Keyframe(t, "set", _pose(e["place"], path, f"{where}.place"),
+                                 f"{where}.place"))
         elif "move" in e:
             if not keys or keys[-1].kind == "remove":
                 raise ConfigError(path, f"{where}.move", f"object {oid!r} is not on the desk",
                                   "place it first with place = {...}")
-            keys.append(Keyframe(t, "move", _pose(e["move"], path, f"{where}.move")))
+            keys.append(Keyframe(t, "move", _pose(e["move"], path, f"{where}.move"),
+                                 f"{where}.move"))
         else:
             raise ConfigError(path, where, "an object event needs place, move or remove",
                               "add place = { x = 0, y = 0, yaw = 0 }")

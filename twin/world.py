@@ -16,7 +16,7 @@ import numpy as np
 from pwb.rig import Rig, load_rig
 from pwb.types import CameraModel
 from twin.arm import ArmPose, arm_keypoints, arm_mesh, pointing_direction
-from twin.objects import ObjectLibrary, load_mesh
+from twin.objects import ObjectLibrary, check_placement, load_mesh
 from twin.reflection import DiffuserModel, GlassToCamera
 from twin.scenario import Scenario, SceneState
 from twin.scene import SENSOR_ORTHO, SENSOR_SIDE, SENSOR_UNDER, TwinScene, ortho_raster_size
@@ -66,6 +66,10 @@ class TwinWorld:
             m = lib.mesh(mesh) if mesh in lib.names else load_mesh(mesh)
             self.meshes[oid] = m
             self.mesh_names[oid] = mesh
+            for kf in scenario.object_keys[oid]:
+                if kf.value is not None:
+                    check_placement(m, kf.value, self.rig.desk.half_extent, scenario.path,
+                                    field=kf.where)
         topo = []
         for _ in scenario.arms:
             v, f = arm_mesh(ArmPose(shoulder=np.array([0.0, -0.75, 0.45])))

@@ -1,0 +1,54 @@
+"""Shared plumbing of the benchmarks: arguments, timing, the results file and the table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def parse_args(name: str, description: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--quick", action="store_true", help="reduced size (about a minute)")
+    p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / f"{name}.json",
+                   help="results file (default: benchmarks/results/%(default)s)")
+    return p.parse_args()
+
+
+def time_ms(fn, repeats: int) -> np.ndarray:
+    """Run ``fn`` ``repeats`` times, return each run's wall time in milliseconds."""
+    out = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out[i] = (time.perf_counter() - t0) * 1e3
+    return out
+
+
+def write_results(path: Path, figures: dict, meta: dict) -> None:
+    """Write ``{"figures": ..., "meta": ...}`` atomically and print a short table."""
+    meta = {"python": platform.python_version(), "machine": platform.machine(),
+            "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"), **meta}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump({"figures": figures, "meta": meta}, f, indent=2)
+        f.write("\n")
+    os.replace(tmp, path)
+    width = max(len(k) for k in figures)
+    print(f"{'figure':<{width}}  value")
+    for k, v in figures.items():
+        print(f"{k:<{width}}  {v:.3f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+    print(f"wrote {path}")

@@ -1,0 +1,74 @@
+"""Render speed of the twin: first-frame compile time and per-frame cost of each kind.
+
+Run: ``python benchmarks/bench_twin.py [--quick] [--out FILE]``. Writes
+``benchmarks/results/twin.json``. Frames come from ``TwinWorld.render`` on the demo scenario
+with realism on (sensor model and ground truth included), after warm-up; medians.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from _common import ROOT, parse_args, time_ms, write_results
+
+from pwb.env import configure_llvm
+
+
+def main() -> None:
+    args = parse_args("twin", __doc__)
+    configure_llvm()
+    from pwb.rig import load_rig
+    from twin.scenario import load_scenario
+    from twin.world import TwinWorld
+
+    n = 20 if args.quick else 60
+    sc = load_scenario(ROOT / "scenes" / "scenarios" / "demo.toml")
+    figures, meta = {}, {"frames_per_kind": n, "scenario": "demo", "realism": True}
+    t_arm, t_obj = 1.0, 3.0  # an arm over the desk; two objects on it
+    ceil = lambda k: {f"ceil{k:02d}": 1.0}  # noqa: E731
+    for w, h in [(320, 240), (640, 480)]:
+        rig = load_rig(sc.rig_path).with_resolution(w, h)
+        t0 = time.perf_counter()
+        world = TwinWorld(sc, rig, realism=True, seed=0)
+        load_ms = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        world.render("under", t_arm, ceil(0), 0)
+        first_ms = (time.perf_counter() - t0) * 1e3
+        under = {"under00": 1.0, "under01": 1.0}
+        world.render("under", t_obj, under, 0)  # warm-up: compile the reflection kernels
+        world.render("side", t_arm, {"sidelight": 1.0, **ceil(0)}, 0)
+        idx = iter(range(1, 10**6))
+        shadow = time_ms(lambda: world.render("under", t_arm, ceil(0), next(idx)), n)
+        refl = time_ms(lambda: world.render("under", t_obj, under, next(idx)), n)
+        res = f"{w}x{h}"
+        figures[f"shadow_frame_ms_{res}"] = float(np.median(shadow))
+        figures[f"reflection_frame_ms_{res}"] = float(np.median(refl))
+        meta[f"scene_load_ms_{res}"] = load_ms
+        meta[f"first_frame_ms_{res}"] = first_ms
+        if w == 320:
+            figures["first_frame_ms"] = first_ms
+            side = time_ms(lambda: world.render("side", t_arm, {"sidelight": 1.0, **ceil(0)},
+                                                next(idx)), n)
+            figures["side_frame_ms_320x240"] = float(np.median(side))
+
+            def capture7():
+                for k in range(rig.ceiling.count):
+                    world.render("under", t_obj, ceil(k), next(idx))
+
+            for k in range(rig.ceiling.count):  # warm-up per light
+                world.render("under", t_obj, ceil(k), 0)
+            cap = time_ms(capture7, max(5, n // 4))
+            figures["capture7_ms_320x240"] = float(np.median(cap))
+            meta["shadow_frame_ms_320x240_p95"] = float(np.percentile(shadow, 95))
+            meta["reflection_frame_ms_320x240_p95"] = float(np.percentile(refl, 95))
+    order = ["first_frame_ms", "shadow_frame_ms_320x240", "reflection_frame_ms_320x240",
+             "side_frame_ms_320x240", "capture7_ms_320x240", "shadow_frame_ms_640x480",
+             "reflection_frame_ms_640x480"]
+    meta["targets"] = {"shadow_frame_ms_320x240": 15, "capture7_ms_320x240": 150,
+                       "reflection_frame_ms_320x240": 150}
+    write_results(args.out, {k: figures[k] for k in order}, meta)
+
+
+if __name__ == "__main__":
+    main()
