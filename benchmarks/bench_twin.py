@@ -14,6 +14,49 @@ from _common import ROOT, parse_args, time_ms, write_results
 
 from pwb.env import configure_llvm
 
+T_ARM, T_OBJ = 1.0, 3.0  # demo times: an arm over the desk; two objects on it
+
+
+def _ceil(k: int) -> dict:
+    return {f"ceil{k:02d}": 1.0}
+
+
+def bench_resolution(TwinWorld, rig, sc, n: int) -> tuple[dict, dict]:
+    """Time every frame kind at one under-camera resolution."""
+    w, h = rig.under_camera.width, rig.under_camera.height
+    res = f"{w}x{h}"
+    t0 = time.perf_counter()
+    world = TwinWorld(sc, rig, realism=True, seed=0)
+    meta = {f"scene_load_ms_{res}": (time.perf_counter() - t0) * 1e3}
+    t0 = time.perf_counter()
+    world.render("under", T_ARM, _ceil(0), 0)
+    first_ms = (time.perf_counter() - t0) * 1e3
+    meta[f"first_frame_ms_{res}"] = first_ms
+    under = {"under00": 1.0, "under01": 1.0}
+    side_lights = {"sidelight": 1.0, **_ceil(0)}
+    world.render("under", T_OBJ, under, 0)  # warm-up: compile the reflection kernels
+    world.render("side", T_ARM, side_lights, 0)
+    idx = iter(range(1, 10**6))
+    shadow = time_ms(lambda: world.render("under", T_ARM, _ceil(0), next(idx)), n)
+    refl = time_ms(lambda: world.render("under", T_OBJ, under, next(idx)), n)
+    figures = {f"shadow_frame_ms_{res}": float(np.median(shadow)),
+               f"reflection_frame_ms_{res}": float(np.median(refl))}
+    meta[f"shadow_frame_ms_{res}_p95"] = float(np.percentile(shadow, 95))
+    meta[f"reflection_frame_ms_{res}_p95"] = float(np.percentile(refl, 95))
+    if w == 320:
+        figures["first_frame_ms"] = first_ms
+        side = time_ms(lambda: world.render("side", T_ARM, side_lights, next(idx)), n)
+        figures["side_frame_ms_320x240"] = float(np.median(side))
+        for k in range(rig.ceiling.count):  # warm-up per light
+            world.render("under", T_OBJ, _ceil(k), 0)
+
+        def capture():
+            for k in range(rig.ceiling.count):
+                world.render("under", T_OBJ, _ceil(k), next(idx))
+
+        figures["capture7_ms_320x240"] = float(np.median(time_ms(capture, max(5, n // 4))))
+    return figures, meta
+
 
 def main() -> None:
     args = parse_args("twin", __doc__)
@@ -25,43 +68,10 @@ def main() -> None:
     n = 20 if args.quick else 60
     sc = load_scenario(ROOT / "scenes" / "scenarios" / "demo.toml")
     figures, meta = {}, {"frames_per_kind": n, "scenario": "demo", "realism": True}
-    t_arm, t_obj = 1.0, 3.0  # an arm over the desk; two objects on it
-    ceil = lambda k: {f"ceil{k:02d}": 1.0}  # noqa: E731
     for w, h in [(320, 240), (640, 480)]:
-        rig = load_rig(sc.rig_path).with_resolution(w, h)
-        t0 = time.perf_counter()
-        world = TwinWorld(sc, rig, realism=True, seed=0)
-        load_ms = (time.perf_counter() - t0) * 1e3
-        t0 = time.perf_counter()
-        world.render("under", t_arm, ceil(0), 0)
-        first_ms = (time.perf_counter() - t0) * 1e3
-        under = {"under00": 1.0, "under01": 1.0}
-        world.render("under", t_obj, under, 0)  # warm-up: compile the reflection kernels
-        world.render("side", t_arm, {"sidelight": 1.0, **ceil(0)}, 0)
-        idx = iter(range(1, 10**6))
-        shadow = time_ms(lambda: world.render("under", t_arm, ceil(0), next(idx)), n)
-        refl = time_ms(lambda: world.render("under", t_obj, under, next(idx)), n)
-        res = f"{w}x{h}"
-        figures[f"shadow_frame_ms_{res}"] = float(np.median(shadow))
-        figures[f"reflection_frame_ms_{res}"] = float(np.median(refl))
-        meta[f"scene_load_ms_{res}"] = load_ms
-        meta[f"first_frame_ms_{res}"] = first_ms
-        if w == 320:
-            figures["first_frame_ms"] = first_ms
-            side = time_ms(lambda: world.render("side", t_arm, {"sidelight": 1.0, **ceil(0)},
-                                                next(idx)), n)
-            figures["side_frame_ms_320x240"] = float(np.median(side))
-
-            def capture7():
-                for k in range(rig.ceiling.count):
-                    world.render("under", t_obj, ceil(k), next(idx))
-
-            for k in range(rig.ceiling.count):  # warm-up per light
-                world.render("under", t_obj, ceil(k), 0)
-            cap = time_ms(capture7, max(5, n // 4))
-            figures["capture7_ms_320x240"] = float(np.median(cap))
-            meta["shadow_frame_ms_320x240_p95"] = float(np.percentile(shadow, 95))
-            meta["reflection_frame_ms_320x240_p95"] = float(np.percentile(refl, 95))
+        f, m = bench_resolution(TwinWorld, load_rig(sc.rig_path).with_resolution(w, h), sc, n)
+        figures.update(f)
+        meta.update(m)
     order = ["first_frame_ms", "shadow_frame_ms_320x240", "reflection_frame_ms_320x240",
              "side_frame_ms_320x240", "capture7_ms_320x240", "shadow_frame_ms_640x480",
              "reflection_frame_ms_640x480"]

@@ -25,7 +25,7 @@ axis, so a straight pointing arm has shoulder, elbow, wrist and fingertip collin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -126,7 +126,7 @@ def _rz(a: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- templates
-@lru_cache(maxsize=None)
+@cache
 def _capsule_template(n_around: int, n_cap: int):
     """Unit capsule: per vertex its end (0 or 1) and offset coefficients (u, v, e).
 
@@ -185,7 +185,7 @@ def _capsule(a, b, r_a: float, r_b: float, frame: np.ndarray, res) -> np.ndarray
 
 
 def _parts(pose: ArmPose):
-    """Yield ``(vertices (n, 3), faces (m, 3) local)`` per part and the hand data.
+    """Build every part of the posed arm: its vertices, local faces and the hand data.
 
     Returns
     -------
@@ -228,7 +228,7 @@ def _parts(pose: ArmPose):
             curls = CURL_STRAIGHT if straight else CURL_FIST
             F = R_hand @ _rz(splay)
             p = wrist + R_hand @ np.array([x0, KNUCKLE_Y, 0.0])
-        for length, curl in zip(lengths, curls):
+        for length, curl in zip(lengths, curls, strict=True):
             F = F @ _rx(-curl)  # flex toward the palm side (-z of the finger)
             q = p + length * F[:, 1]
             parts.append((_capsule(p, q, radius, radius, F, FINGER_RES), cap_f))
@@ -269,7 +269,7 @@ def arm_faces() -> np.ndarray:
 def _faces_cached() -> np.ndarray:
     parts, _ = _parts(ArmPose())
     offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
-    return np.vstack([f + o for (_, f), o in zip(parts, offsets)]).astype(np.int32)
+    return np.vstack([f + o for (_, f), o in zip(parts, offsets, strict=True)]).astype(np.int32)
 
 
 def arm_keypoints(pose: ArmPose) -> dict[str, np.ndarray]:

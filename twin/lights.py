@@ -28,6 +28,11 @@ class _Channel:
         a = 1.0 if settle <= 0 else min(1.0, (t - self.t_switch) / settle)
         return self.level_before + (self.target - self.level_before) * a
 
+    def force(self, on: bool) -> None:
+        """Already settled in this state (a scenario's initial lights)."""
+        self.t_switch, self.target = -1e9, 1.0 if on else 0.0
+        self.level_before = self.target
+
     def switch(self, t: float, on: bool, settle: float) -> None:
         target = 1.0 if on else 0.0
         if target == self.target:
@@ -124,6 +129,9 @@ class TwinLights:
                 self._apply_under(False, ts)
                 self._apply_ceiling(ls.ceiling[0] if ls.ceiling else None, ts)
             self._side.switch(ts, ls.side, self.settle_s)
+            if ts <= 0.0:  # the scenario starts with these lights on, settled
+                for c in (*self._ceiling, self._under, self._side):
+                    c.force(c.target > 0)
 
     def weights_at(self, t: float) -> dict[str, float]:
         """Output of every emitter at time ``t`` as 0..1, keyed like the Mitsuba scene."""

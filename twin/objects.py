@@ -123,7 +123,8 @@ def _triangles(loaded) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
     vertices = np.vstack([np.asarray(p.vertices, np.float64) for p in parts])
-    faces = np.vstack([np.asarray(p.faces, np.int64) + o for p, o in zip(parts, offsets)])
+    faces = np.vstack([np.asarray(p.faces, np.int64) + o
+                       for p, o in zip(parts, offsets, strict=True)])
     return vertices, faces
 
 

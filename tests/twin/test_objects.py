@@ -257,7 +257,8 @@ def test_placement_on_the_desk_is_accepted(lib):
 def test_placement_through_the_glass(lib):
     with pytest.raises(ConfigError, match="through the glass.*Fix: raise it by 0.0100"):
         check_placement(lib.mesh("box"), Pose.from_xy_yaw(0, 0, 0, z=-0.01), path="s.toml")
-    tipped = Pose(np.zeros(3), trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])[:3, :3])
+    tip_over = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])[:3, :3]
+    tipped = Pose(np.zeros(3), tip_over)
     with pytest.raises(ConfigError, match="through the glass"):
         check_placement(lib.mesh("box"), tipped)
 
