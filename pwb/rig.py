@@ -235,15 +235,15 @@ def ring_positions(count: int, radius: float, height: float, start_deg: float) -
     return np.stack([radius * np.cos(a), radius * np.sin(a), np.full(count, height)], axis=1)
 
 
-def load_rig(path: str | Path) -> Rig:
-    """Read and validate a rig file.
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
-    Raises
-    ------
-    ConfigError
-        The file is missing, not TOML, or a field is absent or out of range.
-    """
-    path = Path(path)
+
+def _read_toml(path: Path, depth: int = 0) -> dict:
+    """Parse a rig file, following ``extends = "other.toml"`` (relative to the file)."""
     if not path.is_file():
         raise ConfigError(path, "<file>", "does not exist",
                           "pass a rig file such as scenes/rigs/reference.toml")
@@ -252,6 +252,32 @@ def load_rig(path: str | Path) -> Rig:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(path, "<syntax>", f"is not valid TOML ({e})",
                           "fix the syntax at the position given") from None
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if depth > 8:
+        raise ConfigError(path, "extends", "chain is longer than 8 files (a cycle?)",
+                          "point extends at a rig that does not extend this one")
+    base_path = path.parent / str(base)
+    if not base_path.is_file():
+        raise ConfigError(path, "extends", f"base rig {base!r} not found (looked at {base_path})",
+                          "give a path relative to this file, e.g. extends = \"reference.toml\"")
+    return _merge(_read_toml(base_path, depth + 1), data)
+
+
+def load_rig(path: str | Path) -> Rig:
+    """Read and validate a rig file.
+
+    A rig may start from another with ``extends = "reference.toml"`` and override only the
+    tables and keys it names (a new light layout, another resolution).
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, not TOML, or a field is absent or out of range.
+    """
+    path = Path(path)
+    data = _read_toml(path)
     r = _Reader(data, path)
     desk = Desk(r.num("desk", "width", positive=True), r.num("desk", "depth", positive=True),
                 r.num("desk", "z", default=0.0), r.num("desk", "diff_trans", lo=0.0, hi=2.0),

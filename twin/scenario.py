@@ -95,6 +95,19 @@ class Scenario:
     light_keys: list[tuple[float, LightState]] = field(default_factory=list)
     fps: float | None = None
 
+    @classmethod
+    def static(cls, rig_path: str | Path, objects: dict[str, str] | None = None,
+               arms: list[str] | None = None, *, realism: bool = True, seed: int = 0,
+               duration: float = 1.0) -> Scenario:
+        """A scenario with object and arm slots but no events, posed from code.
+
+        ``objects`` maps instance ids to library names or mesh paths.
+        """
+        objects = dict(objects or {})
+        arms = list(arms or [])
+        return cls("static", Path("<code>"), Path(rig_path).resolve(), duration, seed, realism,
+                   objects, arms, {k: [] for k in objects}, {k: [] for k in arms}, [])
+
     def state_at(self, t: float) -> SceneState:
         objs = {oid: _interp(keys, t, _lerp_pose) for oid, keys in self.object_keys.items()}
         arms = {aid: _interp(keys, t, _lerp_arm) for aid, keys in self.arm_keys.items()}

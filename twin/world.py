@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from pwb.rig import Rig, load_rig
-from pwb.types import CameraModel
+from pwb.types import CameraModel, LightState, Pose
 from twin.arm import ArmPose, arm_keypoints, arm_mesh, pointing_direction
-from twin.objects import ObjectLibrary, check_placement, load_mesh
+from twin.objects import ObjectLibrary, check_placement, footprint, load_mesh
 from twin.reflection import DiffuserModel, GlassToCamera
 from twin.scenario import Scenario, SceneState
 from twin.scene import SENSOR_ORTHO, SENSOR_SIDE, SENSOR_UNDER, TwinScene, ortho_raster_size
@@ -27,6 +27,42 @@ log = logging.getLogger(__name__)
 LIBRARY_DIR = Path(__file__).resolve().parent.parent / "scenes" / "objects"
 #: A light at or below this output level is treated as off (not rendered).
 LIGHT_OFF_LEVEL = 1e-4
+
+
+#: An object whose base is higher than this above the glass has no footprint (m).
+CONTACT_HEIGHT_M = 2e-3
+
+
+def _rings(region) -> list[list[np.ndarray]]:
+    """Shapely (Multi)Polygon -> list of polygons, each [exterior (N, 2), *holes]."""
+    polys = getattr(region, "geoms", [region])
+    return [[np.asarray(p.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in p.interiors)]
+            for p in polys if not p.is_empty]
+
+
+def footprint_mask(obj_truth: dict, model: CameraModel) -> np.ndarray:
+    """Rasterise a truth object's contact footprint into a camera image.
+
+    Parameters
+    ----------
+    obj_truth : dict
+        One entry of ``truth["objects"]``.
+    model : CameraModel
+        The under-desk camera (``truth["camera_model"]``).
+
+    Returns
+    -------
+    mask : (H, W) bool
+        Pixels whose centre lies inside the footprint (holes excluded).
+    """
+    import cv2
+
+    mask = np.zeros((model.height, model.width), np.uint8)
+    for rings in obj_truth.get("footprint_desk", []):
+        pts = [np.round(model.project(np.c_[np.asarray(r), np.zeros(len(r))]) * 16).astype(
+            np.int32) for r in rings]
+        cv2.fillPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool)
 
 
 def _pose_dict(pose) -> dict:
@@ -88,6 +124,8 @@ class TwinWorld:
         raster = ortho_raster_size(self.rig)
         self.diffuser = DiffuserModel(self.rig, (raster[1], raster[0]))
         self.glass_to_cam = GlassToCamera(self.rig, self.models["under"], (raster[1], raster[0]))
+        # contact outline of each object in its own frame, moved with the pose per frame
+        self._footprints_obj = {oid: _rings(footprint(m, Pose())) for oid, m in self.meshes.items()}
         self._posed_t: float | None = None
         self._state: SceneState | None = None
 
@@ -96,15 +134,33 @@ class TwinWorld:
         """Move every shape to the scenario's state at ``t`` (cached per time)."""
         if self._posed_t == t and self._state is not None:
             return self._state
-        st = self.scenario.state_at(t)
-        for oid, pose in st.objects.items():
+        st = self.pose_state(self.scenario.state_at(t))
+        self._posed_t = t
+        return st
+
+    def pose_state(self, st: SceneState) -> SceneState:
+        """Move every shape to an explicit state (objects and arms missing from it are hidden).
+
+        For programmatic scenes (benchmarks, tests): build the world on
+        :meth:`Scenario.static` and pose it with states made in code.
+        """
+        for oid in self.scenario.objects:
+            pose = st.objects.get(oid)
             self.scene.set_object_pose(oid, None if pose is None else pose.matrix)
         for i, aid in enumerate(self.scenario.arms):
             ap = st.arms.get(aid)
             self.scene.set_arm_vertices(i, None if ap is None else arm_mesh(ap)[0])
         self.scene.commit()
-        self._posed_t, self._state = t, st
+        self._posed_t, self._state = None, st
         return st
+
+    def weights(self, lights: LightState, level: float = 1.0) -> dict[str, float]:
+        """Emitter levels for a light state, keyed like the scene (all settled)."""
+        w = {k: (level if i in lights.ceiling else 0.0)
+             for i, k in enumerate(self.scene.ceiling_keys)}
+        w.update({k: level if lights.under else 0.0 for k in self.scene.under_keys})
+        w["sidelight"] = level if lights.side else 0.0
+        return w
 
     # -- rendering ------------------------------------------------------------------------
     def _seed(self, camera: str, index: int) -> int:
@@ -124,14 +180,23 @@ class TwinWorld:
         return self.glass_to_cam(glass) - self.glass_to_cam.glow * np.float32(1.0 - level)
 
     def render(self, camera: str, t: float, weights: dict[str, float], index: int):
-        """One frame of ``camera`` at time ``t`` with emitter output levels ``weights``.
+        """One frame of ``camera`` at scenario time ``t`` with emitter levels ``weights``.
 
         Returns
         -------
         image : (H, W) float32 in [0, 1]
         truth : dict
         """
-        st = self.pose_at(t)
+        return self._render(camera, self.pose_at(t), weights, index)
+
+    def render_state(self, camera: str, state: SceneState, weights: dict[str, float] | LightState,
+                     index: int = 0):
+        """One frame of an explicit :class:`SceneState` (see :meth:`pose_state`)."""
+        if isinstance(weights, LightState):
+            weights = self.weights(weights)
+        return self._render(camera, self.pose_state(state), weights, index)
+
+    def _render(self, camera: str, st: SceneState, weights: dict[str, float], index: int):
         seed = self._seed(camera, index)
         on = {k: w for k, w in weights.items() if w > LIGHT_OFF_LEVEL}
         under_w = {k: w for k, w in on.items() if k.startswith("under")}
@@ -155,6 +220,13 @@ class TwinWorld:
             raise KeyError(f"no camera {camera!r}; the twin has 'under' and 'side'")
         return image, self.truth(camera, st, on, index)
 
+    def _footprint_desk(self, oid: str, pose: Pose) -> list[list[list[float]]]:
+        """Contact outline in desk metres: [[exterior, *holes], ...]; [] when lifted."""
+        if pose.t[2] > CONTACT_HEIGHT_M:
+            return []
+        R2, t2 = pose.R[:2, :2], pose.t[:2]
+        return [[(r @ R2.T + t2).tolist() for r in poly] for poly in self._footprints_obj[oid]]
+
     def truth(self, camera: str, st: SceneState, on: dict[str, float], index: int) -> dict:
         """Ground truth of one frame as a JSON-ready dict."""
         ceiling = sorted(int(k[4:]) for k in on if k.startswith("ceil"))
@@ -171,7 +243,8 @@ class TwinWorld:
         objects = []
         for oid, pose in st.objects.items():
             if pose is not None:
-                objects.append({"id": oid, "mesh": self.mesh_names[oid], "pose": _pose_dict(pose)})
+                objects.append({"id": oid, "mesh": self.mesh_names[oid], "pose": _pose_dict(pose),
+                                "footprint_desk": self._footprint_desk(oid, pose)})
         arms = []
         for aid, ap in st.arms.items():
             if ap is not None:

@@ -75,3 +75,19 @@ def test_missing_and_non_toml_rig(tmp_path):
     p.write_text("[desk\nwidth = 1")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_rig(p)
+
+
+def test_rigs_extend_the_reference():
+    r640 = load_rig("scenes/rigs/reference_640.toml")
+    assert (r640.under_camera.width, r640.under_camera.height) == (640, 480)
+    assert r640.desk.width == pytest.approx(1.6) and r640.ceiling.count == 7
+    r12 = load_rig("scenes/rigs/ring12.toml")
+    assert r12.ceiling.count == 12
+    assert np.allclose(np.linalg.norm(r12.ceiling.positions[:, :2], axis=1), 1.2)
+
+
+def test_extends_a_missing_base(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text('extends = "nothere.toml"\n')
+    with pytest.raises(ConfigError, match="extends"):
+        load_rig(p)

@@ -65,3 +65,19 @@ def test_unknown_backend_lists_the_known_ones():
         open_backend("camera:0")
     with pytest.raises(BackendError, match="scenario"):
         open_backend("twin:nope.toml")
+
+
+def test_truth_footprint_mask_matches_the_reflection(rig):
+    from pwb.types import LightState, Pose
+    from twin.scenario import SceneState, Scenario
+    from twin.world import TwinWorld, footprint_mask
+
+    world = TwinWorld(Scenario.static(rig.path, {"r": "ring"}), realism=False)
+    st = SceneState(0.0, {"r": Pose.from_xy_yaw(0.1, -0.1, 0.3)}, {}, None)
+    img, truth = world.render_state("under", st, LightState(under=True))
+    (obj,) = truth["objects"]
+    assert len(obj["footprint_desk"]) == 1 and len(obj["footprint_desk"][0]) == 2  # hole
+    mask = footprint_mask(obj, world.models["under"])
+    bright = img > 0.3 * img.max()  # lighting is uneven across the ring
+    iou = (mask & bright).sum() / (mask | bright).sum()
+    assert iou > 0.9, iou
