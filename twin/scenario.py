@@ -55,6 +55,7 @@ import numpy as np
 from pwb.errors import ConfigError
 from pwb.types import LightState, Pose
 from twin.arm import ArmPose
+from twin.targets import TargetSpec, rotation_ypr
 
 _ARM_ANGLES = ("yaw", "pitch", "elbow", "wrist_pitch", "wrist_yaw", "roll")
 _HANDS = ("point", "flat", "fist")
@@ -76,6 +77,7 @@ class SceneState:
     objects: dict[str, Pose | None]
     arms: dict[str, ArmPose | None]
     lights: LightState | None
+    targets: dict[str, Pose | None] = field(default_factory=dict)
 
 
 @dataclass
@@ -94,19 +96,23 @@ class Scenario:
     arm_keys: dict[str, list[Keyframe]] = field(default_factory=dict)
     light_keys: list[tuple[float, LightState]] = field(default_factory=list)
     fps: float | None = None
+    targets: dict[str, TargetSpec] = field(default_factory=dict)
+    target_keys: dict[str, list[Keyframe]] = field(default_factory=dict)
 
     @classmethod
     def static(cls, rig_path: str | Path, objects: dict[str, str] | None = None,
-               arms: list[str] | None = None, *, realism: bool = True, seed: int = 0,
-               duration: float = 1.0) -> Scenario:
-        """A scenario with object and arm slots but no events, posed from code.
+               arms: list[str] | None = None, *, targets: dict[str, TargetSpec] | None = None,
+               realism: bool = True, seed: int = 0, duration: float = 1.0) -> Scenario:
+        """A scenario with object, arm and target slots but no events, posed from code.
 
         ``objects`` maps instance ids to library names or mesh paths.
         """
         objects = dict(objects or {})
         arms = list(arms or [])
+        targets = dict(targets or {})
         return cls("static", Path("<code>"), Path(rig_path).resolve(), duration, seed, realism,
-                   objects, arms, {k: [] for k in objects}, {k: [] for k in arms}, [])
+                   objects, arms, {k: [] for k in objects}, {k: [] for k in arms}, [], None,
+                   targets, {k: [] for k in targets})
 
     def state_at(self, t: float) -> SceneState:
         objs = {oid: _interp(keys, t, _lerp_pose) for oid, keys in self.object_keys.items()}
@@ -115,7 +121,8 @@ class Scenario:
         for tk, ls in self.light_keys:
             if tk <= t + 1e-12:
                 lights = ls
-        return SceneState(t, objs, arms, lights)
+        targets = {tid: _interp(keys, t, None) for tid, keys in self.target_keys.items()}
+        return SceneState(t, objs, arms, lights, targets)
 
 
 def _interp(keys: list[Keyframe], t: float, lerp):
@@ -187,6 +194,19 @@ def _pose(d, path, where) -> Pose:
                             float(d.get("z", 0.0)))
 
 
+def _target_pose(d, path, where) -> Pose:
+    """Full 3D pose of a target: x, y, z (m), yaw, pitch, roll (deg, R = Rz Ry Rx)."""
+    if not isinstance(d, dict):
+        raise ConfigError(path, where, f"must be a table, got {d!r}",
+                          "write { x = 0, y = 0, z = 0.001, yaw = 0, pitch = 0, roll = 0 }")
+    for k, v in d.items():
+        if k not in ("x", "y", "z", "yaw", "pitch", "roll") or not isinstance(v, int | float):
+            raise ConfigError(path, f"{where}.{k}", f"unknown key or not a number: {v!r}",
+                              "use x, y, z (m) and yaw, pitch, roll (deg)")
+    R = rotation_ypr(*(math.radians(d.get(k, 0.0)) for k in ("yaw", "pitch", "roll")))
+    return Pose(np.array([d.get("x", 0.0), d.get("y", 0.0), d.get("z", 0.0)], float), R)
+
+
 def _lights(d, path, where) -> LightState:
     if not isinstance(d, dict):
         raise ConfigError(path, where, f"must be a table, got {d!r}",
@@ -238,10 +258,17 @@ def load_scenario(path: str | Path) -> Scenario:
         if not isinstance(a, dict) or "id" not in a:
             raise ConfigError(path, f"arms[{i}]", "needs an id", 'write [[arms]] id = "right"')
         arms.append(str(a["id"]))
+    targets: dict[str, TargetSpec] = {}
+    for i, tg in enumerate(data.get("targets", [])):
+        if not isinstance(tg, dict) or "id" not in tg:
+            raise ConfigError(path, f"targets[{i}]", "needs an id",
+                              'write [[targets]] id = "board" pattern = "chessboard"')
+        targets[str(tg["id"])] = TargetSpec.from_dict(tg, path, f"targets[{i}]")
     sc = Scenario(str(data.get("name", path.stem)), path, rig_path, float(duration),
                   int(data.get("seed", 0)), bool(data.get("realism", True)), objects, arms,
                   {k: [] for k in objects}, {k: [] for k in arms}, [],
-                  float(data["fps"]) if "fps" in data else None)
+                  float(data["fps"]) if "fps" in data else None, targets,
+                  {k: [] for k in targets})
     events = data.get("events", [])
     order = sorted(range(len(events)), key=lambda i: float(events[i].get("t", 0.0))
                    if isinstance(events[i], dict) else 0.0)
@@ -280,6 +307,19 @@ def _add_event(sc: Scenario, e, path, where) -> None:
         else:
             raise ConfigError(path, where, "an object event needs place, move or remove",
                               "add place = { x = 0, y = 0, yaw = 0 }")
+    elif "target" in e:
+        tid = e["target"]
+        if tid not in sc.target_keys:
+            raise ConfigError(path, f"{where}.target", f"unknown target {tid!r}",
+                              f"declare it under [[targets]] (known: {sorted(sc.targets)})")
+        if e.get("remove"):
+            sc.target_keys[tid].append(Keyframe(t, "remove"))
+        elif "place" in e:
+            sc.target_keys[tid].append(Keyframe(t, "set", _target_pose(
+                e["place"], path, f"{where}.place"), f"{where}.place"))
+        else:
+            raise ConfigError(path, where, "a target event needs place or remove",
+                              "add place = { x = 0, y = 0, z = 0.001, yaw = 0 }")
     elif "arm" in e:
         aid = e["arm"]
         if aid not in sc.arm_keys:
@@ -296,5 +336,5 @@ def _add_event(sc: Scenario, e, path, where) -> None:
             raise ConfigError(path, where, "an arm event needs pose or remove",
                               "add pose = { shoulder = [0, -0.75, 0.45] }")
     else:
-        raise ConfigError(path, where, "event has none of lights, object, arm",
+        raise ConfigError(path, where, "event has none of lights, object, arm, target",
                           "say what happens: lights = {...}, object = \"id\" or arm = \"id\"")

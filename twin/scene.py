@@ -74,7 +74,8 @@ class TwinScene:
     """
 
     def __init__(self, rig: Rig, object_meshes: dict[str, tuple[np.ndarray, np.ndarray]],
-                 arm_topology: list[tuple[int, np.ndarray]] | None = None):
+                 arm_topology: list[tuple[int, np.ndarray]] | None = None,
+                 targets: dict | None = None):
         mi = _mi()
         self.mi = mi
         self.rig = rig
@@ -144,6 +145,20 @@ class TwinScene:
             key = f"arm{i:02d}"
             d[key] = self._mesh(mi, key, np.zeros((nv, 3)), faces, arm_bsdf)
             self.arm_slots.append(key)
+        self._target_keys: dict[str, str] = {}
+        self._target_size: dict[str, tuple[float, float]] = {}
+        for i, (tid, spec) in enumerate((targets or {}).items()):
+            key = f"tgt{i:02d}"
+            tex = spec.texture()
+            d[key] = {
+                "type": "rectangle",
+                "to_world": mi.ScalarTransform4f().translate([0, 0, PARK_Z_M]),
+                "bsdf": {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {
+                    "type": "bitmap", "bitmap": mi.Bitmap(tex[..., None]),
+                    "filter_type": "nearest", "raw": True}}},
+            }
+            self._target_keys[tid] = key
+            self._target_size[tid] = spec.size
         self.scene = mi.load_dict(d, optimize=False)
         self.params = mi.traverse(self.scene)
         self._aov = mi.load_dict({"type": "aov", "aovs": "pp:position",
@@ -189,6 +204,18 @@ class TwinScene:
         if verts_world is None:
             verts_world = np.zeros((n, 3)) + np.array([0.0, 0.0, PARK_Z_M])
         self._set_vertices(key, verts_world)
+
+    def set_target_pose(self, target_id: str, T_world_target: np.ndarray | None) -> None:
+        """Place a target board by a (4, 4) pose of its centre, or hide it with None."""
+        mi = self.mi
+        key = self._target_keys[target_id]
+        if T_world_target is None:
+            T = mi.ScalarTransform4f().translate([0, 0, PARK_Z_M])
+        else:
+            w, h = self._target_size[target_id]
+            T = mi.ScalarTransform4f(np.asarray(T_world_target, float).tolist()) \
+                @ mi.ScalarTransform4f().scale([w / 2, h / 2, 1.0])
+        self.params[f"{key}.to_world"] = mi.Transform4f(T)
 
     def _set_glass_visible(self, visible: bool) -> None:
         if visible == self._glass_visible:

@@ -112,7 +112,7 @@ class TwinWorld:
             topo.append((len(v), f))
         self.scene = TwinScene(
             self.rig, {k: (np.asarray(m.vertices), np.asarray(m.faces))
-                       for k, m in self.meshes.items()}, topo)
+                       for k, m in self.meshes.items()}, topo, scenario.targets)
         opts = SensorOptions.on() if realism else SensorOptions.off()
         self.models: dict[str, CameraModel] = {}
         self.sensors: dict[str, SensorModel] = {}
@@ -150,6 +150,9 @@ class TwinWorld:
         for i, aid in enumerate(self.scenario.arms):
             ap = st.arms.get(aid)
             self.scene.set_arm_vertices(i, None if ap is None else arm_mesh(ap)[0])
+        for tid in self.scenario.targets:
+            tp = st.targets.get(tid)
+            self.scene.set_target_pose(tid, None if tp is None else tp.matrix)
         self.scene.commit()
         self._posed_t, self._state = None, st
         return st
@@ -252,7 +255,15 @@ class TwinWorld:
                 arms.append({"id": aid, "pose": _arm_dict(ap),
                              "keypoints": {k: np.asarray(v).tolist() for k, v in kp.items()},
                              "direction": np.asarray(pointing_direction(ap)).tolist()})
-        return {"t": st.t, "camera": camera, "index": index, "kind": kind,
+        targets = []
+        for tid, tp in st.targets.items():
+            if tp is not None:
+                spec = self.scenario.targets[tid]
+                targets.append({"id": tid, "pattern": spec.pattern, "pose": _pose_dict(tp),
+                                "squares": list(spec.squares), "square": spec.square,
+                                "size": list(spec.size),
+                                "corners_world": tp.apply(spec.corners_target()).tolist()})
+        return {"t": st.t, "camera": camera, "index": index, "kind": kind, "targets": targets,
                 "lights": {"ceiling": ceiling, "under": under, "side": side,
                            "levels": {k: float(v) for k, v in on.items()}},
                 "camera_model": self.models[camera].to_dict(),

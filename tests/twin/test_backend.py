@@ -69,7 +69,7 @@ def test_unknown_backend_lists_the_known_ones():
 
 def test_truth_footprint_mask_matches_the_reflection(rig):
     from pwb.types import LightState, Pose
-    from twin.scenario import SceneState, Scenario
+    from twin.scenario import Scenario, SceneState
     from twin.world import TwinWorld, footprint_mask
 
     world = TwinWorld(Scenario.static(rig.path, {"r": "ring"}), realism=False)
