@@ -1,0 +1,1 @@
+"""Calibration: background and white images, camera models, desk homography, lights."""
