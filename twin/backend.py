@@ -67,9 +67,24 @@ class TwinCamera:
         self._closed = True
 
 
+class _SerialOverPty:
+    """The serial driver plus the pty server it talks to; closing one closes both."""
+
+    def __init__(self, driver, server):
+        self._driver, self._server = driver, server
+        self.count = driver.count
+
+    def __getattr__(self, name):
+        return getattr(self._driver, name)
+
+    def close(self) -> None:
+        self._driver.close()
+        self._server.close()
+
+
 def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None = None,
                       resolution: tuple[int, int] | None = None, loop: bool = False,
-                      fps: float | None = None) -> Backend:
+                      fps: float | None = None, lights: str = "direct") -> Backend:
     """Open the twin on a scenario file.
 
     Parameters
@@ -82,6 +97,10 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
         Default from the scenario.
     resolution : (width, height), optional
         Under-desk camera resolution (e.g. (640, 480)); default from the rig.
+    lights : {"direct", "serial"}
+        ``"serial"`` puts the twin's lights behind its simulated firmware on a pty and hands
+        out the real serial driver (:class:`drivers.serial_lights.SerialLightController`),
+        so the hardware code path runs byte for byte against the twin.
     """
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
@@ -98,11 +117,21 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     world = TwinWorld(scenario, rig, realism=scenario.realism if realism is None else realism,
                       seed=scenario.seed if seed is None else seed)
     clock = SimClock()
-    lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock, scenario.light_keys,
-                        under_count=len(rig.under_light_positions))
+    twin_lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock,
+                             scenario.light_keys, under_count=len(rig.under_light_positions))
+    controller = twin_lights
+    if lights == "serial":
+        from drivers.serial_lights import SerialLightController
+        from twin.firmware import serve_pty
+
+        server = serve_pty(twin_lights)
+        controller = _SerialOverPty(SerialLightController(server.port_name,
+                                                          count=rig.ceiling.count), server)
+    elif lights != "direct":
+        raise BackendError(f"twin: lights={lights!r}; use 'direct' or 'serial'")
     rate = fps or scenario.fps or rig.render.fps
     period = 1.0 / rate
-    cams = {"under": TwinCamera(world, lights, "under", period, 0.0, loop=loop),
-            "side": TwinCamera(world, lights, "side", period, period / 2, loop=loop)}
-    return Backend(cams, lights, dict(world.models), url=f"twin:{arg}", rig=rig,
+    cams = {"under": TwinCamera(world, twin_lights, "under", period, 0.0, loop=loop),
+            "side": TwinCamera(world, twin_lights, "side", period, period / 2, loop=loop)}
+    return Backend(cams, controller, dict(world.models), url=f"twin:{arg}", rig=rig,
                    duration=scenario.duration, frame_period=period)
