@@ -14,9 +14,8 @@ written atomically; a calibration made at another resolution is refused with the
 
 from __future__ import annotations
 
+import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from pwb.errors import ConfigError
+from pwb.recording import atomic_write_bytes, atomic_write_json
 from pwb.types import CameraModel
 
 FORMAT = "pwb-calibration"
@@ -58,32 +58,19 @@ class Calibration:
         return self.sections[name]
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_calibration(folder: str | Path, cal: Calibration) -> Path:
     """Write every section's arrays, then the JSON index (atomically, in that order)."""
     folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     for name, sec in cal.sections.items():
         if sec.arrays:
-            _atomic_write(folder / f"{name}.npz",
-                          lambda f, a=sec.arrays: np.savez_compressed(f, **a))
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **sec.arrays)
+            atomic_write_bytes(folder / f"{name}.npz", buf.getvalue())
     meta = {"format": FORMAT, "version": VERSION, "rig": cal.rig,
             "sections": {n: {"data": s.data, "arrays": sorted(s.arrays)}
                          for n, s in cal.sections.items()}}
-    _atomic_write(folder / META, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+    atomic_write_json(folder / META, meta)
     return folder / META
 
 
