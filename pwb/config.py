@@ -23,3 +23,270 @@ class FrameChecks:
 FRAME_CHECKS = FrameChecks()
 
 # --- sections owned by the stages: segmentation/tracking, pointing, reconstruction ---------
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """Shadow capture, shadow polygons and the visual hull (``pwb.reconstruction``)."""
+
+    #: Normalised shadow level of a shadow border: point lights cast hard shadows, so the
+    #: box-filtered edge crosses half the lit level at the true edge (sub-pixel, unbiased).
+    shadow_level: float = 0.5
+    #: Gaussian smoothing (px) of the normalised image before tracing: averages pixel noise
+    #: along the border (fewer polygon vertices at the same tolerance); a straight edge's
+    #: half-level crossing does not move, corners round by well under a pixel.
+    contour_smooth_px: float = 1.0
+    #: Lit-level model: a polynomial of this degree in (u, v), fitted to block medians.
+    #: Inverse-square fall-off, cosine and vignetting are smooth over the desk; 4 leaves
+    #: < 1 % residual, and a 1 % level error moves a hard edge by ~0.01 px.
+    lit_fit_degree: int = 4
+    #: Block size (px) of the lit-level fit (blocks: few, so the fit costs < 1 ms).
+    lit_fit_block_px: int = 8
+    #: Blocks darker than this fraction of the current fit are shadow, excluded from it.
+    lit_fit_reject: float = 0.8
+    #: A lit level below this (fraction of full scale) cannot be normalised: dark frame.
+    min_lit_level: float = 0.03
+    #: Shadow regions (and holes) smaller than this on the desk (m^2) are noise or specks:
+    #: 2 cm^2 is 8 px at 320x240, far below any object's footprint.
+    min_region_area_m2: float = 2e-4
+    #: Polygon simplification (Douglas-Peucker) tolerance on the desk (m): 1.5 mm, under a
+    #: third of a 320x240 pixel; measured on the twin it costs no accuracy (the hull's
+    #: error is the views', not the polygons') and halves the vertices, so the cones.
+    simplify_tol_m: float = 1.5e-3
+    #: A shadow border within this many pixels of the image border is cut by the desk edge
+    #: (the lit level there is extrapolated and the shadow may continue off the desk).
+    border_margin_px: float = 1.0
+    #: Offset (px) at which the pixels just outside a border are read to tell outer
+    #: borders (lit outside) from hole borders (dark outside), as the paper does.
+    outside_probe_px: float = 1.5
+    #: The hull is clipped to this height above the glass (m); the cones' apexes (the
+    #: lights) are far above any desk object.
+    max_height_m: float = 1.0
+    #: Fewer usable views than this leaves the hull unbounded in some direction: refused.
+    min_views: int = 3
+    #: Extra wait after a light's ramp (s) before a frame counts as settled.
+    settle_margin_s: float = 0.0
+    #: Capture attempts per light while an arm is in view before the capture is refused.
+    arm_retries: int = 5
+    #: An arm is in view when a shadow touches the image's top row (the desk's front
+    #: edge) over at least this many pixels.
+    arm_border_px: int = 3
+    #: Side silhouette: a side-camera pixel brighter than this (full-scale fraction) sees
+    #: a lit object; the desk and the room behind are dark in IR (8-bit noise ~0.01).
+    side_threshold: float = 0.06
+    #: Side-silhouette polygon simplification (px).
+    side_simplify_px: float = 0.3
+    #: Depth range (m from the side camera) of its silhouette cone.
+    side_near_m: float = 0.3
+    side_far_m: float = 4.0
+
+
+RECONSTRUCTION = Reconstruction()
+
+
+@dataclass(frozen=True)
+class Pointing:
+    """Deictic gesture tracking: arm shadow, side view, triangulation, filtering
+    (``pwb.pointing``, ``pwb.calibration.side``)."""
+
+    #: A shadow pixel is darker than this fraction of the empty-desk background. One point
+    #: light casts a hard shadow, so the box-filtered edge crosses half the lit level at the
+    #: true edge (sub-pixel, unbiased); inside the shadow the frame is ~0.
+    shadow_level: float = 0.5
+    #: Background pixels darker than this (fraction of full scale) cannot be normalised
+    #: (outside the lit desk); they count as unchanged.
+    min_background: float = 0.02
+    #: Side view: the change image is the brightness above the empty-desk background
+    #: divided by this level (fraction of full scale), clipped to 1. The lit arm reads
+    #: 0.1-0.7, the dark desk and room < 0.02, 8-bit noise ~0.005.
+    side_full_level: float = 0.12
+    #: Side view: arm where the change image exceeds this (so 0.06 above background), also
+    #: the sub-pixel edge level.
+    side_level: float = 0.5
+    #: Side view: pieces of the arm closer than twice this (px) are one region (a finger
+    #: parted from the hand by an unlit facet).
+    side_bridge_px: int = 2
+    #: Regions smaller than this (px at 320x240) are noise or specks.
+    min_area_px: int = 40
+    #: Touching segments shorter than this (px) are noise along the border.
+    min_segment_px: float = 2.0
+    #: An arm shorter than this in the image (origin to tip, px) gives no direction.
+    min_length_px: float = 15.0
+    #: A side ray meeting the shadow plane at less than this angle (rad, 6 deg) amplifies a
+    #: half-pixel error to centimetres: degenerate, reported as such.
+    min_ray_plane_angle: float = 0.105
+    #: The 3D fingertip's own shadow must land this close to the shadow's fingertip (m);
+    #: farther means the two views saw different things (another arm, an object).
+    max_tip_mismatch_m: float = 0.05
+    #: The light's ray through the shadow origin is searched for the arm from this height
+    #: above the glass down to the glass (m), in this many samples (~0.5 px apart).
+    max_arm_height_m: float = 0.9
+    line_samples: int = 512
+    #: Side view: the fingertip is searched this close (px) to where the light's ray
+    #: through the shadow's fingertip last leaves the arm in the side image.
+    side_tip_radius_px: int = 6
+    #: 3D origin-to-fingertip distance outside this range (m) is not an arm.
+    arm_length_m: tuple[float, float] = (0.10, 1.20)
+    #: Kalman filter (constant velocity, per image coordinate): white-acceleration
+    #: spectral density (px^2 / s^3, desk metres scaled by ``px_per_m``) and measurement
+    #: noise (px). A hand moves at up to ~2 m/s, accelerates at ~10 m/s^2.
+    kf_accel_px: float = 2.0e5
+    kf_meas_px: float = 0.5
+    #: Desk metres to "filter pixels" for the shadow's desk-frame points (5 mm per pixel).
+    px_per_m: float = 200.0
+    #: Prediction ahead of the newest exposure (s): the pipeline's measured latency from
+    #: exposure to output (frame transfer + vision + network), which the filter hides.
+    latency_s: float = 0.0
+    #: A track not updated for this long (s) restarts from the next measurement.
+    max_gap_s: float = 0.25
+
+
+POINTING = Pointing()
+
+
+@dataclass(frozen=True)
+class ObjectTracking:
+    """Segmentation, recognition and tracking of objects on the glass (issue 3, section 5).
+
+    Intensities are *normalised*: 0 = the background image, 1 = the white image (the
+    brightest any object can be), so one set of numbers serves the whole desk.
+    """
+
+    #: Global threshold on the normalised image. Objects resting on the glass read 0.4-1.0;
+    #: a hand hovering 2 cm or more above the glass stays below about 0.3 (measured on the
+    #: twin), and the per-blob Otsu threshold removes what passes.
+    threshold: float = 0.3
+    #: A pixel belongs to the desk's active area when white - background exceeds this
+    #: fraction of the 99th percentile of that range (outside it, the glass edge and the
+    #: frame beyond, nothing can be seen).
+    active_range_fraction: float = 0.25
+    #: Blobs smaller than this on the desk are noise or fingertips (m^2; the smallest
+    #: library footprint is about 5000 mm^2).
+    min_area_m2: float = 4e-4
+    #: Per-blob Otsu split accepted only when its dim class is darker than this fraction of
+    #: the bright class (a reflection halo, not the blob's own edge pixels).
+    otsu_dim_ratio: float = 0.6
+    #: ... and holds at least this fraction of the blob's pixels.
+    otsu_dim_fraction: float = 0.25
+    #: ... and holds more pixels than this many times the blob's border pixels (the edge
+    #: pixels of a sharp object are dim too; a halo is wider than one pixel).
+    otsu_edge_factor: float = 2.0
+    #: Sub-pixel contour level as a fraction of the blob's plateau intensity (half-way up a
+    #: sharp edge blurred by pixel integration is its true position).
+    contour_level: float = 0.5
+    #: Radial signature: directions (every 5 degrees, the paper's 72).
+    directions: int = 72
+    #: A match is certain below this rms signature distance (m); certain matches are not
+    #: added to the model. Measured on the twin at 5 mm pixels: 0.3-0.7 mm for most views of
+    #: the right object, up to 1.2 mm (the doll).
+    certain_rms_m: float = 1.5e-3
+    #: Farthest an accepted match may be from its model far from any track (m). The closest
+    #: pair of library shapes (box / watering can) differ by about 6.5 mm.
+    accept_rms_m: float = 3.0e-3
+    #: Near a track's last position the acceptance grows up to this (m)...
+    accept_rms_near_m: float = 4.5e-3
+    #: ... for blobs within this distance of the track's prediction (m), falling off as a
+    #: Gaussian of this width.
+    near_radius_m: float = 0.02
+    #: Fraction of the directions left out of the fine signature distance (the worst ones):
+    #: a ray grazing the tip of a concave arm jumps by the arm's length under noise.
+    trim_fraction: float = 0.05
+    #: The best class must beat the next one by this factor (ratio test), else unknown.
+    ratio_to_second: float = 0.8
+    #: Stored signatures per object (online refinement keeps the model bounded).
+    max_templates: int = 32
+    #: Stability: size and mean intensity must each change by less than these fractions
+    #: over ``stable_frames`` consecutive frames before a blob is recognised.
+    stable_area_tol: float = 0.03
+    stable_intensity_tol: float = 0.03
+    stable_frames: int = 3
+    #: Association gate (m): 0.5 m/s at 30 fps moves 17 mm per frame; the prediction of the
+    #: constant-velocity filter absorbs most of it.
+    gate_m: float = 0.06
+    #: Frames a track survives without a blob (a hand lifting it off, a merge) (30 fps).
+    max_missed: int = 15
+    #: Constant-velocity filter: measurement noise (m, rad) and acceleration noise
+    #: (m/s^2, rad/s^2) of the Kalman filter.
+    meas_sigma_m: float = 0.5e-3
+    meas_sigma_rad: float = 0.01
+    accel_sigma: float = 8.0
+    ang_accel_sigma: float = 40.0
+    #: Self-match of a learned signature under rotation below this (m): the footprint is
+    #: round (or n-fold), its angle undefined (modulo 2 pi / n).
+    symmetry_rms_m: float = 1.2e-3
+    #: Light level re-measured at start: a fresh background whose median differs from the
+    #: stored one by more than this factor means the lights changed; the stored images are
+    #: rescaled by the measured gain (and a warning logged).
+    light_gain_tol: float = 0.1
+    #: Height of a calibration chessboard's printed face above the glass when it lies on it
+    #: (m): the twin's boards rest at z = 0.001.
+    board_face_height_m: float = 1e-3
+
+
+OBJECTS = ObjectTracking()
+
+
+@dataclass(frozen=True)
+class TuioOutput:
+    """TUIO encoding and the UDP transport (``pwb.output``)."""
+
+    #: Where clients listen: TUIO's registered default port on the local machine.
+    host: str = "127.0.0.1"
+    port: int = 3333
+    #: A ``set`` is sent only when an entity moved more than this on the desk (m) since
+    #: the last ``set`` sent for it (the paper: "transmit updates only for objects whose
+    #: position changed"). 2 mm: above the sub-pixel noise of a resting object (~1 mm at
+    #: 5 mm per pixel), below what a user notices on the projected image.
+    position_threshold_m: float = 2e-3
+    #: Same for a turn (rad) of an object or blob, or of a pointing direction: 1 degree.
+    angle_threshold_rad: float = 0.0175
+    #: Same for a blob's width or height (m). (A 3D pointer's fingertip uses the
+    #: position threshold in 3D.)
+    size_threshold_m: float = 2e-3
+    #: Full refresh (a ``set`` for every alive entity) at least every this many frames or
+    #: seconds, whichever comes first: a client that missed a datagram (UDP) or joined
+    #: late has the whole state again within a second.
+    refresh_frames: int = 30
+    refresh_s: float = 1.0
+    #: Largest datagram: UDP's payload limit over IPv4 (65535 - 8 UDP - 20 IP bytes).
+    #: Bundles above it are split by the encoder. For clients on another machine that
+    #: cannot take IP fragments, 1472 (Ethernet MTU 1500 - 28) avoids fragmentation.
+    max_datagram_bytes: int = 65507
+    #: Region of influence of a 3D pointer (/tuio2/p3d radius), m: about a fingertip's
+    #: size plus the pointing position's uncertainty.
+    pointer_radius_m: float = 0.02
+    #: Sensor size sent in /tuio2/frm (the under-desk camera, the paper's 320x240).
+    sensor_px: tuple[int, int] = (320, 240)
+    #: A failing client (refused, unreachable) is logged at most once per this (s).
+    error_log_interval_s: float = 5.0
+
+
+TUIO_OUTPUT = TuioOutput()
+
+
+@dataclass(frozen=True)
+class Modes:
+    """The interaction state machine (``pwb.modes``); times in seconds on the frame clock."""
+
+    #: A shadow touching no border must persist this long before OBJECT mode: an object
+    #: being set down, or a hand's shadow briefly cut off at a finger, must not switch.
+    object_dwell_s: float = 0.5
+    #: In OBJECT mode, no object for this long sends the desk back to GESTURE mode (an
+    #: object lifted and put back elsewhere keeps OBJECT mode; the under-lights also
+    #: need a few frames to settle after the switch).
+    empty_dwell_s: float = 1.0
+    #: A hand's reflection over the virtual button this long starts a capture (a touch,
+    #: not a hand sweeping past).
+    button_dwell_s: float = 0.5
+    #: A capture not reported done within this gives up and returns to OBJECT mode: the
+    #: paper's capture takes ~1 s and the reconstruction ~1 s more.
+    capture_timeout_s: float = 10.0
+    #: Virtual button: a square of this side (m) beside the new object (16 px at the
+    #: paper's 5 mm per pixel, about a palm's width), this far from the object's
+    #: footprint, and at least this far inside the desk's edge.
+    button_size_m: float = 0.08
+    button_gap_m: float = 0.03
+    button_margin_m: float = 0.02
+
+
+MODES = Modes()
