@@ -168,6 +168,10 @@ class Command:
     add_args: Callable[[argparse.ArgumentParser], None] | None = None
 
 
+from pwb import objects_cli as _objects_cli  # noqa: E402 (light: numpy only)
+from pwb.pointing import cli as _pointing_cli  # noqa: E402 (light: numpy only)
+from pwb.reconstruction import cli as _recon_cli  # noqa: E402 (light: no heavy imports)
+
 COMMANDS: list[Command] = [
     Command("doctor", "check this machine can run the twin (LLVM 19, Mitsuba, OpenCV, ...)",
             cmd_doctor, _args_doctor),
@@ -179,6 +183,18 @@ COMMANDS: list[Command] = [
             _args_run),
     Command("listen", "print TUIO add/update/remove events received on a UDP port",
             cmd_listen, _args_listen),
+    Command("reconstruct", "capture shadows through a backend and build the visual hull",
+            _recon_cli.cmd_reconstruct, _recon_cli._args_reconstruct),
+    Command("evaluate", "measure a mesh against a reference (Metro: max, mean, RMS)",
+            _recon_cli.cmd_evaluate, _recon_cli._args_evaluate),
+    Command("calibrate", "calibrate the under-desk view (background, white image, lens, desk)",
+            _objects_cli.cmd_calibrate, _objects_cli._args_calibrate),
+    Command("learn", "show an object to the under-desk camera and add it to the library",
+            _objects_cli.cmd_learn, _objects_cli._args_learn),
+    Command("calibrate-side", "calibrate the side camera from chessboards (writes 'side')",
+            _pointing_cli.cmd_calibrate_side, _pointing_cli._args_calibrate_side),
+    Command("point", "print the 3D pointing rays of a backend's frames",
+            _pointing_cli.cmd_point, _pointing_cli._args_point),
 ]
 
 

@@ -119,12 +119,17 @@ class Pointing:
     #: farther means the two views saw different things (another arm, an object).
     max_tip_mismatch_m: float = 0.05
     #: The light's ray through the shadow origin is searched for the arm from this height
-    #: above the glass down to the glass (m), in this many samples (~0.5 px apart).
+    #: above the glass down to the glass (m), in this many samples (~0.5 px apart;
+    #: crossings are interpolated between them).
     max_arm_height_m: float = 0.9
     line_samples: int = 512
     #: Side view: the fingertip is searched this close (px) to where the light's ray
     #: through the shadow's fingertip last leaves the arm in the side image.
     side_tip_radius_px: int = 6
+    #: A shadow touching the desk's front edge over more than this (m) is two arms side by
+    #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
+    #: ~1.3 by the light at 2 m).
+    max_border_width_m: float = 0.20
     #: 3D origin-to-fingertip distance outside this range (m) is not an arm.
     arm_length_m: tuple[float, float] = (0.10, 1.20)
     #: Kalman filter (constant velocity, per image coordinate): white-acceleration
@@ -163,6 +168,9 @@ class ObjectTracking:
     #: Blobs smaller than this on the desk are noise or fingertips (m^2; the smallest
     #: library footprint is about 5000 mm^2).
     min_area_m2: float = 4e-4
+    #: Holes smaller than this are ignored (m^2): the gap between the doll's two soles
+    #: closes into a hole of ~50 mm^2 in some views; the ring's hole is 5000 mm^2.
+    min_hole_m2: float = 4e-4
     #: Per-blob Otsu split accepted only when its dim class is darker than this fraction of
     #: the bright class (a reflection halo, not the blob's own edge pixels).
     otsu_dim_ratio: float = 0.6
@@ -218,9 +226,11 @@ class ObjectTracking:
     #: stored one by more than this factor means the lights changed; the stored images are
     #: rescaled by the measured gain (and a warning logged).
     light_gain_tol: float = 0.1
-    #: Height of a calibration chessboard's printed face above the glass when it lies on it
-    #: (m): the twin's boards rest at z = 0.001.
-    board_face_height_m: float = 1e-3
+    #: Height above the glass at which the under camera sees a board lying on it (m). The
+    #: camera looks at frosted glass, a diffuser, not through a window: what lies on the
+    #: glass appears where it touches it, so a board a millimetre thick images at z = 0
+    #: (assuming its 1 mm height would shrink the desk by 0.1 %: 0.8 mm at the edge).
+    board_face_height_m: float = 0.0
 
 
 OBJECTS = ObjectTracking()

@@ -1,0 +1,284 @@
+"""Accuracy and speed of 3D reconstruction from shadows (paper section 7, Table 1).
+
+Run: ``python benchmarks/bench_reconstruction.py [--quick] [--out FILE]``. Writes
+``benchmarks/results/reconstruction.json``.
+
+On the reference rig (seven ceiling lights) with realism on, every library object is placed
+three times at a random position (uniform within 0.1 m of the desk centre) and yaw; the
+twin renders one shadow frame per light; the pipeline (``pwb.reconstruction``) turns them
+into a hull with the rig's nominal lights and camera model. Errors are Metro distances
+(symmetric max / mean / RMS from 100,000 samples per direction) in metres and in % of the
+object's diameter (its largest horizontal extent), at the true pose and after the paper's
+alignment (centres of mass and principal axes). The **floor** is the hull of exact shadows
+(central projection of the true mesh from the same lights, no rendering): what a perfect
+imaging pipeline would give. Timings are medians on one core (BLAS threads pinned to 1).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import dataclasses  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from _common import ROOT, parse_args, write_results  # noqa: E402
+
+from pwb.config import RECONSTRUCTION  # noqa: E402
+from pwb.env import configure_llvm  # noqa: E402
+from pwb.types import LightState, Pose  # noqa: E402
+
+REF_RIG = ROOT / "scenes" / "rigs" / "reference.toml"
+POS_RANGE_M = 0.1
+
+
+def _world(TwinWorld, Scenario, rig, objects: dict[str, str], seed: int = 0):
+    return TwinWorld(Scenario.static(rig.path, objects), rig, realism=True, seed=seed)
+
+
+def _state(SceneState, names, name, pose):
+    return SceneState(0.0, {m: (pose if m == name else None) for m in names}, {}, None)
+
+
+def _floor(mesh_world, rig, lift):
+    from pwb.reconstruction.hull import visual_hull
+    from pwb.reconstruction.polygons import ShadowPolygon
+    from pwb.reconstruction.projection import mesh_shadow
+
+    v = np.asarray(mesh_world.vertices) + np.array([0, 0, lift])
+    views = [ShadowPolygon(mesh_shadow(v, mesh_world.faces, L), k)
+             for k, L in enumerate(rig.ceiling.positions)]
+    return visual_hull(views, rig.ceiling.positions)
+
+
+def _errors(rec, truth, diameter, samples, seed):
+    from pwb.reconstruction.evaluation import align_principal, metro
+
+    r = metro(rec, truth, diameter_m=diameter, samples=samples, seed=seed)
+    a, _ = align_principal(rec, truth)
+    ra = metro(a, truth, diameter_m=diameter, samples=samples, seed=seed)
+    return r, ra
+
+
+def _avg(results, attr):
+    return float(np.mean([getattr(r, attr) for r in results]))
+
+
+def main() -> int:
+    args = parse_args("reconstruction", __doc__.splitlines()[0])
+    configure_llvm()
+    from pwb.reconstruction.evaluation import horizontal_diameter, metro, pymeshlab_hausdorff
+    from pwb.reconstruction.reconstruct import reconstruct_from_frames
+    from pwb.rig import load_rig
+    from twin.objects import ObjectLibrary
+    from twin.scenario import Scenario, SceneState
+    from twin.scene import OBJECT_LIFT_M
+    from twin.world import TwinWorld
+
+    quick = args.quick
+    samples = 20_000 if quick else 100_000
+    repeats = 7 if quick else 25
+    lib = ObjectLibrary.load()
+    names = list(lib.names)
+    rig = load_rig(REF_RIG)
+    rng = np.random.default_rng(2002)
+    figures: dict = {}
+    meta: dict = {"samples_per_direction": samples, "runs": 3, "position_range_m": POS_RANGE_M,
+                  "rig": str(REF_RIG.relative_to(ROOT)), "realism": True,
+                  "simplify_tol_m": RECONSTRUCTION.simplify_tol_m,
+                  "headline": "true pose (the twin's exact placement); aligned figures beside",
+                  "objects": {}}
+    t_start = time.perf_counter()
+
+    # --- every library object at 320x240 ------------------------------------------------
+    world = _world(TwinWorld, Scenario, rig, {n: n for n in names})
+    model = world.models["under"]
+    per_obj_runs = {n: 3 for n in names}
+    if quick:
+        per_obj_runs.update({n: 1 for n in names if n not in ("cone", "pyramid")})
+    first_frames = {}
+    for name in names:
+        mesh = lib.mesh(name)
+        diam = horizontal_diameter(mesh)
+        rec_t, rec_a, fl_t, fl_a, info = [], [], [], [], []
+        for run in range(per_obj_runs[name]):
+            x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
+            yaw = rng.uniform(0, 2 * np.pi)
+            pose = Pose.from_xy_yaw(x, y, yaw)
+            st = _state(SceneState, names, name, pose)
+            frames = {k: world.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
+                      for k in range(rig.ceiling.count)}
+            if run == 0:
+                first_frames[name] = frames
+            truth = mesh.copy()
+            truth.apply_transform(pose.matrix)
+            res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+            run_info = {"pose": [float(x), float(y), float(np.degrees(yaw))],
+                        "views_used": list(res.views_used), "ok": res.ok, "reason": res.reason}
+            if res.ok:
+                r, ra = _errors(res.mesh, truth, diam, samples, run)
+                rec_t.append(r)
+                rec_a.append(ra)
+                run_info["faces"] = len(res.mesh.faces)
+                run_info["watertight"] = bool(res.mesh.is_watertight)
+            fl = _floor(truth, rig, OBJECT_LIFT_M)
+            f, fa = _errors(fl.mesh, truth, diam, samples, run)
+            fl_t.append(f)
+            fl_a.append(fa)
+            info.append(run_info)
+        entry = {"diameter_m": diam, "runs": info}
+        for tag, rs in (("", rec_t), ("aligned_", rec_a), ("floor_", fl_t),
+                        ("floor_aligned_", fl_a)):
+            if rs:
+                for a in ("max", "mean", "rms"):
+                    entry[f"{tag}{a}_pct"] = _avg(rs, f"{a}_pct")
+                    entry[f"{tag}{a}_m"] = _avg(rs, f"{a}_m")
+        meta["objects"][name] = entry
+        print(f"{name:14s} mean {entry.get('mean_pct', float('nan')):.3f} % "
+              f"rms {entry.get('rms_pct', float('nan')):.3f} % "
+              f"max {entry.get('max_pct', float('nan')):.2f} % | floor mean "
+              f"{entry['floor_mean_pct']:.3f} %", flush=True)
+    for name in ("cone", "pyramid"):
+        e = meta["objects"][name]
+        figures[f"{name}_mean_pct"] = e["mean_pct"]
+        figures[f"{name}_rms_pct"] = e["rms_pct"]
+        figures[f"{name}_max_pct"] = e["max_pct"]
+        figures[f"{name}_floor_mean_pct"] = e["floor_mean_pct"]
+        meta[f"{name}_aligned"] = {k: e[f"aligned_{k}_pct"] for k in ("mean", "rms", "max")}
+        meta[f"{name}_floor"] = {k: e[f"floor_{k}_pct"] for k in ("mean", "rms", "max")}
+
+    # --- speed: seven frames to a mesh ---------------------------------------------------
+    for name in names:
+        frames = first_frames[name]
+        ts = []
+        for _ in range(repeats if name in ("cone", "pyramid") else max(3, repeats // 5)):
+            res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+            ts.append(res.timings_ms)
+        med = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
+        meta["objects"][name]["hull_ms"] = med
+        if name in ("cone", "pyramid"):
+            figures[f"hull_ms_{name}_median"] = med["total"]
+
+    # --- cross-check against MeshLab ------------------------------------------------------
+    cone = lib.mesh("cone")
+    pose = Pose.from_xy_yaw(0.03, -0.02, 0.4)
+    truth = cone.copy()
+    truth.apply_transform(pose.matrix)
+    frames = {k: world.render_state("under", _state(SceneState, names, "cone", pose),
+                                    LightState(ceiling=(k,)), 900 + k)[0]
+              for k in range(rig.ceiling.count)}
+    res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+    ours = metro(res.mesh, truth, diameter_m=0.3, samples=samples)
+    ml = pymeshlab_hausdorff(res.mesh, truth, samples=samples)
+    figures["metro_pymeshlab_ratio"] = ours.mean_m / ml["mean_m"]
+    meta["metro_vs_pymeshlab"] = {"ours": ours.to_dict(), "pymeshlab": ml}
+    del world
+
+    # --- 640x480 --------------------------------------------------------------------------
+    rig640 = rig.with_resolution(640, 480)
+    w640 = _world(TwinWorld, Scenario, rig640, {"cone": "cone"})
+    rt, ft = [], []
+    for run in range(1 if quick else 3):
+        x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
+        pose = Pose.from_xy_yaw(x, y, rng.uniform(0, 2 * np.pi))
+        st = _state(SceneState, ["cone"], "cone", pose)
+        frames = {k: w640.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
+                  for k in range(rig.ceiling.count)}
+        truth = cone.copy()
+        truth.apply_transform(pose.matrix)
+        res, _ = reconstruct_from_frames(frames, w640.models["under"], rig.ceiling.positions)
+        rt.append(metro(res.mesh, truth, diameter_m=0.3, samples=samples))
+        ft.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=0.3,
+                        samples=samples))
+    figures["cone_mean_pct_640x480"] = _avg(rt, "mean_pct")
+    figures["cone_floor_mean_pct_640x480"] = _avg(ft, "mean_pct")
+    meta["cone_640x480"] = {"rms_pct": _avg(rt, "rms_pct"), "max_pct": _avg(rt, "max_pct")}
+    del w640
+
+    # --- the side silhouette on the cylinder ---------------------------------------------
+    wcyl = _world(TwinWorld, Scenario, rig, {"cylinder": "cylinder"})
+    cyl = lib.mesh("cylinder")
+    d_cyl = horizontal_diameter(cyl)
+    side_r, noside_r, floor_r = [], [], []
+    side_ms = []
+    for run in range(1 if quick else 3):
+        x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
+        pose = Pose.from_xy_yaw(x, y, rng.uniform(0, 2 * np.pi))
+        st = _state(SceneState, ["cylinder"], "cylinder", pose)
+        frames, side = {}, []
+        for k in range(rig.ceiling.count):
+            frames[k] = wcyl.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
+            side.append(wcyl.render_state("side", st, LightState(ceiling=(k,), side=True),
+                                          100 * run + k)[0])
+        truth = cyl.copy()
+        truth.apply_transform(pose.matrix)
+        res0, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions)
+        res1, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions,
+                                          side_frames=side, side_model=wcyl.models["side"])
+        side_ms.append(res1.timings_ms["total"])
+        noside_r.append(metro(res0.mesh, truth, diameter_m=d_cyl, samples=samples))
+        side_r.append(metro(res1.mesh, truth, diameter_m=d_cyl, samples=samples))
+        floor_r.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=d_cyl,
+                             samples=samples))
+    figures["cylinder_side_mean_pct"] = _avg(side_r, "mean_pct")
+    figures["cylinder_side_max_pct"] = _avg(side_r, "max_pct")
+    meta["cylinder"] = {
+        "side_capture": "max over the side frames taken with each ceiling light on in turn, "
+                        "side spotlight on",
+        "side": {a: _avg(side_r, f"{a}_pct") for a in ("mean", "rms", "max")},
+        "no_side": {a: _avg(noside_r, f"{a}_pct") for a in ("mean", "rms", "max")},
+        "floor_no_side": {a: _avg(floor_r, f"{a}_pct") for a in ("mean", "rms", "max")},
+        "hull_ms_with_side": float(np.median(side_ms))}
+    del wcyl
+
+    # --- cost against the number of lights and the polygon tolerance ----------------------
+    scaling = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for count in (7, 12, 24):
+            p = Path(tmp) / f"ring{count}.toml"
+            p.write_text(f'extends = "{REF_RIG}"\n[ceiling_lights]\ncount = {count}\n')
+            rign = load_rig(p)
+            wn = _world(TwinWorld, Scenario, rign, {"cone": "cone"})
+            pose = Pose.from_xy_yaw(0.03, -0.02, 0.4)
+            st = _state(SceneState, ["cone"], "cone", pose)
+            frames = {k: wn.render_state("under", st, LightState(ceiling=(k,)), k)[0]
+                      for k in range(count)}
+            truth = cone.copy()
+            truth.apply_transform(pose.matrix)
+            ts = []
+            for _ in range(max(3, repeats // 3)):
+                res, _ = reconstruct_from_frames(frames, wn.models["under"], rign.ceiling.positions)
+                ts.append(res.timings_ms["total"])
+            r = metro(res.mesh, truth, diameter_m=0.3, samples=samples // 2)
+            scaling[f"lights_{count}"] = {"hull_ms_median": float(np.median(ts)),
+                                          "mean_pct": r.mean_pct, "max_pct": r.max_pct}
+            del wn
+    frames = first_frames["cone"]
+    for tol in (0.5e-3, 1e-3, 1.5e-3, 2e-3, 3e-3):
+        cfg = dataclasses.replace(RECONSTRUCTION, simplify_tol_m=tol)
+        ts, nv = [], 0
+        for _ in range(max(3, repeats // 3)):
+            res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions, cfg=cfg)
+            ts.append(res.timings_ms["total"])
+            nv = sum(v.n_vertices for v in views)
+        scaling[f"tol_{tol * 1e3:.1f}mm"] = {"hull_ms_median": float(np.median(ts)),
+                                             "polygon_vertices": nv}
+    meta["scaling"] = scaling
+    meta["wall_s"] = time.perf_counter() - t_start
+    meta["quick"] = quick
+    order = ["cone_mean_pct", "cone_rms_pct", "cone_max_pct", "pyramid_mean_pct",
+             "pyramid_rms_pct", "pyramid_max_pct", "cone_floor_mean_pct",
+             "pyramid_floor_mean_pct", "cone_mean_pct_640x480", "cone_floor_mean_pct_640x480",
+             "cylinder_side_mean_pct", "cylinder_side_max_pct", "hull_ms_cone_median",
+             "hull_ms_pyramid_median", "metro_pymeshlab_ratio"]
+    write_results(args.out, {k: figures[k] for k in order}, meta)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,219 @@
+"""Shadow capture through the light-controller protocol: each ceiling light in turn.
+
+Stage: reconstruction, first step (paper section 7: about a second to capture). For each
+light: switch it on (``LightController.set_ceiling(k)``, which turns the others off), wait
+for it to settle, grab a frame, check it. Waiting is by reading and discarding frames: the
+switch happens no earlier than the newest exposure seen before it (``t_seen``), and a frame
+counts as settled when its exposure time is later than ``t_seen + settle_s + margin``; the
+first frame after a switch is always discarded (on hardware it may have been in flight).
+
+Every kept frame is checked:
+
+- **dark** (99th percentile below ``FrameChecks.dark_p99``): the light is burnt out or
+  unplugged; reported, and that view is dropped (the hull may still have enough views);
+- **arm in view**: a shadow touches the image's top row (the desk's front edge, where the
+  user stands, paper section 6); the frame is retaken up to ``Reconstruction.arm_retries``
+  times, after which the capture is refused with the reason.
+
+With ``side=True`` the side camera reads a frame after each under-camera frame (keeping
+the two clocks in step) with the side spotlight on; the frame kept per light feeds the side
+silhouette (:mod:`pwb.reconstruction.side`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pwb.backends import Backend
+from pwb.config import FRAME_CHECKS, RECONSTRUCTION, FrameChecks, Reconstruction
+from pwb.errors import BackendError
+from pwb.reconstruction.polygons import normalise_shadow
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FrameReport:
+    """What happened to one light's frame."""
+
+    light: int
+    status: str  # "ok", "dark", "arm_in_view"
+    index: int
+    timestamp: float
+    p99: float
+    attempts: int
+    discarded: int
+
+
+@dataclass
+class ShadowCapture:
+    """Frames of one capture and what the checks found.
+
+    Attributes
+    ----------
+    frames : dict of int to (H, W) float32
+        Shadow frame per ceiling light (dark ones included, flagged).
+    side_frames : dict of int to (H, W) float32
+        Side-camera frame per light (empty unless ``side=True``).
+    reports : list of FrameReport
+    flags : dict of int to tuple of str
+        Per-light problems (``"dark"``); these views must be dropped.
+    ok : bool
+        False when the capture was refused (``reason`` says why and what to do).
+    reason : str
+    duration_s : float
+        Backend time from the first switch to the last frame kept.
+    """
+
+    frames: dict[int, np.ndarray] = field(default_factory=dict)
+    side_frames: dict[int, np.ndarray] = field(default_factory=dict)
+    reports: list[FrameReport] = field(default_factory=list)
+    flags: dict[int, tuple[str, ...]] = field(default_factory=dict)
+    ok: bool = True
+    reason: str = ""
+    duration_s: float = 0.0
+    wall_s: float = 0.0
+
+    @property
+    def dark_lights(self) -> list[int]:
+        return [r.light for r in self.reports if r.status == "dark"]
+
+
+def is_dark(image: np.ndarray, checks: FrameChecks = FRAME_CHECKS) -> tuple[bool, float]:
+    """A frame whose 99th percentile is below ``checks.dark_p99``: (dark?, p99)."""
+    p99 = float(np.percentile(np.asarray(image)[::2, ::2], 99))
+    return p99 < checks.dark_p99, p99
+
+
+def arm_in_view(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> bool:
+    """A shadow touches the image's top row (the desk's front edge): an arm is over the desk.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        A shadow frame (one ceiling light on).
+    """
+    top = normalise_shadow(image, cfg=cfg)[0]
+    return int(np.count_nonzero(top < cfg.shadow_level)) >= cfg.arm_border_px
+
+
+def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: bool = False,
+                    settle_s: float | None = None, max_frames_per_light: int = 30,
+                    cfg: Reconstruction = RECONSTRUCTION, checks: FrameChecks = FRAME_CHECKS
+                    ) -> ShadowCapture:
+    """Switch each ceiling light on in turn and grab one settled, checked frame.
+
+    Parameters
+    ----------
+    backend : Backend
+        Needs ``cameras["under"]`` and a light controller (``cameras["side"]`` for
+        ``side=True``).
+    lights : list of int, optional
+        Which lights (default all of ``backend.lights.count``).
+    settle_s : float, optional
+        Ramp time of a switched light; default the rig's ``ceiling_lights.settle_s``.
+    max_frames_per_light : int
+        Give up on a light whose frames never settle after this many reads.
+
+    Returns
+    -------
+    ShadowCapture
+        ``ok=False`` with the reason when refused (arm in view, source ended).
+
+    Raises
+    ------
+    BackendError
+        The backend has no light controller (a replay cannot switch lights).
+    """
+    ctl = backend.lights
+    if ctl is None:
+        raise BackendError(f"{backend.url or 'this backend'} cannot switch lights; capture "
+                           "needs a live backend (twin:... or hardware)")
+    under = backend.cameras["under"]
+    side_cam = backend.cameras.get("side") if side else None
+    if side and side_cam is None:
+        raise BackendError("side=True needs a side camera; this backend has none")
+    if settle_s is None:
+        rig = backend.rig
+        settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
+    wait = settle_s + cfg.settle_margin_s
+    lights = list(range(ctl.count)) if lights is None else list(lights)
+    out = ShadowCapture()
+    t_wall = time.perf_counter()
+    t_seen = -np.inf
+    t_first = None
+    t_last = 0.0
+
+    def read_pair():
+        nonlocal t_seen
+        f, _info = under.read()  # info is ground truth: never read here
+        t_seen = max(t_seen, f.timestamp)
+        s = None
+        if side_cam is not None:
+            s, _ = side_cam.read()
+            t_seen = max(t_seen, s.timestamp)
+        return f, s
+
+    try:
+        if side_cam is not None:
+            ctl.set_side(True)
+        read_pair()  # pre-roll: learn the backend's clock before the first switch
+        for k in lights:
+            t_switch = t_seen
+            ctl.set_ceiling(k)
+            t_first = t_switch if t_first is None else t_first
+            discarded, attempts = 0, 0
+            frame = side_frame = None
+            while True:
+                f, s = read_pair()
+                settled = discarded > 0 and f.timestamp > t_switch + wait and (
+                    s is None or s.timestamp > t_switch + wait)
+                if not settled:
+                    discarded += 1
+                    if discarded > max_frames_per_light:
+                        out.ok, out.reason = False, (
+                            f"light {k}: frames never settled after {discarded} reads; check "
+                            "the controller and the rig's ceiling_lights.settle_s")
+                        return out
+                    continue
+                attempts += 1
+                if arm_in_view(f.image, cfg=cfg) and not is_dark(f.image, checks)[0]:
+                    if attempts <= cfg.arm_retries:
+                        log.info("light %d: an arm is in view, retaking", k)
+                        continue
+                    out.reports.append(FrameReport(k, "arm_in_view", f.index, f.timestamp,
+                                                   float(np.percentile(f.image, 99)), attempts,
+                                                   discarded))
+                    out.ok, out.reason = False, (
+                        f"light {k}: a shadow touches the desk's front edge in {attempts} "
+                        "frames (an arm over the desk, or an object at the front edge); "
+                        "ask the user to step back, then capture again")
+                    return out
+                frame, side_frame = f, s
+                break
+            dark, p99 = is_dark(frame.image, checks)
+            status = "dark" if dark else "ok"
+            if dark:
+                log.warning("light %d gives a dark frame (p99 %.4f): burnt out?", k, p99)
+                out.flags[k] = ("dark",)
+            out.reports.append(FrameReport(k, status, frame.index, frame.timestamp, p99, attempts,
+                                           discarded))
+            out.frames[k] = frame.image
+            if side_frame is not None:
+                out.side_frames[k] = side_frame.image
+            t_last = frame.timestamp
+    except StopIteration:
+        out.ok, out.reason = False, ("the source ended during the capture; use a longer "
+                                     "scenario or a live backend")
+        return out
+    finally:
+        ctl.set_ceiling(None)
+        if side_cam is not None:
+            ctl.set_side(False)
+        out.wall_s = time.perf_counter() - t_wall
+    out.duration_s = float(t_last - (t_first if np.isfinite(t_first) else 0.0))
+    return out

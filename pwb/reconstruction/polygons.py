@@ -1,0 +1,375 @@
+"""Shadow polygons: normalised shadow images -> sub-pixel contours -> polygons on the desk.
+
+Stage: reconstruction, after capture. A shadow frame is divided by the lit level of its
+light (a background image captured on the empty desk, or a smooth model fitted robustly to
+the frame's lit pixels), so that one level (half the lit level) marks every shadow border
+on the desk. Borders are traced with sub-pixel precision (marching squares, ``contourpy``),
+told apart into outer borders and hole borders by reading the pixels just outside them (as
+the paper does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
+mapped through the under-desk camera model onto the glass plane and simplified with a
+tolerance in metres on the desk.
+
+Conventions (``pwb.types``): images ``[row, col]``, pixels ``(u, v)`` with pixel centres at
+integers; desk points ``(x, y)`` in world metres on the plane ``z = desk_z``.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon
+
+from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.types import CameraModel
+
+log = logging.getLogger(__name__)
+
+
+# --- normalisation -------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=8)
+def _lit_design(H: int, W: int, b: int, degree: int) -> np.ndarray:
+    """Design matrix of the lit-level fit at the block centres, (blocks, terms)."""
+    hb, wb = H // b, W // b
+    vc, uc = np.mgrid[0:hb, 0:wb]
+    uu = ((uc.ravel() + 0.5) * b - 0.5) / (W - 1) * 2 - 1
+    vv = ((vc.ravel() + 0.5) * b - 0.5) / (H - 1) * 2 - 1
+    return _poly_terms(uu, vv, degree)
+
+
+def _poly_terms(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
+    """(N, T) monomials u^i v^j, i + j <= degree, of coordinates scaled to [-1, 1]."""
+    return np.stack([u ** i * v ** j for i in range(degree + 1) for j in range(degree + 1 - i)],
+                    axis=1)
+
+
+def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.ndarray:
+    """Estimate the lit level of a shadow frame robustly, without a background image.
+
+    The unshadowed desk under one point light is smooth (inverse-square fall-off, cosine,
+    vignetting), so a low-order polynomial in ``(u, v)`` fitted to block means, with blocks
+    darker than ``cfg.lit_fit_reject`` times the fit (and their neighbours, which may be
+    partly shadowed) excluded and the fit repeated, follows it while ignoring shadows. The
+    fit is evaluated on the block grid and upsampled bilinearly (it is smooth at that scale).
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Shadow frame, 0..1.
+
+    Returns
+    -------
+    lit : (H, W) float32
+        The modelled lit level at every pixel (> 0).
+    """
+    import cv2
+
+    img = np.asarray(image, np.float32)
+    H, W = img.shape
+    b = int(cfg.lit_fit_block_px)
+    hb, wb = H // b, W // b
+    blocks = cv2.resize(img[: hb * b, : wb * b], (wb, hb), interpolation=cv2.INTER_AREA)
+    flat = blocks.ravel().astype(np.float64)
+    A = _lit_design(H, W, b, cfg.lit_fit_degree)
+    keep = flat > 0.5 * np.percentile(flat, 90)
+    coef = None
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(4):
+        if keep.sum() < A.shape[1] * 2:
+            break
+        # normal equations of a 15-term fit: microseconds, where LAPACK's lstsq can stall
+        # for milliseconds on thread start-up beside the renderer's worker threads
+        Ak = A[keep]
+        coef = np.linalg.solve(Ak.T @ Ak + 1e-9 * np.eye(A.shape[1]), Ak.T @ flat[keep])
+        fit = A @ coef
+        dark = (flat <= cfg.lit_fit_reject * fit).reshape(hb, wb).astype(np.uint8)
+        new_keep = ~cv2.dilate(dark, kernel).astype(bool).ravel()
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    if coef is None:
+        return np.full((H, W), max(float(np.percentile(img, 95)), 1e-6), np.float32)
+    # separable evaluation at every pixel: sum_ij c_ij u^i v^j = V C U^T
+    d = cfg.lit_fit_degree
+    C = np.zeros((d + 1, d + 1))
+    t = 0
+    for i in range(d + 1):
+        for j in range(d + 1 - i):
+            C[j, i] = coef[t]
+            t += 1
+    U = np.linspace(-1, 1, W)[:, None] ** np.arange(d + 1)[None]
+    V = np.linspace(-1, 1, H)[:, None] ** np.arange(d + 1)[None]
+    lit = (V @ C @ U.T).astype(np.float32)
+    return np.maximum(lit, 1e-6)
+
+
+def normalise_shadow(image: np.ndarray, background: np.ndarray | None = None, *,
+                     cfg: Reconstruction = RECONSTRUCTION) -> np.ndarray:
+    """Shadow frame divided by the lit level: 1 on the lit desk, 0 in full shadow.
+
+    Parameters
+    ----------
+    image : (H, W) float
+    background : (H, W) float, optional
+        The empty desk under the same light (calibration). Without it the lit level comes
+        from :func:`lit_level`.
+
+    Returns
+    -------
+    ratio : (H, W) float32, clipped to [0, 1.5]
+    """
+    img = np.asarray(image, np.float32)
+    lit = lit_level(img, cfg=cfg) if background is None else np.asarray(background, np.float32)
+    return np.clip(img / np.maximum(lit, cfg.min_lit_level), 0.0, 1.5)
+
+
+# --- contours ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ShadowContours:
+    """Closed sub-pixel borders of the shadow in one normalised frame.
+
+    Attributes
+    ----------
+    outer_img : list of (N, 2) float64
+        Outer borders in pixels ``(u, v)``, each closed (last point not repeated).
+    holes_img : list of (N, 2) float64
+        Hole borders in pixels.
+    touches_border : bool
+        Some shadow reaches the image border: cut by the desk's edge.
+    top_row_px : int
+        Pixels of the image's top row (the desk's front edge) in shadow.
+    """
+
+    outer_img: list[np.ndarray]
+    holes_img: list[np.ndarray]
+    touches_border: bool
+    top_row_px: int
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Sample ``img`` at ``(u, v)`` points (clamped to the image)."""
+    H, W = img.shape
+    u = np.clip(pts[:, 0], 0, W - 1.001)
+    v = np.clip(pts[:, 1], 0, H - 1.001)
+    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = u - u0, v - v0
+    return ((1 - fu) * (1 - fv) * img[v0, u0] + fu * (1 - fv) * img[v0, u0 + 1]
+            + (1 - fu) * fv * img[v0 + 1, u0] + fu * fv * img[v0 + 1, u0 + 1])
+
+
+def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.5,
+                   probe_px: float = 1.5) -> bool:
+    """Read the pixels just outside a closed border: True if they are lit (outer border).
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        Normalised shadow image.
+    ring_img : (N, 2) float
+        Closed border in pixels, either orientation.
+    """
+    ring = np.asarray(ring_img, float)
+    # make it counter-clockwise in (u, v) maths orientation: exterior on the right
+    if _signed_area(ring) < 0:
+        ring = ring[::-1]
+    tangent = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
+    n = np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)  # right of travel = outside
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    vals = _bilinear(ratio, ring + probe_px * n)
+    return bool(np.median(vals) > level)
+
+
+def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
+                    min_area_px: float = 2.0) -> ShadowContours:
+    """Trace the shadow borders of a normalised frame at ``cfg.shadow_level``.
+
+    The image is padded by one lit pixel so that a shadow reaching the border still gives
+    a closed contour (and is flagged ``touches_border``).
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        :func:`normalise_shadow` output.
+    min_area_px : float
+        Rings enclosing less than this (pixels^2) are noise and dropped.
+    """
+    import contourpy
+
+    ratio = np.asarray(ratio, np.float64)
+    H, W = ratio.shape
+    dark = ratio < cfg.shadow_level
+    rows = np.flatnonzero(dark.any(axis=1))
+    cols = np.flatnonzero(dark.any(axis=0))
+    outer, holes = [], []
+    touches = False
+    if len(rows) == 0:
+        return ShadowContours(outer, holes, False, 0)
+    # trace only the box around the shadow (2 px margin), padded with lit pixels so that a
+    # shadow reaching the image border still closes (and is flagged)
+    r0, r1 = max(rows[0] - 2, 0), min(rows[-1] + 3, H)
+    c0, c1 = max(cols[0] - 2, 0), min(cols[-1] + 3, W)
+    crop = ratio[r0:r1, c0:c1]
+    if cfg.contour_smooth_px > 0:
+        import cv2
+
+        crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
+                                borderType=cv2.BORDER_REPLICATE)
+    padded = np.pad(crop, 1, constant_values=1.0)
+    gen = contourpy.contour_generator(z=padded, line_type=contourpy.LineType.Separate)
+    lines = gen.lines(cfg.shadow_level)
+    m = cfg.border_margin_px
+    shift = np.array([c0 - 1.0, r0 - 1.0])
+    for line in lines:
+        ring_pad = np.asarray(line, float)
+        if len(ring_pad) > 1 and np.allclose(ring_pad[0], ring_pad[-1]):
+            ring_pad = ring_pad[:-1]
+        if len(ring_pad) < 3 or abs(_signed_area(ring_pad)) < min_area_px:
+            continue
+        ring = ring_pad + shift  # (u, v) of the frame
+        is_outer = outside_is_lit(padded, ring_pad, level=cfg.shadow_level,
+                                  probe_px=cfg.outside_probe_px)
+        if is_outer:
+            outer.append(ring)
+            if (ring[:, 0].min() < m or ring[:, 1].min() < m or ring[:, 0].max() > W - 1 - m
+                    or ring[:, 1].max() > H - 1 - m):
+                touches = True
+        else:
+            holes.append(ring)
+    top = int(np.count_nonzero(ratio[0] < cfg.shadow_level))
+    return ShadowContours(outer, holes, touches, top)
+
+
+# --- polygons on the desk ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ShadowPolygon:
+    """The shadow of one light on the desk, as (possibly several) polygons with holes.
+
+    Attributes
+    ----------
+    region_desk : shapely MultiPolygon
+        In world metres on the glass plane (x, y).
+    light : int
+        Ceiling light index.
+    flags : tuple of str
+        Problems found (``"cut_by_desk_edge"``, ``"empty"``, ``"degenerate"``, ``"dark"``,
+        ``"arm_in_view"``); a view with flags is not used for the hull.
+    """
+
+    region_desk: MultiPolygon
+    light: int
+    flags: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def usable(self) -> bool:
+        return not self.flags
+
+    @property
+    def n_vertices(self) -> int:
+        return sum(len(p.exterior.coords) - 1 + sum(len(h.coords) - 1 for h in p.interiors)
+                   for p in self.region_desk.geoms)
+
+
+def _img_to_desk(ring_img: np.ndarray, model: CameraModel, desk_z: float) -> np.ndarray:
+    return model.unproject_to_plane(ring_img, desk_z)[:, :2]
+
+
+def rings_to_region(outer: list[np.ndarray], holes: list[np.ndarray]) -> MultiPolygon:
+    """Assemble outer and hole rings (desk metres) into polygons with holes.
+
+    Each hole goes to the smallest outer ring containing it; an outer ring inside a hole
+    (an island of shadow in a lit hole) becomes its own polygon.
+    """
+    outers = [Polygon(r) for r in outer]
+    outers = [p if p.is_valid else p.buffer(0) for p in outers]
+    hole_polys = [Polygon(h) for h in holes]
+    hole_polys = [h if h.is_valid else h.buffer(0) for h in hole_polys]
+    parts = []
+    order = sorted(range(len(outers)), key=lambda i: outers[i].area)
+    assigned = [False] * len(hole_polys)
+    for i in order:
+        p = outers[i]
+        mine = []
+        for j, h in enumerate(hole_polys):
+            if not assigned[j] and h.area < p.area and p.contains(h.representative_point()):
+                mine.append(h)
+                assigned[j] = True
+        parts.append(p.difference(shapely.union_all(mine)) if mine else p)
+    region = shapely.union_all(parts) if parts else Polygon()
+    return as_multipolygon(region)
+
+
+def as_multipolygon(geom) -> MultiPolygon:
+    """Any shapely areal geometry -> MultiPolygon (empty parts and lines dropped)."""
+    if geom.is_empty:
+        return MultiPolygon()
+    if isinstance(geom, Polygon):
+        return MultiPolygon([geom])
+    if isinstance(geom, MultiPolygon):
+        return geom
+    polys = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
+    return MultiPolygon(polys)
+
+
+def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
+    """Douglas-Peucker simplification on the desk (m), dropping specks and tiny holes."""
+    out = []
+    for p in region.geoms:
+        if p.area < min_area_m2:
+            continue
+        holes = [h for h in p.interiors if Polygon(h).area >= min_area_m2]
+        q = Polygon(p.exterior, holes)
+        if tol_m > 0:
+            q = q.simplify(tol_m, preserve_topology=True)
+        out.extend(as_multipolygon(q).geoms)
+    return MultiPolygon(out)
+
+
+def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
+                   tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
+                   ) -> ShadowPolygon:
+    """One normalised shadow frame -> its :class:`ShadowPolygon` on the desk.
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        Normalised shadow image (:func:`normalise_shadow`).
+    model : CameraModel
+        The under-desk camera (calibrated, or the rig's nominal with its distortion: the
+        seam where ``pwb.calibration`` plugs in).
+    light : int
+    tol_m : float, optional
+        Simplification tolerance on the desk; default ``cfg.simplify_tol_m``.
+    """
+    tol = cfg.simplify_tol_m if tol_m is None else tol_m
+    c = shadow_contours(ratio, cfg=cfg)
+    flags = []
+    if c.touches_border:
+        flags.append("cut_by_desk_edge")
+    outer = [_img_to_desk(r, model, desk_z) for r in c.outer_img]
+    holes = [_img_to_desk(r, model, desk_z) for r in c.holes_img]
+    region = simplify_region(rings_to_region(outer, holes), tol, cfg.min_region_area_m2)
+    if region.is_empty:
+        flags.append("empty")
+    elif region.area < 4 * cfg.min_region_area_m2:
+        flags.append("degenerate")
+    return ShadowPolygon(region, light, tuple(flags))
+
+
+def region_rings(region: MultiPolygon) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """MultiPolygon -> [(exterior (N, 2) CCW, [hole (M, 2) CW, ...]), ...], unclosed rings."""
+    out = []
+    for p in shapely.orient_polygons(as_multipolygon(region), exterior_cw=False).geoms:
+        ext = np.asarray(p.exterior.coords)[:-1]
+        out.append((ext, [np.asarray(h.coords)[:-1] for h in p.interiors]))
+    return out

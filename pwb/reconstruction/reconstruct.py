@@ -1,0 +1,95 @@
+"""Frames to mesh: the reconstruction stages wired together (no devices, no I/O).
+
+Stage: reconstruction. ``reconstruct_from_frames`` takes one shadow frame per ceiling light
+(and optionally side frames), normalises each, extracts its shadow polygon on the desk,
+and intersects the view cones into a hull. The camera models are the seam where
+calibration plugs in: today the rig's nominal models (the under camera's lens distortion is
+the rig's known ``realism_distortion`` when the twin's realism is on); later the file that
+``pwb.calibration`` writes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.reconstruction.hull import HullResult, visual_hull
+from pwb.reconstruction.polygons import ShadowPolygon, normalise_shadow, shadow_polygon
+from pwb.types import CameraModel
+
+
+def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
+                 backgrounds: dict[int, np.ndarray] | None = None, desk_z: float = 0.0,
+                 tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
+                 ) -> list[ShadowPolygon]:
+    """One :class:`ShadowPolygon` per light from its shadow frame.
+
+    Parameters
+    ----------
+    frames : dict of int to (H, W) float
+        Shadow frame of each ceiling light (index -> image).
+    model : CameraModel
+        Under-desk camera.
+    backgrounds : dict of int to (H, W) float, optional
+        Empty-desk frames per light (calibration); else the lit level is estimated.
+    """
+    out = []
+    for k, img in sorted(frames.items()):
+        bg = None if backgrounds is None else backgrounds.get(k)
+        out.append(shadow_polygon(normalise_shadow(img, bg, cfg=cfg), model, k, desk_z=desk_z,
+                                  tol_m=tol_m, cfg=cfg))
+    return out
+
+
+def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
+                            lights_world: np.ndarray, *,
+                            backgrounds: dict[int, np.ndarray] | None = None,
+                            side_frames: list[np.ndarray] | None = None,
+                            side_model: CameraModel | None = None, desk_z: float = 0.0,
+                            tol_m: float | None = None, flags: dict[int, tuple] | None = None,
+                            cfg: Reconstruction = RECONSTRUCTION
+                            ) -> tuple[HullResult, list[ShadowPolygon]]:
+    """Shadow frames (and optional side frames) -> visual hull.
+
+    Parameters
+    ----------
+    frames : dict of int to (H, W) float
+    model : CameraModel
+    lights_world : (L, 3) float
+        Calibrated light positions.
+    side_frames : list of (H, W) float, optional
+        Side-camera frames (see :mod:`pwb.reconstruction.side`); needs ``side_model``.
+    flags : dict of int to tuple of str, optional
+        Capture-time problems per light (dark frame, arm in view): those views are dropped.
+
+    Returns
+    -------
+    result : HullResult
+        ``timings_ms`` gains ``polygons`` and ``total``.
+    views : list of ShadowPolygon
+    """
+    from dataclasses import replace
+
+    t0 = time.perf_counter()
+    views = shadow_views(frames, model, backgrounds=backgrounds, desk_z=desk_z, tol_m=tol_m,
+                         cfg=cfg)
+    if flags:
+        views = [replace(v, flags=tuple(v.flags) + tuple(flags.get(v.light, ()))) for v in views]
+    t1 = time.perf_counter()
+    extra = []
+    if side_frames:
+        from pwb.reconstruction.side import side_cone
+
+        if side_model is None:
+            raise ValueError("side_frames need side_model (the side camera's CameraModel)")
+        cone = side_cone(side_frames, side_model, cfg=cfg)
+        if cone is not None:
+            extra.append(cone)
+    t2 = time.perf_counter()
+    res = visual_hull(views, lights_world, desk_z=desk_z, extra_cones=extra, cfg=cfg)
+    t3 = time.perf_counter()
+    tm = dict(res.timings_ms)
+    tm.update(polygons=(t1 - t0) * 1e3, side=(t2 - t1) * 1e3, total=(t3 - t0) * 1e3)
+    return replace(res, timings_ms=tm), views

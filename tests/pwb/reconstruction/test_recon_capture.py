@@ -1,0 +1,145 @@
+"""Capture through the light-controller protocol: settling, dark frames, an arm in view."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.backends import Backend
+from pwb.reconstruction.capture import capture_shadows
+from pwb.types import Frame, LightState
+
+SETTLE = 0.03
+PERIOD = 1 / 30
+
+
+class FakeLights:
+    """Ramping lights on a shared clock; light ``dead`` never lights."""
+
+    def __init__(self, clock, count=7, dead=None):
+        self.count, self.clock, self.dead = count, clock, dead
+        self.on, self.t_switch, self.side = None, -1.0, False
+
+    def set_ceiling(self, k):
+        self.on, self.t_switch = k, self.clock[0]
+
+    def set_under(self, on):
+        pass
+
+    def set_side(self, on):
+        self.side = on
+
+    def state(self):
+        return LightState(() if self.on is None else (self.on,))
+
+    def level(self, t):
+        if self.on is None or self.on == self.dead or t < self.t_switch:
+            return 0.0
+        return min(1.0, (t - self.t_switch) / SETTLE)
+
+    def close(self):
+        pass
+
+
+class FakeCamera:
+    """A lit desk with a dark disc; an arm shadow along the top row while ``arm(t)``."""
+
+    name, width, height = "under", 160, 120
+
+    def __init__(self, clock, lights, arm=lambda t: False):
+        self.clock, self.lights, self.arm, self.i = clock, lights, arm, 0
+        v, u = np.mgrid[0:120, 0:160]
+        self.disc = (u - 80) ** 2 + (v - 60) ** 2 < 15 ** 2
+
+    def read(self):
+        t = self.i * PERIOD
+        self.clock[0] = max(self.clock[0], t)
+        img = np.full((120, 160), 0.5 * self.lights.level(t), np.float32)
+        img[self.disc] = 0.0
+        if self.arm(t):
+            img[0:30, 70:80] = 0.0
+        f = Frame(img, self.i, t, "under")
+        self.i += 1
+        return f, {"level": self.lights.level(t)}
+
+    def close(self):
+        pass
+
+
+def _backend(dead=None, arm=lambda t: False):
+    clock = [0.0]
+    lights = FakeLights(clock, dead=dead)
+    cam = FakeCamera(clock, lights, arm)
+    return Backend({"under": cam}, lights), cam
+
+
+def test_every_frame_is_settled():
+    backend, cam = _backend()
+    seen = []
+    read = cam.read
+
+    def spy():
+        f, info = read()
+        seen.append((f.index, info["level"]))
+        return f, info
+
+    cam.read = spy
+    cap = capture_shadows(backend, settle_s=SETTLE)
+    assert cap.ok and sorted(cap.frames) == list(range(7))
+    kept = {r.index for r in cap.reports}
+    assert all(level == 1.0 for i, level in seen if i in kept)
+    assert all(r.status == "ok" and r.discarded >= 1 for r in cap.reports)
+    assert backend.lights.on is None  # all off afterwards
+    assert cap.duration_s < 1.0  # the paper's "about one second"
+
+
+def test_dark_frame_is_reported():
+    backend, _ = _backend(dead=4)
+    cap = capture_shadows(backend, settle_s=SETTLE)
+    assert cap.ok and cap.dark_lights == [4] and cap.flags == {4: ("dark",)}
+
+
+def test_arm_in_view_is_retried():
+    backend, _ = _backend(arm=lambda t: t < 0.2)  # the arm leaves after 0.2 s
+    cap = capture_shadows(backend, settle_s=SETTLE)
+    assert cap.ok and any(r.attempts > 1 for r in cap.reports)
+
+
+def test_arm_that_stays_refuses_the_capture():
+    backend, _ = _backend(arm=lambda t: True)
+    cap = capture_shadows(backend, settle_s=SETTLE)
+    assert not cap.ok and "front edge" in cap.reason
+    assert backend.lights.on is None
+
+
+def test_replay_cannot_capture():
+    from pwb.errors import BackendError
+
+    with pytest.raises(BackendError, match="cannot switch lights"):
+        capture_shadows(Backend({"under": None}, None), settle_s=SETTLE)
+
+
+@pytest.mark.render
+def test_capture_on_the_twin_settles_every_light():
+    from pwb.backends import open_backend
+
+    with open_backend("twin:scenes/scenarios/reconstruct_cone.toml", realism=True,
+                      seed=0) as backend:
+        infos = []
+        cam = backend.cameras["under"]
+        read = cam.read
+
+        def spy():
+            f, info = read()
+            infos.append((f.index, info["lights"]["levels"]))
+            return f, info
+
+        cam.read = spy
+        cap = capture_shadows(backend, side=True)
+    assert cap.ok and len(cap.frames) == 7 and len(cap.side_frames) == 7
+    kept = {r.light: r.index for r in cap.reports}
+    for k, idx in kept.items():
+        levels = dict(infos)[idx]
+        assert levels.get(f"ceil{k:02d}") == 1.0
+        assert all(v == 0 for key, v in levels.items() if key.startswith("ceil")
+                   and key != f"ceil{k:02d}")

@@ -1,0 +1,40 @@
+"""``pwb reconstruct`` and ``pwb evaluate`` end to end."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trimesh
+
+from pwb.cli import main
+
+
+def test_evaluate_prints_metro(tmp_path, capsys):
+    a = trimesh.creation.box((0.2, 0.1, 0.05))
+    b = a.copy()
+    b.apply_translation([0.001, 0, 0])
+    a.export(tmp_path / "a.ply")
+    b.export(tmp_path / "b.stl")
+    assert main(["evaluate", str(tmp_path / "b.stl"), str(tmp_path / "a.ply"),
+                 "--samples", "5000"]) == 0
+    out = capsys.readouterr().out
+    assert "max  0.00100 m" in out
+
+
+def test_evaluate_missing_file(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "x.ply"), str(tmp_path / "y.ply")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.render
+def test_reconstruct_on_the_twin(tmp_path, capsys):
+    out = tmp_path / "rec"
+    assert main(["reconstruct", "--out", str(out)]) == 0
+    rep = json.loads((out / "hull.json").read_text())
+    assert rep["lights_used"] == list(range(7)) and rep["watertight"]
+    assert rep["resolution"] == [320, 240]
+    for ext in ("ply", "obj", "stl", "glb"):
+        assert (out / f"hull.{ext}").stat().st_size > 0
+    mesh = trimesh.load(out / "hull.ply", force="mesh")
+    assert mesh.is_watertight

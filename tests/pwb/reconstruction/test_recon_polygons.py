@@ -1,0 +1,110 @@
+"""Shadow polygons: normalisation, sub-pixel contours, outer vs hole borders, desk mapping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.reconstruction.polygons import (
+    lit_level,
+    normalise_shadow,
+    outside_is_lit,
+    shadow_contours,
+    shadow_polygon,
+)
+from pwb.rig import load_rig
+
+
+def _lit(H=240, W=320):
+    v, u = np.mgrid[0:H, 0:W].astype(np.float32)
+    r2 = ((u - W / 2) ** 2 + (v - H / 2) ** 2) / (W * W / 4 + H * H / 4)
+    return (0.7 * (1 - 0.4 * r2)).astype(np.float32)
+
+
+def _square_with_hole(H=240, W=320, outer=(100, 60, 200, 160), hole=(130, 90, 170, 130),
+                      ss=8):
+    """Box-filtered ratio image: a dark square with a lit square hole (pixel-exact areas)."""
+    v, u = np.mgrid[0:H * ss, 0:W * ss].astype(np.float64)
+    u = (u + 0.5) / ss - 0.5
+    v = (v + 0.5) / ss - 0.5
+
+    def inside(b):
+        return (u >= b[0]) & (u < b[2]) & (v >= b[1]) & (v < b[3])
+
+    dark = inside(outer) & ~inside(hole)
+    return 1.0 - dark.reshape(H, ss, W, ss).mean(axis=(1, 3))
+
+
+def test_lit_level_ignores_shadows():
+    lit = _lit()
+    img = lit * _square_with_hole()
+    est = lit_level(img)
+    assert np.max(np.abs(est / lit - 1)) < 0.01
+
+
+def test_normalise_with_background_is_a_division():
+    lit = _lit()
+    img = lit * 0.25
+    assert np.allclose(normalise_shadow(img, lit), 0.25, atol=1e-6)
+
+
+def test_contours_outer_and_hole_sub_pixel():
+    c = shadow_contours(_square_with_hole(outer=(100.3, 60.6, 200.2, 160.1)))
+    assert len(c.outer_img) == 1 and len(c.holes_img) == 1
+    assert not c.touches_border and c.top_row_px == 0
+    ring = c.outer_img[0]
+    # the half-level crossing of a box-filtered step sits on the true edge
+    assert abs(ring[:, 0].min() - 100.3) < 0.1 and abs(ring[:, 0].max() - 200.2) < 0.1
+    assert abs(ring[:, 1].min() - 60.6) < 0.1 and abs(ring[:, 1].max() - 160.1) < 0.1
+
+
+def test_outside_probe_tells_borders_apart():
+    ratio = _square_with_hole()
+    c = shadow_contours(ratio)
+    assert outside_is_lit(ratio, c.outer_img[0])
+    assert not outside_is_lit(ratio, c.holes_img[0])
+    # orientation does not matter
+    assert outside_is_lit(ratio, c.outer_img[0][::-1])
+
+
+def test_polygon_on_desk_has_the_hole(rig):
+    model = rig.under_camera.model()
+    sp = shadow_polygon(_square_with_hole(), model, 0, tol_m=1e-3)
+    assert sp.usable
+    (poly,) = sp.region_desk.geoms
+    assert len(poly.interiors) == 1
+    px = 1.6 / 320  # metres per pixel on the desk
+    assert poly.area == pytest.approx((100 * 100 - 40 * 40) * px * px, rel=0.02)
+    from pwb.reconstruction.polygons import _signed_area, region_rings
+
+    ((ext, holes),) = region_rings(sp.region_desk)
+    assert _signed_area(ext) > 0 and _signed_area(holes[0]) < 0  # outer CCW, hole CW
+
+
+def test_border_cut_and_empty_flags(rig):
+    model = rig.under_camera.model()
+    cut = shadow_polygon(_square_with_hole(outer=(-5, 60, 80, 160), hole=(0, 0, 0, 0)), model, 1)
+    assert "cut_by_desk_edge" in cut.flags and not cut.usable
+    empty = shadow_polygon(np.ones((240, 320)), model, 2)
+    assert "empty" in empty.flags
+    speck = shadow_polygon(_square_with_hole(outer=(100, 100, 102, 102), hole=(0, 0, 0, 0)),
+                           model, 3)
+    assert not speck.usable
+
+
+def test_distortion_is_undone(rig):
+    """A rig with lens distortion maps the same desk square to the same polygon."""
+    from dataclasses import replace
+
+    dist = np.array([-0.05, 0.01, 0, 0, 0])
+    m0 = rig.under_camera.model()
+    m1 = replace(m0, dist=dist)
+    # where the distorted camera images the corners of a desk square
+    sq = np.array([[-0.2, -0.1, 0], [0.2, -0.1, 0], [0.2, 0.2, 0], [-0.2, 0.2, 0]])
+    uv = m1.project(sq)
+    back = m1.unproject_to_plane(uv, 0.0)
+    assert np.allclose(back, sq, atol=1e-6)
+
+
+def test_reference_rig_loads():
+    assert load_rig("scenes/rigs/reference.toml").ceiling.count == 7
