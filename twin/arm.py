@@ -49,9 +49,11 @@ THUMB_BASE = np.array([-0.012, 0.025, -0.006])
 # thumb swing toward -x, palmar tilt, then flexion of its three joints (rad)
 THUMB_FLAT = (0.75, -0.15, (0.05, 0.10, 0.10))
 THUMB_CURLED = (0.30, -0.85, (0.25, 0.75, 0.55))
-# Torso stub: from the shoulder back toward the user and down, out of every camera's view.
-TORSO_DIR = np.array([0.0, -0.8, -0.6])
-TORSO_LEN, TORSO_RADIUS = 0.25, 0.07
+# Torso stub: from the shoulder back toward the user and down, out of every camera's view
+# (long enough to leave the side camera's image through its left border: the arm, joined to
+# the body, always touches that border, as the paper's side-view analysis assumes).
+TORSO_DIR = np.array([0.0, -1.0, -0.2])
+TORSO_LEN, TORSO_RADIUS = 1.0, 0.07
 # Tessellation: (segments around, rings per hemispherical cap).
 ARM_RES, FINGER_RES = (24, 6), (12, 3)
 

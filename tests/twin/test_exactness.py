@@ -84,7 +84,7 @@ def test_camera_model_projects_where_mitsuba_renders(rig, camera):
     if camera == "under":
         pts = np.array([[0.1, -0.2, -0.3], [-0.2, 0.15, -0.5], [0.5, 0.3, -0.2]])
     else:
-        pts = np.array([[0.1, -0.2, 0.3], [-0.3, 0.25, 0.15], [0.2, 0.35, 0.5]])
+        pts = np.array([[0.1, -0.2, 0.3], [-0.3, 0.25, 0.15], [0.2, 0.1, 0.5]])
     d = {"type": "scene", "integrator": {"type": "direct"},
          "sensor": _sensor_dict(mi, spec, 64)}
     for i, p in enumerate(pts):

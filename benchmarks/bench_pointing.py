@@ -1,0 +1,165 @@
+"""Accuracy and speed of deictic pointing on the twin (issue 4).
+
+Run: ``python benchmarks/bench_pointing.py [--quick] [--out FILE]``. Writes
+``benchmarks/results/pointing.json``.
+
+1. The side camera is calibrated first, as ``pwb calibrate-side`` does it, by playing
+   ``scenes/scenarios/calibrate_side.toml`` (chessboards) through the twin backend; the
+   under-desk camera uses the backend's nominal model. Realism is on throughout.
+2. Random arm poses over the reachable desk (``twin.arm.random_arm_pose``): straight and
+   bent arms, pointing hand, flat hand, fist. Each pose is rendered once per camera (shadow
+   frame under the gesture light, side frame under it and the side spotlight) before any
+   timing; the empty-desk backgrounds are rendered the same way without the arm.
+3. Each pair is triangulated by :class:`pwb.pointing.PointingTracker` (unfiltered: the
+   poses are independent) and compared with the truth: fingertip distance, the angle to
+   the shoulder->fingertip line, and the cursor against that line's intersection with the
+   glass. Refused pairs (a reason instead of a ray) are counted, not scored.
+4. Speed: the filtered tracker on one core, both frames of a pair to a filtered ray;
+   median over all pairs and repeats.
+
+Headline figures are the straight arms with a pointing hand; the other sets carry a prefix.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from _common import ROOT, parse_args, write_results  # noqa: E402
+
+SETS = {  # name: (bent, hand, full count, quick count)
+    "": (False, "point", 320, 60),
+    "bent_": (True, "point", 100, 20),
+    "flat_": (False, "flat", 60, 15),
+    "fist_": (False, "fist", 60, 15),
+}
+
+
+def calibrate(rig_path: str):
+    from pwb.backends import open_backend
+    from pwb.calibration.side import calibrate_side, chessboard_corners
+    from pwb.pointing.cli import collect_views
+
+    url = f"twin:{ROOT / 'scenes' / 'scenarios' / 'calibrate_side.toml'}"
+    with open_backend(url) as b:
+        intr, pairs = collect_views(b, (6, 4))
+        res = calibrate_side(intr, pairs, chessboard_corners((7, 5), 0.06), (6, 4),
+                             b.nominal_models["under"], b.nominal_models["side"])
+        return res, b.nominal_models["under"]
+
+
+def angle_deg(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b),
+                                              -1, 1))))
+
+
+def main() -> None:
+    args = parse_args("pointing", __doc__.splitlines()[0])
+    import cv2
+
+    cv2.setNumThreads(1)
+    from pwb.env import configure_llvm
+
+    configure_llvm()
+    from pwb.pointing.tracker import PointingTracker
+    from pwb.rig import load_rig
+    from pwb.types import Frame, LightState
+    from twin.arm import random_arm_pose
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    rig = load_rig(ROOT / "scenes" / "rigs" / "reference.toml")
+    t0 = time.perf_counter()
+    cal, under_model = calibrate(rig.path)
+    if not cal.ok:
+        raise SystemExit(f"side calibration failed: {cal.reason}")
+    cal_s = time.perf_counter() - t0
+    world = TwinWorld(Scenario.static(rig.path, arms=["a"]), rig, realism=True, seed=11)
+    truth_side = world.models["side"]
+    R_err = cal.model.T_world_cam[:3, :3].T @ truth_side.T_world_cam[:3, :3]
+    cal_meta = {"side_cal_centre_err_mm": float(np.linalg.norm(
+        cal.model.center_world - truth_side.center_world) * 1e3),
+        "side_cal_rot_err_deg": float(np.degrees(np.arccos(np.clip((np.trace(R_err) - 1) / 2,
+                                                                    -1, 1)))),
+        "side_cal_intrinsic_rms_px": cal.intrinsic_rms_px,
+        "side_cal_extrinsic_rms_px": cal.extrinsic_rms_px, "side_cal_views": cal.views,
+        "side_cal_s": cal_s}
+    k = rig.ceiling.gesture_light
+    light = rig.ceiling.positions[k]
+    lu, ls = LightState(ceiling=(k,)), LightState(ceiling=(k,), side=True)
+    empty = SceneState(0.0, {}, {}, None)
+    bg_u, _ = world.render_state("under", empty, lu, 0)
+    bg_s, _ = world.render_state("side", empty, ls, 0)
+    rng = np.random.default_rng(2024)
+    figures: dict = {}
+    meta: dict = {"quick": args.quick, "rig": "reference", "realism": True,
+                  "gesture_light": k, "light_world": light.tolist(), **cal_meta}
+    all_pairs = []
+    period = 1.0 / rig.render.fps
+    index = 1
+    for prefix, (bent, hand, n_full, n_quick) in SETS.items():
+        n = n_quick if args.quick else n_full
+        pairs = []
+        for _ in range(n):
+            pose = random_arm_pose(rng, bent=bent, hand=hand)
+            st = SceneState(0.0, {}, {"a": pose}, None)
+            iu, tr = world.render_state("under", st, lu, index)
+            is_, _ = world.render_state("side", st, ls, index)
+            kp = {k_: np.asarray(v) for k_, v in tr["arms"][0]["keypoints"].items()}
+            pairs.append((iu, is_, kp))
+            index += 1
+        all_pairs += pairs
+        tracker = PointingTracker(under_model, cal.model, light, bg_u, bg_s, filtered=False)
+        tip_e, dir_e, cur_e, reasons = [], [], [], {}
+        sources = {}
+        for j, (iu, is_, kp) in enumerate(pairs):
+            t = j * period
+            tracker.update(Frame(iu, j, t, "under"))
+            (ray,) = tracker.update(Frame(is_, j, t + period / 2, "side"))[:1]
+            if not ray.ok:
+                reasons[ray.reason] = reasons.get(ray.reason, 0) + 1
+                continue
+            sources[ray.arm_source] = sources.get(ray.arm_source, 0) + 1
+            true_d = kp["fingertip"] - kp["shoulder"]
+            tip_e.append(np.linalg.norm(ray.fingertip_world - kp["fingertip"]) * 100)
+            dir_e.append(angle_deg(ray.direction_world, true_d))
+            if true_d[2] < 0 and ray.cursor_desk is not None:
+                true_c = kp["fingertip"] + true_d * (rig.desk.z - kp["fingertip"][2]) / true_d[2]
+                cur_e.append(np.linalg.norm(ray.cursor_desk[:2] - true_c[:2]) * 100)
+        tip_e, dir_e, cur_e = map(np.asarray, (tip_e, dir_e, cur_e))
+        figures[f"{prefix}fingertip_err_cm_median"] = float(np.median(tip_e))
+        figures[f"{prefix}fingertip_err_cm_p95"] = float(np.percentile(tip_e, 95))
+        figures[f"{prefix}direction_err_deg_median"] = float(np.median(dir_e))
+        figures[f"{prefix}direction_err_deg_p95"] = float(np.percentile(dir_e, 95))
+        figures[f"{prefix}cursor_err_cm_median"] = float(np.median(cur_e))
+        figures[f"{prefix}cursor_err_cm_p95"] = float(np.percentile(cur_e, 95))
+        figures[f"{prefix}valid_fraction"] = float(len(tip_e) / n)
+        meta[f"{prefix or 'straight_'}poses"] = n
+        meta[f"{prefix or 'straight_'}refused"] = reasons
+        meta[f"{prefix or 'straight_'}arm_source"] = sources
+    # speed: the filtered tracker, one core, frames pre-rendered
+    tracker = PointingTracker(under_model, cal.model, light, bg_u, bg_s, filtered=True)
+    repeats = 2 if args.quick else 3
+    times = []
+    j = 0
+    for _ in range(repeats):
+        for iu, is_, _ in all_pairs:
+            t = j * period
+            fu, fs = Frame(iu, j, t, "under"), Frame(is_, j, t + period / 2, "side")
+            t0 = time.perf_counter()
+            tracker.update(fu)
+            tracker.update(fs)
+            times.append((time.perf_counter() - t0) * 1e3)
+            j += 1
+    figures["frame_pair_ms_median"] = float(np.median(times[len(all_pairs) // 4:]))
+    meta["frame_pair_ms_p95"] = float(np.percentile(times, 95))
+    meta["resolution"] = f"{rig.under_camera.width}x{rig.under_camera.height}"
+    write_results(args.out, figures, meta)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""The arm's shadow in the under-desk camera: origin and fingertip on the desk.
+
+Stage: pointing, 2D analysis of the shadow frame (one ceiling light on, the rig's
+``ceiling.gesture_light``). Regions of change come from background subtraction and a
+threshold: the frame divided by the empty-desk background under the same light is ~1 on
+the lit desk and ~0 in a hard shadow, so ``change = 1 - frame / background`` and one
+level (half the lit value, the true edge of a box-filtered hard shadow) serves the whole
+desk despite the light's fall-off and the vignetting. The user stands at the desk's front
+edge, which the view from below shows as the image's **top** row (see :mod:`pwb.types`);
+:func:`pwb.pointing.border.analyze_border` finds the origin and the fingertip there, and
+:func:`shadow_points_desk` carries them onto the glass with the under-desk camera model.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.errors import FrameError
+from pwb.pointing.border import ArmObservation, BorderAnalysis, analyze_border
+from pwb.types import CameraModel
+
+
+def shadow_reference(background: np.ndarray, *, params: Pointing = POINTING) -> np.ndarray:
+    """Precompute ``1 / background`` for :func:`analyze_shadow` (0 where unusable).
+
+    Unusable pixels (darker than ``min_background``: off the lit desk) read as unchanged.
+
+    Parameters
+    ----------
+    background : (H, W) float
+        The empty desk under the gesture light (a frame, or a mean of several).
+
+    Returns
+    -------
+    inv_background : (H, W) float32
+    """
+    bg = np.asarray(background, np.float32)
+    if bg.ndim != 2:
+        raise FrameError(f"background must be a (H, W) image, got shape {bg.shape}")
+    inv = np.zeros_like(bg)
+    ok = bg > params.min_background
+    inv[ok] = 1.0 / bg[ok]
+    return inv
+
+
+def shadow_change(image: np.ndarray, inv_background: np.ndarray) -> np.ndarray:
+    """(H, W) float32 ``1 - image / background`` (0 where the background is unusable).
+
+    1 in full shadow, 0 on the lit desk; not clipped (noise may leave [0, 1] a little).
+    """
+    if image.shape != inv_background.shape:
+        raise FrameError(f"shadow frame is {image.shape}, its background {inv_background.shape};"
+                         " record the background at the camera's resolution")
+    c = cv2.multiply(np.asarray(image, np.float32), inv_background)
+    return cv2.subtract(_usable(inv_background), c)
+
+
+def _usable(inv_background: np.ndarray) -> np.ndarray:
+    """1 where the background is usable, else 0 (cached on the array's identity)."""
+    key = (id(inv_background), inv_background.shape)
+    if _USABLE.get("key") != key:
+        _USABLE["key"] = key
+        _USABLE["value"] = (inv_background > 0).astype(np.float32)
+    return _USABLE["value"]
+
+
+_USABLE: dict = {}
+
+
+def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
+                   params: Pointing = POINTING) -> BorderAnalysis:
+    """Arms in a shadow frame: regions of change touching the top row.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+        Shadow frame (0..1).
+    inv_background : (H, W) float32
+        From :func:`shadow_reference`.
+
+    Returns
+    -------
+    BorderAnalysis
+        Origins and fingertips in under-camera pixels.
+    """
+    change = shadow_change(image, inv_background)
+    level = 1.0 - params.shadow_level
+    _, mask = cv2.threshold(change, level, 255, cv2.THRESH_BINARY)
+    return analyze_border(change, mask.astype(np.uint8), "top", level=level,
+                          min_area_px=params.min_area_px, min_segment_px=params.min_segment_px)
+
+
+def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,
+                       desk_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Shadow origin and fingertip on the glass.
+
+    Parameters
+    ----------
+    arm : ArmObservation
+        From :func:`analyze_shadow` (under-camera pixels).
+    under_model : CameraModel
+        The under-desk camera (its calibration, or the backend's nominal model).
+    desk_z : float
+        Height of the glass (m).
+
+    Returns
+    -------
+    origin_desk, tip_desk : (3,) float64
+        World metres, on the plane ``z = desk_z``.
+    """
+    from pwb.pointing.triangulation import unproject_desk
+
+    pts = unproject_desk(under_model, np.stack([arm.origin_img, arm.tip_img]), desk_z)
+    return pts[0], pts[1]

@@ -1,0 +1,125 @@
+"""Filters for the gesture loop: a constant-velocity Kalman filter on a point vector.
+
+Stage: pointing, filtering. The two cameras are not synchronised (the twin's side camera
+exposes half a frame after the under-desk camera), so each camera's 2D measurements are
+filtered on their own clock, each update at its frame's timestamp, and both filters are
+then predicted to one common time, ahead by the pipeline's measured latency, before
+triangulation (the paper's suggestion: asynchronous filters, one camera's constraint at a
+time).
+
+Model, per coordinate (all coordinates share it, so one 2x2 covariance serves them all):
+state ``(x, v)``, ``x' = x + v dt``; white acceleration of spectral density ``q`` gives
+``Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``; measurement ``z = x + noise`` of variance ``r``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class ConstantVelocityKalman:
+    """Constant-velocity Kalman filter of a vector of independent coordinates.
+
+    Parameters
+    ----------
+    accel : float
+        White-acceleration spectral density ``q`` (units^2 / s^3).
+    meas_sigma : float
+        Measurement noise standard deviation (units).
+    max_gap_s : float
+        A measurement arriving longer than this after the last restarts the filter.
+    """
+
+    def __init__(self, accel: float, meas_sigma: float, max_gap_s: float = 0.25):
+        self.q = float(accel)
+        self.r = float(meas_sigma) ** 2
+        self.max_gap_s = float(max_gap_s)
+        self.t: float | None = None
+        self.x: np.ndarray | None = None
+        self.v: np.ndarray | None = None
+        self.P = np.zeros((2, 2))
+
+    def reset(self) -> None:
+        self.t = self.x = self.v = None
+
+    @property
+    def ready(self) -> bool:
+        return self.x is not None
+
+    def _propagate(self, dt: float) -> np.ndarray:
+        F = np.array([[1.0, dt], [0.0, 1.0]])
+        Q = self.q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        return F @ self.P @ F.T + Q
+
+    def update(self, z: np.ndarray, t: float) -> np.ndarray:
+        """Fuse measurement ``z`` (D,) taken at time ``t`` (s); returns the filtered (D,).
+
+        Measurements must come in time order; one older than the state is ignored (the
+        state is returned unchanged).
+        """
+        z = np.asarray(z, np.float64).ravel()
+        if (self.x is None or self.x.shape != z.shape
+                or t - self.t > self.max_gap_s):
+            self.t, self.x, self.v = float(t), z.copy(), np.zeros_like(z)
+            self.P = np.diag([self.r, 1e6 * self.r])
+            return self.x.copy()
+        dt = float(t) - self.t
+        if dt < 0:
+            return self.x.copy()
+        x = self.x + self.v * dt
+        P = self._propagate(dt)
+        S = P[0, 0] + self.r
+        K = P[:, 0] / S
+        y = z - x
+        self.x = x + K[0] * y
+        self.v = self.v + K[1] * y
+        self.P = P - np.outer(K, P[0, :])
+        self.t = float(t)
+        return self.x.copy()
+
+    def predict(self, t: float) -> np.ndarray | None:
+        """State extrapolated to time ``t`` (no update); None before the first update."""
+        if self.x is None:
+            return None
+        return self.x + self.v * (float(t) - self.t)
+
+
+class OneEuroFilter:
+    """The 1-euro filter (Casiez et al. 2012) on a vector: low lag when fast, smooth when slow.
+
+    Parameters
+    ----------
+    min_cutoff : float
+        Cutoff (Hz) at rest.
+    beta : float
+        Cutoff increase per unit of speed.
+    d_cutoff : float
+        Cutoff (Hz) of the speed estimate.
+    """
+
+    def __init__(self, min_cutoff: float = 1.0, beta: float = 0.01, d_cutoff: float = 1.0):
+        self.min_cutoff, self.beta, self.d_cutoff = float(min_cutoff), float(beta), float(d_cutoff)
+        self.t: float | None = None
+        self.x: np.ndarray | None = None
+        self.dx: np.ndarray | None = None
+
+    @staticmethod
+    def _alpha(cutoff: np.ndarray | float, dt: float):
+        tau = 1.0 / (2 * np.pi * cutoff)
+        return 1.0 / (1.0 + tau / dt)
+
+    def update(self, z: np.ndarray, t: float) -> np.ndarray:
+        """Filter measurement ``z`` (D,) at time ``t`` (s); returns the filtered (D,)."""
+        z = np.asarray(z, np.float64).ravel()
+        if self.x is None or self.x.shape != z.shape or t <= self.t:
+            if self.x is None or self.x.shape != z.shape:
+                self.t, self.x, self.dx = float(t), z.copy(), np.zeros_like(z)
+            return self.x.copy()
+        dt = float(t) - self.t
+        dz = (z - self.x) / dt
+        a_d = self._alpha(self.d_cutoff, dt)
+        self.dx = a_d * dz + (1 - a_d) * self.dx
+        a = self._alpha(self.min_cutoff + self.beta * np.abs(self.dx), dt)
+        self.x = a * z + (1 - a) * self.x
+        self.t = float(t)
+        return self.x.copy()

@@ -1,0 +1,263 @@
+"""Two views to 3D: the shadow plane cut by the side camera's rays.
+
+Stage: pointing, 3D. The arm, the gesture light and the arm's shadow lie in one plane:
+the plane through the light position ``L`` and the shadow's origin ``O`` and fingertip
+``F`` on the glass, with normal ``n = (O - L) x (F - L) / |...|``. The side camera's rays
+through its two image points, ``c + s d`` (``c`` its centre, ``d`` unit), meet that plane
+at ``s = n . (L - c) / (n . d)``: a 3D point on the upper arm (from the side view's
+origin) and the 3D fingertip. ``|n . d|`` is the sine of the angle between ray and plane;
+below ``min_ray_plane_angle`` a half-pixel error becomes centimetres, so the result is
+refused as degenerate rather than returned wrong. A last check projects the 3D fingertip
+back through the light onto the glass: it must land on the observed shadow fingertip.
+
+Two refinements over the paper, both using the light's rays that made the shadow:
+
+- The paper's upper-arm point lies wherever the side camera's left border cuts the arm, so
+  its direction runs from there, not from the shoulder: with a turned wrist the two differ
+  by a degree or more. The upper-arm point used instead is the one that casts the shadow's
+  origin: on the light's ray ``L + t (O - L)`` (inside the shadow plane), where that ray,
+  projected into the side image, first crosses the arm
+  (:func:`pwb.pointing.side_view.first_crossing`); at the desk's front edge it sits a few
+  centimetres from the shoulder. Where the side view does not show it whole, the paper's
+  point is used (``PointingRay.arm_source`` says which).
+- The side view's fingertip is searched next to the image of the light's ray through the
+  shadow's fingertip (:func:`side_tip_from_shadow`): farthest-from-origin alone picks the
+  elbow or the body when they lie farther from the side origin than the hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.side_view import first_crossing, last_exit, local_tip
+from pwb.types import CameraModel
+
+_UNDISTORT_CRITERIA = (3, 20, 1e-12)  # cv2.TERM_CRITERIA_COUNT | EPS: as CameraModel.rays
+
+
+def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
+    """(N, 3) unit world rays through pixels; :meth:`CameraModel.rays` done by OpenCV.
+
+    The same maths (iterative undistortion, then ``R @ (x, y, 1)``), ~20x faster for the
+    few points a frame needs.
+    """
+    import cv2
+
+    pts = np.asarray(pts_img, np.float64).reshape(-1, 1, 2)
+    if np.any(model.dist):
+        xy = cv2.undistortPoints(pts, model.K, model.dist, None, None, None,
+                                     _UNDISTORT_CRITERIA).reshape(-1, 2)
+    else:
+        xy = cv2.undistortPoints(pts, model.K, None).reshape(-1, 2)
+    d = np.column_stack([xy, np.ones(len(xy))]) @ model.T_world_cam[:3, :3].T
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def unproject_desk(model: CameraModel, pts_img: np.ndarray, desk_z: float = 0.0) -> np.ndarray:
+    """(N, 3) pixels carried to the plane ``z = desk_z`` (as ``unproject_to_plane``)."""
+    d = camera_rays(model, pts_img)
+    c = model.center_world
+    return c + d * ((desk_z - c[2]) / d[:, 2])[:, None]
+
+
+def shadow_plane(light_world: np.ndarray, origin_desk: np.ndarray, tip_desk: np.ndarray
+                 ) -> tuple[np.ndarray, float] | None:
+    """The plane through the light and the shadow's origin and fingertip.
+
+    Parameters
+    ----------
+    light_world, origin_desk, tip_desk : (3,) float
+        World metres.
+
+    Returns
+    -------
+    (normal, offset) : ((3,) float64, float) or None
+        Unit normal ``n`` and ``n . x = offset`` for points ``x`` on the plane; None when
+        the three points are (nearly) collinear.
+    """
+    L = np.asarray(light_world, np.float64)
+    n = np.cross(np.asarray(origin_desk, float) - L, np.asarray(tip_desk, float) - L)
+    norm = np.linalg.norm(n)
+    if norm < 1e-9:
+        return None
+    n = n / norm
+    return n, float(n @ L)
+
+
+def intersect_rays_plane(center_world: np.ndarray, dirs_world: np.ndarray, normal: np.ndarray,
+                         offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rays ``c + s d`` against the plane ``n . x = offset``.
+
+    Parameters
+    ----------
+    center_world : (3,) float
+    dirs_world : (N, 3) float
+        Unit directions.
+    normal : (3,) float
+        Unit plane normal.
+
+    Returns
+    -------
+    pts_world : (N, 3) float64
+        Intersections (inf where a ray is parallel).
+    s : (N,) float64
+        Ray parameters (metres along the unit rays; < 0 behind the centre).
+    sin_angle : (N,) float64
+        ``|n . d|``, the sine of the angle between each ray and the plane.
+    """
+    c = np.asarray(center_world, np.float64)
+    d = np.asarray(dirs_world, np.float64).reshape(-1, 3)
+    nd = d @ normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (offset - normal @ c) / nd
+    return c + s[:, None] * d, s, np.abs(nd)
+
+
+def shadow_of(pts_world: np.ndarray, light_world: np.ndarray, desk_z: float = 0.0
+              ) -> np.ndarray:
+    """(N, 3) central projection of points from the light onto the glass ``z = desk_z``."""
+    L = np.asarray(light_world, np.float64)
+    p = np.asarray(pts_world, np.float64).reshape(-1, 3)
+    s = (desk_z - L[2]) / (p[:, 2] - L[2])
+    return L + s[:, None] * (p - L)
+
+
+def _light_line_img(point_desk, light_world, side_model, desk_z, params):
+    """Samples of the light's ray to a desk point, (t (N,), pts (N, 3), uv (N, 2))."""
+    L = np.asarray(light_world, np.float64)
+    P = np.asarray(point_desk, np.float64)
+    t0 = max(0.0, (L[2] - desk_z - params.max_arm_height_m) / (L[2] - desk_z))
+    t = np.linspace(t0, 1.0, params.line_samples)
+    pts = L + t[:, None] * (P - L)
+    return t, pts, side_model.project(pts)
+
+
+def _at(t: np.ndarray, idx: float) -> float:
+    i = int(np.clip(np.floor(idx), 0, len(t) - 2))
+    return float(t[i] + (idx - i) * (t[i + 1] - t[i]))
+
+
+def side_tip_from_shadow(tip_desk: np.ndarray, light_world: np.ndarray,
+                         side_model: CameraModel, side_change: np.ndarray,
+                         from_img: np.ndarray, *, desk_z: float = 0.0,
+                         params: Pointing = POINTING) -> np.ndarray | None:
+    """The side view's fingertip, found next to the light's ray through the shadow's tip.
+
+    Farthest-from-origin alone fails in the side view when the body or the elbow lies
+    farther from the origin than the hand; the light's ray through the shadow fingertip
+    passes the real fingertip, so the tip is searched where that ray's image last leaves
+    the arm (:func:`pwb.pointing.side_view.last_exit`), as the pixel there farthest from
+    ``from_img`` (the upper-arm point's image).
+
+    Returns
+    -------
+    tip_img : (2,) float64 or None
+    """
+    t, _, uv = _light_line_img(tip_desk, light_world, side_model, desk_z, params)
+    idx = last_exit(side_change, uv, params.side_level)
+    if idx is None:
+        return None
+    i = int(np.clip(np.floor(idx), 0, len(t) - 2))
+    near = uv[i] + (idx - i) * (uv[i + 1] - uv[i])
+    return local_tip(side_change, near, from_img, params.side_level,
+                     radius_px=params.side_tip_radius_px)
+
+
+def shadow_origin_point(origin_desk: np.ndarray, light_world: np.ndarray,
+                        side_model: CameraModel, side_change: np.ndarray, *,
+                        desk_z: float = 0.0, params: Pointing = POINTING) -> np.ndarray | None:
+    """The 3D arm point whose shadow is the shadow's origin, located by the side view.
+
+    Parameters
+    ----------
+    origin_desk : (3,) float
+        Shadow origin on the glass.
+    light_world : (3,) float
+    side_model : CameraModel
+    side_change : (H, W) float32
+        The side change image (``BorderAnalysis.change`` of :func:`analyze_side`).
+
+    Returns
+    -------
+    point_world : (3,) float64 or None
+        On the segment from the light to the shadow origin; None when the side view does
+        not show the crossing whole (cut by the image border, or missed).
+    """
+    L = np.asarray(light_world, np.float64)
+    O = np.asarray(origin_desk, np.float64)
+    t, _, uv = _light_line_img(O, L, side_model, desk_z, params)
+    idx = first_crossing(side_change, uv, params.side_level)
+    if idx is None:
+        return None
+    return L + _at(t, idx) * (O - L)
+
+
+def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_img: np.ndarray,
+                    side_tip_img: np.ndarray, side_model: CameraModel, light_world: np.ndarray,
+                    *, side_change: np.ndarray | None = None, desk_z: float = 0.0,
+                    timestamp: float = 0.0, params: Pointing = POINTING) -> PointingRay:
+    """The 3D pointing ray of one arm from its shadow and its side view.
+
+    Parameters
+    ----------
+    origin_desk, tip_desk : (3,) float
+        Shadow origin and fingertip on the glass (world metres).
+    side_origin_img, side_tip_img : (2,) float
+        Origin (left border) and fingertip in side-camera pixels.
+    side_model : CameraModel
+        The calibrated side camera.
+    light_world : (3,) float
+        Position of the light that cast the shadow.
+    side_change : (H, W) float32, optional
+        The side change image; with it the upper-arm point is the one casting the
+        shadow's origin (see the module header), else the paper's side-origin point.
+    desk_z : float
+        Height of the glass.
+    timestamp : float
+        Stamped on the result.
+
+    Returns
+    -------
+    PointingRay
+        ``ok`` with the fingertip, upper-arm point, direction and cursor; or a reason:
+        ``too_short`` (collinear plane), ``parallel``, ``behind``, ``inconsistent``.
+    """
+    plane = shadow_plane(light_world, origin_desk, tip_desk)
+    if plane is None:
+        return PointingRay.failed("too_short", timestamp)
+    n, off = plane
+    L = np.asarray(light_world, np.float64)
+    arm_po = None
+    tip_img = np.asarray(side_tip_img, np.float64)
+    if side_change is not None:
+        arm_po = shadow_origin_point(origin_desk, L, side_model, side_change, desk_z=desk_z,
+                                     params=params)
+        from_img = (side_model.project(arm_po)[0] if arm_po is not None
+                    else np.asarray(side_origin_img, np.float64))
+        better = side_tip_from_shadow(tip_desk, L, side_model, side_change, from_img,
+                                      desk_z=desk_z, params=params)
+        if better is not None:
+            tip_img = better
+    dirs = camera_rays(side_model, np.stack([side_origin_img, tip_img]))
+    pts, s, sin_a = intersect_rays_plane(side_model.center_world, dirs, n, off)
+    # the paper's upper-arm point is only needed when the shadow-origin point is missing
+    use = [1] if arm_po is not None else [0, 1]
+    angle = float(np.arcsin(np.clip(sin_a[use].min(), 0.0, 1.0)))
+    if angle < params.min_ray_plane_angle:
+        return PointingRay.failed("parallel", timestamp, ray_plane_angle=angle)
+    tip = pts[1]
+    arm, source = (arm_po, "shadow_origin") if arm_po is not None else (pts[0], "side_origin")
+    if np.any(s[use] <= 0) or tip[2] >= L[2] or arm[2] >= L[2] or tip[2] < desk_z - 0.01:
+        return PointingRay.failed("behind", timestamp, ray_plane_angle=angle)
+    mismatch = float(np.linalg.norm(shadow_of(tip, L, desk_z)[0, :2]
+                                    - np.asarray(tip_desk, float)[:2]))
+    length = float(np.linalg.norm(tip - arm))
+    lo, hi = params.arm_length_m
+    if mismatch > params.max_tip_mismatch_m or not lo <= length <= hi:
+        return PointingRay.failed("inconsistent", timestamp, ray_plane_angle=angle,
+                                  tip_mismatch_m=mismatch)
+    direction = (tip - arm) / length
+    return PointingRay(True, "", timestamp, tip, arm, direction,
+                       desk_cursor(tip, direction, desk_z), angle, mismatch, source)

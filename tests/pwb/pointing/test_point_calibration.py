@@ -1,0 +1,75 @@
+"""Side-camera calibration on the twin: chessboards -> the side camera's model in the desk frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.calibration.side import (
+    _grid_orders,
+    calibrate_side,
+    chessboard_corners,
+    side_model_from,
+    under_model_for,
+)
+from pwb.calibration.store import Section, load_calibration, update_section
+from pwb.errors import ConfigError
+from pwb.types import LightState
+
+
+def test_chessboard_corners_match_the_twin_targets():
+    from twin.targets import TargetSpec
+
+    spec = TargetSpec("chessboard", (7, 5), 0.06, (0.54, 0.42))
+    np.testing.assert_allclose(chessboard_corners((7, 5), 0.06), spec.corners_target())
+    orders = _grid_orders((6, 4))
+    assert len(orders) == 4 and all(sorted(o) == list(range(24)) for o in orders)
+
+
+def test_under_model_seam(tmp_path, rig):
+    nominal = rig.under_camera.model()
+    m, src = under_model_for(tmp_path, nominal)
+    assert src == "nominal" and m is nominal
+    other = rig.side_camera.model()
+    update_section(tmp_path, "under", Section({"model": other.to_dict()}))
+    m, src = under_model_for(tmp_path, nominal)
+    assert src == "calibration" and np.allclose(m.K, other.K)
+    with pytest.raises(ConfigError, match="calibrate-side"):
+        side_model_from(tmp_path)
+
+
+@pytest.mark.render
+def test_calibrate_side_from_rendered_boards(rig, tmp_path):
+    from twin.scenario import Scenario, SceneState, load_scenario
+    from twin.world import TwinWorld
+
+    sc = load_scenario("scenes/scenarios/calibrate_side.toml")
+    spec = sc.targets["board"]
+    world = TwinWorld(Scenario.static(rig.path, targets={"b": spec}), rig, realism=True, seed=4)
+    lit, under = LightState(ceiling=(0,), side=True), LightState(under=True)
+    intrinsic, pairs = [], []
+    for i, kf in enumerate(sc.target_keys["board"]):
+        st = SceneState(0.0, {}, {}, None, {"b": kf.value})
+        side, _ = world.render_state("side", st, lit, i)
+        intrinsic.append(side)
+        if kf.value.t[2] < 0.01:  # lying on the glass
+            refl, _ = world.render_state("under", st, under, i)
+            pairs.append((refl, side))
+    nominal = {k: rig.camera(k).model() for k in ("under", "side")}
+    res = calibrate_side(intrinsic, pairs, chessboard_corners(spec.squares, spec.square),
+                         (spec.squares[0] - 1, spec.squares[1] - 1), world.models["under"],
+                         nominal["side"])
+    assert res.ok, res.reason
+    truth = world.models["side"]
+    # one frame per pose here (the CLI uses every frame: ~3 per pose): a looser bound
+    assert np.linalg.norm(res.model.center_world - truth.center_world) < 0.035
+    R = res.model.T_world_cam[:3, :3].T @ truth.T_world_cam[:3, :3]
+    assert np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) < 0.3
+    assert res.model.K[0, 0] == pytest.approx(truth.K[0, 0], rel=0.03)
+    # a point on the desk lands within a pixel or two of where the true camera puts it
+    pts = np.array([[0.0, -0.2, 0.2], [0.3, 0.0, 0.1], [-0.3, -0.4, 0.3]])
+    assert np.abs(res.model.project(pts) - truth.project(pts)).max() < 2.0
+    update_section(tmp_path, "side", res.section("nominal"), rig=rig.name)
+    back = side_model_from(tmp_path)
+    np.testing.assert_allclose(back.T_world_cam, res.model.T_world_cam)
+    assert load_calibration(tmp_path).sections["side"].data["under_model_source"] == "nominal"

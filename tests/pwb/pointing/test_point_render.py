@@ -1,0 +1,154 @@
+"""Round trips on the twin: a known 3D arm, its rendered shadow and side view, back to 3D."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.pointing.tracker import PointingTracker
+from pwb.types import Frame, LightState
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def scene(rig):
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    world = TwinWorld(Scenario.static(rig.path, arms=["a", "b"]), rig, realism=True, seed=7)
+    k = rig.ceiling.gesture_light
+    lu, ls = LightState(ceiling=(k,)), LightState(ceiling=(k,), side=True)
+    empty = SceneState(0.0, {}, {}, None)
+    bg_u, _ = world.render_state("under", empty, lu, 0)
+    bg_s, _ = world.render_state("side", empty, ls, 0)
+    return world, rig.ceiling.positions[k], lu, ls, bg_u, bg_s
+
+
+def _tracker(scene, filtered=False):
+    world, light, _, _, bg_u, bg_s = scene
+    # the nominal models stand in for calibration here (test_point_calibration covers it)
+    return PointingTracker(world.models["under"], world.models["side"], light, bg_u, bg_s,
+                           filtered=filtered)
+
+
+def _rays(scene, tracker, arms, index, t=0.0):
+    from twin.scenario import SceneState
+
+    world, _, lu, ls, _, _ = scene
+    st = SceneState(t, {}, arms, None)
+    iu, tr = world.render_state("under", st, lu, index)
+    is_, _ = world.render_state("side", st, ls, index)
+    tracker.update(Frame(iu, index, t, "under"))
+    return tracker.update(Frame(is_, index, t + 1 / 60, "side")), tr
+
+
+def _errors(ray, kp, desk_z=0.0):
+    tip_e = np.linalg.norm(ray.fingertip_world - kp["fingertip"]) * 100
+    d = kp["fingertip"] - kp["shoulder"]
+    d = d / np.linalg.norm(d)
+    dir_e = np.degrees(np.arccos(np.clip(ray.direction_world @ d, -1, 1)))
+    cur_e = np.nan
+    if d[2] < 0 and ray.cursor_desk is not None:
+        c = kp["fingertip"] + d * (desk_z - kp["fingertip"][2]) / d[2]
+        cur_e = np.linalg.norm(ray.cursor_desk[:2] - c[:2]) * 100
+    return tip_e, dir_e, cur_e
+
+
+def test_known_straight_arm_round_trip(scene):
+    from twin.arm import ArmPose
+
+    tracker = _tracker(scene)
+    pose = ArmPose(shoulder=(0.1, -0.75, 0.45), yaw=np.radians(-10), pitch=np.radians(-25))
+    (ray,), tr = _rays(scene, tracker, {"a": pose}, 1)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    tip_e, dir_e, cur_e = _errors(ray, kp)
+    assert tip_e < 1.5 and dir_e < 2.0 and cur_e < 3.0
+    assert ray.arm_source == "shadow_origin"
+
+
+def test_accuracy_on_50_random_straight_arms(scene, rng):
+    """The benchmark's check at a reduced size (same pose bounds)."""
+    from twin.arm import random_arm_pose
+
+    tracker = _tracker(scene)
+    errs, refused = [], 0
+    for i in range(50):
+        (ray,), tr = _rays(scene, tracker, {"a": random_arm_pose(rng)}, 10 + i, t=i * 0.04)
+        if not ray.ok:
+            refused += 1
+            continue
+        kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+        errs.append(_errors(ray, kp))
+    e = np.asarray(errs)
+    assert refused <= 12  # degenerate geometry is refused, not scored (see REASONS)
+    assert np.median(e[:, 0]) <= 1.0 and np.percentile(e[:, 0], 95) <= 2.5
+    assert np.median(e[:, 1]) <= 2.0 and np.percentile(e[:, 1], 95) <= 5.0
+    assert np.nanmedian(e[:, 2]) <= 3.5
+
+
+def test_no_arm_and_arm_in_one_view_only(scene):
+    tracker = _tracker(scene)
+    (ray,), _ = _rays(scene, tracker, {}, 100)
+    assert not ray.ok and ray.reason == "no_arm"
+    world, light, lu, ls, bg_u, bg_s = scene
+    from twin.arm import ArmPose
+    from twin.scenario import SceneState
+
+    pose = ArmPose(shoulder=(0.1, -0.75, 0.45), pitch=np.radians(-20))
+    st = SceneState(0.0, {}, {"a": pose}, None)
+    is_, _ = world.render_state("side", st, ls, 101)
+    tracker.update(Frame(bg_u, 101, 0.0, "under"))  # the shadow frame shows no arm
+    (ray,) = tracker.update(Frame(is_, 101, 0.01, "side"))
+    assert not ray.ok and ray.reason == "no_shadow_arm"
+    iu, _ = world.render_state("under", st, lu, 102)
+    tracker.update(Frame(iu, 102, 0.1, "under"))
+    (ray,) = tracker.update(Frame(bg_s, 102, 0.11, "side"))  # the side camera sees none
+    assert not ray.ok and ray.reason == "no_side_arm"
+
+
+def test_two_arms_are_tracked_or_reported_ambiguous(scene):
+    from twin.arm import ArmPose
+
+    tracker = _tracker(scene)
+    # far apart in x and in depth from the side camera: separate shadows and side blobs
+    a = ArmPose(shoulder=(-0.35, -0.75, 0.45), yaw=np.radians(10), pitch=np.radians(-25))
+    b = ArmPose(shoulder=(0.35, -0.75, 0.45), yaw=np.radians(-15), pitch=np.radians(-35))
+    rays, tr = _rays(scene, tracker, {"a": a, "b": b}, 200)
+    assert len(rays) == 2
+    if all(r.ok for r in rays):
+        truth = sorted((np.asarray(arm["keypoints"]["fingertip"]) for arm in tr["arms"]),
+                       key=lambda p: p[0])
+        for r, tip in zip(rays, truth, strict=True):
+            assert np.linalg.norm(r.fingertip_world - tip) < 0.03
+    else:
+        assert all(r.reason == "ambiguous" for r in rays)
+    # arms side by side at the same depth: the side view merges them -> never a wrong ray
+    c = ArmPose(shoulder=(0.05, -0.75, 0.45), yaw=np.radians(5), pitch=np.radians(-25))
+    d = ArmPose(shoulder=(-0.05, -0.75, 0.40), yaw=np.radians(-5), pitch=np.radians(-20))
+    rays, tr = _rays(scene, tracker, {"a": c, "b": d}, 201)
+    tips = [np.asarray(arm["keypoints"]["fingertip"]) for arm in tr["arms"]]
+    for r in rays:
+        assert (not r.ok and r.reason in ("ambiguous", "merged_arms")) or \
+            min(np.linalg.norm(r.fingertip_world - t) for t in tips) < 0.03
+
+
+def test_filtered_tracker_follows_a_moving_arm(scene):
+    from dataclasses import replace
+
+    from twin.arm import ArmPose
+
+    tracker = _tracker(scene, filtered=True)
+    base = ArmPose(shoulder=(0.0, -0.75, 0.45), pitch=np.radians(-25))
+    period = 1 / 30
+    last = None
+    for i in range(12):
+        pose = replace(base, yaw=np.radians(-20 + 3 * i))
+        (ray,), tr = _rays(scene, tracker, {"a": pose}, 300 + i, t=i * period)
+        last = (ray, tr)
+    ray, tr = last
+    assert ray.ok
+    # unfiltered truth at the side frame's time is within a couple of cm of the filtered tip
+    tip = np.asarray(tr["arms"][0]["keypoints"]["fingertip"])
+    assert np.linalg.norm(ray.fingertip_world - tip) < 0.03

@@ -1,0 +1,94 @@
+"""3D from two views, exactly: a known arm's shadow and side points back to the 3D arm."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.triangulation import (
+    camera_rays,
+    intersect_rays_plane,
+    shadow_of,
+    shadow_plane,
+    triangulate_arm,
+    unproject_desk,
+)
+
+LIGHT = np.array([0.0, -1.0, 2.0])
+
+
+@pytest.fixture
+def side(rig):
+    return rig.side_camera.model(dist=np.array([-0.05, 0.01, 0, 0, 0]))
+
+
+def _views(arm_world, tip_world, side_model):
+    """Shadow points on the glass and side pixels of a 3D arm point and fingertip."""
+    o, f = shadow_of(np.stack([arm_world, tip_world]), LIGHT)
+    uv = side_model.project(np.stack([arm_world, tip_world]))
+    return o, f, uv[0], uv[1]
+
+
+def test_round_trip_known_arm(side, rng):
+    for _ in range(50):
+        arm = rng.uniform([-0.4, -0.62, 0.3], [0.4, -0.5, 0.45])
+        tip = rng.uniform([-0.5, -0.4, 0.08], [0.5, 0.0, 0.3])
+        o, f, uo, ut = _views(arm, tip, side)
+        ray = triangulate_arm(o, f, uo, ut, side, LIGHT)
+        if not ray.ok:
+            assert ray.reason == "parallel"
+            continue
+        np.testing.assert_allclose(ray.fingertip_world, tip, atol=1e-9)
+        np.testing.assert_allclose(ray.arm_world, arm, atol=1e-9)
+        d = (tip - arm) / np.linalg.norm(tip - arm)
+        np.testing.assert_allclose(ray.direction_world, d, atol=1e-9)
+        if d[2] < 0:
+            assert ray.cursor_desk[2] == pytest.approx(0.0, abs=1e-12)
+            np.testing.assert_allclose(np.cross(ray.cursor_desk - tip, d), 0, atol=1e-9)
+        assert ray.arm_source == "side_origin" and ray.tip_mismatch_m < 1e-9
+
+
+def test_ray_in_the_plane_is_degenerate(side):
+    # an arm pointing straight at the side camera: its rays lie in the shadow plane
+    c = side.center_world
+    tip = np.array([0.2, -0.1, 0.2])
+    arm = tip - 0.5 * (c - tip) / np.linalg.norm(c - tip)
+    arm[2] = tip[2] + 0.001
+    o, f, uo, ut = _views(arm, tip, side)
+    ray = triangulate_arm(o, f, uo, ut, side, LIGHT)
+    assert not ray.ok and ray.reason in ("parallel", "too_short")
+    assert ray.fingertip_world is None and ray.direction_world is None
+
+
+def test_views_of_two_different_arms_are_inconsistent(side):
+    o, f, _, _ = _views(np.array([0.0, -0.55, 0.4]), np.array([0.0, -0.1, 0.15]), side)
+    _, _, uo, ut = _views(np.array([0.3, -0.55, 0.4]), np.array([0.45, -0.2, 0.3]), side)
+    ray = triangulate_arm(o, f, uo, ut, side, LIGHT)
+    assert not ray.ok and ray.reason in ("inconsistent", "behind")
+
+
+def test_plane_and_intersection_maths():
+    n, off = shadow_plane(LIGHT, np.array([0.0, -0.6, 0]), np.array([0.0, 0.2, 0]))
+    np.testing.assert_allclose(np.abs(n), [1, 0, 0], atol=1e-12)
+    assert shadow_plane(LIGHT, LIGHT * 0.5, LIGHT * 0.25) is None
+    pts, s, sin_a = intersect_rays_plane(np.array([1.0, 0, 0]), np.array([[-1.0, 0, 0]]), n, off)
+    np.testing.assert_allclose(pts[0], 0, atol=1e-12)
+    assert s[0] == pytest.approx(1.0) and sin_a[0] == pytest.approx(1.0)
+
+
+def test_fast_rays_match_the_camera_model(side, rng):
+    px = rng.uniform([0, 0], [320, 240], (40, 2))
+    np.testing.assert_allclose(camera_rays(side, px), side.rays(px), atol=1e-10)
+    np.testing.assert_allclose(unproject_desk(side, px[:5], 0.0),
+                               side.unproject_to_plane(px[:5], 0.0), atol=1e-9)
+
+
+def test_desk_cursor_and_failed_rays():
+    np.testing.assert_allclose(desk_cursor(np.array([0, 0, 0.2]), np.array([0, 1.0, -1.0])),
+                               [0, 0.2, 0], atol=1e-12)
+    assert desk_cursor(np.array([0, 0, 0.2]), np.array([0, 1.0, 0.1])) is None
+    r = PointingRay.failed("ambiguous", 1.5)
+    assert not r.ok and "several arms" in r.message and r.to_dict()["reason"] == "ambiguous"
+    with pytest.raises(ValueError, match="unknown reason"):
+        PointingRay.failed("bogus")
