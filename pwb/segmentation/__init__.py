@@ -1,0 +1,1 @@
+"""Segmentation of under-lit frames: normalisation, thresholds, blobs, sub-pixel contours."""

@@ -1,0 +1,163 @@
+"""Sub-pixel contours: boundary pixels moved to where the image crosses an intensity level.
+
+Stage: segmentation, last step. ``cv2.findContours`` gives the boundary pixels of a binary
+blob, quantised to the pixel grid (5 mm on the desk at 320x240). Each boundary pixel is
+moved along the contour's normal to where the (bilinearly interpolated) normalised image
+crosses ``level``, half-way up the edge: an object resting on the glass has a sharp edge
+that pixel integration blurs symmetrically, so the half-level crossing is the edge itself.
+Averaged over a contour this puts centroids to a few hundredths of a pixel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def roll_rows(a: np.ndarray, shift: int) -> np.ndarray:
+    """``np.roll(a, shift)`` without its overhead (on the per-frame path)."""
+    k = -shift % len(a)
+    return np.concatenate((a[k:], a[:k])) if k else a
+
+
+#: Offsets along the normal sampled for the crossing (pixels, inward negative).
+_STEPS = np.arange(-1.5, 1.51, 0.5)
+_STEPS32 = _STEPS.astype(np.float32)
+#: Half-width in contour points of the chord that gives the local tangent.
+_TANGENT_SPAN = 2
+
+
+def bilinear(image: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Sample ``image`` at ``(..., 2)`` points ``(x, y)`` = (col, row), clamped at the border.
+
+    Returns
+    -------
+    values : (...) float32
+    """
+    h, w = image.shape
+    x = np.clip(pts[..., 0], 0.0, w - 1.001)
+    y = np.clip(pts[..., 1], 0.0, h - 1.001)
+    x0 = x.astype(np.intp)
+    y0 = y.astype(np.intp)
+    fx = (x - x0).astype(np.float32)
+    fy = (y - y0).astype(np.float32)
+    flat = image.ravel()
+    i = y0 * w + x0
+    a, b, c, d = flat[i], flat[i + 1], flat[i + w], flat[i + w + 1]
+    top = a + (b - a) * fx
+    return top + ((c + (d - c) * fx) - top) * fy
+
+
+def refine_contour(image: np.ndarray, pts: np.ndarray, level: float, *,
+                   hole: bool = False) -> np.ndarray:
+    """Move boundary pixels to the sub-pixel crossing of ``level`` along the normal.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+        Normalised image (or a crop of it; ``pts`` in the same coordinates).
+    pts : (N, 2) int or float
+        Closed contour ``(x, y)`` of boundary pixels, in order (``cv2.findContours`` with
+        ``CHAIN_APPROX_NONE``), N >= 3.
+    level : float
+        Intensity of the edge (half the blob's plateau).
+    hole : bool
+        ``pts`` borders a hole (the dark side is inside it).
+
+    Returns
+    -------
+    pts_sub : (N, 2) float64
+        Sub-pixel contour, same order. Points whose profile never crosses ``level``
+        (a touching neighbour, a saturated corner) stay half a pixel outside.
+    """
+    import cv2
+
+    p = np.asarray(pts, np.float32).reshape(-1, 2)
+    k = _TANGENT_SPAN
+    t = roll_rows(p, -k) - roll_rows(p, k)
+    # (t_y, -t_x) points out of a polygon of positive shoelace area; we want the dark side:
+    # out of an outer border, into a hole (the caller says which)
+    x, y = p[:, 0], p[:, 1]
+    area2 = float(x @ roll_rows(y, -1) - y @ roll_rows(x, -1))
+    sign = (1.0 if area2 > 0 else -1.0) * (-1.0 if hole else 1.0)
+    norm = np.hypot(t[:, 0], t[:, 1])
+    np.maximum(norm, 1e-6, out=norm)
+    nx = t[:, 1] * (sign / norm)
+    ny = t[:, 0] * (-sign / norm)
+    # one C call samples every profile (bilinear, 1/32 px weights: < 0.02 px here)
+    mx = x[:, None] + _STEPS32[None, :] * nx[:, None]
+    my = y[:, None] + _STEPS32[None, :] * ny[:, None]
+    v = cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    above = v >= level
+    cross = above[:, :-1] & ~above[:, 1:]
+    has = cross.any(axis=1)
+    j = np.argmax(cross, axis=1)
+    rows = np.arange(len(p))
+    v0, v1 = v[rows, j], v[rows, j + 1]
+    dv = v0 - v1
+    frac = np.clip((v0 - level) / np.where(dv != 0, dv, 1.0), 0.0, 1.0)
+    step = _STEPS[1] - _STEPS[0]
+    s = np.where(has, _STEPS[j] + frac * step, 0.5)
+    return np.stack([x + s * nx, y + s * ny], axis=1).astype(np.float64)
+
+
+def polygon_area_centroid(pts: np.ndarray) -> tuple[float, np.ndarray]:
+    """Signed area (counter-clockwise positive) and centroid of a closed polygon.
+
+    Parameters
+    ----------
+    pts : (N, 2) float
+
+    Returns
+    -------
+    area : float
+    centroid : (2,) float64
+    """
+    x, y = pts[:, 0], pts[:, 1]
+    xn, yn = roll_rows(x, -1), roll_rows(y, -1)
+    c = x * yn - xn * y
+    a = 0.5 * float(c.sum())
+    if abs(a) < 1e-30:
+        return 0.0, pts.mean(axis=0)
+    cx = float(((x + xn) * c).sum()) / (6 * a)
+    cy = float(((y + yn) * c).sum()) / (6 * a)
+    return a, np.array([cx, cy])
+
+
+# Dunavant's degree-4 rule on a triangle: 6 points (barycentric), weights sum to 1.
+_A, _B = 0.445948490915965, 0.091576213509771
+_BARY = np.array([[1 - 2 * _A, _A, _A], [_A, 1 - 2 * _A, _A], [_A, _A, 1 - 2 * _A],
+                  [1 - 2 * _B, _B, _B], [_B, 1 - 2 * _B, _B], [_B, _B, 1 - 2 * _B]])
+_W = np.array([0.223381589678011] * 3 + [0.109951743655322] * 3)
+
+
+def complex_moments(rings: list[np.ndarray], centre: np.ndarray,
+                    orders: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """Complex moments ``c_pq = integral of z^p conj(z)^q dA`` of a region about ``centre``.
+
+    ``z = (x - cx) + i (y - cy)``. Exact for ``p + q <= 4`` (triangle fans from the centre,
+    integrated with a degree-4 rule). Rotating the region by ``theta`` multiplies ``c_pq``
+    by ``exp(i (p - q) theta)``: the phase gives the orientation modulo ``2 pi / (p - q)``.
+
+    Parameters
+    ----------
+    rings : list of (N, 2) float
+        The outer border first, then holes; any orientation (outer counted positive,
+        holes negative).
+    centre : (2,) float
+    orders : tuple of (p, q)
+
+    Returns
+    -------
+    c : (len(orders),) complex128
+    """
+    out = np.zeros(len(orders), np.complex128)
+    for i, r in enumerate(rings):
+        z = (r[:, 0] - centre[0]) + 1j * (r[:, 1] - centre[1])
+        zn = roll_rows(z, -1)
+        area = 0.5 * (z.real * zn.imag - zn.real * z.imag)  # signed, fan from the centre
+        sign = 1.0 if (area.sum() > 0) == (i == 0) else -1.0
+        q = _BARY[:, 1][None, :] * z[:, None] + _BARY[:, 2][None, :] * zn[:, None]
+        wa = area[:, None] * _W[None, :] * sign
+        for k, (pp, qq) in enumerate(orders):
+            out[k] += (wa * q ** pp * np.conj(q) ** qq).sum()
+    return out

@@ -1,0 +1,1 @@
+"""Object recognition and tracking on the glass: signatures, library, recognition, tracker."""

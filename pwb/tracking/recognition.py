@@ -1,0 +1,260 @@
+"""Recognition: a blob's shape against the library, rotation-invariantly; and its pose.
+
+Stage: tracking, classification. The radial signature is compared with every template of
+every object under all 72 cyclic shifts (one matrix product); the best shift is the
+object's coarse angle (5 degree steps, refined by a parabola). The distance combines the
+rms signature difference with the difference of hole radii (round shapes differ by size
+and holes, both in the signature and the hole term). A shape is reported as **unknown**
+unless its best object is within the acceptance distance and clearly better than the
+next object (a ratio test): nothing is forced into a class. Near a track's last position
+the acceptance distance grows (tracking informs recognition, as in the paper).
+
+The fine angle comes from the phase of the model's orientation moment
+(:mod:`pwb.tracking.library`), resolved against the coarse angle; the reported position is
+the centroid plus the model's reference offset turned by that angle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pwb.config import OBJECTS
+from pwb.tracking.library import MOMENT_M, ObjectLibrary, ObjectModel, rotate
+from pwb.tracking.signature import Shape, best_shift, cyclic_costs, radial_signature
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One object's best fit to a shape."""
+
+    name: str
+    distance: float  # m, rms signature difference combined with the hole term
+    angle: float  # coarse rotation of the shape against the object frame (rad)
+    template: int
+
+
+@dataclass(frozen=True)
+class Match:
+    """A recognition decision.
+
+    Attributes
+    ----------
+    name : str or None
+        The object, or None for unknown.
+    distance : float
+        Its distance (m).
+    second : float
+        Distance of the next-best object (m); inf when there is none.
+    angle : float
+        Coarse angle (rad).
+    certain : bool
+        Distance below ``OBJECTS.certain_rms_m``: a signature worth no refinement.
+    reason : str
+        Why unknown ("" when recognised).
+    """
+
+    name: str | None
+    distance: float
+    second: float
+    angle: float
+    certain: bool
+    reason: str = ""
+
+
+def _stack(library: ObjectLibrary):
+    """All templates of a library as one matrix, cached on the library object."""
+    key = tuple((n, len(m.templates)) for n, m in library.models.items())
+    cache = getattr(library, "_stack_cache", None)
+    if cache is not None and cache[0] == key:
+        return cache[1]
+    names, owner, rows, holes = [], [], [], []
+    for i, (n, m) in enumerate(library.models.items()):
+        names.append(n)
+        owner.extend([i] * len(m.templates))
+        rows.append(m.templates)
+        holes.append(m.hole_radius)
+    T = np.vstack(rows) if rows else np.zeros((0, OBJECTS.directions))
+    val = (names, np.asarray(owner, np.intp), T, np.asarray(holes))
+    library._stack_cache = (key, val)  # type: ignore[attr-defined]
+    return val
+
+
+def _refined(shape: Shape, model: ObjectModel, coarse: float) -> tuple[float, float, int]:
+    """Distance at the fine angle: the shape's signature sampled in the object frame.
+
+    Sampling the observed contour at ``2 pi k / D + angle`` removes the up-to-half-step
+    misalignment of a cyclic shift (several millimetres near a square's corners). The rms
+    leaves out the worst ``OBJECTS.trim_fraction`` of the directions: where a ray grazes
+    the tip of a concave shape's arm (an F, an L) its farthest crossing jumps by the arm's
+    length under sub-pixel noise.
+
+    Returns
+    -------
+    rms : float
+        Smallest rms signature difference over the model's templates (m).
+    angle : float
+        Fine angle (rad).
+    template : int
+    """
+    if model.fold == 0:
+        rms, j = distance_at(shape, model, 0.0)
+        return rms, 0.0, j
+    if model.moment_index < 0:
+        angle = estimate_angle(shape, model, coarse)
+        rms, j = distance_at(shape, model, angle)
+        return rms, angle, j
+    # every solution of the moment's phase within one period: a near-square footprint
+    # (the doll) can fool the coarse angle by a quarter turn
+    m = int(MOMENT_M[model.moment_index])
+    period = model.period()
+    best = None
+    for k in range(max(1, int(round(m * period / (2 * np.pi))))):
+        angle = estimate_angle(shape, model, coarse + 2 * np.pi * k / m)
+        rms, j = distance_at(shape, model, angle)
+        if best is None or rms < best[0]:
+            best = (rms, angle, j)
+    return best
+
+
+def distance_at(shape: Shape, model: ObjectModel, angle: float) -> tuple[float, int]:
+    """Trimmed rms signature distance (m) of a shape turned back by ``angle``, and the
+    nearest template. A round model compares over every cyclic shift instead."""
+    if model.fold == 0:
+        cost = cyclic_costs(shape.signature, model.templates).min(axis=0)
+        j = int(np.argmin(cost))
+        return float(np.sqrt(max(cost[j], 0.0))), j
+    sig = radial_signature(shape.outer_desk, shape.centroid, offset=angle)
+    d = model.templates - sig[None, :]
+    d2 = np.sort(d * d, axis=1)
+    keep = d2.shape[1] - int(round(OBJECTS.trim_fraction * d2.shape[1]))
+    cost = d2[:, :keep].mean(axis=1)
+    j = int(np.argmin(cost))
+    return float(np.sqrt(cost[j])), j
+
+
+def rank(shape: Shape, library: ObjectLibrary, only: str | None = None,
+         refine: int = 3) -> list[Candidate]:
+    """Every object's (or only one's) best fit, best first.
+
+    The coarse fit is the best cyclic shift over all templates; the ``refine`` best
+    objects are then compared at their fine angle (:func:`_refined`).
+
+    Parameters
+    ----------
+    shape : Shape
+    library : ObjectLibrary
+    only : str, optional
+        Compare with this object alone (a track's confirmed object).
+    refine : int
+        How many of the best objects get the fine comparison.
+
+    Returns
+    -------
+    candidates : list of Candidate
+        ``distance = sqrt(rms_signature^2 + (hole radius difference)^2)``; ``angle`` is the
+        fine angle for refined candidates, the coarse one otherwise.
+    """
+    if only is not None:
+        m = library.models[only]
+        cost = cyclic_costs(shape.signature, m.templates)
+        j = int(np.argmin(cost.min(axis=0)))
+        _, coarse = best_shift(cost[:, j])
+        rms, angle, j = _refined(shape, m, coarse)
+        dh = shape.hole_radius - m.hole_radius
+        return [Candidate(only, float(np.hypot(rms, dh)), angle, j)]
+    names, owner, T, holes = _stack(library)
+    if not len(T):
+        return []
+    cost = cyclic_costs(shape.signature, T)  # (D, M)
+    per_t = cost.min(axis=0)
+    out = []
+    dh = shape.hole_radius - holes
+    for i, n in enumerate(names):
+        idx = np.nonzero(owner == i)[0]
+        j = int(idx[np.argmin(per_t[idx])])
+        rms, angle = best_shift(cost[:, j])
+        out.append(Candidate(n, float(np.hypot(rms, dh[i])), angle, j - int(idx[0])))
+    out.sort(key=lambda c: c.distance)
+    for k, c in enumerate(out[:refine]):
+        rms, angle, j = _refined(shape, library.models[c.name], c.angle)
+        out[k] = Candidate(c.name, float(np.hypot(rms, shape.hole_radius -
+                                                  library.models[c.name].hole_radius)),
+                           angle, j)
+    out.sort(key=lambda c: c.distance)
+    return out
+
+
+def decide(cands: list[Candidate], *, accept: float = OBJECTS.accept_rms_m,
+           prefer: str | None = None) -> Match:
+    """Accept the best candidate or report unknown.
+
+    Parameters
+    ----------
+    cands : list of Candidate
+        From :func:`rank` over the whole library, best first.
+    accept : float
+        Acceptance distance (m) (larger near a track).
+    prefer : str, optional
+        A track's object: accepted within ``accept`` even when the ratio test fails,
+        as long as no other object is clearly better.
+    """
+    if not cands:
+        return Match(None, np.inf, np.inf, 0.0, False, "empty library")
+    best = cands[0]
+    second = cands[1].distance if len(cands) > 1 else np.inf
+    if prefer is not None and best.name != prefer:
+        mine = next((c for c in cands if c.name == prefer), None)
+        if mine is not None and mine.distance < accept and \
+                best.distance > OBJECTS.ratio_to_second * mine.distance:
+            return Match(prefer, mine.distance, best.distance, mine.angle,
+                         mine.distance < OBJECTS.certain_rms_m)
+    if best.distance > accept:
+        return Match(None, best.distance, second, best.angle, False,
+                     f"nearest object {best.name} is {best.distance * 1e3:.1f} mm away")
+    if best.name != prefer and best.distance > OBJECTS.ratio_to_second * second:
+        return Match(None, best.distance, second, best.angle, False,
+                     f"ambiguous: {best.name} {best.distance * 1e3:.1f} mm vs "
+                     f"{cands[1].name} {second * 1e3:.1f} mm")
+    return Match(best.name, best.distance, second, best.angle,
+                 best.distance < OBJECTS.certain_rms_m)
+
+
+def acceptance(distance_to_track: float | None) -> float:
+    """Acceptance distance (m) for a blob this far (m) from a track's prediction."""
+    if distance_to_track is None:
+        return OBJECTS.accept_rms_m
+    g = float(np.exp(-0.5 * (distance_to_track / OBJECTS.near_radius_m) ** 2))
+    return OBJECTS.accept_rms_m + (OBJECTS.accept_rms_near_m - OBJECTS.accept_rms_m) * g
+
+
+def wrap(angle: float, period: float = 2 * np.pi) -> float:
+    """``angle`` into ``[-period / 2, period / 2)``."""
+    return float((angle + period / 2) % period - period / 2)
+
+
+def estimate_angle(shape: Shape, model: ObjectModel, coarse: float) -> float:
+    """Fine rotation of a shape against the object frame (rad).
+
+    From the phase of the model's orientation moment, ``(arg c_obs - arg c_model) / m``,
+    taking the one of its ``m`` solutions nearest the coarse (signature) angle; the coarse
+    angle itself when the model has no usable moment. Modulo the model's period, in
+    ``[0, period)``; 0 for a round footprint.
+    """
+    if model.fold == 0:
+        return 0.0
+    period = model.period()
+    angle = coarse
+    if model.moment_index >= 0:
+        m = int(MOMENT_M[model.moment_index])
+        c = shape.moment(model.moment_index)
+        base = (np.angle(c) - np.angle(model.moment)) / m
+        step = 2 * np.pi / m
+        angle = base + step * round((coarse - base) / step)
+    return float(angle % period)
+
+
+def reference_point(shape: Shape, model: ObjectModel, angle: float) -> np.ndarray:
+    """(2,) the model's reference point on the desk for a shape at ``angle`` (m)."""
+    return shape.centroid + rotate(model.ref_offset[None, :], angle)[0]
