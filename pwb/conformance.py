@@ -118,7 +118,7 @@ def check_backend(open_fn: OpenFn | str, *, n_frames: int = 5, seed_kwarg: bool 
     if second is None:
         return report
     try:
-        _check_determinism(second, firsts, problems, seed_kwarg)
+        _check_determinism(second, firsts, problems, seed_kwarg, report.frames_read)
     finally:
         second.close()
     return report
@@ -285,7 +285,11 @@ def _check_lights(lights: LightController | None, problems: _Problems) -> None:
 
 
 def _check_determinism(backend: Backend, firsts: dict[str, np.ndarray], problems: _Problems,
-                       seed_kwarg: bool) -> None:
+                       seed_kwarg: bool, reads: dict[str, int] | None = None) -> None:
+    """Replay the first opening's reads (same cameras, same order, same counts), compare.
+
+    The same read pattern matters: free-running cameras deliver what is newest when read.
+    """
     how = "with seed=0 " if seed_kwarg else ""
     for name, expected in firsts.items():
         where = f"camera {name!r}"
@@ -295,6 +299,8 @@ def _check_determinism(backend: Backend, firsts: dict[str, np.ndarray], problems
             continue
         try:
             frame, _ = cam.read()
+            for _ in range(max(0, (reads or {}).get(name, 1) - 1)):
+                cam.read()
         except Exception as exc:
             problems.add(where, "determinism", f"second opening: read() raised {exc!r}")
             continue

@@ -31,7 +31,9 @@ class Frame:
         Linear sensor value, 0 = black, 1 = full scale (clipped). Drivers convert their
         native integer formats to this.
     index : int
-        Frame counter of this camera, starting at 0, increasing by one per frame delivered.
+        Exposure counter of this camera, starting at 0. Consecutive reads give consecutive
+        indices unless the reader fell behind a free-running camera: a jump is the number
+        of frames dropped.
     timestamp : float
         Exposure time in seconds on the backend's clock (monotonic, increasing).
     camera : str

@@ -20,8 +20,8 @@ from pwb.backends import open_backend  # noqa: E402
 from pwb.rig import load_rig  # noqa: E402
 from pwb.rigplot import plot_rig  # noqa: E402
 
-WANT = {"demo_shadow.png": ("under", 1.0), "demo_side.png": ("side", 1.0),
-        "demo_reflection.png": ("under", 3.0)}
+WANT = {"demo_shadow.png": ("under", 1.6), "demo_side.png": ("side", 1.6),
+        "demo_reflection.png": ("under", 4.2)}
 
 
 def main() -> None:

@@ -50,6 +50,10 @@ class TwinCamera:
     def read(self):
         if self._closed:
             raise BackendError(f"twin camera {self.name!r} is closed; open the backend again")
+        # Free-running: a camera not read for a while delivers its latest exposure (the
+        # index counts exposures, so the frames it skipped show as a jump: dropped frames).
+        while self.phase + (self.index + 1) * self.period <= self.lights.clock.now:
+            self.index += 1
         t = self.phase + self.index * self.period
         duration = self.world.scenario.duration
         if t > duration + 1e-9 and not self.loop:

@@ -46,17 +46,30 @@ def _frames(backend, cam):
             return
 
 
+def _interleaved(backend):
+    """Both cameras read in turn, as the recorder does (the twin's cameras free-run)."""
+    out = {"under": [], "side": []}
+    live = set(out)
+    while live:
+        for cam in sorted(live):
+            try:
+                out[cam].append(backend.cameras[cam].read())
+            except StopIteration:
+                live.discard(cam)
+    return out
+
+
 def test_replay_gives_back_the_twin_frames(recording):
     with open_backend("twin:tests/data/tiny.toml") as twin, \
             open_backend(f"replay:{recording}") as replay:
+        ref = _interleaved(twin)
         for cam in ("under", "side"):
-            n = 0
-            for (a, ta), (b, tb) in zip(_frames(twin, cam), _frames(replay, cam), strict=True):
+            back = list(_frames(replay, cam))
+            assert len(back) == len(ref[cam]) >= 9
+            for (a, ta), (b, tb) in zip(ref[cam], back, strict=True):
                 assert a.index == b.index and a.timestamp == pytest.approx(b.timestamp)
                 assert np.abs(a.image - b.image).max() <= 0.5 / 65535 + 1e-7
                 assert tb["kind"] == ta["kind"]
-                n += 1
-            assert n >= 9
     assert check_backend(f"replay:{recording}", n_frames=4, seed_kwarg=False).ok
 
 

@@ -33,7 +33,7 @@ def _write(tmp_path, body: str) -> Path:
 def test_demo_scenario_loads():
     sc = load_scenario("scenes/scenarios/demo.toml")
     assert sc.duration > 0 and sc.objects and sc.arms
-    st = sc.state_at(3.0)
+    st = sc.state_at(4.0)
     assert st.lights is not None and st.lights.under
     assert all(p is None for p in st.arms.values())
 
