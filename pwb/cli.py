@@ -127,14 +127,16 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def _args_run(p: argparse.ArgumentParser) -> None:
-    _args_render(p)
+    from pwb.run import _args_run as args_run
+
+    args_run(p)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """The main job. Until the live pipeline lands, it renders the demo scenario to a folder."""
-    say("pwb run: the live pipeline is not built yet; rendering the demo scenario instead")
-    _render(args, overwrite=True)
-    return 0
+    """The main job: the live workbench on a backend (default: the twin's demo)."""
+    from pwb.run import cmd_run as run
+
+    return run(args)
 
 
 # --- listen -----------------------------------------------------------------------------
@@ -179,8 +181,8 @@ COMMANDS: list[Command] = [
             cmd_plot_rig, _args_plot_rig),
     Command("render", "render a scenario on the twin to a folder (PNG, EXR, truth JSON)",
             cmd_render, _args_render),
-    Command("run", "the main job (for now: render the demo scenario and say where)", cmd_run,
-            _args_run),
+    Command("run", "the main job: the live workbench, streaming TUIO (default: the twin's demo)",
+            cmd_run, _args_run),
     Command("listen", "print TUIO add/update/remove events received on a UDP port",
             cmd_listen, _args_listen),
     Command("reconstruct", "capture shadows through a backend and build the visual hull",

@@ -126,6 +126,14 @@ class Pointing:
     #: Side view: the fingertip is searched this close (px) to where the light's ray
     #: through the shadow's fingertip last leaves the arm in the side image.
     side_tip_radius_px: int = 6
+    #: Side view: the upper arm's two edges are sampled on profiles across it from this far
+    #: behind to this far ahead (px, along the arm) of the first upper-arm point, each
+    #: profile this far (px) to either side; the axis plane they give moves that point
+    #: along the light's ray by at most ``axis_max_shift_m`` (more: the edges were not the
+    #: upper arm's).
+    side_axis_px: tuple[float, float] = (-3.0, 25.0)
+    side_axis_half_width_px: float = 24.0
+    axis_max_shift_m: float = 0.05
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).
@@ -300,3 +308,31 @@ class Modes:
 
 
 MODES = Modes()
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    """The live loop (``pwb.pipeline``)."""
+
+    #: Background pixels darker than this (fraction of full scale) are outside the lit
+    #: desk: no shadow can be measured there.
+    lit_min: float = 0.02
+    #: A switched light is waited out for the rig's ``settle_s`` plus this (s): frames
+    #: exposed while it ramps are discarded.
+    settle_margin_s: float = 0.005
+    #: A shadow is where the frame falls below this fraction of the empty desk (same as
+    #: the pointing stage's 50 % change level).
+    shadow_level: float = 0.5
+    #: Shadow regions smaller than this (pixels, 320x240: 25 cm^2) are noise, not an object.
+    min_shadow_px: int = 100
+    #: Over the virtual button, a pixel whose normalised reflection exceeds this shows a hand
+    #: (a hand hovering 2-5 cm over frosted glass reflects 20-50 % of the white card).
+    hand_level: float = 0.12
+    #: ... and the button is pressed when this fraction of its pixels show one.
+    hand_fraction: float = 0.5
+    #: Reconnect attempts after the backend fails, with this wait times the attempt (s).
+    max_reconnects: int = 3
+    reconnect_wait_s: float = 0.5
+
+
+PIPELINE = Pipeline()
