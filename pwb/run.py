@@ -180,27 +180,31 @@ def cmd_run(args: argparse.Namespace) -> int:
                                  rig=getattr(backend.rig, "path", None), overwrite=True)
     transport = UdpTransport(targets)
     wb = None
-    old = signal.getsignal(signal.SIGTERM)
+
+    def on_sigterm(*_):
+        if wb is None:
+            raise KeyboardInterrupt  # still starting: abort start-up, report below
+        wb.stop()
+
+    old = signal.signal(signal.SIGTERM, on_sigterm)
+    rep = {"aborted": "during start-up"}
     try:
         wb = start(backend, args.calibration, args.out, transport,
                    reopen=lambda: open_backend(url), record=record,
                    status=None if args.quiet else _status_line())
-        signal.signal(signal.SIGTERM, lambda *_: wb.stop())
-        try:
-            rep = wb.run(max_frames=args.max_frames)
-        except KeyboardInterrupt:
-            rep = wb.report()
+        wb.run(max_frames=args.max_frames)
+    except KeyboardInterrupt:
+        log.info("interrupted")
     finally:
         signal.signal(signal.SIGTERM, old)
         if wb is not None:
             rep = wb.report()
-            path = args.out / "session_report.json"
-            args.out.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(path, rep)
+        path = args.out / "session_report.json"
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, rep)
+        if wb is not None:
             _print_report(rep, path)
-            wb.backend.close()
-        else:
-            backend.close()
+        (wb.backend if wb is not None else backend).close()
         if record is not None:
             record.close()
         transport.close()

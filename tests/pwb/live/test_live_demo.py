@@ -31,15 +31,15 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo(tmp_path_factory, live_calibration):
     tmp = tmp_path_factory.mktemp("live")
     port = _free_port()
     listener = subprocess.Popen([sys.executable, "-m", "pwb", "listen", "--port", str(port),
                                  "--json", "--duration", "900"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(1.0)  # let it bind
-    run = subprocess.run([sys.executable, "-m", "pwb", "run", "--calibration", str(tmp / "cal"),
-                          "--learn", "cone,l_block", "--out", str(tmp / "out"),
+    run = subprocess.run([sys.executable, "-m", "pwb", "run", "--calibration",
+                          str(live_calibration), "--out", str(tmp / "out"),
                           "--target", f"127.0.0.1:{port}", "--quiet"],
                          capture_output=True, text=True, timeout=900)
     time.sleep(0.5)
@@ -48,7 +48,7 @@ def demo(tmp_path_factory):
     assert run.returncode == 0, run.stderr[-3000:]
     events = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     report = json.loads((tmp / "out" / "session_report.json").read_text())
-    lib = json.loads((tmp / "cal" / "objects.json").read_text())
+    lib = json.loads((live_calibration / "objects.json").read_text())
     return {"events": events, "report": report, "classes": sorted(lib["objects"]),
             "stdout": run.stdout}
 

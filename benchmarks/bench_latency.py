@@ -1,0 +1,77 @@
+"""Latency of the live loop: from a frame being available to its UDP datagram being sent.
+
+Run: ``python benchmarks/bench_latency.py [--quick] [--out FILE]``. Plays the demo scenario
+through the live workbench (``pwb.run.start``) with a real UDP listener on loopback, and
+measures, per under-desk frame, the time from ``read()`` returning (both cameras' frames in
+gesture mode) to ``sendto`` having returned for every datagram of that frame. Rendering
+is not counted: on hardware the frame arrives from the camera. Writes
+``benchmarks/results/latency.json`` and prints it beside the paper's budget (section 8).
+The calibration folder ``calibration/`` is made on first use (about 90 s on the twin).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from _common import ROOT, parse_args, write_results
+
+from pwb.env import configure_llvm
+
+PAPER = [("vision (1 object / 5 objects)", "43 / 60 ms"), ("network (UDP)", "8 ms"),
+         ("system latency (theory, confirmed)", "101-118 ms"),
+         ("target for selection (section 3)", "75-100 ms")]
+
+
+def main() -> None:
+    args = parse_args("latency", __doc__)
+    configure_llvm()
+    import os
+
+    from pwb.backends import open_backend
+    from pwb.output.listen import TuioListener
+    from pwb.output.transport import UdpTransport
+    from pwb.run import DEFAULT_BACKEND, ensure_calibration, start
+
+    os.chdir(ROOT)
+    cal = Path("calibration")
+    ensure_calibration(DEFAULT_BACKEND, cal, None)
+    runs = 1 if args.quick else 3
+    lat, per_stage, frames = [], {}, 0
+    for _ in range(runs):
+        with TuioListener("127.0.0.1", 0) as lis:
+            lis.start()
+            backend = open_backend(DEFAULT_BACKEND)
+            with UdpTransport([("127.0.0.1", lis.port)]) as tx:
+                wb = start(backend, cal, Path("out/bench_latency"), tx)
+                t0 = time.perf_counter()
+                rep = wb.run(max_frames=150 if args.quick else None)
+                wall = time.perf_counter() - t0
+            backend.close()
+            time.sleep(0.2)
+            received = len(lis.events)
+        lat += wb.stats.latency_ms
+        for k, v in wb.stats.stage_ms.items():
+            per_stage.setdefault(k, []).extend(v)
+        frames += rep["frames"]["under"]
+    a = np.asarray(lat)
+    figures = {"frame_to_datagram_ms_median": float(np.median(a)),
+               "frame_to_datagram_ms_p95": float(np.percentile(a, 95))}
+    meta = {"runs": runs, "frames": frames, "events_received_last_run": received,
+            "wall_s_last_run": wall, "targets": {"median": 2.0, "p95": 5.0},
+            "stage_ms_median": {k: float(np.median(v)) for k, v in per_stage.items()},
+            "stage_ms_p95": {k: float(np.percentile(v, 95)) for k, v in per_stage.items()},
+            "transitions_last_run": rep["transitions"], "paper": dict(PAPER)}
+    write_results(args.out, figures, meta)
+    print("\npaper's budget (section 8)            pwb (this run, no rendering)")
+    for (k, v), ours in zip(PAPER, [f"{meta['stage_ms_median'].get('objects', 0):.2f} ms "
+                                    "objects stage (median)",
+                                    "loopback sendto inside the figure above",
+                                    f"{figures['frame_to_datagram_ms_median']:.2f} ms median "
+                                    "frame -> datagram", ""], strict=True):
+        print(f"  {k:<36} {v:<12} {ours}")
+
+
+if __name__ == "__main__":
+    main()
