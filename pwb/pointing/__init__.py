@@ -2,7 +2,8 @@
 
 Data flow: :mod:`~pwb.pointing.arm_shadow` (shadow frame -> origin and fingertip on the
 desk) and :mod:`~pwb.pointing.side_view` (side frame -> origin and fingertip in pixels),
-both through :mod:`~pwb.pointing.border`; :mod:`~pwb.pointing.triangulation` (shadow plane
+both through :mod:`~pwb.pointing.border`; :mod:`~pwb.pointing.arm_axis` (the upper arm's
+axis plane from its outline edges); :mod:`~pwb.pointing.triangulation` (shadow plane
 cut by the side camera's rays -> :class:`~pwb.pointing.ray.PointingRay`);
 :mod:`~pwb.pointing.filters` and :mod:`~pwb.pointing.tracker` (asynchronous cameras,
 Kalman filtering, latency prediction, several arms); :mod:`~pwb.pointing.cli` (the

@@ -58,20 +58,46 @@ def shadow_change(image: np.ndarray, inv_background: np.ndarray) -> np.ndarray:
 
 
 def _usable(inv_background: np.ndarray) -> np.ndarray:
-    """1 where the background is usable, else 0 (cached on the array's identity)."""
-    key = (id(inv_background), inv_background.shape)
-    if _USABLE.get("key") != key:
-        _USABLE["key"] = key
-        _USABLE["value"] = (inv_background > 0).astype(np.float32)
-    return _USABLE["value"]
+    """1 where the background is usable, else 0 (cached on the array)."""
+    return _cached(inv_background, "usable", lambda: (inv_background > 0).astype(np.float32))
 
 
-_USABLE: dict = {}
+def _cached(ref: np.ndarray, what: str, make):
+    """A per-camera table derived from ``ref``, rebuilt when another array comes.
+
+    The cache keeps ``ref`` itself (compared by identity), so a freed array's id cannot be
+    mistaken for it.
+    """
+    entry = _CACHE.get(what)
+    if entry is None or entry[0] is not ref:
+        entry = _CACHE[what] = (ref, make())
+    return entry[1]
+
+
+_CACHE: dict = {}
+
+
+def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """(rows, cols) slices of the mask's bounding box grown by ``margin`` (clipped).
+
+    Every crossing of the edge level lies next to a mask pixel, so a change image
+    computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
+    """
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0 or h == 0:
+        return slice(0, 0), slice(0, 0)
+    H, W = mask.shape
+    return (slice(max(y - margin, 0), min(y + h + margin, H)),
+            slice(max(x - margin, 0), min(x + w + margin, W)))
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
                    params: Pointing = POINTING) -> BorderAnalysis:
     """Arms in a shadow frame: regions of change touching the top row.
+
+    The mask ``change > level`` is one comparison with a per-camera table
+    (``image < (1 - level) * background``); the change image itself is computed only
+    around the mask (:func:`roi_of`), 0 elsewhere.
 
     Parameters
     ----------
@@ -85,11 +111,31 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     BorderAnalysis
         Origins and fingertips in under-camera pixels.
     """
-    change = shadow_change(image, inv_background)
+    image = np.asarray(image, np.float32)
+    if image.shape != inv_background.shape:
+        raise FrameError(f"shadow frame is {image.shape}, its background "
+                         f"{inv_background.shape}; record the background at the camera's "
+                         "resolution")
     level = 1.0 - params.shadow_level
-    _, mask = cv2.threshold(change, level, 255, cv2.THRESH_BINARY)
-    return analyze_border(change, mask.astype(np.uint8), "top", level=level,
+
+    def table():
+        thr = np.full_like(inv_background, -1.0)
+        ok = inv_background > 0
+        thr[ok] = (1.0 - level) / inv_background[ok]
+        return thr
+
+    mask = cv2.compare(image, _cached(inv_background, ("thr", level), table), cv2.CMP_LT)
+    rows, cols = roi_of(mask, ROI_MARGIN_PX)
+    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change[rows, cols] = (_usable(inv_background)[rows, cols]
+                          - image[rows, cols] * inv_background[rows, cols])
+    return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px)
+
+
+#: Margin (px) of the change image's box around the mask: the sub-pixel refinements read
+#: up to ~4 px beyond an edge (the fingertip's lateral profile).
+ROI_MARGIN_PX = 6
 
 
 def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,

@@ -20,7 +20,9 @@ reported as such: two arms (or two users) must not be merged into one wrong ray.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -82,17 +84,19 @@ class BorderAnalysis:
 
 
 def bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Sample ``img`` (H, W) at (N, 2) ``(u, v)`` points, clamped to the image."""
-    h, w = img.shape
-    u = np.clip(pts[:, 0], 0, w - 1.001)
-    v = np.clip(pts[:, 1], 0, h - 1.001)
-    u0, v0 = u.astype(np.intp), v.astype(np.intp)
-    a, b = u - u0, v - v0
-    i = v0 * w + u0
-    flat = img.ravel()
-    top = flat[i] + a * (flat[i + 1] - flat[i])
-    bot = flat[i + w] + a * (flat[i + w + 1] - flat[i + w])
-    return top + b * (bot - top)
+    """Sample ``img`` (H, W) at (N, 2) ``(u, v)`` points, clamped to the image.
+
+    Bilinear interpolation by ``cv2.remap`` (float maps, replicated border): the same
+    values as the textbook formula to float32 precision, several times faster.
+
+    Returns
+    -------
+    values : (N,) float64
+    """
+    p = np.asarray(pts, np.float32).reshape(1, -1, 2)
+    out = cv2.remap(np.asarray(img, np.float32), p, None, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE)
+    return out.ravel().astype(np.float64)
 
 
 def _crossing(profile: np.ndarray, level: float) -> float | None:
@@ -107,10 +111,10 @@ def _crossing(profile: np.ndarray, level: float) -> float | None:
 
 def _runs(line: np.ndarray) -> np.ndarray:
     """(K, 2) inclusive [start, end] index runs of True in a 1D bool array."""
-    d = np.diff(np.concatenate([[0], line.view(np.int8), [0]]))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return np.stack([starts, ends], axis=1)
+    x = np.zeros(len(line) + 2, np.int8)
+    x[1:-1] = line
+    d = np.diff(x)
+    return np.column_stack([np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1])
 
 
 def _refine_run(prof: np.ndarray, s: int, e: int, level: float) -> tuple[float, float]:
@@ -144,29 +148,43 @@ def refine_tip(change: np.ndarray, origin: np.ndarray, tip: np.ndarray, level: f
     tip_img : (2,) float64
         The refined tip; the pixel tip itself when the profile does not cross ``level``.
     """
-    d = tip - origin
-    n = np.linalg.norm(d)
+    tip = np.asarray(tip, np.float64)
+    dx, dy = float(tip[0] - origin[0]), float(tip[1] - origin[1])
+    n = math.hypot(dx, dy)
     if n < 1e-6:
-        return tip.astype(np.float64)
-    d = d / n
+        return tip.copy()
+    d = np.array([dx / n, dy / n])
     perp = np.array([-d[1], d[0]])
     # lateral: change-weighted centre of a profile across the axis, one pixel behind the tip
-    offs = np.arange(-across_px - 1.0, across_px + 1.0 + 1e-9, 0.5)
-    back = tip - d * 1.0
-    w = np.clip(bilinear(change, back + offs[:, None] * perp) - 0.05, 0, None)
-    lat = float(offs @ w / w.sum()) if w.sum() > 1e-6 else 0.0
-    lat = float(np.clip(lat, -across_px, across_px))
+    offs = _steps(-across_px - 1.0, across_px + 1.0, 0.5)
+    w = bilinear(change, (tip - d) + offs[:, None] * perp) - 0.05
+    np.maximum(w, 0.0, out=w)
+    ws = float(w.sum())
+    lat = float(offs @ w) / ws if ws > 1e-6 else 0.0
+    lat = min(max(lat, -across_px), across_px)
     base = tip + lat * perp
-    ts = np.arange(-reach_px, reach_px + 1e-9, step_px)
+    ts = _steps(-reach_px, reach_px, step_px)
     prof = bilinear(change, base + ts[:, None] * d)
     inside = np.flatnonzero(prof >= level)
     if len(inside) == 0:
-        return tip.astype(np.float64)
+        return tip.copy()
     k = inside[0]
     c = _crossing(prof[k:], level)
     if c is None:
-        return base.astype(np.float64)
-    return (base + (ts[0] + (k + c) * step_px) * d).astype(np.float64)
+        return base
+    return base + (ts[0] + (k + c) * step_px) * d
+
+
+@lru_cache(maxsize=16)
+def _steps_cached(lo: float, hi: float, step: float) -> np.ndarray:
+    a = np.arange(lo, hi + 1e-9, step)
+    a.flags.writeable = False
+    return a
+
+
+def _steps(lo: float, hi: float, step: float) -> np.ndarray:
+    """``np.arange(lo, hi + eps, step)``, made once per argument set (read-only)."""
+    return _steps_cached(float(lo), float(hi), float(step))
 
 
 def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: float,

@@ -39,6 +39,10 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
                  params: Pointing = POINTING) -> BorderAnalysis:
     """Arms in a side frame: bright regions touching the left column.
 
+    The mask is one comparison with ``background + side_level * side_full_level``; the
+    change image is computed only around it (:func:`pwb.pointing.arm_shadow.roi_of`), 0
+    elsewhere.
+
     Parameters
     ----------
     image : (H, W) float32
@@ -51,9 +55,21 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     BorderAnalysis
         Origins and fingertips in side-camera pixels.
     """
-    change = side_change(image, background, params=params)
-    _, mask = cv2.threshold(change, params.side_level, 255, cv2.THRESH_BINARY)
-    return analyze_border(change, mask.astype(np.uint8), "left", level=params.side_level,
+    from pwb.pointing.arm_shadow import ROI_MARGIN_PX, _cached, roi_of
+
+    image = np.asarray(image, np.float32)
+    background = np.asarray(background, np.float32)
+    if image.shape != background.shape:
+        raise FrameError(f"side frame is {image.shape}, its background {background.shape}; "
+                         "record the background at the camera's resolution")
+    # change > level  <=>  image > background + level * full_level: one comparison
+    k = params.side_level * params.side_full_level
+    mask = cv2.compare(image, _cached(background, ("side_thr", k), lambda: background + k),
+                       cv2.CMP_GT)
+    rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
+    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
+    return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True)
 

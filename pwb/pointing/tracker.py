@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.arm_shadow import analyze_shadow, shadow_points_desk, shadow_reference
+from pwb.pointing.arm_shadow import analyze_shadow, shadow_reference
 from pwb.pointing.border import BorderAnalysis
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -172,12 +172,15 @@ class PointingTracker:
     def _update_shadow(self, frame: Frame) -> None:
         self.shadow = analyze_shadow(frame.image, self.inv_under, params=self.params)
         self.shadow_t = frame.timestamp
-        self._shadow_desk = [shadow_points_desk(a, self.under_model, self.desk_z)
-                             for a in self.shadow.arms]
+        arms = self.shadow.arms
+        # origin, tip and the touching segment's two ends of every arm, in one call
+        pts = (unproject_desk(self.under_model, np.vstack(
+            [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in arms]), self.desk_z)
+            if arms else np.zeros((0, 3)))
+        self._shadow_desk = [(pts[4 * i], pts[4 * i + 1]) for i in range(len(arms))]
         self._widths = []
-        for a, (o, tip) in zip(self.shadow.arms, self._shadow_desk, strict=True):
-            ends = unproject_desk(self.under_model, a.segment_img, self.desk_z)
-            edge = ends[1] - ends[0]
+        for i, (o, tip) in enumerate(self._shadow_desk):
+            edge = pts[4 * i + 3] - pts[4 * i + 2]
             d = (tip - o) / max(np.linalg.norm(tip - o), 1e-9)
             # the shadow's width across itself: the border cuts an oblique arm long
             e = edge / max(np.linalg.norm(edge), 1e-9)

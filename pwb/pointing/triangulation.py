@@ -19,7 +19,13 @@ Two refinements over the paper, both using the light's rays that made the shadow
   projected into the side image, first crosses the arm
   (:func:`pwb.pointing.side_view.first_crossing`); at the desk's front edge it sits a few
   centimetres from the shoulder. Where the side view does not show it whole, the paper's
-  point is used (``PointingRay.arm_source`` says which).
+  point is used (``PointingRay.arm_source`` says which). The middle of one crossing is
+  off the arm's axis by a centimetre (the light's ray cuts the silhouette obliquely), so
+  the point is then moved along the light's ray onto the side camera's *axis plane*, the
+  bisector of the planes tangent to the upper arm fitted to many edge points on both
+  sides of it (:func:`axis_point`, :mod:`pwb.pointing.arm_axis`); not for a bent arm
+  (the fitted upper arm turns away from the hand by more than ``axis_max_bend``), whose
+  shoulder->fingertip line an axis point does not approach.
 - The side view's fingertip is searched next to the image of the light's ray through the
   shadow's fingertip (:func:`side_tip_from_shadow`): farthest-from-origin alone picks the
   elbow or the body when they lie farther from the side origin than the hand.
@@ -30,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing.arm_axis import axis_plane, edge_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.side_view import first_crossing, last_exit, local_tip
 from pwb.types import CameraModel
@@ -53,6 +60,33 @@ def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
         xy = cv2.undistortPoints(pts, model.K, None).reshape(-1, 2)
     d = np.column_stack([xy, np.ones(len(xy))]) @ model.T_world_cam[:3, :3].T
     return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def project_points(model: CameraModel, pts_world: np.ndarray) -> np.ndarray:
+    """(N, 2) pixels of world points; :meth:`CameraModel.project` done by OpenCV.
+
+    The same maths (``cv2.projectPoints`` with the model's K and distortion), several
+    times faster for the line samples a frame projects. The model's ``rvec, tvec`` are
+    kept per model (its ``T_world_cam`` is fixed for the model's life).
+    """
+    import cv2
+
+    key = id(model)
+    entry = _PROJ.get(key)
+    if entry is None or entry[0] is not model:
+        T = model.T_cam_world
+        rvec, _ = cv2.Rodrigues(T[:3, :3])
+        entry = _PROJ[key] = (model, rvec, T[:3, 3].copy(), np.asarray(model.K, np.float64),
+                              np.asarray(model.dist, np.float64))
+        if len(_PROJ) > 8:
+            _PROJ.pop(next(iter(_PROJ)))
+    _, rvec, tvec, K, dist = entry
+    pts = np.asarray(pts_world, np.float64).reshape(-1, 1, 3)
+    uv, _ = cv2.projectPoints(pts, rvec, tvec, K, dist)
+    return uv.reshape(-1, 2)
+
+
+_PROJ: dict = {}
 
 
 def unproject_desk(model: CameraModel, pts_img: np.ndarray, desk_z: float = 0.0) -> np.ndarray:
@@ -124,14 +158,25 @@ def shadow_of(pts_world: np.ndarray, light_world: np.ndarray, desk_z: float = 0.
     return L + s[:, None] * (p - L)
 
 
+#: Points of a light's ray projected into the side image; the rest is interpolated.
+LINE_KNOTS = 33
+
+
 def _light_line_img(point_desk, light_world, side_model, desk_z, params):
-    """Samples of the light's ray to a desk point, (t (N,), pts (N, 3), uv (N, 2))."""
+    """Samples of the light's ray ``L + t (P - L)`` to a desk point: (t (N,), uv (N, 2)).
+
+    Only ``LINE_KNOTS`` points are projected; the image line between them is interpolated
+    (it is straight up to the lens distortion, far below a hundredth of a pixel over a
+    knot interval).
+    """
     L = np.asarray(light_world, np.float64)
     P = np.asarray(point_desk, np.float64)
     t0 = max(0.0, (L[2] - desk_z - params.max_arm_height_m) / (L[2] - desk_z))
     t = np.linspace(t0, 1.0, params.line_samples)
-    pts = L + t[:, None] * (P - L)
-    return t, pts, side_model.project(pts)
+    tk = np.linspace(t0, 1.0, LINE_KNOTS)
+    uvk = project_points(side_model, L + tk[:, None] * (P - L))
+    uv = np.column_stack([np.interp(t, tk, uvk[:, 0]), np.interp(t, tk, uvk[:, 1])])
+    return t, uv
 
 
 def _at(t: np.ndarray, idx: float) -> float:
@@ -155,7 +200,7 @@ def side_tip_from_shadow(tip_desk: np.ndarray, light_world: np.ndarray,
     -------
     tip_img : (2,) float64 or None
     """
-    t, _, uv = _light_line_img(tip_desk, light_world, side_model, desk_z, params)
+    t, uv = _light_line_img(tip_desk, light_world, side_model, desk_z, params)
     idx = last_exit(side_change, uv, params.side_level)
     if idx is None:
         return None
@@ -187,11 +232,56 @@ def shadow_origin_point(origin_desk: np.ndarray, light_world: np.ndarray,
     """
     L = np.asarray(light_world, np.float64)
     O = np.asarray(origin_desk, np.float64)
-    t, _, uv = _light_line_img(O, L, side_model, desk_z, params)
+    t, uv = _light_line_img(O, L, side_model, desk_z, params)
     idx = first_crossing(side_change, uv, params.side_level)
     if idx is None:
         return None
     return L + _at(t, idx) * (O - L)
+
+
+def axis_point(arm_world: np.ndarray, origin_desk: np.ndarray, light_world: np.ndarray,
+               side_model: CameraModel, side_change: np.ndarray, toward_img: np.ndarray, *,
+               params: Pointing = POINTING) -> np.ndarray | None:
+    """The upper-arm point on the arm's axis: the light's ray through the shadow's origin
+    cut by the side camera's axis plane (:mod:`pwb.pointing.arm_axis`).
+
+    Parameters
+    ----------
+    arm_world : (3,) float
+        The first estimate (:func:`shadow_origin_point`): where the edges are sampled.
+    toward_img : (2,) float
+        A side-image point farther along the arm (the fingertip): the rough direction.
+
+    Returns
+    -------
+    point_world : (3,) float64 or None
+        None when the edges are not found or the result strays from ``arm_world`` by more
+        than ``axis_max_shift_m`` (the edges belonged to something else).
+    """
+    p_img = project_points(side_model, arm_world)[0]
+    toward = np.asarray(toward_img, float) - p_img
+    edges = edge_points(side_change, p_img, toward, params.side_level,
+                        t_range=params.side_axis_px,
+                        half_width_px=params.side_axis_half_width_px)
+    if edges is None:
+        return None
+    # a bent arm: the upper arm's axis misses the hand, and a point on it is no better
+    cos_bend = edges[2] @ toward / max(np.linalg.norm(toward), 1e-9)
+    if cos_bend < np.cos(params.axis_max_bend):
+        return None
+    c = side_model.center_world
+    rays = camera_rays(side_model, np.vstack([edges[0], edges[1], p_img[None]]))
+    k = len(edges[0])
+    n = axis_plane(c, rays[:k], rays[k:2 * k], rays[-1])
+    L = np.asarray(light_world, np.float64)
+    v = np.asarray(origin_desk, np.float64) - L
+    nv = n @ v
+    if abs(nv) < 1e-9:
+        return None
+    p = L + (n @ (c - L) / nv) * v
+    if np.linalg.norm(p - arm_world) > params.axis_max_shift_m:
+        return None
+    return p
 
 
 def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_img: np.ndarray,
@@ -234,12 +324,17 @@ def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_i
     if side_change is not None:
         arm_po = shadow_origin_point(origin_desk, L, side_model, side_change, desk_z=desk_z,
                                      params=params)
-        from_img = (side_model.project(arm_po)[0] if arm_po is not None
+        from_img = (project_points(side_model, arm_po)[0] if arm_po is not None
                     else np.asarray(side_origin_img, np.float64))
         better = side_tip_from_shadow(tip_desk, L, side_model, side_change, from_img,
                                       desk_z=desk_z, params=params)
         if better is not None:
             tip_img = better
+        if arm_po is not None:
+            on_axis = axis_point(arm_po, origin_desk, L, side_model, side_change, tip_img,
+                                 params=params)
+            if on_axis is not None:
+                arm_po = on_axis
     dirs = camera_rays(side_model, np.stack([side_origin_img, tip_img]))
     pts, s, sin_a = intersect_rays_plane(side_model.center_world, dirs, n, off)
     # the paper's upper-arm point is only needed when the shadow-origin point is missing

@@ -92,3 +92,11 @@ def test_desk_cursor_and_failed_rays():
     assert not r.ok and "several arms" in r.message and r.to_dict()["reason"] == "ambiguous"
     with pytest.raises(ValueError, match="unknown reason"):
         PointingRay.failed("bogus")
+
+
+def test_fast_projection_matches_the_camera_model(side, rng):
+    from pwb.pointing.triangulation import project_points
+
+    pts = rng.uniform([-0.5, -0.6, 0.0], [0.5, 0.6, 0.5], (40, 3))
+    np.testing.assert_allclose(project_points(side, pts), side.project(pts), atol=1e-9)
+    np.testing.assert_allclose(project_points(side, pts[0]), side.project(pts[:1]), atol=1e-9)
