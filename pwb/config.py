@@ -134,6 +134,11 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
+    #: ... and only where the fitted upper arm turns from the direction to the fingertip by
+    #: less than this (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the
+    #: arm, an elbow bent 20 deg or more far beyond): a bent arm's shoulder->fingertip line
+    #: does not pass near its upper arm's axis.
+    axis_max_bend: float = 0.08
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).
