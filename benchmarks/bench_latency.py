@@ -32,7 +32,7 @@ def main() -> None:
     from pwb.backends import open_backend
     from pwb.output.listen import TuioListener
     from pwb.output.transport import UdpTransport
-    from pwb.run import DEFAULT_BACKEND, ensure_calibration, start
+    from pwb.run import DEFAULT_BACKEND, backend_options, ensure_calibration, start
 
     os.chdir(ROOT)
     cal = Path("calibration")
@@ -42,7 +42,7 @@ def main() -> None:
     for _ in range(runs):
         with TuioListener("127.0.0.1", 0) as lis:
             lis.start()
-            backend = open_backend(DEFAULT_BACKEND)
+            backend = open_backend(DEFAULT_BACKEND, **backend_options(DEFAULT_BACKEND))
             with UdpTransport([("127.0.0.1", lis.port)]) as tx:
                 wb = start(backend, cal, Path("out/bench_latency"), tx)
                 t0 = time.perf_counter()

@@ -114,7 +114,8 @@ class Workbench:
         self.reopen, self.record, self.status = reopen, record, status
         self.stats = RunStats()
         self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
-        bg = np.asarray(shadow_background, np.float32)
+        # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
+        bg = np.asarray(shadow_background, np.float32)[::2, ::2]
         self._inv_shadow_bg = np.where(bg > PIPELINE.lit_min, 1.0 / np.maximum(bg, 1e-6), 0.0
                                        ).astype(np.float32)
         self._lights: LightState | None = lights_now
@@ -251,14 +252,14 @@ class Workbench:
         """(a shadow touches the image border, a shadow touches none) in a shadow frame."""
         import cv2
 
-        ratio = image * self._inv_shadow_bg
+        ratio = image[::2, ::2] * self._inv_shadow_bg
         mask = ((ratio < PIPELINE.shadow_level) & (self._inv_shadow_bg > 0)).astype(np.uint8)
         n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         h, w = mask.shape
         touching = detached = False
         for i in range(1, n):
             x, y, bw, bh, area = st[i]
-            if area < PIPELINE.min_shadow_px:
+            if area * 4 < PIPELINE.min_shadow_px:
                 continue
             if x == 0 or y == 0 or x + bw == w or y + bh == h:
                 touching = True

@@ -74,6 +74,12 @@ def ensure_calibration(url: str, folder: Path, learn: list[str] | None) -> None:
             cli.main(["learn", name, "--calibration", str(folder)])
 
 
+def backend_options(url: str) -> dict:
+    """Options for the live loop's backend: the twin renders on one thread (see
+    :func:`twin.backend.open_twin_backend`), leaving the other cores to the pipeline."""
+    return {"render_threads": 1} if url.startswith("twin:") else {}
+
+
 def _settled_pair(backend, settle_s: float):
     """Read both cameras until exposed after the lights settled; the last pair."""
     t_switch = None
@@ -167,7 +173,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     url = args.backend
     ensure_calibration(url, args.calibration, args.learn.split(",") if args.learn else None)
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
-    backend = open_backend(url)
+    backend = open_backend(url, **backend_options(url))
     if backend.lights is None:
         backend.close()
         from pwb.errors import BackendError
@@ -190,7 +196,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     rep = {"aborted": "during start-up"}
     try:
         wb = start(backend, args.calibration, args.out, transport,
-                   reopen=lambda: open_backend(url), record=record,
+                   reopen=lambda: open_backend(url, **backend_options(url)), record=record,
                    status=None if args.quiet else _status_line())
         wb.run(max_frames=args.max_frames)
     except KeyboardInterrupt:

@@ -88,7 +88,8 @@ class _SerialOverPty:
 
 def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None = None,
                       resolution: tuple[int, int] | None = None, loop: bool = False,
-                      fps: float | None = None, lights: str = "direct") -> Backend:
+                      fps: float | None = None, lights: str = "direct",
+                      render_threads: int | None = None) -> Backend:
     """Open the twin on a scenario file.
 
     Parameters
@@ -101,6 +102,10 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
         Default from the scenario.
     resolution : (width, height), optional
         Under-desk camera resolution (e.g. (640, 480)); default from the rig.
+    render_threads : int, optional
+        drjit worker threads for rendering. The live loop asks for 1: a real camera costs
+        the host no CPU, and drjit's idle workers otherwise compete with the pipeline for
+        this machine's cores right after each frame (it doubled the measured latency).
     lights : {"direct", "serial"}
         ``"serial"`` puts the twin's lights behind its simulated firmware on a pty and hands
         out the real serial driver (:class:`drivers.serial_lights.SerialLightController`),
@@ -109,6 +114,10 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
     path = Path(arg)
+    if render_threads is not None:
+        import drjit as dr
+
+        dr.set_thread_count(int(render_threads))
     try:
         scenario = load_scenario(path)
     except ConfigError as e:

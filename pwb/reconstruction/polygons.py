@@ -24,7 +24,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.config import RECONSTRUCTION, Reconstruction
-from pwb.types import CameraModel
+from pwb.types import CameraModel, distort_normalized
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +39,35 @@ def _lit_design(H: int, W: int, b: int, degree: int) -> np.ndarray:
     uu = ((uc.ravel() + 0.5) * b - 0.5) / (W - 1) * 2 - 1
     vv = ((vc.ravel() + 0.5) * b - 0.5) / (H - 1) * 2 - 1
     return _poly_terms(uu, vv, degree)
+
+
+@functools.lru_cache(maxsize=8)
+def _lit_gram(H: int, W: int, b: int, degree: int) -> np.ndarray:
+    """``A^T A`` (+ the fit's tiny ridge) over every block: the normal matrix before
+    rejection, from which the rejected blocks' share is subtracted."""
+    A = _lit_design(H, W, b, degree)
+    G = A.T @ A + 1e-9 * np.eye(A.shape[1])
+    G.flags.writeable = False
+    return G
+
+
+def _percentile_linear(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` (linear interpolation) of a 1-D array by partial sort."""
+    pos = q / 100.0 * (len(x) - 1)
+    lo = int(np.floor(pos))
+    hi = min(lo + 1, len(x) - 1)
+    part = np.partition(x, [lo, hi])
+    return float(part[lo] + (part[hi] - part[lo]) * (pos - lo))
+
+
+@functools.lru_cache(maxsize=8)
+def _lit_basis(H: int, W: int, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row and per-column powers ``(V (H, d+1), U^T (d+1, W))`` of the lit-level fit."""
+    U = np.linspace(-1, 1, W)[:, None] ** np.arange(degree + 1)[None]
+    V = np.linspace(-1, 1, H)[:, None] ** np.arange(degree + 1)[None]
+    for a in (U, V):
+        a.flags.writeable = False
+    return V, np.ascontiguousarray(U.T)
 
 
 def _poly_terms(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
@@ -75,16 +104,29 @@ def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.
     blocks = cv2.resize(img[: hb * b, : wb * b], (wb, hb), interpolation=cv2.INTER_AREA)
     flat = blocks.ravel().astype(np.float64)
     A = _lit_design(H, W, b, cfg.lit_fit_degree)
-    keep = flat > 0.5 * np.percentile(flat, 90)
+    G_all = _lit_gram(H, W, b, cfg.lit_fit_degree)
+    rhs_all = A.T @ flat
+    keep = flat > 0.5 * _percentile_linear(flat, 90)
     coef = None
     kernel = np.ones((3, 3), np.uint8)
     for _ in range(4):
-        if keep.sum() < A.shape[1] * 2:
+        n_keep = int(np.count_nonzero(keep))
+        if n_keep < A.shape[1] * 2:
             break
         # normal equations of a 15-term fit: microseconds, where LAPACK's lstsq can stall
-        # for milliseconds on thread start-up beside the renderer's worker threads
-        Ak = A[keep]
-        coef = np.linalg.solve(Ak.T @ Ak + 1e-9 * np.eye(A.shape[1]), Ak.T @ flat[keep])
+        # for milliseconds on thread start-up beside the renderer's worker threads. Shadows
+        # cover a minority of the blocks: subtracting theirs from the full sums is cheaper
+        # than summing the kept ones.
+        if 2 * n_keep >= len(keep):
+            rej = ~keep
+            Ar = A[rej]
+            G = G_all - Ar.T @ Ar
+            rhs = rhs_all - Ar.T @ flat[rej]
+        else:
+            Ak = A[keep]
+            G = Ak.T @ Ak + 1e-9 * np.eye(A.shape[1])
+            rhs = Ak.T @ flat[keep]
+        coef = np.linalg.solve(G, rhs)
         fit = A @ coef
         dark = (flat <= cfg.lit_fit_reject * fit).reshape(hb, wb).astype(np.uint8)
         new_keep = ~cv2.dilate(dark, kernel).astype(bool).ravel()
@@ -101,10 +143,9 @@ def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.
         for j in range(d + 1 - i):
             C[j, i] = coef[t]
             t += 1
-    U = np.linspace(-1, 1, W)[:, None] ** np.arange(d + 1)[None]
-    V = np.linspace(-1, 1, H)[:, None] ** np.arange(d + 1)[None]
-    lit = (V @ C @ U.T).astype(np.float32)
-    return np.maximum(lit, 1e-6)
+    V, Ut = _lit_basis(H, W, d)
+    lit = ((V @ C) @ Ut).astype(np.float32)
+    return np.maximum(lit, 1e-6, out=lit)
 
 
 def normalise_shadow(image: np.ndarray, background: np.ndarray | None = None, *,
@@ -123,8 +164,13 @@ def normalise_shadow(image: np.ndarray, background: np.ndarray | None = None, *,
     ratio : (H, W) float32, clipped to [0, 1.5]
     """
     img = np.asarray(image, np.float32)
-    lit = lit_level(img, cfg=cfg) if background is None else np.asarray(background, np.float32)
-    return np.clip(img / np.maximum(lit, cfg.min_lit_level), 0.0, 1.5)
+    if background is None:
+        den = lit_level(img, cfg=cfg)  # ours: reused in place
+        np.maximum(den, cfg.min_lit_level, out=den)
+    else:
+        den = np.maximum(np.asarray(background, np.float32), cfg.min_lit_level)
+    np.divide(img, den, out=den)
+    return np.clip(den, 0.0, 1.5, out=den)
 
 
 # --- contours ------------------------------------------------------------------------------
@@ -152,8 +198,10 @@ class ShadowContours:
 
 
 def _signed_area(ring: np.ndarray) -> float:
+    # shoelace over consecutive vertices plus the closing edge (no np.roll copies)
     x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1])
+                       + x[-1] * y[0] - x[0] * y[-1])
 
 
 def _bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -179,14 +227,47 @@ def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.
         Closed border in pixels, either orientation.
     """
     ring = np.asarray(ring_img, float)
-    # make it counter-clockwise in (u, v) maths orientation: exterior on the right
-    if _signed_area(ring) < 0:
-        ring = ring[::-1]
-    tangent = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
-    n = np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)  # right of travel = outside
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    vals = _bilinear(ratio, ring + probe_px * n)
+    return _outside_is_lit(ratio, ring, _signed_area(ring), level, probe_px)
+
+
+def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
+                    probe_px: float) -> bool:
+    """:func:`outside_is_lit` given the ring's signed area (computed once by the caller)."""
+    # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
+    # clockwise ring has it on the left, so flip the normal instead of the ring
+    sign = 1.0 if area >= 0 else -1.0
+    nxt = np.empty_like(ring)
+    nxt[:-1], nxt[-1] = ring[1:], ring[0]
+    prv = np.empty_like(ring)
+    prv[1:], prv[0] = ring[:-1], ring[-1]
+    tangent = nxt - prv
+    n = np.empty_like(ring)
+    n[:, 0], n[:, 1] = tangent[:, 1], -tangent[:, 0]  # right of travel = outside (CCW)
+    n *= sign * probe_px / np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
+    vals = _bilinear(ratio, ring + n)
     return bool(np.median(vals) > level)
+
+
+def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
+    """Marching-squares lines of ``z`` (float64) at ``level``, as ``(u, v)`` points.
+
+    ``contourpy``'s serial generator, constructed directly: the same algorithm and options
+    as ``contourpy.contour_generator(z=z, line_type=LineType.Separate)`` (corner mask on,
+    linear interpolation, one chunk), without its argument checking (~0.1 ms a call).
+    """
+    import contourpy
+    from contourpy import _contourpy
+
+    if not np.isfinite(z).all():  # NaNs are masked: leave that to the checked path
+        gen = contourpy.contour_generator(z=z, line_type=contourpy.LineType.Separate)
+        return gen.lines(level)
+    ny, nx = z.shape
+    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    gen = _contourpy.SerialContourGenerator(
+        x, y, z, None, corner_mask=True, line_type=contourpy.LineType.Separate,
+        fill_type=contourpy.FillType.OuterOffset, quad_as_tri=False,
+        z_interp=contourpy.ZInterp.Linear, x_chunk_size=0, y_chunk_size=0)
+    return gen.lines(level)
 
 
 def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
@@ -203,11 +284,12 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     min_area_px : float
         Rings enclosing less than this (pixels^2) are noise and dropped.
     """
-    import contourpy
-
-    ratio = np.asarray(ratio, np.float64)
+    ratio = np.asarray(ratio)
+    if ratio.dtype not in (np.float32, np.float64):
+        ratio = ratio.astype(np.float64)
     H, W = ratio.shape
-    dark = ratio < cfg.shadow_level
+    level = np.float64(cfg.shadow_level)  # compared in float64, whatever the dtype
+    dark = ratio < level
     rows = np.flatnonzero(dark.any(axis=1))
     cols = np.flatnonzero(dark.any(axis=0))
     outer, holes = [], []
@@ -218,26 +300,28 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     # shadow reaching the image border still closes (and is flagged)
     r0, r1 = max(rows[0] - 2, 0), min(rows[-1] + 3, H)
     c0, c1 = max(cols[0] - 2, 0), min(cols[-1] + 3, W)
-    crop = ratio[r0:r1, c0:c1]
+    crop = ratio[r0:r1, c0:c1].astype(np.float64)  # only the crop is traced
     if cfg.contour_smooth_px > 0:
         import cv2
 
         crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
                                 borderType=cv2.BORDER_REPLICATE)
     padded = np.pad(crop, 1, constant_values=1.0)
-    gen = contourpy.contour_generator(z=padded, line_type=contourpy.LineType.Separate)
-    lines = gen.lines(cfg.shadow_level)
+    lines = _contour_lines(padded, cfg.shadow_level)
     m = cfg.border_margin_px
     shift = np.array([c0 - 1.0, r0 - 1.0])
     for line in lines:
         ring_pad = np.asarray(line, float)
         if len(ring_pad) > 1 and np.allclose(ring_pad[0], ring_pad[-1]):
             ring_pad = ring_pad[:-1]
-        if len(ring_pad) < 3 or abs(_signed_area(ring_pad)) < min_area_px:
+        if len(ring_pad) < 3:
+            continue
+        area = _signed_area(ring_pad)
+        if abs(area) < min_area_px:
             continue
         ring = ring_pad + shift  # (u, v) of the frame
-        is_outer = outside_is_lit(padded, ring_pad, level=cfg.shadow_level,
-                                  probe_px=cfg.outside_probe_px)
+        is_outer = _outside_is_lit(padded, ring_pad, area, cfg.shadow_level,
+                                   cfg.outside_probe_px)
         if is_outer:
             outer.append(ring)
             if (ring[:, 0].min() < m or ring[:, 1].min() < m or ring[:, 0].max() > W - 1 - m
@@ -245,7 +329,7 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
                 touches = True
         else:
             holes.append(ring)
-    top = int(np.count_nonzero(ratio[0] < cfg.shadow_level))
+    top = int(np.count_nonzero(ratio[0] < level))
     return ShadowContours(outer, holes, touches, top)
 
 
@@ -280,8 +364,45 @@ class ShadowPolygon:
                    for p in self.region_desk.geoms)
 
 
-def _img_to_desk(ring_img: np.ndarray, model: CameraModel, desk_z: float) -> np.ndarray:
-    return model.unproject_to_plane(ring_img, desk_z)[:, :2]
+def _undistort(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray, *, iters: int = 20,
+               tol: float = 1e-14) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pwb.types.undistort_normalized`'s fixed-point iteration, stopped once converged.
+
+    The step shrinks geometrically (by ~3 k1 r^2 per iteration, a few per cent for a real
+    lens), so it stops after a handful of the 20 iterations with the same result to
+    ``tol`` (normalised units: ~1e-12 px).
+    """
+    x, y = xd.copy(), yd.copy()
+    for _ in range(iters):
+        xx, yy = distort_normalized(x, y, dist)
+        ex, ey = xx - xd, yy - yd
+        x -= ex
+        y -= ey
+        if max(np.abs(ex).max(), np.abs(ey).max()) < tol:
+            break
+    return x, y
+
+
+def _img_to_desk(rings_img: list[np.ndarray], model: CameraModel, desk_z: float
+                 ) -> list[np.ndarray]:
+    """Pixel rings -> desk rings ``(x, y)``: :meth:`CameraModel.unproject_to_plane`, batched.
+
+    All rings go through one undistortion (its cost is per call, not per point).
+    """
+    if not rings_img:
+        return []
+    pts = np.concatenate([np.asarray(r, np.float64).reshape(-1, 2) for r in rings_img])
+    K = model.K
+    y = (pts[:, 1] - K[1, 2]) / K[1, 1]
+    x = (pts[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    if np.any(model.dist):
+        x, y = _undistort(x, y, model.dist)
+    R = model.T_world_cam[:3, :3]
+    c = model.T_world_cam[:3, 3]
+    d = np.outer(x, R[:, 0]) + np.outer(y, R[:, 1]) + R[:, 2]  # rays (unnormalised)
+    s = (desk_z - c[2]) / d[:, 2]
+    desk = c[:2] + d[:, :2] * s[:, None]
+    return np.split(desk, np.cumsum([len(r) for r in rings_img])[:-1])
 
 
 def rings_to_region(outer: list[np.ndarray], holes: list[np.ndarray]) -> MultiPolygon:
@@ -356,8 +477,8 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     flags = []
     if c.touches_border:
         flags.append("cut_by_desk_edge")
-    outer = [_img_to_desk(r, model, desk_z) for r in c.outer_img]
-    holes = [_img_to_desk(r, model, desk_z) for r in c.holes_img]
+    rings = _img_to_desk(c.outer_img + c.holes_img, model, desk_z)
+    outer, holes = rings[:len(c.outer_img)], rings[len(c.outer_img):]
     region = simplify_region(rings_to_region(outer, holes), tol, cfg.min_region_area_m2)
     if region.is_empty:
         flags.append("empty")

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from pwb.config import OBJECTS
-from pwb.segmentation.contours import refine_contour
+from pwb.segmentation.contours import refine_contour, refine_contours
 
 _MARGIN = 3  # crop margin (px) around a blob's box: room for the sub-pixel search
 _OTSU_BINS = 32
@@ -128,7 +128,8 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         return []
     hier = hier[0]
     h, w = norm.shape
-    out: list[Blob] = []
+    out: list = []  # Blob, or the fields of one whose borders are still to be refined
+    todo: list[tuple[np.ndarray, float, bool]] = []  # (border pixels, level, is a hole)
     for ci, c in enumerate(contours):
         if hier[ci][3] != -1 or len(c) < 6:
             continue
@@ -160,20 +161,25 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         if t_blob != threshold:
             out.extend(_trace(crop, lab, (x0, y0), t_blob, min_area_px, zone, min_hole_px))
             continue
+        # the crop's margin keeps every profile sample inside it, so refining on the whole
+        # frame reads the same pixels; all blobs' borders are refined together below
         level = OBJECTS.contour_level * plateau
-        off = np.array([x0, y0])
-        outer = refine_contour(crop, c.reshape(-1, 2) - off, level) + off
-        holes = []
+        first = len(todo)
+        todo.append((c.reshape(-1, 2), level, False))
         child = hier[ci][2]
         while child != -1:
             hc = contours[child]
             if len(hc) >= 6 and cv2.contourArea(hc) >= min_hole_px:
-                holes.append(refine_contour(crop, hc.reshape(-1, 2) - off, level, hole=True)
-                             + off)
+                todo.append((hc.reshape(-1, 2), level, True))
             child = hier[child][0]
         cut = bool((zone[y0:y1, x0:x1] & lab).any())
-        out.append(Blob(outer, tuple(holes), len(vals), float(vals.mean()), plateau, t_blob,
-                        cut, (x, y, bw, bh)))
+        out.append((first, len(todo), len(vals), float(vals.mean()), plateau, t_blob, cut,
+                    (x, y, bw, bh)))
+    if todo:
+        ref = refine_contours(norm, [t[0] for t in todo], [t[1] for t in todo],
+                              [t[2] for t in todo])
+        out = [b if isinstance(b, Blob) else
+               Blob(ref[b[0]], tuple(ref[b[0] + 1:b[1]]), *b[2:]) for b in out]
     return out
 
 

@@ -69,16 +69,56 @@ def refine_contour(image: np.ndarray, pts: np.ndarray, level: float, *,
         Sub-pixel contour, same order. Points whose profile never crosses ``level``
         (a touching neighbour, a saturated corner) stay half a pixel outside.
     """
+    return refine_contours(image, [pts], [level], [hole])[0]
+
+
+def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
+                    ) -> list[np.ndarray]:
+    """:func:`refine_contour` of several contours of one image in one pass.
+
+    Every contour's profiles are sampled by one ``cv2.remap`` call and crossed in one set
+    of array operations (the per-call overhead, not the points, dominates a frame's few
+    blobs); each contour gets the same result as on its own.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+    contours : list of (N_i, 2) int or float
+        Closed contours ``(x, y)``, N_i >= 3.
+    levels : sequence of float
+        Edge intensity per contour.
+    holes : sequence of bool
+        Whether each contour borders a hole.
+
+    Returns
+    -------
+    pts_sub : list of (N_i, 2) float64
+    """
     import cv2
 
-    p = np.asarray(pts, np.float32).reshape(-1, 2)
+    if not contours:
+        return []
+    parts = [np.asarray(c, np.float32).reshape(-1, 2) for c in contours]
+    lens = np.array([len(c) for c in parts], np.intp)
+    p = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    n_all = len(p)
+    starts = np.cumsum(lens) - lens
+    # index of each point within its contour, and of the points k ahead / behind (cyclic)
+    base = np.repeat(starts, lens)
+    size = np.repeat(lens, lens)
+    local = np.arange(n_all) - base
     k = _TANGENT_SPAN
-    t = roll_rows(p, -k) - roll_rows(p, k)
+    t = p[base + (local + k) % size] - p[base + (local - k) % size]
+    x, y = p[:, 0], p[:, 1]
+    nxt = base + (local + 1) % size
+    # shoelace sign per contour (float32 products summed as the single-contour code did)
+    cr = x * y[nxt] - y * x[nxt]
+    area2 = np.add.reduceat(cr.astype(np.float64), starts) if len(parts) > 1 else \
+        np.array([float(x @ y[nxt] - y @ x[nxt])])
     # (t_y, -t_x) points out of a polygon of positive shoelace area; we want the dark side:
     # out of an outer border, into a hole (the caller says which)
-    x, y = p[:, 0], p[:, 1]
-    area2 = float(x @ roll_rows(y, -1) - y @ roll_rows(x, -1))
-    sign = (1.0 if area2 > 0 else -1.0) * (-1.0 if hole else 1.0)
+    sign_c = np.where(area2 > 0, 1.0, -1.0) * np.where(np.asarray(holes, bool), -1.0, 1.0)
+    sign = np.repeat(sign_c.astype(np.float32), lens)
     norm = np.hypot(t[:, 0], t[:, 1])
     np.maximum(norm, 1e-6, out=norm)
     nx = t[:, 1] * (sign / norm)
@@ -87,17 +127,22 @@ def refine_contour(image: np.ndarray, pts: np.ndarray, level: float, *,
     mx = x[:, None] + _STEPS32[None, :] * nx[:, None]
     my = y[:, None] + _STEPS32[None, :] * ny[:, None]
     v = cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    above = v >= level
+    # float32 like the samples (a Python float level compares as float32 too)
+    lev = np.repeat(np.asarray(levels, np.float32), lens)[:, None]
+    above = v >= lev
     cross = above[:, :-1] & ~above[:, 1:]
     has = cross.any(axis=1)
     j = np.argmax(cross, axis=1)
-    rows = np.arange(len(p))
+    rows = np.arange(n_all)
     v0, v1 = v[rows, j], v[rows, j + 1]
     dv = v0 - v1
-    frac = np.clip((v0 - level) / np.where(dv != 0, dv, 1.0), 0.0, 1.0)
+    frac = np.clip((v0 - lev[:, 0]) / np.where(dv != 0, dv, 1.0), 0.0, 1.0)
     step = _STEPS[1] - _STEPS[0]
     s = np.where(has, _STEPS[j] + frac * step, 0.5)
-    return np.stack([x + s * nx, y + s * ny], axis=1).astype(np.float64)
+    out = np.empty((n_all, 2))
+    out[:, 0] = x + s * nx
+    out[:, 1] = y + s * ny
+    return np.split(out, starts[1:]) if len(parts) > 1 else [out]
 
 
 def polygon_area_centroid(pts: np.ndarray) -> tuple[float, np.ndarray]:
@@ -151,13 +196,28 @@ def complex_moments(rings: list[np.ndarray], centre: np.ndarray,
     c : (len(orders),) complex128
     """
     out = np.zeros(len(orders), np.complex128)
+    cz = complex(centre[0], centre[1])
     for i, r in enumerate(rings):
-        z = (r[:, 0] - centre[0]) + 1j * (r[:, 1] - centre[1])
+        z = np.empty(len(r), np.complex128)
+        z.real, z.imag = r[:, 0], r[:, 1]
+        z -= cz
         zn = roll_rows(z, -1)
-        area = 0.5 * (z.real * zn.imag - zn.real * z.imag)  # signed, fan from the centre
-        sign = 1.0 if (area.sum() > 0) == (i == 0) else -1.0
-        q = _BARY[:, 1][None, :] * z[:, None] + _BARY[:, 2][None, :] * zn[:, None]
-        wa = area[:, None] * _W[None, :] * sign
+        area = 0.5 * (z.conj() * zn).imag  # signed triangle areas, fan from the centre
+        if (area.sum() > 0) != (i == 0):
+            area = -area
+        q = z[:, None] * _BARY[:, 1] + zn[:, None] * _BARY[:, 2]
+        qc = q.conj()
         for k, (pp, qq) in enumerate(orders):
-            out[k] += (wa * q ** pp * np.conj(q) ** qq).sum()
+            # sum over triangles of area * sum over the rule's points of w * q^p conj(q)^q
+            out[k] += area @ (_cpow(q, pp) * _cpow(qc, qq) @ _W)
+    return out
+
+
+def _cpow(z: np.ndarray, n: int) -> np.ndarray | float:
+    """``z ** n`` for a small integer ``n >= 0`` by multiplication."""
+    if n == 0:
+        return 1.0
+    out = z
+    for _ in range(n - 1):
+        out = out * z
     return out

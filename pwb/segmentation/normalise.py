@@ -84,14 +84,24 @@ def check_frame(image, shape: tuple[int, int]) -> FrameStatus:
     if image.dtype.kind != "f":
         return FrameStatus(False, f"image dtype is {image.dtype}, expected float32 in [0, 1] "
                            "(drivers convert their integer formats)")
-    sub = image[::4, ::4]
+    sub = image[::4, ::4].flatten()  # a copy, partitioned in place below
     if not np.isfinite(sub).all():
         return FrameStatus(False, "image holds NaN or infinite values")
-    if float(np.percentile(sub, 99)) < FRAME_CHECKS.dark_p99:
+    if _percentile_inplace(sub, 99.0) < FRAME_CHECKS.dark_p99:
         return FrameStatus(False, "frame is dark (are the under-desk lights on?)")
     if float(np.mean(sub >= 0.999)) > FRAME_CHECKS.saturated_fraction:
         return FrameStatus(False, "frame is saturated (exposure far too long)")
     return FrameStatus(True)
+
+
+def _percentile_inplace(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` (linear interpolation) of a 1-D array, partitioning ``x``
+    in place: a fraction of the cost on the per-frame path."""
+    pos = q / 100.0 * (len(x) - 1)
+    lo = int(pos)
+    hi = min(lo + 1, len(x) - 1)
+    x.partition((lo, hi))
+    return float(x[lo] + (x[hi] - x[lo]) * (pos - lo))
 
 
 def require_frame(image, shape: tuple[int, int]) -> np.ndarray:

@@ -279,11 +279,15 @@ class ObjectTracker:
                 d: float | None) -> None:
         """Confirm ``name`` for a track with a blob at ``distance`` and fine ``angle``."""
         model = self.library.models[name]
+        t.since_check = 0
         if t.name != name:
             t.name = name
             t.filt.clear_angle()
+            # tracks recognised together would check together every CHECK_EVERY frames
+            # (a spike in that frame's time): the first check comes up to CHECK_EVERY - 1
+            # frames later by id, which spreads them over the frames
+            t.since_check = -(t.id % CHECK_EVERY)
         t.fails = 0
-        t.since_check = 0
         t.distance = distance
         t.ref_offset = model.ref_offset
         t.filt.update(shape.centroid)
