@@ -108,3 +108,27 @@ def test_distortion_is_undone(rig):
 
 def test_reference_rig_loads():
     assert load_rig("scenes/rigs/reference.toml").ceiling.count == 7
+
+
+def test_batched_desk_mapping_matches_the_camera_model(rig):
+    """The polygons' batched, early-stopping unprojection is the camera model's."""
+    from dataclasses import replace
+
+    from pwb.reconstruction.polygons import _img_to_desk
+
+    model = replace(rig.under_camera.model(), dist=np.array([-0.05, 0.012, 1e-3, -5e-4, 0]))
+    rng = np.random.default_rng(3)
+    rings = [rng.uniform([0, 0], [319, 239], (n, 2)) for n in (5, 40, 3)]
+    got = _img_to_desk(rings, model, 0.01)
+    assert [len(g) for g in got] == [5, 40, 3]
+    for r, g in zip(rings, got, strict=True):
+        assert np.allclose(g, model.unproject_to_plane(r, 0.01)[:, :2], rtol=0, atol=1e-12)
+
+
+def test_lit_level_with_a_large_shadow():
+    """More than half the blocks in shadow: the fit sums the kept blocks directly."""
+    lit = _lit()
+    img = lit * _square_with_hole(outer=(20, 20, 300, 200), hole=(0, 0, 0, 0))
+    img[:, 300:] = lit[:, 300:]
+    est = lit_level(img)
+    assert np.max(np.abs(est[:, 305:] / lit[:, 305:] - 1)) < 0.05

@@ -6,7 +6,12 @@ import cv2
 import numpy as np
 
 from pwb.segmentation.blobs import border_zone, find_blobs, otsu_split
-from pwb.segmentation.contours import complex_moments, polygon_area_centroid, refine_contour
+from pwb.segmentation.contours import (
+    complex_moments,
+    polygon_area_centroid,
+    refine_contour,
+    refine_contours,
+)
 from pwb.segmentation.normalise import Normaliser, check_frame, normalise
 
 H, W = 120, 160
@@ -104,3 +109,25 @@ def test_complex_moments_rotate_with_the_shape():
     m1 = complex_moments([sq @ R.T], np.zeros(2), ((2, 0), (1, 1)))
     assert np.isclose(m0[1].real, 8 * (16 + 4) / 12)  # polar moment of a 4x2 rectangle
     assert np.isclose(np.angle(m1[0]) - np.angle(m0[0]), 2 * th)
+
+
+def test_refine_contours_batched_equals_one_by_one():
+    img = disc_image(50.2, 60.6, 18) - disc_image(50.2, 60.6, 8) + disc_image(120, 50, 15, 0.6)
+    m = (img > 0.25).astype(np.uint8)
+    cs, hier = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    holes = [bool(h[3] != -1) for h in hier[0]]
+    levels = [0.4 if c[:, 0, 0].max() < 100 else 0.3 for c in cs]
+    batched = refine_contours(img, [c.reshape(-1, 2) for c in cs], levels, holes)
+    for c, lv, h, b in zip(cs, levels, holes, batched, strict=True):
+        one = refine_contour(img, c.reshape(-1, 2), lv, hole=h)
+        assert one.shape == b.shape and np.allclose(one, b, rtol=0, atol=1e-9)
+    assert refine_contours(img, [], [], []) == []
+
+
+def test_check_frame_percentile_leaves_the_image_alone():
+    img = np.linspace(0, 1, H * W, dtype=np.float32).reshape(H, W)
+    before = img.copy()
+    assert check_frame(img, (H, W)).ok
+    assert np.array_equal(img, before)
+    tiny = np.full((1, 1), 0.5, np.float32)
+    assert check_frame(tiny, (1, 1)).ok and tiny[0, 0] == 0.5
