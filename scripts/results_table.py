@@ -1,0 +1,61 @@
+"""Print the benchmark figures of benchmarks/results/*.json as a Markdown table with targets.
+
+Run: ``.venv/bin/python scripts/results_table.py`` (the README's "Measured" table).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+# figure -> (target, "<=" or ">="); from the issues' statements
+TARGETS = {
+    "shadow_frame_ms_320x240": (15, "<="), "capture7_ms_320x240": (150, "<="),
+    "reflection_frame_ms_320x240": (150, "<="),
+    "recognition_accuracy": (0.995, ">="), "false_objects": (0, "<="),
+    "position_err_mm_median": (1.0, "<="), "position_err_mm_p95": (3.0, "<="),
+    "angle_err_deg_median": (1.0, "<="), "angle_err_deg_p95": (3.0, "<="),
+    "id_swaps": (0, "<="), "frame_ms_320x240_1obj_median": (1.0, "<="),
+    "frame_ms_320x240_5obj_median": (1.5, "<="), "frame_ms_320x240_5obj_p95": (1.5, "<="),
+    "frame_ms_640x480_5obj_median": (3.0, "<="),
+    "fingertip_err_cm_median": (1.0, "<="), "fingertip_err_cm_p95": (2.5, "<="),
+    "direction_err_deg_median": (2.0, "<="), "direction_err_deg_p95": (5.0, "<="),
+    "cursor_err_cm_median": (2.0, "<="), "frame_pair_ms_median": (1.0, "<="),
+    "cone_mean_pct": (0.6, "<="), "cone_rms_pct": (0.9, "<="), "cone_max_pct": (3.5, "<="),
+    "pyramid_mean_pct": (0.6, "<="), "pyramid_rms_pct": (0.9, "<="),
+    "pyramid_max_pct": (3.5, "<="), "cylinder_side_mean_pct": (3.0, "<"),
+    "cylinder_side_max_pct": (20.0, "<"), "hull_ms_cone_median": (30.0, "<="),
+    "hull_ms_pyramid_median": (30.0, "<="),
+    "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
+}
+ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
+
+
+def verdict(key: str, value: float, figures: dict) -> str:
+    if key == "cone_mean_pct_640x480" and "cone_floor_mean_pct_640x480" in figures:
+        lim = 1.5 * figures["cone_floor_mean_pct_640x480"]
+        return f"≤ 1.5 × floor = {lim:.3g}: " + ("met" if value <= lim else "**not met**")
+    if key not in TARGETS:
+        return ""
+    t, op = TARGETS[key]
+    ok = {"<=": value <= t, "<": value < t, ">=": value >= t}[op]
+    return f"{op.replace('<=', '≤').replace('>=', '≥')} {t:g}: " + ("met" if ok else "**not met**")
+
+
+def main() -> None:
+    print("| benchmark | figure | value | target |")
+    print("|---|---|---|---|")
+    for name in ORDER:
+        path = ROOT / "benchmarks" / "results" / f"{name}.json"
+        if not path.is_file():
+            continue
+        figures = json.loads(path.read_text())["figures"]
+        for k, v in figures.items():
+            if k.startswith(("bent_", "flat_", "fist_")):
+                continue  # the other arm sets: in the JSON
+            print(f"| {name} | `{k}` | {v:.4g} | {verdict(k, v, figures)} |")
+
+
+if __name__ == "__main__":
+    main()
