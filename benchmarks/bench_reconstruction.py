@@ -56,6 +56,36 @@ def _floor(mesh_world, rig, lift):
     return visual_hull(views, rig.ceiling.positions)
 
 
+def _floor_with_side(mesh_world, rig, lift, side_model):
+    """The floor plus the side camera's exact silhouette cone (true mesh, central projection
+    into the side camera, no rendering): what seven lights and the side view can do at best."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    from pwb.config import RECONSTRUCTION
+    from pwb.reconstruction.cones import camera_cone
+    from pwb.reconstruction.hull import visual_hull
+    from pwb.reconstruction.polygons import ShadowPolygon
+    from pwb.reconstruction.projection import mesh_shadow
+
+    v = np.asarray(mesh_world.vertices) + np.array([0, 0, lift])
+    T = side_model.T_cam_world
+    pc = v @ T[:3, :3].T + T[:3, 3]
+    xy = pc[:, :2] / pc[:, 2:3]
+    tris = shapely.polygons(xy[np.asarray(mesh_world.faces)])
+    sil = shapely.union_all(tris[shapely.area(tris) > 0])
+    rings = []
+    for g in getattr(sil, "geoms", [sil]):
+        if isinstance(g, Polygon) and not g.is_empty:
+            rings.append(np.asarray(g.exterior.coords)[:-1])
+            rings.extend(np.asarray(h.coords)[:-1] for h in g.interiors)
+    cone = camera_cone(rings, side_model.T_world_cam, near_m=RECONSTRUCTION.side_near_m,
+                       far_m=RECONSTRUCTION.side_far_m)
+    views = [ShadowPolygon(mesh_shadow(v, mesh_world.faces, L), k)
+             for k, L in enumerate(rig.ceiling.positions)]
+    return visual_hull(views, rig.ceiling.positions, extra_cones=[cone])
+
+
 def _errors(rec, truth, diameter, samples, seed):
     from pwb.reconstruction.evaluation import align_principal, metro
 
@@ -204,7 +234,7 @@ def main() -> int:
     wcyl = _world(TwinWorld, Scenario, rig, {"cylinder": "cylinder"})
     cyl = lib.mesh("cylinder")
     d_cyl = horizontal_diameter(cyl)
-    side_r, noside_r, floor_r = [], [], []
+    side_r, noside_r, floor_r, floor_side_r = [], [], [], []
     side_ms = []
     for run in range(1 if quick else 3):
         x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
@@ -225,6 +255,9 @@ def main() -> int:
         side_r.append(metro(res1.mesh, truth, diameter_m=d_cyl, samples=samples))
         floor_r.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=d_cyl,
                              samples=samples))
+        floor_side_r.append(metro(_floor_with_side(truth, rig, OBJECT_LIFT_M,
+                                                   wcyl.models["side"]).mesh, truth,
+                                  diameter_m=d_cyl, samples=samples))
     figures["cylinder_side_mean_pct"] = _avg(side_r, "mean_pct")
     figures["cylinder_side_max_pct"] = _avg(side_r, "max_pct")
     meta["cylinder"] = {
@@ -233,6 +266,9 @@ def main() -> int:
         "side": {a: _avg(side_r, f"{a}_pct") for a in ("mean", "rms", "max")},
         "no_side": {a: _avg(noside_r, f"{a}_pct") for a in ("mean", "rms", "max")},
         "floor_no_side": {a: _avg(floor_r, f"{a}_pct") for a in ("mean", "rms", "max")},
+        "floor_side": {a: _avg(floor_side_r, f"{a}_pct") for a in ("mean", "rms", "max")},
+        "floor_side_note": "depends on the side camera's height: the higher it is, the more "
+                           "of the flat top's blind-spot cap its silhouette cuts",
         "hull_ms_with_side": float(np.median(side_ms))}
     del wcyl
 

@@ -21,7 +21,7 @@ from pwb.rig import load_rig  # noqa: E402
 from pwb.rigplot import plot_rig  # noqa: E402
 
 WANT = {"demo_shadow.png": ("under", 1.6), "demo_side.png": ("side", 1.6),
-        "demo_reflection.png": ("under", 4.2)}
+        "demo_reflection.png": ("under", 4.7)}
 
 
 def main() -> None:
