@@ -93,7 +93,6 @@ class Workbench:
         Where meshes and the session report go.
     reopen : callable, optional
         ``reopen() -> Backend`` to reconnect after the backend fails.
-    record : RecordingWriter, optional
     status : callable, optional
         ``status(workbench, frame)`` after every frame (the CLI's live status line).
     lights_now : LightState, optional
@@ -102,7 +101,7 @@ class Workbench:
 
     def __init__(self, backend: Backend, tracker, pointer, shadow_background: np.ndarray,
                  lights_world: np.ndarray, side_model, transport, out_dir: str | Path, *,
-                 reopen=None, record=None, status=None, lights_now: LightState | None = None):
+                 reopen=None, status=None, lights_now: LightState | None = None):
         self.backend, self.tracker, self.pointer = backend, tracker, pointer
         rig = backend.rig
         self.rig = rig
@@ -111,7 +110,7 @@ class Workbench:
         self.transport, self.out_dir = transport, Path(out_dir)
         self.lights_world = np.asarray(lights_world, float)
         self.side_model = side_model
-        self.reopen, self.record, self.status = reopen, record, status
+        self.reopen, self.status = reopen, status
         self.stats = RunStats()
         self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
         # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
@@ -158,8 +157,6 @@ class Workbench:
         except BackendError as e:
             self._reconnect(e)
             return None
-        if self.record is not None:
-            self.record.write(frame, info)
         del info  # ground truth: never read by the pipeline
         last_t = self._last_t.get(name)
         if last_t is not None and frame.timestamp <= last_t:
@@ -288,7 +285,9 @@ class Workbench:
                     self._named.add(tr.id)
                     new_object = self._footprint_rect(out.blobs, tr.position)
             else:
-                blobs.append(TuioBlob(tr.id, x, y, 0.0, 0.0, 0.0, 0.0))
+                r = self._footprint_rect(out.blobs, tr.position)
+                w, h = r.x1 - r.x0, r.y1 - r.y0
+                blobs.append(TuioBlob(tr.id, x, y, 0.0, w, h, w * h))
         button = self.machine.button
         if button is not self._button:
             self._button = button

@@ -74,6 +74,55 @@ def ensure_calibration(url: str, folder: Path, learn: list[str] | None) -> None:
             cli.main(["learn", name, "--calibration", str(folder)])
 
 
+class RecordingCamera:
+    """Writes every frame read (start-up and capture included) to a recording, then hands it
+    on; replaying the folder through ``pwb run`` then meets the same frames in the same order."""
+
+    def __init__(self, cam, writer):
+        self.cam, self.writer = cam, writer
+        self.name, self.width, self.height = cam.name, cam.width, cam.height
+
+    def read(self):
+        frame, info = self.cam.read()
+        self.writer.write(frame, info)
+        return frame, info
+
+    def close(self):
+        self.cam.close()
+
+
+class AssumedLights:
+    """A LightController for sources that cannot switch lights (a replay): it keeps the
+    commanded state, so a recording made by this loop replays through the same decisions."""
+
+    def __init__(self, count: int):
+        from pwb.types import LightState
+
+        self.count = count
+        self._state = LightState()
+
+    def set_ceiling(self, k):
+        from pwb.types import LightState
+
+        self._state = LightState(() if k is None else (int(k),), False, self._state.side)
+
+    def set_under(self, on):
+        from pwb.types import LightState
+
+        self._state = LightState(() if on else self._state.ceiling, bool(on), self._state.side)
+
+    def set_side(self, on):
+        from pwb.types import LightState
+
+        self._state = LightState(self._state.ceiling, self._state.under, bool(on))
+
+    def state(self):
+        return self._state
+
+    def close(self):
+        pass
+
+
 def backend_options(url: str) -> dict:
     """Options for the live loop's backend: the twin renders on one thread (see
     :func:`twin.backend.open_twin_backend`), leaving the other cores to the pipeline."""
@@ -93,8 +142,7 @@ def _settled_pair(backend, settle_s: float):
     raise RuntimeError("lights never settled in 30 frames; check settle_s in the rig")
 
 
-def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, record=None,
-          status=None):
+def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, status=None):
     """Calibrated stages and backgrounds -> a ready :class:`~pwb.pipeline.Workbench`."""
     from pwb.calibration.side import side_model_from
     from pwb.calibration.store import load_calibration
@@ -117,7 +165,7 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
     pointer = PointingTracker(tracker.cal.model, side_model, lights[gl], fu.image, fs.image,
                               desk_z=rig.desk.z)
     wb = Workbench(backend, tracker, pointer, fu.image, lights, side_model, transport, out_dir,
-                   reopen=reopen, record=record, status=status,
+                   reopen=reopen, status=status,
                    lights_now=LightState((gl,), False, True))
     wb.light_gain = check.gain
     return wb
@@ -175,15 +223,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
     backend = open_backend(url, **backend_options(url))
     if backend.lights is None:
-        backend.close()
-        from pwb.errors import BackendError
-
-        raise BackendError(f"{url}: the live loop switches lights; use twin:... or a hardware "
-                           "backend with lights=... (a replay cannot switch them)")
+        log.warning("%s cannot switch lights: assuming each recorded frame was lit as this "
+                    "loop commands (true for a recording of `pwb run --record`)", url)
+        backend.lights = AssumedLights(backend.rig.ceiling.count)
     record = None
     if args.record is not None:
         record = RecordingWriter(args.record, dict(backend.nominal_models), source=url,
                                  rig=getattr(backend.rig, "path", None), overwrite=True)
+        backend.cameras = {n: RecordingCamera(c, record) for n, c in backend.cameras.items()}
     transport = UdpTransport(targets)
     wb = None
 
@@ -196,7 +243,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     rep = {"aborted": "during start-up"}
     try:
         wb = start(backend, args.calibration, args.out, transport,
-                   reopen=lambda: open_backend(url, **backend_options(url)), record=record,
+                   reopen=lambda: open_backend(url, **backend_options(url)),
                    status=None if args.quiet else _status_line())
         wb.run(max_frames=args.max_frames)
     except KeyboardInterrupt:

@@ -87,3 +87,19 @@ def test_sigterm_ends_cleanly_with_a_report(live_calibration, tmp_path):
     rep = json.loads(report.read_text())
     assert rep["frames"]["under"] > 0 and "transitions" in rep
     assert "session report" in out
+
+
+def test_a_recorded_session_replays_through_the_same_decisions(live_calibration, tmp_path):
+    def run(*extra):
+        r = subprocess.run([sys.executable, "-m", "pwb", "run", "--calibration",
+                            str(live_calibration), "--quiet", "--target",
+                            f"127.0.0.1:{_closed_port()}", *extra],
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]
+
+    run("--out", str(tmp_path / "live"), "--record", str(tmp_path / "rec"), "--max-frames", "130")
+    run("--out", str(tmp_path / "again"), "--backend", f"replay:{tmp_path / 'rec'}")
+    a, b = (json.loads((tmp_path / d / "session_report.json").read_text())
+            for d in ("live", "again"))
+    assert a["transitions"] and a["transitions"] == b["transitions"]
+    assert [o["name"] for o in a["objects"]] == [o["name"] for o in b["objects"]]
