@@ -16,9 +16,11 @@ plane with the light's ray through the shadow's origin: the upper-arm point on t
 
 from __future__ import annotations
 
-import numpy as np
+import math
+from functools import lru_cache
 
-from pwb.pointing.border import bilinear
+import cv2
+import numpy as np
 
 
 def edge_points(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
@@ -50,49 +52,90 @@ def edge_points(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, 
     """
     h, w = change.shape
     p0 = np.asarray(start_img, np.float64)
-    d = np.asarray(dir_img, np.float64)
-    n = np.linalg.norm(d)
+    dx, dy = float(dir_img[0]), float(dir_img[1])
+    n = math.sqrt(dx * dx + dy * dy)
     if n < 1e-9:
         return None
-    d = d / n
-    ts = np.arange(t_range[0], t_range[1] + 1e-9, step_px)
-    ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
-    mid = len(ss) // 2
+    d = np.array([dx / n, dy / n])
+    ts, ss = _grid(float(t_range[0]), float(t_range[1]), float(step_px), float(half_width_px))
+    nt, ns = len(ts), len(ss)
+    mid = ns // 2
+    img = change if change.dtype == np.float32 else change.astype(np.float32)
     for _ in range(iterations):
         perp = np.array([-d[1], d[0]])
         base = p0 + ts[:, None] * d
-        pts = base[:, None, :] + ss[None, :, None] * perp
-        ok_rows = np.all((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1)
-                         & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1), axis=1)
-        prof = bilinear(change, pts.reshape(-1, 2)).reshape(len(ts), len(ss))
-        above = prof > level
-        ok = ok_rows & above[:, mid]
+        # the samples' u and v, (nt, ns) each; bilinear() as cv2.remap with two maps
+        X = base[:, 0, None] + ss * perp[0]
+        Y = base[:, 1, None] + ss * perp[1]
+        # a profile is a straight segment, its coordinates monotonic in s: it lies in the
+        # image when both its ends do
+        # (and, monotonic in t as well, all of them do when the grid's four corners do)
+        (x00, x01), (x10, x11) = X[::nt - 1, ::ns - 1].tolist()
+        (y00, y01), (y10, y11) = Y[::nt - 1, ::ns - 1].tolist()
+        if (min(x00, x01, x10, x11) >= 0 and max(x00, x01, x10, x11) <= w - 1
+                and min(y00, y01, y10, y11) >= 0 and max(y00, y01, y10, y11) <= h - 1):
+            ok = np.ones(nt, bool)
+        else:
+            Xe, Ye = X[:, ::ns - 1], Y[:, ::ns - 1]
+            ok = ((Xe >= 0) & (Xe <= w - 1) & (Ye >= 0) & (Ye <= h - 1)).all(axis=1)
+        prof = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        below = prof <= level
+        ok &= ~below[:, mid]
         # first sample below level going out from the middle, each side
-        left = np.argmax(~above[:, mid::-1], axis=1)  # steps from mid toward -s
-        right = np.argmax(~above[:, mid:], axis=1)
+        left = np.argmax(below[:, mid::-1], axis=1)  # steps from mid toward -s
+        right = np.argmax(below[:, mid:], axis=1)
         ok &= (left > 0) & (right > 0)
-        if ok.sum() < 4:
-            return None
         r = np.flatnonzero(ok)
-        il, ir = mid - left[r], mid + right[r]  # first outside sample on each side
-        a, b = prof[r, il], prof[r, il + 1]
-        s_l = ss[il] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
-        a, b = prof[r, ir - 1], prof[r, ir]
-        s_r = ss[ir - 1] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
-        el = base[r] + s_l[:, None] * perp
-        er = base[r] + s_r[:, None] * perp
+        if len(r) < 4:
+            return None
+        k = len(r)
+        # both sides at once: the sample pair (j, j + 1) straddling each edge, j the first
+        # outside sample on the left and the last inside one on the right
+        # (il = mid - left, ir = mid + right: j = il, resp. ir - 1)
+        j = np.concatenate((mid - left[r], mid + right[r] - 1))
+        flat = np.concatenate((r, r)) * ns + j
+        pf = prof.ravel()
+        a, b = pf[flat], pf[flat + 1]
+        sg = _signs(k)
+        # left: (level - a) / max(b - a); right: (a - level) / max(a - b), the same
+        # values (IEEE negation is exact)
+        s_lr = ss[j] + 0.5 * ((level - a) * sg) / np.maximum((b - a) * sg, 1e-9)
+        e = base[np.concatenate((r, r))] + s_lr[:, None] * perp
+        el, er = e[:k], e[k:]
         # recentre on the midline: its fitted direction and offset
         m = 0.5 * (el + er)
-        mc = m.mean(axis=0)
+        mc = m.sum(axis=0) / len(m)
         q = m - mc
-        sxx, syy, sxy = q[:, 0] @ q[:, 0], q[:, 1] @ q[:, 1], q[:, 0] @ q[:, 1]
-        th = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # principal direction of the midpoints
-        d_new = np.array([np.cos(th), np.sin(th)])
-        if d_new @ d < 0:
-            d_new = -d_new
-        p0 = mc + ((p0 - mc) @ d_new) * d_new
-        d = d_new
+        qx, qy = q[:, 0], q[:, 1]
+        sxx, syy, sxy = float(qx @ qx), float(qy @ qy), float(qx @ qy)
+        th = 0.5 * math.atan2(2 * sxy, sxx - syy)  # principal direction of the midpoints
+        cx, cy = math.cos(th), math.sin(th)
+        if cx * float(d[0]) + cy * float(d[1]) < 0:
+            cx, cy = -cx, -cy
+        mcx, mcy = float(mc[0]), float(mc[1])
+        proj = (float(p0[0]) - mcx) * cx + (float(p0[1]) - mcy) * cy
+        p0 = np.array([mcx + proj * cx, mcy + proj * cy])
+        d = np.array([cx, cy])
     return el, er, d
+
+
+@lru_cache(maxsize=64)
+def _signs(k: int) -> np.ndarray:
+    """(2k,) +1 then -1 (read-only)."""
+    a = np.concatenate((np.ones(k), -np.ones(k)))
+    a.flags.writeable = False
+    return a
+
+
+@lru_cache(maxsize=16)
+def _grid(t0: float, t1: float, step: float, half_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The profiles' positions along the line and the samples' across it (read-only)."""
+    ts = np.arange(t0, t1 + 1e-9, step)
+    ss = np.arange(-half_width, half_width + 1e-9, 0.5)
+    ts.flags.writeable = False
+    ss.flags.writeable = False
+    return ts, ss
 
 
 def plane_through(center: np.ndarray, dirs: np.ndarray, *, robust: bool = True) -> np.ndarray:
@@ -104,14 +147,50 @@ def plane_through(center: np.ndarray, dirs: np.ndarray, *, robust: bool = True) 
     """
     r = np.asarray(dirs, np.float64)
     r = r / np.sqrt(np.einsum("ij,ij->i", r, r))[:, None]
-    n = np.linalg.eigh(r.T @ r)[1][:, 0]  # smallest eigenvalue first
+    n = _smallest_eigenvector(r.T @ r)
     if robust:
         res = np.abs(r @ n)
-        keep = res <= 3.0 * np.median(res) + 1e-6
-        if 3 <= keep.sum() < len(r):
+        srt = np.sort(res)
+        k = len(srt)
+        med = srt[k // 2] if k % 2 else 0.5 * (srt[k // 2 - 1] + srt[k // 2])  # np.median
+        keep = res <= 3.0 * med + 1e-6
+        if 3 <= np.count_nonzero(keep) < len(r):
             r = r[keep]
-            n = np.linalg.eigh(r.T @ r)[1][:, 0]
+            n = _smallest_eigenvector(r.T @ r)
     return n
+
+
+def _smallest_eigenvector(M: np.ndarray) -> np.ndarray:
+    """(3,) unit eigenvector of a symmetric (3, 3) ``M`` with the smallest eigenvalue.
+
+    Closed form (the trigonometric eigenvalues, then the largest cross product of two
+    rows of ``M - lambda I``): what ``np.linalg.eigh(M)[1][:, 0]`` gives, up to sign and
+    float noise, without LAPACK's overhead on a 3x3. Falls back to ``eigh`` when the
+    smallest eigenvalue is (nearly) repeated.
+    """
+    (a, b, c), (_, d, e), (_, _, f) = M.tolist()
+    q = (a + d + f) / 3.0
+    p1 = b * b + c * c + e * e
+    p2 = (a - q) ** 2 + (d - q) ** 2 + (f - q) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    if p > 0.0:
+        b00, b11, b22, b01, b02, b12 = (a - q) / p, (d - q) / p, (f - q) / p, b / p, c / p, e / p
+        det = (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+               + b02 * (b01 * b12 - b11 * b02))
+        phi = math.acos(min(max(0.5 * det, -1.0), 1.0)) / 3.0
+        lam = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+        r0, r1, r2 = (a - lam, b, c), (b, d - lam, e), (c, e, f - lam)
+        best, bn = None, 0.0
+        for u, v in ((r0, r1), (r0, r2), (r1, r2)):
+            x = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+            nx = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+            if nx > bn:
+                best, bn = x, nx
+        # the rows of M - lambda I span a plane when lambda is a simple eigenvalue
+        if best is not None and bn > 1e-20 * (p2 * p2 + 1e-300):
+            s = 1.0 / math.sqrt(bn)
+            return np.array([best[0] * s, best[1] * s, best[2] * s])
+    return np.linalg.eigh(M)[1][:, 0]
 
 
 def axis_plane(center: np.ndarray, dirs_left: np.ndarray, dirs_right: np.ndarray,

@@ -130,7 +130,8 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     change[rows, cols] = (_usable(inv_background)[rows, cols]
                           - image[rows, cols] * inv_background[rows, cols])
     return analyze_border(change, mask, "top", level=level,
-                          min_area_px=params.min_area_px, min_segment_px=params.min_segment_px)
+                          min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
+                          roi=(rows, cols))
 
 
 #: Margin (px) of the change image's box around the mask: the sub-pixel refinements read

@@ -109,12 +109,15 @@ def _crossing(profile: np.ndarray, level: float) -> float | None:
     return float(i - 1 + (a - level) / max(a - b, 1e-9))
 
 
-def _runs(line: np.ndarray) -> np.ndarray:
-    """(K, 2) inclusive [start, end] index runs of True in a 1D bool array."""
-    x = np.zeros(len(line) + 2, np.int8)
-    x[1:-1] = line
-    d = np.diff(x)
-    return np.column_stack([np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1])
+def _runs(line: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive ``(start, end)`` index runs of True (nonzero) in a 1D array, in order."""
+    runs: list[list[int]] = []
+    for i in np.flatnonzero(line).tolist():
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return [(a, b) for a, b in runs]
 
 
 def _refine_run(prof: np.ndarray, s: int, e: int, level: float) -> tuple[float, float]:
@@ -122,10 +125,10 @@ def _refine_run(prof: np.ndarray, s: int, e: int, level: float) -> tuple[float, 
     lo, hi = float(s) - 0.5, float(e) + 0.5
     if s > 0:
         a, b = prof[s - 1], prof[s]
-        lo = s - 1 + (level - a) / max(b - a, 1e-9)
+        lo = (s - 1) + float((level - a) / max(b - a, 1e-9))  # fraction as the profile's type
     if e < len(prof) - 1:
         a, b = prof[e], prof[e + 1]
-        hi = e + (a - level) / max(a - b, 1e-9)
+        hi = e + float((a - level) / max(a - b, 1e-9))
     return lo, hi
 
 
@@ -149,30 +152,40 @@ def refine_tip(change: np.ndarray, origin: np.ndarray, tip: np.ndarray, level: f
         The refined tip; the pixel tip itself when the profile does not cross ``level``.
     """
     tip = np.asarray(tip, np.float64)
-    dx, dy = float(tip[0] - origin[0]), float(tip[1] - origin[1])
+    tx, ty = float(tip[0]), float(tip[1])
+    dx, dy = tx - float(origin[0]), ty - float(origin[1])
     n = math.hypot(dx, dy)
     if n < 1e-6:
         return tip.copy()
-    d = np.array([dx / n, dy / n])
-    perp = np.array([-d[1], d[0]])
+    dx, dy = dx / n, dy / n
+    px, py = -dy, dx  # across the axis
+    img = np.asarray(change, np.float32)
     # lateral: change-weighted centre of a profile across the axis, one pixel behind the tip
     offs = _steps(-across_px - 1.0, across_px + 1.0, 0.5)
-    w = bilinear(change, (tip - d) + offs[:, None] * perp) - 0.05
+    w = _sample(img, (tx - dx) + offs * px, (ty - dy) + offs * py) - 0.05
     np.maximum(w, 0.0, out=w)
     ws = float(w.sum())
     lat = float(offs @ w) / ws if ws > 1e-6 else 0.0
     lat = min(max(lat, -across_px), across_px)
-    base = tip + lat * perp
+    bx, by = tx + lat * px, ty + lat * py
     ts = _steps(-reach_px, reach_px, step_px)
-    prof = bilinear(change, base + ts[:, None] * d)
+    prof = _sample(img, bx + ts * dx, by + ts * dy)
     inside = np.flatnonzero(prof >= level)
     if len(inside) == 0:
         return tip.copy()
     k = inside[0]
     c = _crossing(prof[k:], level)
     if c is None:
-        return base
-    return base + (ts[0] + (k + c) * step_px) * d
+        return np.array([bx, by])
+    t = ts[0] + (k + c) * step_px
+    return np.array([bx + t * dx, by + t * dy])
+
+
+def _sample(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`bilinear` of a float32 image at points given as their (N,) ``u`` and ``v``."""
+    out = cv2.remap(img, u.astype(np.float32).reshape(1, -1), v.astype(np.float32).reshape(1, -1),
+                    cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.ravel().astype(np.float64)
 
 
 @lru_cache(maxsize=16)
@@ -187,9 +200,19 @@ def _steps(lo: float, hi: float, step: float) -> np.ndarray:
     return _steps_cached(float(lo), float(hi), float(step))
 
 
+@lru_cache(maxsize=8)
+def _ellipse(k: int) -> np.ndarray:
+    """The (k, k) elliptic structuring element (read-only)."""
+    e = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    e.flags.writeable = False
+    return e
+
+
 def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: float,
                    min_area_px: int, min_segment_px: float, bridge_px: int = 0,
-                   join_segments: bool = False) -> BorderAnalysis:
+                   join_segments: bool = False,
+                   roi: tuple[slice, slice] | None = None,
+                   refine_tips: bool = True) -> BorderAnalysis:
     """Find the arms entering an image through ``border``.
 
     Parameters
@@ -213,6 +236,15 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         One region touching the border in several segments is one arm whose segment spans
         them all (the side view: body and upper arm may both touch it); otherwise it is
         counted in ``merged`` (two arms merged into one region).
+    roi : (rows, cols) slices, optional
+        A box holding every nonzero pixel of ``mask`` with at least ``bridge_px`` to
+        spare where it does not reach the image's edge (as
+        :func:`pwb.pointing.arm_shadow.roi_of` gives): the regions are traced on it alone
+        (the same contours, in image coordinates).
+    refine_tips : bool
+        False: each ``tip_img`` is the pixel-level tip (the contour point farthest from the
+        origin), for a caller that refines it later only if it needs it
+        (``refine_tip(change, origin_img, tip_img, level, reach_px=4.0 + bridge_px)``).
 
     Returns
     -------
@@ -220,17 +252,24 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     """
     if border not in BORDERS:
         raise ValueError(f"border must be one of {BORDERS}, got {border!r}")
-    grouped = mask
-    if bridge_px > 0:
-        k = 2 * bridge_px + 1
-        grouped = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-    contours, _ = cv2.findContours(grouped, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    grouped, x0, y0 = mask, 0, 0
+    if roi is not None:
+        rows, cols = roi
+        grouped = mask[rows, cols]
+        y0, x0 = rows.start or 0, cols.start or 0
+    if grouped.size == 0:
+        contours = ()
+    else:
+        if bridge_px > 0:
+            grouped = cv2.dilate(grouped, _ellipse(2 * bridge_px + 1))
+        contours, _ = cv2.findContours(grouped, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
+                                       offset=(x0, y0))
     axis = 1 if border == "top" else 0  # contour coordinate that is 0 on the border
     if border == "top":
         line, prof = mask[0], change[0]
     else:
         line, prof = mask[:, 0], change[:, 0]
-    runs = _runs(line.astype(bool))
+    runs = _runs(line)
     spans_all = [_refine_run(prof, s, e, level) for s, e in runs]
     arms: list[ArmObservation] = []
     merged = untouched = 0
@@ -262,7 +301,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
             seg = np.array([[0.0, lo], [0.0, hi]])
         pts = pts_i.astype(np.float64)
         far = pts[np.argmax(np.sum((pts - origin) ** 2, axis=1))]
-        tip = refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px)
+        tip = (refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
+               else far.copy())
         arms.append(ArmObservation(origin, tip, seg, area))
     key = 0 if border == "top" else 1
     arms.sort(key=lambda a: a.origin_img[key])

@@ -46,11 +46,6 @@ class ConstantVelocityKalman:
     def ready(self) -> bool:
         return self.x is not None
 
-    def _propagate(self, dt: float) -> np.ndarray:
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        Q = self.q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-        return F @ self.P @ F.T + Q
-
     def update(self, z: np.ndarray, t: float) -> np.ndarray:
         """Fuse measurement ``z`` (D,) taken at time ``t`` (s); returns the filtered (D,).
 
@@ -67,13 +62,19 @@ class ConstantVelocityKalman:
         if dt < 0:
             return self.x.copy()
         x = self.x + self.v * dt
-        P = self._propagate(dt)
-        S = P[0, 0] + self.r
-        K = P[:, 0] / S
+        # P = F P F^T + Q and the gain, in closed form (2x2)
+        (p00, p01), (p10, p11) = self.P.tolist()
+        q = self.q
+        a00 = p00 + dt * p10 + dt * (p01 + dt * p11) + q * (dt**3 / 3)
+        a01 = p01 + dt * p11 + q * (dt**2 / 2)
+        a10 = p10 + dt * p11 + q * (dt**2 / 2)
+        a11 = p11 + q * dt
+        S = a00 + self.r
+        k0, k1 = a00 / S, a10 / S
         y = z - x
-        self.x = x + K[0] * y
-        self.v = self.v + K[1] * y
-        self.P = P - np.outer(K, P[0, :])
+        self.x = x + k0 * y
+        self.v = self.v + k1 * y
+        self.P = np.array([[a00 - k0 * a00, a01 - k0 * a01], [a10 - k1 * a00, a11 - k1 * a01]])
         self.t = float(t)
         return self.x.copy()
 

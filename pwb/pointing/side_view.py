@@ -36,7 +36,7 @@ def side_change(image: np.ndarray, background: np.ndarray, *,
 
 
 def analyze_side(image: np.ndarray, background: np.ndarray, *,
-                 params: Pointing = POINTING) -> BorderAnalysis:
+                 params: Pointing = POINTING, refine_tips: bool = True) -> BorderAnalysis:
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
@@ -49,6 +49,9 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
         Side frame (0..1).
     background : (H, W) float32
         The side camera's view of the empty desk under the same lights.
+    refine_tips : bool
+        False: pixel-level fingertips, to be refined by the caller where needed (see
+        :func:`pwb.pointing.border.analyze_border`).
 
     Returns
     -------
@@ -71,7 +74,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
-                          bridge_px=params.side_bridge_px, join_segments=True)
+                          bridge_px=params.side_bridge_px, join_segments=True,
+                          roi=(rows, cols), refine_tips=refine_tips)
 
 
 def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
@@ -94,8 +98,10 @@ def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float |
     """
     h, w = change.shape
     pts = np.asarray(line_img, np.float64)
-    inside = ((pts[:, 0] >= 0) & (pts[:, 0] <= w - 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= h - 1))
-    prof = np.where(inside, bilinear(change, pts), -1.0)
+    prof = bilinear(change, pts)
+    u, v = pts[:, 0], pts[:, 1]
+    if not (u.min() >= 0 and u.max() <= w - 1 and v.min() >= 0 and v.max() <= h - 1):
+        prof[~((u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1))] = -1.0
     above = np.flatnonzero(prof > level)
     if len(above) == 0 or above[-1] == len(prof) - 1:
         return None
@@ -154,9 +160,11 @@ def first_crossing(change: np.ndarray, line_img: np.ndarray, level: float,
     """
     h, w = change.shape
     pts = np.asarray(line_img, np.float64)
-    inside = ((pts[:, 0] >= margin_px) & (pts[:, 0] <= w - 1 - margin_px)
-              & (pts[:, 1] >= margin_px) & (pts[:, 1] <= h - 1 - margin_px))
-    prof = np.where(inside, bilinear(change, pts), -1.0)
+    prof = bilinear(change, pts)
+    u, v = pts[:, 0], pts[:, 1]
+    lo, hu, hv = margin_px, w - 1 - margin_px, h - 1 - margin_px
+    if not (u.min() >= lo and u.max() <= hu and v.min() >= lo and v.max() <= hv):
+        prof[~((u >= lo) & (u <= hu) & (v >= lo) & (v <= hv))] = -1.0
     above = np.flatnonzero(prof > level)
     if len(above) == 0:
         return None

@@ -17,6 +17,8 @@ or one side region serves two shadows, every arm is reported ``ambiguous``.
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
@@ -33,7 +35,8 @@ from pwb.types import CameraModel, Frame
 def pair_rays(shadow: BorderAnalysis, side: BorderAnalysis, shadow_desk: list,
               side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
               timestamp: float = 0.0, widths_m: list[float] | None = None,
-              params: Pointing = POINTING) -> list[PointingRay]:
+              params: Pointing = POINTING, side_tips_refined: bool = True
+              ) -> list[PointingRay]:
     """Rays of every arm from one shadow analysis and one side analysis.
 
     Parameters
@@ -46,6 +49,9 @@ def pair_rays(shadow: BorderAnalysis, side: BorderAnalysis, shadow_desk: list,
     widths_m : list of float, optional
         Each shadow arm's width across itself where it touches the border (m); wider than
         ``max_border_width_m`` is two arms side by side, merged into one region.
+    side_tips_refined : bool
+        False: ``side`` came from ``analyze_side(..., refine_tips=False)``; its fingertip is
+        refined only where the triangulation uses it (see :func:`triangulate_arm`).
 
     Returns
     -------
@@ -69,7 +75,8 @@ def pair_rays(shadow: BorderAnalysis, side: BorderAnalysis, shadow_desk: list,
         side_arm = side.arms[0]
         rays.append(triangulate_arm(o_desk, f_desk, side_arm.origin_img, side_arm.tip_img,
                                     side_model, light_world, side_change=side.change,
-                                    desk_z=desk_z, timestamp=timestamp, params=params))
+                                    desk_z=desk_z, timestamp=timestamp, params=params,
+                                    refine_side_tip=not side_tips_refined))
     if len(rays) > 1 and not _separate(side, rays, side_model, params):
         return [PointingRay.failed("ambiguous", timestamp) for _ in rays]
     return rays
@@ -151,7 +158,9 @@ class PointingTracker:
             return []
         if frame.camera != "side":
             raise ValueError(f"frame from camera {frame.camera!r}; expected 'under' or 'side'")
-        side = analyze_side(frame.image, self.side_background, params=self.params)
+        # the side fingertip is refined only where the triangulation keeps it
+        side = analyze_side(frame.image, self.side_background, params=self.params,
+                            refine_tips=False)
         t = frame.timestamp
         if self.shadow is None:
             self.rays = [PointingRay.failed("no_data", t)]
@@ -165,7 +174,7 @@ class PointingTracker:
                 desk.append((np.array([z[0], z[1], o[2]]), np.array([z[2], z[3], tip[2]])))
         rays = pair_rays(self.shadow, side, desk, self.side_model, self.light_world,
                          desk_z=self.desk_z, timestamp=t, widths_m=self._widths,
-                         params=self.params)
+                         params=self.params, side_tips_refined=False)
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         return self.rays
 
@@ -179,12 +188,15 @@ class PointingTracker:
             if arms else np.zeros((0, 3)))
         self._shadow_desk = [(pts[4 * i], pts[4 * i + 1]) for i in range(len(arms))]
         self._widths = []
-        for i, (o, tip) in enumerate(self._shadow_desk):
-            edge = pts[4 * i + 3] - pts[4 * i + 2]
-            d = (tip - o) / max(np.linalg.norm(tip - o), 1e-9)
+        for i in range(len(arms)):
+            (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[4 * i:4 * i + 4].tolist()
+            dx, dy, dz = tx - ox, ty - oy, tz - oz
+            ex, ey, ez = bx - ax, by - ay, bz - az
+            nd = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
+            ne = math.sqrt(ex * ex + ey * ey + ez * ez)
             # the shadow's width across itself: the border cuts an oblique arm long
-            e = edge / max(np.linalg.norm(edge), 1e-9)
-            self._widths.append(float(np.linalg.norm(edge) * np.sqrt(max(0.0, 1 - (e @ d) ** 2))))
+            c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
+            self._widths.append(ne * math.sqrt(max(0.0, 1 - c * c)))
         if len(self._shadow_filters) != len(self._shadow_desk):
             self._shadow_filters = [self._kf(self.params.px_per_m) for _ in self._shadow_desk]
         ppm = self.params.px_per_m
