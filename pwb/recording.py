@@ -85,7 +85,10 @@ def _atomic_write(path: Path, write) -> None:
     """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a written file reads like any other
         write(tmp)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())

@@ -11,13 +11,12 @@ adds.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from pwb.errors import ConfigError
+from pwb.recording import atomic_write_bytes
 
 FORMATS = {"ply": "ply", "obj": "obj", "stl": "stl", "gltf": "glb", "glb": "glb"}
 
@@ -78,21 +77,13 @@ def export_mesh(mesh, out_dir: str | Path, *, stem: str = "hull",
         path = out / f"{stem}.{ext}"
         m = coloured(mesh) if fmt in ("ply", "stl") else _unshared(mesh)
         data = m.export(file_type=ext)
-        _atomic_write(path, data if isinstance(data, bytes) else data.encode())
+        atomic_write_bytes(path, data if isinstance(data, bytes) else data.encode())
         paths[fmt] = path
     rep = {"mesh": {k: p.name for k, p in paths.items()},
            "faces": int(len(mesh.faces)), "vertices": int(len(mesh.vertices)),
            "watertight": bool(mesh.is_watertight), "volume_m3": float(mesh.volume),
            "bounds_m": np.asarray(mesh.bounds).tolist(), **(report or {})}
     jpath = out / f"{stem}.json"
-    _atomic_write(jpath, (json.dumps(rep, indent=2) + "\n").encode())
+    atomic_write_bytes(jpath, (json.dumps(rep, indent=2) + "\n").encode())
     paths["json"] = jpath
     return paths
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +35,7 @@ import numpy as np
 
 from pwb.config import OBJECTS
 from pwb.errors import ConfigError
+from pwb.recording import atomic_write_bytes
 from pwb.tracking.signature import MOMENT_M, MOMENT_ORDERS, Shape, best_shift, cyclic_costs
 
 log = logging.getLogger(__name__)
@@ -139,10 +138,7 @@ class ObjectLibrary:
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {"format": FORMAT, "version": VERSION,
                 "objects": {n: m.to_dict() for n, m in sorted(self.models.items())}}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f)
-        os.replace(tmp, path)
+        atomic_write_bytes(path, json.dumps(data).encode())
         return path
 
     @classmethod
