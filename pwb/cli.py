@@ -91,8 +91,8 @@ def _args_render(p: argparse.ArgumentParser) -> None:
 
 def _render(args: argparse.Namespace, *, overwrite: bool) -> Path:
     from pwb.backends import open_backend
-    from pwb.errors import ConfigError
     from pwb.record import record_backend
+    from pwb.rig import parse_resolution
 
     opts = {}
     if args.seed is not None:
@@ -100,12 +100,7 @@ def _render(args: argparse.Namespace, *, overwrite: bool) -> Path:
     if args.realism is not None:
         opts["realism"] = args.realism
     if args.resolution:
-        try:
-            w, h = (int(x) for x in args.resolution.lower().split("x"))
-        except ValueError:
-            raise ConfigError("--resolution", "value", f"{args.resolution!r} is not WxH",
-                              "write e.g. --resolution 640x480") from None
-        opts["resolution"] = (w, h)
+        opts["resolution"] = parse_resolution(args.resolution)
     scenario = Path(args.scenario)
     out = args.out or Path("out") / scenario.stem
     with open_backend(f"twin:{scenario}", **opts) as backend:

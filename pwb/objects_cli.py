@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pwb.rig import parse_resolution
+
 log = logging.getLogger(__name__)
 
 DEFAULT_CALIBRATION = Path("calibration")
@@ -32,19 +34,6 @@ LIBRARY_FILE = "objects.json"
 #: defines the object's frame.
 LEARN_POSES = ((0.0, 0.0, 0.0), (0.25, 0.15, 70.0), (-0.3, -0.2, 200.0))
 LEARN_FRAMES_PER_POSE = 4
-
-
-def _resolution(text: str | None):
-    from pwb.errors import ConfigError
-
-    if not text:
-        return None
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise ConfigError("--resolution", "value", f"{text!r} is not WxH",
-                          "write e.g. --resolution 640x480") from None
-    return (w, h)
 
 
 def _open(url: str, resolution, seed: int):
@@ -87,7 +76,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from pwb.cli import say
     from pwb.errors import PwbError
 
-    with _open(args.backend, _resolution(args.resolution), args.seed) as backend:
+    with _open(args.backend, parse_resolution(args.resolution), args.seed) as backend:
         if backend.lights is not None:
             backend.lights.set_under(True)
         images = read_all(backend.cameras["under"])

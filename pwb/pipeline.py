@@ -270,6 +270,7 @@ class Workbench:
         self.stats.time("objects", (time.perf_counter() - t0) * 1e3)
         new_object = None
         objects, blobs = [], []
+        outlines = None  # desk outlines of this frame's blobs, when a track needs them
         cal = self.tracker.cal
         for tr in out.tracks:
             if tr.missed:
@@ -283,9 +284,11 @@ class Workbench:
                 seen.update(last_t=frame.timestamp, last_xy=[x, y], name=tr.name)
                 if tr.id not in self._named and tr.stable:
                     self._named.add(tr.id)
-                    new_object = self._footprint_rect(out.blobs, tr.position)
+                    outlines = outlines or self._blob_outlines(out.blobs)
+                    new_object = self._footprint_rect(outlines, tr.position)
             else:
-                r = self._footprint_rect(out.blobs, tr.position)
+                outlines = outlines or self._blob_outlines(out.blobs)
+                r = self._footprint_rect(outlines, tr.position)
                 w, h = r.x1 - r.x0, r.y1 - r.y0
                 blobs.append(TuioBlob(tr.id, x, y, 0.0, w, h, w * h))
         button = self.machine.button
@@ -304,11 +307,15 @@ class Workbench:
                           hand_over_button=hand)
         return obs, {"objects": objects, "blobs": blobs, "cursors": [], "pointers": []}
 
-    def _footprint_rect(self, blobs, position) -> DeskRect:
-        cal = self.tracker.cal
+    def _blob_outlines(self, blobs) -> list[np.ndarray]:
+        """Each blob's outer contour in desk metres, (N, 2) each: mapped once per frame."""
+        return [self.tracker.cal.img_to_desk(b.outer_img) for b in blobs]
+
+    @staticmethod
+    def _footprint_rect(outlines_desk: list[np.ndarray], position) -> DeskRect:
+        """Bounding rectangle of the blob outline nearest ``position`` (desk metres)."""
         best, best_d = None, np.inf
-        for b in blobs:
-            pts = cal.img_to_desk(b.outer_img)
+        for pts in outlines_desk:
             d = np.hypot(*(pts.mean(axis=0) - position))
             if d < best_d:
                 best, best_d = pts, d

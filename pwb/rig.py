@@ -132,6 +132,18 @@ class Rig:
         return replace(self, under_camera=replace(self.under_camera, width=width, height=height))
 
 
+def parse_resolution(text: str | None) -> tuple[int, int] | None:
+    """``"640x480"`` -> ``(640, 480)``; None for an empty value; ConfigError naming the fix."""
+    if not text:
+        return None
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError("--resolution", "value", f"{text!r} is not WxH",
+                          "write e.g. --resolution 640x480") from None
+    return w, h
+
+
 def look_at_T_world_cam(position, target, up) -> np.ndarray:
     """(4, 4) camera pose in OpenCV axes from a look-at triple.
 

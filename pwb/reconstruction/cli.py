@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from pwb.errors import ConfigError, PwbError
+from pwb.rig import parse_resolution
 
 log = logging.getLogger(__name__)
 
@@ -45,17 +46,6 @@ def _args_reconstruct(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-realism", dest="realism", action="store_false", default=None)
 
 
-def _parse_resolution(s: str | None):
-    if not s:
-        return None
-    try:
-        w, h = (int(x) for x in s.lower().split("x"))
-    except ValueError:
-        raise ConfigError("--resolution", "value", f"{s!r} is not WxH",
-                          "write e.g. --resolution 640x480") from None
-    return w, h
-
-
 def cmd_reconstruct(args: argparse.Namespace) -> int:
     from pwb.backends import open_backend
     from pwb.reconstruction.capture import capture_shadows
@@ -67,7 +57,7 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         opts["seed"] = args.seed
     if args.realism is not None:
         opts["realism"] = args.realism
-    res_opt = _parse_resolution(args.resolution)
+    res_opt = parse_resolution(args.resolution)
     if res_opt:
         opts["resolution"] = res_opt
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
