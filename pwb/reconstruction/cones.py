@@ -9,6 +9,13 @@ cone is built exactly (no sampling) by extruding ``P - L_xy`` with
 ``scale_top = 1 - h / (L_z - z0)`` and moving it back. A polygon with holes gives the outer
 cone minus the hole cones in the same extrusion (the section's holes scale alike).
 
+A shadow that is one polygon (the common case) is built instead as the whole pyramid from
+the light down to its outer border (apex at the light, :func:`light_pyramid`), and its holes
+as pyramids subtracted after the intersection (``cap(O_i - H_i) = cap(O_i) - cup(H_i)``): the
+same solid below the slab's top in about half the triangles (no top cap, one triangle a
+side), which is what the booleans' cost follows. :func:`pwb.reconstruction.hull.intersect_cones`
+cuts the result at the slab's top.
+
 A camera's silhouette cone (the side camera, the paper's future work) is built the same way
 in the camera frame: the silhouette in normalised image coordinates ``(x/z, y/z)`` is the
 section at unit depth; extruding from depth ``near`` to ``far`` and mapping by
@@ -42,6 +49,14 @@ def cross_section(region_desk, offset_xy=(0.0, 0.0)):
     return m3.CrossSection(contours, m3.FillRule.Positive)
 
 
+def check_light_above(light_world: np.ndarray, *, desk_z: float, height_m: float) -> None:
+    """Raise :class:`PwbError` unless the light is higher than the hull's top."""
+    z = float(light_world[2])
+    if z - desk_z <= height_m:
+        raise PwbError(f"light at z={z:.3f} m is not above the hull's top "
+                       f"({desk_z + height_m:.3f} m); lower Reconstruction.max_height_m")
+
+
 def light_cone(region_desk, light_world: np.ndarray, *, desk_z: float = 0.0,
                height_m: float = 1.0):
     """The view cone of a point light through its shadow polygon.
@@ -62,14 +77,49 @@ def light_cone(region_desk, light_world: np.ndarray, *, desk_z: float = 0.0,
     """
     m3 = _m3()
     L = np.asarray(light_world, float)
+    check_light_above(L, desk_z=desk_z, height_m=height_m)
     depth = L[2] - desk_z
-    if depth <= height_m:
-        raise PwbError(f"light at z={L[2]:.3f} m is not above the hull's top "
-                       f"({desk_z + height_m:.3f} m); lower Reconstruction.max_height_m")
     cs = cross_section(region_desk, L[:2])
     scale = 1.0 - height_m / depth
     cone = m3.Manifold.extrude(cs, height_m, 0, 0.0, (scale, scale))
     return cone.translate((float(L[0]), float(L[1]), float(desk_z)))
+
+
+def light_pyramid(ring_desk: np.ndarray, light_world: np.ndarray, *, desk_z: float = 0.0,
+                  below_m: float = 0.0):
+    """The whole cone of a point light through a simple polygon: a pyramid, apex at the light.
+
+    Parameters
+    ----------
+    ring_desk : (N >= 3, 2) float
+        The polygon's border on the desk ``z = desk_z``, counter-clockwise, unclosed,
+        world metres.
+    light_world : (3,) float
+        Light position, above ``desk_z``.
+    below_m : float
+        Extend the pyramid this far below the desk (its base scaled on the same rays): a
+        hole's pyramid, subtracted, then has no face in the desk plane to coincide with.
+
+    Returns
+    -------
+    pyramid : manifold3d.Manifold
+        Base on ``z = desk_z - below_m``, apex at the light; ``2N - 2`` triangles.
+    """
+    m3 = _m3()
+    L = np.asarray(light_world, float)
+    ring = np.asarray(ring_desk, float)
+    n = len(ring)
+    if n < 3:
+        raise ValueError(f"a pyramid needs a polygon of 3 or more points, got {n}")
+    k = (L[2] - desk_z + below_m) / (L[2] - desk_z)
+    verts = np.empty((n + 1, 3))
+    verts[:n, :2] = L[:2] + (ring - L[:2]) * k
+    verts[:n, 2] = desk_z - below_m
+    verts[n] = L
+    base = np.asarray(m3.triangulate([ring]), np.uint64)[:, ::-1]  # faces down
+    i = np.arange(n, dtype=np.uint64)
+    sides = np.stack([i, (i + 1) % n, np.full(n, n, np.uint64)], axis=1)
+    return m3.Manifold(m3.Mesh64(verts, np.ascontiguousarray(np.concatenate([base, sides]))))
 
 
 def camera_cone(contours_norm: list[np.ndarray], T_world_cam: np.ndarray, *,

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
-from pwb.reconstruction.cones import _m3, light_cone
-from pwb.reconstruction.polygons import ShadowPolygon
+from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
+from pwb.reconstruction.polygons import ShadowPolygon, region_rings
 
 log = logging.getLogger(__name__)
 
@@ -64,11 +64,50 @@ def manifold_to_trimesh(m):
     return trimesh.Trimesh(v, f, process=False)
 
 
-def intersect_cones(cones: list, *, desk_z: float = 0.0, height_m: float = 1.0):
-    """Exact intersection of manifold cones, clipped to ``desk_z <= z <= desk_z + height_m``."""
+def intersect_cones(cones: list, *, holes: list | None = None, desk_z: float = 0.0,
+                    height_m: float = 1.0):
+    """Exact ``(cap cones) - (cup holes)``, clipped to ``desk_z <= z <= desk_z + height_m``.
+
+    The solids are manifold3d Manifolds. The light cones start on the desk already; the
+    cuts at the desk and at the slab's top are plane trims, done only where the result
+    reaches past them.
+    """
     m3 = _m3()
-    slab = m3.Manifold.cube((8.0, 8.0, height_m)).translate((-4.0, -4.0, desk_z))
-    return m3.Manifold.batch_boolean([slab, *cones], m3.OpType.Intersect)
+    if not cones:
+        raise ValueError("intersect_cones needs at least one solid")
+    solid = cones[0] if len(cones) == 1 else m3.Manifold.batch_boolean(list(cones),
+                                                                       m3.OpType.Intersect)
+    if holes:
+        solid = m3.Manifold.batch_boolean([solid, *holes], m3.OpType.Subtract)
+    lo, hi = solid.bounding_box()[2], solid.bounding_box()[5]
+    if lo < desk_z:
+        solid = solid.trim_by_plane((0.0, 0.0, 1.0), float(desk_z))
+    if hi > desk_z + height_m:
+        solid = solid.trim_by_plane((0.0, 0.0, -1.0), -float(desk_z + height_m))
+    return solid
+
+
+def _view_solids(views: list[ShadowPolygon], lights_world: np.ndarray, desk_z: float,
+                 height_m: float) -> tuple[list, list]:
+    """Each view's cone as solids to intersect and hole solids to subtract afterwards.
+
+    A shadow of one polygon gives its outer border's pyramid (apex at the light) and one
+    pyramid per hole, reaching 1 cm below the desk; a shadow of several polygons gives its
+    slab-cut cone (:func:`light_cone`), holes included.
+    """
+    cones, holes = [], []
+    for v in views:
+        L = lights_world[v.light]
+        parts = region_rings(v.region_desk)
+        if len(parts) == 1:
+            ext, hole_rings = parts[0]
+            check_light_above(L, desk_z=desk_z, height_m=height_m)
+            cones.append(light_pyramid(ext, L, desk_z=desk_z))
+            holes.extend(light_pyramid(h[::-1], L, desk_z=desk_z, below_m=0.01)
+                         for h in hole_rings)
+        else:
+            cones.append(light_cone(v.region_desk, L, desk_z=desk_z, height_m=height_m))
+    return cones, holes
 
 
 def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z: float = 0.0,
@@ -100,10 +139,9 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
                           + (f" ({why})" if why else "")
                           + ". Move the object towards the desk centre or check the lights.",
                           tuple(v.light for v in usable), dropped)
-    cones = [light_cone(v.region_desk, lights_world[v.light], desk_z=desk_z,
-                        height_m=cfg.max_height_m) for v in usable]
+    cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
     t1 = time.perf_counter()
-    solid = intersect_cones(cones + list(extra_cones or []), desk_z=desk_z,
+    solid = intersect_cones(cones + list(extra_cones or []), holes=holes, desk_z=desk_z,
                             height_m=cfg.max_height_m)
     t2 = time.perf_counter()
     if solid.is_empty() or solid.volume() <= 0:

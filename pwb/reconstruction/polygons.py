@@ -306,13 +306,14 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
 
         crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
                                 borderType=cv2.BORDER_REPLICATE)
-    padded = np.pad(crop, 1, constant_values=1.0)
+    padded = np.ones((crop.shape[0] + 2, crop.shape[1] + 2))
+    padded[1:-1, 1:-1] = crop
     lines = _contour_lines(padded, cfg.shadow_level)
     m = cfg.border_margin_px
     shift = np.array([c0 - 1.0, r0 - 1.0])
     for line in lines:
         ring_pad = np.asarray(line, float)
-        if len(ring_pad) > 1 and np.allclose(ring_pad[0], ring_pad[-1]):
+        if len(ring_pad) > 1 and abs(ring_pad[0] - ring_pad[-1]).max() < 1e-9:
             ring_pad = ring_pad[:-1]
         if len(ring_pad) < 3:
             continue
@@ -383,25 +384,99 @@ def _undistort(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray, *, iters: int =
     return x, y
 
 
-def _img_to_desk(rings_img: list[np.ndarray], model: CameraModel, desk_z: float
-                 ) -> list[np.ndarray]:
-    """Pixel rings -> desk rings ``(x, y)``: :meth:`CameraModel.unproject_to_plane`, batched.
-
-    All rings go through one undistortion (its cost is per call, not per point).
-    """
-    if not rings_img:
-        return []
-    pts = np.concatenate([np.asarray(r, np.float64).reshape(-1, 2) for r in rings_img])
+def _pixels_to_desk_exact(pts_img: np.ndarray, model: CameraModel, desk_z: float
+                          ) -> np.ndarray:
+    """(N, 2) pixels -> (N, 2) desk ``(x, y)``: :meth:`CameraModel.unproject_to_plane`,
+    batched, with the early-stopping undistortion."""
     K = model.K
-    y = (pts[:, 1] - K[1, 2]) / K[1, 1]
-    x = (pts[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    y = (pts_img[:, 1] - K[1, 2]) / K[1, 1]
+    x = (pts_img[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
     if np.any(model.dist):
         x, y = _undistort(x, y, model.dist)
     R = model.T_world_cam[:3, :3]
     c = model.T_world_cam[:3, 3]
     d = np.outer(x, R[:, 0]) + np.outer(y, R[:, 1]) + R[:, 2]  # rays (unnormalised)
     s = (desk_z - c[2]) / d[:, 2]
-    desk = c[:2] + d[:, :2] * s[:, None]
+    return c[:2] + d[:, :2] * s[:, None]
+
+
+_DESK_MAP_PAD_PX = 2
+_DESK_MAPS: dict = {}
+
+
+def _desk_map(model: CameraModel, desk_z: float) -> np.ndarray:
+    """The desk point of every pixel (and of a 2-pixel rim around the image), cached.
+
+    Returns
+    -------
+    map_desk : (H + 4, W + 4, 2) float64
+        ``map_desk[v + 2, u + 2]`` is the desk ``(x, y)`` (m) of pixel ``(u, v)``.
+
+    The map is smooth (a homography bent by the lens's few per cent of distortion), so
+    bilinear interpolation between pixel centres reproduces the exact unprojection to
+    0.7 um on the desk for the reference lens (k1 = -0.05), 5 um for a strong one
+    (k1 = -0.2): a thousandth of a pixel's footprint (~3 mm), far below the polygon
+    simplification tolerance. The tests hold it to that.
+    """
+    key = (model.K.tobytes(), np.asarray(model.dist, float).tobytes(),
+           model.T_world_cam.tobytes(), model.width, model.height, float(desk_z))
+    m = _DESK_MAPS.get(key)
+    if m is None:
+        p = _DESK_MAP_PAD_PX
+        vv, uu = np.mgrid[-p:model.height + p, -p:model.width + p].astype(np.float64)
+        pts = np.stack([uu.ravel(), vv.ravel()], axis=1)
+        m = _pixels_to_desk_exact(pts, model, desk_z).reshape(*uu.shape, 2)
+        m.flags.writeable = False
+        if len(_DESK_MAPS) >= 8:
+            _DESK_MAPS.pop(next(iter(_DESK_MAPS)))
+        _DESK_MAPS[key] = m
+    return m
+
+
+def pixels_to_desk(pts_img: np.ndarray, model: CameraModel, desk_z: float = 0.0
+                   ) -> np.ndarray:
+    """Pixels of the under-desk camera -> points on the desk plane ``z = desk_z``.
+
+    Bilinear look-up in :func:`_desk_map` (built once per camera model and plane); points
+    beyond the map's rim take the exact path.
+
+    Parameters
+    ----------
+    pts_img : (N, 2) float
+        ``(u, v)`` pixels.
+
+    Returns
+    -------
+    pts_desk : (N, 2) float64
+        World ``(x, y)`` in metres.
+    """
+    pts = np.asarray(pts_img, np.float64).reshape(-1, 2)
+    m = _desk_map(model, desk_z)
+    p = _DESK_MAP_PAD_PX
+    g = pts + p  # map indices (col, row)
+    Hm, Wm = m.shape[:2]
+    inside = ((g[:, 0] >= 0) & (g[:, 0] <= Wm - 1) & (g[:, 1] >= 0) & (g[:, 1] <= Hm - 1))
+    if not inside.all():
+        out = np.empty_like(pts)
+        out[inside] = pixels_to_desk(pts[inside], model, desk_z)
+        out[~inside] = _pixels_to_desk_exact(pts[~inside], model, desk_z)
+        return out
+    c0 = np.minimum(g[:, 0].astype(np.intp), Wm - 2)
+    r0 = np.minimum(g[:, 1].astype(np.intp), Hm - 2)
+    fu = (g[:, 0] - c0)[:, None]
+    fv = (g[:, 1] - r0)[:, None]
+    top = m[r0, c0] + fu * (m[r0, c0 + 1] - m[r0, c0])
+    bot = m[r0 + 1, c0] + fu * (m[r0 + 1, c0 + 1] - m[r0 + 1, c0])
+    return top + fv * (bot - top)
+
+
+def _img_to_desk(rings_img: list[np.ndarray], model: CameraModel, desk_z: float
+                 ) -> list[np.ndarray]:
+    """Pixel rings -> desk rings ``(x, y)`` through :func:`pixels_to_desk`, in one batch."""
+    if not rings_img:
+        return []
+    pts = np.concatenate([np.asarray(r, np.float64).reshape(-1, 2) for r in rings_img])
+    desk = pixels_to_desk(pts, model, desk_z)
     return np.split(desk, np.cumsum([len(r) for r in rings_img])[:-1])
 
 

@@ -111,18 +111,24 @@ def test_reference_rig_loads():
 
 
 def test_batched_desk_mapping_matches_the_camera_model(rig):
-    """The polygons' batched, early-stopping unprojection is the camera model's."""
+    """The polygons' looked-up unprojection is the camera model's: within 2 um on the desk
+    for a lens like the reference's (the look-up's documented error), exact off the map."""
     from dataclasses import replace
 
-    from pwb.reconstruction.polygons import _img_to_desk
+    from pwb.reconstruction.polygons import _img_to_desk, pixels_to_desk
 
     model = replace(rig.under_camera.model(), dist=np.array([-0.05, 0.012, 1e-3, -5e-4, 0]))
     rng = np.random.default_rng(3)
-    rings = [rng.uniform([0, 0], [319, 239], (n, 2)) for n in (5, 40, 3)]
+    rings = [rng.uniform([-1.5, -1.5], [320.5, 240.5], (n, 2)) for n in (5, 400, 3)]
     got = _img_to_desk(rings, model, 0.01)
-    assert [len(g) for g in got] == [5, 40, 3]
+    assert [len(g) for g in got] == [5, 400, 3]
     for r, g in zip(rings, got, strict=True):
-        assert np.allclose(g, model.unproject_to_plane(r, 0.01)[:, :2], rtol=0, atol=1e-12)
+        assert np.abs(g - model.unproject_to_plane(r, 0.01)[:, :2]).max() < 2e-6
+    far = np.array([[-40.0, 10.0], [100.0, 300.0], [12.25, 7.5]])  # two beyond the map's rim
+    exact = model.unproject_to_plane(far, 0.01)[:, :2]
+    got = pixels_to_desk(far, model, 0.01)
+    assert np.allclose(got[:2], exact[:2], rtol=0, atol=1e-12)
+    assert np.abs(got[2] - exact[2]).max() < 2e-6
 
 
 def test_lit_level_with_a_large_shadow():
