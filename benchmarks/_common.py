@@ -26,6 +26,20 @@ def parse_args(name: str, description: str) -> argparse.Namespace:
     return p.parse_args()
 
 
+def pin_one_core() -> int | None:
+    """Restrict this process (and every thread it starts later) to one CPU; return it.
+
+    Call it before importing drjit or manifold3d so that their thread pools see one core.
+    Picks the last CPU the process may use; None where affinity cannot be set.
+    """
+    try:
+        cpu = max(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return None
+    return cpu
+
+
 def time_ms(fn, repeats: int) -> np.ndarray:
     """Run ``fn`` ``repeats`` times, return each run's wall time in milliseconds."""
     out = np.empty(repeats)
@@ -39,7 +53,8 @@ def time_ms(fn, repeats: int) -> np.ndarray:
 def write_results(path: Path, figures: dict, meta: dict) -> None:
     """Write ``{"figures": ..., "meta": ...}`` atomically and print a short table."""
     meta = {"python": platform.python_version(), "machine": platform.machine(),
-            "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"), **meta}
+            "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "load_average_at_end": [round(x, 2) for x in os.getloadavg()], **meta}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")

@@ -11,7 +11,8 @@ into a hull with the rig's nominal lights and camera model. Errors are Metro dis
 object's diameter (its largest horizontal extent), at the true pose and after the paper's
 alignment (centres of mass and principal axes). The **floor** is the hull of exact shadows
 (central projection of the true mesh from the same lights, no rendering): what a perfect
-imaging pipeline would give. Timings are medians on one core (BLAS threads pinned to 1).
+imaging pipeline would give. Timings are medians on one core: the whole run is pinned to
+one CPU (and BLAS to one thread) before drjit and manifold3d start their thread pools.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, parse_args, write_results  # noqa: E402
+from _common import ROOT, parse_args, pin_one_core, write_results  # noqa: E402
 
 from pwb.config import RECONSTRUCTION  # noqa: E402
 from pwb.env import configure_llvm  # noqa: E402
@@ -101,6 +102,8 @@ def _avg(results, attr):
 
 def main() -> int:
     args = parse_args("reconstruction", __doc__.splitlines()[0])
+    cpu = pin_one_core()
+    load_start = [round(x, 2) for x in os.getloadavg()]
     configure_llvm()
     from pwb.reconstruction.evaluation import horizontal_diameter, metro, pymeshlab_hausdorff
     from pwb.reconstruction.reconstruct import reconstruct_from_frames
@@ -115,12 +118,14 @@ def main() -> int:
     repeats = 7 if quick else 25
     lib = ObjectLibrary.load()
     names = list(lib.names)
+    d_cone = horizontal_diameter(lib.mesh("cone"))
     rig = load_rig(REF_RIG)
     rng = np.random.default_rng(2002)
     figures: dict = {}
     meta: dict = {"samples_per_direction": samples, "runs": 3, "position_range_m": POS_RANGE_M,
                   "rig": str(REF_RIG.relative_to(ROOT)), "realism": True,
                   "simplify_tol_m": RECONSTRUCTION.simplify_tol_m,
+                  "pinned_cpu": cpu, "load_average_at_start": load_start,
                   "headline": "true pose (the twin's exact placement); aligned figures beside",
                   "objects": {}}
     t_start = time.perf_counter()
@@ -131,7 +136,7 @@ def main() -> int:
     per_obj_runs = {n: 3 for n in names}
     if quick:
         per_obj_runs.update({n: 1 for n in names if n not in ("cone", "pyramid")})
-    first_frames = {}
+    first_frames, first_truth = {}, {}
     for name in names:
         mesh = lib.mesh(name)
         diam = horizontal_diameter(mesh)
@@ -143,10 +148,10 @@ def main() -> int:
             st = _state(SceneState, names, name, pose)
             frames = {k: world.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
                       for k in range(rig.ceiling.count)}
-            if run == 0:
-                first_frames[name] = frames
             truth = mesh.copy()
             truth.apply_transform(pose.matrix)
+            if run == 0:
+                first_frames[name], first_truth[name] = frames, truth
             res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions)
             run_info = {"pose": [float(x), float(y), float(np.degrees(yaw))],
                         "views_used": list(res.views_used), "ok": res.ok, "reason": res.reason}
@@ -203,7 +208,7 @@ def main() -> int:
                                     LightState(ceiling=(k,)), 900 + k)[0]
               for k in range(rig.ceiling.count)}
     res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
-    ours = metro(res.mesh, truth, diameter_m=0.3, samples=samples)
+    ours = metro(res.mesh, truth, diameter_m=d_cone, samples=samples)
     ml = pymeshlab_hausdorff(res.mesh, truth, samples=samples)
     figures["metro_pymeshlab_ratio"] = ours.mean_m / ml["mean_m"]
     meta["metro_vs_pymeshlab"] = {"ours": ours.to_dict(), "pymeshlab": ml}
@@ -222,8 +227,8 @@ def main() -> int:
         truth = cone.copy()
         truth.apply_transform(pose.matrix)
         res, _ = reconstruct_from_frames(frames, w640.models["under"], rig.ceiling.positions)
-        rt.append(metro(res.mesh, truth, diameter_m=0.3, samples=samples))
-        ft.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=0.3,
+        rt.append(metro(res.mesh, truth, diameter_m=d_cone, samples=samples))
+        ft.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=d_cone,
                         samples=samples))
     figures["cone_mean_pct_640x480"] = _avg(rt, "mean_pct")
     figures["cone_floor_mean_pct_640x480"] = _avg(ft, "mean_pct")
@@ -290,7 +295,7 @@ def main() -> int:
             for _ in range(max(3, repeats // 3)):
                 res, _ = reconstruct_from_frames(frames, wn.models["under"], rign.ceiling.positions)
                 ts.append(res.timings_ms["total"])
-            r = metro(res.mesh, truth, diameter_m=0.3, samples=samples // 2)
+            r = metro(res.mesh, truth, diameter_m=d_cone, samples=samples // 2)
             scaling[f"lights_{count}"] = {"hull_ms_median": float(np.median(ts)),
                                           "mean_pct": r.mean_pct, "max_pct": r.max_pct}
             del wn
@@ -302,8 +307,10 @@ def main() -> int:
             res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions, cfg=cfg)
             ts.append(res.timings_ms["total"])
             nv = sum(v.n_vertices for v in views)
+        r = metro(res.mesh, first_truth["cone"], diameter_m=d_cone, samples=samples // 2)
         scaling[f"tol_{tol * 1e3:.1f}mm"] = {"hull_ms_median": float(np.median(ts)),
-                                             "polygon_vertices": nv}
+                                             "polygon_vertices": nv, "mean_pct": r.mean_pct,
+                                             "max_pct": r.max_pct}
     meta["scaling"] = scaling
     meta["wall_s"] = time.perf_counter() - t_start
     meta["quick"] = quick

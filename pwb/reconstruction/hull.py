@@ -79,7 +79,8 @@ def intersect_cones(cones: list, *, holes: list | None = None, desk_z: float = 0
                                                                        m3.OpType.Intersect)
     if holes:
         solid = m3.Manifold.batch_boolean([solid, *holes], m3.OpType.Subtract)
-    lo, hi = solid.bounding_box()[2], solid.bounding_box()[5]
+    box = solid.bounding_box()  # (x0, y0, z0, x1, y1, z1); evaluates the booleans
+    lo, hi = box[2], box[5]
     if lo < desk_z:
         solid = solid.trim_by_plane((0.0, 0.0, 1.0), float(desk_z))
     if hi > desk_z + height_m:

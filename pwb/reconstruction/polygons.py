@@ -62,12 +62,13 @@ def _percentile_linear(x: np.ndarray, q: float) -> float:
 
 @functools.lru_cache(maxsize=8)
 def _lit_basis(H: int, W: int, degree: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-row and per-column powers ``(V (H, d+1), U^T (d+1, W))`` of the lit-level fit."""
-    U = np.linspace(-1, 1, W)[:, None] ** np.arange(degree + 1)[None]
-    V = np.linspace(-1, 1, H)[:, None] ** np.arange(degree + 1)[None]
-    for a in (U, V):
+    """Per-row and per-column powers ``(V (H, d+1), U^T (d+1, W))``, float32, of the fit."""
+    U = (np.linspace(-1, 1, W)[:, None] ** np.arange(degree + 1)[None]).astype(np.float32)
+    V = (np.linspace(-1, 1, H)[:, None] ** np.arange(degree + 1)[None]).astype(np.float32)
+    Ut = np.ascontiguousarray(U.T)
+    for a in (Ut, V):
         a.flags.writeable = False
-    return V, np.ascontiguousarray(U.T)
+    return V, Ut
 
 
 def _poly_terms(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
@@ -144,7 +145,7 @@ def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.
             C[j, i] = coef[t]
             t += 1
     V, Ut = _lit_basis(H, W, d)
-    lit = ((V @ C) @ Ut).astype(np.float32)
+    lit = (V @ C.astype(np.float32)) @ Ut  # float32 throughout: a third of the time
     return np.maximum(lit, 1e-6, out=lit)
 
 
@@ -236,16 +237,18 @@ def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: flo
     # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
     # clockwise ring has it on the left, so flip the normal instead of the ring
     sign = 1.0 if area >= 0 else -1.0
-    nxt = np.empty_like(ring)
-    nxt[:-1], nxt[-1] = ring[1:], ring[0]
-    prv = np.empty_like(ring)
-    prv[1:], prv[0] = ring[:-1], ring[-1]
-    tangent = nxt - prv
-    n = np.empty_like(ring)
+    # the median of up to _PROBES points spread evenly along the ring decides (a long
+    # border reads the same from a sample; its cost then stays flat)
+    idx = np.unique(np.linspace(0, len(ring) - 1, min(len(ring), _PROBES)).astype(np.intp))
+    tangent = ring[(idx + 1) % len(ring)] - ring[idx - 1]
+    n = np.empty((len(idx), 2))
     n[:, 0], n[:, 1] = tangent[:, 1], -tangent[:, 0]  # right of travel = outside (CCW)
     n *= sign * probe_px / np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
-    vals = _bilinear(ratio, ring + n)
+    vals = _bilinear(ratio, ring[idx] + n)
     return bool(np.median(vals) > level)
+
+
+_PROBES = 64
 
 
 def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
@@ -488,6 +491,8 @@ def rings_to_region(outer: list[np.ndarray], holes: list[np.ndarray]) -> MultiPo
     """
     outers = [Polygon(r) for r in outer]
     outers = [p if p.is_valid else p.buffer(0) for p in outers]
+    if len(outers) == 1 and not holes:  # the common case: one shadow, no hole
+        return as_multipolygon(outers[0])
     hole_polys = [Polygon(h) for h in holes]
     hole_polys = [h if h.is_valid else h.buffer(0) for h in hole_polys]
     parts = []
@@ -518,7 +523,11 @@ def as_multipolygon(geom) -> MultiPolygon:
 
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
-    """Douglas-Peucker simplification on the desk (m), dropping specks and tiny holes."""
+    """Douglas-Peucker simplification on the desk (m), dropping specks and tiny holes.
+
+    Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
+    polygon with the same holes, GEOS's topology-preserving simplifier where it is not.
+    """
     out = []
     for p in region.geoms:
         if p.area < min_area_m2:
@@ -526,7 +535,13 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> M
         holes = [h for h in p.interiors if Polygon(h).area >= min_area_m2]
         q = Polygon(p.exterior, holes)
         if tol_m > 0:
-            q = q.simplify(tol_m, preserve_topology=True)
+            # plain Douglas-Peucker (~10 us a ring) unless it breaks the polygon (rings
+            # crossing, a ring collapsed); then GEOS's topology-preserving version (~150 us)
+            simple = q.simplify(tol_m, preserve_topology=False)
+            if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
+                    or len(simple.interiors) != len(q.interiors)):
+                simple = q.simplify(tol_m, preserve_topology=True)
+            q = simple
         out.extend(as_multipolygon(q).geoms)
     return MultiPolygon(out)
 
