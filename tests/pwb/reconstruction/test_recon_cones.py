@@ -71,3 +71,25 @@ def test_camera_cone_contains_what_projects_inside(rig):
 def test_look_at_is_a_proper_rotation(rig):
     T = look_at_T_world_cam(rig.side_camera.position, rig.side_camera.target, rig.side_camera.up)
     assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+
+
+def test_light_pyramid_is_the_whole_cone_to_the_light():
+    from pwb.reconstruction.cones import light_pyramid
+
+    sq = np.array([(-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1)])
+    L = np.array([0.3, -0.2, 2.0])
+    pyr = light_pyramid(sq, L)
+    assert pyr.volume() == pytest.approx(0.04 * 2.0 / 3, rel=1e-9)
+    assert pyr.num_tri() == 2 * 4 - 2
+    # cut at the slab's top it is the frustum light_cone builds (whose extrusion is good
+    # to about 1e-7)
+    cut = pyr.trim_by_plane((0, 0, -1), -1.0)
+    assert cut.volume() == pytest.approx(_frustum_volume(0.04, 0.01, 1.0), rel=1e-9)
+    assert cut.volume() == pytest.approx(light_cone(Polygon(sq), L, height_m=1.0).volume(),
+                                         rel=1e-6)
+    # reaching below the desk, its base is the square scaled on the light's rays
+    deep = light_pyramid(sq, L, below_m=0.5)
+    assert deep.bounding_box()[2] == pytest.approx(-0.5)
+    assert deep.volume() == pytest.approx(0.04 * (2.5 / 2.0) ** 2 * 2.5 / 3, rel=1e-9)
+    with pytest.raises(ValueError, match="3 or more"):
+        light_pyramid(sq[:2], L)

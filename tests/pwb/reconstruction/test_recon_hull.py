@@ -75,3 +75,44 @@ def test_flagged_views_are_dropped(rig, lib):
     views = [replace(v, flags=("dark",)) if v.light == 3 else v for v in _views(mesh, lights)]
     res = visual_hull(views, lights)
     assert res.ok and 3 not in res.views_used and res.dropped == {3: ("dark",)}
+
+
+@pytest.mark.parametrize("name", ["ring", "l_block"])
+def test_pyramids_and_holes_give_the_slab_cut_cones_intersection(rig, lib, name):
+    """The hull's pyramids (holes subtracted after the intersection) are the same solid as
+    the intersection of the slab-cut cones with their holes: cap(O - H) = cap(O) - cup(H)."""
+    from pwb.config import RECONSTRUCTION
+    from pwb.reconstruction.cones import light_cone
+    from pwb.reconstruction.hull import intersect_cones
+
+    mesh = lib.mesh(name).copy()
+    mesh.apply_translation([-0.04, 0.02, 0.0])
+    lights = rig.ceiling.positions
+    views = _views(mesh, lights)
+    res = visual_hull(views, lights)
+    h = RECONSTRUCTION.max_height_m
+    ref = intersect_cones([light_cone(v.region_desk, lights[v.light], height_m=h)
+                           for v in views], height_m=h)
+    assert res.ok and res.mesh.is_watertight
+    assert res.mesh.volume == pytest.approx(ref.volume(), rel=1e-6)
+    assert res.mesh.euler_number == 2 - 2 * ref.genus()
+
+
+def test_separate_shadows_take_the_cone_path(rig, lib):
+    """Two objects far apart cast two shadows per light: each view's cone is built whole
+    (several polygons), and the hull has two watertight parts."""
+    import trimesh
+
+    a = lib.mesh("box").copy()
+    a.apply_translation([-0.12, 0.0, 0.0])
+    b = lib.mesh("box").copy()
+    b.apply_translation([0.12, 0.0, 0.0])
+    both = trimesh.util.concatenate([a, b])
+    lights = rig.ceiling.positions
+    views = _views(both, lights)
+    assert all(len(v.region_desk.geoms) == 2 for v in views)
+    res = visual_hull(views, lights)
+    assert res.ok and res.mesh.is_watertight
+    parts = res.mesh.split(only_watertight=True)
+    assert len(parts) == 2
+    assert sum(p.volume for p in parts) >= a.volume + b.volume - 1e-9
