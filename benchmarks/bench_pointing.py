@@ -14,8 +14,9 @@ Run: ``python benchmarks/bench_pointing.py [--quick] [--out FILE]``. Writes
    poses are independent) and compared with the truth: fingertip distance, the angle to
    the shoulder->fingertip line, and the cursor against that line's intersection with the
    glass. Refused pairs (a reason instead of a ray) are counted, not scored.
-4. Speed: the filtered tracker on one core, both frames of a pair to a filtered ray;
-   median over all pairs and repeats.
+4. Speed: the filtered tracker on one core (the whole run is pinned to one CPU before drjit
+   starts its threads), both frames of a pair to a filtered ray; median over all pairs and
+   repeats.
 
 Headline figures are the straight arms with a pointing hand; the other sets carry a prefix.
 """
@@ -29,7 +30,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, parse_args, write_results  # noqa: E402
+from _common import ROOT, parse_args, pin_one_core, write_results  # noqa: E402
 
 SETS = {  # name: (bent, hand, full count, quick count)
     "": (False, "point", 320, 60),
@@ -59,6 +60,7 @@ def angle_deg(a, b) -> float:
 
 def main() -> None:
     args = parse_args("pointing", __doc__.splitlines()[0])
+    cpu = pin_one_core()
     import cv2
 
     cv2.setNumThreads(1)
@@ -158,6 +160,7 @@ def main() -> None:
     figures["frame_pair_ms_median"] = float(np.median(times[len(all_pairs) // 4:]))
     meta["frame_pair_ms_p95"] = float(np.percentile(times, 95))
     meta["resolution"] = f"{rig.under_camera.width}x{rig.under_camera.height}"
+    meta["pinned_cpu"] = cpu
     write_results(args.out, figures, meta)
 
 

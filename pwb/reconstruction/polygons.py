@@ -410,6 +410,9 @@ _DESK_MAPS: dict = {}
 def _desk_map(model: CameraModel, desk_z: float) -> np.ndarray:
     """The desk point of every pixel (and of a 2-pixel rim around the image), cached.
 
+    Built on the first call for a camera model and plane (about 30 ms at 320x240: the
+    exact unprojection of every pixel); later calls return it (8 are kept).
+
     Returns
     -------
     map_desk : (H + 4, W + 4, 2) float64
