@@ -44,6 +44,8 @@ def _args_reconstruct(p: argparse.ArgumentParser) -> None:
                    help="under-desk camera resolution (twin only), e.g. 640x480")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--no-realism", dest="realism", action="store_false", default=None)
+    p.add_argument("--no-plot", dest="plot", action="store_false",
+                   help="skip hull.png (the shadows with their polygons, and the hull)")
 
 
 def cmd_reconstruct(args: argparse.Namespace) -> int:
@@ -96,11 +98,19 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         "timings_ms": {"capture_wall": t_cap * 1e3, **res.timings_ms},
         "capture_backend_s": cap.duration_s,
     }
+    if args.plot:
+        from pwb.reconstruction.plot import plot_reconstruction
+
+        plot_reconstruction(cap.frames, views, under, res.mesh, Path(args.out) / "hull.png",
+                            desk_z=rig.desk.z, title=f"{args.url}: hull from "
+                            f"{len(res.views_used)} lights")
+        report["plot"] = "hull.png"
     paths = export_mesh(res.mesh, args.out, formats=formats, report=report)
     _say(f"hull from {len(res.views_used)} lights: {len(res.mesh.faces)} faces, "
          f"volume {res.mesh.volume * 1e6:.0f} cm^3, {res.timings_ms['total']:.0f} ms "
          f"(capture {cap.duration_s:.2f} s of backend time)")
-    _say("wrote " + ", ".join(str(p) for p in paths.values()))
+    shown = list(paths.values()) + ([Path(args.out) / "hull.png"] if args.plot else [])
+    _say("wrote " + ", ".join(str(p) for p in shown))
     return 0
 
 

@@ -38,3 +38,9 @@ def test_reconstruct_on_the_twin(tmp_path, capsys):
         assert (out / f"hull.{ext}").stat().st_size > 0
     mesh = trimesh.load(out / "hull.ply", force="mesh")
     assert mesh.is_watertight
+    # the picture beside it: seven shadow panels over the hull, a real PNG
+    assert rep["plot"] == "hull.png"
+    import cv2
+
+    img = cv2.imread(str(out / "hull.png"))
+    assert img is not None and img.shape[1] >= 1000 and img.shape[0] >= 500
