@@ -7,6 +7,8 @@ URL. Opened by ``pwb.backends.open_backend`` through the ``cv`` entry point.
 
 from __future__ import annotations
 
+import time
+
 from pwb.backends import Backend
 from pwb.errors import BackendError
 from pwb.rig import load_rig
@@ -57,5 +59,6 @@ def open_hardware_backend(arg: str, **options) -> Backend:
         for c in cams.values():
             c.close()
         raise
+    live = all(c.live for c in cams.values())  # device frames are stamped on the host clock
     return Backend(cams, lights, models, url=f"cv:{arg}", rig=rig,
-                   frame_period=1.0 / rig.render.fps)
+                   frame_period=1.0 / rig.render.fps, clock=time.monotonic if live else None)

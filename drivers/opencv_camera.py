@@ -52,6 +52,11 @@ class OpenCVCamera:
         self.index = 0
         self._last_t = -np.inf
 
+    @property
+    def live(self) -> bool:
+        """True for a device (timestamps from ``time.monotonic()``), False for a file."""
+        return not self._is_file
+
     def read(self):
         ok, img = self._cap.read()
         if not ok or img is None:

@@ -15,6 +15,7 @@ twin's truth in simulation. The pipeline must not read ``info``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, Protocol, runtime_checkable
@@ -84,6 +85,12 @@ class Backend:
         Length in seconds of a finite source (a scenario, a recording); None when live.
     frame_period : float or None
         Nominal seconds between frames of one camera.
+    clock : callable or None
+        ``clock()`` is "now" on the cameras' timebase (the time ``Frame.timestamp`` is
+        measured on): ``time.monotonic`` for live devices stamped on grab, the simulation
+        clock for the twin. Capture reads it right after a light switch returns, so that
+        "settled" counts from the switch itself. None where there is no such clock (a
+        replay).
     """
 
     cameras: dict[str, Camera]
@@ -93,6 +100,7 @@ class Backend:
     rig: Any = None
     duration: float | None = None
     frame_period: float | None = None
+    clock: Callable[[], float] | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

@@ -89,7 +89,8 @@ class _SerialOverPty:
 def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None = None,
                       resolution: tuple[int, int] | None = None, loop: bool = False,
                       fps: float | None = None, lights: str = "direct",
-                      render_threads: int | None = None) -> Backend:
+                      render_threads: int | None = None,
+                      burnt_out: tuple[int, ...] = ()) -> Backend:
     """Open the twin on a scenario file.
 
     Parameters
@@ -110,6 +111,9 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
         ``"serial"`` puts the twin's lights behind its simulated firmware on a pty and hands
         out the real serial driver (:class:`drivers.serial_lights.SerialLightController`),
         so the hardware code path runs byte for byte against the twin.
+    burnt_out : tuple of int
+        Ceiling lights that obey commands but give no light (a burnt-out lamp), to see
+        what capture reports.
     """
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
@@ -131,7 +135,8 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
                       seed=scenario.seed if seed is None else seed)
     clock = SimClock()
     twin_lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock,
-                             scenario.light_keys, under_count=len(rig.under_light_positions))
+                             scenario.light_keys, under_count=len(rig.under_light_positions),
+                             burnt_out=tuple(burnt_out))
     controller = twin_lights
     if lights == "serial":
         from drivers.serial_lights import SerialLightController
@@ -147,4 +152,5 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     cams = {"under": TwinCamera(world, twin_lights, "under", period, 0.0, loop=loop),
             "side": TwinCamera(world, twin_lights, "side", period, period / 2, loop=loop)}
     return Backend(cams, controller, dict(world.models), url=f"twin:{arg}", rig=rig,
-                   duration=scenario.duration, frame_period=period)
+                   duration=scenario.duration, frame_period=period,
+                   clock=lambda: clock.now)

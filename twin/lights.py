@@ -63,10 +63,18 @@ class TwinLights:
     clock : SimClock
     script : list of (t, LightState), optional
         Scripted states (from a scenario) applied while no manual command was given.
+    burnt_out : tuple of int
+        Ceiling lights that take commands but give no light (fault injection: what a
+        burnt-out lamp does to the frames).
     """
 
     def __init__(self, count: int, settle_s: float, clock: SimClock,
-                 script: list[tuple[float, LightState]] | None = None, under_count: int = 2):
+                 script: list[tuple[float, LightState]] | None = None, under_count: int = 2,
+                 burnt_out: tuple[int, ...] = ()):
+        bad = [k for k in burnt_out if not 0 <= int(k) < count]
+        if bad:
+            raise ValueError(f"burnt_out lights {bad} do not exist; this rig has 0..{count - 1}")
+        self.burnt_out = frozenset(int(k) for k in burnt_out)
         self.count = count
         self.settle_s = settle_s
         self.clock = clock
@@ -137,7 +145,8 @@ class TwinLights:
         """Output of every emitter at time ``t`` as 0..1, keyed like the Mitsuba scene."""
         self._run_script(t)
         s = self.settle_s
-        w = {f"ceil{k:02d}": c.level(t, s) for k, c in enumerate(self._ceiling)}
+        w = {f"ceil{k:02d}": 0.0 if k in self.burnt_out else c.level(t, s)
+             for k, c in enumerate(self._ceiling)}
         u = self._under.level(t, s)
         w.update({f"under{k:02d}": u for k in range(self.under_count)})
         w["sidelight"] = self._side.level(t, s)

@@ -163,8 +163,13 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
             ctl.set_side(True)
         read_pair()  # pre-roll: learn the backend's clock before the first switch
         for k in lights:
-            t_switch = t_seen
             ctl.set_ceiling(k)
+            # when the switch happened, on the cameras' timebase: the backend's clock right
+            # after the controller returned (a serial controller returns on its reply); a
+            # backend without one: one frame period after the last frame seen, since the
+            # command goes out after that frame was read
+            t_switch = (float(backend.clock()) if backend.clock is not None
+                        else t_seen + (backend.frame_period or 0.0))
             t_first = t_switch if t_first is None else t_first
             discarded, attempts = 0, 0
             frame = side_frame = None

@@ -13,6 +13,10 @@ SETTLE = 0.03
 PERIOD = 1 / 30
 
 
+# Test doubles (said here, as the project asks): a ramping lamp and a camera on one
+# hand-driven clock, so that a test can place a switch between two exposures and a late
+# controller reply exactly; the twin's own tests below run the same capture on rendered
+# frames, over the serial firmware too.
 class FakeLights:
     """Ramping lights on a shared clock; light ``dead`` never lights."""
 
@@ -143,3 +147,63 @@ def test_capture_on_the_twin_settles_every_light():
         assert levels.get(f"ceil{k:02d}") == 1.0
         assert all(v == 0 for key, v in levels.items() if key.startswith("ceil")
                    and key != f"ceil{k:02d}")
+
+
+@pytest.mark.render
+def test_burnt_out_light_over_the_serial_firmware_is_reported_and_dropped():
+    """The real serial driver talks to the twin's firmware on a pty; light 4 takes its
+    commands but gives no light: its frame is dark, reported, and the hull goes on without."""
+    from pwb.backends import open_backend
+    from pwb.reconstruction.reconstruct import reconstruct_from_frames
+
+    with open_backend("twin:scenes/scenarios/reconstruct_cone.toml", lights="serial",
+                      burnt_out=(4,), seed=0) as backend:
+        assert type(backend.lights).__name__ != "TwinLights"  # the hardware driver
+        cap = capture_shadows(backend)
+        model, lights = backend.nominal_models["under"], backend.rig.ceiling.positions
+    assert cap.ok and cap.dark_lights == [4]
+    assert [r.status for r in cap.reports].count("dark") == 1
+    res, _ = reconstruct_from_frames(cap.frames, model, lights, flags=cap.flags)
+    assert res.ok and 4 in res.dropped and res.views_used == (0, 1, 2, 3, 5, 6)
+
+
+def test_settling_counts_from_the_backend_clock():
+    """A controller that switches late (its reply comes 0.1 s after the last frame read):
+    frames are kept only once they are exposed ``settle`` after the switch itself."""
+    clock = [0.0]
+    lights = FakeLights(clock)
+    cam = FakeCamera(clock, lights)
+    switch = lights.set_ceiling
+
+    def late_switch(k):
+        clock[0] += 0.1  # the serial round trip, on the cameras' timebase
+        switch(k)
+
+    lights.set_ceiling = late_switch
+    seen = []
+    read = cam.read
+
+    def spy():
+        f, info = read()
+        seen.append((f.index, info["level"]))
+        return f, info
+
+    cam.read = spy
+    cap = capture_shadows(Backend({"under": cam}, lights, clock=lambda: clock[0]),
+                          settle_s=SETTLE)
+    assert cap.ok
+    levels = dict(seen)
+    assert all(levels[r.index] == 1.0 for r in cap.reports)
+    # without the clock the frame right after the old switch estimate is taken, unlit
+    lights2 = FakeLights([0.0])
+    clock2 = lights2.clock
+    cam2 = FakeCamera(clock2, lights2)
+    s2 = lights2.set_ceiling
+
+    def late2(k):
+        clock2[0] += 0.1
+        s2(k)
+
+    lights2.set_ceiling = late2
+    cap2 = capture_shadows(Backend({"under": cam2}, lights2), settle_s=SETTLE)
+    assert any(r.p99 < 0.4 for r in cap2.reports)  # a frame grabbed before the light came
