@@ -182,6 +182,8 @@ COMMANDS: list[Command] = [
             cmd_listen, _args_listen),
     Command("reconstruct", "capture shadows through a backend and build the visual hull",
             _recon_cli.cmd_reconstruct, _recon_cli._args_reconstruct),
+    Command("calibrate-lights", "find the ceiling lights from a rod's shadows (writes 'lights')",
+            _recon_cli.cmd_calibrate_lights, _recon_cli._args_calibrate_lights),
     Command("evaluate", "measure a mesh against a reference (Metro: max, mean, RMS)",
             _recon_cli.cmd_evaluate, _recon_cli._args_evaluate),
     Command("calibrate", "calibrate the under-desk view (background, white image, lens, desk)",

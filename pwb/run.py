@@ -1,8 +1,9 @@
 """``pwb run``: the main job. Start the workbench on a backend and stream TUIO until it ends.
 
 Start-up, as the paper does it: the calibration folder is loaded (on the twin, a missing
-calibration is made first: ``pwb calibrate``, ``pwb calibrate-side``, ``pwb learn`` for the
-object library, once; on hardware the message says which command to run); the object
+calibration is made first: ``pwb calibrate``, ``pwb calibrate-side``,
+``pwb calibrate-lights``, ``pwb learn`` for the object library, once; on hardware the
+message says which command to run, and the lights fall back to nominal); the object
 tracker re-measures the light level under the under-desk lights; the empty desk is taken
 under the gesture light by both cameras as the pointing backgrounds. Then the loop runs.
 On exit (end of the scenario, Ctrl-C, SIGTERM) a session report is printed and written.
@@ -57,6 +58,12 @@ def ensure_calibration(url: str, folder: Path, learn: list[str] | None) -> None:
     lib = folder / "objects.json"
     missing = [s for s in ("under", "side") if s not in have] + ([] if lib.is_file()
                                                                   else ["objects"])
+    if "lights" not in have:
+        if url.startswith("twin:"):
+            missing.append("lights")
+        else:  # the nominal lights work, less well: say so, do not refuse
+            cli.say("pwb run: no 'lights' section: the reconstruction uses the rig's nominal "
+                    "light positions; run `pwb calibrate-lights` to measure them")
     if not missing:
         return
     if not url.startswith("twin:"):
@@ -68,6 +75,8 @@ def ensure_calibration(url: str, folder: Path, learn: list[str] | None) -> None:
         cli.main(["calibrate", "--out", str(folder)])
     if "side" in missing:
         cli.main(["calibrate-side", "--out", str(folder)])
+    if "lights" in missing:
+        cli.main(["calibrate-lights", "--out", str(folder)])
     if "objects" in missing:
         names = learn or sorted(tomllib.loads(OBJECT_LIBRARY.read_text())["objects"])
         for name in names:

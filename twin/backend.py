@@ -90,7 +90,8 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
                       resolution: tuple[int, int] | None = None, loop: bool = False,
                       fps: float | None = None, lights: str = "direct",
                       render_threads: int | None = None,
-                      burnt_out: tuple[int, ...] = ()) -> Backend:
+                      burnt_out: tuple[int, ...] = (),
+                      render_rig: str | Path | None = None) -> Backend:
     """Open the twin on a scenario file.
 
     Parameters
@@ -114,6 +115,11 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     burnt_out : tuple of int
         Ceiling lights that obey commands but give no light (a burnt-out lamp), to see
         what capture reports.
+    render_rig : path, optional
+        A rig file the twin renders with, while the backend reports the scenario's rig as
+        the nominal one: lamps that hang where they hang, not where the rig file says (a
+        rig that ``extends`` the scenario's and moves its ``ceiling_lights``). What light
+        self-calibration (``pwb calibrate-lights``) is for.
     """
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
@@ -131,7 +137,17 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     rig = load_rig(scenario.rig_path)
     if resolution is not None:
         rig = rig.with_resolution(int(resolution[0]), int(resolution[1]))
-    world = TwinWorld(scenario, rig, realism=scenario.realism if realism is None else realism,
+    world_rig = rig
+    if render_rig is not None:
+        world_rig = load_rig(render_rig)
+        if world_rig.ceiling.count != rig.ceiling.count:
+            raise BackendError(f"twin: render_rig {render_rig} has {world_rig.ceiling.count} "
+                               f"ceiling lights, the scenario's rig {rig.ceiling.count}; move "
+                               "the lights, keep their number")
+        if resolution is not None:
+            world_rig = world_rig.with_resolution(int(resolution[0]), int(resolution[1]))
+    world = TwinWorld(scenario, world_rig,
+                      realism=scenario.realism if realism is None else realism,
                       seed=scenario.seed if seed is None else seed)
     clock = SimClock()
     twin_lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock,

@@ -1,11 +1,13 @@
-"""``pwb reconstruct`` and ``pwb evaluate``: capture + hull through a backend, and Metro.
+"""``pwb reconstruct``, ``pwb calibrate-lights`` and ``pwb evaluate``.
 
 Stage: command line of the reconstruction. ``reconstruct`` opens a backend by URL (default
 the twin playing ``scenes/scenarios/reconstruct_cone.toml``), captures one checked frame per
-ceiling light (:mod:`capture`), builds the hull with the rig's nominal light positions and
-camera models (the seam where calibration files will plug in) and exports it. ``evaluate``
-measures a mesh against a reference mesh (Metro distances, optionally after the paper's
-alignment, and MeshLab's figures beside).
+ceiling light (:mod:`capture`), builds the hull with the light positions of the calibration
+folder (``pwb calibrate-lights``; the rig's nominal ones where there is none) and the
+backend's nominal camera models, and exports it. ``calibrate-lights`` plays a rod session
+(:mod:`lights_session`) and writes the folder's ``lights`` section. ``evaluate`` measures a
+mesh against a reference mesh (Metro distances, optionally after the paper's alignment, and
+MeshLab's figures beside).
 """
 
 from __future__ import annotations
@@ -21,6 +23,35 @@ from pwb.rig import parse_resolution
 log = logging.getLogger(__name__)
 
 DEFAULT_URL = "twin:scenes/scenarios/reconstruct_cone.toml"
+DEFAULT_LIGHTS_URL = "twin:scenes/scenarios/calibrate_lights.toml"
+
+
+def light_positions(folder: Path | None, rig) -> tuple:
+    """Ceiling-light positions: the calibration folder's ``lights`` section, else nominal.
+
+    Returns
+    -------
+    (positions, source) : ((L, 3) float, str)
+
+    Raises
+    ------
+    ConfigError
+        The section is for another number of lights than the rig has.
+    """
+    import numpy as np
+
+    from pwb.calibration.store import load_calibration
+
+    if folder is not None and (Path(folder) / "calibration.json").is_file():
+        sec = load_calibration(folder).sections.get("lights")
+        if sec is not None and "positions" in sec.data:
+            pos = np.asarray(sec.data["positions"], float)
+            if pos.shape != rig.ceiling.positions.shape:
+                raise ConfigError(Path(folder) / "calibration.json", "sections.lights",
+                                  f"holds {len(pos)} lights, the rig has {rig.ceiling.count}",
+                                  "run `pwb calibrate-lights` again for this rig")
+            return pos, f"{Path(folder) / 'calibration.json'} (pwb calibrate-lights)"
+    return rig.ceiling.positions, "rig nominal (no lights calibration)"
 
 
 def _say(*parts) -> None:
@@ -46,6 +77,9 @@ def _args_reconstruct(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-realism", dest="realism", action="store_false", default=None)
     p.add_argument("--no-plot", dest="plot", action="store_false",
                    help="skip hull.png (the shadows with their polygons, and the hull)")
+    p.add_argument("--calibration", type=Path, default=Path("calibration"), metavar="DIR",
+                   help="calibration folder whose 'lights' section gives the light positions "
+                        "(default: %(default)s; the rig's nominal ones where it has none)")
 
 
 def cmd_reconstruct(args: argparse.Namespace) -> int:
@@ -80,7 +114,8 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         side_model = backend.nominal_models.get("side")
         tol = None if args.tol_mm is None else args.tol_mm * 1e-3
         side_frames = list(cap.side_frames.values()) if args.side else None
-        res, views = reconstruct_from_frames(cap.frames, under, rig.ceiling.positions,
+        lights_world, lights_source = light_positions(args.calibration, rig)
+        res, views = reconstruct_from_frames(cap.frames, under, lights_world,
                                              side_frames=side_frames, side_model=side_model,
                                              desk_z=rig.desk.z, tol_m=tol, flags=cap.flags)
     if not res.ok:
@@ -89,9 +124,8 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         "source": args.url, "rig": rig.name,
         "lights_used": list(res.views_used),
         "lights_dropped": {str(k): list(v) for k, v in res.dropped.items()},
-        "light_positions_m": {str(k): rig.ceiling.positions[k].tolist()
-                              for k in res.views_used},
-        "light_positions_source": "rig nominal",
+        "light_positions_m": {str(k): lights_world[k].tolist() for k in res.views_used},
+        "light_positions_source": lights_source,
         "camera_model_source": "backend nominal (calibration seam)",
         "resolution": [under.width, under.height], "side_silhouette": bool(args.side),
         "polygon_vertices": {str(v.light): v.n_vertices for v in views},
@@ -111,6 +145,97 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
          f"(capture {cap.duration_s:.2f} s of backend time)")
     shown = list(paths.values()) + ([Path(args.out) / "hull.png"] if args.plot else [])
     _say("wrote " + ", ".join(str(p) for p in shown))
+    return 0
+
+
+def _args_calibrate_lights(p: argparse.ArgumentParser) -> None:
+    p.add_argument("url", nargs="?", default=DEFAULT_LIGHTS_URL,
+                   help="backend URL of the rod session (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("calibration"), metavar="DIR",
+                   help="calibration folder; its 'lights' section is written (default: "
+                        "%(default)s)")
+    p.add_argument("--marks", default=None,
+                   help="the rod's marks in order, 'x,y;x,y;...' in desk metres (default: "
+                        "the 3 x 3 grid of the twin's calibrate_lights scenario), or "
+                        "'recover:N' for N placements whose bases are found from the shadows")
+    p.add_argument("--rod", default="0.5,0.01", metavar="HEIGHT,RADIUS",
+                   help="the rod's height and radius in metres (default: %(default)s)")
+
+
+def _parse_marks(text: str | None):
+    from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY
+
+    if text is None:
+        return list(DEFAULT_MARKS_XY), None
+    if text.startswith("recover:"):
+        try:
+            return None, int(text.split(":", 1)[1])
+        except ValueError:
+            raise PwbError(f"--marks {text!r}: write recover:N with N a whole number of "
+                           "placements") from None
+    try:
+        marks = [tuple(float(v) for v in m.split(",")) for m in text.split(";") if m.strip()]
+    except ValueError:
+        marks = []
+    if not marks or any(len(m) != 2 for m in marks):
+        raise PwbError(f"--marks {text!r}: write x,y pairs in metres separated by ';', e.g. "
+                       "'-0.25,-0.18;0,0;0.25,0.18'")
+    return marks, None
+
+
+def cmd_calibrate_lights(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pwb.backends import open_backend
+    from pwb.calibration.side import under_model_for
+    from pwb.calibration.store import Section, update_section
+    from pwb.reconstruction.lights_calib import CalibrationRod
+    from pwb.reconstruction.lights_session import run_light_calibration
+
+    marks_xy, n_recover = _parse_marks(args.marks)
+    try:
+        h, r = (float(v) for v in args.rod.split(","))
+    except ValueError:
+        raise PwbError(f"--rod {args.rod!r}: write HEIGHT,RADIUS in metres, e.g. 0.5,0.01"
+                       ) from None
+    rod = CalibrationRod(h, r)
+
+    def prompt(j: int) -> None:
+        where = (f"mark {j} at ({marks_xy[j][0]:+.3f}, {marks_xy[j][1]:+.3f}) m"
+                 if marks_xy is not None else f"placement {j + 1} of {n_recover}")
+        _say(f"stand the rod on {where}; the capture starts when it stands still")
+
+    with open_backend(args.url) as backend:
+        if backend.lights is None:
+            raise PwbError(f"{args.url}: this backend cannot switch lights; calibrate on a "
+                           "live backend (twin:... or hardware)")
+        model, model_source = under_model_for(args.out, backend.nominal_models["under"])
+        cal, session = run_light_calibration(backend, model, marks_xy=marks_xy,
+                                             marks=n_recover, rod=rod, on_mark=prompt)
+        rig = backend.rig
+    nominal = rig.ceiling.positions
+    _say(" light   nominal (m)              calibrated (m)           shift (mm)  rms (mm)")
+    for k in range(len(nominal)):
+        n_, c_ = nominal[k], cal.positions[k]
+        state = "" if cal.calibrated[k] else "  NOT calibrated"
+        _say(f" {k:5d}   ({n_[0]:+.3f}, {n_[1]:+.3f}, {n_[2]:.3f})   "
+             f"({c_[0]:+.3f}, {c_[1]:+.3f}, {c_[2]:.3f})   {cal.shift_m[k] * 1e3:8.1f}  "
+             f"{cal.residual_m[k] * 1e3:8.2f}{state}")
+    if not cal.ok:
+        raise PwbError(f"light calibration failed: {cal.reason}; nothing written. Check the "
+                       "rod's marks and that every light's shadow of the rod stays on the desk")
+    sec = Section({"positions": cal.positions.tolist(), "nominal": nominal.tolist(),
+                   "shift_m": cal.shift_m.tolist(), "residual_m": cal.residual_m.tolist(),
+                   "rod": {"height_m": rod.height_m, "radius_m": rod.radius_m},
+                   "marks_xy": None if marks_xy is None else [list(m) for m in marks_xy],
+                   "placements": len(session.placements),
+                   "views_dropped": [{str(k): list(v) for k, v in d.items()}
+                                     for d in session.dropped],
+                   "under_model_source": model_source, "source": args.url})
+    path = update_section(args.out, "lights", sec, rig=rig.name)
+    _say(f"wrote the 'lights' section of {path}: {len(nominal)} lights from "
+         f"{len(session.placements)} rod placements, largest shift "
+         f"{np.max(cal.shift_m) * 1e3:.1f} mm")
     return 0
 
 
