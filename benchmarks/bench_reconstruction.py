@@ -36,6 +36,8 @@ from pwb.types import LightState, Pose  # noqa: E402
 
 REF_RIG = ROOT / "scenes" / "rigs" / "reference.toml"
 POS_RANGE_M = 0.1
+#: Untimed runs of each object before its timed ones.
+WARMUP = 3
 
 
 def _world(TwinWorld, Scenario, rig, objects: dict[str, str], seed: int = 0):
@@ -46,7 +48,18 @@ def _state(SceneState, names, name, pose):
     return SceneState(0.0, {m: (pose if m == name else None) for m in names}, {}, None)
 
 
-def _floor(mesh_world, rig, lift):
+def _placed(mesh, pose):
+    """The true mesh where the twin renders it: at ``pose``, lifted by ``OBJECT_LIFT_M``
+    (0.5 mm: the render keeps the object's base off the glass plane)."""
+    from twin.scene import OBJECT_LIFT_M
+
+    out = mesh.copy()
+    out.apply_transform(pose.matrix)
+    out.apply_translation([0.0, 0.0, OBJECT_LIFT_M])
+    return out
+
+
+def _floor(mesh_world, rig, lift=0.0):
     from pwb.reconstruction.hull import visual_hull
     from pwb.reconstruction.polygons import ShadowPolygon
     from pwb.reconstruction.projection import mesh_shadow
@@ -87,6 +100,32 @@ def _floor_with_side(mesh_world, rig, lift, side_model):
     return visual_hull(views, rig.ceiling.positions, extra_cones=[cone])
 
 
+def _containment(hull, truth) -> dict:
+    """How the hull sits around the object: the share of the object's volume the hull
+    misses (0 for a true visual hull) and the hull's volume beyond the object, in % of the
+    object's volume (exact booleans)."""
+    import manifold3d as m3
+
+    def solid(m):
+        return m3.Manifold(m3.Mesh64(np.asarray(m.vertices, np.float64),
+                                     np.asarray(m.faces, np.uint64)))
+
+    h, t = solid(hull), solid(truth)
+    vt = t.volume()
+    return {"truth_outside_hull_pct": 100 * (t - h).volume() / vt,
+            "hull_excess_pct": 100 * (h - t).volume() / vt}
+
+
+def _shadow_area_bias(views, truth, lights) -> float:
+    """Mean over the usable views of (pipeline shadow area / exact shadow area - 1), in %."""
+    from pwb.reconstruction.projection import mesh_shadow
+
+    v, f = np.asarray(truth.vertices), np.asarray(truth.faces)
+    ratios = [view.region_desk.area / mesh_shadow(v, f, lights[view.light]).area - 1
+              for view in views if view.usable]
+    return 100 * float(np.mean(ratios)) if ratios else float("nan")
+
+
 def _errors(rec, truth, diameter, samples, seed):
     from pwb.reconstruction.evaluation import align_principal, metro
 
@@ -110,7 +149,6 @@ def main() -> int:
     from pwb.rig import load_rig
     from twin.objects import ObjectLibrary
     from twin.scenario import Scenario, SceneState
-    from twin.scene import OBJECT_LIFT_M
     from twin.world import TwinWorld
 
     quick = args.quick
@@ -126,6 +164,7 @@ def main() -> int:
                   "rig": str(REF_RIG.relative_to(ROOT)), "realism": True,
                   "simplify_tol_m": RECONSTRUCTION.simplify_tol_m,
                   "pinned_cpu": cpu, "load_average_at_start": load_start,
+                  "timing_warmup_runs": WARMUP,
                   "headline": "true pose (the twin's exact placement); aligned figures beside",
                   "objects": {}}
     t_start = time.perf_counter()
@@ -141,6 +180,9 @@ def main() -> int:
         mesh = lib.mesh(name)
         diam = horizontal_diameter(mesh)
         rec_t, rec_a, fl_t, fl_a, info = [], [], [], [], []
+        bias = {"shadow_area_bias_pct": [], "truth_outside_hull_pct": [],
+                "hull_excess_pct": [], "floor_truth_outside_hull_pct": [],
+                "floor_hull_excess_pct": []}
         for run in range(per_obj_runs[name]):
             x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
             yaw = rng.uniform(0, 2 * np.pi)
@@ -148,8 +190,7 @@ def main() -> int:
             st = _state(SceneState, names, name, pose)
             frames = {k: world.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
                       for k in range(rig.ceiling.count)}
-            truth = mesh.copy()
-            truth.apply_transform(pose.matrix)
+            truth = _placed(mesh, pose)
             if run == 0:
                 first_frames[name], first_truth[name] = frames, truth
             res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions)
@@ -161,12 +202,19 @@ def main() -> int:
                 rec_a.append(ra)
                 run_info["faces"] = len(res.mesh.faces)
                 run_info["watertight"] = bool(res.mesh.is_watertight)
-            fl = _floor(truth, rig, OBJECT_LIFT_M)
+                for k_, v_ in _containment(res.mesh, truth).items():
+                    bias[k_].append(v_)
+                bias["shadow_area_bias_pct"].append(
+                    _shadow_area_bias(views, truth, rig.ceiling.positions))
+            fl = _floor(truth, rig)
+            for k_, v_ in _containment(fl.mesh, truth).items():
+                bias[f"floor_{k_}"].append(v_)
             f, fa = _errors(fl.mesh, truth, diam, samples, run)
             fl_t.append(f)
             fl_a.append(fa)
             info.append(run_info)
-        entry = {"diameter_m": diam, "runs": info}
+        entry = {"diameter_m": diam, "runs": info,
+                 **{k_: float(np.mean(v_)) for k_, v_ in bias.items() if v_}}
         for tag, rs in (("", rec_t), ("aligned_", rec_a), ("floor_", fl_t),
                         ("floor_aligned_", fl_a)):
             if rs:
@@ -186,11 +234,23 @@ def main() -> int:
         figures[f"{name}_floor_mean_pct"] = e["floor_mean_pct"]
         meta[f"{name}_aligned"] = {k: e[f"aligned_{k}_pct"] for k in ("mean", "rms", "max")}
         meta[f"{name}_floor"] = {k: e[f"floor_{k}_pct"] for k in ("mean", "rms", "max")}
+        meta[f"{name}_bias"] = {k: e[k] for k in (
+            "shadow_area_bias_pct", "truth_outside_hull_pct", "hull_excess_pct",
+            "floor_truth_outside_hull_pct", "floor_hull_excess_pct")}
+    meta["bias_note"] = (
+        "A visual hull contains its object and overshoots it (blind spots); the floor is that "
+        "from exact shadows. The imaging pipeline's shadows come out slightly small "
+        "(shadow_area_bias_pct < 0: the 50 % level under blur and the polygon's chords lie "
+        "inside convex borders), so its hull misses a little of the object "
+        "(truth_outside_hull_pct) and overshoots less: its Metro errors can fall below the "
+        "floor's. The floor is then the reference of an unbiased pipeline, not a bound.")
 
     # --- speed: seven frames to a mesh ---------------------------------------------------
     for name in names:
         frames = first_frames[name]
         ts = []
+        for _ in range(WARMUP):  # untimed: caches and allocator settle after the renders
+            reconstruct_from_frames(frames, model, rig.ceiling.positions)
         for _ in range(repeats if name in ("cone", "pyramid") else max(3, repeats // 5)):
             res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
             ts.append(res.timings_ms)
@@ -202,8 +262,7 @@ def main() -> int:
     # --- cross-check against MeshLab ------------------------------------------------------
     cone = lib.mesh("cone")
     pose = Pose.from_xy_yaw(0.03, -0.02, 0.4)
-    truth = cone.copy()
-    truth.apply_transform(pose.matrix)
+    truth = _placed(cone, pose)
     frames = {k: world.render_state("under", _state(SceneState, names, "cone", pose),
                                     LightState(ceiling=(k,)), 900 + k)[0]
               for k in range(rig.ceiling.count)}
@@ -224,11 +283,10 @@ def main() -> int:
         st = _state(SceneState, ["cone"], "cone", pose)
         frames = {k: w640.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
                   for k in range(rig.ceiling.count)}
-        truth = cone.copy()
-        truth.apply_transform(pose.matrix)
+        truth = _placed(cone, pose)
         res, _ = reconstruct_from_frames(frames, w640.models["under"], rig.ceiling.positions)
         rt.append(metro(res.mesh, truth, diameter_m=d_cone, samples=samples))
-        ft.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=d_cone,
+        ft.append(metro(_floor(truth, rig).mesh, truth, diameter_m=d_cone,
                         samples=samples))
     figures["cone_mean_pct_640x480"] = _avg(rt, "mean_pct")
     figures["cone_floor_mean_pct_640x480"] = _avg(ft, "mean_pct")
@@ -250,17 +308,16 @@ def main() -> int:
             frames[k] = wcyl.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
             side.append(wcyl.render_state("side", st, LightState(ceiling=(k,), side=True),
                                           100 * run + k)[0])
-        truth = cyl.copy()
-        truth.apply_transform(pose.matrix)
+        truth = _placed(cyl, pose)
         res0, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions)
         res1, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions,
                                           side_frames=side, side_model=wcyl.models["side"])
         side_ms.append(res1.timings_ms["total"])
         noside_r.append(metro(res0.mesh, truth, diameter_m=d_cyl, samples=samples))
         side_r.append(metro(res1.mesh, truth, diameter_m=d_cyl, samples=samples))
-        floor_r.append(metro(_floor(truth, rig, OBJECT_LIFT_M).mesh, truth, diameter_m=d_cyl,
+        floor_r.append(metro(_floor(truth, rig).mesh, truth, diameter_m=d_cyl,
                              samples=samples))
-        floor_side_r.append(metro(_floor_with_side(truth, rig, OBJECT_LIFT_M,
+        floor_side_r.append(metro(_floor_with_side(truth, rig, 0.0,
                                                    wcyl.models["side"]).mesh, truth,
                                   diameter_m=d_cyl, samples=samples))
     figures["cylinder_side_mean_pct"] = _avg(side_r, "mean_pct")
@@ -289,8 +346,7 @@ def main() -> int:
             st = _state(SceneState, ["cone"], "cone", pose)
             frames = {k: wn.render_state("under", st, LightState(ceiling=(k,)), k)[0]
                       for k in range(count)}
-            truth = cone.copy()
-            truth.apply_transform(pose.matrix)
+            truth = _placed(cone, pose)
             ts = []
             for _ in range(max(3, repeats // 3)):
                 res, _ = reconstruct_from_frames(frames, wn.models["under"], rign.ceiling.positions)

@@ -525,11 +525,33 @@ def as_multipolygon(geom) -> MultiPolygon:
     return MultiPolygon(polys)
 
 
+def _keep_area(simple: Polygon, area_m2: float, tol_m: float):
+    """Offset a simplified polygon by the uniform distance that gives back its area.
+
+    Douglas-Peucker keeps a subset of the border's points, so on a convex stretch every
+    chord lies inside the border: a round shadow loses ~0.3 % of its area at 1.5 mm (the
+    cone's), a small ring's ~1 %, and the hull its share of the object. Moving every edge
+    out by ``(area - area_simplified) / perimeter`` (mitred: the vertex count stays) makes
+    the simplification unbiased in area. The offset is at most ``tol_m`` by construction
+    of the simplification; anything larger is a degenerate case, left alone.
+    """
+    if simple.is_empty:
+        return simple
+    perim = simple.exterior.length + sum(h.length for h in simple.interiors)
+    delta = (area_m2 - simple.area) / perim if perim > 0 else 0.0
+    if abs(delta) < 1e-9 or abs(delta) > tol_m:
+        return simple
+    grown = simple.buffer(delta, join_style="mitre", mitre_limit=5.0)
+    return grown if grown.is_valid and not grown.is_empty else simple
+
+
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
-    """Douglas-Peucker simplification on the desk (m), dropping specks and tiny holes.
+    """Area-keeping Douglas-Peucker simplification on the desk (m), dropping specks and tiny
+    holes.
 
     Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
     polygon with the same holes, GEOS's topology-preserving simplifier where it is not.
+    The result is then offset to the area it had before (:func:`_keep_area`).
     """
     out = []
     for p in region.geoms:
@@ -544,7 +566,7 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> M
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
-            q = simple
+            q = _keep_area(simple, q.area, tol_m)
         out.extend(as_multipolygon(q).geoms)
     return MultiPolygon(out)
 
