@@ -133,15 +133,22 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
     if ctl is None:
         raise BackendError(f"{backend.url or 'this backend'} cannot switch lights; capture "
                            "needs a live backend (twin:... or hardware)")
-    under = backend.cameras["under"]
+    under = backend.cameras.get("under")
+    if under is None:
+        raise BackendError(f"{backend.url or 'this backend'} has no under-desk camera; the "
+                           "shadows are captured by it: open a backend that has one")
     side_cam = backend.cameras.get("side") if side else None
     if side and side_cam is None:
-        raise BackendError("side=True needs a side camera; this backend has none")
+        raise BackendError("side=True needs a side camera and this backend has none: open "
+                           "one with a side camera, or capture without the side silhouette")
     if settle_s is None:
         rig = backend.rig
         settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
     wait = settle_s + cfg.settle_margin_s
     lights = list(range(ctl.count)) if lights is None else list(lights)
+    if not lights:
+        raise ValueError("capture_shadows: lights is empty; name at least one ceiling light "
+                         "(or pass None for all)")
     out = ShadowCapture()
     t_wall = time.perf_counter()
     t_seen = -np.inf
@@ -220,5 +227,5 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
         if side_cam is not None:
             ctl.set_side(False)
         out.wall_s = time.perf_counter() - t_wall
-    out.duration_s = float(t_last - (t_first if np.isfinite(t_first) else 0.0))
+    out.duration_s = float(t_last - (t_first if t_first is not None else 0.0))
     return out

@@ -66,13 +66,14 @@ def export_mesh(mesh, out_dir: str | Path, *, stem: str = "hull",
     paths : dict of str to Path
         Format -> file written; ``"json"`` for the report.
     """
+    for fmt in formats:  # all checked before anything is written
+        if fmt not in FORMATS:
+            raise ConfigError("--formats", fmt, "is not a mesh format pwb writes",
+                              f"choose from {', '.join(sorted(FORMATS))}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
     for fmt in formats:
-        if fmt not in FORMATS:
-            raise ConfigError("--formats", fmt, "is not a mesh format pwb writes",
-                              f"choose from {', '.join(sorted(FORMATS))}")
         ext = FORMATS[fmt]
         path = out / f"{stem}.{ext}"
         m = coloured(mesh) if fmt in ("ply", "stl") else _unshared(mesh)

@@ -135,10 +135,20 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
     dropped = {v.light: v.flags for v in views if not v.usable}
     if len(usable) < cfg.min_views:
         why = "; ".join(f"light {k}: {', '.join(f)}" for k, f in sorted(dropped.items()))
+        flags = {f for fl in dropped.values() for f in fl}
+        if views and flags <= {"empty"}:
+            fix = "No shadow in any view: place an object on the desk."
+        elif "cut_by_desk_edge" in flags:
+            fix = "Move the object towards the desk centre (its shadows leave the desk)."
+        elif "dark" in flags:
+            fix = "Replace the burnt-out lights, or capture with the ones that work."
+        elif "arm_in_view" in flags:
+            fix = "Keep arms off the desk during the capture, then capture again."
+        else:
+            fix = "Move the object towards the desk centre or check the lights."
         return HullResult(None, False,
                           f"only {len(usable)} usable views, need {cfg.min_views}"
-                          + (f" ({why})" if why else "")
-                          + ". Move the object towards the desk centre or check the lights.",
+                          + (f" ({why})" if why else "") + ". " + fix,
                           tuple(v.light for v in usable), dropped)
     cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
     t1 = time.perf_counter()
@@ -147,7 +157,9 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
     t2 = time.perf_counter()
     if solid.is_empty() or solid.volume() <= 0:
         return HullResult(None, False, "the view cones do not intersect: the shadows are "
-                          "inconsistent (wrong light positions or a moving object)",
+                          "inconsistent (wrong light positions or a moving object); "
+                          "recalibrate the lights (pwb calibrate-lights) and keep the object "
+                          "still during the capture",
                           tuple(v.light for v in usable), dropped)
     mesh = manifold_to_trimesh(solid)
     t3 = time.perf_counter()

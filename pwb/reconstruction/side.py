@@ -96,9 +96,9 @@ def side_cone(frames: list[np.ndarray], model: CameraModel, *,
     rings = silhouette_rings(silhouette_image(frames), cfg=cfg)
     if not rings:
         return None
-    # even-odd union of the rings: make sure the silhouette is a valid area first
-    polys = shapely.union_all([Polygon(r).buffer(0) for r in rings])
-    if polys.is_empty:
+    # the rings are one image's borders (nested or apart, never crossing): even-odd fill
+    # gives the silhouette with its holes; only an area of nothing is refused here
+    if shapely.union_all([Polygon(r).buffer(0) for r in rings]).is_empty:
         return None
     return camera_cone(to_normalised(rings, model), model.T_world_cam, near_m=cfg.side_near_m,
                        far_m=cfg.side_far_m)

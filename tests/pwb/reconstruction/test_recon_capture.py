@@ -116,6 +116,12 @@ def test_arm_that_stays_refuses_the_capture():
     assert backend.lights.on is None
 
 
+def test_no_lights_named_is_refused():
+    backend, _ = _backend()
+    with pytest.raises(ValueError, match="name at least one ceiling light"):
+        capture_shadows(backend, lights=[], settle_s=SETTLE)
+
+
 def test_replay_cannot_capture():
     from pwb.errors import BackendError
 

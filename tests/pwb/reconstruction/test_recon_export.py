@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import trimesh
 
 from pwb.reconstruction.export import export_mesh, normal_colours
@@ -29,3 +30,14 @@ def test_normal_colours():
     c = normal_colours(mesh)
     n = mesh.face_normals
     assert np.allclose(c[:, :3] / 255.0, (n + 1) / 2, atol=1 / 255)
+
+
+def test_an_unknown_format_writes_nothing(tmp_path):
+    import trimesh
+
+    from pwb.errors import ConfigError
+    from pwb.reconstruction.export import export_mesh
+
+    with pytest.raises(ConfigError, match="choose from"):
+        export_mesh(trimesh.creation.box(), tmp_path / "out", formats=("ply", "fbx"))
+    assert not (tmp_path / "out").exists()

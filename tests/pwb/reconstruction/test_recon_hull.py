@@ -65,6 +65,15 @@ def test_too_few_views_refused_with_reason(rig, lib):
     res = visual_hull(views, lights)
     assert not res.ok and res.mesh is None
     assert "only 2 usable views" in res.reason and "cut_by_desk_edge" in res.reason
+    assert "towards the desk centre" in res.reason
+
+
+def test_an_empty_desk_is_refused_with_what_to_do(rig):
+    from shapely.geometry import MultiPolygon
+
+    views = [ShadowPolygon(MultiPolygon(), k, ("empty",)) for k in range(7)]
+    res = visual_hull(views, rig.ceiling.positions)
+    assert not res.ok and "place an object on the desk" in res.reason
 
 
 def test_flagged_views_are_dropped(rig, lib):
