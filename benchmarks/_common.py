@@ -40,6 +40,50 @@ def pin_one_core() -> int | None:
     return cpu
 
 
+def calibrate_under(resolution):
+    """The under-desk camera calibrated as ``pwb calibrate`` does it, on the twin's
+    calibration scenario (chessboards on the glass) at ``resolution`` (width, height).
+
+    Returns
+    -------
+    UnderCalibration
+        ``.model`` is the calibrated CameraModel.
+    """
+    from pwb.backends import open_backend
+    from pwb.calibration.under import calibrate_from_frames
+    from pwb.objects_cli import read_all
+
+    with open_backend(f"twin:{ROOT / 'scenes/scenarios/calibrate.toml'}", realism=True, seed=0,
+                      resolution=resolution) as b:
+        images = read_all(b.cameras["under"])
+        nominal = b.nominal_models["under"]
+    fit = calibrate_from_frames(images, nominal)
+    if not fit.ok:
+        raise SystemExit(f"under-desk calibration failed: {fit.reason}")
+    return fit.calibration
+
+
+def calibrate_side_camera():
+    """The side camera calibrated as ``pwb calibrate-side`` does it, on the twin's
+    ``calibrate_side.toml`` (boards seen by both cameras).
+
+    Returns
+    -------
+    (result, nominal_under) : (SideCalibration, CameraModel)
+        ``result.model`` is the calibrated side CameraModel.
+    """
+    from pwb.backends import open_backend
+    from pwb.calibration.side import calibrate_side, chessboard_corners
+    from pwb.pointing.cli import collect_views
+
+    url = f"twin:{ROOT / 'scenes' / 'scenarios' / 'calibrate_side.toml'}"
+    with open_backend(url) as b:
+        intr, pairs = collect_views(b, (6, 4))
+        res = calibrate_side(intr, pairs, chessboard_corners((7, 5), 0.06), (6, 4),
+                             b.nominal_models["under"], b.nominal_models["side"])
+        return res, b.nominal_models["under"]
+
+
 def time_ms(fn, repeats: int) -> np.ndarray:
     """Run ``fn`` ``repeats`` times, return each run's wall time in milliseconds."""
     out = np.empty(repeats)

@@ -36,7 +36,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, parse_args, write_results  # noqa: E402
+from _common import ROOT, calibrate_under, parse_args, write_results  # noqa: E402
 
 from pwb.env import configure_llvm  # noqa: E402
 
@@ -46,20 +46,6 @@ SMALL = ["box", "chiral_left", "chiral_right", "l_block", "doll", "mug", "wateri
          "ring"]
 SET_DOWN_Z = (0.015, 0.006, 0.0, 0.0, 0.0)
 LEARN_POSES = ((0.0, 0.0, 0.0), (0.25, 0.15, 1.2), (-0.3, -0.2, 3.5))
-
-
-def calibrate(resolution):
-    from pwb.backends import open_backend
-    from pwb.calibration.under import calibrate_from_frames
-    from pwb.objects_cli import read_all
-
-    with open_backend(f"twin:{ROOT / 'scenes/scenarios/calibrate.toml'}", realism=True, seed=0,
-                      resolution=resolution) as b:
-        images = read_all(b.cameras["under"])
-        nominal = b.nominal_models["under"]
-    fit = calibrate_from_frames(images, nominal)
-    assert fit.ok, fit.reason
-    return fit.calibration
 
 
 def footprint_fold(mesh) -> int:
@@ -249,7 +235,7 @@ def main() -> None:
     placements = 50 if args.quick else 510
     light = LightState(under=True)
     rig = load_rig(ROOT / "scenes" / "rigs" / "reference.toml")
-    cal = calibrate((320, 240))
+    cal = calibrate_under((320, 240))
     world = TwinWorld(Scenario.static(rig.path, {n: n for n in NAMES}, arms=["right"]), rig,
                       realism=True, seed=11)
     lib = learn_library(world, ObjectTracker, cal, NAMES, light)
@@ -263,7 +249,7 @@ def main() -> None:
         imgs = render_timing_frames(rig, n_frames, nobj)
         timing[(320, nobj)] = time_tracker(cal, lib, imgs, repeats)
     rig640 = rig.with_resolution(640, 480)
-    cal640 = calibrate((640, 480))
+    cal640 = calibrate_under((640, 480))
     world640 = TwinWorld(Scenario.static(rig640.path, {n: n for n in NAMES}), rig640,
                          realism=True, seed=11)
     lib640 = learn_library(world640, ObjectTracker, cal640, NAMES, light)

@@ -30,7 +30,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, parse_args, pin_one_core, write_results  # noqa: E402
+from _common import ROOT, calibrate_side_camera, parse_args, pin_one_core, write_results  # noqa: E402
 
 SETS = {  # name: (bent, hand, full count, quick count)
     "": (False, "point", 320, 60),
@@ -38,19 +38,6 @@ SETS = {  # name: (bent, hand, full count, quick count)
     "flat_": (False, "flat", 60, 15),
     "fist_": (False, "fist", 60, 15),
 }
-
-
-def calibrate(rig_path: str):
-    from pwb.backends import open_backend
-    from pwb.calibration.side import calibrate_side, chessboard_corners
-    from pwb.pointing.cli import collect_views
-
-    url = f"twin:{ROOT / 'scenes' / 'scenarios' / 'calibrate_side.toml'}"
-    with open_backend(url) as b:
-        intr, pairs = collect_views(b, (6, 4))
-        res = calibrate_side(intr, pairs, chessboard_corners((7, 5), 0.06), (6, 4),
-                             b.nominal_models["under"], b.nominal_models["side"])
-        return res, b.nominal_models["under"]
 
 
 def angle_deg(a, b) -> float:
@@ -76,7 +63,7 @@ def main() -> None:
 
     rig = load_rig(ROOT / "scenes" / "rigs" / "reference.toml")
     t0 = time.perf_counter()
-    cal, under_model = calibrate(rig.path)
+    cal, under_model = calibrate_side_camera()
     if not cal.ok:
         raise SystemExit(f"side calibration failed: {cal.reason}")
     cal_s = time.perf_counter() - t0

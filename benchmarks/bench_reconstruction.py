@@ -6,7 +6,10 @@ Run: ``python benchmarks/bench_reconstruction.py [--quick] [--out FILE]``. Write
 On the reference rig (seven ceiling lights) with realism on, every library object is placed
 three times at a random position (uniform within 0.1 m of the desk centre) and yaw; the
 twin renders one shadow frame per light; the pipeline (``pwb.reconstruction``) turns them
-into a hull with the rig's nominal lights and camera model. Errors are Metro distances
+into a hull with what calibration gives it, as on hardware: the under-desk and side cameras
+calibrated from the twin's chessboard scenarios (``pwb calibrate``, ``pwb calibrate-side``)
+and the ceiling lights from the rod scenario (``pwb calibrate-lights``), never the twin's own
+models or light positions. Errors are Metro distances
 (symmetric max / mean / RMS from 100,000 samples per direction) in metres and in % of the
 object's diameter (its largest horizontal extent), at the true pose and after the paper's
 alignment (centres of mass and principal axes). The **floor** is the hull of exact shadows
@@ -28,7 +31,14 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, parse_args, pin_one_core, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    ROOT,
+    calibrate_side_camera,
+    calibrate_under,
+    parse_args,
+    pin_one_core,
+    write_results,
+)
 
 from pwb.config import RECONSTRUCTION  # noqa: E402
 from pwb.env import configure_llvm  # noqa: E402
@@ -171,7 +181,36 @@ def main() -> int:
 
     # --- every library object at 320x240 ------------------------------------------------
     world = _world(TwinWorld, Scenario, rig, {n: n for n in names})
-    model = world.models["under"]
+    # --- calibration, as the pipeline gets it on hardware ----------------------------------
+    from pwb.backends import open_backend
+    from pwb.reconstruction.lights_session import run_light_calibration
+    from pwb.reconstruction.polygons import pixels_to_desk
+
+    t_cal = time.perf_counter()
+    under_cal = calibrate_under((rig.under_camera.width, rig.under_camera.height))
+    model = under_cal.model
+    side_cal, _ = calibrate_side_camera()
+    if not side_cal.ok:
+        raise SystemExit(f"side calibration failed: {side_cal.reason}")
+    with open_backend(f"twin:{ROOT / 'scenes/scenarios/calibrate_lights.toml'}") as b:
+        light_cal, _ = run_light_calibration(b, model)
+    if not light_cal.ok:
+        raise SystemExit(f"light calibration failed: {light_cal.reason}")
+    lights_cal = light_cal.positions
+    grid = np.stack(np.meshgrid(np.arange(0, model.width, 8.0),
+                                np.arange(0, model.height, 8.0)), -1).reshape(-1, 2)
+    desk_err = np.linalg.norm(pixels_to_desk(grid, model) - pixels_to_desk(
+        grid, world.models["under"]), axis=1)
+    meta["calibration"] = {
+        "s": time.perf_counter() - t_cal,
+        "under_rms_px": under_cal.rms_px, "under_dist": model.dist.tolist(),
+        "under_desk_mapping_err_mm_max": float(desk_err.max() * 1e3),
+        "under_desk_mapping_err_mm_median": float(np.median(desk_err) * 1e3),
+        "side_extrinsic_rms_px": side_cal.extrinsic_rms_px,
+        "lights_err_mm": (np.linalg.norm(lights_cal - rig.ceiling.positions, axis=1)
+                          * 1e3).tolist(),
+        "note": "errors against the twin's true models and lamp positions (the reference "
+                "rig's lamps hang at nominal)"}
     per_obj_runs = {n: 3 for n in names}
     if quick:
         per_obj_runs.update({n: 1 for n in names if n not in ("cone", "pyramid")})
@@ -193,7 +232,7 @@ def main() -> int:
             truth = _placed(mesh, pose)
             if run == 0:
                 first_frames[name], first_truth[name] = frames, truth
-            res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+            res, views = reconstruct_from_frames(frames, model, lights_cal)
             run_info = {"pose": [float(x), float(y), float(np.degrees(yaw))],
                         "views_used": list(res.views_used), "ok": res.ok, "reason": res.reason}
             if res.ok:
@@ -250,9 +289,9 @@ def main() -> int:
         frames = first_frames[name]
         ts = []
         for _ in range(WARMUP):  # untimed: caches and allocator settle after the renders
-            reconstruct_from_frames(frames, model, rig.ceiling.positions)
+            reconstruct_from_frames(frames, model, lights_cal)
         for _ in range(repeats if name in ("cone", "pyramid") else max(3, repeats // 5)):
-            res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+            res, _ = reconstruct_from_frames(frames, model, lights_cal)
             ts.append(res.timings_ms)
         med = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
         meta["objects"][name]["hull_ms"] = med
@@ -266,7 +305,7 @@ def main() -> int:
     frames = {k: world.render_state("under", _state(SceneState, names, "cone", pose),
                                     LightState(ceiling=(k,)), 900 + k)[0]
               for k in range(rig.ceiling.count)}
-    res, _ = reconstruct_from_frames(frames, model, rig.ceiling.positions)
+    res, _ = reconstruct_from_frames(frames, model, lights_cal)
     ours = metro(res.mesh, truth, diameter_m=d_cone, samples=samples)
     ml = pymeshlab_hausdorff(res.mesh, truth, samples=samples)
     figures["metro_pymeshlab_ratio"] = ours.mean_m / ml["mean_m"]
@@ -276,6 +315,7 @@ def main() -> int:
     # --- 640x480 --------------------------------------------------------------------------
     rig640 = rig.with_resolution(640, 480)
     w640 = _world(TwinWorld, Scenario, rig640, {"cone": "cone"})
+    model640 = calibrate_under((640, 480)).model
     rt, ft = [], []
     for run in range(1 if quick else 3):
         x, y = rng.uniform(-POS_RANGE_M, POS_RANGE_M, 2)
@@ -284,7 +324,7 @@ def main() -> int:
         frames = {k: w640.render_state("under", st, LightState(ceiling=(k,)), 100 * run + k)[0]
                   for k in range(rig.ceiling.count)}
         truth = _placed(cone, pose)
-        res, _ = reconstruct_from_frames(frames, w640.models["under"], rig.ceiling.positions)
+        res, _ = reconstruct_from_frames(frames, model640, lights_cal)
         rt.append(metro(res.mesh, truth, diameter_m=d_cone, samples=samples))
         ft.append(metro(_floor(truth, rig).mesh, truth, diameter_m=d_cone,
                         samples=samples))
@@ -309,9 +349,9 @@ def main() -> int:
             side.append(wcyl.render_state("side", st, LightState(ceiling=(k,), side=True),
                                           100 * run + k)[0])
         truth = _placed(cyl, pose)
-        res0, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions)
-        res1, _ = reconstruct_from_frames(frames, wcyl.models["under"], rig.ceiling.positions,
-                                          side_frames=side, side_model=wcyl.models["side"])
+        res0, _ = reconstruct_from_frames(frames, model, lights_cal)
+        res1, _ = reconstruct_from_frames(frames, model, lights_cal, side_frames=side,
+                                          side_model=side_cal.model)
         side_ms.append(res1.timings_ms["total"])
         noside_r.append(metro(res0.mesh, truth, diameter_m=d_cyl, samples=samples))
         side_r.append(metro(res1.mesh, truth, diameter_m=d_cyl, samples=samples))
@@ -349,7 +389,7 @@ def main() -> int:
             truth = _placed(cone, pose)
             ts = []
             for _ in range(max(3, repeats // 3)):
-                res, _ = reconstruct_from_frames(frames, wn.models["under"], rign.ceiling.positions)
+                res, _ = reconstruct_from_frames(frames, model, rign.ceiling.positions)
                 ts.append(res.timings_ms["total"])
             r = metro(res.mesh, truth, diameter_m=d_cone, samples=samples // 2)
             scaling[f"lights_{count}"] = {"hull_ms_median": float(np.median(ts)),
@@ -360,13 +400,15 @@ def main() -> int:
         cfg = dataclasses.replace(RECONSTRUCTION, simplify_tol_m=tol)
         ts, nv = [], 0
         for _ in range(max(3, repeats // 3)):
-            res, views = reconstruct_from_frames(frames, model, rig.ceiling.positions, cfg=cfg)
+            res, views = reconstruct_from_frames(frames, model, lights_cal, cfg=cfg)
             ts.append(res.timings_ms["total"])
             nv = sum(v.n_vertices for v in views)
         r = metro(res.mesh, first_truth["cone"], diameter_m=d_cone, samples=samples // 2)
         scaling[f"tol_{tol * 1e3:.1f}mm"] = {"hull_ms_median": float(np.median(ts)),
                                              "polygon_vertices": nv, "mean_pct": r.mean_pct,
                                              "max_pct": r.max_pct}
+    scaling["note"] = ("lights_N: rings of N lights at the rig's nominal positions (no rod "
+                       "session for them), the calibrated under-desk camera")
     meta["scaling"] = scaling
     meta["wall_s"] = time.perf_counter() - t_start
     meta["quick"] = quick

@@ -2,9 +2,9 @@
 
 Stage: command line of the reconstruction. ``reconstruct`` opens a backend by URL (default
 the twin playing ``scenes/scenarios/reconstruct_cone.toml``), captures one checked frame per
-ceiling light (:mod:`capture`), builds the hull with the light positions of the calibration
-folder (``pwb calibrate-lights``; the rig's nominal ones where there is none) and the
-backend's nominal camera models, and exports it. ``calibrate-lights`` plays a rod session
+ceiling light (:mod:`capture`), builds the hull with the calibration folder's light positions
+(``pwb calibrate-lights``) and camera models (``pwb calibrate``, ``pwb calibrate-side``) --
+the rig's nominal ones where a section is missing -- and exports it. ``calibrate-lights`` plays a rod session
 (:mod:`lights_session`) and writes the folder's ``lights`` section. ``evaluate`` measures a
 mesh against a reference mesh (Metro distances, optionally after the paper's alignment, and
 MeshLab's figures beside).
@@ -24,6 +24,33 @@ log = logging.getLogger(__name__)
 
 DEFAULT_URL = "twin:scenes/scenarios/reconstruct_cone.toml"
 DEFAULT_LIGHTS_URL = "twin:scenes/scenarios/calibrate_lights.toml"
+
+
+def camera_models(folder: Path | None, backend) -> tuple:
+    """Under-desk and side camera models: the calibration folder's, else the backend's
+    nominal ones (also where a calibration was made at another resolution).
+
+    Returns
+    -------
+    (under, side, source) : (CameraModel, CameraModel or None, str)
+    """
+    from pwb.calibration.side import side_model_from, under_model_for
+
+    cam = backend.cameras["under"]
+    under, src = under_model_for(folder, backend.nominal_models["under"])
+    if (under.width, under.height) != (cam.width, cam.height):
+        _say(f"note: the calibration's under-desk model is {under.width}x{under.height}, the "
+             f"camera {cam.width}x{cam.height}: using the nominal model (run `pwb calibrate` "
+             "at this resolution)")
+        under, src = backend.nominal_models["under"], "nominal"
+    side = backend.nominal_models.get("side")
+    side_src = "nominal"
+    if folder is not None and (Path(folder) / "calibration.json").is_file():
+        try:
+            side, side_src = side_model_from(folder), "calibration"
+        except ConfigError:  # no side section: the nominal side camera
+            pass
+    return under, side, f"under: {src}, side: {side_src}"
 
 
 def light_positions(folder: Path | None, rig) -> tuple:
@@ -110,8 +137,7 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
             raise PwbError(f"capture refused: {cap.reason}")
         for k in cap.dark_lights:
             _say(f"warning: ceiling light {k} gave a dark frame (burnt out?); view dropped")
-        under = backend.nominal_models["under"]
-        side_model = backend.nominal_models.get("side")
+        under, side_model, model_source = camera_models(args.calibration, backend)
         tol = None if args.tol_mm is None else args.tol_mm * 1e-3
         side_frames = list(cap.side_frames.values()) if args.side else None
         lights_world, lights_source = light_positions(args.calibration, rig)
@@ -126,7 +152,7 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         "lights_dropped": {str(k): list(v) for k, v in res.dropped.items()},
         "light_positions_m": {str(k): lights_world[k].tolist() for k in res.views_used},
         "light_positions_source": lights_source,
-        "camera_model_source": "backend nominal (calibration seam)",
+        "camera_model_source": model_source,
         "resolution": [under.width, under.height], "side_silhouette": bool(args.side),
         "polygon_vertices": {str(v.light): v.n_vertices for v in views},
         "timings_ms": {"capture_wall": t_cap * 1e3, **res.timings_ms},

@@ -75,6 +75,7 @@ def test_calibrate_lights_then_reconstruct_uses_them(tmp_path, capsys):
                  "--no-plot"]) == 0
     rep = json.loads((out / "hull.json").read_text())
     assert "calibrate-lights" in rep["light_positions_source"]
+    assert rep["camera_model_source"] == "under: nominal, side: nominal"  # no such sections
     assert np.allclose(rep["light_positions_m"]["0"], data["positions"][0])
     assert "stand the rod on mark 8" in capsys.readouterr().out
 
