@@ -35,7 +35,7 @@ def test_accuracy_reduced(rig, bench):
     from twin.world import TwinWorld
 
     light = LightState(under=True)
-    cal = bench.calibrate((320, 240))
+    cal = bench.calibrate_under((320, 240))
     assert cal.source == "chessboard" and cal.rms_px < 0.3
     world = TwinWorld(Scenario.static(rig.path, {n: n for n in bench.NAMES}, arms=["right"]),
                       rig, realism=True, seed=11)
