@@ -60,5 +60,7 @@ def open_hardware_backend(arg: str, **options) -> Backend:
             c.close()
         raise
     live = all(c.live for c in cams.values())  # device frames are stamped on the host clock
-    return Backend(cams, lights, models, url=f"cv:{arg}", rig=rig,
-                   frame_period=1.0 / rig.render.fps, clock=time.monotonic if live else None)
+    period = 1.0 / rig.render.fps
+    return Backend(cams, lights, models, url=f"cv:{arg}", rig=rig, frame_period=period,
+                   clock=time.monotonic if live else None,
+                   frame_latency_s=2 * period if live else 0.0)

@@ -91,6 +91,10 @@ class Backend:
         clock for the twin. Capture reads it right after a light switch returns, so that
         "settled" counts from the switch itself. None where there is no such clock (a
         replay).
+    frame_latency_s : float
+        How much earlier than its timestamp a frame's exposure may have started (exposure,
+        readout, driver buffering). Live devices stamped on grab: about two frame periods;
+        the twin stamps the exposure itself: 0. Capture waits this out beyond a light's ramp.
     """
 
     cameras: dict[str, Camera]
@@ -101,6 +105,7 @@ class Backend:
     duration: float | None = None
     frame_period: float | None = None
     clock: Callable[[], float] | None = None
+    frame_latency_s: float = 0.0
 
     def close(self) -> None:
         for cam in self.cameras.values():

@@ -154,19 +154,22 @@ def _settled_pair(backend, settle_s: float):
 def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, status=None):
     """Calibrated stages and backgrounds -> a ready :class:`~pwb.pipeline.Workbench`."""
     from pwb.calibration.side import side_model_from
-    from pwb.calibration.store import load_calibration
+    from pwb.cli import say
+    from pwb.errors import ConfigError
     from pwb.pipeline import Workbench
     from pwb.pointing.tracker import PointingTracker
+    from pwb.reconstruction.cli import light_positions
     from pwb.tracking.session import start_tracker
     from pwb.types import LightState
 
     rig = backend.rig
     tracker, check = start_tracker(backend, calibration)
     side_model = side_model_from(calibration)
-    cal = load_calibration(calibration)
-    lights = rig.ceiling.positions
-    if "lights" in cal.sections and "positions" in cal.sections["lights"].data:
-        lights = np.asarray(cal.sections["lights"].data["positions"], float)
+    try:
+        lights, _source = light_positions(calibration, rig)
+    except ConfigError as e:  # another rig's lights: the nominal ones work, less well
+        say(f"pwb run: {e}; using the rig's nominal light positions")
+        lights = rig.ceiling.positions
     gl = rig.ceiling.gesture_light
     backend.lights.set_ceiling(gl)
     backend.lights.set_side(True)

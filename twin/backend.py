@@ -140,6 +140,13 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     world_rig = rig
     if render_rig is not None:
         world_rig = load_rig(render_rig)
+        for cam in ("under_camera", "side_camera"):  # the lamps move, the cameras do not
+            a, b = getattr(world_rig, cam).model().to_dict(), getattr(rig, cam).model().to_dict()
+            a.pop("name", None), b.pop("name", None)
+            if a != b:
+                raise BackendError(f"twin: render_rig {render_rig} changes the {cam}; it may "
+                                   "move the ceiling lights only (the backend hands out the "
+                                   "scenario rig's cameras as nominal)")
         if world_rig.ceiling.count != rig.ceiling.count:
             raise BackendError(f"twin: render_rig {render_rig} has {world_rig.ceiling.count} "
                                f"ceiling lights, the scenario's rig {rig.ceiling.count}; move "

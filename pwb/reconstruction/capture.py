@@ -144,7 +144,8 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
     if settle_s is None:
         rig = backend.rig
         settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
-    wait = settle_s + cfg.settle_margin_s
+    # frames stamped later than their exposure began (a device's buffering) wait longer
+    wait = settle_s + cfg.settle_margin_s + float(getattr(backend, "frame_latency_s", 0.0))
     lights = list(range(ctl.count)) if lights is None else list(lights)
     if not lights:
         raise ValueError("capture_shadows: lights is empty; name at least one ceiling light "

@@ -4,10 +4,10 @@ Stage: command line of the reconstruction. ``reconstruct`` opens a backend by UR
 the twin playing ``scenes/scenarios/reconstruct_cone.toml``), captures one checked frame per
 ceiling light (:mod:`capture`), builds the hull with the calibration folder's light positions
 (``pwb calibrate-lights``) and camera models (``pwb calibrate``, ``pwb calibrate-side``) --
-the rig's nominal ones where a section is missing -- and exports it. ``calibrate-lights`` plays a rod session
-(:mod:`lights_session`) and writes the folder's ``lights`` section. ``evaluate`` measures a
-mesh against a reference mesh (Metro distances, optionally after the paper's alignment, and
-MeshLab's figures beside).
+the rig's nominal ones where a section is missing -- and exports it. ``calibrate-lights``
+plays a rod session (:mod:`lights_session`) and writes the folder's ``lights`` section.
+``evaluate`` measures a mesh against a reference mesh (Metro distances, optionally after the
+paper's alignment, and MeshLab's figures beside).
 """
 
 from __future__ import annotations
@@ -73,6 +73,11 @@ def light_positions(folder: Path | None, rig) -> tuple:
         sec = load_calibration(folder).sections.get("lights")
         if sec is not None and "positions" in sec.data:
             pos = np.asarray(sec.data["positions"], float)
+            made_for = sec.data.get("rig")
+            if made_for is not None and made_for != rig.name:
+                raise ConfigError(Path(folder) / "calibration.json", "sections.lights",
+                                  f"was measured on rig {made_for!r}, this is {rig.name!r}",
+                                  "run `pwb calibrate-lights` on this rig")
             if pos.shape != rig.ceiling.positions.shape:
                 raise ConfigError(Path(folder) / "calibration.json", "sections.lights",
                                   f"holds {len(pos)} lights, the rig has {rig.ceiling.count}",
@@ -213,7 +218,6 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
     import numpy as np
 
     from pwb.backends import open_backend
-    from pwb.calibration.side import under_model_for
     from pwb.calibration.store import Section, update_section
     from pwb.reconstruction.lights_calib import CalibrationRod
     from pwb.reconstruction.lights_session import run_light_calibration
@@ -235,7 +239,7 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
         if backend.lights is None:
             raise PwbError(f"{args.url}: this backend cannot switch lights; calibrate on a "
                            "live backend (twin:... or hardware)")
-        model, model_source = under_model_for(args.out, backend.nominal_models["under"])
+        model, _side, model_source = camera_models(args.out, backend)  # resolution checked
         cal, session = run_light_calibration(backend, model, marks_xy=marks_xy,
                                              marks=n_recover, rod=rod, on_mark=prompt)
         rig = backend.rig
@@ -251,6 +255,7 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
         raise PwbError(f"light calibration failed: {cal.reason}; nothing written. Check the "
                        "rod's marks and that every light's shadow of the rod stays on the desk")
     sec = Section({"positions": cal.positions.tolist(), "nominal": nominal.tolist(),
+                   "rig": rig.name,
                    "shift_m": cal.shift_m.tolist(), "residual_m": cal.residual_m.tolist(),
                    "rod": {"height_m": rod.height_m, "radius_m": rod.radius_m},
                    "marks_xy": None if marks_xy is None else [list(m) for m in marks_xy],

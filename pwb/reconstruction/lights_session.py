@@ -2,10 +2,12 @@
 
 Stage: calibration for reconstruction, the device side of :mod:`lights_calib`. The operator
 (or the twin's ``calibrate_lights`` scenario) stands the calibration rod on one desk mark
-after another. For each mark the session waits, under ceiling light 0, until the
-under-desk image has changed from the last placement and then stands still (the rod is at
-its new place and the hand has left), captures one checked shadow frame per ceiling light
-(:func:`pwb.reconstruction.capture.capture_shadows`) and turns each into the rod's shadow
+after another. For each mark the session waits, under ceiling light 0 (the next where it is
+dark), until the under-desk image shows a shadow, has changed from the last placement and
+then stands still for :data:`STILL_S` (the rod is at its new place and the hand has left),
+captures one checked shadow frame per ceiling light
+(:func:`pwb.reconstruction.capture.capture_shadows`), checks the rod did not move meanwhile,
+and turns each into the rod's shadow
 polygon on the desk, unsmoothed and unsimplified (the rod's shadow is a thin strip; its
 round end carries the measurement). :func:`run_light_calibration` then fits every light.
 """
@@ -19,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.config import FRAME_CHECKS, RECONSTRUCTION, FrameChecks, Reconstruction
 from pwb.errors import PwbError
-from pwb.reconstruction.capture import capture_shadows
+from pwb.reconstruction.capture import capture_shadows, is_dark
 from pwb.reconstruction.lights_calib import CalibrationRod, LightCalibration, calibrate_lights
 from pwb.reconstruction.polygons import normalise_shadow, shadow_polygon
 from pwb.types import CameraModel
@@ -30,48 +32,109 @@ log = logging.getLogger(__name__)
 
 #: The default marks (m on the desk): a 3 x 3 grid, as in ``calibrate_lights.toml``.
 DEFAULT_MARKS_XY = tuple((x, y) for y in (-0.18, 0.0, 0.18) for x in (-0.25, 0.0, 0.25))
-#: A pixel has changed when it differs by more than this (0..1 image units).
-CHANGE_LEVEL = 0.15
+#: A 4 x 4 block has changed when its mean differs by more than this (0..1 image units).
+CHANGE_LEVEL = 0.1
 #: The image has moved on from the last placement when this fraction of pixels changed.
 MOVED_FRACTION = 2e-3
 #: ... and stands still when consecutive frames differ in fewer than this fraction.
 STILL_FRACTION = 5e-4
-#: Still frames in a row before a placement is captured.
-STILL_FRAMES = 2
+#: How long (s, on the frames' timestamps) the image must stand still before a capture:
+#: long enough that a hand setting the rod down has let go.
+STILL_S = 0.3
+#: A placement needs a shadow on the desk: at least this fraction of the pixels below the
+#: shadow level (the rod's shadow covers ~1 % at 320x240).
+MIN_SHADOW_FRACTION = 1e-3
 
 
-def changed_fraction(a: np.ndarray, b: np.ndarray, level: float = CHANGE_LEVEL) -> float:
-    """Fraction of pixels where two (H, W) frames differ by more than ``level``."""
-    return float(np.count_nonzero(np.abs(np.asarray(a, np.float32) - b) > level)) / a.size
+def changed_fraction(a: np.ndarray, b: np.ndarray, level: float = CHANGE_LEVEL,
+                     block_px: int = 4) -> float:
+    """Fraction of ``block_px``-square blocks whose mean differs by more than ``level``
+    between two (H, W) frames (block means: the sensor's noise averages out)."""
+    import cv2
+
+    a = np.asarray(a, np.float32)
+    h, w = a.shape[0] // block_px, a.shape[1] // block_px
+    if h == 0 or w == 0:
+        raise ValueError(f"frames of {a.shape} are smaller than one {block_px}-px block")
+    ma = cv2.resize(a[:h * block_px, :w * block_px], (w, h), interpolation=cv2.INTER_AREA)
+    mb = cv2.resize(np.asarray(b, np.float32)[:h * block_px, :w * block_px], (w, h),
+                    interpolation=cv2.INTER_AREA)
+    return float(np.count_nonzero(np.abs(ma - mb) > level)) / ma.size
 
 
-def wait_for_new_placement(backend, reference: np.ndarray | None, *,
-                           max_frames: int = 3000) -> None:
-    """Read under-desk frames under ceiling light 0 until the image has moved on from
-    ``reference`` (None: any image) and stood still for :data:`STILL_FRAMES` frames.
+def shadow_fraction(image: np.ndarray, cfg: Reconstruction = RECONSTRUCTION) -> float:
+    """Fraction of the frame in shadow (below ``cfg.shadow_level`` of its lit level)."""
+    ratio = normalise_shadow(image, cfg=cfg)
+    return float(np.count_nonzero(ratio < cfg.shadow_level)) / ratio.size
+
+
+def wait_for_new_placement(backend, reference: np.ndarray | None, *, light: int = 0,
+                           max_frames: int = 3000, cfg: Reconstruction = RECONSTRUCTION,
+                           checks: FrameChecks = FRAME_CHECKS) -> tuple[np.ndarray, int]:
+    """Wait under one ceiling light until the rod stands still at a new place.
+
+    The light is switched on and its ramp waited out (as the capture does), then frames are
+    read until one has a shadow on the desk, differs from ``reference`` (the last
+    placement's frame under the same light; None for the first), and the image then stays
+    unchanged for :data:`STILL_S` seconds. A light whose settled frames are dark (burnt out)
+    is left for the next one.
+
+    Returns
+    -------
+    (still_frame, light) : ((H, W) float32, int)
+        The last still frame, and the light it was taken under.
 
     Raises
     ------
     PwbError
-        Nothing moved within ``max_frames`` frames.
+        Nothing new stood still within ``max_frames`` frames, or every light is dark.
     StopIteration
         The source ended.
     """
-    backend.lights.set_ceiling(0)
-    under = backend.cameras["under"]
-    prev, still = None, 0
-    for _ in range(max_frames):
-        f, _info = under.read()  # the info is ground truth: never read here
-        img = f.image
-        if prev is not None:
-            quiet = changed_fraction(prev, img) < STILL_FRACTION
-            moved = reference is None or changed_fraction(reference, img) > MOVED_FRACTION
-            still = still + 1 if (quiet and moved) else 0
-            if still >= STILL_FRAMES:
-                return
-        prev = img
-    raise PwbError(f"the rod did not move to a new place within {max_frames} frames; move it "
-                   "to the next mark (or stop with fewer marks: --marks)")
+    ctl, under = backend.lights, backend.cameras["under"]
+    rig = backend.rig
+    wait = ((float(rig.ceiling.settle_s) if rig is not None else 0.1) + checks_margin(cfg)
+            + float(getattr(backend, "frame_latency_s", 0.0)))
+    period = backend.frame_period or 0.0
+    tried = 0
+    while tried < ctl.count:
+        ctl.set_ceiling(light)
+        t_on = float(backend.clock()) if backend.clock is not None else None
+        prev, prev_t, still_since, seen_settled = None, 0.0, None, 0
+        for _ in range(max_frames):
+            f, _info = under.read()  # the info is ground truth: never read here
+            if t_on is None:
+                t_on = f.timestamp + period
+            if f.timestamp <= t_on + wait:
+                continue  # the light is still coming up
+            img = f.image
+            seen_settled += 1
+            if seen_settled == 1 and is_dark(img, checks)[0]:
+                log.warning("light %d gives dark frames (burnt out?); waiting under the next",
+                            light)
+                break
+            new = (reference is None or changed_fraction(reference, img) > MOVED_FRACTION)
+            quiet = prev is not None and changed_fraction(prev, img) < STILL_FRACTION
+            if new and quiet and shadow_fraction(img, cfg) >= MIN_SHADOW_FRACTION:
+                still_since = prev_t if still_since is None else still_since
+                if f.timestamp - still_since >= STILL_S:
+                    return img, light
+            else:
+                still_since = None
+            prev, prev_t = img, f.timestamp
+        else:
+            raise PwbError(f"the rod did not stand still at a new place within {max_frames} "
+                           "frames; move it to the next mark and let go (or give fewer "
+                           "--marks)")
+        light, tried = (light + 1) % ctl.count, tried + 1
+        reference = None  # a reference under another light does not compare
+    raise PwbError("every ceiling light gives dark frames; check the lamps and the "
+                   "controller")
+
+
+def checks_margin(cfg: Reconstruction) -> float:
+    """The capture's settle margin (s) beyond a light's ramp."""
+    return float(cfg.settle_margin_s)
 
 
 @dataclass
@@ -112,18 +175,27 @@ def capture_rod_session(backend, model: CameraModel, marks: int, *,
     poly_cfg = dataclasses.replace(cfg, contour_smooth_px=0.0)  # a thin strip: no blur
     desk_z = backend.rig.desk.z if backend.rig is not None else 0.0
     out = RodSession([], [])
-    reference = None
+    reference, light = None, 0
     for j in range(marks):
         if on_mark is not None:
             on_mark(j)
-        try:
-            wait_for_new_placement(backend, reference)
-            cap = capture_shadows(backend, cfg=cfg)
-        except StopIteration:
-            raise PwbError(f"the source ended after {j} of {marks} placements; use a longer "
-                           "session or fewer --marks") from None
-        if not cap.ok:
-            raise PwbError(f"mark {j}: capture refused: {cap.reason}")
+        for _attempt in range(3):
+            try:
+                still, light = wait_for_new_placement(backend, reference, light=light, cfg=cfg)
+                cap = capture_shadows(backend, cfg=cfg)
+            except StopIteration:
+                raise PwbError(f"the source ended after {j} of {marks} placements; use a "
+                               "longer session or fewer --marks") from None
+            if not cap.ok:
+                raise PwbError(f"mark {j}: capture refused: {cap.reason}")
+            # the rod must not have moved while the lights went round
+            after = cap.frames.get(light)
+            if after is not None and changed_fraction(still, after) < MOVED_FRACTION:
+                break
+            log.warning("mark %d: the image changed during the capture; capturing again", j)
+        else:
+            raise PwbError(f"mark {j}: the rod kept moving during the capture; stand it on "
+                           "the mark and let go")
         regs, dropped = {}, {}
         for k, img in sorted(cap.frames.items()):
             v = shadow_polygon(normalise_shadow(img, cfg=poly_cfg), model, k, desk_z=desk_z,
@@ -135,7 +207,7 @@ def capture_rod_session(backend, model: CameraModel, marks: int, *,
                 regs[k] = v.region_desk
         out.placements.append(regs)
         out.dropped.append(dropped)
-        reference = cap.frames.get(0)
+        reference = cap.frames.get(light)
         log.info("mark %d: %d shadows (%d dropped)", j, len(regs), len(dropped))
     return out
 

@@ -122,7 +122,7 @@ def plot_reconstruction(frames: dict[int, np.ndarray], views: list[ShadowPolygon
         if v is not None:
             for ring in _rings_img(v, model, desk_z):
                 ax.plot(ring[:, 0], ring[:, 1], color=colour, lw=0.8)
-        ax.set_title(label, fontsize=7, color="black" if colour != "#ff3030" else colour)
+        ax.set_title(label, fontsize=7)
         ax.set_xticks([])
         ax.set_yticks([])
     meshes = [("true mesh", truth)] if truth is not None else []
@@ -130,9 +130,9 @@ def plot_reconstruction(frames: dict[int, np.ndarray], views: list[ShadowPolygon
     both = np.vstack([np.asarray(m.vertices) for _, m in meshes])
     lo, hi = both.min(axis=0), both.max(axis=0)
     lim = (0.5 * (lo + hi), 0.55 * float((hi - lo).max()))
-    half = n // len(meshes)
+    bottom = grid[1, :].subgridspec(1, len(meshes), wspace=0.05)
     for j, (label, mesh) in enumerate(meshes):
-        ax = fig.add_subplot(grid[1, j * half:(j + 1) * half], projection="3d")
+        ax = fig.add_subplot(bottom[0, j], projection="3d")
         colours = normal_colours(mesh) / 255.0 if mesh is hull else grey_shading(mesh)
         _draw_mesh(ax, mesh, colours, lim)
         ax.set_title(label, fontsize=9)

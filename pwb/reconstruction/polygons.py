@@ -525,24 +525,46 @@ def as_multipolygon(geom) -> MultiPolygon:
     return MultiPolygon(polys)
 
 
-def _keep_area(simple: Polygon, area_m2: float, tol_m: float):
-    """Offset a simplified polygon by the uniform distance that gives back its area.
+def _offset_ring(ring_simple, area_m2: float, tol_m: float):
+    """One simplified ring as a polygon, moved out or in by the uniform distance that gives
+    back ``area_m2``; None where that is degenerate (the ring is then left as it is)."""
+    poly = Polygon(ring_simple)
+    perim = poly.exterior.length
+    if perim <= 0 or not poly.is_valid:
+        return None
+    delta = (area_m2 - poly.area) / perim
+    if abs(delta) < 1e-9 or abs(delta) > tol_m:
+        return None
+    out = poly.buffer(delta, join_style="mitre", mitre_limit=5.0)
+    return out if isinstance(out, Polygon) and out.is_valid and not out.is_empty else None
+
+
+def _keep_area(simple: Polygon, original: Polygon, tol_m: float):
+    """Offset each ring of a simplified polygon by the distance that gives back its area.
 
     Douglas-Peucker keeps a subset of the border's points, so on a convex stretch every
     chord lies inside the border: a round shadow loses ~0.3 % of its area at 1.5 mm (the
-    cone's), a small ring's ~1 %, and the hull its share of the object. Moving every edge
-    out by ``(area - area_simplified) / perimeter`` (mitred: the vertex count stays) makes
-    the simplification unbiased in area. The offset is at most ``tol_m`` by construction
-    of the simplification; anything larger is a degenerate case, left alone.
+    cone's), a small ring's border ~1 %, and the hull its share of the object. Moving the
+    outer border out by ``(area - area_simplified) / perimeter`` and each hole's border
+    likewise (by the hole's own loss: one uniform offset would move the outer border's
+    loss into the hole), mitred so that the vertex count stays, makes the simplification
+    unbiased in area, ring by ring. A ring whose offset is degenerate, larger than
+    ``tol_m``, or that would break the polygon (a hole closing, rings crossing), keeps its
+    simplified shape.
     """
-    if simple.is_empty:
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
         return simple
-    perim = simple.exterior.length + sum(h.length for h in simple.interiors)
-    delta = (area_m2 - simple.area) / perim if perim > 0 else 0.0
-    if abs(delta) < 1e-9 or abs(delta) > tol_m:
-        return simple
-    grown = simple.buffer(delta, join_style="mitre", mitre_limit=5.0)
-    return grown if grown.is_valid and not grown.is_empty else simple
+    ext = _offset_ring(simple.exterior, Polygon(original.exterior).area, tol_m)
+    ext_ring = simple.exterior if ext is None else ext.exterior
+    holes = []
+    for h_s, h_o in zip(simple.interiors, original.interiors, strict=True):
+        grown = _offset_ring(h_s, Polygon(h_o).area, tol_m)
+        holes.append(h_s if grown is None else grown.exterior)
+    out = Polygon(ext_ring, holes)
+    if out.is_valid and len(out.interiors) == len(simple.interiors):
+        return out
+    out = Polygon(ext_ring, list(simple.interiors))  # the outer border alone
+    return out if out.is_valid else simple
 
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
@@ -566,7 +588,7 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> M
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
-            q = _keep_area(simple, q.area, tol_m)
+            q = _keep_area(simple, q, tol_m)
         out.extend(as_multipolygon(q).geoms)
     return MultiPolygon(out)
 

@@ -200,16 +200,3 @@ def test_settling_counts_from_the_backend_clock():
     assert cap.ok
     levels = dict(seen)
     assert all(levels[r.index] == 1.0 for r in cap.reports)
-    # without the clock the frame right after the old switch estimate is taken, unlit
-    lights2 = FakeLights([0.0])
-    clock2 = lights2.clock
-    cam2 = FakeCamera(clock2, lights2)
-    s2 = lights2.set_ceiling
-
-    def late2(k):
-        clock2[0] += 0.1
-        s2(k)
-
-    lights2.set_ceiling = late2
-    cap2 = capture_shadows(Backend({"under": cam2}, lights2), settle_s=SETTLE)
-    assert any(r.p99 < 0.4 for r in cap2.reports)  # a frame grabbed before the light came

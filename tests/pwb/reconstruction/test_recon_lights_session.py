@@ -25,11 +25,16 @@ def test_marks_are_parsed_or_refused_with_the_fix():
 
 
 def test_changed_fraction():
-    a = np.zeros((10, 10), np.float32)
+    """Counted on 4 x 4 block means: a changed patch counts, pixel noise does not."""
+    rng = np.random.default_rng(0)
+    a = np.full((40, 40), 0.5, np.float32)
     b = a.copy()
-    b[0, :5] = 1.0
-    assert changed_fraction(a, b) == pytest.approx(0.05)
-    assert changed_fraction(a, a + 0.1) == 0.0  # below the change level: noise
+    b[0:8, 0:8] = 0.1  # four blocks of a hundred
+    assert changed_fraction(a, b) == pytest.approx(0.04)
+    noisy = a + rng.normal(0, 0.05, a.shape).astype(np.float32)  # ~3 sigma per pixel at 0.15
+    assert changed_fraction(a, noisy) == 0.0
+    with pytest.raises(ValueError, match="smaller than one"):
+        changed_fraction(a[:2, :2], b[:2, :2])
 
 
 def test_light_positions_fall_back_to_nominal_and_check_the_count(tmp_path, rig):
@@ -79,3 +84,45 @@ def test_calibrate_lights_then_reconstruct_uses_them(tmp_path, capsys):
     assert np.allclose(rep["light_positions_m"]["0"], data["positions"][0])
     assert "stand the rod on mark 8" in capsys.readouterr().out
 
+
+
+@pytest.mark.render
+def test_a_dark_light_0_hands_the_watch_to_the_next_light(rig):
+    """Light 0 burnt out: the placement watch moves to light 1; light 0's views are dropped
+    (dark) at every mark, so it stays uncalibrated and the calibration says so."""
+    from pwb.backends import open_backend
+    from pwb.reconstruction.lights_session import run_light_calibration
+
+    with open_backend(f"twin:{SCENARIO}", burnt_out=(0,)) as backend:
+        cal, session = run_light_calibration(backend, backend.nominal_models["under"])
+    assert len(session.placements) == 9
+    assert all(0 not in p and d.get(0) for p, d in zip(session.placements, session.dropped,
+                                                         strict=True))
+    assert not cal.ok and "light 0" in cal.reason and not cal.calibrated[0]
+    assert cal.calibrated[1:].all()
+
+
+def test_wait_refuses_a_scene_that_never_settles_with_a_shadow(rig):
+    """A test double (said here): a camera showing an empty, lit desk forever; the watch
+    gives up after its frame budget with what to do, instead of hanging."""
+    from pwb.backends import Backend
+    from pwb.reconstruction.lights_session import wait_for_new_placement
+    from pwb.types import Frame
+
+    class Lights:
+        count = 7
+
+        def set_ceiling(self, k):
+            pass
+
+    class EmptyDesk:
+        name, width, height, i = "under", 160, 120, 0
+
+        def read(self):
+            self.i += 1
+            return Frame(np.full((120, 160), 0.5, np.float32), self.i, self.i / 30, "under"), {}
+
+    b = Backend({"under": EmptyDesk()}, Lights(), rig=rig, frame_period=1 / 30,
+                clock=lambda: 0.0)
+    with pytest.raises(PwbError, match="stand still at a new place"):
+        wait_for_new_placement(b, None, max_frames=60)

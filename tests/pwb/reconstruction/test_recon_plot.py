@@ -45,6 +45,16 @@ def test_plot_writes_a_png_with_a_dropped_view(rig, tmp_path):
     img = cv2.imread(str(out))
     assert img is not None and img.shape[0] > 400 and img.shape[1] > 1000
     assert not list((tmp_path / "sub").glob("*.tmp"))  # written atomically, nothing left
-    # the dropped view's outline is red: a strongly red pixel exists
+    # the dropped view's outline is red (its title is black): strongly red pixels exist
     b, g, r = img[..., 0].astype(int), img[..., 1].astype(int), img[..., 2].astype(int)
     assert np.any((r > 200) & (g < 90) & (b < 90))
+
+
+def test_one_view_with_truth_draws(rig, tmp_path):
+    model = rig.under_camera.model()
+    box = _box()
+    L = rig.ceiling.positions[0]
+    view = ShadowPolygon(mesh_shadow(box.vertices, box.faces, L), 0)
+    frames = {0: np.full((model.height, model.width), 0.6)}
+    out = plot_reconstruction(frames, [view], model, box, tmp_path / "one.png", truth=box)
+    assert cv2.imread(str(out)) is not None

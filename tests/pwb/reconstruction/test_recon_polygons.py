@@ -138,3 +138,24 @@ def test_lit_level_with_a_large_shadow():
     img[:, 300:] = lit[:, 300:]
     est = lit_level(img)
     assert np.max(np.abs(est[:, 305:] / lit[:, 305:] - 1)) < 0.05
+
+
+def test_simplification_keeps_each_rings_area():
+    """Douglas-Peucker cuts inside round borders; the offset gives each ring its area back
+    (the outer border's and the hole's separately), with no more vertices."""
+    from shapely.geometry import Point
+    from shapely.geometry import Polygon as P
+
+    from pwb.reconstruction.polygons import as_multipolygon, simplify_region
+
+    for outer_r, hole_r in ((0.05, 0.02), (0.03, 0.012)):
+        ann = Point(0, 0).buffer(outer_r, 256).difference(Point(0, 0).buffer(hole_r, 256))
+        plain = ann.simplify(1.5e-3, preserve_topology=False)
+        got = simplify_region(as_multipolygon(ann), 1.5e-3, 1e-6).geoms[0]
+        for ring_got, ring_plain, ring_true in ((got.exterior, plain.exterior, ann.exterior),
+                                                (got.interiors[0], plain.interiors[0],
+                                                 ann.interiors[0])):
+            a_true = P(ring_true).area
+            assert abs(P(ring_got).area / a_true - 1) < 5e-3
+            assert P(ring_plain).area / a_true - 1 < -5e-3  # what plain DP loses
+            assert len(ring_got.coords) <= len(ring_plain.coords)
