@@ -77,8 +77,8 @@ def _backend(dead=None, arm=lambda t: False):
     return Backend({"under": cam}, lights), cam
 
 
-def test_every_frame_is_settled():
-    backend, cam = _backend()
+def _record_levels(cam) -> list:
+    """Wrap ``cam.read`` to note (frame index, true light level) of every frame read."""
     seen = []
     read = cam.read
 
@@ -88,6 +88,12 @@ def test_every_frame_is_settled():
         return f, info
 
     cam.read = spy
+    return seen
+
+
+def test_every_frame_is_settled():
+    backend, cam = _backend()
+    seen = _record_levels(cam)
     cap = capture_shadows(backend, settle_s=SETTLE)
     assert cap.ok and sorted(cap.frames) == list(range(7))
     kept = {r.index for r in cap.reports}
@@ -186,15 +192,7 @@ def test_settling_counts_from_the_backend_clock():
         switch(k)
 
     lights.set_ceiling = late_switch
-    seen = []
-    read = cam.read
-
-    def spy():
-        f, info = read()
-        seen.append((f.index, info["level"]))
-        return f, info
-
-    cam.read = spy
+    seen = _record_levels(cam)
     cap = capture_shadows(Backend({"under": cam}, lights, clock=lambda: clock[0]),
                           settle_s=SETTLE)
     assert cap.ok
