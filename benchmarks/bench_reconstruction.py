@@ -69,18 +69,18 @@ def _placed(mesh, pose):
     return out
 
 
-def _floor(mesh_world, rig, lift=0.0):
+def _floor(mesh_world, rig):
     from pwb.reconstruction.hull import visual_hull
     from pwb.reconstruction.polygons import ShadowPolygon
     from pwb.reconstruction.projection import mesh_shadow
 
-    v = np.asarray(mesh_world.vertices) + np.array([0, 0, lift])
+    v = np.asarray(mesh_world.vertices)
     views = [ShadowPolygon(mesh_shadow(v, mesh_world.faces, L), k)
              for k, L in enumerate(rig.ceiling.positions)]
     return visual_hull(views, rig.ceiling.positions)
 
 
-def _floor_with_side(mesh_world, rig, lift, side_model):
+def _floor_with_side(mesh_world, rig, side_model):
     """The floor plus the side camera's exact silhouette cone (true mesh, central projection
     into the side camera, no rendering): what seven lights and the side view can do at best."""
     import shapely
@@ -92,7 +92,7 @@ def _floor_with_side(mesh_world, rig, lift, side_model):
     from pwb.reconstruction.polygons import ShadowPolygon
     from pwb.reconstruction.projection import mesh_shadow
 
-    v = np.asarray(mesh_world.vertices) + np.array([0, 0, lift])
+    v = np.asarray(mesh_world.vertices)
     T = side_model.T_cam_world
     pc = v @ T[:3, :3].T + T[:3, 3]
     xy = pc[:, :2] / pc[:, 2:3]
@@ -357,7 +357,7 @@ def main() -> int:
         side_r.append(metro(res1.mesh, truth, diameter_m=d_cyl, samples=samples))
         floor_r.append(metro(_floor(truth, rig).mesh, truth, diameter_m=d_cyl,
                              samples=samples))
-        floor_side_r.append(metro(_floor_with_side(truth, rig, 0.0,
+        floor_side_r.append(metro(_floor_with_side(truth, rig,
                                                    wcyl.models["side"]).mesh, truth,
                                   diameter_m=d_cyl, samples=samples))
     figures["cylinder_side_mean_pct"] = _avg(side_r, "mean_pct")

@@ -141,9 +141,7 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     if render_rig is not None:
         world_rig = load_rig(render_rig)
         for cam in ("under_camera", "side_camera"):  # the lamps move, the cameras do not
-            a, b = getattr(world_rig, cam).model().to_dict(), getattr(rig, cam).model().to_dict()
-            a.pop("name", None), b.pop("name", None)
-            if a != b:
+            if getattr(world_rig, cam).model().to_dict() != getattr(rig, cam).model().to_dict():
                 raise BackendError(f"twin: render_rig {render_rig} changes the {cam}; it may "
                                    "move the ceiling lights only (the backend hands out the "
                                    "scenario rig's cameras as nominal)")

@@ -101,6 +101,20 @@ def arm_in_view(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> b
     return int(np.count_nonzero(top < cfg.shadow_level)) >= cfg.arm_border_px
 
 
+def settle_wait_s(backend: Backend, settle_s: float | None = None, *,
+                  cfg: Reconstruction = RECONSTRUCTION) -> float:
+    """How long after a switch (s, on the frames' timebase) a frame counts as settled.
+
+    The light's ramp (``settle_s``, default the rig's ``ceiling_lights.settle_s``), the
+    config's margin, and the backend's frame latency (frames stamped later than their
+    exposure began, a device's buffering, wait that much longer).
+    """
+    if settle_s is None:
+        rig = backend.rig
+        settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
+    return settle_s + cfg.settle_margin_s + float(backend.frame_latency_s)
+
+
 def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: bool = False,
                     settle_s: float | None = None, max_frames_per_light: int = 30,
                     cfg: Reconstruction = RECONSTRUCTION, checks: FrameChecks = FRAME_CHECKS
@@ -141,11 +155,7 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
     if side and side_cam is None:
         raise BackendError("side=True needs a side camera and this backend has none: open "
                            "one with a side camera, or capture without the side silhouette")
-    if settle_s is None:
-        rig = backend.rig
-        settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
-    # frames stamped later than their exposure began (a device's buffering) wait longer
-    wait = settle_s + cfg.settle_margin_s + float(getattr(backend, "frame_latency_s", 0.0))
+    wait = settle_wait_s(backend, settle_s, cfg=cfg)
     lights = list(range(ctl.count)) if lights is None else list(lights)
     if not lights:
         raise ValueError("capture_shadows: lights is empty; name at least one ceiling light "

@@ -23,7 +23,7 @@ import numpy as np
 
 from pwb.config import FRAME_CHECKS, RECONSTRUCTION, FrameChecks, Reconstruction
 from pwb.errors import PwbError
-from pwb.reconstruction.capture import capture_shadows, is_dark
+from pwb.reconstruction.capture import capture_shadows, is_dark, settle_wait_s
 from pwb.reconstruction.lights_calib import CalibrationRod, LightCalibration, calibrate_lights
 from pwb.reconstruction.polygons import normalise_shadow, shadow_polygon
 from pwb.types import CameraModel
@@ -92,9 +92,7 @@ def wait_for_new_placement(backend, reference: np.ndarray | None, *, light: int 
         The source ended.
     """
     ctl, under = backend.lights, backend.cameras["under"]
-    rig = backend.rig
-    wait = ((float(rig.ceiling.settle_s) if rig is not None else 0.1) + checks_margin(cfg)
-            + float(getattr(backend, "frame_latency_s", 0.0)))
+    wait = settle_wait_s(backend, cfg=cfg)
     period = backend.frame_period or 0.0
     tried = 0
     while tried < ctl.count:
@@ -130,11 +128,6 @@ def wait_for_new_placement(backend, reference: np.ndarray | None, *, light: int 
         reference = None  # a reference under another light does not compare
     raise PwbError("every ceiling light gives dark frames; check the lamps and the "
                    "controller")
-
-
-def checks_margin(cfg: Reconstruction) -> float:
-    """The capture's settle margin (s) beyond a light's ramp."""
-    return float(cfg.settle_margin_s)
 
 
 @dataclass
