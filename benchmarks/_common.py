@@ -50,8 +50,8 @@ def calibrate_under(resolution):
         ``.model`` is the calibrated CameraModel.
     """
     from pwb.backends import open_backend
+    from pwb.calibration.sessions import read_all
     from pwb.calibration.under import calibrate_from_frames
-    from pwb.objects_cli import read_all
 
     with open_backend(f"twin:{ROOT / 'scenes/scenarios/calibrate.toml'}", realism=True, seed=0,
                       resolution=resolution) as b:
@@ -73,8 +73,8 @@ def calibrate_side_camera():
         ``result.model`` is the calibrated side CameraModel.
     """
     from pwb.backends import open_backend
+    from pwb.calibration.sessions import collect_views
     from pwb.calibration.side import calibrate_side, chessboard_corners
-    from pwb.pointing.cli import collect_views
 
     url = f"twin:{ROOT / 'scenes' / 'scenarios' / 'calibrate_side.toml'}"
     with open_backend(url) as b:

@@ -1,7 +1,7 @@
 """Latency of the live loop: from a frame being available to its UDP datagram being sent.
 
 Run: ``python benchmarks/bench_latency.py [--quick] [--out FILE]``. Plays the demo scenario
-through the live workbench (``pwb.run.start``) with a real UDP listener on loopback, and
+through the live workbench (``pwb.startup.start``) with a real UDP listener on loopback, and
 measures, per under-desk frame, the time from ``read()`` returning (both cameras' frames in
 gesture mode) to ``sendto`` having returned for every datagram of that frame. Rendering
 is not counted: on hardware the frame arrives from the camera. Writes
@@ -30,9 +30,10 @@ def main() -> None:
     import os
 
     from pwb.backends import open_backend
+    from pwb.calibration.first_run import ensure_calibration
     from pwb.output.listen import TuioListener
     from pwb.output.transport import UdpTransport
-    from pwb.run import DEFAULT_BACKEND, backend_options, ensure_calibration, start
+    from pwb.startup import DEFAULT_BACKEND, backend_options, start
 
     os.chdir(ROOT)
     cal = Path("calibration")

@@ -6,9 +6,9 @@ both through :mod:`~pwb.pointing.border`; :mod:`~pwb.pointing.arm_axis` (the upp
 axis plane from its outline edges); :mod:`~pwb.pointing.triangulation` (shadow plane
 cut by the side camera's rays -> :class:`~pwb.pointing.ray.PointingRay`);
 :mod:`~pwb.pointing.filters` and :mod:`~pwb.pointing.tracker` (asynchronous cameras,
-Kalman filtering, latency prediction, several arms); :mod:`~pwb.pointing.cli` (the
-``calibrate-side`` and ``point`` commands). Names below load on first use, so importing the
-package (the CLI does) costs nothing.
+Kalman filtering, latency prediction, several arms). The ``calibrate-side`` and ``point``
+commands live in :mod:`pwb.cli.pointing`. Names below load on first use, so importing the
+package costs nothing.
 """
 
 from __future__ import annotations

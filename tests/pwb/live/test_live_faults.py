@@ -15,7 +15,7 @@ import pytest
 from pwb.backends import open_backend
 from pwb.errors import BackendError
 from pwb.output.transport import UdpTransport
-from pwb.run import start
+from pwb.startup import start
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 DEMO = "twin:scenes/scenarios/demo.toml"

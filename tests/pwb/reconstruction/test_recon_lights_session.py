@@ -7,21 +7,22 @@ import json
 import numpy as np
 import pytest
 
+from pwb.calibration.inputs import light_positions
 from pwb.cli import main
+from pwb.cli.reconstruction import parse_marks
 from pwb.errors import ConfigError, PwbError
-from pwb.reconstruction.cli import _parse_marks, light_positions
 from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY, changed_fraction
 
 SCENARIO = "scenes/scenarios/calibrate_lights.toml"
 
 
 def test_marks_are_parsed_or_refused_with_the_fix():
-    assert _parse_marks(None) == (list(DEFAULT_MARKS_XY), None)
-    assert _parse_marks("-0.25,-0.18; 0,0") == ([(-0.25, -0.18), (0.0, 0.0)], None)
-    assert _parse_marks("recover:5") == (None, 5)
+    assert parse_marks(None) == (list(DEFAULT_MARKS_XY), None)
+    assert parse_marks("-0.25,-0.18; 0,0") == ([(-0.25, -0.18), (0.0, 0.0)], None)
+    assert parse_marks("recover:5") == (None, 5)
     for bad in ("1,2,3", "a,b", "recover:x", ""):
         with pytest.raises(PwbError, match="--marks"):
-            _parse_marks(bad)
+            parse_marks(bad)
 
 
 def test_changed_fraction():

@@ -1,13 +1,13 @@
 """``pwb reconstruct``, ``pwb calibrate-lights`` and ``pwb evaluate``.
 
-Stage: command line of the reconstruction. ``reconstruct`` opens a backend by URL (default
-the twin playing ``scenes/scenarios/reconstruct_cone.toml``), captures one checked frame per
-ceiling light (:mod:`capture`), builds the hull with the calibration folder's light positions
-(``pwb calibrate-lights``) and camera models (``pwb calibrate``, ``pwb calibrate-side``) --
-the rig's nominal ones where a section is missing -- and exports it. ``calibrate-lights``
-plays a rod session (:mod:`lights_session`) and writes the folder's ``lights`` section.
-``evaluate`` measures a mesh against a reference mesh (Metro distances, optionally after the
-paper's alignment, and MeshLab's figures beside).
+``reconstruct`` opens a backend by URL (default the twin playing
+``scenes/scenarios/reconstruct_cone.toml``), captures one checked frame per ceiling light
+(:mod:`pwb.reconstruction.capture`), builds the hull with the camera models and light
+positions that :mod:`pwb.calibration.inputs` chooses (the calibration folder's, the rig's
+nominal ones where a section is missing) and exports it. ``calibrate-lights`` plays a rod
+session (:func:`pwb.calibration.sessions.calibrate_lights_session`) and writes the folder's
+``lights`` section. ``evaluate`` measures a mesh against a reference mesh (Metro distances,
+optionally after the paper's alignment, and MeshLab's figures beside).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import logging
 import time
 from pathlib import Path
 
+from pwb.cli.console import Command, say
 from pwb.errors import ConfigError, PwbError
 from pwb.rig import parse_resolution
 
@@ -26,73 +27,7 @@ DEFAULT_URL = "twin:scenes/scenarios/reconstruct_cone.toml"
 DEFAULT_LIGHTS_URL = "twin:scenes/scenarios/calibrate_lights.toml"
 
 
-def camera_models(folder: Path | None, backend) -> tuple:
-    """Under-desk and side camera models: the calibration folder's, else the backend's
-    nominal ones (also where a calibration was made at another resolution).
-
-    Returns
-    -------
-    (under, side, source) : (CameraModel, CameraModel or None, str)
-    """
-    from pwb.calibration.side import side_model_from, under_model_for
-
-    cam = backend.cameras["under"]
-    under, src = under_model_for(folder, backend.nominal_models["under"])
-    if (under.width, under.height) != (cam.width, cam.height):
-        _say(f"note: the calibration's under-desk model is {under.width}x{under.height}, the "
-             f"camera {cam.width}x{cam.height}: using the nominal model (run `pwb calibrate` "
-             "at this resolution)")
-        under, src = backend.nominal_models["under"], "nominal"
-    side = backend.nominal_models.get("side")
-    side_src = "nominal"
-    if folder is not None and (Path(folder) / "calibration.json").is_file():
-        try:
-            side, side_src = side_model_from(folder), "calibration"
-        except ConfigError:  # no side section: the nominal side camera
-            pass
-    return under, side, f"under: {src}, side: {side_src}"
-
-
-def light_positions(folder: Path | None, rig) -> tuple:
-    """Ceiling-light positions: the calibration folder's ``lights`` section, else nominal.
-
-    Returns
-    -------
-    (positions, source) : ((L, 3) float, str)
-
-    Raises
-    ------
-    ConfigError
-        The section is for another number of lights than the rig has.
-    """
-    import numpy as np
-
-    from pwb.calibration.store import load_calibration
-
-    if folder is not None and (Path(folder) / "calibration.json").is_file():
-        sec = load_calibration(folder).sections.get("lights")
-        if sec is not None and "positions" in sec.data:
-            pos = np.asarray(sec.data["positions"], float)
-            made_for = sec.data.get("rig")
-            if made_for is not None and made_for != rig.name:
-                raise ConfigError(Path(folder) / "calibration.json", "sections.lights",
-                                  f"was measured on rig {made_for!r}, this is {rig.name!r}",
-                                  "run `pwb calibrate-lights` on this rig")
-            if pos.shape != rig.ceiling.positions.shape:
-                raise ConfigError(Path(folder) / "calibration.json", "sections.lights",
-                                  f"holds {len(pos)} lights, the rig has {rig.ceiling.count}",
-                                  "run `pwb calibrate-lights` again for this rig")
-            return pos, f"{Path(folder) / 'calibration.json'} (pwb calibrate-lights)"
-    return rig.ceiling.positions, "rig nominal (no lights calibration)"
-
-
-def _say(*parts) -> None:
-    from pwb.cli import say
-
-    say(*parts)
-
-
-def _args_reconstruct(p: argparse.ArgumentParser) -> None:
+def args_reconstruct(p: argparse.ArgumentParser) -> None:
     p.add_argument("url", nargs="?", default=DEFAULT_URL,
                    help="backend URL (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("out/reconstruct"), metavar="DIR",
@@ -116,6 +51,7 @@ def _args_reconstruct(p: argparse.ArgumentParser) -> None:
 
 def cmd_reconstruct(args: argparse.Namespace) -> int:
     from pwb.backends import open_backend
+    from pwb.calibration.inputs import camera_models, light_positions
     from pwb.reconstruction.capture import capture_shadows
     from pwb.reconstruction.export import export_mesh
     from pwb.reconstruction.reconstruct import reconstruct_from_frames
@@ -141,8 +77,8 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
         if not cap.ok:
             raise PwbError(f"capture refused: {cap.reason}")
         for k in cap.dark_lights:
-            _say(f"warning: ceiling light {k} gave a dark frame (burnt out?); view dropped")
-        under, side_model, model_source = camera_models(args.calibration, backend)
+            say(f"warning: ceiling light {k} gave a dark frame (burnt out?); view dropped")
+        under, side_model, model_source = camera_models(args.calibration, backend, report=say)
         tol = None if args.tol_mm is None else args.tol_mm * 1e-3
         side_frames = list(cap.side_frames.values()) if args.side else None
         lights_world, lights_source = light_positions(args.calibration, rig)
@@ -171,15 +107,15 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
                             f"{len(res.views_used)} lights")
         report["plot"] = "hull.png"
     paths = export_mesh(res.mesh, args.out, formats=formats, report=report)
-    _say(f"hull from {len(res.views_used)} lights: {len(res.mesh.faces)} faces, "
+    say(f"hull from {len(res.views_used)} lights: {len(res.mesh.faces)} faces, "
          f"volume {res.mesh.volume * 1e6:.0f} cm^3, {res.timings_ms['total']:.0f} ms "
          f"(capture {cap.duration_s:.2f} s of backend time)")
     shown = list(paths.values()) + ([Path(args.out) / "hull.png"] if args.plot else [])
-    _say("wrote " + ", ".join(str(p) for p in shown))
+    say("wrote " + ", ".join(str(p) for p in shown))
     return 0
 
 
-def _args_calibrate_lights(p: argparse.ArgumentParser) -> None:
+def args_calibrate_lights(p: argparse.ArgumentParser) -> None:
     p.add_argument("url", nargs="?", default=DEFAULT_LIGHTS_URL,
                    help="backend URL of the rod session (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("calibration"), metavar="DIR",
@@ -193,7 +129,7 @@ def _args_calibrate_lights(p: argparse.ArgumentParser) -> None:
                    help="the rod's height and radius in metres (default: %(default)s)")
 
 
-def _parse_marks(text: str | None):
+def parse_marks(text: str | None):
     from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY
 
     if text is None:
@@ -217,12 +153,10 @@ def _parse_marks(text: str | None):
 def cmd_calibrate_lights(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from pwb.backends import open_backend
-    from pwb.calibration.store import Section, update_section
+    from pwb.calibration.sessions import calibrate_lights_session
     from pwb.reconstruction.lights_calib import CalibrationRod
-    from pwb.reconstruction.lights_session import run_light_calibration
 
-    marks_xy, n_recover = _parse_marks(args.marks)
+    marks_xy, n_recover = parse_marks(args.marks)
     try:
         h, r = (float(v) for v in args.rod.split(","))
     except ValueError:
@@ -233,44 +167,28 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
     def prompt(j: int) -> None:
         where = (f"mark {j} at ({marks_xy[j][0]:+.3f}, {marks_xy[j][1]:+.3f}) m"
                  if marks_xy is not None else f"placement {j + 1} of {n_recover}")
-        _say(f"stand the rod on {where}; the capture starts when it stands still")
+        say(f"stand the rod on {where}; the capture starts when it stands still")
 
-    with open_backend(args.url) as backend:
-        if backend.lights is None:
-            raise PwbError(f"{args.url}: this backend cannot switch lights; calibrate on a "
-                           "live backend (twin:... or hardware)")
-        model, _side, model_source = camera_models(args.out, backend)  # resolution checked
-        cal, session = run_light_calibration(backend, model, marks_xy=marks_xy,
-                                             marks=n_recover, rod=rod, on_mark=prompt)
-        rig = backend.rig
-    nominal = rig.ceiling.positions
-    _say(" light   nominal (m)              calibrated (m)           shift (mm)  rms (mm)")
+    done = calibrate_lights_session(args.url, args.out, marks_xy=marks_xy, n_recover=n_recover,
+                                    rod=rod, on_mark=prompt, report=say)
+    cal, nominal = done.calibration, done.rig.ceiling.positions
+    say(" light   nominal (m)              calibrated (m)           shift (mm)  rms (mm)")
     for k in range(len(nominal)):
         n_, c_ = nominal[k], cal.positions[k]
         state = "" if cal.calibrated[k] else "  NOT calibrated"
-        _say(f" {k:5d}   ({n_[0]:+.3f}, {n_[1]:+.3f}, {n_[2]:.3f})   "
-             f"({c_[0]:+.3f}, {c_[1]:+.3f}, {c_[2]:.3f})   {cal.shift_m[k] * 1e3:8.1f}  "
-             f"{cal.residual_m[k] * 1e3:8.2f}{state}")
-    if not cal.ok:
+        say(f" {k:5d}   ({n_[0]:+.3f}, {n_[1]:+.3f}, {n_[2]:.3f})   "
+            f"({c_[0]:+.3f}, {c_[1]:+.3f}, {c_[2]:.3f})   {cal.shift_m[k] * 1e3:8.1f}  "
+            f"{cal.residual_m[k] * 1e3:8.2f}{state}")
+    if done.path is None:
         raise PwbError(f"light calibration failed: {cal.reason}; nothing written. Check the "
                        "rod's marks and that every light's shadow of the rod stays on the desk")
-    sec = Section({"positions": cal.positions.tolist(), "nominal": nominal.tolist(),
-                   "rig": rig.name,
-                   "shift_m": cal.shift_m.tolist(), "residual_m": cal.residual_m.tolist(),
-                   "rod": {"height_m": rod.height_m, "radius_m": rod.radius_m},
-                   "marks_xy": None if marks_xy is None else [list(m) for m in marks_xy],
-                   "placements": len(session.placements),
-                   "views_dropped": [{str(k): list(v) for k, v in d.items()}
-                                     for d in session.dropped],
-                   "under_model_source": model_source, "source": args.url})
-    path = update_section(args.out, "lights", sec, rig=rig.name)
-    _say(f"wrote the 'lights' section of {path}: {len(nominal)} lights from "
-         f"{len(session.placements)} rod placements, largest shift "
-         f"{np.max(cal.shift_m) * 1e3:.1f} mm")
+    say(f"wrote the 'lights' section of {done.path}: {len(nominal)} lights from "
+        f"{len(done.session.placements)} rod placements, largest shift "
+        f"{np.max(cal.shift_m) * 1e3:.1f} mm")
     return 0
 
 
-def _args_evaluate(p: argparse.ArgumentParser) -> None:
+def args_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", type=Path, help="reconstructed mesh (PLY, OBJ, STL, glTF)")
     p.add_argument("truth", type=Path, help="reference mesh in the same frame")
     p.add_argument("--samples", type=int, default=100_000, help="per direction")
@@ -305,13 +223,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         rec, _ = align_principal(rec, truth)
     d = args.diameter or horizontal_diameter(truth)
     r = metro(rec, truth, diameter_m=d, samples=args.samples)
-    _say(f"diameter {d:.4f} m, {args.samples} samples per direction"
+    say(f"diameter {d:.4f} m, {args.samples} samples per direction"
          + (", aligned" if args.align else ""))
-    _say(f"max  {r.max_m:.5f} m  ({r.max_pct:.2f} %)")
-    _say(f"mean {r.mean_m:.5f} m  ({r.mean_pct:.2f} %)")
-    _say(f"rms  {r.rms_m:.5f} m  ({r.rms_pct:.2f} %)")
+    say(f"max  {r.max_m:.5f} m  ({r.max_pct:.2f} %)")
+    say(f"mean {r.mean_m:.5f} m  ({r.mean_pct:.2f} %)")
+    say(f"rms  {r.rms_m:.5f} m  ({r.rms_pct:.2f} %)")
     if args.pymeshlab:
         ml = pymeshlab_hausdorff(rec, truth, samples=args.samples)
-        _say(f"pymeshlab: max {ml['max_m']:.5f} m, mean {ml['mean_m']:.5f} m, "
+        say(f"pymeshlab: max {ml['max_m']:.5f} m, mean {ml['mean_m']:.5f} m, "
              f"rms {ml['rms_m']:.5f} m")
     return 0
+
+
+COMMANDS = [
+    Command("reconstruct", "capture shadows through a backend and build the visual hull",
+            cmd_reconstruct, args_reconstruct),
+    Command("calibrate-lights", "find the ceiling lights from a rod's shadows (writes 'lights')",
+            cmd_calibrate_lights, args_calibrate_lights),
+    Command("evaluate", "measure a mesh against a reference (Metro: max, mean, RMS)",
+            cmd_evaluate, args_evaluate),
+]
