@@ -9,12 +9,12 @@ calibration later refines). Every field is validated on load and a bad one raise
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pwb import schema
 from pwb.errors import ConfigError
 from pwb.types import CameraModel
 
@@ -256,17 +256,13 @@ def _merge(base: dict, over: dict) -> dict:
 
 def _read_toml(path: Path, depth: int = 0) -> dict:
     """Parse a rig file, following ``extends = "other.toml"`` (relative to the file)."""
-    if not path.is_file():
-        raise ConfigError(path, "<file>", "does not exist",
-                          "pass a rig file such as scenes/rigs/reference.toml")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(path, "<syntax>", f"is not valid TOML ({e})",
-                          "fix the syntax at the position given") from None
+    data = schema.read_toml(path, kind="a rig file", example="scenes/rigs/reference.toml")
     base = data.pop("extends", None)
     if base is None:
         return data
+    if not isinstance(base, str):
+        raise ConfigError(path, "extends", f"must be a file name, got {base!r}",
+                          'write extends = "reference.toml"')
     if depth > 8:
         raise ConfigError(path, "extends", "chain is longer than 8 files (a cycle?)",
                           "point extends at a rig that does not extend this one")
@@ -290,6 +286,7 @@ def load_rig(path: str | Path) -> Rig:
     """
     path = Path(path)
     data = _read_toml(path)
+    schema.check(data, schema.RIG, path)
     r = _Reader(data, path)
     desk = Desk(r.num("desk", "width", positive=True), r.num("desk", "depth", positive=True),
                 r.num("desk", "z", default=0.0), r.num("desk", "diff_trans", lo=0.0, hi=2.0),

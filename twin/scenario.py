@@ -46,12 +46,12 @@ angles in files are degrees. The state at any time comes from :meth:`Scenario.st
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from pwb import schema
 from pwb.errors import ConfigError
 from pwb.types import LightState, Pose
 from twin.arm import ArmPose
@@ -224,19 +224,17 @@ def _lights(d, path, where) -> LightState:
 def load_scenario(path: str | Path) -> Scenario:
     """Parse and validate a scenario file (:class:`ConfigError` names file, field and fix)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(path, "<file>", "does not exist",
-                          "pass a scenario such as scenes/scenarios/demo.toml")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(path, "<syntax>", f"is not valid TOML ({e})",
-                          "fix the syntax at the position given") from None
+    data = schema.read_toml(path, kind="a scenario file",
+                            example="scenes/scenarios/demo.toml")
+    schema.check(data, schema.SCENARIO, path)
     rig_rel = data.get("rig", "../rigs/reference.toml")
     rig_path = (path.parent / rig_rel).resolve()
     if not rig_path.is_file():
         raise ConfigError(path, "rig", f"rig file {rig_rel!r} not found (looked at {rig_path})",
                           "give a path relative to the scenario, e.g. ../rigs/reference.toml")
+    from pwb.rig import load_rig
+
+    n_lights = load_rig(rig_path).ceiling.count
     duration = data.get("duration")
     if not isinstance(duration, int | float) or duration <= 0:
         raise ConfigError(path, "duration", f"must be a positive number of seconds, "
@@ -252,6 +250,10 @@ def load_scenario(path: str | Path) -> Scenario:
         mesh = str(o["mesh"])
         if any(mesh.endswith(e) for e in (".ply", ".obj", ".stl", ".glb", ".gltf")):
             mesh = str((path.parent / mesh).resolve())
+            if not Path(mesh).is_file():
+                raise ConfigError(path, f"objects[{i}].mesh", f"mesh file {o['mesh']!r} not "
+                                  f"found (looked at {mesh})",
+                                  "give a path relative to the scenario or a library name")
         objects[o["id"]] = mesh
     arms = []
     for i, a in enumerate(data.get("arms", [])):
@@ -274,6 +276,12 @@ def load_scenario(path: str | Path) -> Scenario:
                    if isinstance(events[i], dict) else 0.0)
     for i in order:
         _add_event(sc, events[i], path, f"events[{i}]")
+    for k, (_, ls) in enumerate(sc.light_keys):
+        bad = [c for c in ls.ceiling if c >= n_lights]
+        if bad:
+            raise ConfigError(path, "events[].lights.ceiling", f"light {bad[0]} does not exist "
+                              f"(event {k} of the light events): the rig {rig_rel!r} has "
+                              f"{n_lights} ceiling lights", f"use an index 0..{n_lights - 1}")
     return sc
 
 
@@ -296,6 +304,7 @@ def _add_event(sc: Scenario, e, path, where) -> None:
         if e.get("remove"):
             keys.append(Keyframe(t, "remove"))
         elif "place" in e:
+            schema.check(e["place"], schema.OBJECT_POSE, path, f"{where}.place")
             keys.append(Keyframe(t, "set", _pose(e["place"], path, f"{where}.place"),
                                  f"{where}.place"))
         elif "move" in e:
@@ -315,6 +324,7 @@ def _add_event(sc: Scenario, e, path, where) -> None:
         if e.get("remove"):
             sc.target_keys[tid].append(Keyframe(t, "remove"))
         elif "place" in e:
+            schema.check(e["place"], schema.TARGET_POSE, path, f"{where}.place")
             sc.target_keys[tid].append(Keyframe(t, "set", _target_pose(
                 e["place"], path, f"{where}.place"), f"{where}.place"))
         else:
