@@ -20,15 +20,16 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from pwb.backends import Backend
-from pwb.config import PIPELINE
+from pwb.config import PIPELINE, TUIO_OUTPUT
 from pwb.errors import BackendError, FrameError
 from pwb.modes import DeskRect, Mode, ModeMachine, Observation
+from pwb.output.sessions import SessionIds
 from pwb.output.tuio import Pointer3D, TuioBlob, TuioCursor, TuioEncoder, TuioObject, encode_mesh
 from pwb.types import Frame, LightState
 
@@ -106,13 +107,19 @@ class Workbench:
         rig = backend.rig
         self.rig = rig
         self.machine = ModeMachine.from_rig(rig)
-        self.encoder = TuioEncoder.from_rig(rig)
+        limit = getattr(transport, "max_datagram_bytes", None)
+        self.encoder = TuioEncoder.from_rig(rig, settings=TUIO_OUTPUT if limit is None else
+                                            replace(TUIO_OUTPUT, max_datagram_bytes=int(limit)))
+        self.sessions = SessionIds()
         self.transport, self.out_dir = transport, Path(out_dir)
         self.lights_world = np.asarray(lights_world, float)
         self.side_model = side_model
         self.reopen, self.status = reopen, status
         self.stats = RunStats()
-        self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
+        lib = tracker.library
+        # stable ids kept in the library file; an old file without them: alphabetical
+        self.class_ids = dict(getattr(lib, "class_ids", None) or
+                              {n: i for i, n in enumerate(lib.names)})
         # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
         bg = np.asarray(shadow_background, np.float32)[::2, ::2]
         self._inv_shadow_bg = np.where(bg > PIPELINE.lit_min, 1.0 / np.maximum(bg, 1e-6), 0.0
@@ -212,7 +219,7 @@ class Workbench:
             obs, tuio = self._object(frame)
         t0 = time.perf_counter()
         self.machine.update(obs)
-        datagrams = self.encoder.update(frame.timestamp, **tuio)
+        datagrams = self.encoder.update(frame.timestamp, wall_time_s=time.time(), **tuio)
         self.stats.time("encode", (time.perf_counter() - t0) * 1e3)
         self.transport.send(datagrams)
         self.stats.latency_ms.append((time.perf_counter() - t_avail) * 1e3)
@@ -229,12 +236,16 @@ class Workbench:
         self.stats.time("pointing", (t1 - t0) * 1e3)
         self.stats.time("shadow_regions", (time.perf_counter() - t1) * 1e3)
         cursors, pointers = [], []
-        for k, r in enumerate(self.pointer.rays):
-            if not r.ok:
-                continue
-            pointers.append(Pointer3D(k + 1, r.fingertip_world, r.direction_world))
-            if r.cursor_desk is not None and self.rig.desk.contains_xy(*r.cursor_desk[:2]):
-                cursors.append(TuioCursor(k + 1, float(r.cursor_desk[0]),
+        ok = [k for k, r in enumerate(self.pointer.rays) if r.ok]
+        on_desk = [k for k in ok if self.pointer.rays[k].cursor_desk is not None
+                   and self.rig.desk.contains_xy(*self.pointer.rays[k].cursor_desk[:2])]
+        p_ids = self.sessions.assign("p3d", ok)
+        c_ids = self.sessions.assign("2Dcur", on_desk)
+        for k in ok:
+            r = self.pointer.rays[k]
+            pointers.append(Pointer3D(p_ids[k], r.fingertip_world, r.direction_world))
+            if k in c_ids:
+                cursors.append(TuioCursor(c_ids[k], float(r.cursor_desk[0]),
                                           float(r.cursor_desk[1])))
         for r in rays:
             if r.ok:
@@ -243,6 +254,8 @@ class Workbench:
                 self.stats.rays_failed[r.reason] = self.stats.rays_failed.get(r.reason, 0) + 1
         obs = Observation(frame_u.timestamp, arm_touching_border=touching,
                           detached_shadow=detached)
+        self.sessions.assign("2Dobj", [])
+        self.sessions.assign("2Dblb", [])
         return obs, {"objects": [], "blobs": [], "cursors": cursors, "pointers": pointers}
 
     def _shadow_regions(self, image: np.ndarray) -> tuple[bool, bool]:
@@ -272,16 +285,22 @@ class Workbench:
         objects, blobs = [], []
         outlines = None  # desk outlines of this frame's blobs, when a track needs them
         cal = self.tracker.cal
-        for tr in out.tracks:
-            if tr.missed:
-                continue
+        shown = [tr for tr in out.tracks if not tr.missed]
+        o_ids = self.sessions.assign("2Dobj", [tr.id for tr in shown if tr.name is not None])
+        b_ids = self.sessions.assign("2Dblb", [tr.id for tr in shown if tr.name is None])
+        self.sessions.assign("2Dcur", [])
+        self.sessions.assign("p3d", [])
+        for tr in shown:
             x, y = float(tr.position[0]), float(tr.position[1])
             if tr.name is not None:
-                objects.append(TuioObject(tr.id, self.class_ids.get(tr.name, -1), x, y,
+                sid = o_ids[tr.id]
+                objects.append(TuioObject(sid, self.class_ids.get(tr.name, -1), x, y,
                                           float(tr.angle or 0.0)))
                 seen = self.stats.objects.setdefault(tr.id, {
-                    "session_id": tr.id, "name": tr.name, "first_t": frame.timestamp})
-                seen.update(last_t=frame.timestamp, last_xy=[x, y], name=tr.name)
+                    "session_id": sid, "track": tr.id, "name": tr.name,
+                    "first_t": frame.timestamp})
+                seen.update(last_t=frame.timestamp, last_xy=[x, y], name=tr.name,
+                            session_id=sid)
                 if tr.id not in self._named and tr.stable:
                     self._named.add(tr.id)
                     outlines = outlines or self._blob_outlines(out.blobs)
@@ -290,7 +309,7 @@ class Workbench:
                 outlines = outlines or self._blob_outlines(out.blobs)
                 r = self._footprint_rect(outlines, tr.position)
                 w, h = r.x1 - r.x0, r.y1 - r.y0
-                blobs.append(TuioBlob(tr.id, x, y, 0.0, w, h, w * h))
+                blobs.append(TuioBlob(b_ids[tr.id], x, y, 0.0, w, h, w * h))
         button = self.machine.button
         if button is not self._button:
             self._button = button
@@ -378,18 +397,28 @@ class Workbench:
         """The session id of the object whose button was pressed (nearest the button)."""
         button = self.machine.button
         best, best_d = 0, np.inf
-        for sid, o in self.stats.objects.items():
+        for o in self.stats.objects.values():
             if button is None or "last_xy" not in o:
                 continue
             d = np.hypot(o["last_xy"][0] - button.center[0], o["last_xy"][1] - button.center[1])
             if d < best_d:
-                best, best_d = sid, d
+                best, best_d = o["session_id"], d
         return best
 
     # -- the loop ---------------------------------------------------------------------------
     def stop(self) -> None:
         """Ask the loop to end after the current iteration (signal handlers call this)."""
         self._stop = True
+
+    def say_goodbye(self) -> None:
+        """Send an empty ``alive`` for every profile, so clients drop every session (idempotent)."""
+        if getattr(self, "_said_goodbye", False):
+            return
+        self._said_goodbye = True
+        try:
+            self.transport.send(self.encoder.shutdown())
+        except Exception as e:  # the report matters more than the last datagram
+            log.warning("could not send the final empty alive: %s", e)
 
     def run(self, max_frames: int | None = None) -> dict:
         """Iterate until the source ends, :meth:`stop`, or ``max_frames`` under-desk frames."""

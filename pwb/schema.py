@@ -415,7 +415,9 @@ OBJECTS = Table({
     "format": Key(_S, "always \"pwb-objects\"", True, choices=("pwb-objects",)),
     "version": Key(_I, "format version (1)", True, lo=1, hi=1),
     "objects": Key("table", "NAME: {templates, area, hole_area, ref_offset, fold, "
-                   "moment_index, moment, class_id}", True, sub=Table(open=True)),
+                   "moment_index, moment}", True, sub=Table(open=True)),
+    "class_ids": Key("table", "NAME: TUIO class id, given when first learned and kept",
+                     sub=Table(open=True)),
 })
 
 #: ``DIR/meta.json`` of a recording (``pwb render``, ``pwb run --record``).

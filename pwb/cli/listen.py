@@ -10,11 +10,36 @@ from pwb.cli.console import Command, say
 log = logging.getLogger("pwb")
 
 
+def port_number(text: str) -> int:
+    """argparse type: a UDP port 0..65535 (0: any free port)."""
+    try:
+        p = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= p <= 65535:
+        raise argparse.ArgumentTypeError(f"port {p} is outside 0..65535; TUIO's is 3333")
+    return p
+
+
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a finite number of seconds > 0")
+    return v
+
+
 def args_listen(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--port", type=int, default=3333, help="UDP port (default: %(default)s)")
+    p.add_argument("--port", type=port_number, default=3333,
+                   help="UDP port (default: %(default)s)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: "
-                   "%(default)s; 0.0.0.0 for every interface)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   "%(default)s; 0.0.0.0 for every interface, ::1 or :: for IPv6)")
+    p.add_argument("--duration", type=positive_seconds, default=None, metavar="S",
                    help="stop after S seconds (default: until Ctrl-C)")
     p.add_argument("--json", action="store_true", help="one JSON object per event and line")
 

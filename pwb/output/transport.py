@@ -32,6 +32,8 @@ log = logging.getLogger(__name__)
 
 #: UDP's payload limit over IPv4: 65535 - 8 (UDP header) - 20 (IP header).
 MAX_UDP_PAYLOAD = 65507
+#: Largest datagram that crosses an Ethernet (MTU 1500) without IP fragmentation.
+ETHERNET_PAYLOAD = 1472
 
 
 class TransportError(PwbError, OSError):
@@ -49,14 +51,29 @@ class TargetStats:
 
 
 def parse_target(text: str, *, default_port: int = TUIO_OUTPUT.port) -> tuple[str, int]:
-    """``"host:port"``, ``"host"`` or ``":port"`` -> ``(host, port)``.
+    """``"host:port"``, ``"host"``, ``":port"``, ``"[v6]:port"`` or a bare IPv6 -> ``(host, port)``.
 
     >>> parse_target("127.0.0.1:3334")
     ('127.0.0.1', 3334)
     >>> parse_target("localhost")
     ('localhost', 3333)
+    >>> parse_target("[::1]:3335")
+    ('::1', 3335)
+    >>> parse_target("::1")
+    ('::1', 3333)
     """
-    host, sep, port = text.rpartition(":")
+    text = str(text).strip()
+    if text.startswith("["):
+        host, sep, rest = text[1:].partition("]")
+        if not sep or (rest and not rest.startswith(":")):
+            raise TransportError(f"target {text!r}: write an IPv6 target as [address]:port, "
+                                 "e.g. [::1]:3333")
+        port = rest[1:] if rest else str(default_port)
+        sep = ":"
+    elif text.count(":") > 1:  # a bare IPv6 address: no port
+        host, sep, port = text, ":", str(default_port)
+    else:
+        host, sep, port = text.rpartition(":")
     if not sep:
         host, port = text, str(default_port)
     try:
@@ -67,6 +84,29 @@ def parse_target(text: str, *, default_port: int = TUIO_OUTPUT.port) -> tuple[st
     if not 0 < p < 65536:
         raise TransportError(f"target {text!r}: port {p} is outside 1..65535")
     return host or "127.0.0.1", p
+
+
+def is_loopback(host: str) -> bool:
+    """True when ``host`` names this machine (127.0.0.0/8, ::1, ``localhost``)."""
+    import ipaddress
+
+    if host in ("localhost", "localhost.localdomain", "ip6-localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host.split("%")[0]).is_loopback
+    except ValueError:
+        return False
+
+
+def datagram_limit(targets: Iterable[tuple[str, int]]) -> int:
+    """The default datagram limit for these targets (bytes).
+
+    :data:`MAX_UDP_PAYLOAD` when every target is on this machine (no MTU on loopback),
+    else :data:`ETHERNET_PAYLOAD` (1500-byte Ethernet MTU less the IP and UDP headers, so no
+    datagram is fragmented: reacTIVision's default for remote clients).
+    """
+    return (MAX_UDP_PAYLOAD if all(is_loopback(h) for h, _ in targets)
+            else ETHERNET_PAYLOAD)
 
 
 class UdpTransport:
@@ -95,6 +135,8 @@ class UdpTransport:
         if not self.targets:
             raise TransportError("no targets to send to; give at least one host:port")
         self.stats = {t: TargetStats() for t in self.targets}
+        #: Largest datagram the encoder should make for these targets (bytes).
+        self.max_datagram_bytes = datagram_limit(self.targets)
         self._interval, self._clock = error_log_interval_s, clock
         self._last_log: dict[tuple[str, int], float] = {}
         self._socks: dict[tuple[str, int], socket.socket] = {}

@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 from urllib.parse import quote
@@ -95,7 +96,8 @@ class TuioObject:
     Attributes
     ----------
     s_id : int
-        Session id: one per appearance of an object on the desk (the tracker's track id).
+        Session id: one per appearance of an object on the desk, unique across profiles
+        and never reused within a run (:class:`pwb.output.sessions.SessionIds`).
     class_id : int
         What the object was recognised as (``-1`` or any fixed id while unknown).
     x_m, y_m : float
@@ -362,7 +364,8 @@ class TuioEncoder:
             None skips the profile this frame (no new data for it, e.g. the side camera's
             frame has not come): nothing is sent for it and its state is kept.
         wall_time_s : float or None
-            Unix time for ``/tuio2/frm`` (default ``t``).
+            Unix time for ``/tuio2/frm`` (default: now, ``time.time()``; TUIO 2.0's time
+            tag is wall-clock time, not the frame clock).
 
         Returns
         -------
@@ -377,7 +380,27 @@ class TuioEncoder:
             if items is not None:
                 out += self._frame11(address, list(items), t)
         if pointers is not None:
-            out += self._frame20(list(pointers), t, t if wall_time_s is None else wall_time_s)
+            out += self._frame20(list(pointers), t,
+                                 time.time() if wall_time_s is None else wall_time_s)
+        return out
+
+    def shutdown(self, wall_time_s: float | None = None) -> list[bytes]:
+        """The last frame: an empty ``alive`` for every profile, as reacTIVision sends on exit.
+
+        Clients then remove every session (no ghost cursor stays on their screen). One
+        bundle per TUIO 1.1 profile (``source``, ``alive``, ``fseq``) and a TUIO 2.0
+        ``frm`` + empty ``alv``; the encoder's state is cleared, so a later frame adds
+        its entities again.
+        """
+        self.frame_id += 1
+        out = [osc.bundle([osc.message(a, "ss", "source", self.source),
+                           osc.message(a, "s", "alive"),
+                           osc.message(a, "si", "fseq", self.frame_id)])
+               for a in (PROFILE_OBJ, PROFILE_CUR, PROFILE_BLB)]
+        wall = time.time() if wall_time_s is None else wall_time_s
+        out.append(osc.bundle([osc.message(FRM, "itis", self.frame_id, wall, self.dim,
+                                           self.source2), osc.message(ALV, "")]))
+        self._profiles = {a: _Profile(a, self.settings) for a in self._profiles}
         return out
 
     def _frame11(self, address: str, items: list, t: float) -> list[bytes]:

@@ -131,6 +131,6 @@ def learn_object(name: str, *, url: str | None = None,
         raise PwbError(f"no settled view of one whole object in {len(images)} frames; show "
                        "the object alone, fully on the desk")
     model = learn_model(name, views)
-    library.add(model)
-    library.save(lib_path)
+    # read again under the lock: another `pwb learn` may have added an object meanwhile
+    library = ObjectLibrary.update(lib_path, lambda lib: lib.add(model))
     return Learned(model, len(views), lib_path, len(library.models))

@@ -17,11 +17,17 @@ scenario that places it) and :func:`learn_model` turns the views into an
 - **Orientation moment**: the complex moment (of rotation order ``m``, a multiple of
   ``fold``) whose phase gives the angle best; its value in the object frame.
 
-File format (``objects.json``)::
+File format (``objects.json``, schema :data:`pwb.schema.OBJECTS`)::
 
     {"format": "pwb-objects", "version": 1, "objects": {NAME: {"templates": [[72 floats]],
      "area": m2, "hole_area": m2, "ref_offset": [x, y], "fold": n, "moment_index": i,
-     "moment": [re, im]}}}
+     "moment": [re, im]}}, "class_ids": {NAME: id}}
+
+``class_ids`` are the TUIO class ids: given once, when an object is first learned (the
+next free id), and kept, so learning another object never renumbers the others for the
+clients. A file without them (older pwb) gets the alphabetical positions, as before.
+:meth:`ObjectLibrary.update` is the read-modify-write of the file under a lock, so two
+``pwb learn`` at once both land.
 """
 
 from __future__ import annotations
@@ -121,42 +127,93 @@ class ObjectModel:
 
 @dataclass
 class ObjectLibrary:
-    """All learned objects, by name."""
+    """All learned objects, by name, and their stable TUIO class ids."""
 
     models: dict[str, ObjectModel] = field(default_factory=dict)
+    class_ids: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for n in sorted(self.models):
+            self._give_id(n)
 
     @property
     def names(self) -> list[str]:
         return sorted(self.models)
 
+    def _give_id(self, name: str) -> None:
+        if name not in self.class_ids:
+            self.class_ids[name] = max(self.class_ids.values(), default=-1) + 1
+
     def add(self, model: ObjectModel) -> None:
+        """Add or replace a model; a new name gets the next free class id, kept forever."""
         self.models[model.name] = model
+        self._give_id(model.name)
 
     def save(self, path: str | Path) -> Path:
-        """Write the library atomically as JSON."""
+        """Write the library atomically as JSON (see :meth:`update` for read-modify-write)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {"format": FORMAT, "version": VERSION,
-                "objects": {n: m.to_dict() for n, m in sorted(self.models.items())}}
-        atomic_write_bytes(path, json.dumps(data).encode())
+                "objects": {n: m.to_dict() for n, m in sorted(self.models.items())},
+                "class_ids": {n: int(self.class_ids[n]) for n in sorted(self.models)}}
+        atomic_write_bytes(path, json.dumps(data, allow_nan=False).encode())
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> ObjectLibrary:
-        """Read a library file; ConfigError saying to run ``pwb learn`` when missing."""
+    def update(cls, path: str | Path, change) -> ObjectLibrary:
+        """Load (or start) the library at ``path``, ``change(library)``, save: under a lock.
+
+        Two writers at once (two ``pwb learn``) queue; neither loses the other's object.
+        """
+        from pwb.recording import file_lock
+
         path = Path(path)
+        with file_lock(path, what="the object library"):
+            lib = cls.load(path) if path.is_file() else cls()
+            change(lib)
+            lib.save(path)
+        return lib
+
+    @classmethod
+    def load(cls, path: str | Path) -> ObjectLibrary:
+        """Read and check a library file; ConfigError naming the object and field, with the fix."""
+        from pwb import schema
+
+        path = Path(path)
+        fix = "re-learn the objects with `pwb learn NAME` (or delete the file)"
         if not path.is_file():
             raise ConfigError(path, "<file>", "no object library here",
                               "run `pwb learn NAME` for each object first")
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ConfigError(path, "<syntax>", f"is not valid JSON ({e})",
-                              "re-learn the objects with `pwb learn`") from None
+        data = schema.read_json(path, kind="an object library", fix=fix)
+        if not isinstance(data, dict):
+            raise ConfigError(path, "<root>", f"must be a JSON object, got {type(data).__name__}",
+                              fix)
         if data.get("format") != FORMAT or data.get("version") != VERSION:
             raise ConfigError(path, "format/version", f"is {data.get('format')!r} "
-                              f"v{data.get('version')}", "re-learn the objects with `pwb learn`")
-        return cls({n: ObjectModel.from_dict(n, d) for n, d in data["objects"].items()})
+                              f"v{data.get('version')}", fix)
+        schema.check(data, schema.OBJECTS, path)
+        models = {}
+        for n, d in data["objects"].items():
+            try:
+                m = ObjectModel.from_dict(n, d)
+                ok = (m.templates.ndim == 2 and m.templates.size > 0
+                      and np.all(np.isfinite(m.templates)) and m.ref_offset.shape == (2,)
+                      and np.all(np.isfinite(m.ref_offset)) and np.isfinite(m.area)
+                      and m.area > 0)
+            except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+                raise ConfigError(path, f"objects.{n}", f"is not a learned model ({e!r:.80})",
+                                  fix) from None
+            if not ok:
+                raise ConfigError(path, f"objects.{n}", "has empty, misshapen or non-finite "
+                                  "templates, reference point or area", fix)
+            models[n] = m
+        ids = data.get("class_ids", {})
+        if not isinstance(ids, dict) or not all(
+                isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in ids.values()
+        ) or len(set(ids.values())) != len(ids):
+            raise ConfigError(path, "class_ids", "must map names to distinct integers >= 0",
+                              fix)
+        return cls(models, {n: ids[n] for n in ids if n in models})
 
 
 def footprint_fold(sig: np.ndarray) -> int:
