@@ -28,7 +28,8 @@ from pwb.types import CameraModel
 FORMAT = "pwb-calibration"
 VERSION = 1
 META = "calibration.json"
-REDO = "re-run `pwb calibrate` (and `pwb calibrate-side`, `pwb calibrate-lights` for those sections)"
+REDO = ("re-run `pwb calibrate` (and `pwb calibrate-side`, `pwb calibrate-lights` for "
+        "those sections)")
 #: Largest image side a calibration array may have (px); the schema's camera limit.
 _MAX_SIDE = 8192
 

@@ -5,8 +5,9 @@ the twin, a missing calibration is made first by :func:`pwb.calibration.first_ru
 ensure_calibration`, once; on hardware the message says which command to run, and the
 lights fall back to nominal); the object tracker re-measures the light level; the empty
 desk is taken under the gesture light by both cameras as the pointing backgrounds. Then the
-loop runs. On exit (end of the scenario, Ctrl-C, SIGTERM) a session report is printed and
-written.
+loop runs. On exit (end of the scenario, Ctrl-C, SIGTERM) every TUIO client is sent an empty
+``alive`` per profile, and a session report is printed and written (printed in full when it
+cannot be written). The output folders are checked writable before anything starts.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from pwb.cli.console import Command, say
+from pwb.errors import PwbError
 from pwb.startup import DEFAULT_BACKEND
 
 log = logging.getLogger("pwb.run")
@@ -41,7 +43,12 @@ def args_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--learn", default=None, metavar="NAMES",
                    help="twin first run: objects to learn, comma-separated (default: all in "
                         "scenes/objects/library.toml)")
-    p.add_argument("--max-frames", type=int, default=None, help="stop after N under frames")
+    p.add_argument("--max-frames", type=_positive_int, default=None,
+                   help="stop after N under frames")
+    p.add_argument("--max-datagram", type=_datagram_bytes, default=None, metavar="BYTES",
+                   help="largest TUIO datagram; bigger frames are split as reacTIVision "
+                        "splits them (default: 65507 when every target is on this machine, "
+                        "else 1472, an Ethernet MTU without fragmentation)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
 
 
@@ -86,59 +93,157 @@ def print_report(rep: dict, path: Path) -> None:
             say(f"  stage {k}: median {v['median']:.2f} ms, p95 {v['p95']:.2f} ms")
 
 
+class _Signals:
+    """SIGINT and SIGTERM for ``pwb run``: the first asks the loop to stop after the frame in
+    hand (a render is never cut: no ``drjit`` error), a second one aborts at once; during
+    start-up either aborts start-up; during shutdown both are ignored, so the report and
+    the recording are always written."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.workbench = None
+        self.shutting_down = False
+        self._old: dict[int, object] = {}
+
+    def __enter__(self) -> _Signals:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, _frame) -> None:
+        self.count += 1
+        name = signal.Signals(signum).name
+        if self.shutting_down:
+            log.warning("%s during shutdown: finishing the session report first", name)
+            return
+        if self.workbench is not None and self.count == 1:
+            log.info("%s: stopping after this frame", name)
+            self.workbench.stop()
+            return
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{v}: give a number > 0")
+    return v
+
+
+def _datagram_bytes(text: str) -> int:
+    v = _positive_int(text)
+    if not 64 <= v <= 65507:
+        raise argparse.ArgumentTypeError(f"{v}: a UDP datagram limit lies in 64..65507 bytes "
+                                         "(1472 for an Ethernet MTU of 1500)")
+    return v
+
+
+def _write_report(path: Path, rep: dict) -> bool:
+    """Write the session report; when it cannot be written, print it (nothing is lost)."""
+    import json
+
+    from pwb.recording import atomic_write_json, to_jsonable
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, rep)
+        return True
+    except (OSError, PwbError) as e:
+        log.error("cannot write the session report to %s (%s); it follows on stdout", path, e)
+        say(json.dumps(to_jsonable(rep), indent=2))
+        return False
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """The main job: the live workbench on a backend (default: the twin's demo)."""
     from pwb.backends import open_backend
     from pwb.calibration.first_run import ensure_calibration
     from pwb.output.transport import UdpTransport, parse_target
-    from pwb.recording import RecordingWriter, atomic_write_json
+    from pwb.recording import RecordingWriter, check_writable
     from pwb.startup import AssumedLights, RecordingCamera, backend_options, start
 
     url = args.backend
-    ensure_calibration(url, args.calibration, args.learn.split(",") if args.learn else None,
-                       report=say)
+    # everything that can be checked before a long run is checked now
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
-    backend = open_backend(url, **backend_options(url))
-    if backend.lights is None:
-        log.warning("%s cannot switch lights: assuming each recorded frame was lit as this "
-                    "loop commands (true for a recording of `pwb run --record`)", url)
-        backend.lights = AssumedLights(backend.rig.ceiling.count)
-    record = None
+    check_writable(args.out, "--out")
     if args.record is not None:
-        record = RecordingWriter(args.record, dict(backend.nominal_models), source=url,
-                                 rig=getattr(backend.rig, "path", None), overwrite=True)
-        backend.cameras = {n: RecordingCamera(c, record) for n, c in backend.cameras.items()}
-    transport = UdpTransport(targets)
-    wb = None
-
-    def on_sigterm(*_):
-        if wb is None:
-            raise KeyboardInterrupt  # still starting: abort start-up, report below
-        wb.stop()
-
-    old = signal.signal(signal.SIGTERM, on_sigterm)
-    rep = {"aborted": "during start-up"}
-    try:
-        wb = start(backend, args.calibration, args.out, transport,
-                   reopen=lambda: open_backend(url, **backend_options(url)),
-                   status=None if args.quiet else _status_line(), report=say)
-        wb.run(max_frames=args.max_frames)
-    except KeyboardInterrupt:
-        log.info("interrupted")
-    finally:
-        signal.signal(signal.SIGTERM, old)
-        if wb is not None:
-            rep = wb.report()
-        path = args.out / "session_report.json"
-        args.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(path, rep)
-        if wb is not None:
-            print_report(rep, path)
-        (wb.backend if wb is not None else backend).close()
-        if record is not None:
-            record.close()
-        transport.close()
-    return 0
+        check_writable(args.record, "--record")
+    path = args.out / "session_report.json"
+    sig = _Signals()
+    backend = record = transport = wb = None
+    rep: dict = {"aborted": "during start-up"}
+    error: PwbError | None = None
+    with sig:
+        try:
+            ensure_calibration(url, args.calibration,
+                               args.learn.split(",") if args.learn else None, report=say)
+            backend = open_backend(url, **backend_options(url))
+            missing = [c for c in ("under", "side") if c not in backend.cameras]
+            if missing:
+                raise PwbError(f"{url}: the live loop needs an under-desk and a side camera; "
+                               f"{' and '.join(missing)} missing. Add it to the URL, e.g. "
+                               "cv:under=0,side=1")
+            if backend.lights is None:
+                log.warning("%s cannot switch lights: assuming each recorded frame was lit as "
+                            "this loop commands (true for a recording of `pwb run --record`)",
+                            url)
+                backend.lights = AssumedLights(backend.rig.ceiling.count)
+            if args.record is not None:
+                try:
+                    record = RecordingWriter(args.record, dict(backend.nominal_models),
+                                             source=url, rig=getattr(backend.rig, "path", None),
+                                             overwrite=True)
+                except (OSError, ValueError) as e:
+                    raise PwbError(f"--record {args.record}: {e}") from None
+                backend.cameras = {n: RecordingCamera(c, record)
+                                   for n, c in backend.cameras.items()}
+            transport = UdpTransport(targets)
+            if args.max_datagram is not None:
+                transport.max_datagram_bytes = args.max_datagram
+            wb = start(backend, args.calibration, args.out, transport,
+                       reopen=lambda: open_backend(url, **backend_options(url)),
+                       status=None if args.quiet else _status_line(), report=say)
+            sig.workbench = wb
+            wb.run(max_frames=args.max_frames)
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        except StopIteration:
+            error = PwbError(f"{url}: the source ended during start-up, before the first "
+                             "frame of the live loop; give a longer scenario or recording "
+                             "(start-up reads a few settled frames of both cameras)")
+        except PwbError as e:
+            error = e
+        except RuntimeError as e:
+            if not sig.count:
+                raise
+            log.info("interrupted inside a render (%s)", e)  # drjit wraps the Ctrl-C
+        finally:
+            sig.shutting_down = True
+            if wb is not None:
+                wb.say_goodbye()  # every client drops every session: no ghost cursor
+                rep = wb.report()
+            elif error is not None:
+                rep = {"aborted": f"during start-up: {error}"}
+            written = _write_report(path, rep)
+            if wb is not None:
+                print_report(rep, path if written else Path("<stdout>"))
+            for what, close in (("backend", (wb.backend if wb is not None else backend)),
+                                ("recording", record), ("transport", transport)):
+                if close is not None:
+                    try:
+                        close.close()
+                    except Exception as e:  # closing must not hide the run's outcome
+                        log.warning("closing the %s failed: %s", what, e)
+    if error is not None:
+        raise error
+    return 130 if sig.count and wb is None else 0
 
 
 COMMANDS = [
