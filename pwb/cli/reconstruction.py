@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 from pathlib import Path
 
 from pwb.cli.console import Command, say
-from pwb.errors import ConfigError, PwbError
+from pwb.errors import PwbError
 from pwb.rig import parse_resolution
 
 log = logging.getLogger(__name__)
@@ -188,37 +189,54 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
     return 0
 
 
+def _samples(text: str) -> int:
+    from pwb.reconstruction.evaluation import MAX_SAMPLES
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= v <= MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"{v}: give 1..{MAX_SAMPLES} samples per direction")
+    return v
+
+
+def _positive_m(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of metres") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive, finite length (m)")
+    return v
+
+
 def args_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", type=Path, help="reconstructed mesh (PLY, OBJ, STL, glTF)")
     p.add_argument("truth", type=Path, help="reference mesh in the same frame")
-    p.add_argument("--samples", type=int, default=100_000, help="per direction")
+    p.add_argument("--samples", type=_samples, default=100_000, help="per direction "
+                   "(1..5000000, default %(default)s)")
+    p.add_argument("--allow-open", action="store_true",
+                   help="measure meshes that are not closed surfaces (refused by default)")
     p.add_argument("--align", action="store_true",
                    help="align centres of mass and principal axes first (the paper's method)")
-    p.add_argument("--diameter", type=float, default=None,
+    p.add_argument("--diameter", type=_positive_m, default=None,
                    help="object diameter (m) for the percentages (default: the reference "
                         "mesh's largest horizontal extent)")
     p.add_argument("--pymeshlab", action="store_true", help="also run MeshLab's filter")
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    import trimesh
-
     from pwb.reconstruction.evaluation import (
         align_principal,
         horizontal_diameter,
+        load_mesh,
         metro,
         pymeshlab_hausdorff,
     )
 
-    meshes = []
-    for p in (args.mesh, args.truth):
-        if not p.is_file():
-            raise ConfigError(p, "<file>", "does not exist", "give a mesh file path")
-        m = trimesh.load(p, force="mesh")
-        if len(m.faces) == 0:
-            raise ConfigError(p, "<mesh>", "has no triangles", "export a triangle mesh")
-        meshes.append(m)
-    rec, truth = meshes
+    rec, truth = (load_mesh(p, require_closed=not args.allow_open)
+                  for p in (args.mesh, args.truth))
     if args.align:
         rec, _ = align_principal(rec, truth)
     d = args.diameter or horizontal_diameter(truth)

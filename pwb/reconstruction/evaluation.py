@@ -14,9 +14,68 @@ A cross-check against MeshLab's Hausdorff filter (:func:`pymeshlab_hausdorff`) i
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
+
+from pwb.errors import ConfigError
+
+log = logging.getLogger(__name__)
+#: Most samples per direction ``metro`` takes (memory: about 1 kB a sample with the tree).
+MAX_SAMPLES = 5_000_000
+#: A triangle with less area than this (m^2) is degenerate: no sample can fall on it.
+DEGENERATE_AREA_M2 = 1e-14
+MESH_SUFFIXES = (".ply", ".obj", ".stl", ".glb", ".gltf", ".off")
+
+
+def load_mesh(path: str | Path, *, require_closed: bool = True):
+    """Read and check a mesh for evaluation: a ``trimesh.Trimesh`` or a ConfigError.
+
+    Checked: the file exists and parses as a triangle mesh (a text, empty, truncated or
+    garbage file is refused, whatever trimesh raises); vertices finite; face indices inside
+    the vertex list; degenerate (zero-area) triangles dropped with a warning, none left
+    refused; with ``require_closed`` the surface must be closed (watertight), as a
+    reconstructed solid is: an open or one-triangle mesh would be scored as if valid.
+    """
+    import trimesh
+
+    path = Path(path)
+    fix = "export a closed triangle mesh (PLY, OBJ, STL, glTF) of the object"
+    if not path.is_file():
+        raise ConfigError(path, "<file>", "does not exist", "give a mesh file path")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ConfigError(path, "<file>", f"has suffix {path.suffix!r}, not a mesh format",
+                          f"give one of {', '.join(MESH_SUFFIXES)}")
+    try:
+        m = trimesh.load(path, force="mesh", process=False)
+        v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=float)
+        f = np.asarray(getattr(m, "faces", np.zeros((0, 3))))
+    except Exception as e:  # trimesh raises anything for a bad file (ValueError, KeyError ...)
+        raise ConfigError(path, "<mesh>", f"cannot be read as a mesh ({type(e).__name__}: "
+                          f"{str(e)[:100]})", fix) from None
+    if f.size == 0 or f.ndim != 2 or f.shape[1] != 3:
+        raise ConfigError(path, "<mesh>", "has no triangles", fix)
+    if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+        raise ConfigError(path, "vertices", "has NaN or infinite coordinates", fix)
+    if f.dtype.kind not in "iu" or f.min() < 0 or f.max() >= len(v):
+        raise ConfigError(path, "faces", f"index vertices outside 0..{len(v) - 1} "
+                          f"(found {f.min()}..{f.max()})", fix)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                axis=1)
+    good = area > DEGENERATE_AREA_M2
+    if not good.any():
+        raise ConfigError(path, "faces", f"all {len(f)} triangles are degenerate (no area)", fix)
+    if not good.all():
+        log.warning("%s: dropped %d degenerate triangles of %d", path, int((~good).sum()),
+                    len(f))
+    mesh = trimesh.Trimesh(v, f[good], process=True)
+    if require_closed and not mesh.is_watertight:
+        raise ConfigError(path, "<mesh>", f"is not closed ({len(mesh.faces)} triangles with "
+                          "open edges)", "give the closed surface of a solid, or pass "
+                          "--allow-open to measure an open surface anyway")
+    return mesh
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
@@ -185,6 +244,10 @@ def metro(rec, truth, *, diameter_m: float, samples: int = 100_000, seed: int = 
     diameter_m : float
         The object's diameter (largest horizontal extent) for the percentages.
     """
+    if not (isinstance(samples, int | np.integer) and 1 <= samples <= MAX_SAMPLES):
+        raise ValueError(f"samples must be a whole number in 1..{MAX_SAMPLES}, got {samples!r}")
+    if not (np.isfinite(diameter_m) and diameter_m > 0):
+        raise ValueError(f"diameter_m must be a positive number, got {diameter_m!r}")
     pa, _ = sample_surface(rec.vertices, rec.faces, samples, seed=seed)
     pb, _ = sample_surface(truth.vertices, truth.faces, samples, seed=seed + 1)
     d_ab = SurfaceDistance(truth.vertices, truth.faces, seed=seed + 2)(pa)
