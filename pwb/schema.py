@@ -119,7 +119,8 @@ def _fix(k: Key) -> str:
             "tables": "write it as [[...]] tables"}.get(k.kind, "see docs/formats.md")
 
 
-def check(data: Any, table: Table, path, where: str = "", depth: int = 0) -> None:
+def check(data: Any, table: Table, path, where: str = "", depth: int = 0, *,
+          fix: str | None = None) -> None:
     """Check parsed ``data`` against ``table``; the first problem raises ConfigError.
 
     Parameters
@@ -131,7 +132,16 @@ def check(data: Any, table: Table, path, where: str = "", depth: int = 0) -> Non
         The file, for the message.
     where : str
         The field path of ``data`` inside the file (``"[desk]"``, ``"events[3]"``).
+    fix : str, optional
+        The fix for every problem, instead of the per-key one: for files pwb writes itself
+        (``re-run `pwb calibrate```), where editing by hand is not the remedy.
     """
+    if fix is not None:
+        try:
+            check(data, table, path, where, depth)
+        except ConfigError as e:
+            raise ConfigError(e.path, e.field, e.problem, fix) from None
+        return
     if depth > MAX_DEPTH:
         raise ConfigError(path, where or "<root>", f"is nested deeper than {MAX_DEPTH} levels",
                           "flatten the structure (see docs/formats.md)")

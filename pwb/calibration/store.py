@@ -169,11 +169,11 @@ def load_calibration(folder: str | Path) -> Calibration:
         raise ConfigError(path, "format/version",
                           f"is {meta.get('format')!r} v{meta.get('version')}, this pwb reads "
                           f"{FORMAT!r} v{VERSION}", "re-run `pwb calibrate` with this version")
-    schema.check(meta, schema.CALIBRATION, path)
+    schema.check(meta, schema.CALIBRATION, path, fix=REDO)
     cal = Calibration(str(meta.get("rig", "")))
     for name, s in meta["sections"].items():
         where = f"sections.{name}"
-        schema.check(s, schema.CALIBRATION_SECTION, path, where)
+        schema.check(s, schema.CALIBRATION_SECTION, path, where, fix=REDO)
         names = s.get("arrays") or []
         if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
             raise ConfigError(path, f"{where}.arrays", "must be a list of array names", REDO)

@@ -191,7 +191,7 @@ class ObjectLibrary:
         if data.get("format") != FORMAT or data.get("version") != VERSION:
             raise ConfigError(path, "format/version", f"is {data.get('format')!r} "
                               f"v{data.get('version')}", fix)
-        schema.check(data, schema.OBJECTS, path)
+        schema.check(data, schema.OBJECTS, path, fix=fix)
         models = {}
         for n, d in data["objects"].items():
             try:
