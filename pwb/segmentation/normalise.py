@@ -84,9 +84,9 @@ def check_frame(image, shape: tuple[int, int]) -> FrameStatus:
     if image.dtype.kind != "f":
         return FrameStatus(False, f"image dtype is {image.dtype}, expected float32 in [0, 1] "
                            "(drivers convert their integer formats)")
-    sub = image[::4, ::4].flatten()  # a copy, partitioned in place below
-    if not np.isfinite(sub).all():
+    if not np.isfinite(image).all():  # every pixel: one NaN would reach a contour
         return FrameStatus(False, "image holds NaN or infinite values")
+    sub = image[::4, ::4].flatten()  # a copy, partitioned in place below
     if _percentile_inplace(sub, 99.0) < FRAME_CHECKS.dark_p99:
         return FrameStatus(False, "frame is dark (are the under-desk lights on?)")
     if float(np.mean(sub >= 0.999)) > FRAME_CHECKS.saturated_fraction:
