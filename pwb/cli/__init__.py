@@ -128,7 +128,11 @@ def main(argv: list[str] | None = None) -> int:
         return _internal(e, args.verbose)
     finally:
         try:
-            signal.signal(signal.SIGINT, old_int)
+            if argv is None:  # the program itself: it exits now, its outcome is written
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            else:  # called from Python: give the caller its handler back
+                signal.signal(signal.SIGINT, old_int)
         except (ValueError, TypeError):  # pragma: no cover
             pass
 
