@@ -133,6 +133,7 @@ class Workbench:
         self._button_px: tuple[slice, slice] | None = None
         self._button: DeskRect | None = None
         self._stop = False
+        self._failures_in_a_row = 0
         self.button_level = 0.0  # fraction of the button's pixels showing a hand
 
     # -- devices ---------------------------------------------------------------------------
@@ -165,6 +166,7 @@ class Workbench:
             self._reconnect(e)
             return None
         del info  # ground truth: never read by the pipeline
+        self._failures_in_a_row = 0
         last_t = self._last_t.get(name)
         if last_t is not None and frame.timestamp <= last_t:
             self.stats.repeated += 1
@@ -183,8 +185,12 @@ class Workbench:
         return frame
 
     def _reconnect(self, err: Exception) -> None:
+        """Reopen the backend after a failure; give up (end the run) after
+        ``PIPELINE.max_reconnects`` failures in a row without a good frame between them
+        (a long run survives any number of separate unplugs)."""
         log.error("backend failed: %s", err)
-        if self.reopen is None or self.stats.reconnects >= PIPELINE.max_reconnects:
+        self._failures_in_a_row += 1
+        if self.reopen is None or self._failures_in_a_row > PIPELINE.max_reconnects:
             raise StopIteration from err
         for attempt in range(PIPELINE.max_reconnects):
             time.sleep(PIPELINE.reconnect_wait_s * (attempt + 1))

@@ -138,5 +138,5 @@ def test_frame_time_tags_are_wall_clock_and_datagrams_fit_the_limit(stream):
                 frm.append(m.params[1])
     assert frm
     for tag in frm:  # python-osc gives the time tag as (naive UTC datetime, fraction)
-        secs = tag[0].replace(tzinfo=datetime.timezone.utc).timestamp()
+        secs = tag[0].replace(tzinfo=datetime.UTC).timestamp()
         assert stream["t0"] - 5 <= secs <= stream["t1"] + 5, (tag, stream["t0"])
