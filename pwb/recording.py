@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import enum
+import errno
 import json
 import logging
 import os
@@ -97,6 +98,9 @@ def _atomic_write(path: Path, write) -> None:
         raise WriteError(e.errno, f"{path}: cannot be written ({e.strerror or e}); free disk "
                          "space or write to another folder (the old file, if any, is "
                          "intact)") from e
+    except RuntimeError as e:  # OpenEXR reports a failed write (a full disk) this way
+        raise WriteError(errno.EIO, f"{path}: cannot be written ({e}); free disk space or "
+                         "write to another folder (the old file, if any, is intact)") from e
 
 
 def _atomic_write_os(path: Path, write) -> None:

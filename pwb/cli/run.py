@@ -145,6 +145,15 @@ def _datagram_bytes(text: str) -> int:
     return v
 
 
+def _default_from_anywhere(url: str) -> str:
+    """The default backend names a repository file: find it from any working folder."""
+    from pwb.env import REPO_ROOT
+
+    if url == DEFAULT_BACKEND and not Path(url.partition(":")[2]).is_file():
+        return f"twin:{REPO_ROOT / url.partition(':')[2]}"
+    return url
+
+
 def _write_report(path: Path, rep: dict) -> bool:
     """Write the session report; when it cannot be written, print it (nothing is lost)."""
     import json
@@ -169,7 +178,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pwb.recording import RecordingWriter, check_writable
     from pwb.startup import AssumedLights, RecordingCamera, backend_options, start
 
-    url = args.backend
+    url = _default_from_anywhere(args.backend)
     # everything that can be checked before a long run is checked now
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
     check_writable(args.out, "--out")

@@ -361,3 +361,17 @@ def test_run_needs_both_cameras(tmp_path, capsys):
                        "--out", tmp_path / "out", "--quiet"], capsys)
     assert_clear_error(rc, err, "side")
     assert (tmp_path / "out" / "session_report.json").is_file()  # the report is kept
+
+
+@pytest.mark.render
+def test_a_scenario_shorter_than_start_up(tmp_path, capsys):
+    """Not a bare StopIteration: the error says the source ended during start-up."""
+    cal = _calibration(tmp_path / "cal")
+    sc = tmp_path / "short.toml"
+    sc.write_text(f'name = "short"\nrig = "{ROOT / "scenes" / "rigs" / "reference.toml"}"\n'
+                  "duration = 0.05\n[[events]]\nt = 0.0\nlights = { ceiling = 0, side = true }\n")
+    rc, err = run_cli(["run", "--backend", f"twin:{sc}", "--calibration", cal, "--out",
+                       tmp_path / "out", "--quiet", "--target", "127.0.0.1:9"], capsys)
+    assert_clear_error(rc, err, sc, "ended during start-up")
+    rep = json.loads((tmp_path / "out" / "session_report.json").read_text())
+    assert "ended during start-up" in rep["aborted"]
