@@ -36,7 +36,16 @@ import numpy as np
 from pwb.config import OBJECTS
 from pwb.errors import ConfigError
 from pwb.recording import atomic_write_bytes
-from pwb.tracking.signature import MOMENT_M, MOMENT_ORDERS, Shape, best_shift, cyclic_costs
+from pwb.tracking.model import ObjectModel
+from pwb.tracking.pose import estimate_angle
+from pwb.tracking.signature import (
+    MOMENT_M,
+    MOMENT_ORDERS,
+    Shape,
+    best_shift,
+    cyclic_costs,
+    radial_signature,
+)
 
 log = logging.getLogger(__name__)
 
@@ -45,78 +54,6 @@ FORMAT, VERSION = "pwb-objects", 1
 _FOLDS = (8, 6, 4, 3, 2)
 #: A moment is usable for the angle when ``m |c| / A^((p+q+2)/2)`` exceeds this.
 MOMENT_MIN = 0.004
-
-
-def rotate(pts: np.ndarray, angle: float) -> np.ndarray:
-    """(N, 2) points turned counter-clockwise by ``angle`` (rad) about the origin."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.asarray(pts) @ np.array([[c, s], [-s, c]])
-
-
-@dataclass
-class ObjectModel:
-    """One learned object.
-
-    Attributes
-    ----------
-    name : str
-    templates : (K, D) float64
-        Radial signatures in the object frame (m).
-    area, hole_area : float
-        Footprint area without holes, and of the holes (m^2).
-    ref_offset : (2,) float64
-        Reference point minus area centroid, object frame (m).
-    fold : int
-        0 round, 1 none, n: the footprint repeats every ``2 pi / n``.
-    moment_index : int
-        Index into ``MOMENT_ORDERS`` of the orientation moment, -1 for none.
-    moment : complex
-        That moment in the object frame.
-    """
-
-    name: str
-    templates: np.ndarray
-    area: float
-    hole_area: float
-    ref_offset: np.ndarray
-    fold: int = 1
-    moment_index: int = -1
-    moment: complex = 0j
-    learned: int = 0  # templates added online
-
-    @property
-    def hole_radius(self) -> float:
-        return float(np.sqrt(self.hole_area / np.pi))
-
-    @property
-    def has_angle(self) -> bool:
-        return self.fold != 0
-
-    def period(self) -> float:
-        """Angle period (rad): ``2 pi / fold`` (``2 pi`` when round or asymmetric)."""
-        return 2 * np.pi / max(self.fold, 1)
-
-    def add_template(self, sig_obj: np.ndarray) -> None:
-        """Online refinement: remember a signature (object frame) that caused doubt."""
-        if len(self.templates) >= OBJECTS.max_templates:
-            # keep the first (learned) template, replace the oldest online one
-            keep = max(1, len(self.templates) - self.learned)
-            self.templates = np.vstack([self.templates[:keep], self.templates[keep + 1:]])
-            self.learned -= 1
-        self.templates = np.vstack([self.templates, sig_obj[None, :]])
-        self.learned += 1
-
-    def to_dict(self) -> dict:
-        return {"templates": np.round(self.templates, 7).tolist(), "area": self.area,
-                "hole_area": self.hole_area, "ref_offset": self.ref_offset.tolist(),
-                "fold": self.fold, "moment_index": self.moment_index,
-                "moment": [self.moment.real, self.moment.imag]}
-
-    @classmethod
-    def from_dict(cls, name: str, d: dict) -> ObjectModel:
-        return cls(name, np.asarray(d["templates"], float), float(d["area"]),
-                   float(d["hole_area"]), np.asarray(d["ref_offset"], float), int(d["fold"]),
-                   int(d["moment_index"]), complex(*d["moment"]))
 
 
 @dataclass
@@ -205,14 +142,10 @@ def learn_model(name: str, shapes: list[Shape]) -> ObjectModel:
     model = ObjectModel(name, first.signature[None, :].copy(), first.area, first.hole_area,
                         first.bbox_centre - first.centroid, fold, mi,
                         complex(first.moments[mi]) if mi >= 0 else 0j)
-    from pwb.tracking.recognition import estimate_angle  # circular at import time
-
     for s in shapes[1:]:
         cost = cyclic_costs(s.signature, model.templates[:1])[:, 0]
         _, coarse = best_shift(cost)
         angle = estimate_angle(s, model, coarse)
-        from pwb.tracking.signature import radial_signature
-
         sig = radial_signature(s.outer_desk, s.centroid, offset=angle)
         model.templates = np.vstack([model.templates, sig[None, :]])
     model.area = float(np.median([s.area for s in shapes]))

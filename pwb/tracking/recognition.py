@@ -11,7 +11,8 @@ the acceptance distance grows (tracking informs recognition, as in the paper).
 
 The fine angle comes from the phase of the model's orientation moment
 (:mod:`pwb.tracking.library`), resolved against the coarse angle; the reported position is
-the centroid plus the model's reference offset turned by that angle.
+the centroid plus the model's reference offset turned by that angle. Both live in
+:mod:`pwb.tracking.pose` (re-exported here).
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pwb.config import OBJECTS
-from pwb.tracking.library import MOMENT_M, ObjectLibrary, ObjectModel, rotate
-from pwb.tracking.signature import Shape, best_shift, cyclic_costs, radial_signature
+from pwb.tracking.library import ObjectLibrary
+from pwb.tracking.model import ObjectModel
+from pwb.tracking.pose import estimate_angle, reference_point, rotate, wrap  # noqa: F401 (re-exported)
+from pwb.tracking.signature import MOMENT_M, Shape, best_shift, cyclic_costs, radial_signature
 
 
 @dataclass(frozen=True)
@@ -227,34 +230,3 @@ def acceptance(distance_to_track: float | None) -> float:
         return OBJECTS.accept_rms_m
     g = float(np.exp(-0.5 * (distance_to_track / OBJECTS.near_radius_m) ** 2))
     return OBJECTS.accept_rms_m + (OBJECTS.accept_rms_near_m - OBJECTS.accept_rms_m) * g
-
-
-def wrap(angle: float, period: float = 2 * np.pi) -> float:
-    """``angle`` into ``[-period / 2, period / 2)``."""
-    return float((angle + period / 2) % period - period / 2)
-
-
-def estimate_angle(shape: Shape, model: ObjectModel, coarse: float) -> float:
-    """Fine rotation of a shape against the object frame (rad).
-
-    From the phase of the model's orientation moment, ``(arg c_obs - arg c_model) / m``,
-    taking the one of its ``m`` solutions nearest the coarse (signature) angle; the coarse
-    angle itself when the model has no usable moment. Modulo the model's period, in
-    ``[0, period)``; 0 for a round footprint.
-    """
-    if model.fold == 0:
-        return 0.0
-    period = model.period()
-    angle = coarse
-    if model.moment_index >= 0:
-        m = int(MOMENT_M[model.moment_index])
-        c = shape.moment(model.moment_index)
-        base = (np.angle(c) - np.angle(model.moment)) / m
-        step = 2 * np.pi / m
-        angle = base + step * round((coarse - base) / step)
-    return float(angle % period)
-
-
-def reference_point(shape: Shape, model: ObjectModel, angle: float) -> np.ndarray:
-    """(2,) the model's reference point on the desk for a shape at ``angle`` (m)."""
-    return shape.centroid + rotate(model.ref_offset[None, :], angle)[0]

@@ -15,7 +15,7 @@ Stage: tracking, the per-frame loop. For each under-lit frame:
    added to the object's model (online refinement). A track whose blob keeps failing its
    object is recognised afresh;
 5. the filters take the blob's centroid and the fine angle; the reported position is the
-   object's reference point (:func:`~pwb.tracking.recognition.reference_point`).
+   object's reference point (:func:`~pwb.tracking.pose.reference_point`).
 
 Tracks keep their ids while their blob is missing for up to ``OBJECTS.max_missed``
 frames (lifted, merged with a neighbour). A hand passing over an object does not hide it
@@ -35,7 +35,8 @@ from pwb.segmentation.blobs import Blob, border_zone, find_blobs
 from pwb.segmentation.normalise import Normaliser, check_frame
 from pwb.tracking.filters import PoseFilter
 from pwb.tracking.library import ObjectLibrary
-from pwb.tracking.recognition import acceptance, decide, distance_at, estimate_angle, rank
+from pwb.tracking.pose import estimate_angle
+from pwb.tracking.recognition import acceptance, decide, distance_at, rank
 from pwb.tracking.signature import Shape, describe, radial_signature
 from pwb.tracking.stability import Stability
 from pwb.types import Frame
