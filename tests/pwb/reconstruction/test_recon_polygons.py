@@ -75,7 +75,8 @@ def test_polygon_on_desk_has_the_hole(rig):
     assert len(poly.interiors) == 1
     px = 1.6 / 320  # metres per pixel on the desk
     assert poly.area == pytest.approx((100 * 100 - 40 * 40) * px * px, rel=0.02)
-    from pwb.reconstruction.polygons import _signed_area, region_rings
+    from pwb.reconstruction.polygons import region_rings
+    from pwb.reconstruction.shadow_trace import _signed_area
 
     ((ext, holes),) = region_rings(sp.region_desk)
     assert _signed_area(ext) > 0 and _signed_area(holes[0]) < 0  # outer CCW, hole CW
@@ -115,7 +116,8 @@ def test_batched_desk_mapping_matches_the_camera_model(rig):
     for a lens like the reference's (the look-up's documented error), exact off the map."""
     from dataclasses import replace
 
-    from pwb.reconstruction.polygons import _img_to_desk, pixels_to_desk
+    from pwb.reconstruction.desk_map import _img_to_desk
+    from pwb.reconstruction.polygons import pixels_to_desk
 
     model = replace(rig.under_camera.model(), dist=np.array([-0.05, 0.012, 1e-3, -5e-4, 0]))
     rng = np.random.default_rng(3)

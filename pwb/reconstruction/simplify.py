@@ -1,0 +1,82 @@
+"""Area-keeping simplification of shadow regions on the desk.
+
+Stage: reconstruction, the last step of a shadow polygon. Each ring is simplified with
+Douglas-Peucker at a tolerance in metres on the desk (GEOS's topology-preserving variant
+where plain Douglas-Peucker would break the polygon), specks and tiny holes are dropped, and
+every ring is then offset by the uniform distance that gives back its area
+(:func:`_keep_area`): Douglas-Peucker alone shrinks convex borders.
+"""
+
+from __future__ import annotations
+
+from shapely.geometry import MultiPolygon, Polygon
+
+from pwb.reconstruction.regions import as_multipolygon
+
+
+def _offset_ring(ring_simple, area_m2: float, tol_m: float):
+    """One simplified ring as a polygon, moved out or in by the uniform distance that gives
+    back ``area_m2``; None where that is degenerate (the ring is then left as it is)."""
+    poly = Polygon(ring_simple)
+    perim = poly.exterior.length
+    if perim <= 0 or not poly.is_valid:
+        return None
+    delta = (area_m2 - poly.area) / perim
+    if abs(delta) < 1e-9 or abs(delta) > tol_m:
+        return None
+    out = poly.buffer(delta, join_style="mitre", mitre_limit=5.0)
+    return out if isinstance(out, Polygon) and out.is_valid and not out.is_empty else None
+
+
+def _keep_area(simple: Polygon, original: Polygon, tol_m: float):
+    """Offset each ring of a simplified polygon by the distance that gives back its area.
+
+    Douglas-Peucker keeps a subset of the border's points, so on a convex stretch every
+    chord lies inside the border: a round shadow loses ~0.3 % of its area at 1.5 mm (the
+    cone's), a small ring's border ~1 %, and the hull its share of the object. Moving the
+    outer border out by ``(area - area_simplified) / perimeter`` and each hole's border
+    likewise (by the hole's own loss: one uniform offset would move the outer border's
+    loss into the hole), mitred so that the vertex count stays, makes the simplification
+    unbiased in area, ring by ring. A ring whose offset is degenerate, larger than
+    ``tol_m``, or that would break the polygon (a hole closing, rings crossing), keeps its
+    simplified shape.
+    """
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
+        return simple
+    ext = _offset_ring(simple.exterior, Polygon(original.exterior).area, tol_m)
+    ext_ring = simple.exterior if ext is None else ext.exterior
+    holes = []
+    for h_s, h_o in zip(simple.interiors, original.interiors, strict=True):
+        grown = _offset_ring(h_s, Polygon(h_o).area, tol_m)
+        holes.append(h_s if grown is None else grown.exterior)
+    out = Polygon(ext_ring, holes)
+    if out.is_valid and len(out.interiors) == len(simple.interiors):
+        return out
+    out = Polygon(ext_ring, list(simple.interiors))  # the outer border alone
+    return out if out.is_valid else simple
+
+
+def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
+    """Area-keeping Douglas-Peucker simplification on the desk (m), dropping specks and tiny
+    holes.
+
+    Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
+    polygon with the same holes, GEOS's topology-preserving simplifier where it is not.
+    The result is then offset to the area it had before (:func:`_keep_area`).
+    """
+    out = []
+    for p in region.geoms:
+        if p.area < min_area_m2:
+            continue
+        holes = [h for h in p.interiors if Polygon(h).area >= min_area_m2]
+        q = Polygon(p.exterior, holes)
+        if tol_m > 0:
+            # plain Douglas-Peucker (~10 us a ring) unless it breaks the polygon (rings
+            # crossing, a ring collapsed); then GEOS's topology-preserving version (~150 us)
+            simple = q.simplify(tol_m, preserve_topology=False)
+            if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
+                    or len(simple.interiors) != len(q.interiors)):
+                simple = q.simplify(tol_m, preserve_topology=True)
+            q = _keep_area(simple, q, tol_m)
+        out.extend(as_multipolygon(q).geoms)
+    return MultiPolygon(out)
