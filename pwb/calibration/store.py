@@ -105,7 +105,7 @@ class Calibration:
 
 def save_calibration(folder: str | Path, cal: Calibration) -> Path:
     """Write every section's arrays, then the JSON index (atomically, in that order; locked)."""
-    from pwb.recording import check_writable, file_lock
+    from pwb.locks import check_writable, file_lock
 
     folder = Path(folder)
     check_writable(folder, "calibration")
@@ -114,7 +114,7 @@ def save_calibration(folder: str | Path, cal: Calibration) -> Path:
 
 
 def _save(folder: Path, cal: Calibration) -> Path:
-    from pwb.recording import clean_stray_tmp
+    from pwb.locks import clean_stray_tmp
 
     for name, sec in cal.sections.items():
         clean_stray_tmp(folder / f"{name}.npz")
@@ -135,7 +135,7 @@ def update_section(folder: str | Path, name: str, section: Section, rig: str = "
     Two calibrations at once (``pwb calibrate`` and ``pwb calibrate-side``) queue on the
     folder's lock, so neither loses the other's section.
     """
-    from pwb.recording import check_writable, file_lock
+    from pwb.locks import check_writable, file_lock
 
     folder = Path(folder)
     check_writable(folder, "calibration")

@@ -174,8 +174,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     """The main job: the live workbench on a backend (default: the twin's demo)."""
     from pwb.backends import open_backend
     from pwb.calibration.first_run import ensure_calibration
+    from pwb.locks import check_writable
     from pwb.output.transport import UdpTransport, parse_target
-    from pwb.recording import RecordingWriter, check_writable
+    from pwb.recording import RecordingWriter
     from pwb.startup import AssumedLights, RecordingCamera, backend_options, start
 
     url = _default_from_anywhere(args.backend)

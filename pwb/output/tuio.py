@@ -1,5 +1,8 @@
 """TUIO 1.1 and 2.0 encoding of the pipeline's results: pure, bytes out, no sockets (output stage).
 
+Long module: the wire formats of both TUIO versions, and pwb's choices where the specs are
+silent, are written down here once, beside the code that follows them.
+
 :class:`TuioEncoder` turns one frame's tracked objects, cursors, blobs and 3D pointers into
 OSC bundles (:mod:`pwb.output.osc`); :mod:`pwb.output.transport` sends them. It keeps the
 little state TUIO needs: a frame counter, what was last sent per entity (a ``set`` goes
@@ -385,13 +388,8 @@ class TuioEncoder:
         return out
 
     def shutdown(self, wall_time_s: float | None = None) -> list[bytes]:
-        """The last frame: an empty ``alive`` for every profile, as reacTIVision sends on exit.
-
-        Clients then remove every session (no ghost cursor stays on their screen). One
-        bundle per TUIO 1.1 profile (``source``, ``alive``, ``fseq``) and a TUIO 2.0
-        ``frm`` + empty ``alv``; the encoder's state is cleared, so a later frame adds
-        its entities again.
-        """
+        """The last frame, as reacTIVision sends on exit: an empty ``alive`` per profile (and
+        ``frm`` + empty ``alv``), so clients drop every session; the state is cleared."""
         self.frame_id += 1
         out = [osc.bundle([osc.message(a, "ss", "source", self.source),
                            osc.message(a, "s", "alive"),

@@ -102,7 +102,7 @@ class ObjectLibrary:
 
         Two writers at once (two ``pwb learn``) queue; neither loses the other's object.
         """
-        from pwb.recording import file_lock
+        from pwb.locks import file_lock
 
         path = Path(path)
         with file_lock(path, what="the object library"):
