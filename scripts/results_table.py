@@ -28,8 +28,10 @@ TARGETS = {
     "cylinder_side_max_pct": (20.0, "<"), "hull_ms_cone_median": (30.0, "<="),
     "hull_ms_pyramid_median": (30.0, "<="),
     "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
+    "rss_growth_mb": (5.0, "<="), "latency_drift": (1.1, "<="),
+    "faults_survived_ratio": (1.0, ">="), "frames_lost_beyond_faults": (0, "<="),
 }
-ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
+ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "faults"]
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
