@@ -30,8 +30,10 @@ of the loop's datagrams) with no exception out of the loop. Figures:
 - ``latency_drift``: median frame-to-datagram latency of the last minute over the first
   minute after warm-up (``--quick``: the last and first fifth) (target <= 1.1);
 - ``faults_survived_ratio``: survived / injected (target 1.0);
-- ``frames_lost_beyond_faults``: frames the loop never saw (index gaps) or saw twice,
-  beyond those the faults removed (none of these faults consumes a frame) (target 0).
+- ``frames_lost_beyond_faults``: under-desk frames the source made that the loop never
+  read (index gaps at the camera), or read twice, beyond those the faults removed (none of
+  these faults consumes a frame) (target 0). The side camera is read in gesture mode only,
+  by design: its frames passed over in object mode are reported in the meta, not as lost.
 
 Wall-clock figures on a shared 2-core machine are noisy; the drift is a ratio within one run.
 The calibration folder ``calibration/`` is made on first use (about 90 s on the twin).
@@ -105,14 +107,22 @@ class UnpluggableCamera:
     def __init__(self, cam):
         self.cam, self.fail = cam, 0
         self.name, self.width, self.height = cam.name, cam.width, cam.height
+        self.read_count, self.gaps, self._last = 0, 0, None
 
     def read(self):
         from pwb.errors import BackendError
 
         if self.fail:
             self.fail -= 1
-            raise BackendError("camera 'under' stopped delivering frames (bench: unplugged)")
-        return self.cam.read()
+            raise BackendError(f"camera {self.name!r} stopped delivering frames (bench: "
+                               "unplugged)")
+        frame, info = self.cam.read()
+        # frames the source made that no one read (the twin skips what the clock passed)
+        if self._last is not None and frame.index > self._last + 1:
+            self.gaps += frame.index - self._last - 1
+        self._last = frame.index
+        self.read_count += 1
+        return frame, info
 
     def close(self):
         pass
@@ -124,7 +134,8 @@ class Replug:
     def __init__(self, backend):
         self.real = backend
         self.under = UnpluggableCamera(backend.cameras["under"])
-        backend.cameras = {"under": self.under, "side": backend.cameras["side"]}
+        self.side = UnpluggableCamera(backend.cameras["side"])
+        backend.cameras = {"under": self.under, "side": self.side}
 
     def __getattr__(self, name):
         return getattr(self.real, name)
@@ -302,7 +313,9 @@ def main() -> None:
     rss_end = med(samples_rss, t_end - duration / 10, t_end + 1)
     lat_first = med(samples_lat, warm, warm + win)
     lat_last = med(samples_lat, t_end - win, t_end + 1)
-    lost = sum(r.get("dropped", 0) + r.get("repeated", 0) for r in reports)
+    # under-desk frames the source made that the loop never read, or read twice; the side
+    # camera is not read in object mode by design (its skipped frames are in the meta)
+    lost = backend.under.gaps + sum(r.get("repeated", 0) for r in reports)
     survived = sum(1 for f in faults if f["survived"] and not f.get("crashed"))
     figures = {
         "rss_growth_mb": rss_end - rss_warm,
@@ -321,6 +334,9 @@ def main() -> None:
             "errors_out_of_the_loop": errors,
             "reconnects": sum(r.get("reconnects", 0) for r in reports),
             "bad_frames": sum(r.get("bad_frames", 0) for r in reports),
+            "loop_index_gaps_both_cameras": sum(r.get("dropped", 0) for r in reports),
+            "under_frames_read": backend.under.read_count,
+            "side_frames_skipped_outside_gesture_mode": backend.side.gaps,
             "listener_bad_datagrams": client.lis.decoder.error_reasons,
             "transport": reports[-1].get("transport") if reports else None,
             "note": "wall-clock figures on a shared 2-core machine; the drift is a ratio "
