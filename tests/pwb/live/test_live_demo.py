@@ -49,7 +49,9 @@ def demo(tmp_path_factory, live_calibration):
     events = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     report = json.loads((tmp / "out" / "session_report.json").read_text())
     lib = json.loads((live_calibration / "objects.json").read_text())
-    return {"events": events, "report": report, "classes": sorted(lib["objects"]),
+    ids = lib.get("class_ids") or {n: i for i, n in enumerate(sorted(lib["objects"]))}
+    classes = [n for n, _ in sorted(ids.items(), key=lambda kv: kv[1])]  # index = class id
+    return {"events": events, "report": report, "classes": classes,
             "stdout": run.stdout}
 
 

@@ -140,3 +140,35 @@ def test_frame_time_tags_are_wall_clock_and_datagrams_fit_the_limit(stream):
     for tag in frm:  # python-osc gives the time tag as (naive UTC datetime, fraction)
         secs = tag[0].replace(tzinfo=datetime.UTC).timestamp()
         assert stream["t0"] - 5 <= secs <= stream["t1"] + 5, (tag, stream["t0"])
+
+
+def test_run_from_another_folder_with_the_default_backend(live_calibration, tmp_path):
+    """The default backend (the demo) and every file it names are found from any folder."""
+    r = subprocess.run([sys.executable, "-m", "pwb", "run", "--calibration",
+                        str(live_calibration), "--out", str(tmp_path / "out"), "--quiet",
+                        "--max-frames", "5", "--target", f"127.0.0.1:{_free_port()}"],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Traceback" not in r.stderr
+    assert (tmp_path / "out" / "session_report.json").is_file()
+
+
+def test_sigterm_then_ctrl_c_during_shutdown_keeps_the_report(live_calibration, tmp_path):
+    import json
+    import signal
+
+    p = subprocess.Popen([sys.executable, "-m", "pwb", "run", "--calibration",
+                          str(live_calibration), "--out", str(tmp_path), "--quiet",
+                          "--target", f"127.0.0.1:{_free_port()}"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(15.0)  # start-up, then some frames (on a loaded machine: maybe still start-up)
+    p.send_signal(signal.SIGTERM)
+    time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode in (0, 130), err[-2000:]
+    assert "Traceback" not in err
+    rep = json.loads((tmp_path / "session_report.json").read_text())
+    assert "frames" in rep or "aborted" in rep
