@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from pwb.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
-FUZZ = settings(derandomize=True, deadline=None, max_examples=300,
+FUZZ = settings(derandomize=True, database=None, deadline=None, max_examples=300,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
@@ -247,7 +247,7 @@ def test_scenario_loader_loads_or_names_the_problem(tmp_path, line_no, value):
 
 # --------------------------------------------------------------------------- segmentation
 
-@settings(derandomize=True, deadline=None, max_examples=60)
+@settings(derandomize=True, database=None, deadline=None, max_examples=60)
 @given(st.integers(8, 64), st.integers(8, 64), st.integers(0, 2**32 - 1),
        st.sampled_from(["noise", "spots", "nan", "inf", "extreme", "constant"]))
 def test_segmentation_of_random_frames(h, w, seed, kind):
