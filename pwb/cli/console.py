@@ -22,6 +22,36 @@ def say(*parts: object) -> None:
     print(*parts)  # noqa: T201
 
 
+def _number(kind, text: str, lo: float, what: str):
+    import math
+
+    try:
+        v = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    if not (math.isfinite(v) and v >= lo):
+        raise argparse.ArgumentTypeError(f"{text!r}: give {what} >= {lo:g}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1 (frame counts)."""
+    return _number(int, text, 1, "a whole number")
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: a whole number >= 0 (seeds)."""
+    return _number(int, text, 0, "a whole number")
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (lengths, tolerances)."""
+    v = _number(float, text, 0, "a number")
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number > 0")
+    return v
+
+
 def add_rig_arg(p: argparse.ArgumentParser) -> None:
     """``--rig PATH`` with the reference rig as default."""
     p.add_argument("--rig", type=Path, default=env.DEFAULT_RIG, metavar="PATH",

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pwb.cli.console import Command, say
+from pwb.cli.console import Command, nonneg_int, say
 from pwb.rig import parse_resolution
 
 DEFAULT_CALIBRATION = Path("calibration")
@@ -29,7 +29,7 @@ def args_calibrate(p: argparse.ArgumentParser) -> None:
                    help="calibration folder (default: %(default)s)")
     p.add_argument("--resolution", default=None, metavar="WxH",
                    help="under-desk camera resolution, e.g. 640x480")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -53,7 +53,7 @@ def args_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", type=Path, default=DEFAULT_CALIBRATION, metavar="DIR")
     p.add_argument("--library", type=Path, default=None, metavar="FILE",
                    help=f"object library (default: DIR/{LIBRARY_FILE})")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0)
 
 
 def cmd_learn(args: argparse.Namespace) -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pwb.cli.console import Command, say
+from pwb.cli.console import Command, positive_float, positive_int, say
 
 DEFAULT_CAL_SCENARIO = "scenes/scenarios/calibrate_side.toml"
 DEFAULT_POINT_SCENARIO = "scenes/scenarios/pointing.toml"
@@ -25,7 +25,8 @@ def args_calibrate_side(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("calibration"), metavar="DIR",
                    help="calibration folder (default: %(default)s)")
     p.add_argument("--squares", default="7x5", help="chessboard squares COLSxROWS (7x5)")
-    p.add_argument("--square", type=float, default=0.06, help="square side in metres (0.06)")
+    p.add_argument("--square", type=positive_float, default=0.06,
+                   help="square side in metres (0.06)")
 
 
 def cmd_calibrate_side(args: argparse.Namespace) -> int:
@@ -48,7 +49,8 @@ def args_point(p: argparse.ArgumentParser) -> None:
                    help="backend URL (default: %(default)s)")
     p.add_argument("--calibration", type=Path, default=Path("calibration"), metavar="DIR",
                    help="calibration folder with the 'side' section (default: %(default)s)")
-    p.add_argument("--frames", type=int, default=None, help="at most this many frame pairs")
+    p.add_argument("--frames", type=positive_int, default=None,
+                   help="at most this many frame pairs")
 
 
 def cmd_point(args: argparse.Namespace) -> int:

@@ -18,7 +18,7 @@ import math
 import time
 from pathlib import Path
 
-from pwb.cli.console import Command, say
+from pwb.cli.console import Command, nonneg_int, positive_float, say
 from pwb.errors import PwbError
 from pwb.rig import parse_resolution
 
@@ -37,11 +37,11 @@ def args_reconstruct(p: argparse.ArgumentParser) -> None:
                    help="comma-separated mesh formats (default: %(default)s)")
     p.add_argument("--side", action="store_true",
                    help="add the side camera's silhouette cone (cuts caps over flat tops)")
-    p.add_argument("--tol-mm", type=float, default=None,
+    p.add_argument("--tol-mm", type=positive_float, default=None,
                    help="polygon simplification tolerance on the desk, mm")
     p.add_argument("--resolution", default=None, metavar="WxH",
                    help="under-desk camera resolution (twin only), e.g. 640x480")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=nonneg_int, default=None)
     p.add_argument("--no-realism", dest="realism", action="store_false", default=None)
     p.add_argument("--no-plot", dest="plot", action="store_false",
                    help="skip hull.png (the shadows with their polygons, and the hull)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pwb.cli.console import Command, say
+from pwb.cli.console import Command, nonneg_int, positive_int, say
 
 DEFAULT_SCENARIO = "scenes/scenarios/demo.toml"
 
@@ -17,8 +17,8 @@ def args_render(p: argparse.ArgumentParser) -> None:
                    help="output folder (default: out/<scenario name>)")
     p.add_argument("--bit-depth", type=int, choices=(8, 16), default=8)
     p.add_argument("--no-exr", action="store_true", help="skip the OpenEXR float copies")
-    p.add_argument("--frames", type=int, default=None, help="at most this many per camera")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--frames", type=positive_int, default=None, help="at most this many per camera")
+    p.add_argument("--seed", type=nonneg_int, default=None)
     p.add_argument("--resolution", default=None, metavar="WxH",
                    help="under-desk camera resolution, e.g. 640x480")
     realism = p.add_mutually_exclusive_group()

@@ -324,6 +324,10 @@ def test_bad_mesh_is_a_clear_error(tmp_path, capsys, case):
     (["run", "--max-datagram", "10"], "--max-datagram"),
     (["run", "--target", "localhost:99999", "--out", "{tmp}/o"], "99999"),
     (["run", "--target", "[::1", "--out", "{tmp}/o"], "IPv6"),
+    (["render", "--seed", "-1"], "--seed"),
+    (["render", "--frames", "0"], "--frames"),
+    (["reconstruct", "--tol-mm", "nan"], "--tol-mm"),
+    (["learn", "cone", "--seed", "x"], "--seed"),
 ])
 def test_bad_option_values(tmp_path, capsys, argv, what):
     rc, err = run_cli([a.replace("{tmp}", str(tmp_path)) for a in argv], capsys)
