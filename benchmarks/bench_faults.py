@@ -28,7 +28,9 @@ of the loop's datagrams) with no exception out of the loop. Figures:
 - ``rss_growth_mb``: median RSS of the last tenth of the run minus the median of the tenth
   after warm-up (the first fifth), MB (target <= 5);
 - ``latency_drift``: median frame-to-datagram latency of the last minute over the first
-  minute after warm-up (``--quick``: the last and first fifth) (target <= 1.1);
+  minute after warm-up (``--quick``: the last and first fifth), per mode (gesture and
+  object frames cost differently, and which modes a minute holds depends on where the
+  scenario is), the largest of the modes with 20 frames in both windows (target <= 1.1);
 - ``faults_survived_ratio``: survived / injected (target 1.0);
 - ``frames_lost_beyond_faults``: under-desk frames the source made that the loop never
   read (index gaps at the camera), or read twice, beyond those the faults removed (none of
@@ -217,7 +219,8 @@ def main() -> None:
     samples_rss: list[tuple[float, float]] = []
     samples_lat: list[tuple[float, float]] = []
     errors: list[str] = []
-    state = {"t0": None, "next": 0, "pending": [], "last_rss": -1e9}
+    samples_stage: dict[str, list[tuple[float, float]]] = {}
+    state = {"t0": None, "next": 0, "pending": [], "last_rss": -1e9, "stage_len": {}}
     bad = bad_datagrams(rng)
 
     def flood():
@@ -256,7 +259,11 @@ def main() -> None:
             state["t0"] = now
         t = now - state["t0"]
         if wb.stats.latency_ms:
-            samples_lat.append((t, wb.stats.latency_ms[-1]))
+            samples_lat.append((t, wb.stats.latency_ms[-1], wb.machine.mode.value))
+        for k, v in wb.stats.stage_ms.items():
+            if len(v) > state["stage_len"].get(k, 0):
+                samples_stage.setdefault(k, []).append((t, v[-1]))
+                state["stage_len"][k] = len(v)
         if t - state["last_rss"] >= 1.0:
             samples_rss.append((t, rss_mb()))
             state["last_rss"] = t
@@ -287,6 +294,7 @@ def main() -> None:
     with UdpTransport([("127.0.0.1", client.port)]) as tx:
         while time.perf_counter() - t_start < duration + 60:
             wb = start(backend, cal, out, tx, reopen=backend.reopen, status=status)
+            state["stage_len"] = {}
             try:
                 reports.append(wb.run())
                 if wb._stop:
@@ -311,15 +319,34 @@ def main() -> None:
 
     rss_warm = med(samples_rss, warm, warm + duration / 10)
     rss_end = med(samples_rss, t_end - duration / 10, t_end + 1)
-    lat_first = med(samples_lat, warm, warm + win)
-    lat_last = med(samples_lat, t_end - win, t_end + 1)
+    # drift per mode: a gesture frame and an object frame cost differently, and which
+    # modes a minute holds depends on where the scenario's cycle is
+    per_mode = {}
+    for mode in sorted({m for _, _, m in samples_lat}):
+        s_m = [(t, x) for t, x, m in samples_lat if m == mode]
+        a_m, b_m = med(s_m, warm, warm + win), med(s_m, t_end - win, t_end + 1)
+        n_a = sum(1 for t, _ in s_m if warm <= t < warm + win)
+        n_b = sum(1 for t, _ in s_m if t >= t_end - win)
+        per_mode[mode] = {"first_ms": a_m, "last_ms": b_m, "n_first": n_a, "n_last": n_b}
+        if n_a >= 20 and n_b >= 20:
+            per_mode[mode]["drift"] = b_m / a_m
+    drifts = [v["drift"] for v in per_mode.values() if "drift" in v]
+    drift = max(drifts) if drifts else float("nan")
+    all_lat = [(t, x) for t, x, _ in samples_lat]
+    lat_first = med(all_lat, warm, warm + win)
+    lat_last = med(all_lat, t_end - win, t_end + 1)
+    step = duration / 10
+    windows = {f"{lo:.0f}-{lo + step:.0f}s": {
+        "latency_ms": med(all_lat, lo, lo + step), "rss_mb": med(samples_rss, lo, lo + step),
+        **{f"{k}_ms": med(v, lo, lo + step) for k, v in sorted(samples_stage.items())}}
+        for lo in np.arange(0, duration, step)}
     # under-desk frames the source made that the loop never read, or read twice; the side
     # camera is not read in object mode by design (its skipped frames are in the meta)
     lost = backend.under.gaps + sum(r.get("repeated", 0) for r in reports)
     survived = sum(1 for f in faults if f["survived"] and not f.get("crashed"))
     figures = {
         "rss_growth_mb": rss_end - rss_warm,
-        "latency_drift": lat_last / lat_first if lat_first > 0 else float("nan"),
+        "latency_drift": drift,
         "faults_survived_ratio": survived / len(faults) if faults else float("nan"),
         "frames_lost_beyond_faults": int(lost),
         "faults_injected": len(faults),
@@ -329,6 +356,8 @@ def main() -> None:
         "rss_after_warmup_mb": rss_warm,
     }
     meta = {"duration_s": duration, "quick": args.quick, "warmup_s": warm,
+            "latency_drift_per_mode": per_mode, "per_window_medians": windows,
+            "latency_drift_all_frames": lat_last / lat_first if lat_first > 0 else None,
             "window_s": win, "faults": [{k: v for k, v in f.items()
                                          if k not in ("thread", "restore")} for f in faults],
             "errors_out_of_the_loop": errors,
