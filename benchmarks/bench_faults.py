@@ -26,11 +26,13 @@ under-desk frames (and for the network faults, the client has received and decod
 of the loop's datagrams) with no exception out of the loop. Figures:
 
 - ``rss_growth_mb``: median RSS of the last tenth of the run minus the median of the tenth
-  after warm-up (the first fifth), MB (target <= 5);
-- ``latency_drift``: median frame-to-datagram latency of the last minute over the first
-  minute after warm-up (``--quick``: the last and first fifth), per mode (gesture and
-  object frames cost differently, and which modes a minute holds depends on where the
-  scenario is), the largest of the modes with 20 frames in both windows (target <= 1.1);
+  after warm-up (the first fifth of the run, and at least the scenario's first cycle: every
+  mode and the first capture have run once), MB (target <= 5);
+- ``latency_drift``: median frame-to-datagram latency of the last complete scenario cycle
+  over the first complete one after warm-up: like with like, since a cycle holds the same
+  frames and modes and a minute of wall time does not (on this machine a cycle takes about
+  two minutes; the issue's "last minute over the first"). ``--quick`` sees fewer than two
+  cycles and falls back to the last window over the first, said in the meta (target <= 1.1);
 - ``faults_survived_ratio``: survived / injected (target 1.0);
 - ``frames_lost_beyond_faults``: under-desk frames the source made that the loop never
   read (index gaps at the camera), or read twice, beyond those the faults removed (none of
@@ -259,7 +261,8 @@ def main() -> None:
             state["t0"] = now
         t = now - state["t0"]
         if wb.stats.latency_ms:
-            samples_lat.append((t, wb.stats.latency_ms[-1], wb.machine.mode.value))
+            samples_lat.append((t, wb.stats.latency_ms[-1], wb.machine.mode.value,
+                                int(frame.timestamp // CYCLE_S)))
         for k, v in wb.stats.stage_ms.items():
             if len(v) > state["stage_len"].get(k, 0):
                 samples_stage.setdefault(k, []).append((t, v[-1]))
@@ -317,22 +320,31 @@ def main() -> None:
         v = [x for t, x in samples if lo <= t < hi]
         return float(np.median(v)) if v else float("nan")
 
+    # warm-up: the first fifth, and at least until the scenario's first cycle is over (every
+    # mode, the first capture and hull, have run once)
+    cycle_start: dict[int, float] = {}
+    for t, _, _, c in samples_lat:
+        cycle_start.setdefault(c, t)
+    warm = max(warm, cycle_start.get(1, warm))
     rss_warm = med(samples_rss, warm, warm + duration / 10)
     rss_end = med(samples_rss, t_end - duration / 10, t_end + 1)
-    # drift per mode: a gesture frame and an object frame cost differently, and which
-    # modes a minute holds depends on where the scenario's cycle is
-    per_mode = {}
-    for mode in sorted({m for _, _, m in samples_lat}):
-        s_m = [(t, x) for t, x, m in samples_lat if m == mode]
-        a_m, b_m = med(s_m, warm, warm + win), med(s_m, t_end - win, t_end + 1)
-        n_a = sum(1 for t, _ in s_m if warm <= t < warm + win)
-        n_b = sum(1 for t, _ in s_m if t >= t_end - win)
-        per_mode[mode] = {"first_ms": a_m, "last_ms": b_m, "n_first": n_a, "n_last": n_b}
-        if n_a >= 20 and n_b >= 20:
-            per_mode[mode]["drift"] = b_m / a_m
-    drifts = [v["drift"] for v in per_mode.values() if "drift" in v]
-    drift = max(drifts) if drifts else float("nan")
-    all_lat = [(t, x) for t, x, _ in samples_lat]
+    # drift: like with like. A scenario cycle repeats the same frames (the same modes, the
+    # same capture); a minute of wall time does not (gesture and object frames cost
+    # differently). So: the last complete cycle over the first complete one after warm-up;
+    # with fewer than two such cycles (--quick), the last window over the first, flagged.
+    done = sorted(c for c in cycle_start if c + 1 in cycle_start and cycle_start[c] >= warm)
+    per_cycle = {c: float(np.median([x for _, x, _, k in samples_lat if k == c]))
+                 for c in done}
+    if len(done) >= 2:
+        drift, drift_how = per_cycle[done[-1]] / per_cycle[done[0]], \
+            f"cycle {done[-1]} over cycle {done[0]} (of {CYCLE_S:g} s of scenario each)"
+    else:
+        first = med([(t, x) for t, x, _, _ in samples_lat], warm, warm + win)
+        last = med([(t, x) for t, x, _, _ in samples_lat], t_end - win, t_end + 1)
+        drift = last / first if first > 0 else float("nan")
+        drift_how = ("fewer than two complete cycles after warm-up: last window over first, "
+                     "not like with like (modes differ)")
+    all_lat = [(t, x) for t, x, _, _ in samples_lat]
     lat_first = med(all_lat, warm, warm + win)
     lat_last = med(all_lat, t_end - win, t_end + 1)
     step = duration / 10
@@ -356,8 +368,8 @@ def main() -> None:
         "rss_after_warmup_mb": rss_warm,
     }
     meta = {"duration_s": duration, "quick": args.quick, "warmup_s": warm,
-            "latency_drift_per_mode": per_mode, "per_window_medians": windows,
-            "latency_drift_all_frames": lat_last / lat_first if lat_first > 0 else None,
+            "latency_drift_how": drift_how, "latency_ms_median_per_cycle": per_cycle,
+            "per_window_medians": windows,
             "window_s": win, "faults": [{k: v for k, v in f.items()
                                          if k not in ("thread", "restore")} for f in faults],
             "errors_out_of_the_loop": errors,
