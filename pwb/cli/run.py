@@ -113,6 +113,7 @@ class _Signals:
     def _handle(self, signum, _frame) -> None:
         self.count += 1
         name = signal.Signals(signum).name
+        log.debug("%s received (signal %d of this run)", name, self.count)
         if self.shutting_down:
             log.warning("%s during shutdown: finishing the session report first", name)
             return
@@ -120,7 +121,30 @@ class _Signals:
             log.info("%s: stopping after this frame", name)
             self.workbench.stop()
             return
+        self._keep_interrupting()
         raise KeyboardInterrupt
+
+    def _keep_interrupting(self) -> None:
+        """Raise KeyboardInterrupt in the main thread again every 0.5 s until shutdown starts.
+
+        A KeyboardInterrupt raised while Mitsuba / drjit runs a Python callback can be lost
+        on the way out (seen: a SIGTERM during the first-run calibration that changed
+        nothing); the repeat makes the abort certain.
+        """
+        import _thread
+        import threading
+
+        if getattr(self, "_repeater", None) is not None:
+            return
+
+        def repeat() -> None:
+            while not self.shutting_down:
+                time.sleep(0.5)
+                if not self.shutting_down:
+                    _thread.interrupt_main(signal.SIGINT)
+
+        self._repeater = threading.Thread(target=repeat, name="pwb-abort", daemon=True)
+        self._repeater.start()
 
     def __exit__(self, *exc) -> None:
         for sig, old in self._old.items():
