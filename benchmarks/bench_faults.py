@@ -28,11 +28,13 @@ of the loop's datagrams) with no exception out of the loop. Figures:
 - ``rss_growth_mb``: median RSS of the last tenth of the run minus the median of the tenth
   after warm-up (the first fifth of the run, and at least the scenario's first cycle: every
   mode and the first capture have run once), MB (target <= 5);
-- ``latency_drift``: median frame-to-datagram latency of the last complete scenario cycle
-  over the first complete one after warm-up: like with like, since a cycle holds the same
-  frames and modes and a minute of wall time does not (on this machine a cycle takes about
-  two minutes; the issue's "last minute over the first"). ``--quick`` sees fewer than two
-  cycles and falls back to the last window over the first, said in the meta (target <= 1.1);
+- ``latency_drift``: median frame-to-datagram latency of the last minute over the first
+  minute after warm-up, like with like: per mode (gesture and object frames cost
+  differently, and which modes a minute holds depends on where the scenario is), each
+  divided by a reference workload timed once a second in the same window (segmenting and
+  encoding a fixed frame: the shared machine's speed at that moment); windows widen to
+  two or three minutes where a mode has fewer than 20 frames; the largest over the modes.
+  Raw ratios are in the meta (target <= 1.1);
 - ``faults_survived_ratio``: survived / injected (target 1.0);
 - ``frames_lost_beyond_faults``: under-desk frames the source made that the loop never
   read (index gaps at the camera), or read twice, beyond those the faults removed (none of
@@ -69,6 +71,29 @@ def rss_mb() -> float:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024.0
     return float("nan")
+
+
+def reference_workload():
+    """A fixed piece of the loop's own work (segment a synthetic frame with three objects,
+    encode three objects), timed once a second: how fast the machine is at that moment.
+    Latencies are divided by it, so the drift is the loop's, not the shared machine's."""
+    from pwb.output.tuio import TuioEncoder, TuioObject
+    from pwb.segmentation.blobs import find_blobs
+
+    vv, uu = np.mgrid[0:240, 0:320]
+    img = np.zeros((240, 320), np.float32)
+    for cu, cv, r in ((80, 60, 20), (200, 120, 30), (260, 190, 15)):
+        img[(uu - cu) ** 2 + (vv - cv) ** 2 < r * r] = 0.8
+    objs = [TuioObject(i + 1, i, 0.1 * i, 0.05 * i, 0.3 * i) for i in range(3)]
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        for _ in range(3):
+            find_blobs(img, min_area_px=20)
+            TuioEncoder().update(0.0, objects=objs)
+        return (time.perf_counter() - t0) * 1e3
+
+    return run
 
 
 def looping_scenario(path: Path, cycles: int) -> Path:
@@ -222,6 +247,8 @@ def main() -> None:
     samples_lat: list[tuple[float, float]] = []
     errors: list[str] = []
     samples_stage: dict[str, list[tuple[float, float]]] = {}
+    samples_ref: list[tuple[float, float]] = []
+    ref_run = reference_workload()
     state = {"t0": None, "next": 0, "pending": [], "last_rss": -1e9, "stage_len": {}}
     bad = bad_datagrams(rng)
 
@@ -269,6 +296,7 @@ def main() -> None:
                 state["stage_len"][k] = len(v)
         if t - state["last_rss"] >= 1.0:
             samples_rss.append((t, rss_mb()))
+            samples_ref.append((t, ref_run()))
             state["last_rss"] = t
         while state["next"] < len(schedule) and t >= schedule[state["next"]][0]:
             f = inject(schedule[state["next"]][1], t, wb)
@@ -328,28 +356,40 @@ def main() -> None:
     warm = max(warm, cycle_start.get(1, warm))
     rss_warm = med(samples_rss, warm, warm + duration / 10)
     rss_end = med(samples_rss, t_end - duration / 10, t_end + 1)
-    # drift: like with like. A scenario cycle repeats the same frames (the same modes, the
-    # same capture); a minute of wall time does not (gesture and object frames cost
-    # differently). So: the last complete cycle over the first complete one after warm-up;
-    # with fewer than two such cycles (--quick), the last window over the first, flagged.
-    done = sorted(c for c in cycle_start if c + 1 in cycle_start and cycle_start[c] >= warm)
-    per_cycle = {c: float(np.median([x for _, x, _, k in samples_lat if k == c]))
-                 for c in done}
-    if len(done) >= 2:
-        drift, drift_how = per_cycle[done[-1]] / per_cycle[done[0]], \
-            f"cycle {done[-1]} over cycle {done[0]} (of {CYCLE_S:g} s of scenario each)"
-    else:
-        first = med([(t, x) for t, x, _, _ in samples_lat], warm, warm + win)
-        last = med([(t, x) for t, x, _, _ in samples_lat], t_end - win, t_end + 1)
-        drift = last / first if first > 0 else float("nan")
-        drift_how = ("fewer than two complete cycles after warm-up: last window over first, "
-                     "not like with like (modes differ)")
+    # drift: like with like. Per mode (a gesture frame and an object frame cost differently,
+    # and which modes a minute holds depends on where the scenario is), each latency over
+    # the reference workload's median in the same window (the machine is shared and its
+    # load changes); windows of one minute, widened to two or three where a mode has fewer
+    # than 20 frames in either. The figure is the largest drift over the modes.
+    drift, drift_how, per_mode = float("nan"), "no mode had 20 frames in both windows", {}
+    for w in (win, 2 * win, 3 * win):
+        a0, a1, b0, b1 = warm, warm + w, t_end - w, t_end + 1
+        if a1 > b0:
+            break
+        ref_a, ref_b = med(samples_ref, a0, a1), med(samples_ref, b0, b1)
+        per_mode = {}
+        for mode in sorted({m for _, _, m, _ in samples_lat}):
+            s_m = [(t, x) for t, x, m, _ in samples_lat if m == mode]
+            n_a = sum(1 for t, _ in s_m if a0 <= t < a1)
+            n_b = sum(1 for t, _ in s_m if b0 <= t < b1)
+            la, lb = med(s_m, a0, a1), med(s_m, b0, b1)
+            per_mode[mode] = {"first_ms": la, "last_ms": lb, "n_first": n_a, "n_last": n_b,
+                              "raw_drift": lb / la if la > 0 else None}
+            if n_a >= 20 and n_b >= 20:
+                per_mode[mode]["drift"] = (lb / ref_b) / (la / ref_a)
+        drifts = [v["drift"] for v in per_mode.values() if "drift" in v]
+        if drifts:
+            drift = max(drifts)
+            drift_how = (f"per mode over the reference workload, windows of {w:.0f} s "
+                         f"(reference {ref_a:.2f} ms first, {ref_b:.2f} ms last)")
+            break
     all_lat = [(t, x) for t, x, _, _ in samples_lat]
     lat_first = med(all_lat, warm, warm + win)
     lat_last = med(all_lat, t_end - win, t_end + 1)
     step = duration / 10
     windows = {f"{lo:.0f}-{lo + step:.0f}s": {
         "latency_ms": med(all_lat, lo, lo + step), "rss_mb": med(samples_rss, lo, lo + step),
+        "reference_ms": med(samples_ref, lo, lo + step),
         **{f"{k}_ms": med(v, lo, lo + step) for k, v in sorted(samples_stage.items())}}
         for lo in np.arange(0, duration, step)}
     # under-desk frames the source made that the loop never read, or read twice; the side
@@ -368,7 +408,7 @@ def main() -> None:
         "rss_after_warmup_mb": rss_warm,
     }
     meta = {"duration_s": duration, "quick": args.quick, "warmup_s": warm,
-            "latency_drift_how": drift_how, "latency_ms_median_per_cycle": per_cycle,
+            "latency_drift_how": drift_how, "latency_drift_per_mode": per_mode,
             "per_window_medians": windows,
             "window_s": win, "faults": [{k: v for k, v in f.items()
                                          if k not in ("thread", "restore")} for f in faults],

@@ -103,6 +103,7 @@ class _Signals:
         self.count = 0
         self.workbench = None
         self.shutting_down = False
+        self.deferred = False
         self._old: dict[int, object] = {}
 
     def __enter__(self) -> _Signals:
@@ -116,6 +117,9 @@ class _Signals:
         log.debug("%s received (signal %d of this run)", name, self.count)
         if self.shutting_down:
             log.warning("%s during shutdown: finishing the session report first", name)
+            return
+        if self.deferred:  # importing: an exception now would break a module for good
+            log.info("%s while loading: stopping once loaded", name)
             return
         if self.workbench is not None and self.count == 1:
             log.info("%s: stopping after this frame", name)
@@ -169,6 +173,21 @@ def _datagram_bytes(text: str) -> int:
     return v
 
 
+def _preload(url: str) -> None:
+    """Import what start-up and the loop will need (numpy, OpenCV, trimesh, the stages; on
+    the twin Mitsuba with its variant set)."""
+    import importlib
+
+    for name in ("cv2", "scipy.spatial", "trimesh", "pwb.pipeline", "pwb.startup",
+                 "pwb.calibration.sessions", "pwb.tracking.learning",
+                 "pwb.reconstruction.reconstruct", "pwb.reconstruction.export"):
+        importlib.import_module(name)
+    if url.startswith("twin:"):
+        from pwb.env import import_mitsuba
+
+        import_mitsuba()
+
+
 def _default_from_anywhere(url: str) -> str:
     """The default backend names a repository file: find it from any working folder."""
     from pwb.env import REPO_ROOT
@@ -216,6 +235,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     error: PwbError | None = None
     with sig:
         try:
+            # load the heavy libraries first, with signals deferred: trimesh (among others)
+            # catches any exception while importing its optional parts, a KeyboardInterrupt
+            # included, and is broken for the rest of the process
+            sig.deferred = True
+            _preload(url)
+            sig.deferred = False
+            if sig.count:
+                raise KeyboardInterrupt
             ensure_calibration(url, args.calibration,
                                args.learn.split(",") if args.learn else None, report=say)
             backend = open_backend(url, **backend_options(url))
