@@ -95,6 +95,10 @@ class Backend:
         How much earlier than its timestamp a frame's exposure may have started (exposure,
         readout, driver buffering). Live devices stamped on grab: about two frame periods;
         the twin stamps the exposure itself: 0. Capture waits this out beyond a light's ramp.
+    settle_s : float or None
+        The lights' settle time measured on this rig's frames (``pwb doctor --backend``,
+        :func:`pwb.bringup.use_light_timing`): from a switch command's return to full
+        output on the frames' timebase, frame latency included. None: the rig's guess.
     """
 
     cameras: dict[str, Camera]
@@ -106,6 +110,7 @@ class Backend:
     frame_period: float | None = None
     clock: Callable[[], float] | None = None
     frame_latency_s: float = 0.0
+    settle_s: float | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

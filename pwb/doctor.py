@@ -1,5 +1,8 @@
 """``pwb doctor``: check that this machine can run the twin, and say how to fix what cannot.
 
+With ``--backend URL`` it brings up a rig instead (:mod:`pwb.bringup`: cameras, each lamp,
+the wiring, the measured light timing, exposure; :func:`bring_up_main`).
+
 Each check returns a :class:`Check`; none raises. Mitsuba is probed in a child process
 because a bad LLVM makes drjit *abort* (SIGABRT), which no ``try`` can catch, and because a
 failed JIT start would poison this interpreter for the rest of the run.
@@ -283,6 +286,57 @@ def main(rig_path: str | Path | None = None, *, out: TextIO | None = None) -> in
         out.write(f"{len(failed)} of {len(checks)} checks failed: {', '.join(failed)}\n")
         return 1
     out.write(f"all {len(checks)} checks passed\n")
+    return 0
+
+
+def bring_up_main(url: str, calibration: str | Path | None = None, *,
+                  out: TextIO | None = None, **options) -> int:
+    """Open ``url``, run the bring-up, write the report; save the timing in ``calibration``.
+
+    Parameters
+    ----------
+    url : str
+        Backend URL; the twin is opened looping (a bring-up outlasts a short scenario).
+    calibration : path, optional
+        Folder the measured light timing goes to (section ``light_timing``); None: not saved.
+    **options
+        For the backend's opener (the twin's ``render_rig=``, ``burnt_out=``, ...).
+
+    Returns
+    -------
+    int
+        0 when every step passed, 1 otherwise.
+    """
+    from pwb.backends import open_backend
+    from pwb.bringup import bring_up, save_light_timing
+    from pwb.errors import PwbError
+
+    out = out or sys.stdout
+    if url.startswith("twin:"):
+        options.setdefault("loop", True)
+    try:
+        backend = open_backend(url, **options)
+    except PwbError as e:
+        out.write(format_check(Check("open", False, str(e), "fix the URL or the device named "
+                                     "above")) + "\n")
+        return 1
+    with backend:
+        rep = bring_up(backend)
+    for c in rep.checks:
+        out.write(format_check(c) + "\n")
+    if rep.timing is not None and calibration is not None:
+        try:
+            save_light_timing(calibration, rep.timing, getattr(backend.rig, "path", ""))
+            out.write(f"saved the light timing (settle {1e3 * rep.timing.settle_s:.0f} ms) in "
+                      f"{calibration}: the capture waits that long after each switch\n")
+        except (OSError, PwbError) as e:
+            out.write(f"could not save the light timing in {calibration}: {e}\n")
+    failed = [c.name for c in rep.checks if not c.ok]
+    if failed:
+        out.write(f"{len(failed)} of {len(rep.checks)} bring-up steps failed: "
+                  f"{', '.join(failed)}\n")
+        return 1
+    out.write(f"all {len(rep.checks)} bring-up steps passed\n")
     return 0
 
 

@@ -140,8 +140,9 @@ class Workbench:
             ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
         ctl.set_side(want.side)
         self._lights = want
-        self._settle_until = (self.stats.t_last + self.rig.ceiling.settle_s
-                              + PIPELINE.settle_margin_s)
+        settle = self.backend.settle_s  # measured by pwb doctor, else the rig's guess
+        self._settle_until = (self.stats.t_last + PIPELINE.settle_margin_s
+                              + (self.rig.ceiling.settle_s if settle is None else settle))
 
     def _read(self, name: str) -> Frame | None:
         """The next usable frame of one camera; None for a bad, repeated or settling frame.
@@ -182,8 +183,11 @@ class Workbench:
         for attempt in range(PIPELINE.max_reconnects):
             time.sleep(PIPELINE.reconnect_wait_s * (attempt + 1))
             try:
+                settle = self.backend.settle_s
                 self.backend.close()
                 self.backend = self.reopen()
+                if self.backend.settle_s is None:  # the measured timing is the rig's
+                    self.backend.settle_s = settle
                 self.stats.reconnects += 1
                 self._lights = None
                 log.info("backend reconnected (%d)", self.stats.reconnects)

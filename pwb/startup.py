@@ -111,14 +111,18 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
     from pwb.pointing.tracker import PointingTracker
     from pwb.tracking.session import start_tracker
 
+    from pwb.bringup import use_light_timing
+
     rig = backend.rig
+    use_light_timing(backend, calibration)  # the settle time pwb doctor measured, if any
     tracker, check = start_tracker(backend, calibration)
     side_model = side_model_from(calibration)
     lights, _source = live_light_positions(calibration, rig, report=report)
     gl = rig.ceiling.gesture_light
     backend.lights.set_ceiling(gl)
     backend.lights.set_side(True)
-    fu, fs = settled_pair(backend, rig.ceiling.settle_s)
+    fu, fs = settled_pair(backend, backend.settle_s if backend.settle_s is not None
+                          else rig.ceiling.settle_s)
     pointer = PointingTracker(tracker.cal.model, side_model, lights[gl], fu.image, fs.image,
                               desk_z=rig.desk.z)
     wb = Workbench(backend, tracker, pointer, fu.image, lights, side_model, transport, out_dir,

@@ -118,8 +118,9 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     render_rig : path, optional
         A rig file the twin renders with, while the backend reports the scenario's rig as
         the nominal one: lamps that hang where they hang, not where the rig file says (a
-        rig that ``extends`` the scenario's and moves its ``ceiling_lights``). What light
-        self-calibration (``pwb calibrate-lights``) is for.
+        rig that ``extends`` the scenario's and moves its ``ceiling_lights``), and ramp
+        over its ``ceiling_lights.settle_s``. What light self-calibration (``pwb
+        calibrate-lights``) and the bring-up (``pwb doctor --backend``) are for.
     """
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
@@ -140,6 +141,8 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     world_rig = rig
     if render_rig is not None:
         world_rig = load_rig(render_rig)
+        if resolution is not None:
+            world_rig = world_rig.with_resolution(int(resolution[0]), int(resolution[1]))
         for cam in ("under_camera", "side_camera"):  # the lamps move, the cameras do not
             if getattr(world_rig, cam).model().to_dict() != getattr(rig, cam).model().to_dict():
                 raise BackendError(f"twin: render_rig {render_rig} changes the {cam}; it may "
@@ -149,13 +152,12 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
             raise BackendError(f"twin: render_rig {render_rig} has {world_rig.ceiling.count} "
                                f"ceiling lights, the scenario's rig {rig.ceiling.count}; move "
                                "the lights, keep their number")
-        if resolution is not None:
-            world_rig = world_rig.with_resolution(int(resolution[0]), int(resolution[1]))
     world = TwinWorld(scenario, world_rig,
                       realism=scenario.realism if realism is None else realism,
                       seed=scenario.seed if seed is None else seed)
     clock = SimClock()
-    twin_lights = TwinLights(rig.ceiling.count, rig.ceiling.settle_s, clock,
+    # the lamps ramp as they really do (render_rig's settle_s), the nominal rig only guesses
+    twin_lights = TwinLights(rig.ceiling.count, world_rig.ceiling.settle_s, clock,
                              scenario.light_keys, under_count=len(rig.under_light_positions),
                              burnt_out=tuple(burnt_out))
     controller = twin_lights

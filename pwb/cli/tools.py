@@ -14,11 +14,25 @@ DEFAULT_RIG_PLOT = env.REPO_ROOT / "docs" / "rig.png"
 
 def args_doctor(p: argparse.ArgumentParser) -> None:
     add_rig_arg(p)
+    p.add_argument("--backend", metavar="URL", default=None,
+                   help="bring up a rig instead of checking this machine: cameras (size, "
+                   "rate), each lamp alone (no light? wired to the wrong channel?), the "
+                   "lights' latency and settle time measured from the frames, exposure. "
+                   "e.g. cv:under=0,side=1,lights=/dev/ttyACM0 or "
+                   "twin:scenes/scenarios/bringup.toml")
+    p.add_argument("--calibration", type=Path, default=Path("calibration"), metavar="DIR",
+                   help="with --backend: where the measured settle time is saved for the "
+                   "capture (section light_timing; default: %(default)s)")
+    p.add_argument("--no-save", action="store_true",
+                   help="with --backend: measure, but do not save the timing")
 
 
 def cmd_doctor(args: argparse.Namespace) -> int:
     from pwb import doctor
 
+    if args.backend:
+        return doctor.bring_up_main(args.backend, None if args.no_save else args.calibration,
+                                    out=sys.stdout)
     return doctor.main(args.rig, out=sys.stdout)
 
 
@@ -39,7 +53,8 @@ def cmd_plot_rig(args: argparse.Namespace) -> int:
 
 
 COMMANDS = [
-    Command("doctor", "check this machine can run the twin (LLVM 19, Mitsuba, OpenCV, ...)",
+    Command("doctor", "check this machine can run the twin (LLVM 19, Mitsuba, OpenCV, ...), "
+            "or with --backend URL bring up a rig (cameras, lamps, wiring, light timing)",
             cmd_doctor, args_doctor),
     Command("plot-rig", "draw the rig from above and from the side into a PNG",
             cmd_plot_rig, args_plot_rig),

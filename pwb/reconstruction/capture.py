@@ -105,10 +105,16 @@ def settle_wait_s(backend: Backend, settle_s: float | None = None, *,
                   cfg: Reconstruction = RECONSTRUCTION) -> float:
     """How long after a switch (s, on the frames' timebase) a frame counts as settled.
 
-    The light's ramp (``settle_s``, default the rig's ``ceiling_lights.settle_s``), the
-    config's margin, and the backend's frame latency (frames stamped later than their
-    exposure began, a device's buffering, wait that much longer).
+    Where the settle time was measured on this rig's frames (``backend.settle_s``, from
+    ``pwb doctor --backend``): that figure plus the config's margin (it already holds the
+    frames' latency). Otherwise the light's ramp (``settle_s``, default the rig's
+    ``ceiling_lights.settle_s``), the margin, and the backend's frame latency (frames
+    stamped later than their exposure began, a device's buffering, wait that much longer).
+    An explicit ``settle_s`` wins over both.
     """
+    measured = getattr(backend, "settle_s", None)
+    if settle_s is None and measured is not None:
+        return float(measured) + cfg.settle_margin_s
     if settle_s is None:
         rig = backend.rig
         settle_s = float(rig.ceiling.settle_s) if rig is not None else 0.1
