@@ -119,6 +119,7 @@ class Workbench:
                                        ).astype(np.float32)
         self._lights: LightState | None = lights_now
         self.light_gain: float | None = None
+        self.maintenance = None  # pwb.maintenance.Maintenance, set by pwb.startup.start
         self._settle_until = -np.inf
         self._last_t: dict[str, float] = {}
         self._last_index: dict[str, int] = {}
@@ -133,12 +134,16 @@ class Workbench:
         if want == self._lights:
             return
         ctl = self.backend.lights
-        if want.under:
-            ctl.set_under(True)
-        else:
-            ctl.set_under(False)
-            ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
-        ctl.set_side(want.side)
+        try:
+            if want.under:
+                ctl.set_under(True)
+            else:
+                ctl.set_under(False)
+                ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
+            ctl.set_side(want.side)
+        except BackendError as e:  # the light controller is gone: reopen, switch again
+            self._reconnect(e)
+            return
         self._lights = want
         settle = self.backend.settle_s  # measured by pwb doctor, else the rig's guess
         self._settle_until = (self.stats.t_last + PIPELINE.settle_margin_s
@@ -272,6 +277,8 @@ class Workbench:
         t0 = time.perf_counter()
         out = self.tracker.update(frame)
         self.stats.time("objects", (time.perf_counter() - t0) * 1e3)
+        if self.maintenance is not None:
+            self.maintenance.under_frame(frame.image, frame.timestamp)  # a bumped camera?
         new_object = None
         objects, blobs = [], []
         outlines = None  # desk outlines of this frame's blobs, when a track needs them
@@ -345,7 +352,17 @@ class Workbench:
 
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
-        cap = capture_shadows(self.backend, side=True)
+        try:
+            cap = capture_shadows(self.backend, side=True)
+        except BackendError as e:  # a device failed mid-capture: reopen, report, go on
+            from pwb.reconstruction.capture import ShadowCapture
+
+            self._reconnect(e)
+            cap = ShadowCapture(ok=False, reason=f"a device failed during the capture ({e}); "
+                                "reconnected: press the button again")
+        if self.maintenance is not None and cap.ok:
+            self.maintenance.after_capture(cap, max((r.timestamp for r in cap.reports),
+                                                    default=self.stats.t_last))
         t_now = max(self.stats.t_last, max((r.timestamp for r in cap.reports), default=0.0))
         self.stats.t_last = t_now
         self._last_t.clear()
@@ -414,4 +431,6 @@ class Workbench:
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
         rep["light_gain"] = self.light_gain
+        if self.maintenance is not None:
+            rep["maintenance"] = self.maintenance.report()
         return rep

@@ -116,6 +116,7 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
     rig = backend.rig
     use_light_timing(backend, calibration)  # the settle time pwb doctor measured, if any
     tracker, check = start_tracker(backend, calibration)
+    maintenance = start_maintenance(backend, calibration, check.gain, report)
     side_model = side_model_from(calibration)
     lights, _source = live_light_positions(calibration, rig, report=report)
     gl = rig.ceiling.gesture_light
@@ -129,4 +130,28 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
                    reopen=reopen, status=status,
                    lights_now=LightState((gl,), False, True))
     wb.light_gain = check.gain
+    wb.maintenance = maintenance
     return wb
+
+
+def start_maintenance(backend, calibration: Path, light_gain: float,
+                      report: Callable[[str], None] | None = None):
+    """Self-maintenance for the run (:mod:`pwb.maintenance`), with its first drift check:
+    the under-desk camera's view now (under lights on, as the tracker start left them)
+    against the calibration's background."""
+    from pwb.calibration.under import load_under
+    from pwb.maintenance import DRIFT_FRAMES, Maintenance
+
+    cam = backend.cameras["under"]
+    reference = load_under(calibration, cam.width, cam.height).background
+    m = Maintenance(reference, notify=report, light_gain=light_gain)
+    images, t = [], 0.0
+    for _ in range(DRIFT_FRAMES // 2):
+        try:
+            frame, _info = cam.read()
+        except StopIteration:
+            break
+        images.append(frame.image)
+        t = frame.timestamp
+    m.check_drift(images, t, confirm=1)  # at start one look is enough to ask
+    return m
