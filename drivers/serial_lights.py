@@ -75,7 +75,7 @@ class SerialLightController:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._keepalive: threading.Thread | None = None
-        self._fault: str | None = None
+        self._fault: BackendError | None = None
         self._closed = False
         try:
             self._port = serial.serial_for_url(url, baudrate=baudrate, timeout=min(timeout, 0.05))
@@ -337,11 +337,13 @@ class SerialLightController:
                         if ack.watchdog_tripped:  # lamps went off while the host was busy
                             self._transact("L", proto.encode_mask(want))
                         else:
-                            self._fault = (f"the device reports lamps "
-                                           f"{proto.encode_mask(ack.mask)}, the host set "
-                                           f"{proto.encode_mask(want)}")
+                            self._fault = BackendError(
+                                f"light controller at {self.url!r}: the device reports lamps "
+                                f"{proto.encode_mask(ack.mask)}, the host set "
+                                f"{proto.encode_mask(want)}; check its firmware and wiring")
             except BackendError as e:
                 log.warning("light controller %s: keep-alive stopped: %s", self.url, e)
+                self._fault = e  # the next call (or check()) raises it
                 return
 
     # -- v1 exchange ---------------------------------------------------------------------
@@ -379,16 +381,18 @@ class SerialLightController:
                            "and that the device runs the pwb light firmware")
 
     # -- LightController -----------------------------------------------------------------
-    def _check(self) -> None:
+    def check(self) -> None:
+        """Raise the fault the keep-alive thread found since the last call (a disconnect,
+        lamps the host did not set), as a :class:`BackendError`; no I/O, cheap to call
+        every frame."""
         if self._fault is not None:
             fault, self._fault = self._fault, None
-            raise BackendError(f"light controller at {self.url!r}: {fault}; check its "
-                               "firmware and wiring")
+            raise fault
 
     def set_ceiling(self, k: int | None) -> None:
         if k is not None and not (0 <= int(k) < self.count):
             raise ValueError(f"ceiling light {k} does not exist; this rig has 0..{self.count - 1}")
-        self._check()
+        self.check()
         s = self._state
         if self.protocol == 2:
             self._set_v2(LightState(() if k is None else (int(k),),
@@ -397,7 +401,7 @@ class SerialLightController:
             self._state = self._request_v1(proto.encode_ceiling(k), proto.parse_state, True)
 
     def set_under(self, on: bool) -> None:
-        self._check()
+        self.check()
         s = self._state
         if self.protocol == 2:
             self._set_v2(LightState(() if on else s.ceiling, bool(on), s.side))
@@ -405,7 +409,7 @@ class SerialLightController:
             self._state = self._request_v1(proto.encode_under(on), proto.parse_state, True)
 
     def set_side(self, on: bool) -> None:
-        self._check()
+        self.check()
         s = self._state
         if self.protocol == 2:
             self._set_v2(LightState(s.ceiling, s.under, bool(on)))
@@ -418,7 +422,7 @@ class SerialLightController:
 
     def query(self) -> LightState:
         """Ask the device what is on now (and check it against the belief)."""
-        self._check()
+        self.check()
         if self.protocol == 1:
             got = self._request_v1(proto.QUERY, proto.parse_state)
         else:

@@ -131,10 +131,13 @@ class Workbench:
 
     # -- devices ---------------------------------------------------------------------------
     def _apply_lights(self, want: LightState) -> None:
-        if want == self._lights:
-            return
         ctl = self.backend.lights
         try:
+            health = getattr(ctl, "check", None)  # a serial controller's keep-alive fault
+            if health is not None:
+                health()
+            if want == self._lights:
+                return
             if want.under:
                 ctl.set_under(True)
             else:

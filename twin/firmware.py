@@ -116,6 +116,8 @@ class LightFirmware:
                 return None
             if f.kind == "H" and len(a) == 1 and 1 <= int(a[0], 16) <= 0xFF:
                 self.session = int(a[0], 16)
+                if hasattr(self.lights, "manual"):  # a host in charge ends a scenario's
+                    self.lights.manual = True       # scripted lights, as on a real board
                 return None
             if f.kind == "W" and len(a) == 1 and 0 <= int(a[0]) <= 600000:
                 self.watchdog_ms = int(a[0])

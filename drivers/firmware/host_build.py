@@ -101,7 +101,11 @@ class HostFirmware:
         threading.Thread(target=self._watch_pins, args=(self._proc,), daemon=True).start()
 
     def _watch_pins(self, proc: subprocess.Popen) -> None:
-        for line in proc.stderr:
+        with proc.stderr:  # ends when the process dies
+            self._read_pins(proc.stderr)
+
+    def _read_pins(self, stream) -> None:
+        for line in stream:
             parts = line.split()
             with self._changed:
                 if parts[:1] == ["MODE"]:
@@ -125,7 +129,6 @@ class HostFirmware:
         if self._proc is not None and self._proc.poll() is None:
             self._proc.kill()
             self._proc.wait(timeout=5)
-            self._proc.stderr.close()
         self._proc = None
 
     def reset(self) -> None:

@@ -289,11 +289,25 @@ def test_watchdog_turns_the_lamps_off_when_the_host_is_silent(device):
 
 
 def test_a_disconnect_is_a_backend_error(device):
-    ctl = SerialLightController(device.port_name, count=N, timeout=0.1)
+    ctl = SerialLightController(device.port_name, count=N, timeout=0.1, keepalive=False)
     ctl.set_ceiling(1)
     device.unplug()
     with pytest.raises(BackendError, match="disconnected|no valid reply"):
         ctl.set_ceiling(2)
+    assert ctl.state() == LightState((1,))  # what the device last confirmed
+    ctl.close()
+
+
+def test_an_idle_host_learns_of_a_disconnect_from_the_keep_alive(device):
+    ctl = SerialLightController(device.port_name, count=N, timeout=0.1, watchdog_s=0.4)
+    ctl.set_ceiling(1)
+    ctl.check()  # nothing wrong yet
+    device.unplug()
+    deadline = time.monotonic() + 3.0
+    while ctl._fault is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    with pytest.raises(BackendError, match="disconnected|no valid reply"):
+        ctl.check()  # what the live loop calls every frame
     ctl.close()
 
 
