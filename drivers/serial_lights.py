@@ -61,14 +61,19 @@ class SerialLightController:
         Run the keep-alive thread (off only to let the watchdog trip in a test).
     on_reset : callable(str), optional
         Called with a message when the device was found reset.
+    boot_wait_s : float
+        How long the version query keeps asking at open: an Arduino Uno resets when its
+        port opens (DTR) and its bootloader takes about 1.5 s to start the firmware.
     """
 
     def __init__(self, url: str, *, baudrate: int = 115200, timeout: float = 0.25,
                  count: int | None = None, retries: int = 3, watchdog_s: float = 2.0,
-                 keepalive: bool = True, on_reset: Callable[[str], None] | None = None):
+                 keepalive: bool = True, on_reset: Callable[[str], None] | None = None,
+                 boot_wait_s: float = 2.0):
         import serial
 
         self.url, self.timeout, self.retries = url, float(timeout), int(retries)
+        self.boot_wait_s = float(boot_wait_s)
         self.on_reset = on_reset
         self.stats = {"retries": 0, "bad_crc": 0, "garbage_bytes": 0, "stale_replies": 0,
                       "resets": 0, "watchdog_trips": 0}
@@ -135,7 +140,10 @@ class SerialLightController:
         self._seq = 1
         frame = proto.encode_frame(self._seq, "V")
         v1_seen = False
-        for attempt in range(self.retries + 1):
+        t_give_up = time.monotonic() + self.boot_wait_s
+        attempt = 0
+        while attempt <= self.retries or time.monotonic() < t_give_up:
+            attempt += 1
             self._write(frame)
             for line in self._read_lines(self.timeout):
                 if not line.startswith(b"#"):

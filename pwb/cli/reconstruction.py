@@ -71,6 +71,9 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
             raise PwbError(f"{args.url}: the backend does not say which rig it is; the "
                            "reconstruction needs the light positions (open a twin: scenario "
                            "or a hardware backend with a rig)")
+        from pwb.bringup import use_light_timing
+
+        use_light_timing(backend, args.calibration)  # the settle time pwb doctor measured
         t0 = time.perf_counter()
         cap = capture_shadows(backend, side=args.side)
         t_cap = time.perf_counter() - t0

@@ -351,7 +351,7 @@ def test_v1_devices_are_accepted_and_echo_checked():
 def test_foreign_and_missing_devices_are_clear_errors():
     # loop:// echoes every command back: not a reply, as from a wrong device
     with pytest.raises(BackendError, match="reply"):
-        SerialLightController("loop://", timeout=0.05, retries=1)
+        SerialLightController("loop://", timeout=0.05, retries=1, boot_wait_s=0.0)
     with pytest.raises(BackendError, match="cannot open"):
         SerialLightController("/dev/does-not-exist")
 
@@ -362,3 +362,21 @@ def test_twin_backend_with_serial_lights_is_conformant():
 
     report = check_backend("twin:tests/data/tiny.toml", n_frames=3, lights="serial")
     assert report.ok, str(report)
+
+
+def test_the_driver_waits_for_a_board_that_boots_when_its_port_opens(firmware_exe):
+    """An Uno resets when the port opens and its bootloader starts the firmware ~1.5 s
+    later: here the firmware process starts 0.8 s after the driver began asking."""
+    dev = CppDevice(firmware_exe)
+    dev.power_off()
+    timer = threading.Timer(0.8, dev.power_on)
+    timer.start()
+    try:
+        ctl = SerialLightController(dev.port_name, count=N)
+        assert ctl.protocol == 2 and ctl.stats["resets"] == 0
+        ctl.set_ceiling(3)
+        assert dev.lamps() == LightState((3,))
+        ctl.close()
+    finally:
+        timer.join()
+        dev.close()
