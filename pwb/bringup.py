@@ -17,7 +17,7 @@ it, each step from the frames the cameras deliver:
 4. **under and side lights**: each brightens its camera's image;
 5. **exposure**: the under-lit desk neither clips nor is too dark; the lamps' frames too.
 
-Nothing here raises for a failed step: each step is a :class:`pwb.doctor.Check`.
+Nothing here raises for a failed step: each step is a :class:`pwb.check.Check`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pwb.check import Check
 from pwb.config import FRAME_CHECKS, FrameChecks
 from pwb.errors import BackendError, ConfigError, PwbError
 
@@ -175,8 +176,6 @@ def _level(image: np.ndarray) -> float:
 # -- the steps ---------------------------------------------------------------------------------
 
 def check_cameras(backend, fr: _Frames) -> list:
-    from pwb.doctor import Check
-
     out = []
     rig = backend.rig
     for name, cam in backend.cameras.items():
@@ -200,7 +199,7 @@ def check_cameras(backend, fr: _Frames) -> list:
             problems.append("timestamps do not increase")
         if abs(dt - fr.period) > RATE_TOL * fr.period:
             problems.append(f"{rate:.1f} frames/s, the rig expects {1 / fr.period:.1f}")
-        jumps = int(sum(b.index - a.index - 1 for a, b in zip(frames, frames[1:])))
+        jumps = int(sum(b.index - a.index - 1 for a, b in zip(frames, frames[1:], strict=False)))
         detail = f"{w}x{h} at {rate:.1f} frames/s" + (f", {jumps} dropped" if jumps else "")
         out.append(Check(f"camera-{name}", not problems,
                          detail + ("; " + "; ".join(problems) if problems else ""),
@@ -293,8 +292,6 @@ def check_lamps(backend, fr: _Frames, wait_s: float, lights_world: np.ndarray,
     """Each ceiling lamp alone: gives light, and throws the pattern of its rig position."""
     from scipy.optimize import linear_sum_assignment
 
-    from pwb.doctor import Check
-
     ctl = backend.lights
     n = ctl.count
     ctl.set_ceiling(None)
@@ -323,7 +320,7 @@ def check_lamps(backend, fr: _Frames, wait_s: float, lights_world: np.ndarray,
             for j in good:
                 corr[k, j] = _corr(seen, np.log(exp[j][valid] / mean_exp[valid]))
         rows, cols = linear_sum_assignment(-corr[np.ix_(good, good)])
-        wiring = {good[r]: good[c] for r, c in zip(rows, cols)}
+        wiring = {good[r]: good[c] for r, c in zip(rows, cols, strict=True)}
     out = []
     pos = lights_world
     inv = {j: k for k, j in wiring.items()}  # lamp place -> the channel that lights it
@@ -385,8 +382,6 @@ def check_lamps(backend, fr: _Frames, wait_s: float, lights_world: np.ndarray,
 def check_under_and_side(backend, fr: _Frames, wait_s: float) -> list:
     """The under-desk illuminators brighten the under view without clipping it; the side
     spotlight is switched (an empty desk shows it nothing: it lights only an arm)."""
-    from pwb.doctor import Check
-
     ctl = backend.lights
     out = []
     ctl.set_ceiling(None)
@@ -432,8 +427,6 @@ def bring_up(backend, *, lights_world: np.ndarray | None = None,
     lights_world : (L, 3) float, optional
         Where the lamps hang; default the rig's ``ceiling_lights``.
     """
-    from pwb.doctor import Check
-
     rep = BringUpReport()
     if backend.rig is None:
         rep.checks.append(Check("rig", False, f"{backend.url} names no rig",

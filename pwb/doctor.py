@@ -17,12 +17,12 @@ import signal
 import subprocess
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import TextIO
 
 from pwb import env
+from pwb.check import Check
 
 log = logging.getLogger(__name__)
 
@@ -37,28 +37,6 @@ CHECK_NAMES = ("llvm19-lib", "mitsuba-render", "mitsuba-variant", "opencv", "tri
 _SETUP_FIX = "run `bash scripts/setup.sh` (as root for the apt step)"
 _LLVM_FIX = (f"apt-get update && apt-get install -y libllvm19 (or run `bash scripts/setup.sh` "
              f"as root), and leave {env.LLVM_ENV_VAR} unset or pointing at {env.LLVM19_PATH}")
-
-
-@dataclass(frozen=True)
-class Check:
-    """Outcome of one check.
-
-    Attributes
-    ----------
-    name : str
-        Short identifier, e.g. ``"llvm19-lib"``.
-    ok : bool
-        Whether it passed.
-    detail : str
-        What was found (a version, a path, the error).
-    fix : str
-        What to do when it failed; empty when it passed.
-    """
-
-    name: str
-    ok: bool
-    detail: str
-    fix: str = ""
 
 
 # The child process: reports the variants, then renders a 16x16 lit rectangle and clips it.

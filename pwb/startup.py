@@ -105,13 +105,12 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
     report : callable(str), optional
         Where a note on the lights' source goes (default: logging).
     """
+    from pwb.bringup import use_light_timing
     from pwb.calibration.inputs import live_light_positions
     from pwb.calibration.side import side_model_from
     from pwb.pipeline import Workbench
     from pwb.pointing.tracker import PointingTracker
     from pwb.tracking.session import start_tracker
-
-    from pwb.bringup import use_light_timing
 
     rig = backend.rig
     use_light_timing(backend, calibration)  # the settle time pwb doctor measured, if any

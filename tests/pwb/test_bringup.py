@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from pwb.backends import open_backend
-from pwb.config import RECONSTRUCTION
 from pwb.bringup import bring_up, load_light_timing, save_light_timing, use_light_timing
+from pwb.config import RECONSTRUCTION
 from pwb.reconstruction.capture import capture_shadows, settle_wait_s
 
 pytestmark = pytest.mark.render
