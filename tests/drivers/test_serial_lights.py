@@ -380,3 +380,32 @@ def test_the_driver_waits_for_a_board_that_boots_when_its_port_opens(firmware_ex
     finally:
         timer.join()
         dev.close()
+
+
+def test_random_bytes_never_crash_the_parser_or_the_firmware():
+    """Seeded random input (noise, mangled frames): the splitter and decoder raise only
+    ProtocolError, and every byte the firmware sends back is a well-formed frame."""
+    import numpy as np
+
+    rng = np.random.default_rng(11)
+    fw = LightFirmware(TwinLights(N, 0.0, SimClock()))
+    good = [proto.encode_frame(s, k, *a) for s, k, a in
+            ((1, "L", ("0004",)), (2, "S", ()), (3, "H", ("12",)), (4, "W", ("900",)))]
+    sp = proto.LineSplitter()
+    for _ in range(400):
+        kind = rng.integers(3)
+        if kind == 0:
+            data = rng.integers(0, 256, rng.integers(1, 80)).astype(np.uint8).tobytes()
+        else:
+            f = bytearray(good[rng.integers(len(good))])
+            for _ in range(rng.integers(1, 3)):
+                f[rng.integers(len(f))] = int(rng.integers(0, 256))
+            data = bytes(f)
+        for line in sp.feed(data):
+            try:
+                proto.parse_reply(proto.decode_frame(line))
+            except proto.ProtocolError:
+                pass
+        for line in fw.feed(data).splitlines():
+            proto.decode_frame(line)  # a valid frame, CRC included
+    assert fw.channels.refuse(fw._mask()) is None  # never a forbidden lamp state
