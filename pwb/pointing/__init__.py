@@ -1,14 +1,23 @@
 """Deictic gesture tracking (the paper's section 6): arm shadow + side view -> 3D ray.
 
-Data flow: :mod:`~pwb.pointing.arm_shadow` (shadow frame -> origin and fingertip on the
-desk) and :mod:`~pwb.pointing.side_view` (side frame -> origin and fingertip in pixels),
-both through :mod:`~pwb.pointing.border`; :mod:`~pwb.pointing.arm_axis` (the upper arm's
-axis plane from its outline edges); :mod:`~pwb.pointing.triangulation` (shadow plane
-cut by the side camera's rays -> :class:`~pwb.pointing.ray.PointingRay`);
-:mod:`~pwb.pointing.filters` and :mod:`~pwb.pointing.tracker` (asynchronous cameras,
-Kalman filtering, latency prediction, several arms); :mod:`~pwb.pointing.cli` (the
-``calibrate-side`` and ``point`` commands). Names below load on first use, so importing the
-package (the CLI does) costs nothing.
+A one-way pipeline of views, each analysed once into a typed observation
+(:mod:`~pwb.pointing.observations`):
+
+- image primitives: :mod:`~pwb.pointing.border` (border-touching regions, sub-pixel edges)
+  and :mod:`~pwb.pointing.arm_axis` (a limb's outline edges, the axis plane between them);
+  camera maths: :mod:`~pwb.pointing.projection`;
+- the views: :mod:`~pwb.pointing.shadow_view` (shadow frame -> ``ShadowObservation``: arms,
+  origins and fingertips in pixels and on the desk) and :mod:`~pwb.pointing.side_view`
+  (side frame, searched along the shadow's light rays -> ``SideObservation``: crossing,
+  fingertip, upper-arm edges);
+- geometry over the observations, no image analysis: :mod:`~pwb.pointing.triangulation`
+  (the light rays' images; the shadow plane cut by the side camera's rays ->
+  :class:`~pwb.pointing.ray.PointingRay`);
+- wiring: :mod:`~pwb.pointing.filters` and :mod:`~pwb.pointing.tracker` (asynchronous
+  cameras, Kalman filtering, latency prediction, several arms);
+  :mod:`~pwb.pointing.cli` (the ``calibrate-side`` and ``point`` commands).
+
+Names below load on first use, so importing the package (the CLI does) costs nothing.
 """
 
 from __future__ import annotations
@@ -16,11 +25,16 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "analyze_shadow": "arm_shadow", "shadow_points_desk": "arm_shadow",
-    "shadow_reference": "arm_shadow", "ArmObservation": "border", "BorderAnalysis": "border",
-    "ConstantVelocityKalman": "filters", "OneEuroFilter": "filters", "REASONS": "ray",
-    "PointingRay": "ray", "desk_cursor": "ray", "analyze_side": "side_view",
-    "PointingTracker": "tracker", "pair_rays": "tracker", "shadow_plane": "triangulation",
+    "analyze_shadow": "shadow_view", "observe_shadow": "shadow_view",
+    "shadow_points_desk": "shadow_view", "shadow_reference": "shadow_view",
+    "ArmObservation": "border", "BorderAnalysis": "border",
+    "ConstantVelocityKalman": "filters", "OneEuroFilter": "filters",
+    "LightLines": "observations", "ShadowArm": "observations",
+    "ShadowObservation": "observations", "SideArm": "observations",
+    "SideObservation": "observations", "REASONS": "ray", "PointingRay": "ray",
+    "desk_cursor": "ray", "analyze_side": "side_view", "observe_side": "side_view",
+    "PointingTracker": "tracker", "pair_rays": "tracker", "light_lines": "triangulation",
+    "shadow_plane": "triangulation", "triangulate": "triangulation",
     "triangulate_arm": "triangulation",
 }
 __all__ = sorted(_EXPORTS)

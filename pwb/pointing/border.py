@@ -1,7 +1,8 @@
 """Border-touching regions: the arm's origin and fingertip in one camera image.
 
-Stage: pointing, 2D analysis shared by the shadow view (:mod:`pwb.pointing.arm_shadow`)
-and the side view (:mod:`pwb.pointing.side_view`). The caller turns its frame into a
+Stage: pointing, the image primitives shared by the shadow view
+(:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
+imports nothing else of :mod:`pwb.pointing`. The caller turns its frame into a
 *normalised change image* ``c`` (0 = unchanged, 1 = fully changed: fully shadowed, or as
 bright as the arm) and a change mask; this module does what the paper does with it:
 
@@ -208,6 +209,41 @@ def _ellipse(k: int) -> np.ndarray:
     return e
 
 
+def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """(rows, cols) slices of the mask's bounding box grown by ``margin`` (clipped).
+
+    Every crossing of the edge level lies next to a mask pixel, so a change image
+    computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
+    """
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0 or h == 0:
+        return slice(0, 0), slice(0, 0)
+    H, W = mask.shape
+    return (slice(max(y - margin, 0), min(y + h + margin, H)),
+            slice(max(x - margin, 0), min(x + w + margin, W)))
+
+
+#: Margin (px) of the change image's box around the mask: the sub-pixel refinements read
+#: up to ~4 px beyond an edge (the fingertip's lateral profile).
+ROI_MARGIN_PX = 6
+
+
+def cached_table(ref: np.ndarray, what, make):
+    """A per-camera table derived from ``ref`` (by ``make()``), rebuilt when another array
+    comes.
+
+    The cache keeps ``ref`` itself (compared by identity), so a freed array's id cannot be
+    mistaken for it; ``what`` names the table (any hashable).
+    """
+    entry = _CACHE.get(what)
+    if entry is None or entry[0] is not ref:
+        entry = _CACHE[what] = (ref, make())
+    return entry[1]
+
+
+_CACHE: dict = {}
+
+
 def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: float,
                    min_area_px: int, min_segment_px: float, bridge_px: int = 0,
                    join_segments: bool = False,
@@ -239,7 +275,7 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     roi : (rows, cols) slices, optional
         A box holding every nonzero pixel of ``mask`` with at least ``bridge_px`` to
         spare where it does not reach the image's edge (as
-        :func:`pwb.pointing.arm_shadow.roi_of` gives): the regions are traced on it alone
+        :func:`roi_of` gives): the regions are traced on it alone
         (the same contours, in image coordinates).
     refine_tips : bool
         False: each ``tip_img`` is the pixel-level tip (the contour point farthest from the

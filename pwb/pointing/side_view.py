@@ -1,4 +1,4 @@
-"""The arm in the side camera: origin at the left border and fingertip, in pixels.
+"""The side view: the arm in the side camera, searched along the shadow's light rays.
 
 Stage: pointing, 2D analysis of the side frame (the side spotlight and the gesture light
 on). The spotlight lights the arm but never the desk, so the empty-desk background is
@@ -8,16 +8,49 @@ camera has the desk's front edge, where the user stands, on its **left**: the ar
 by the body out of view) enters through the left column. The change image for sub-pixel
 edges is the brightness above background over a typical silhouette-edge level
 (``side_full_level``), clipped to 1.
+
+:func:`observe_side` analyses one side frame once into a
+:class:`~pwb.pointing.observations.SideObservation`. Besides the regions touching the left
+border (:func:`analyze_side`) it looks, for each shadow arm, along the gesture light's rays
+through the shadow's origin and fingertip, imaged by the side camera
+(:class:`~pwb.pointing.observations.LightLines`, computed by the geometry):
+
+- the ray to the shadow's origin meets the arm first (from the light) where the arm casts
+  that point of its shadow; its image crosses the arm's silhouette there
+  (:func:`first_crossing`): the *crossing*, a point a few centimetres from the shoulder;
+- the ray to the shadow's fingertip grazes the real fingertip: the side fingertip is
+  searched where its image last leaves the arm (:func:`last_exit`, :func:`local_tip`),
+  since farthest-from-origin alone picks the elbow or the body when they lie farther from
+  the side origin than the hand;
+- the upper arm's two outline edges next to the crossing
+  (:func:`pwb.pointing.arm_axis.edge_points`), from which the geometry fits the side
+  camera's axis plane; not for a bent arm, whose fitted upper arm turns away from the hand
+  by more than ``axis_max_bend``.
 """
 
 from __future__ import annotations
+
+import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.border import BorderAnalysis, analyze_border, bilinear, refine_tip
+from pwb.pointing.arm_axis import edge_points
+from pwb.pointing.border import (
+    ROI_MARGIN_PX,
+    BorderAnalysis,
+    analyze_border,
+    bilinear,
+    cached_table,
+    refine_tip,
+    roi_of,
+)
+from pwb.pointing.observations import LightLines, SideArm, SideObservation
+from pwb.pointing.projection import project_points
+from pwb.types import CameraModel
 
 
 def side_change(image: np.ndarray, background: np.ndarray, *,
@@ -40,7 +73,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
-    change image is computed only around it (:func:`pwb.pointing.arm_shadow.roi_of`), 0
+    change image is computed only around it (:func:`pwb.pointing.border.roi_of`), 0
     elsewhere.
 
     Parameters
@@ -58,8 +91,6 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     BorderAnalysis
         Origins and fingertips in side-camera pixels.
     """
-    from pwb.pointing.arm_shadow import ROI_MARGIN_PX, _cached, roi_of
-
     image = np.asarray(image, np.float32)
     background = np.asarray(background, np.float32)
     if image.shape != background.shape:
@@ -67,7 +98,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
                          "record the background at the camera's resolution")
     # change > level  <=>  image > background + level * full_level: one comparison
     k = params.side_level * params.side_full_level
-    mask = cv2.compare(image, _cached(background, ("side_thr", k), lambda: background + k),
+    mask = cv2.compare(image, cached_table(background, ("side_thr", k), lambda: background + k),
                        cv2.CMP_GT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
     change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
@@ -178,3 +209,146 @@ def first_crossing(change: np.ndarray, line_img: np.ndarray, level: float,
     a, b = prof[i1], prof[i1 + 1]
     hi = i1 + (a - level) / max(a - b, 1e-9)
     return 0.5 * (lo + hi)
+
+
+def _at(t: np.ndarray, idx: float) -> float:
+    """``t`` linearly interpolated at the fractional sample index ``idx``."""
+    i = min(max(math.floor(idx), 0), len(t) - 2)
+    return float(t[i] + (idx - i) * (t[i + 1] - t[i]))
+
+
+def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
+                from_img: np.ndarray, params: Pointing = POINTING) -> np.ndarray | None:
+    """The side fingertip next to the image of the light's ray through the shadow's tip.
+
+    Where the sampled line ``line_img`` (parameters ``t``) last leaves the arm
+    (:func:`last_exit`), the arm pixel nearby farthest from ``from_img`` (the upper-arm
+    point's image), refined to sub-pixel (:func:`local_tip`).
+
+    Returns
+    -------
+    tip_img : (2,) float64 or None
+    """
+    idx = last_exit(change, line_img, params.side_level)
+    if idx is None:
+        return None
+    i = min(max(math.floor(idx), 0), len(t) - 2)
+    near = line_img[i] + (idx - i) * (line_img[i + 1] - line_img[i])
+    return local_tip(change, near, from_img, params.side_level,
+                     radius_px=params.side_tip_radius_px)
+
+
+def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray,
+               params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray] | None:
+    """The upper arm's two outline edges next to ``start_img`` (for its axis plane).
+
+    Parameters
+    ----------
+    change : (H, W) float32
+        The side change image.
+    start_img : (2,) float
+        A point on the upper arm (the crossing's image).
+    toward_img : (2,) float
+        A point farther along the arm (the fingertip): the rough direction.
+
+    Returns
+    -------
+    (left_img, right_img) : ((K, 2), (K, 2)) float64 or None
+        As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found or
+        the arm is bent (the fitted upper arm turns from ``toward_img`` by more than
+        ``axis_max_bend``: a point on its axis does not approach the shoulder->fingertip
+        line).
+    """
+    tx, ty = float(toward_img[0]) - float(start_img[0]), float(toward_img[1]) - float(start_img[1])
+    edges = edge_points(change, start_img, np.array([tx, ty]), params.side_level,
+                        t_range=params.side_axis_px,
+                        half_width_px=params.side_axis_half_width_px)
+    if edges is None:
+        return None
+    d_fit = edges[2]
+    cos_bend = (float(d_fit[0]) * tx + float(d_fit[1]) * ty) / max(math.hypot(tx, ty), 1e-9)
+    if cos_bend < math.cos(params.axis_max_bend):
+        return None
+    return edges[0], edges[1]
+
+
+def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
+               params: Pointing = POINTING) -> SideArm:
+    """One shadow arm in the side view: crossing, fingertip and upper-arm edges.
+
+    Parameters
+    ----------
+    regions : BorderAnalysis
+        From :func:`analyze_side` with ``refine_tips=False``, at least one arm (its first
+        is the side arm) and its change image.
+    lines : LightLines
+        The shadow arm's light rays in side pixels.
+    side_model : CameraModel
+        The side camera: the crossing's 3D point on the light's ray is projected with it
+        (the upper-arm point's exact image, where the edges are searched from).
+
+    Returns
+    -------
+    SideArm
+    """
+    change = regions.change
+    side_arm = regions.arms[0]
+    origin_img = np.asarray(side_arm.origin_img, np.float64)
+    crossing_t = crossing_img = None
+    idx = first_crossing(change, lines.origin_img, params.side_level)
+    if idx is not None:
+        crossing_t = _at(lines.t, idx)
+        crossing_img = project_points(side_model, lines.origin_point(crossing_t))[0]
+    from_img = crossing_img if crossing_img is not None else origin_img
+    tip_img = tip_on_line(change, lines.t, lines.tip_img, from_img, params)
+    if tip_img is None:  # the region's farthest point, refined only now that it is used
+        tip_img = refine_tip(change, origin_img, np.asarray(side_arm.tip_img, np.float64),
+                             params.side_level, reach_px=4.0 + params.side_bridge_px)
+    edges = None
+    if crossing_img is not None:
+        edges = axis_edges(change, crossing_img, tip_img, params)
+    left, right = edges if edges is not None else (None, None)
+    return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right)
+
+
+def region_labels(change: np.ndarray, params: Pointing = POINTING) -> np.ndarray:
+    """(H, W) int32 connected regions of ``change > side_level``, bridged by
+    ``side_bridge_px`` as the side regions are; 0 off the arm."""
+    mask = (change > params.side_level).astype(np.uint8)
+    k = 2 * params.side_bridge_px + 1
+    mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    _, labels = cv2.connectedComponents(mask, connectivity=8)
+    return labels
+
+
+def observe_side(image: np.ndarray, background: np.ndarray, side_model: CameraModel,
+                 lines: Sequence[LightLines | None] = (), *, timestamp: float = 0.0,
+                 params: Pointing = POINTING) -> SideObservation:
+    """One side frame analysed, once, for the shadow arms given by their light lines.
+
+    Parameters
+    ----------
+    image, background : (H, W) float32
+        As :func:`analyze_side`.
+    side_model : CameraModel
+        The calibrated side camera.
+    lines : sequence of (LightLines or None)
+        One per shadow arm (:func:`pwb.pointing.triangulation.light_lines`); None for an
+        arm that is not triangulated (it gets no :class:`SideArm`).
+    timestamp : float
+        The frame's exposure time (s).
+
+    Returns
+    -------
+    SideObservation
+        ``arms`` all None when the side view shows no arm; ``region_labels`` when more
+        than one arm was searched for.
+    """
+    regions = analyze_side(image, background, params=params, refine_tips=False)
+    if not regions.arms:
+        return SideObservation(regions, tuple(None for _ in lines), None, timestamp)
+    arms = tuple(None if ln is None else look_along(regions, ln, side_model, params=params)
+                 for ln in lines)
+    labels = (region_labels(regions.change, params)
+              if sum(a is not None for a in arms) > 1 else None)
+    return SideObservation(regions, arms, labels, timestamp)

@@ -4,54 +4,74 @@ Stage: pointing, wiring. :class:`PointingTracker` takes frames in arrival order 
 under-desk camera (shadow frames under the gesture light) and the side camera, each with
 its own timestamp (the cameras are not synchronised). Each shadow frame updates a
 constant-velocity filter of every arm's shadow origin and fingertip on the desk; each side
-frame predicts those to its own exposure time, triangulates them against its image
-(:func:`pwb.pointing.triangulation.triangulate_arm`), filters the 3D fingertip and
-upper-arm point and predicts them ahead by ``latency_s``. So one ray comes out per side
-frame, describing the arm at the side frame's time plus the latency.
+frame predicts those to its own exposure time, triangulates them against its image,
+filters the 3D fingertip and upper-arm point and predicts them ahead by ``latency_s``. So
+one ray comes out per side frame, describing the arm at the side frame's time plus the
+latency.
 
 Several arms: the shadows of two arms separate easily, the side views often merge (the
 paper's limitation). Each shadow arm is triangulated on its own (the light's rays find its
 points in the side image); where the side image shows fewer separate arms than the shadow,
 or one side region serves two shadows, every arm is reported ``ambiguous``.
+
+One frame's way through (a one-way flow, each view analysed once):
+shadow frame -> :func:`~pwb.pointing.shadow_view.observe_shadow` ->
+:class:`~pwb.pointing.observations.ShadowObservation` (kept, its desk points filtered);
+side frame -> :func:`shadow_lines` (the shadow arms' light rays in side pixels, geometry)
+-> :func:`~pwb.pointing.side_view.observe_side` ->
+:class:`~pwb.pointing.observations.SideObservation` -> :func:`pair_rays`
+(:func:`~pwb.pointing.triangulation.triangulate` per arm, geometry only) -> filters.
 """
 
 from __future__ import annotations
 
-import math
+from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.arm_shadow import analyze_shadow, shadow_reference
-from pwb.pointing.border import BorderAnalysis
 from pwb.pointing.filters import ConstantVelocityKalman
+from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.side_view import analyze_side
-from pwb.pointing.triangulation import triangulate_arm, unproject_desk
+from pwb.pointing.shadow_view import observe_shadow, shadow_reference
+from pwb.pointing.side_view import observe_side
+from pwb.pointing.triangulation import light_lines, triangulate
 from pwb.types import CameraModel, Frame
 
 
-def pair_rays(shadow: BorderAnalysis, side: BorderAnalysis, shadow_desk: list,
-              side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
-              timestamp: float = 0.0, widths_m: list[float] | None = None,
-              params: Pointing = POINTING, side_tips_refined: bool = True
-              ) -> list[PointingRay]:
-    """Rays of every arm from one shadow analysis and one side analysis.
+def triangulable(shadow: ShadowObservation, *, params: Pointing = POINTING) -> list[bool]:
+    """Which shadow arms :func:`pair_rays` triangulates (the others fail on the shadow
+    alone: merged regions, two arms side by side, too short)."""
+    if shadow.merged or any(a.width_m > params.max_border_width_m for a in shadow.arms):
+        return [False] * len(shadow.arms)
+    return [a.length_px >= params.min_length_px for a in shadow.arms]
+
+
+def shadow_lines(shadow: ShadowObservation, side_model: CameraModel, light_world: np.ndarray,
+                 *, desk_z: float = 0.0, params: Pointing = POINTING
+                 ) -> list[LightLines | None]:
+    """The light lines of every shadow arm to triangulate (None for the others), for
+    :func:`pwb.pointing.side_view.observe_side`."""
+    return [light_lines(a.origin_desk, a.tip_desk, light_world, side_model, desk_z=desk_z,
+                        params=params) if ok else None
+            for a, ok in zip(shadow.arms, triangulable(shadow, params=params), strict=True)]
+
+
+def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
+              light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
+              params: Pointing = POINTING) -> list[PointingRay]:
+    """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
     ----------
-    shadow, side : BorderAnalysis
-        From :func:`analyze_shadow` and :func:`analyze_side` (the side one keeps its
-        change image).
-    shadow_desk : list of ((3,), (3,))
-        Each shadow arm's origin and fingertip on the glass (possibly filtered).
-    widths_m : list of float, optional
-        Each shadow arm's width across itself where it touches the border (m); wider than
-        ``max_border_width_m`` is two arms side by side, merged into one region.
-    side_tips_refined : bool
-        False: ``side`` came from ``analyze_side(..., refine_tips=False)``; its fingertip is
-        refined only where the triangulation uses it (see :func:`triangulate_arm`).
+    shadow : ShadowObservation
+        From :func:`pwb.pointing.shadow_view.observe_shadow` (its desk points possibly
+        replaced by their filtered prediction).
+    side : SideObservation
+        From :func:`pwb.pointing.side_view.observe_side`, searched along
+        :func:`shadow_lines` of the same ``shadow``.
+    side_model : CameraModel
+    light_world : (3,) float
 
     Returns
     -------
@@ -61,39 +81,36 @@ def pair_rays(shadow: BorderAnalysis, side: BorderAnalysis, shadow_desk: list,
     if shadow.merged:
         return [PointingRay.failed("ambiguous", timestamp)]
     if not shadow.arms:
-        reason = "no_shadow_arm" if side.arms else shadow.reason or "no_arm"
+        reason = "no_shadow_arm" if side.regions.arms else shadow.reason or "no_arm"
         return [PointingRay.failed(reason, timestamp)]
-    if not side.arms:
+    if not side.regions.arms:
         return [PointingRay.failed("no_side_arm", timestamp)]
-    rays = []
-    if widths_m is not None and max(widths_m) > params.max_border_width_m:
+    if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
-    for arm, (o_desk, f_desk) in zip(shadow.arms, shadow_desk, strict=True):
+    rays = []
+    for arm, side_arm in zip(shadow.arms, side.arms, strict=True):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
             continue
-        side_arm = side.arms[0]
-        rays.append(triangulate_arm(o_desk, f_desk, side_arm.origin_img, side_arm.tip_img,
-                                    side_model, light_world, side_change=side.change,
-                                    desk_z=desk_z, timestamp=timestamp, params=params,
-                                    refine_side_tip=not side_tips_refined))
-    if len(rays) > 1 and not _separate(side, rays, side_model, params):
+        if side_arm is None:
+            raise ValueError("the side observation was not searched along this shadow arm's "
+                             "light lines; pass shadow_lines(shadow, ...) to observe_side")
+        rays.append(triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
+                                light_world, desk_z=desk_z, timestamp=timestamp,
+                                params=params))
+    if len(rays) > 1 and not _separate(side, rays, side_model):
         return [PointingRay.failed("ambiguous", timestamp) for _ in rays]
     return rays
 
 
-def _separate(side: BorderAnalysis, rays: list[PointingRay], side_model: CameraModel,
-              params: Pointing) -> bool:
+def _separate(side: SideObservation, rays: list[PointingRay], side_model: CameraModel) -> bool:
     """Every ok ray's points lie in one side region of their own (no region serves two)."""
-    mask = (side.change > params.side_level).astype(np.uint8)
-    k = 2 * params.side_bridge_px + 1
-    mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-    _, labels = cv2.connectedComponents(mask, connectivity=8)
+    if not all(r.ok for r in rays):
+        return False
+    labels = side.region_labels
     h, w = labels.shape
     used = set()
     for r in rays:
-        if not r.ok:
-            return False
         uv = np.round(side_model.project(np.stack([r.arm_world, r.fingertip_world]))).astype(int)
         uv[:, 0] = np.clip(uv[:, 0], 0, w - 1)
         uv[:, 1] = np.clip(uv[:, 1], 0, h - 1)
@@ -131,10 +148,8 @@ class PointingTracker:
         self.inv_under = shadow_reference(under_background, params=params)
         self.side_background = np.asarray(side_background, np.float32)
         self.desk_z, self.filtered, self.params = float(desk_z), bool(filtered), params
-        self.shadow: BorderAnalysis | None = None
+        self.shadow: ShadowObservation | None = None
         self.shadow_t = 0.0
-        self._shadow_desk: list = []
-        self._widths: list[float] = []
         self._shadow_filters: list[ConstantVelocityKalman] = []
         self._ray_filters: list[ConstantVelocityKalman] = []
         self.rays: list[PointingRay] = []
@@ -158,49 +173,44 @@ class PointingTracker:
             return []
         if frame.camera != "side":
             raise ValueError(f"frame from camera {frame.camera!r}; expected 'under' or 'side'")
-        # the side fingertip is refined only where the triangulation keeps it
-        side = analyze_side(frame.image, self.side_background, params=self.params,
-                            refine_tips=False)
         t = frame.timestamp
-        if self.shadow is None:
+        shadow = self._shadow_at(t)
+        lines = (shadow_lines(shadow, self.side_model, self.light_world, desk_z=self.desk_z,
+                              params=self.params) if shadow is not None else ())
+        side = observe_side(frame.image, self.side_background, self.side_model, lines,
+                            timestamp=t, params=self.params)
+        if shadow is None:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
-        desk = self._shadow_desk
-        if self.filtered and self._shadow_filters:
-            ppm = self.params.px_per_m
-            desk = []
-            for f, (o, tip) in zip(self._shadow_filters, self._shadow_desk, strict=True):
-                z = f.predict(t) / ppm
-                desk.append((np.array([z[0], z[1], o[2]]), np.array([z[2], z[3], tip[2]])))
-        rays = pair_rays(self.shadow, side, desk, self.side_model, self.light_world,
-                         desk_z=self.desk_z, timestamp=t, widths_m=self._widths,
-                         params=self.params, side_tips_refined=False)
+        rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
+                         timestamp=t, params=self.params)
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         return self.rays
 
+    def _shadow_at(self, t: float) -> ShadowObservation | None:
+        """The newest shadow, its desk points predicted to ``t`` when filtering."""
+        shadow = self.shadow
+        if shadow is None or not (self.filtered and self._shadow_filters):
+            return shadow
+        ppm = self.params.px_per_m
+        arms = []
+        for f, a in zip(self._shadow_filters, shadow.arms, strict=True):
+            z = f.predict(t) / ppm
+            arms.append(replace(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
+                                tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
+        return replace(shadow, arms=tuple(arms))
+
     def _update_shadow(self, frame: Frame) -> None:
-        self.shadow = analyze_shadow(frame.image, self.inv_under, params=self.params)
+        self.shadow = observe_shadow(frame.image, self.inv_under, self.under_model,
+                                     desk_z=self.desk_z, timestamp=frame.timestamp,
+                                     params=self.params)
         self.shadow_t = frame.timestamp
         arms = self.shadow.arms
-        # origin, tip and the touching segment's two ends of every arm, in one call
-        pts = (unproject_desk(self.under_model, np.vstack(
-            [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in arms]), self.desk_z)
-            if arms else np.zeros((0, 3)))
-        self._shadow_desk = [(pts[4 * i], pts[4 * i + 1]) for i in range(len(arms))]
-        self._widths = []
-        for i in range(len(arms)):
-            (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[4 * i:4 * i + 4].tolist()
-            dx, dy, dz = tx - ox, ty - oy, tz - oz
-            ex, ey, ez = bx - ax, by - ay, bz - az
-            nd = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
-            ne = math.sqrt(ex * ex + ey * ey + ez * ez)
-            # the shadow's width across itself: the border cuts an oblique arm long
-            c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-            self._widths.append(ne * math.sqrt(max(0.0, 1 - c * c)))
-        if len(self._shadow_filters) != len(self._shadow_desk):
-            self._shadow_filters = [self._kf(self.params.px_per_m) for _ in self._shadow_desk]
+        if len(self._shadow_filters) != len(arms):
+            self._shadow_filters = [self._kf(self.params.px_per_m) for _ in arms]
         ppm = self.params.px_per_m
-        for f, (o, tip) in zip(self._shadow_filters, self._shadow_desk, strict=True):
+        for f, a in zip(self._shadow_filters, arms, strict=True):
+            o, tip = a.origin_desk, a.tip_desk
             f.update(np.array([o[0], o[1], tip[0], tip[1]]) * ppm, frame.timestamp)
 
     def _filter_rays(self, rays: list[PointingRay], t: float) -> list[PointingRay]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pwb.pointing.arm_axis import axis_plane, edge_points, plane_through
-from pwb.pointing.triangulation import camera_rays
+from pwb.pointing.projection import camera_rays
 
 
 def _cylinder_change(model, a, b, radius, supersample=4):

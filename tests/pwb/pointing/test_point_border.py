@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pwb.pointing.arm_shadow import analyze_shadow, shadow_change, shadow_reference
 from pwb.pointing.border import analyze_border, refine_tip
+from pwb.pointing.shadow_view import analyze_shadow, shadow_change, shadow_reference
 from pwb.pointing.side_view import analyze_side, first_crossing
 
 H, W = 240, 320

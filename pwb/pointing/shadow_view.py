@@ -1,4 +1,4 @@
-"""The arm's shadow in the under-desk camera: origin and fingertip on the desk.
+"""The shadow view: the arms' shadows in the under-desk camera, on the desk.
 
 Stage: pointing, 2D analysis of the shadow frame (one ceiling light on, the rig's
 ``ceiling.gesture_light``). Regions of change come from background subtraction and a
@@ -8,17 +8,30 @@ level (half the lit value, the true edge of a box-filtered hard shadow) serves t
 desk despite the light's fall-off and the vignetting. The user stands at the desk's front
 edge, which the view from below shows as the image's **top** row (see :mod:`pwb.types`);
 :func:`pwb.pointing.border.analyze_border` finds the origin and the fingertip there, and
-:func:`shadow_points_desk` carries them onto the glass with the under-desk camera model.
+:func:`observe_shadow` carries them onto the glass with the under-desk camera model: the
+frame's :class:`~pwb.pointing.observations.ShadowObservation`, the only thing later
+stages read of it.
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.border import ArmObservation, BorderAnalysis, analyze_border
+from pwb.pointing.border import (
+    ROI_MARGIN_PX,
+    ArmObservation,
+    BorderAnalysis,
+    analyze_border,
+    cached_table,
+    roi_of,
+)
+from pwb.pointing.observations import ShadowArm, ShadowObservation
+from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
 
 
@@ -59,36 +72,8 @@ def shadow_change(image: np.ndarray, inv_background: np.ndarray) -> np.ndarray:
 
 def _usable(inv_background: np.ndarray) -> np.ndarray:
     """1 where the background is usable, else 0 (cached on the array)."""
-    return _cached(inv_background, "usable", lambda: (inv_background > 0).astype(np.float32))
-
-
-def _cached(ref: np.ndarray, what: str, make):
-    """A per-camera table derived from ``ref``, rebuilt when another array comes.
-
-    The cache keeps ``ref`` itself (compared by identity), so a freed array's id cannot be
-    mistaken for it.
-    """
-    entry = _CACHE.get(what)
-    if entry is None or entry[0] is not ref:
-        entry = _CACHE[what] = (ref, make())
-    return entry[1]
-
-
-_CACHE: dict = {}
-
-
-def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """(rows, cols) slices of the mask's bounding box grown by ``margin`` (clipped).
-
-    Every crossing of the edge level lies next to a mask pixel, so a change image
-    computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
-    """
-    x, y, w, h = cv2.boundingRect(mask)
-    if w == 0 or h == 0:
-        return slice(0, 0), slice(0, 0)
-    H, W = mask.shape
-    return (slice(max(y - margin, 0), min(y + h + margin, H)),
-            slice(max(x - margin, 0), min(x + w + margin, W)))
+    return cached_table(inv_background, "usable",
+                        lambda: (inv_background > 0).astype(np.float32))
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
@@ -124,7 +109,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         thr[ok] = (1.0 - level) / inv_background[ok]
         return thr
 
-    mask = cv2.compare(image, _cached(inv_background, ("thr", level), table), cv2.CMP_LT)
+    mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX)
     change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
     change[rows, cols] = (_usable(inv_background)[rows, cols]
@@ -132,11 +117,6 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           roi=(rows, cols))
-
-
-#: Margin (px) of the change image's box around the mask: the sub-pixel refinements read
-#: up to ~4 px beyond an edge (the fingertip's lateral profile).
-ROI_MARGIN_PX = 6
 
 
 def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,
@@ -157,7 +137,47 @@ def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,
     origin_desk, tip_desk : (3,) float64
         World metres, on the plane ``z = desk_z``.
     """
-    from pwb.pointing.triangulation import unproject_desk
-
     pts = unproject_desk(under_model, np.stack([arm.origin_img, arm.tip_img]), desk_z)
     return pts[0], pts[1]
+
+
+def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: CameraModel,
+                   *, desk_z: float = 0.0, timestamp: float = 0.0,
+                   params: Pointing = POINTING) -> ShadowObservation:
+    """One shadow frame analysed: its arms in pixels and on the glass.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+        Shadow frame (0..1).
+    inv_background : (H, W) float32
+        From :func:`shadow_reference`.
+    under_model : CameraModel
+        The under-desk camera.
+    desk_z : float
+        Height of the glass (m).
+    timestamp : float
+        The frame's exposure time (s), stamped on the result.
+
+    Returns
+    -------
+    ShadowObservation
+    """
+    res = analyze_shadow(image, inv_background, params=params)
+    regions = res.arms
+    # origin, tip and the touching segment's two ends of every arm, in one call
+    pts = (unproject_desk(under_model, np.vstack(
+        [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in regions]), desk_z)
+        if regions else np.zeros((0, 3)))
+    arms = []
+    for i, region in enumerate(regions):
+        (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[4 * i:4 * i + 4].tolist()
+        dx, dy, dz = tx - ox, ty - oy, tz - oz
+        ex, ey, ez = bx - ax, by - ay, bz - az
+        nd = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
+        ne = math.sqrt(ex * ex + ey * ey + ez * ez)
+        # the shadow's width across itself: the border cuts an oblique arm long
+        c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
+        arms.append(ShadowArm(region, pts[4 * i], pts[4 * i + 1],
+                              ne * math.sqrt(max(0.0, 1 - c * c))))
+    return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp)

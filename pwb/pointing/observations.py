@@ -1,0 +1,161 @@
+"""What each view gives the geometry: typed, frozen observations.
+
+Stage: pointing, the data between the stages. One frame of each camera is analysed once:
+
+- the shadow frame (:func:`pwb.pointing.shadow_view.observe_shadow`) into a
+  :class:`ShadowObservation`: every arm's region, its origin and fingertip in pixels and
+  on the glass, and its width at the border;
+- the light's rays through each shadow arm's origin and fingertip, imaged by the side
+  camera (:func:`pwb.pointing.triangulation.light_lines`, geometry): :class:`LightLines`;
+- the side frame, searched along those lines
+  (:func:`pwb.pointing.side_view.observe_side`), into a :class:`SideObservation`: the
+  side regions and, per shadow arm, a :class:`SideArm` (where the origin's light ray
+  crosses the arm, the fingertip, the upper arm's edge points for its axis).
+
+:mod:`pwb.pointing.triangulation` turns a :class:`ShadowArm` and a :class:`SideArm` into a
+3D ray without looking at an image. Arrays are world metres (``*_world``, ``*_desk``) or
+pixels ``(u, v)`` (``*_img``) as in :mod:`pwb.types`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pwb.pointing.border import ArmObservation, BorderAnalysis
+
+
+@dataclass(frozen=True, eq=False)
+class ShadowArm:
+    """One arm's shadow.
+
+    Attributes
+    ----------
+    region : ArmObservation
+        Origin, fingertip and touching segment in under-camera pixels, and the area.
+    origin_desk, tip_desk : (3,) float64
+        Origin and fingertip on the glass (world metres); a tracker may replace them by
+        their filtered prediction (``dataclasses.replace``).
+    width_m : float
+        The shadow's width across itself where it touches the border (m): wider than
+        ``max_border_width_m`` is two arms side by side merged into one region.
+    """
+
+    region: ArmObservation
+    origin_desk: np.ndarray
+    tip_desk: np.ndarray
+    width_m: float
+
+    @property
+    def length_px(self) -> float:
+        """Origin to fingertip in the under-camera image (px)."""
+        return self.region.length_px
+
+
+@dataclass(frozen=True, eq=False)
+class ShadowObservation:
+    """Every arm of one shadow frame.
+
+    Attributes
+    ----------
+    arms : tuple of ShadowArm
+        Left to right in the under-camera image.
+    merged, untouched : int
+        As :class:`~pwb.pointing.border.BorderAnalysis`.
+    reason : str
+        ``""`` when at least one arm was found, else why not.
+    timestamp : float
+        The frame's exposure time (s).
+    """
+
+    arms: tuple[ShadowArm, ...]
+    merged: int = 0
+    untouched: int = 0
+    reason: str = ""
+    timestamp: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class LightLines:
+    """The gesture light's rays through one shadow arm's origin and fingertip, sampled and
+    projected into the side image.
+
+    Attributes
+    ----------
+    light_world, origin_desk, tip_desk : (3,) float64
+        The light ``L`` and the shadow points ``O``, ``F`` the rays run to.
+    t : (N,) float64
+        Ray parameters of the samples: ``L + t (P - L)``, from the highest arm point the
+        light's ray can meet down to the glass (``t = 1``).
+    origin_img, tip_img : (N, 2) float64
+        The samples of the rays to ``O`` and to ``F`` in side-camera pixels.
+    """
+
+    light_world: np.ndarray
+    origin_desk: np.ndarray
+    tip_desk: np.ndarray
+    t: np.ndarray = field(repr=False)
+    origin_img: np.ndarray = field(repr=False)
+    tip_img: np.ndarray = field(repr=False)
+
+    def origin_point(self, t: float) -> np.ndarray:
+        """(3,) the point ``L + t (O - L)`` on the light's ray to the shadow's origin."""
+        L = self.light_world
+        return L + t * (self.origin_desk - L)
+
+
+@dataclass(frozen=True, eq=False)
+class SideArm:
+    """The side view of one shadow arm (side-camera pixels).
+
+    Attributes
+    ----------
+    origin_img : (2,) float64
+        The side region's origin on the left border (the paper's upper-arm point).
+    tip_img : (2,) float64
+        The fingertip (sub-pixel): next to the light's ray through the shadow's fingertip
+        where the side view shows it, else the side region's farthest point.
+    crossing_t : float or None
+        Where the light's ray to the shadow's origin crosses the arm (the middle of the
+        crossing), as its parameter ``t`` on :class:`LightLines`; None when the side view
+        does not show the crossing whole.
+    crossing_img : (2,) float64 or None
+        That crossing point's image (the projection of ``L + crossing_t (O - L)``).
+    axis_left_img, axis_right_img : (K, 2) float64 or None
+        Sub-pixel edge points on both sides of the upper arm next to the crossing, paired
+        by profile (:func:`pwb.pointing.arm_axis.edge_points`); None without a crossing,
+        when the edges are not found, or for a bent arm (the fitted upper arm turns from the
+        hand by more than ``axis_max_bend``).
+    """
+
+    origin_img: np.ndarray
+    tip_img: np.ndarray
+    crossing_t: float | None = None
+    crossing_img: np.ndarray | None = None
+    axis_left_img: np.ndarray | None = field(default=None, repr=False)
+    axis_right_img: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class SideObservation:
+    """One side frame, seen for the shadow arms it was searched for.
+
+    Attributes
+    ----------
+    regions : BorderAnalysis
+        The side frame's border-touching regions (with its change image).
+    arms : tuple of (SideArm or None)
+        One per shadow arm, in the shadow's order; None where no light lines were given
+        (an arm not triangulated) or the side view shows no arm.
+    region_labels : (H, W) int32 or None
+        Connected regions of the (bridged) side change, 0 off the arm; computed when
+        several arms were searched for (to tell whether they are seen apart).
+    timestamp : float
+        The frame's exposure time (s).
+    """
+
+    regions: BorderAnalysis
+    arms: tuple[SideArm | None, ...] = ()
+    region_labels: np.ndarray | None = field(default=None, repr=False)
+    timestamp: float = 0.0

@@ -1,0 +1,86 @@
+"""Fast camera maths for the few points a frame needs: pixels <-> world rays and points.
+
+Stage: pointing, camera geometry (no images). :meth:`pwb.types.CameraModel.rays` and
+``project`` done by OpenCV with per-model constants kept for the model's life: the same
+maths, many times faster for a handful of points. Used by both views (the shadow's points
+on the glass, the side view's crossing point) and by :mod:`pwb.pointing.triangulation`;
+it imports nothing else of :mod:`pwb.pointing`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pwb.types import CameraModel
+
+_UNDISTORT_CRITERIA = (3, 20, 1e-12)  # cv2.TERM_CRITERIA_COUNT | EPS: as CameraModel.rays
+
+
+def model_consts(model: CameraModel) -> tuple:
+    """Per-model constants for OpenCV (kept per model: its arrays are fixed for its life).
+
+    ``(model, rvec, tvec, K, dist, has_dist, R_world_cam^T, center_world)``.
+    """
+    import cv2
+
+    key = id(model)
+    entry = _PROJ.get(key)
+    if entry is None or entry[0] is not model:
+        T = model.T_cam_world
+        rvec, _ = cv2.Rodrigues(T[:3, :3])
+        entry = _PROJ[key] = (model, rvec, T[:3, 3].copy(), np.asarray(model.K, np.float64),
+                              np.asarray(model.dist, np.float64), bool(np.any(model.dist)),
+                              np.ascontiguousarray(model.T_world_cam[:3, :3].T),
+                              model.center_world)
+        if len(_PROJ) > 8:
+            _PROJ.pop(next(iter(_PROJ)))
+    return entry
+
+
+def camera_center(model: CameraModel) -> np.ndarray:
+    """(3,) the camera centre in world metres (kept per model)."""
+    return model_consts(model)[7]
+
+
+def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
+    """(N, 3) unit world rays through pixels; :meth:`CameraModel.rays` done by OpenCV.
+
+    The same maths (iterative undistortion, then ``R @ (x, y, 1)``), ~20x faster for the
+    few points a frame needs.
+    """
+    import cv2
+
+    _, _, _, K, dist, has_dist, Rt, _ = model_consts(model)
+    pts = np.asarray(pts_img, np.float64).reshape(-1, 1, 2)
+    if has_dist:
+        xy = cv2.undistortPoints(pts, K, dist, None, None, None,
+                                 _UNDISTORT_CRITERIA).reshape(-1, 2)
+    else:
+        xy = cv2.undistortPoints(pts, K, None).reshape(-1, 2)
+    d = xy @ Rt[:2] + Rt[2]
+    return d / np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+
+
+def project_points(model: CameraModel, pts_world: np.ndarray) -> np.ndarray:
+    """(N, 2) pixels of world points; :meth:`CameraModel.project` done by OpenCV.
+
+    The same maths (``cv2.projectPoints`` with the model's K and distortion), several
+    times faster for the line samples a frame projects. The model's ``rvec, tvec`` are
+    kept per model (its ``T_world_cam`` is fixed for the model's life).
+    """
+    import cv2
+
+    _, rvec, tvec, K, dist = model_consts(model)[:5]
+    pts = np.asarray(pts_world, np.float64).reshape(-1, 1, 3)
+    uv, _ = cv2.projectPoints(pts, rvec, tvec, K, dist)
+    return uv.reshape(-1, 2)
+
+
+_PROJ: dict = {}
+
+
+def unproject_desk(model: CameraModel, pts_img: np.ndarray, desk_z: float = 0.0) -> np.ndarray:
+    """(N, 3) pixels carried to the plane ``z = desk_z`` (as ``unproject_to_plane``)."""
+    d = camera_rays(model, pts_img)
+    c = model_consts(model)[7]
+    return c + d * ((desk_z - c[2]) / d[:, 2])[:, None]
