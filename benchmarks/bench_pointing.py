@@ -16,7 +16,9 @@ Run: ``python benchmarks/bench_pointing.py [--quick] [--out FILE]``. Writes
    glass. Refused pairs (a reason instead of a ray) are counted, not scored.
 4. Speed: the filtered tracker on one core (the whole run is pinned to one CPU before drjit
    starts its threads), both frames of a pair to a filtered ray; median over all pairs and
-   repeats.
+   repeats. The same run times each stage of the tracker (``PointingTracker.STAGES``:
+   shadow regions, shadow on the desk, filters, the light lines, side regions, the search
+   along the light lines, triangulation): their medians in ms are ``meta.stage_ms_median``.
 
 Headline figures are the straight arms with a pointing hand; the other sets carry a prefix.
 """
@@ -131,7 +133,8 @@ def main() -> None:
         meta[f"{prefix or 'straight_'}refused"] = reasons
         meta[f"{prefix or 'straight_'}arm_source"] = sources
     # speed: the filtered tracker, one core, frames pre-rendered
-    tracker = PointingTracker(under_model, cal.model, light, bg_u, bg_s, filtered=True)
+    tracker = PointingTracker(under_model, cal.model, light, bg_u, bg_s, filtered=True,
+                              profile=True)
     repeats = 2 if args.quick else 3
     times = []
     j = 0
@@ -144,7 +147,10 @@ def main() -> None:
             tracker.update(fs)
             times.append((time.perf_counter() - t0) * 1e3)
             j += 1
-    figures["frame_pair_ms_median"] = float(np.median(times[len(all_pairs) // 4:]))
+    skip = len(all_pairs) // 4
+    figures["frame_pair_ms_median"] = float(np.median(times[skip:]))
+    meta["stage_ms_median"] = {k: float(np.median(v[skip:]) * 1e3)
+                               for k, v in tracker.stage_s.items() if len(v) > skip}
     meta["frame_pair_ms_p95"] = float(np.percentile(times, 95))
     meta["resolution"] = f"{rig.under_camera.width}x{rig.under_camera.height}"
     meta["pinned_cpu"] = cpu

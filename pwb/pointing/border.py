@@ -228,6 +228,39 @@ def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
 ROI_MARGIN_PX = 6
 
 
+class ChangeBuffer:
+    """A change image reused frame after frame: 0 everywhere but the box last handed out.
+
+    Zeroing a whole (H, W) float32 frame per image (``np.zeros`` is a memset once the
+    allocator reuses heap memory) costs more than the analysis inside the arm's box; a
+    buffer re-zeroes only the previous box. Each :meth:`take` overwrites what the last one
+    returned, so one buffer serves one stream of frames whose change images are not kept
+    (:class:`pwb.pointing.tracker.PointingTracker` keeps none).
+    """
+
+    def __init__(self) -> None:
+        self._img: np.ndarray | None = None
+        self._box: tuple[slice, slice] | None = None
+
+    def take(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
+        """(H, W) float32, 0 outside ``box`` (inside: stale, for the caller to overwrite)."""
+        img = self._img
+        if img is None or img.shape != tuple(shape):
+            img = self._img = np.zeros(shape, np.float32)
+        elif self._box is not None:
+            img[self._box] = 0.0
+        self._box = box
+        return img
+
+
+def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
+                  buffer: ChangeBuffer | None) -> np.ndarray:
+    """An (H, W) float32 image that is 0 outside ``box``: from ``buffer``, else new."""
+    if buffer is None:
+        return np.zeros(shape, np.float32)
+    return buffer.take(shape, box)
+
+
 def cached_table(ref: np.ndarray, what, make):
     """A per-camera table derived from ``ref`` (by ``make()``), rebuilt when another array
     comes.

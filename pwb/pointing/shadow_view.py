@@ -26,9 +26,11 @@ from pwb.pointing.border import (
     ROI_MARGIN_PX,
     ArmObservation,
     BorderAnalysis,
+    ChangeBuffer,
     analyze_border,
     cached_table,
     roi_of,
+    zeros_outside,
 )
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
@@ -77,7 +79,8 @@ def _usable(inv_background: np.ndarray) -> np.ndarray:
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
-                   params: Pointing = POINTING) -> BorderAnalysis:
+                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None
+                   ) -> BorderAnalysis:
     """Arms in a shadow frame: regions of change touching the top row.
 
     The mask ``change > level`` is one comparison with a per-camera table
@@ -90,6 +93,9 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         Shadow frame (0..1).
     inv_background : (H, W) float32
         From :func:`shadow_reference`.
+    buffer : ChangeBuffer, optional
+        Where the change image is built (overwritten by the next call with it); else a new
+        array.
 
     Returns
     -------
@@ -111,7 +117,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
 
     mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX)
-    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change = zeros_outside(image.shape, (rows, cols), buffer)
     change[rows, cols] = (_usable(inv_background)[rows, cols]
                           - image[rows, cols] * inv_background[rows, cols])
     return analyze_border(change, mask, "top", level=level,
@@ -163,8 +169,15 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
     -------
     ShadowObservation
     """
-    res = analyze_shadow(image, inv_background, params=params)
-    regions = res.arms
+    return shadow_on_desk(analyze_shadow(image, inv_background, params=params), under_model,
+                          desk_z=desk_z, timestamp=timestamp)
+
+
+def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z: float = 0.0,
+                   timestamp: float = 0.0) -> ShadowObservation:
+    """The second half of :func:`observe_shadow`: an :func:`analyze_shadow` result carried
+    onto the glass (origins, fingertips, widths at the border)."""
+    regions = analysis.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
     pts = (unproject_desk(under_model, np.vstack(
         [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in regions]), desk_z)
@@ -180,4 +193,5 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
         arms.append(ShadowArm(region, pts[4 * i], pts[4 * i + 1],
                               ne * math.sqrt(max(0.0, 1 - c * c))))
-    return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp)
+    return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
+                             timestamp)

@@ -42,11 +42,13 @@ from pwb.pointing.arm_axis import edge_points
 from pwb.pointing.border import (
     ROI_MARGIN_PX,
     BorderAnalysis,
+    ChangeBuffer,
     analyze_border,
     bilinear,
     cached_table,
     refine_tip,
     roi_of,
+    zeros_outside,
 )
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
@@ -69,7 +71,8 @@ def side_change(image: np.ndarray, background: np.ndarray, *,
 
 
 def analyze_side(image: np.ndarray, background: np.ndarray, *,
-                 params: Pointing = POINTING, refine_tips: bool = True) -> BorderAnalysis:
+                 params: Pointing = POINTING, refine_tips: bool = True,
+                 buffer: ChangeBuffer | None = None) -> BorderAnalysis:
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
@@ -85,6 +88,9 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     refine_tips : bool
         False: pixel-level fingertips, to be refined by the caller where needed (see
         :func:`pwb.pointing.border.analyze_border`).
+    buffer : ChangeBuffer, optional
+        Where the change image is built (overwritten by the next call with it); else a new
+        array.
 
     Returns
     -------
@@ -101,7 +107,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     mask = cv2.compare(image, cached_table(background, ("side_thr", k), lambda: background + k),
                        cv2.CMP_GT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
-    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change = zeros_outside(image.shape, (rows, cols), buffer)
     change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
@@ -345,6 +351,15 @@ def observe_side(image: np.ndarray, background: np.ndarray, side_model: CameraMo
         than one arm was searched for.
     """
     regions = analyze_side(image, background, params=params, refine_tips=False)
+    return side_along(regions, side_model, lines, timestamp=timestamp, params=params)
+
+
+def side_along(regions: BorderAnalysis, side_model: CameraModel,
+               lines: Sequence[LightLines | None] = (), *, timestamp: float = 0.0,
+               params: Pointing = POINTING) -> SideObservation:
+    """The second half of :func:`observe_side`: the regions of
+    ``analyze_side(..., refine_tips=False)`` searched along each shadow arm's light lines
+    (:func:`look_along`)."""
     if not regions.arms:
         return SideObservation(regions, tuple(None for _ in lines), None, timestamp)
     arms = tuple(None if ln is None else look_along(regions, ln, side_model, params=params)

@@ -18,23 +18,25 @@ One frame's way through (a one-way flow, each view analysed once):
 shadow frame -> :func:`~pwb.pointing.shadow_view.observe_shadow` ->
 :class:`~pwb.pointing.observations.ShadowObservation` (kept, its desk points filtered);
 side frame -> :func:`shadow_lines` (the shadow arms' light rays in side pixels, geometry)
--> :func:`~pwb.pointing.side_view.observe_side` ->
+-> :func:`~pwb.pointing.side_view.observe_side` (its two halves) ->
 :class:`~pwb.pointing.observations.SideObservation` -> :func:`pair_rays`
 (:func:`~pwb.pointing.triangulation.triangulate` per arm, geometry only) -> filters.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.shadow_view import observe_shadow, shadow_reference
-from pwb.pointing.side_view import observe_side
+from pwb.pointing.shadow_view import analyze_shadow, shadow_on_desk, shadow_reference
+from pwb.pointing.side_view import analyze_side, side_along
 from pwb.pointing.triangulation import light_lines, triangulate
 from pwb.types import CameraModel, Frame
 
@@ -137,12 +139,19 @@ class PointingTracker:
         Kalman filtering and latency prediction on (off: each side frame is triangulated
         against the newest shadow as measured).
     params : Pointing
+    profile : bool
+        Record each stage's wall time per frame in :attr:`stage_s` (``{STAGES[i]: [s,
+        ...]}``), for benchmarks.
     """
+
+    #: The stages :attr:`stage_s` times, in their order through one frame pair.
+    STAGES = ("shadow_regions", "shadow_desk", "shadow_filter", "shadow_predict",
+              "light_lines", "side_regions", "side_along", "triangulation", "ray_filter")
 
     def __init__(self, under_model: CameraModel, side_model: CameraModel,
                  light_world: np.ndarray, under_background: np.ndarray,
                  side_background: np.ndarray, *, desk_z: float = 0.0, filtered: bool = True,
-                 params: Pointing = POINTING):
+                 params: Pointing = POINTING, profile: bool = False):
         self.under_model, self.side_model = under_model, side_model
         self.light_world = np.asarray(light_world, np.float64)
         self.inv_under = shadow_reference(under_background, params=params)
@@ -153,6 +162,19 @@ class PointingTracker:
         self._shadow_filters: list[ConstantVelocityKalman] = []
         self._ray_filters: list[ConstantVelocityKalman] = []
         self.rays: list[PointingRay] = []
+        self.stage_s: dict[str, list[float]] | None = (
+            {k: [] for k in self.STAGES} if profile else None)
+        self._lap_t = 0.0
+        # the change images are used within one update and not kept: built in place
+        self._under_change, self._side_change = ChangeBuffer(), ChangeBuffer()
+
+    def _lap(self, stage: str | None) -> None:
+        """With ``profile``: the time since the last lap is ``stage``'s (None: start)."""
+        if self.stage_s is not None:
+            now = time.perf_counter()
+            if stage is not None:
+                self.stage_s[stage].append(now - self._lap_t)
+            self._lap_t = now
 
     def _kf(self, scale: float) -> ConstantVelocityKalman:
         p = self.params
@@ -168,23 +190,32 @@ class PointingTracker:
             ``camera`` is ``"under"`` (a shadow frame under the gesture light) or
             ``"side"``.
         """
+        self._lap(None)
         if frame.camera == "under":
             self._update_shadow(frame)
             return []
         if frame.camera != "side":
             raise ValueError(f"frame from camera {frame.camera!r}; expected 'under' or 'side'")
-        t = frame.timestamp
+        t, p = frame.timestamp, self.params
         shadow = self._shadow_at(t)
+        self._lap("shadow_predict")
         lines = (shadow_lines(shadow, self.side_model, self.light_world, desk_z=self.desk_z,
-                              params=self.params) if shadow is not None else ())
-        side = observe_side(frame.image, self.side_background, self.side_model, lines,
-                            timestamp=t, params=self.params)
+                              params=p) if shadow is not None else ())
+        self._lap("light_lines")
+        # the side fingertip is refined only where the triangulation keeps it (side_along)
+        regions = analyze_side(frame.image, self.side_background, params=p, refine_tips=False,
+                               buffer=self._side_change)
+        self._lap("side_regions")
+        side = side_along(regions, self.side_model, lines, timestamp=t, params=p)
+        self._lap("side_along")
         if shadow is None:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
-                         timestamp=t, params=self.params)
+                         timestamp=t, params=p)
+        self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
+        self._lap("ray_filter")
         return self.rays
 
     def _shadow_at(self, t: float) -> ShadowObservation | None:
@@ -201,9 +232,12 @@ class PointingTracker:
         return replace(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
-        self.shadow = observe_shadow(frame.image, self.inv_under, self.under_model,
-                                     desk_z=self.desk_z, timestamp=frame.timestamp,
-                                     params=self.params)
+        analysis = analyze_shadow(frame.image, self.inv_under, params=self.params,
+                                  buffer=self._under_change)
+        self._lap("shadow_regions")
+        self.shadow = shadow_on_desk(analysis, self.under_model, desk_z=self.desk_z,
+                                     timestamp=frame.timestamp)
+        self._lap("shadow_desk")
         self.shadow_t = frame.timestamp
         arms = self.shadow.arms
         if len(self._shadow_filters) != len(arms):
@@ -212,6 +246,7 @@ class PointingTracker:
         for f, a in zip(self._shadow_filters, arms, strict=True):
             o, tip = a.origin_desk, a.tip_desk
             f.update(np.array([o[0], o[1], tip[0], tip[1]]) * ppm, frame.timestamp)
+        self._lap("shadow_filter")
 
     def _filter_rays(self, rays: list[PointingRay], t: float) -> list[PointingRay]:
         if len(self._ray_filters) != len(rays):
