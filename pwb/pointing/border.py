@@ -368,8 +368,10 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         else:
             origin = np.array([0.0, mid])
             seg = np.array([[0.0, lo], [0.0, hi]])
-        pts = pts_i.astype(np.float64)
-        far = pts[np.argmax(np.sum((pts - origin) ** 2, axis=1))]
+        # the contour point farthest from the origin (squared distances, as floats)
+        du = pts_i[:, 0] - float(origin[0])
+        dv = pts_i[:, 1] - float(origin[1])
+        far = pts_i[np.argmax(du * du + dv * dv)].astype(np.float64)
         tip = (refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
                else far.copy())
         arms.append(ArmObservation(origin, tip, seg, area))
