@@ -112,3 +112,24 @@ def test_refine_tip_and_change_bounds():
     with pytest.raises(ValueError, match="border"):
         analyze_border(c, (c > 0.5).view(np.uint8), "bottom", level=0.5, min_area_px=1,
                        min_segment_px=1)
+
+
+def test_reused_change_buffer_gives_the_same_analysis():
+    from pwb.pointing.border import ChangeBuffer
+
+    buf_u, buf_s = ChangeBuffer(), ChangeBuffer()
+    scenes = [[((100.3, -20), (100.3, 150.0))], [((250, -10), (220, 140))],
+              [((60, -10), (90, 120)), ((250, -10), (220, 140))], []]
+    for segs in scenes:  # boxes that grow, move and vanish from frame to frame
+        cover = (np.max([_arm_image([s]) for s in segs], axis=0) if segs
+                 else np.zeros((H, W), np.float32))
+        frame, bg = _shadow_frame(cover)
+        inv = shadow_reference(bg)
+        a, b = analyze_shadow(frame, inv), analyze_shadow(frame, inv, buffer=buf_u)
+        np.testing.assert_array_equal(a.change, b.change)
+        assert [x.tip_img.tolist() for x in a.arms] == [x.tip_img.tolist() for x in b.arms]
+        side = np.ascontiguousarray(0.5 * cover.T[:, :W])  # the arms enter from the left
+        dark = np.zeros_like(side)
+        a, b = analyze_side(side, dark), analyze_side(side, dark, buffer=buf_s)
+        np.testing.assert_array_equal(a.change, b.change)
+        assert [x.tip_img.tolist() for x in a.arms] == [x.tip_img.tolist() for x in b.arms]
