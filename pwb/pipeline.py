@@ -97,11 +97,14 @@ class Workbench:
         ``status(workbench, frame)`` after every frame (the CLI's live status line).
     lights_now : LightState, optional
         The lights as start-up left them (settled), so the first frame is not discarded.
+    view : pwb.view.server.LiveFeed, optional
+        The live view (``pwb run --view``): ``view.frame(t, mode, tuio, latency_ms)`` after
+        each frame's datagrams are sent, ``view.mesh(s_id, path)`` per mesh announced.
     """
 
     def __init__(self, backend: Backend, tracker, pointer, shadow_background: np.ndarray,
                  lights_world: np.ndarray, side_model, transport, out_dir: str | Path, *,
-                 reopen=None, status=None, lights_now: LightState | None = None):
+                 reopen=None, status=None, lights_now: LightState | None = None, view=None):
         self.backend, self.tracker, self.pointer = backend, tracker, pointer
         rig = backend.rig
         self.rig = rig
@@ -110,7 +113,7 @@ class Workbench:
         self.transport, self.out_dir = transport, Path(out_dir)
         self.lights_world = np.asarray(lights_world, float)
         self.side_model = side_model
-        self.reopen, self.status = reopen, status
+        self.reopen, self.status, self.view = reopen, status, view
         self.stats = RunStats()
         self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
         # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
@@ -197,6 +200,8 @@ class Workbench:
         """One loop iteration. Raises StopIteration at the end of the source."""
         cmd = self.machine.command()
         if cmd.mode is Mode.CAPTURE:
+            if self.view is not None:
+                self.view.frame(self.stats.t_last, cmd.mode.value, None)
             self._capture()
             return
         self._apply_lights(cmd.lights)
@@ -216,6 +221,9 @@ class Workbench:
         self.stats.time("encode", (time.perf_counter() - t0) * 1e3)
         self.transport.send(datagrams)
         self.stats.latency_ms.append((time.perf_counter() - t_avail) * 1e3)
+        if self.view is not None:
+            self.view.frame(frame.timestamp, self.machine.mode.value, tuio,
+                            self.stats.latency_ms[-1])
         if self.status is not None:
             self.status(self, frame)
 
@@ -363,6 +371,8 @@ class Workbench:
                                         "timings_ms": result.timings_ms,
                                         "capture_s": cap.duration_s})
                 self.transport.send([encode_mesh(sid, str(paths["gltf"].resolve()))])
+                if self.view is not None:
+                    self.view.mesh(sid, paths["gltf"].resolve())
                 entry.update(ok=True, session_id=sid, path=str(paths["gltf"]),
                              faces=int(len(result.mesh.faces)),
                              volume_m3=float(result.mesh.volume))

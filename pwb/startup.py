@@ -89,7 +89,7 @@ def settled_pair(backend, settle_s: float):
 
 
 def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, status=None,
-          report: Callable[[str], None] | None = None):
+          report: Callable[[str], None] | None = None, view=None):
     """Calibrated stages and backgrounds -> a ready :class:`~pwb.pipeline.Workbench`.
 
     Parameters
@@ -104,6 +104,8 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
         Where the TUIO bundles go.
     report : callable(str), optional
         Where a note on the lights' source goes (default: logging).
+    view : pwb.view.server.LiveFeed, optional
+        The live view's hook (``pwb run --view``), handed to the Workbench.
     """
     from pwb.calibration.inputs import live_light_positions
     from pwb.calibration.side import side_model_from
@@ -123,6 +125,6 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
                               desk_z=rig.desk.z)
     wb = Workbench(backend, tracker, pointer, fu.image, lights, side_model, transport, out_dir,
                    reopen=reopen, status=status,
-                   lights_now=LightState((gl,), False, True))
+                   lights_now=LightState((gl,), False, True), view=view)
     wb.light_gain = check.gain
     return wb

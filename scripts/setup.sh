@@ -78,4 +78,45 @@ else
     echo "$want" > "$STAMP"
     say "packages installed (stamp $STAMP)"
 fi
+# 4. three.js for `pwb view`'s page, from the npm registry at a pinned version (checked
+#    against the registry's integrity hash) into a git-ignored folder beside the page, so
+#    the page works offline. Skipped when that version is there.
+THREE_VERSION=0.187.0
+THREE_SHA512=Qiu7R+Cmh8CstZsY1uJOSWnVlfo7ZtNLV7mF8Jltk3LB3AtDu9cRZlcnRKkAk8Y4z6KKw35z7Y7Urd7jWY8etA==
+THREE_DIR=pwb/view/static/vendor/three
+THREE_FILES=(LICENSE build/three.module.js build/three.core.js
+             examples/jsm/controls/OrbitControls.js examples/jsm/loaders/GLTFLoader.js
+             examples/jsm/utils/BufferGeometryUtils.js examples/jsm/utils/SkeletonUtils.js
+             examples/jsm/renderers/CSS2DRenderer.js)
+if [[ $(cat "$THREE_DIR/.version" 2>/dev/null || true) == "$THREE_VERSION" ]]; then
+    say "three.js $THREE_VERSION present ($THREE_DIR), skipping npm"
+else
+    if ! command -v npm >/dev/null; then
+        apt_install npm
+    fi
+    tmp=$(mktemp -d)
+    say "npm pack three@$THREE_VERSION"
+    (cd "$tmp" && npm pack --silent "three@$THREE_VERSION" >/dev/null) \
+        || die "npm pack three@$THREE_VERSION failed; check that registry.npmjs.org is reachable"
+    tgz=$tmp/three-$THREE_VERSION.tgz
+    got=$(openssl dgst -sha512 -binary "$tgz" | base64 -w0)
+    [[ $got == "$THREE_SHA512" ]] || die "three-$THREE_VERSION.tgz has sha512 $got, not the pinned $THREE_SHA512"
+    tar -xzf "$tgz" -C "$tmp" "${THREE_FILES[@]/#/package/}"
+    rm -rf "$THREE_DIR"
+    mkdir -p "$THREE_DIR"
+    cp -r "$tmp/package/." "$THREE_DIR/"
+    echo "$THREE_VERSION" > "$THREE_DIR/.version"
+    rm -rf "$tmp"
+    say "three.js $THREE_VERSION installed in $THREE_DIR"
+fi
+
+# 5. Chromium for the browser tests of `pwb view` (tests/pwb/view); without it they skip.
+if command -v chromium >/dev/null; then
+    say "chromium present ($(command -v chromium)), skipping apt"
+elif [[ $(id -u) -eq 0 ]]; then
+    apt_install chromium
+else
+    say "warning: chromium is missing and this is not root: the browser tests will skip" \
+        "(sudo apt-get install chromium)"
+fi
 say "ready: $VENV/bin/pwb doctor checks the rest"

@@ -17,9 +17,12 @@ from pwb import env
 EXIT_ERROR = 2
 
 
-def say(*parts: object) -> None:
-    """Console output of the CLI itself (results, reports); progress goes to logging."""
-    print(*parts)  # noqa: T201
+def say(*parts: object, flush: bool = False) -> None:
+    """Console output of the CLI itself (results, reports); progress goes to logging.
+
+    ``flush``: at once, for a line another program waits for (a URL to open).
+    """
+    print(*parts, flush=flush)  # noqa: T201
 
 
 def add_rig_arg(p: argparse.ArgumentParser) -> None:

@@ -43,6 +43,10 @@ def args_run(p: argparse.ArgumentParser) -> None:
                         "scenes/objects/library.toml)")
     p.add_argument("--max-frames", type=int, default=None, help="stop after N under frames")
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--view", default=None, metavar="HOST:PORT",
+                   help="also serve the live view (the desk in a browser) at HOST:PORT; "
+                        "off loopback a token is required, printed in the URL "
+                        "(PWB_VIEW_TOKEN fixes it)")
 
 
 def _status_line(every: int = 10):
@@ -86,6 +90,18 @@ def print_report(rep: dict, path: Path) -> None:
             say(f"  stage {k}: median {v['median']:.2f} ms, p95 {v['p95']:.2f} ms")
 
 
+def _open_view(args: argparse.Namespace, rig, url: str):
+    """The live view's server for ``--view`` (:mod:`pwb.view.server`), its URL shown."""
+    import os
+
+    from pwb.view.server import open_view
+
+    view = open_view(args.view, rig=rig, calibration=args.calibration, source=url,
+                     token=os.environ.get("PWB_VIEW_TOKEN"))
+    say(f"live view: {view.url}", flush=True)
+    return view
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """The main job: the live workbench on a backend (default: the twin's demo)."""
     from pwb.backends import open_backend
@@ -118,10 +134,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     old = signal.signal(signal.SIGTERM, on_sigterm)
     rep = {"aborted": "during start-up"}
+    view = None
     try:
+        if args.view is not None:
+            view = _open_view(args, backend.rig, url)
         wb = start(backend, args.calibration, args.out, transport,
                    reopen=lambda: open_backend(url, **backend_options(url)),
-                   status=None if args.quiet else _status_line(), report=say)
+                   status=None if args.quiet else _status_line(), report=say,
+                   view=None if view is None else view.live_feed())
         wb.run(max_frames=args.max_frames)
     except KeyboardInterrupt:
         log.info("interrupted")
@@ -138,6 +158,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if record is not None:
             record.close()
         transport.close()
+        if view is not None:
+            view.close()
     return 0
 
 
