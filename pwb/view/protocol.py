@@ -90,14 +90,15 @@ def classes(library) -> dict[str, dict[str, Any]]:
 def views(rig) -> dict[str, dict[str, list[float]]]:
     """The paper's three viewpoints for a rig: the user's, from above, from the side.
 
-    The user stands at the front edge (``y = -depth/2``) and looks down at the desk
-    centre from a step behind (the whole desk in view, as over the user's shoulder); "above" looks (all but) straight down
-    with the far edge at the top; "side" is the rig's side camera. ``up`` is z for all.
+    The user stands at the front edge (``y = -depth/2``): the view is from a step behind
+    and above (the whole desk in view, as over the user's shoulder); "above" looks (all
+    but) straight down with the far edge at the top; "side" is the rig's side camera.
+    ``up`` is z for all.
     """
     d, z = rig.desk, rig.desk.z
     side = rig.side_camera
     return {
-        "user": {"eye": [0.0, r(-d.depth / 2 - 0.95), r(z + 1.05)],
+        "user": {"eye": [0.0, r(-d.depth / 2 - 0.7), r(z + 0.9)],
                  "target": [0.0, r(0.05 * d.depth), r(z)], "up": [0.0, 0.0, 1.0]},
         # a hair in front of the vertical, so "up" (z) still gives the far edge at the top
         "above": {"eye": [0.0, r(-0.01 * d.depth), r(z + 1.25 * max(d.width, d.depth))],

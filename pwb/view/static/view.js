@@ -219,8 +219,8 @@ const UP_Y = new THREE.Vector3(0, 1, 0);
 function makePointer() {
   const group = new THREE.Group();
   const red = new THREE.MeshBasicMaterial({ color: 0xff2020 });
-  const tip = new THREE.Mesh(new THREE.SphereGeometry(0.012, 16, 12), red);
-  const ray = new THREE.Mesh(new THREE.CylinderGeometry(0.004, 0.004, 1, 12), red);
+  const tip = new THREE.Mesh(new THREE.SphereGeometry(0.015, 16, 12), red);
+  const ray = new THREE.Mesh(new THREE.CylinderGeometry(0.006, 0.006, 1, 12), red);
   group.add(tip, ray);
   scene.add(group);
   return { group, tip, ray, hit: null };
@@ -407,7 +407,9 @@ function readScene() {
     })),
     meshes: Object.fromEntries([...meshes.entries()].map(([id, m]) => [id, {
       status: m.status, visible: Boolean(m.wrapper && m.wrapper.visible),
-      triangles: m.wrapper ? countTriangles(m.wrapper) : 0 }])),
+      triangles: m.wrapper ? countTriangles(m.wrapper) : 0,
+      centre: m.wrapper ? new THREE.Box3().setFromObject(m.wrapper)
+        .getCenter(new THREE.Vector3()).toArray() : null }])),
     fps: S.fps || 0, messages: S.messages, coalesced: S.coalesced,
     latency: { wsToPageMs: [...S.wsToPage], frameToPageMs: [...S.frameToPage] },
     errors: [...S.errors],
