@@ -12,7 +12,8 @@ in red from the fingertip, untagged blobs as outlines.
   results (:class:`~pwb.view.state.DeskState`) or by TUIO datagrams from any source
   (:class:`~pwb.view.state.TuioFeed`);
 - :mod:`pwb.view.server`: the HTTP + WebSocket server (one port, a background thread):
-  the page and its files, the meshes as glTF, the live feed; safe by default;
+  the page and its files, the meshes as glTF, the live feed; safe by default, with the
+  checks (token, host, origin, the table of files served) in :mod:`pwb.view.access`;
 - ``static/``: the page (``index.html``, ``view.js``); three.js is installed into
   ``static/vendor/three`` by ``scripts/setup.sh`` from the npm registry (pinned).
 

@@ -33,95 +33,44 @@ Safe by default:
 from __future__ import annotations
 
 import asyncio
-import hmac
 import http
-import ipaddress
 import json
 import logging
 import secrets
 import socket
 import threading
 import time
-from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from pwb.errors import PwbError
 from pwb.view import protocol
+from pwb.view.access import (
+    CONTENT_TYPES,
+    COOKIE,
+    DEFAULT_PORT,
+    STATIC,
+    THREE_DIR,
+    THREE_VERSION,
+    ViewError,
+    check_three,
+    host_ok,
+    is_loopback,
+    origin_ok,
+    parse_hostport,
+    static_table,
+    token_ok,
+)
 from pwb.view.state import DeskState, TuioFeed
+
+__all__ = ["THREE_DIR", "THREE_VERSION", "LiveFeed", "ViewError", "ViewServer", "check_three",
+           "open_view", "parse_hostport"]
 
 log = logging.getLogger(__name__)
 
-STATIC = Path(__file__).resolve().parent / "static"
-#: three.js, installed by scripts/setup.sh from the npm registry at this version.
-THREE_VERSION = "0.187.0"
-THREE_DIR = STATIC / "vendor" / "three"
-DEFAULT_PORT = 8333
 MAX_CLIENT_MESSAGE = 1024
 DEFAULT_MAX_CONNECTIONS = 16
-COOKIE = "pwb_view"
-CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                 ".css": "text/css; charset=utf-8", ".json": "application/json",
-                 ".png": "image/png", ".svg": "image/svg+xml", ".txt": "text/plain",
-                 ".glb": "model/gltf-binary", "": "text/plain; charset=utf-8"}
-
-
-class ViewError(PwbError, OSError):
-    """The viewer cannot start: port in use, bad address, three.js not installed."""
-
-
-def is_loopback(host: str) -> bool:
-    """True for 127.0.0.0/8, ::1 and ``localhost``."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-def parse_hostport(text: str, *, default_port: int = DEFAULT_PORT) -> tuple[str, int]:
-    """``"HOST:PORT"``, ``"HOST"`` or ``":PORT"`` -> ``(host, port)``; port 0: a free one.
-
-    >>> parse_hostport("0.0.0.0:8080")
-    ('0.0.0.0', 8080)
-    >>> parse_hostport(":9000")
-    ('127.0.0.1', 9000)
-    """
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = text, str(default_port)
-    try:
-        p = int(port)
-    except ValueError:
-        raise ViewError(f"view address {text!r}: port {port!r} is not a number; write "
-                        "HOST:PORT, e.g. 127.0.0.1:8333") from None
-    if not 0 <= p < 65536:
-        raise ViewError(f"view address {text!r}: port {p} is outside 0..65535")
-    return host.strip("[]") or "127.0.0.1", p
-
-
-def static_table(root: Path = STATIC) -> dict[str, Path]:
-    """URL path -> file for every file under ``root`` (hidden files left out)."""
-    table = {}
-    for p in sorted(root.rglob("*")):
-        rel = p.relative_to(root)
-        if p.is_file() and not any(part.startswith(".") for part in rel.parts):
-            table["/static/" + rel.as_posix()] = p
-    return table
-
-
-def check_three(root: Path = THREE_DIR) -> None:
-    """ViewError naming the fix when three.js is not installed beside the page."""
-    need = [root / "build" / "three.module.js", root / "build" / "three.core.js",
-            root / "examples" / "jsm" / "controls" / "OrbitControls.js",
-            root / "examples" / "jsm" / "loaders" / "GLTFLoader.js"]
-    missing = [str(p) for p in need if not p.is_file()]
-    if missing:
-        raise ViewError(f"three.js is not installed ({missing[0]} is missing); run "
-                        f"`bash scripts/setup.sh`, which fetches three@{THREE_VERSION} from "
-                        "the npm registry into pwb/view/static/vendor/three")
 
 
 class _Client:
@@ -239,8 +188,13 @@ class ViewServer:
         self._ready.set()
         async with server:
             await self._stop
-            for c in list(self._clients):
-                await c.ws.close(1001, "pwb view is shutting down")
+            for c in list(self._clients):  # the last snapshot first, then "going away"
+                try:
+                    if c.pending is not None:
+                        await asyncio.wait_for(c.ws.send(c.pending), 1.0)
+                    await asyncio.wait_for(c.ws.close(1001, "pwb view is shutting down"), 2.0)
+                except Exception as e:
+                    log.debug("closing a browser connection: %s", e)
         for s in self._udp:
             self._loop.remove_reader(s)
             s.close()
@@ -350,33 +304,6 @@ class ViewServer:
             self._broadcast()
 
     # -- HTTP ---------------------------------------------------------------------------
-    def _authorised(self, request, query: dict[str, list[str]]) -> tuple[bool, bool]:
-        """(token accepted, token came in the query: set the cookie)."""
-        if self.token is None:
-            return True, False
-        given = query.get("token", [None])[0]
-        if given is not None:
-            return hmac.compare_digest(given.encode(), self.token.encode()), True
-        cookie = SimpleCookie()
-        try:
-            cookie.load(request.headers.get("Cookie", ""))
-        except Exception:
-            return False, False
-        c = cookie.get(COOKIE)
-        return (c is not None and hmac.compare_digest(c.value.encode(), self.token.encode()),
-                False)
-
-    def _host_ok(self, request) -> bool:
-        """On a loopback address, the Host header must name a loopback host."""
-        if not self.loopback:
-            return True
-        host = request.headers.get("Host", "")
-        if host.startswith("["):
-            name = host[1:].split("]")[0]
-        else:
-            name = host.rsplit(":", 1)[0] if host.count(":") == 1 else host
-        return is_loopback(name)
-
     def _respond(self, connection, status: int, body: bytes, ctype: str,
                  extra: list[tuple[str, str]] = ()):
         from websockets.datastructures import Headers
@@ -396,11 +323,11 @@ class ViewServer:
     def _process_request(self, connection, request):
         parts = urlsplit(request.path)
         path, query = parts.path, parse_qs(parts.query)
-        if not self._host_ok(request):
+        if self.loopback and not host_ok(request.headers):
             self.stats["refused"] += 1
             return self._text(connection, 403, "this view answers only on 127.0.0.1 or "
                               "localhost; serve it with --host 0.0.0.0 (and a token) for others")
-        ok, from_query = self._authorised(request, query)
+        ok, from_query = token_ok(request.headers, query, self.token)
         if not ok:
             self.stats["refused"] += 1
             return self._text(connection, 403, "wrong or missing token: open the URL that "
@@ -410,12 +337,11 @@ class ViewServer:
             extra.append(("Set-Cookie", f"{COOKIE}={self.token}; HttpOnly; SameSite=Strict; "
                                         "Path=/"))
         if path == "/ws":
-            origin = request.headers.get("Origin")
-            host = request.headers.get("Host", "")
-            if origin is not None and urlsplit(origin).netloc != host:
+            if not origin_ok(request.headers):
                 self.stats["refused"] += 1
-                return self._text(connection, 403, f"WebSocket from another site ({origin}) "
-                                  "refused; open the page from this server")
+                return self._text(connection, 403, "a WebSocket from another site "
+                                  f"({request.headers.get('Origin')}) is refused; open the "
+                                  "page from this server")
             if len(self._clients) >= self.max_connections:
                 self.stats["refused"] += 1
                 return self._text(connection, 503, f"{self.max_connections} browsers are "
