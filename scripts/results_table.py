@@ -28,14 +28,20 @@ TARGETS = {
     "cylinder_side_max_pct": (20.0, "<"), "hull_ms_cone_median": (30.0, "<="),
     "hull_ms_pyramid_median": (30.0, "<="),
     "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
+    "tuio_to_ws_ms_median": (2.0, "<="), "tuio_to_ws_ms_p95": (5.0, "<="),
 }
-ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
+ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "view"]
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
     if key == "cone_mean_pct_640x480" and "cone_floor_mean_pct_640x480" in figures:
         lim = 1.5 * figures["cone_floor_mean_pct_640x480"]
         return f"≤ 1.5 × floor = {lim:.3g}: " + ("met" if value <= lim else "**not met**")
+    if key == "pipeline_latency_delta_ms":
+        return "abs ≤ 0.2: " + ("met" if abs(value) <= 0.2 else "**not met**")
+    if key == "ws_to_page_ms_median" and "animation_frame_ms" in figures:
+        lim = figures["animation_frame_ms"]
+        return f"≤ one animation frame ({lim:.3g}): " + ("met" if value <= lim else "**not met**")
     if key not in TARGETS:
         return ""
     t, op = TARGETS[key]

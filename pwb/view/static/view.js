@@ -274,6 +274,8 @@ function applyHello(h) {
   buildDesk(h.desk);
   for (const rec of objects.values()) disposeTree(rec.group);
   objects.clear();  // classes may have changed: rebuild on the next frame
+  for (const rec of meshes.values()) if (rec.wrapper) disposeTree(rec.wrapper);
+  meshes.clear();   // a restarted run numbers its objects afresh: its frames list its meshes
   $('source').textContent = h.source ? `source ${h.source}` : '';
   if (first) setView('user');
 }
