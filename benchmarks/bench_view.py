@@ -79,7 +79,7 @@ def measure_stream(n: int, rig, hello) -> dict:
         port = srv.listen_tuio("127.0.0.1", 0)
         browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=[
             "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"])
-        page = browser.new_page(viewport={"width": 900, "height": 600})
+        page = browser.new_page(bypass_csp=True, viewport={"width": 900, "height": 600})
         page.goto(srv.url)
         page.wait_for_function("window.__pwbState.connected")
         raf_ms = page.evaluate("""() => new Promise(res => { const t = []; function f(now) {

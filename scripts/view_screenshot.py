@@ -54,7 +54,7 @@ def main() -> int:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=[
                 "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": 960, "height": 640})
+            page = browser.new_page(bypass_csp=True, viewport={"width": 960, "height": 640})
             while True:  # the page is up once pwb run has started its server
                 try:
                     page.goto(f"http://127.0.0.1:{port}/")

@@ -8,13 +8,17 @@
   (:func:`origin_ok`: no other site's page reads the desk);
 - the files: :func:`static_table`, the only paths served, made once from the package's
   ``static/`` folder (a request for any other path, ``..`` included, matches nothing);
-  :func:`check_three` says how to install three.js when it is missing.
+  :func:`check_three` says how to install three.js when it is missing;
+  :func:`content_security_policy` keeps the page to this server's scripts.
 """
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import hmac
 import ipaddress
+import re
 from http.cookies import CookieError, SimpleCookie
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -124,3 +128,16 @@ def origin_ok(headers) -> bool:
     """No ``Origin`` (not a browser), or one naming the host the request was sent to."""
     origin = headers.get("Origin")
     return origin is None or urlsplit(origin).netloc == headers.get("Host", "")
+
+
+def content_security_policy(page: bytes) -> str:
+    """The page's Content-Security-Policy: scripts only from this server (and the page's
+    own import map, by its hash), connections only back to it, no frames, no plugins."""
+    m = re.search(rb'<script type="importmap">(.*?)</script>', page, re.S)
+    extra = ""
+    if m:
+        digest = base64.b64encode(hashlib.sha256(m.group(1)).digest()).decode()
+        extra = f" 'sha256-{digest}'"
+    return (f"default-src 'self'; script-src 'self'{extra}; style-src 'self'; "
+            "img-src 'self' data:; connect-src 'self'; object-src 'none'; base-uri 'none'; "
+            "frame-ancestors 'none'")

@@ -55,6 +55,7 @@ from pwb.view.access import (
     THREE_VERSION,
     ViewError,
     check_three,
+    content_security_policy,
     host_ok,
     is_loopback,
     origin_ok,
@@ -351,7 +352,10 @@ class ViewServer:
             path = "/static/index.html"
         if path in self.files:
             f = self.files[path]
-            return self._respond(connection, 200, f.read_bytes(),
+            body = f.read_bytes()
+            if f.suffix == ".html":
+                extra.append(("Content-Security-Policy", content_security_policy(body)))
+            return self._respond(connection, 200, body,
                                  CONTENT_TYPES.get(f.suffix, CONTENT_TYPES[""]), extra)
         if path.startswith("/mesh/") and path.endswith(".glb"):
             sid = path[len("/mesh/"):-len(".glb")]

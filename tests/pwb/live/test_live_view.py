@@ -71,7 +71,7 @@ def watched(tmp_path_factory, live_calibration):
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=[
             "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"])
-        page = browser.new_page(viewport={"width": 800, "height": 500})
+        page = browser.new_page(bypass_csp=True, viewport={"width": 800, "height": 500})
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.on("console", lambda m: m.type == "error" and errors.append(m.text))
         while True:

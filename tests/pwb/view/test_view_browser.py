@@ -52,7 +52,13 @@ class Page:
         return self.page.evaluate("window.__pwbState")
 
     def wait(self, js, timeout=10_000):
-        self.page.wait_for_function(js, timeout=timeout)
+        """Until ``js`` is true in the page. Polled with ``evaluate`` (the DevTools
+        protocol), which the page's Content-Security-Policy allows, unlike
+        ``wait_for_function``'s in-page eval."""
+        end = time.monotonic() + timeout / 1e3
+        while not self.page.evaluate(js):
+            assert time.monotonic() < end, f"timed out waiting for {js}"
+            time.sleep(0.05)
 
     def close(self):
         self.page.close()
