@@ -9,16 +9,18 @@ this machine over loopback:
    30 frames/s; a WebSocket client (the `websockets` library) receives the snapshots. Per
    frame: from before the frame's first ``sendto`` to the client having the snapshot that
    shows it. The same from the live loop's hook (``live_to_ws_ms_*``: ``LiveFeed.frame``
-   called -> message received). Headless Chromium watches the page meanwhile.
+   called -> message received). Then again with headless Chromium watching (in ``meta``:
+   on this machine its software rendering takes CPU from the server).
 2. **WebSocket -> page** (``ws_to_page_ms_median``): measured inside the browser, from the
    message event to the end of the animation frame that drew it (``window.__pwbState``'s
    ``latency.wsToPageMs``); the animation frame interval is measured there too. Chromium
    renders with SwiftShader (software) on this machine's CPUs.
 3. **The live loop with and without the view** (``pipeline_latency_delta_ms``): the twin's
-   demo through ``pwb.startup.start`` (as ``bench_latency``), frame -> datagram latency
-   median, once without a view and once with one attached (``LiveFeed`` into a server with
-   a WebSocket client in another process receiving every message); alternating runs,
-   delta = median with - median without. Rendering is not counted.
+   demo through ``pwb.startup.start`` (as ``bench_latency``), frame -> datagram latency,
+   with the view (``LiveFeed`` into a server, a WebSocket client in another process
+   receiving every message) attached to alternate blocks of 10 frames of one run, so a
+   shared machine's changing load falls on both alike; delta = median with - median
+   without. Rendering is not counted.
 
 Wall-clock figures on a shared 2-core machine are noisy; the medians are what counts.
 """
@@ -64,29 +66,38 @@ def _frame(i: int):
                "blobs": [], "pointers": [Pointer3D(1, (0.1, -0.5, 0.3), d)]}
 
 
-def measure_stream(n: int, rig, hello) -> dict:
-    """(1) and (2): TUIO and live-hook frames -> WebSocket client, with a browser watching."""
+def measure_stream(n: int, rig, hello, *, browser_page: bool) -> dict:
+    """(1) and (2): TUIO and live-hook frames -> a WebSocket client; with ``browser_page``
+    headless Chromium watches too and its in-page ws -> page latencies are returned."""
     import socket
+    from contextlib import ExitStack
 
-    from playwright.sync_api import sync_playwright
     from websockets.sync.client import connect
 
     from pwb.output.tuio import TuioEncoder
     from pwb.view.server import ViewServer
 
     out = {}
-    with ViewServer(hello, port=0) as srv, sync_playwright() as pw:
+    with ExitStack() as stack:
+        srv = stack.enter_context(ViewServer(hello, port=0))
         port = srv.listen_tuio("127.0.0.1", 0)
-        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=[
-            "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"])
-        page = browser.new_page(bypass_csp=True, viewport={"width": 900, "height": 600})
-        page.goto(srv.url)
-        page.wait_for_function("window.__pwbState.connected")
-        raf_ms = page.evaluate("""() => new Promise(res => { const t = []; function f(now) {
-            t.push(now); if (t.length < 61) requestAnimationFrame(f);
-            else res((t[60] - t[0]) / 60); } requestAnimationFrame(f); })""")
+        page = None
+        if browser_page:
+            from playwright.sync_api import sync_playwright
+
+            pw = stack.enter_context(sync_playwright())
+            browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=[
+                "--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"])
+            stack.callback(browser.close)
+            page = browser.new_page(bypass_csp=True, viewport={"width": 900, "height": 600})
+            page.goto(srv.url)
+            page.wait_for_function("window.__pwbState.connected")
+            out["raf_ms"] = page.evaluate("""() => new Promise(res => { const t = [];
+                function f(now) { t.push(now); if (t.length < 61) requestAnimationFrame(f);
+                else res((t[60] - t[0]) / 60); } requestAnimationFrame(f); })""")
         enc = TuioEncoder.from_rig(rig)
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        stack.callback(tx.close)
         tuio_ms, live_ms = [], []
         with connect(f"ws://127.0.0.1:{srv.port}/ws") as ws:
             ws.recv(timeout=5)  # hello
@@ -104,13 +115,12 @@ def measure_stream(n: int, rig, hello) -> dict:
                 feed.frame(i / 30.0, "gesture", items2)
                 live_ms.append(_wait_for(ws, round(x2, 6), t0))
                 time.sleep(0.5 / 30)
-        time.sleep(0.5)
-        st = page.evaluate("window.__pwbState")
-        browser.close()
-        tx.close()
-    w = np.asarray(st["latency"]["wsToPageMs"], float)
-    out.update(tuio=np.asarray(tuio_ms), live=np.asarray(live_ms), ws_to_page=w, raf_ms=raf_ms,
-               coalesced=st["coalesced"], page_messages=st["messages"], page_errors=st["errors"])
+        out.update(tuio=np.asarray(tuio_ms), live=np.asarray(live_ms))
+        if page is not None:
+            time.sleep(0.5)
+            st = page.evaluate("window.__pwbState")
+            out.update(ws_to_page=np.asarray(st["latency"]["wsToPageMs"], float),
+                       coalesced=st["coalesced"], page_errors=st["errors"])
     return out
 
 
@@ -123,36 +133,43 @@ def _wait_for(ws, x: float, t0: float) -> float:
                 return (time.perf_counter() - t0) * 1e3
 
 
-def live_run(max_frames: int, with_view: bool, hello) -> list[float]:
-    """(3): one run of the twin's demo; the loop's frame -> datagram latencies (ms)."""
+def live_run(max_frames: int, hello, block: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """(3): one run of the twin's demo with the view attached to alternate blocks of
+    ``block`` frames (so the machine's changing load falls on both alike); a WebSocket
+    client in another process receives every message. Returns the loop's frame -> datagram
+    latencies (ms) with and without the view."""
     from pwb.backends import open_backend
     from pwb.output.listen import TuioListener
     from pwb.output.transport import UdpTransport
     from pwb.startup import DEFAULT_BACKEND, backend_options, start
     from pwb.view.server import ViewServer
 
-    srv = client = None
-    if with_view:
-        srv = ViewServer(hello, port=0).start()
-        client = subprocess.Popen([sys.executable, "-c", CLIENT,
-                                   f"ws://127.0.0.1:{srv.port}/ws"], stdout=subprocess.PIPE,
-                                  text=True)
-        while srv.browsers == 0:
-            time.sleep(0.05)
+    srv = ViewServer(hello, port=0).start()
+    client = subprocess.Popen([sys.executable, "-c", CLIENT, f"ws://127.0.0.1:{srv.port}/ws"],
+                              stdout=subprocess.PIPE, text=True)
+    while srv.browsers == 0:
+        time.sleep(0.05)
+    feed = srv.live_feed()
+    attached: list[bool] = []
+
+    def toggle(wb, frame) -> None:  # after each frame: was the view on; switch per block
+        attached.append(wb.view is not None)
+        wb.view = feed if (len(attached) // block) % 2 == 0 else None
+
     try:
         with TuioListener("127.0.0.1", 0) as lis:
             lis.start()
             backend = open_backend(DEFAULT_BACKEND, **backend_options(DEFAULT_BACKEND))
             with UdpTransport([("127.0.0.1", lis.port)]) as tx:
                 wb = start(backend, Path("calibration"), Path("out/bench_view"), tx,
-                           view=srv.live_feed() if srv else None)
+                           view=feed, status=toggle)
                 wb.run(max_frames=max_frames)
             backend.close()
     finally:
-        if srv is not None:
-            srv.close()
-            client.wait(timeout=10)
-    return list(wb.stats.latency_ms)
+        srv.close()
+        client.wait(timeout=10)
+    lat, on = np.asarray(wb.stats.latency_ms), np.asarray(attached[:len(wb.stats.latency_ms)])
+    return lat[on], lat[~on]
 
 
 def main() -> None:
@@ -171,33 +188,35 @@ def main() -> None:
     rig = load_rig(ROOT / "scenes" / "rigs" / "reference.toml")
     hello = protocol.hello(rig, ObjectLibrary.load("calibration/objects.json"), source="bench")
     n = 300 if args.quick else 1500
-    s = measure_stream(n, rig, hello)
-    frames, pairs = (120, 1) if args.quick else (321, 3)
-    without, with_view = [], []
-    for _ in range(pairs):
-        without += live_run(frames, False, hello)
-        with_view += live_run(frames, True, hello)
+    s = measure_stream(n, rig, hello, browser_page=False)
+    b = measure_stream(n // 2, rig, hello, browser_page=True)
+    with_view, without = live_run(150 if args.quick else None, hello)
     figures = {
         "tuio_to_ws_ms_median": float(np.median(s["tuio"])),
         "tuio_to_ws_ms_p95": float(np.percentile(s["tuio"], 95)),
-        "ws_to_page_ms_median": float(np.median(s["ws_to_page"])),
+        "ws_to_page_ms_median": float(np.median(b["ws_to_page"])),
         "pipeline_latency_delta_ms": float(np.median(with_view) - np.median(without)),
         "live_to_ws_ms_median": float(np.median(s["live"])),
         "live_to_ws_ms_p95": float(np.percentile(s["live"], 95)),
-        "ws_to_page_ms_p95": float(np.percentile(s["ws_to_page"], 95)),
-        "animation_frame_ms": float(s["raf_ms"]),
+        "ws_to_page_ms_p95": float(np.percentile(b["ws_to_page"], 95)),
+        "animation_frame_ms": float(b["raf_ms"]),
     }
     meta = {"frames_streamed": n, "targets": TARGETS,
             "ws_to_page_target": "within one animation frame (animation_frame_ms)",
-            "page_snapshots_drawn": int(len(s["ws_to_page"])),
-            "page_snapshots_replaced_before_drawn": int(s["coalesced"]),
-            "page_errors": s["page_errors"],
-            "live_runs": {"pairs": pairs, "max_frames": frames,
-                          "median_without_view_ms": float(np.median(without)),
-                          "median_with_view_ms": float(np.median(with_view)),
-                          "p95_without_view_ms": float(np.percentile(without, 95)),
-                          "p95_with_view_ms": float(np.percentile(with_view, 95)),
-                          "frames_without": len(without), "frames_with": len(with_view)},
+            "with_browser_watching": {
+                "frames_streamed": n // 2,
+                "tuio_to_ws_ms_median": float(np.median(b["tuio"])),
+                "tuio_to_ws_ms_p95": float(np.percentile(b["tuio"], 95)),
+                "page_snapshots_drawn": int(len(b["ws_to_page"])),
+                "page_snapshots_replaced_before_drawn": int(b["coalesced"]),
+                "page_errors": b["page_errors"]},
+            "live_run": {"block_frames": 10,
+                         "median_with_view_ms": float(np.median(with_view)),
+                         "median_without_view_ms": float(np.median(without)),
+                         "p95_with_view_ms": float(np.percentile(with_view, 95)),
+                         "p95_without_view_ms": float(np.percentile(without, 95)),
+                         "frames_with": int(len(with_view)),
+                         "frames_without": int(len(without))},
             "browser": "Debian chromium, headless, SwiftShader", "quick": bool(args.quick)}
     write_results(args.out, figures, meta)
     ok = lambda k: "met" if abs(figures[k]) <= TARGETS[k] else "NOT met"  # noqa: E731

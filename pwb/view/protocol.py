@@ -98,7 +98,7 @@ def views(rig) -> dict[str, dict[str, list[float]]]:
     d, z = rig.desk, rig.desk.z
     side = rig.side_camera
     return {
-        "user": {"eye": [0.0, r(-d.depth / 2 - 0.7), r(z + 0.9)],
+        "user": {"eye": [0.0, r(-d.depth / 2 - 0.9), r(z + 1.0)],
                  "target": [0.0, r(0.05 * d.depth), r(z)], "up": [0.0, 0.0, 1.0]},
         # a hair in front of the vertical, so "up" (z) still gives the far edge at the top
         "above": {"eye": [0.0, r(-0.01 * d.depth), r(z + 1.25 * max(d.width, d.depth))],

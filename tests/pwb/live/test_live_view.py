@@ -110,7 +110,9 @@ def test_page_shows_the_reports_objects(watched):
         s = shown[o["session_id"]]
         assert math.hypot(s["x"] - o["last_xy"][0], s["y"] - o["last_xy"][1]) < 1e-3
         assert s["name"] == o["name"] and s["label"].startswith(o["name"])
-    assert watched["errors"] == [] and final["errors"] == []
+    # after the run the page retries its server, which is gone: those refusals are expected
+    assert [e for e in watched["errors"] if "ERR_CONNECTION_REFUSED" not in e] == []
+    assert final["errors"] == []
 
 
 def test_ray_follows_the_stream(watched):

@@ -53,6 +53,8 @@ def server(hello):
 def test_page_files_and_path_traversal(server):
     st, h, body = get(server, "/")
     assert st == 200 and h["Content-Type"].startswith("text/html") and b"view.js" in body
+    csp = h["Content-Security-Policy"]
+    assert "script-src 'self' 'sha256-" in csp and "unsafe" not in csp
     assert get(server, "/static/view.js")[0] == 200
     st, h, _ = get(server, "/static/vendor/three/build/three.module.js")
     assert st == 200 and h["Content-Type"].startswith("text/javascript")
@@ -163,3 +165,40 @@ def test_errors_name_the_fix(hello, tmp_path):
         check_three(tmp_path)
     with pytest.raises(ViewError, match="HOST:PORT"):
         parse_hostport("localhost:http")
+
+
+def test_pwb_view_command_mirrors_tuio(rig, tmp_path):
+    import subprocess
+    import sys
+    import urllib.request
+
+    from conftest import free_udp_port
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    tuio = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "pwb", "view", "--port", str(port), "--tuio",
+                             str(tuio), "--calibration", str(tmp_path), "--duration", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith(f"live view: http://127.0.0.1:{port}/"), line + proc.stderr.read()
+        enc = TuioEncoder.from_rig(rig)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            for dg in enc.update(0.0, objects=[TuioObject(2, 0, -0.1, 0.3, 0.0)]):
+                tx.sendto(dg, ("127.0.0.1", tuio))
+        end = time.monotonic() + 5
+        while True:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/state", timeout=5) as r:
+                st = json.loads(r.read())
+            if st and st["objects"]:
+                break
+            assert time.monotonic() < end, st
+            time.sleep(0.1)
+        assert st["objects"][0]["name"] == "class 0"      # no library in that folder
+        assert st["objects"][0]["x"] == pytest.approx(-0.1, abs=1e-6)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert proc.returncode == 0
