@@ -99,7 +99,8 @@ else
     (cd "$tmp" && npm pack --silent "three@$THREE_VERSION" >/dev/null) \
         || die "npm pack three@$THREE_VERSION failed; check that registry.npmjs.org is reachable"
     tgz=$tmp/three-$THREE_VERSION.tgz
-    got=$(openssl dgst -sha512 -binary "$tgz" | base64 -w0)
+    got=$("$VENV/bin/python" -c 'import base64, hashlib, sys
+print(base64.b64encode(hashlib.sha512(open(sys.argv[1], "rb").read()).digest()).decode())' "$tgz")
     [[ $got == "$THREE_SHA512" ]] || die "three-$THREE_VERSION.tgz has sha512 $got, not the pinned $THREE_SHA512"
     tar -xzf "$tgz" -C "$tmp" "${THREE_FILES[@]/#/package/}"
     rm -rf "$THREE_DIR"
