@@ -2,10 +2,13 @@
 
 A real `pwb run` process (the twin renders, the pipeline runs) serves the live view; the
 page in Debian's chromium (Playwright) and a WebSocket client (the `websockets` library,
-recording every message the run streamed) watch it. What the page's scene holds is read
-through its read-only hook ``window.__pwbState`` and checked against the run's session
-report (the objects' last positions, within 1 mm) and against the messages streamed (the
-pointing ray, within 0.1 degree); the cone's reconstructed mesh must appear.
+recording every message the run streamed) watch it, and a UDP socket records the run's TUIO
+datagrams. What the page's scene holds is read through its read-only hook
+``window.__pwbState`` and checked against the run's session report (the objects' last
+positions, within 1 mm) and against the messages streamed (the pointing ray, within 0.1
+degree); the cone's reconstructed mesh must appear. Then the recorded TUIO stream is
+replayed into a fresh view (as ``pwb view --tuio`` mirrors any source) and a fresh page,
+and checked the same way (the ray against the stream's own p3d, decoded here).
 """
 
 from __future__ import annotations
@@ -57,16 +60,21 @@ def watched(tmp_path_factory, live_calibration):
 
     out = tmp_path_factory.mktemp("live_view") / "out"
     port = _free(socket.SOCK_STREAM)
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind(("127.0.0.1", 0))
+    udp.settimeout(0.2)
     run = subprocess.Popen([sys.executable, "-m", "pwb", "run", "--calibration",
                             str(live_calibration), "--out", str(out), "--quiet",
                             "--max-frames", str(MAX_FRAMES),
-                            "--target", f"127.0.0.1:{_free(socket.SOCK_DGRAM)}",
+                            "--target", f"127.0.0.1:{udp.getsockname()[1]}",
                             "--view", f"127.0.0.1:{port}"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    messages, stop = [], threading.Event()
+    messages, datagrams, stop = [], [], threading.Event()
     rec = threading.Thread(target=_record, args=(f"ws://127.0.0.1:{port}/ws", messages, stop),
                            daemon=True)
     rec.start()
+    rec_udp = threading.Thread(target=_record_udp, args=(udp, datagrams, stop), daemon=True)
+    rec_udp.start()
     samples, errors = [], []
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=[
@@ -87,14 +95,65 @@ def watched(tmp_path_factory, live_calibration):
             time.sleep(0.15)
         page.wait_for_function("!window.__pwbState.connected", timeout=10_000)
         final = page.evaluate("window.__pwbState")
+        stop.set()
+        rec.join(timeout=10)
+        rec_udp.join(timeout=10)
+        udp.close()
+        replay = _replay(browser, messages[0], datagrams)
         browser.close()
-    stop.set()
-    rec.join(timeout=10)
     stdout, stderr = run.communicate(timeout=30)
     assert run.returncode == 0, stderr[-3000:]
     report = json.loads((out / "session_report.json").read_text())
     return {"samples": samples, "final": final, "messages": messages, "report": report,
-            "errors": errors, "stdout": stdout}
+            "errors": errors, "stdout": stdout, "replay": replay}
+
+
+def _record_udp(sock, datagrams: list, stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            datagrams.append(sock.recv(65535))
+        except TimeoutError:
+            pass
+
+
+def _replay(browser, hello: dict, datagrams: list[bytes]) -> dict:
+    """The recorded TUIO stream into a fresh view and page: the page's state halfway
+    through the pointing (with the stream's p3d then, decoded here) and at the end."""
+    from pwb.output.listen import TuioDecoder
+    from pwb.view.server import ViewServer
+
+    assert hello["type"] == "hello" and datagrams
+    dec, p3d, pointing = TuioDecoder(), {}, []
+    for i, dg in enumerate(datagrams):
+        for e in dec.feed(dg):
+            if e.profile == "p3d" and e.kind == "remove":
+                p3d.pop(e.s_id, None)
+            elif e.profile == "p3d":
+                p3d[e.s_id] = e.values
+        if p3d:
+            pointing.append((i, {k: dict(v) for k, v in p3d.items()}))
+    mid, streamed = pointing[len(pointing) // 2]
+    with ViewServer(hello, port=0) as srv:
+        port = srv.listen_tuio("127.0.0.1", 0)
+        page = browser.new_page(bypass_csp=True, viewport={"width": 800, "height": 500})
+        page.goto(srv.url)
+        page.wait_for_function("window.__pwbState.connected")
+        states, sent = [], 0
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            for part in (datagrams[:mid + 1], datagrams[mid + 1:]):
+                for dg in part:
+                    tx.sendto(dg, ("127.0.0.1", port))
+                    time.sleep(0.001)
+                sent += len(part)
+                end = time.monotonic() + 10
+                while srv.stats["datagrams"] < sent and time.monotonic() < end:
+                    time.sleep(0.05)
+                seq = srv.state.seq
+                page.wait_for_function(f"window.__pwbState.seq >= {seq}", timeout=10_000)
+                time.sleep(0.3)
+                states.append(page.evaluate("window.__pwbState"))
+        page.close()
+    return {"mid": states[0], "streamed_p3d": streamed, "final": states[1]}
 
 
 def test_page_shows_the_reports_objects(watched):
@@ -140,3 +199,26 @@ def test_the_captured_mesh_appears(watched):
     assert shown["triangles"] == mesh["faces"]
     assert any(s["mode"] == "capture" for s in watched["samples"]) or any(
         m.get("mode") == "capture" for m in watched["messages"])
+
+
+def test_replayed_tuio_stream_is_mirrored(watched):
+    rep, replay = watched["report"], watched["replay"]
+    final = replay["final"]
+    t_end = max(o["last_t"] for o in rep["objects"])
+    present = {o["session_id"]: o for o in rep["objects"] if o["last_t"] == t_end}
+    shown = {o["id"]: o for o in final["objects"]}
+    assert sorted(shown) == sorted(present)
+    for sid, o in present.items():
+        s = shown[sid]
+        assert math.hypot(s["x"] - o["last_xy"][0], s["y"] - o["last_xy"][1]) < 1e-3
+        assert s["label"].startswith(o["name"])
+    (mesh,) = [m for m in rep["meshes"] if m["ok"]]
+    assert final["meshes"][str(mesh["session_id"])]["status"] == "loaded"
+    mid, streamed = replay["mid"], replay["streamed_p3d"]
+    assert mid["pointers"] and len(mid["pointers"]) == len(streamed)
+    for p in mid["pointers"]:
+        v = streamed[p["id"]]
+        d = np.array([v["x_ax"], -v["y_ax"], v["z_ax"]])      # TUIO's y runs towards the user
+        c = np.dot(p["dir"], d) / np.linalg.norm(p["dir"]) / np.linalg.norm(d)
+        assert math.degrees(math.acos(min(1.0, c))) < 0.1
+    assert final["errors"] == [] and mid["errors"] == []
