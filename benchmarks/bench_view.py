@@ -18,9 +18,11 @@ this machine over loopback:
 3. **The live loop with and without the view** (``pipeline_latency_delta_ms``): the twin's
    demo through ``pwb.startup.start`` (as ``bench_latency``), frame -> datagram latency,
    with the view (``LiveFeed`` into a server, a WebSocket client in another process
-   receiving every message) attached to alternate blocks of 10 frames of one run, so a
+   receiving every message) attached to alternate blocks of 10 frames of a run, so a
    shared machine's changing load falls on both alike; delta = median with - median
-   without. Rendering is not counted.
+   without, per mode (gesture frames cost more than object frames), weighted by the
+   mode's share of frames; the first frame of each block is left out. Rendering is not
+   counted.
 
 Wall-clock figures on a shared 2-core machine are noisy; the medians are what counts.
 """
@@ -133,11 +135,12 @@ def _wait_for(ws, x: float, t0: float) -> float:
                 return (time.perf_counter() - t0) * 1e3
 
 
-def live_run(max_frames: int, hello, block: int = 10) -> tuple[np.ndarray, np.ndarray]:
+def live_run(max_frames: int | None, hello, block: int = 10) -> dict[str, list[float]]:
     """(3): one run of the twin's demo with the view attached to alternate blocks of
     ``block`` frames (so the machine's changing load falls on both alike); a WebSocket
     client in another process receives every message. Returns the loop's frame -> datagram
-    latencies (ms) with and without the view."""
+    latencies (ms) by ``"with <mode>"`` / ``"without <mode>"``; the first frame of each
+    block is left out (it may still carry the other block's effect)."""
     from pwb.backends import open_backend
     from pwb.output.listen import TuioListener
     from pwb.output.transport import UdpTransport
@@ -149,12 +152,14 @@ def live_run(max_frames: int, hello, block: int = 10) -> tuple[np.ndarray, np.nd
                               stdout=subprocess.PIPE, text=True)
     while srv.browsers == 0:
         time.sleep(0.05)
-    feed = srv.live_feed()
-    attached: list[bool] = []
+    feed = _TimedFeed(srv.live_feed())
+    frames: list[tuple[bool, str, bool]] = []  # (view attached, mode, first of its block)
+    cpu0 = _server_cpu_s(srv)
 
     def toggle(wb, frame) -> None:  # after each frame: was the view on; switch per block
-        attached.append(wb.view is not None)
-        wb.view = feed if (len(attached) // block) % 2 == 0 else None
+        first = not frames or frames[-1][0] != (wb.view is not None)
+        frames.append((wb.view is not None, wb.machine.mode.value, first))
+        wb.view = feed if (len(frames) // block) % 2 == 0 else None
 
     try:
         with TuioListener("127.0.0.1", 0) as lis:
@@ -165,11 +170,49 @@ def live_run(max_frames: int, hello, block: int = 10) -> tuple[np.ndarray, np.nd
                            view=feed, status=toggle)
                 wb.run(max_frames=max_frames)
             backend.close()
+        cpu_s = _server_cpu_s(srv) - cpu0
     finally:
         srv.close()
         client.wait(timeout=10)
-    lat, on = np.asarray(wb.stats.latency_ms), np.asarray(attached[:len(wb.stats.latency_ms)])
-    return lat[on], lat[~on]
+    out: dict[str, list[float]] = {"hook_us": feed.us, "server_cpu_us_per_frame": [
+        1e6 * cpu_s / max(len(feed.us), 1)]}
+    for lat, (on, mode, first) in zip(wb.stats.latency_ms, frames, strict=False):
+        if not first:
+            out.setdefault(f"{'with' if on else 'without'} {mode}", []).append(lat)
+    return out
+
+
+class _TimedFeed:
+    """The live loop's hook, timed on the loop's thread (what the loop itself pays)."""
+
+    def __init__(self, feed):
+        self.feed, self.us = feed, []
+
+    def frame(self, *args) -> None:
+        t0 = time.perf_counter()
+        self.feed.frame(*args)
+        self.us.append((time.perf_counter() - t0) * 1e6)
+
+    def mesh(self, *args) -> None:
+        self.feed.mesh(*args)
+
+
+def _server_cpu_s(srv) -> float:
+    """CPU time the server's thread has used so far (s), read on that thread."""
+    box, done = [], threading.Event()
+    srv.submit(lambda: (box.append(time.thread_time()), done.set()))
+    done.wait(5.0)
+    return box[0]
+
+
+def pipeline_delta(groups: dict[str, list[float]]) -> float:
+    """Median with - median without the view, per mode, weighted by the mode's frames (the
+    modes cost differently, and the blocks need not split them evenly)."""
+    modes = {k.split(" ", 1)[1] for k in groups if k.startswith("with")}
+    both = [m for m in modes if f"with {m}" in groups and f"without {m}" in groups]
+    n = {m: len(groups[f"with {m}"]) + len(groups[f"without {m}"]) for m in both}
+    return float(sum(n[m] * (np.median(groups[f"with {m}"]) - np.median(groups[f"without {m}"]))
+                     for m in both) / sum(n.values()))
 
 
 def main() -> None:
@@ -190,12 +233,18 @@ def main() -> None:
     n = 300 if args.quick else 1500
     s = measure_stream(n, rig, hello, browser_page=False)
     b = measure_stream(n // 2, rig, hello, browser_page=True)
-    with_view, without = live_run(150 if args.quick else None, hello)
+    groups: dict[str, list[float]] = {}
+    for _ in range(1 if args.quick else 2):
+        for k, v in live_run(150 if args.quick else None, hello).items():
+            groups.setdefault(k, []).extend(v)
+    hook_us, server_us = groups.pop("hook_us"), groups.pop("server_cpu_us_per_frame")
+    with_view = [x for k, v in groups.items() if k.startswith("with ") for x in v]
+    without = [x for k, v in groups.items() if k.startswith("without ") for x in v]
     figures = {
         "tuio_to_ws_ms_median": float(np.median(s["tuio"])),
         "tuio_to_ws_ms_p95": float(np.percentile(s["tuio"], 95)),
         "ws_to_page_ms_median": float(np.median(b["ws_to_page"])),
-        "pipeline_latency_delta_ms": float(np.median(with_view) - np.median(without)),
+        "pipeline_latency_delta_ms": pipeline_delta(groups),
         "live_to_ws_ms_median": float(np.median(s["live"])),
         "live_to_ws_ms_p95": float(np.percentile(s["live"], 95)),
         "ws_to_page_ms_p95": float(np.percentile(b["ws_to_page"], 95)),
@@ -210,7 +259,12 @@ def main() -> None:
                 "page_snapshots_drawn": int(len(b["ws_to_page"])),
                 "page_snapshots_replaced_before_drawn": int(b["coalesced"]),
                 "page_errors": b["page_errors"]},
-            "live_run": {"block_frames": 10,
+            "live_run": {"block_frames": 10, "runs": 1 if args.quick else 2,
+                         "hook_us_median": float(np.median(hook_us)),
+                         "hook_us_p95": float(np.percentile(hook_us, 95)),
+                         "server_thread_cpu_us_per_frame": float(np.mean(server_us)),
+                         "median_ms_by_group": {k: float(np.median(v)) for k, v in groups.items()},
+                         "frames_by_group": {k: len(v) for k, v in groups.items()},
                          "median_with_view_ms": float(np.median(with_view)),
                          "median_without_view_ms": float(np.median(without)),
                          "p95_with_view_ms": float(np.percentile(with_view, 95)),
@@ -224,6 +278,9 @@ def main() -> None:
           f"({ok('tuio_to_ws_ms_p95')}); ws->page median {figures['ws_to_page_ms_median']:.1f}"
           f" ms vs one animation frame {figures['animation_frame_ms']:.1f} ms; pipeline delta"
           f" <= 0.2 ms ({ok('pipeline_latency_delta_ms')})")
+    lr = meta["live_run"]
+    print(f"the view's own cost per frame: {lr['hook_us_median']:.1f} us on the loop's thread"
+          f" (median), {lr['server_thread_cpu_us_per_frame']:.0f} us CPU on the server's")
 
 
 if __name__ == "__main__":
