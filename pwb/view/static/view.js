@@ -192,9 +192,9 @@ function placeMeshes() {
 // -- cursors, blobs, pointers ---------------------------------------------------------------
 function makeCursor() {
   const g = new THREE.Group();
-  g.add(new THREE.Mesh(new THREE.RingGeometry(0.012, 0.02, 32),
+  g.add(new THREE.Mesh(new THREE.RingGeometry(0.016, 0.026, 32),
     new THREE.MeshBasicMaterial({ color: 0xffb000, side: THREE.DoubleSide })));
-  g.add(new THREE.Mesh(new THREE.CircleGeometry(0.004, 16),
+  g.add(new THREE.Mesh(new THREE.CircleGeometry(0.005, 16),
     new THREE.MeshBasicMaterial({ color: 0xffb000 })));
   scene.add(g);
   return g;
