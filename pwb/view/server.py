@@ -272,6 +272,8 @@ class ViewServer:
         """
         from pwb.output.transport import bind_udp
 
+        if self._loop is None:
+            raise ViewError("listen_tuio needs a started server; call start() first")
         sock = bind_udp(host, port)
         sock.setblocking(False)
         feed = TuioFeed(self.state)
