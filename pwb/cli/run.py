@@ -50,6 +50,10 @@ def args_run(p: argparse.ArgumentParser) -> None:
                         "splits them (default: 65507 when every target is on this machine, "
                         "else 1472, an Ethernet MTU without fragmentation)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--view", default=None, metavar="HOST:PORT",
+                   help="also serve the live view (the desk in a browser) at HOST:PORT; "
+                        "off loopback a token is required, printed in the URL "
+                        "(PWB_VIEW_TOKEN fixes it)")
 
 
 def _status_line(every: int = 10):
@@ -93,6 +97,7 @@ def print_report(rep: dict, path: Path) -> None:
             say(f"  stage {k}: median {v['median']:.2f} ms, p95 {v['p95']:.2f} ms")
 
 
+<<<<<<< HEAD
 class _Signals:
     """SIGINT and SIGTERM for ``pwb run``: the first asks the loop to stop after the frame in
     hand (a render is never cut: no ``drjit`` error), a second one aborts at once; during
@@ -211,6 +216,18 @@ def _write_report(path: Path, rep: dict) -> bool:
         log.error("cannot write the session report to %s (%s); it follows on stdout", path, e)
         say(json.dumps(to_jsonable(rep), indent=2))
         return False
+=======
+def _open_view(args: argparse.Namespace, rig, url: str):
+    """The live view's server for ``--view`` (:mod:`pwb.view.server`), its URL shown."""
+    import os
+
+    from pwb.view.server import open_view
+
+    view = open_view(args.view, rig=rig, calibration=args.calibration, source=url,
+                     token=os.environ.get("PWB_VIEW_TOKEN"))
+    say(f"live view: {view.url}", flush=True)
+    return view
+>>>>>>> main
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -227,6 +244,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
     check_writable(args.out, "--out")
     if args.record is not None:
+<<<<<<< HEAD
         check_writable(args.record, "--record")
     path = args.out / "session_report.json"
     sig = _Signals()
@@ -305,6 +323,48 @@ def cmd_run(args: argparse.Namespace) -> int:
     if error is not None:
         raise error
     return 130 if sig.count and wb is None else 0
+=======
+        record = RecordingWriter(args.record, dict(backend.nominal_models), source=url,
+                                 rig=getattr(backend.rig, "path", None), overwrite=True)
+        backend.cameras = {n: RecordingCamera(c, record) for n, c in backend.cameras.items()}
+    transport = UdpTransport(targets)
+    wb = None
+
+    def on_sigterm(*_):
+        if wb is None:
+            raise KeyboardInterrupt  # still starting: abort start-up, report below
+        wb.stop()
+
+    old = signal.signal(signal.SIGTERM, on_sigterm)
+    rep = {"aborted": "during start-up"}
+    view = None
+    try:
+        if args.view is not None:
+            view = _open_view(args, backend.rig, url)
+        wb = start(backend, args.calibration, args.out, transport,
+                   reopen=lambda: open_backend(url, **backend_options(url)),
+                   status=None if args.quiet else _status_line(), report=say,
+                   view=None if view is None else view.live_feed())
+        wb.run(max_frames=args.max_frames)
+    except KeyboardInterrupt:
+        log.info("interrupted")
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if wb is not None:
+            rep = wb.report()
+        path = args.out / "session_report.json"
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, rep)
+        if wb is not None:
+            print_report(rep, path)
+        (wb.backend if wb is not None else backend).close()
+        if record is not None:
+            record.close()
+        transport.close()
+        if view is not None:
+            view.close()
+    return 0
+>>>>>>> main
 
 
 COMMANDS = [
