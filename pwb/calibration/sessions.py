@@ -245,12 +245,9 @@ def calibrate_lights_session(url: str = f"twin:{DEFAULT_LIGHTS_SCENARIO}",
             raise PwbError(f"{url}: this backend cannot switch lights; calibrate on a "
                            "live backend (twin:... or hardware)")
         model, _side, model_source = camera_models(out, backend, report=report)  # size checked
-<<<<<<< HEAD
-=======
         from pwb.bringup import use_light_timing
 
         use_light_timing(backend, out)  # the settle time pwb doctor measured, if any
->>>>>>> main
         cal, session = run_light_calibration(backend, model, marks_xy=marks_xy,
                                              marks=n_recover, rod=rod, on_mark=on_mark)
         rig = backend.rig

@@ -97,7 +97,6 @@ def print_report(rep: dict, path: Path) -> None:
             say(f"  stage {k}: median {v['median']:.2f} ms, p95 {v['p95']:.2f} ms")
 
 
-<<<<<<< HEAD
 class _Signals:
     """SIGINT and SIGTERM for ``pwb run``: the first asks the loop to stop after the frame in
     hand (a render is never cut: no ``drjit`` error), a second one aborts at once; during
@@ -216,7 +215,8 @@ def _write_report(path: Path, rep: dict) -> bool:
         log.error("cannot write the session report to %s (%s); it follows on stdout", path, e)
         say(json.dumps(to_jsonable(rep), indent=2))
         return False
-=======
+
+
 def _open_view(args: argparse.Namespace, rig, url: str):
     """The live view's server for ``--view`` (:mod:`pwb.view.server`), its URL shown."""
     import os
@@ -227,7 +227,6 @@ def _open_view(args: argparse.Namespace, rig, url: str):
                      token=os.environ.get("PWB_VIEW_TOKEN"))
     say(f"live view: {view.url}", flush=True)
     return view
->>>>>>> main
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -244,11 +243,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     targets = [parse_target(t) for t in (args.target or ["127.0.0.1:3333"])]
     check_writable(args.out, "--out")
     if args.record is not None:
-<<<<<<< HEAD
         check_writable(args.record, "--record")
     path = args.out / "session_report.json"
     sig = _Signals()
-    backend = record = transport = wb = None
+    backend = record = transport = wb = view = None
     rep: dict = {"aborted": "during start-up"}
     error: PwbError | None = None
     with sig:
@@ -286,9 +284,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             transport = UdpTransport(targets)
             if args.max_datagram is not None:
                 transport.max_datagram_bytes = args.max_datagram
+            if args.view is not None:
+                view = _open_view(args, backend.rig, url)
             wb = start(backend, args.calibration, args.out, transport,
                        reopen=lambda: open_backend(url, **backend_options(url)),
-                       status=None if args.quiet else _status_line(), report=say)
+                       status=None if args.quiet else _status_line(), report=say,
+                       view=None if view is None else view.live_feed())
             sig.workbench = wb
             wb.run(max_frames=args.max_frames)
         except KeyboardInterrupt:
@@ -314,7 +315,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             if wb is not None:
                 print_report(rep, path if written else Path("<stdout>"))
             for what, close in (("backend", (wb.backend if wb is not None else backend)),
-                                ("recording", record), ("transport", transport)):
+                                ("recording", record), ("transport", transport),
+                                ("live view", view)):
                 if close is not None:
                     try:
                         close.close()
@@ -323,48 +325,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     if error is not None:
         raise error
     return 130 if sig.count and wb is None else 0
-=======
-        record = RecordingWriter(args.record, dict(backend.nominal_models), source=url,
-                                 rig=getattr(backend.rig, "path", None), overwrite=True)
-        backend.cameras = {n: RecordingCamera(c, record) for n, c in backend.cameras.items()}
-    transport = UdpTransport(targets)
-    wb = None
-
-    def on_sigterm(*_):
-        if wb is None:
-            raise KeyboardInterrupt  # still starting: abort start-up, report below
-        wb.stop()
-
-    old = signal.signal(signal.SIGTERM, on_sigterm)
-    rep = {"aborted": "during start-up"}
-    view = None
-    try:
-        if args.view is not None:
-            view = _open_view(args, backend.rig, url)
-        wb = start(backend, args.calibration, args.out, transport,
-                   reopen=lambda: open_backend(url, **backend_options(url)),
-                   status=None if args.quiet else _status_line(), report=say,
-                   view=None if view is None else view.live_feed())
-        wb.run(max_frames=args.max_frames)
-    except KeyboardInterrupt:
-        log.info("interrupted")
-    finally:
-        signal.signal(signal.SIGTERM, old)
-        if wb is not None:
-            rep = wb.report()
-        path = args.out / "session_report.json"
-        args.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(path, rep)
-        if wb is not None:
-            print_report(rep, path)
-        (wb.backend if wb is not None else backend).close()
-        if record is not None:
-            record.close()
-        transport.close()
-        if view is not None:
-            view.close()
-    return 0
->>>>>>> main
 
 
 COMMANDS = [

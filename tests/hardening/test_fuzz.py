@@ -174,6 +174,33 @@ def test_serial_parser_on_mutated_replies(line, edits):
             pass
 
 
+@FUZZ
+@given(st.binary(max_size=96), st.lists(st.binary(max_size=40), max_size=6))
+def test_serial_v2_frames_and_line_splitter(line, chunks):
+    """Protocol 2: decode_frame gives a Frame or a ProtocolError; the splitter resynchronises
+    on any bytes and never grows without bound."""
+    from drivers.light_protocol import (
+        MAX_FRAME,
+        LineSplitter,
+        ProtocolError,
+        decode_frame,
+        encode_frame,
+        parse_reply,
+    )
+
+    for raw in (line, encode_frame(7, "A", "0004")[:-1] + line[:4]):
+        try:
+            parse_reply(decode_frame(raw))
+        except ProtocolError:
+            pass
+    sp = LineSplitter(keep_plain=True)
+    for c in chunks + [encode_frame(3, "A", "0001")]:
+        for ln in sp.feed(c):
+            assert len(ln) <= MAX_FRAME  # longer lines are dropped as garbage
+    good = sp.feed(encode_frame(4, "A", "0002"))
+    assert decode_frame(good[-1]).seq == 4
+
+
 # ------------------------------------------------------------------------- rig and scenario
 
 _VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
