@@ -80,11 +80,13 @@ def footprint(model) -> list[list[float]]:
 
 def classes(library) -> dict[str, dict[str, Any]]:
     """``{class_id: {"name", "footprint"}}`` of an object library, ids as the live loop
-    numbers them (sorted names, :attr:`pwb.tracking.library.ObjectLibrary.names`)."""
+    numbers them: the stable ids kept in the library
+    (:attr:`pwb.tracking.library.ObjectLibrary.class_ids`), else the sorted names'."""
     if library is None:
         return {}
-    return {str(i): {"name": n, "footprint": footprint(library.models[n])}
-            for i, n in enumerate(library.names)}
+    ids = getattr(library, "class_ids", None) or {n: i for i, n in enumerate(library.names)}
+    return {str(ids[n]): {"name": n, "footprint": footprint(library.models[n])}
+            for n in library.names if n in ids}
 
 
 def views(rig) -> dict[str, dict[str, list[float]]]:
