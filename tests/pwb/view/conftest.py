@@ -8,14 +8,8 @@ sees; no render is needed. The mesh is a real binary glTF written by
 
 from __future__ import annotations
 
-import socket
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
 
 L_BLOCK = np.array([[0.0, 0.0], [0.10, 0.0], [0.10, 0.04], [0.04, 0.04], [0.04, 0.08],
                     [0.0, 0.08]])
@@ -55,9 +49,3 @@ def hello(rig, library):
     from pwb.view import protocol
 
     return protocol.hello(rig, library, source="test")
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]

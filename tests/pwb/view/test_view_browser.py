@@ -17,7 +17,7 @@ import time
 import cv2
 import numpy as np
 import pytest
-from conftest import CHROMIUM, CHROMIUM_ARGS
+from view_support import CHROMIUM, CHROMIUM_ARGS
 
 from pwb.output.tuio import Pointer3D, TuioBlob, TuioEncoder, TuioObject, encode_mesh
 from pwb.view.server import ViewServer

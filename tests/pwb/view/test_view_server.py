@@ -172,7 +172,7 @@ def test_pwb_view_command_mirrors_tuio(rig, tmp_path):
     import sys
     import urllib.request
 
-    from conftest import free_udp_port
+    from view_support import free_udp_port
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
