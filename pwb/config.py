@@ -64,6 +64,12 @@ class Reconstruction:
     max_height_m: float = 1.0
     #: Fewer usable views than this leaves the hull unbounded in some direction: refused.
     min_views: int = 3
+    #: The hull is built as a convex polytope minus the shadows' pockets while they have at
+    #: most this many pockets per view (on average), else as the intersection of every
+    #: cone: the same exact solid; measured on the twin the first is 3-4 times faster for
+    #: convex and near-convex shadows (the cone: no boolean at all), the second for deeply
+    #: non-convex ones (animals, hands: 5-7 pockets a view). 0: always the cones.
+    max_pockets: int = 1
     #: Extra wait after a light's ramp (s) before a frame counts as settled.
     settle_margin_s: float = 0.0
     #: Capture attempts per light while an arm is in view before the capture is refused.

@@ -5,6 +5,12 @@ cone (:mod:`pwb.reconstruction.cones`); their intersection (manifold3d's exact, 
 booleans), clipped to the slab above the desk, is a watertight manifold polyhedron that
 contains the object. Optional extra cones (the side camera's silhouette) cut it further.
 
+Two exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
+their pockets (:mod:`pwb.reconstruction.pockets`; a Qhull half-space intersection and one
+boolean per light that has pockets), taken when the shadows have at most
+``Reconstruction.max_pockets`` pockets per view; else every light's whole cone intersected
+(one batch boolean), which costs less when the shadows are deeply non-convex.
+
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
 reconstruction with the reason (a result, not an exception: a fit that can fail).
@@ -20,6 +26,7 @@ import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
+from pwb.reconstruction.pockets import hull_by_pockets
 from pwb.reconstruction.polygons import ShadowPolygon, region_rings
 
 log = logging.getLogger(__name__)
@@ -43,6 +50,9 @@ class HullResult:
     extra_cones : int
         Cones added besides the lights' (the side silhouette).
     timings_ms : dict of str to float
+    method : str
+        How the cones were intersected: ``"pockets"`` (the convex polytope minus the
+        shadows' pockets, :mod:`pwb.reconstruction.pockets`) or ``"cones"`` (every cone).
     """
 
     mesh: object
@@ -52,6 +62,7 @@ class HullResult:
     dropped: dict = field(default_factory=dict)
     extra_cones: int = 0
     timings_ms: dict = field(default_factory=dict)
+    method: str = ""
 
 
 def manifold_to_trimesh(m):
@@ -86,6 +97,12 @@ def intersect_cones(cones: list, *, holes: list | None = None, desk_z: float = 0
     if hi > desk_z + height_m:
         solid = solid.trim_by_plane((0.0, 0.0, -1.0), -float(desk_z + height_m))
     return solid
+
+
+def m3_intersect(solids: list):
+    """Exact intersection of manifold3d solids (one batch)."""
+    m3 = _m3()
+    return m3.Manifold.batch_boolean(list(solids), m3.OpType.Intersect)
 
 
 def _view_solids(views: list[ShadowPolygon], lights_world: np.ndarray, desk_z: float,
@@ -150,10 +167,21 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
                           f"only {len(usable)} usable views, need {cfg.min_views}"
                           + (f" ({why})" if why else "") + ". " + fix,
                           tuple(v.light for v in usable), dropped)
-    cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
     t1 = time.perf_counter()
-    solid = intersect_cones(cones + list(extra_cones or []), holes=holes, desk_z=desk_z,
-                            height_m=cfg.max_height_m)
+    solid, method = None, "cones"
+    if cfg.max_pockets > 0:
+        solid, _ = hull_by_pockets([v.region_desk for v in usable],
+                                   [lights_world[v.light] for v in usable], desk_z=desk_z,
+                                   height_m=cfg.max_height_m,
+                                   max_pockets=cfg.max_pockets * len(usable))
+        if solid is not None:
+            method = "pockets"
+            if extra_cones:
+                solid = m3_intersect([solid, *extra_cones])
+    if solid is None:
+        cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
+        solid = intersect_cones(cones + list(extra_cones or []), holes=holes, desk_z=desk_z,
+                                height_m=cfg.max_height_m)
     t2 = time.perf_counter()
     if solid.is_empty() or solid.volume() <= 0:
         return HullResult(None, False, "the view cones do not intersect: the shadows are "
@@ -166,4 +194,4 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
     return HullResult(mesh, True, "", tuple(v.light for v in usable), dropped,
                       len(extra_cones or []),
                       {"cones": (t1 - t0) * 1e3, "intersect": (t2 - t1) * 1e3,
-                       "mesh": (t3 - t2) * 1e3})
+                       "mesh": (t3 - t2) * 1e3}, method)
