@@ -174,8 +174,8 @@ def pockets(region: MultiPolygon, min_depth_m: float = 0.0
         g = _grown_pocket(p, hull_poly)
         g = shapely.orient_polygons(g, exterior_cw=False)
         out.append(np.asarray(g.exterior.coords)[:-1])
-        for h in g.interiors:  # a shadow island inside a pocket: rare, handled by the
-            raise _IslandInPocket  # slow path
+        if len(g.interiors):  # a shadow island inside a pocket: rare, the cones' path
+            raise _IslandInPocket
     return hull_ring, out
 
 
