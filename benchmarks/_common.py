@@ -94,6 +94,104 @@ def time_ms(fn, repeats: int) -> np.ndarray:
     return out
 
 
+# --- the reference workload ------------------------------------------------------------------
+#: What ``ref_ms`` times, for the results' meta.
+REFERENCE_WORK = (
+    "one fixed piece of work, the same on every machine: on a fixed synthetic 320x240 8-bit "
+    "frame (a vignetted lit level, a disc, an ellipse with a hole and a bar in shadow, "
+    "Gaussian noise of seed 0) OpenCV GaussianBlur 5x5 + threshold + findContours "
+    "(RETR_CCOMP, CHAIN_APPROX_NONE), then one manifold3d boolean (a 48-segment sphere "
+    "minus a cube, evaluated); ref_ms is the median wall time of 41 runs, taken at the "
+    "start and again at the end of the benchmark (the median of all 82). Every timing "
+    "figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
+    "converted to ms first): comparable across machines where milliseconds are not.")
+
+
+def _reference_frame() -> np.ndarray:
+    v, u = np.mgrid[0:240, 0:320].astype(np.float64)
+    img = 0.8 - 0.25 * ((u - 160) ** 2 + (v - 120) ** 2) / 200.0 ** 2
+    img[(u - 100) ** 2 + (v - 90) ** 2 < 35 ** 2] = 0.15
+    ell = ((u - 220) / 50) ** 2 + ((v - 150) / 30) ** 2
+    img[(ell < 1) & (ell > 0.3)] = 0.15
+    img[200:215, 40:280] = 0.15
+    img += np.random.default_rng(0).normal(0, 0.02, img.shape)
+    return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+def reference_samples(repeats: int = 41) -> np.ndarray:
+    """Time the reference workload (:data:`REFERENCE_WORK`) ``repeats`` times, in ms."""
+    import cv2
+    import manifold3d as m3
+
+    frame = _reference_frame()
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # the reference is single-threaded wherever it runs
+
+    def work():
+        b = cv2.GaussianBlur(frame, (5, 5), 1.0)
+        _, t = cv2.threshold(b, 100, 255, cv2.THRESH_BINARY_INV)
+        cv2.findContours(t, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+        s = m3.Manifold.sphere(0.1, 48) - m3.Manifold.cube((0.1, 0.1, 0.1))
+        s.num_tri()
+
+    try:
+        for _ in range(3):
+            work()
+        return time_ms(work, repeats)
+    finally:
+        cv2.setNumThreads(threads)
+
+
+class Reference:
+    """``ref_ms`` of one benchmark run: call :meth:`sample` at the start and the end."""
+
+    def __init__(self) -> None:
+        self.samples: list[float] = []
+
+    def sample(self) -> float:
+        s = reference_samples()
+        self.samples.extend(s.tolist())
+        return float(np.median(s))
+
+    @property
+    def ms(self) -> float:
+        return float(np.median(self.samples))
+
+    def add_to(self, figures: dict, meta: dict) -> None:
+        """Put ``ref_ms`` and every timing's ``_per_ref`` in ``figures``; the definition
+        and the samples' spread in ``meta``."""
+        if len(self.samples) < 50:
+            self.sample()
+        figures["ref_ms"] = self.ms
+        add_per_ref(figures)
+        meta["ref_ms"] = {"definition": REFERENCE_WORK, "n": len(self.samples),
+                          "p10": float(np.percentile(self.samples, 10)),
+                          "p90": float(np.percentile(self.samples, 90))}
+
+
+def _is_timing(key: str) -> str | None:
+    parts = key.split("_")
+    for unit in ("ms", "us"):
+        if unit in parts and key != "ref_ms" and not key.endswith("_per_ref"):
+            return unit
+    return None
+
+
+def add_per_ref(figures: dict) -> dict:
+    """Add ``NAME_per_ref`` (the figure over ``figures["ref_ms"]``) after every timing
+    figure (a key with an ``ms`` or ``us`` word); keeps the figures' order."""
+    ref = figures["ref_ms"]
+    out = {}
+    for k, v in figures.items():
+        out[k] = v
+        unit = _is_timing(k)
+        if unit and isinstance(v, (int, float)) and f"{k}_per_ref" not in figures:
+            out[f"{k}_per_ref"] = (v / 1000.0 if unit == "us" else v) / ref
+    figures.clear()
+    figures.update(out)
+    return figures
+
+
 def write_results(path: Path, figures: dict, meta: dict) -> None:
     """Write ``{"figures": ..., "meta": ...}`` atomically and print a short table."""
     meta = {"python": platform.python_version(), "machine": platform.machine(),

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import ROOT, parse_args, write_results
+from _common import ROOT, Reference, parse_args, write_results
 
 from pwb.env import configure_llvm
 
@@ -24,9 +24,81 @@ PAPER = [("vision (1 object / 5 objects)", "43 / 60 ms"), ("network (UDP)", "8 m
          ("target for selection (section 3)", "75-100 ms")]
 
 
+def bundle_peer(repeats: int) -> tuple[dict, dict]:
+    """pwb's OSC encoder against python-osc's builders on the same bundle.
+
+    The content is what the live loop sends for five objects moving on the desk (one
+    ``/tuio/2Dobj`` bundle from :class:`pwb.output.tuio.TuioEncoder`: source, alive, five
+    set messages and fseq). pwb: :func:`pwb.output.osc.message` for each message and
+    :func:`pwb.output.osc.bundle`. python-osc: ``OscMessageBuilder`` (each argument added
+    with its type tag) and ``OscBundleBuilder``, then ``.build().dgram``. Both give the same
+    bytes (checked). Median over ``repeats`` bundles, in microseconds; the whole
+    ``TuioEncoder.update`` of that frame (kinematics, change test, the bundle) beside.
+    """
+    from pythonosc.osc_bundle import OscBundle
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    from pwb.output import osc
+    from pwb.output.tuio import TuioEncoder, TuioObject
+
+    enc = TuioEncoder()
+
+    def objs(t):
+        return [TuioObject(k + 1, k, 0.1 * k + 0.05 * t, -0.05 * k + 0.02 * t, 0.3 * k + t)
+                for k in range(5)]
+
+    enc.update(0.0, objects=objs(0.0))
+    (dgram,) = enc.update(1 / 30, objects=objs(1 / 30))
+    content = []  # (address, types, args)
+    for el in OscBundle(dgram):
+        types = "".join({int: "i", float: "f", str: "s"}[type(a)] for a in el.params)
+        content.append((el.address, types, tuple(el.params)))
+
+    def pwb_bundle():
+        return osc.bundle([osc.message(a, t, *args) for a, t, args in content])
+
+    def pythonosc_bundle():
+        b = OscBundleBuilder(IMMEDIATELY)
+        for a, t, args in content:
+            m = OscMessageBuilder(address=a)
+            for tag, arg in zip(t, args, strict=True):
+                m.add_arg(arg, tag)
+            b.add_content(m.build())
+        return b.build().dgram
+
+    same = pwb_bundle() == pythonosc_bundle() == dgram
+
+    def med_us(fn):
+        for _ in range(50):
+            fn()
+        ts = np.empty(repeats)
+        for i in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            ts[i] = time.perf_counter() - t0
+        return float(np.median(ts) * 1e6)
+
+    t = [2 / 30]
+
+    def update():
+        t[0] += 1 / 30
+        enc.update(t[0], objects=objs(t[0]))
+
+    figures = {"pwb_bundle_us": med_us(pwb_bundle),
+               "pythonosc_bundle_us": med_us(pythonosc_bundle)}
+    meta = {"bundle_peer": {"content": "one /tuio/2Dobj bundle: source, alive, 5 set, fseq",
+                            "bytes": len(dgram), "identical_bytes": bool(same),
+                            "tuio_encoder_update_us": med_us(update),
+                            "repeats": repeats}}
+    return figures, meta
+
+
 def main() -> None:
     args = parse_args("latency", __doc__)
     configure_llvm()
+    ref = Reference()
+    ref.sample()
     import os
 
     from pwb.backends import open_backend
@@ -64,6 +136,10 @@ def main() -> None:
             "stage_ms_median": {k: float(np.median(v)) for k, v in per_stage.items()},
             "stage_ms_p95": {k: float(np.percentile(v, 95)) for k, v in per_stage.items()},
             "transitions_last_run": rep["transitions"], "paper": dict(PAPER)}
+    f, m = bundle_peer(2000 if args.quick else 20000)
+    figures.update(f)
+    meta.update(m)
+    ref.add_to(figures, meta)
     write_results(args.out, figures, meta)
     print("\npaper's budget (section 8)            pwb (this run, no rendering)")
     for (k, v), ours in zip(PAPER, [f"{meta['stage_ms_median'].get('objects', 0):.2f} ms "

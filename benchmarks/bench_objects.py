@@ -36,7 +36,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, calibrate_under, parse_args, write_results  # noqa: E402
+from _common import ROOT, Reference, calibrate_under, parse_args, write_results  # noqa: E402
 
 from pwb.env import configure_llvm  # noqa: E402
 
@@ -225,6 +225,8 @@ def time_tracker(cal, lib, images, repeats):
 def main() -> None:
     args = parse_args("objects", __doc__)
     configure_llvm()
+    ref = Reference()
+    ref.sample()
     from pwb.rig import load_rig
     from pwb.tracking.tracker import ObjectTracker
     from pwb.types import LightState
@@ -298,6 +300,7 @@ def main() -> None:
                     "frame_ms_640x480_5obj_median": "<= 3"},
         "quick": bool(args.quick), "wall_s": time.perf_counter() - t_start,
     }
+    ref.add_to(figures, meta)
     write_results(args.out, figures, meta)
 
 

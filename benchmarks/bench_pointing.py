@@ -30,7 +30,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import ROOT, calibrate_side_camera, parse_args, pin_one_core, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    ROOT,
+    Reference,
+    calibrate_side_camera,
+    parse_args,
+    pin_one_core,
+    write_results,
+)
 
 SETS = {  # name: (bent, hand, full count, quick count)
     "": (False, "point", 320, 60),
@@ -54,6 +61,8 @@ def main() -> None:
     from pwb.env import configure_llvm
 
     configure_llvm()
+    ref = Reference()
+    ref.sample()
     from pwb.pointing.tracker import PointingTracker
     from pwb.rig import load_rig
     from pwb.types import Frame, LightState
@@ -148,6 +157,7 @@ def main() -> None:
     meta["frame_pair_ms_p95"] = float(np.percentile(times, 95))
     meta["resolution"] = f"{rig.under_camera.width}x{rig.under_camera.height}"
     meta["pinned_cpu"] = cpu
+    ref.add_to(figures, meta)
     write_results(args.out, figures, meta)
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from _common import ROOT, parse_args, time_ms, write_results
+from _common import ROOT, Reference, parse_args, time_ms, write_results
 
 from pwb.env import configure_llvm
 
@@ -61,6 +61,8 @@ def bench_resolution(TwinWorld, rig, sc, n: int) -> tuple[dict, dict]:
 def main() -> None:
     args = parse_args("twin", __doc__)
     configure_llvm()
+    ref = Reference()
+    ref.sample()
     from pwb.rig import load_rig
     from twin.scenario import load_scenario
     from twin.world import TwinWorld
@@ -77,7 +79,9 @@ def main() -> None:
              "reflection_frame_ms_640x480"]
     meta["targets"] = {"shadow_frame_ms_320x240": 15, "capture7_ms_320x240": 150,
                        "reflection_frame_ms_320x240": 150}
-    write_results(args.out, {k: figures[k] for k in order}, meta)
+    figures = {k: figures[k] for k in order}
+    ref.add_to(figures, meta)
+    write_results(args.out, figures, meta)
 
 
 if __name__ == "__main__":
