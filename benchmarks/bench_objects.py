@@ -74,6 +74,7 @@ def learn_library(world, tracker_cls, cal, names, light):
 
     lib = ObjectLibrary()
     probe = tracker_cls(cal, lib)
+    lib.hu_views = {}  # the same learning views' outer contours, for the Hu-moment peer
     for n in names:
         views = []
         for k, (x, y, yaw) in enumerate(LEARN_POSES):
@@ -82,7 +83,27 @@ def learn_library(world, tracker_cls, cal, names, light):
             _, shapes = probe.shapes(img)
             views.append(shapes[0])
         lib.add(learn_model(n, views))
+        lib.hu_views[n] = [_hu_contour(v.outer_desk) for v in views]
     return lib
+
+
+def _hu_contour(outer_desk):
+    """A desk contour (m) as OpenCV wants it for ``cv2.matchShapes``: (N, 1, 2) float32 mm."""
+    return np.ascontiguousarray((np.asarray(outer_desk) * 1e3).astype(np.float32)[:, None, :])
+
+
+def hu_classify(views: dict, contour) -> str:
+    """The Hu-moment nearest neighbour (the peer): the library object whose learning view
+    is nearest by ``cv2.matchShapes`` (CONTOURS_MATCH_I1, log-scaled Hu moments)."""
+    import cv2
+
+    best, name = np.inf, None
+    for n, cs in views.items():
+        for c in cs:
+            d = cv2.matchShapes(contour, c, cv2.CONTOURS_MATCH_I1, 0.0)
+            if d < best:
+                best, name = d, n
+    return name
 
 
 def random_scene(rng, half, sizes, names, k):
@@ -110,6 +131,8 @@ def accuracy(world, cal, lib, folds, rng, placements, light):
     half = world.rig.desk.half_extent
     sizes = {n: world.meshes[n].extents[:2] for n in NAMES}
     correct = total = false = 0
+    hu_correct, hu_ms = 0, []
+    probe = ObjectTracker(cal, lib, refine=False)
     pos_err, ang_err, per_name_wrong = [], [], {}
     idx = 0
     while total < placements:
@@ -123,8 +146,17 @@ def accuracy(world, cal, lib, folds, rng, placements, light):
             img, _ = world.render_state("under", SceneState(0.0, objs, arms, None), light, idx)
             idx += 1
             out = tracker.update(Frame(img, f, f / 30.0, "under"))
+        # the peer on the same (last) frame: the same blobs, a Hu-moment nearest neighbour
+        t0 = time.perf_counter()
+        _, shapes = probe.shapes(img)
+        hu_names = [hu_classify(lib.hu_views, _hu_contour(sh.outer_desk)) for sh in shapes]
+        hu_ms.append((time.perf_counter() - t0) * 1e3)
         used = set()
         for n, x, y, yaw, _ in scene:
+            near = [(np.hypot(*(sh.bbox_centre - (x, y))), k) for k, sh in enumerate(shapes)]
+            near = [(d, k) for d, k in near if d < 0.03]
+            if near and hu_names[min(near)[1]] == n:
+                hu_correct += 1
             total += 1
             best = None
             for tr in out.tracks:
@@ -144,6 +176,7 @@ def accuracy(world, cal, lib, folds, rng, placements, light):
                 ang_err.append(abs(np.degrees((tr.angle - yaw + per / 2) % per - per / 2)))
         false += sum(1 for tr in out.tracks if tr.name is not None and tr.id not in used)
     return {"total": total, "correct": correct, "false": false, "pos": np.array(pos_err),
+            "hu_correct": hu_correct, "hu_ms": np.array(hu_ms),
             "ang": np.array(ang_err), "wrong_by_name": per_name_wrong}
 
 
@@ -262,6 +295,8 @@ def main() -> None:
     p95 = {k: float(np.percentile(v[0], 95)) for k, v in timing.items()}
     figures = {
         "recognition_accuracy": acc["correct"] / acc["total"],
+        "hu_recognition_accuracy": acc["hu_correct"] / acc["total"],
+        "hu_frame_ms_median": float(np.median(acc["hu_ms"])),
         "false_objects": int(acc["false"]),
         "position_err_mm_median": float(np.median(acc["pos"])),
         "position_err_mm_p95": float(np.percentile(acc["pos"], 95)),
@@ -279,6 +314,11 @@ def main() -> None:
         "wrong_or_missed_by_name": acc["wrong_by_name"],
         "angle_samples": int(len(acc["ang"])), "position_err_mm_max": float(acc["pos"].max()),
         "angle_err_deg_max": float(acc["ang"].max()),
+        "hu_peer": "on the same last frame of every scene: the pipeline's own blobs (the "
+                   "tracker's shapes()), each outer contour classified by cv2.matchShapes "
+                   "(CONTOURS_MATCH_I1) against the same three learning views per object; "
+                   "correct when the blob within 3 cm of the object is named right. "
+                   "hu_frame_ms_median: shapes() plus the classification of every blob",
         "footprint_folds": folds, "set_down_z_m": list(SET_DOWN_Z),
         "calibration_rms_px_320": cal.rms_px, "calibration_dist_320": cal.model.dist.tolist(),
         "calibration_rms_px_640": cal640.rms_px,
