@@ -33,6 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from _common import (  # noqa: E402
     ROOT,
+    Reference,
     calibrate_side_camera,
     calibrate_under,
     parse_args,
@@ -45,6 +46,7 @@ from pwb.env import configure_llvm  # noqa: E402
 from pwb.types import LightState, Pose  # noqa: E402
 
 REF_RIG = ROOT / "scenes" / "rigs" / "reference.toml"
+ORGANIC = ROOT / "scenes" / "objects" / "organic"
 POS_RANGE_M = 0.1
 #: Untimed runs of each object before its timed ones.
 WARMUP = 3
@@ -149,11 +151,104 @@ def _avg(results, attr):
     return float(np.mean([getattr(r, attr) for r in results]))
 
 
+def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats) -> dict:
+    """The organic test objects (``scenes/objects/organic``) at 320x240 and 640x480.
+
+    Per object and resolution: the pipeline's Metro errors beside the floor's (the hull of
+    the exact shadows, holes kept: :func:`_floor`), their ratio, the share of the object's
+    volume the hull misses, and (320x240) the median time from seven frames to the mesh.
+    """
+    from pwb.reconstruction.evaluation import horizontal_diameter, metro
+    from pwb.reconstruction.reconstruct import reconstruct_from_frames
+    from twin.objects import ObjectLibrary
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    lib = ObjectLibrary.load(ORGANIC)
+    names = list(lib.names)
+    out: dict = {}
+    runs = 1 if quick else 3
+    model640 = calibrate_under((640, 480)).model
+    for res, rig_r, model_r in (("320x240", rig, model),
+                                ("640x480", rig.with_resolution(640, 480), model640)):
+        world = TwinWorld(Scenario.static(rig_r.path, {n: str(lib.path(n)) for n in names}),
+                          rig_r, realism=True, seed=7)
+        for name in names:
+            mesh = lib.mesh(name)
+            diam = horizontal_diameter(mesh)
+            e = out.setdefault(name, {"diameter_m": diam, "description":
+                                      lib.info(name).get("description", "")})
+            rr, ff, missed, excess, fl_missed, hull_ms = [], [], [], [], [], []
+            for run in range(runs):
+                x, y = rng.uniform(-POS_RANGE_M / 2, POS_RANGE_M / 2, 2)
+                pose = Pose.from_xy_yaw(x, y, rng.uniform(0, 2 * np.pi))
+                st = _state(SceneState, names, name, pose)
+                frames = {k: world.render_state("under", st, LightState(ceiling=(k,)),
+                                                100 * run + k)[0]
+                          for k in range(rig_r.ceiling.count)}
+                truth = _placed(mesh, pose)
+                res_, _ = reconstruct_from_frames(frames, model_r, lights_cal)
+                if not res_.ok:
+                    e.setdefault(f"refused_{res}", []).append(res_.reason)
+                    continue
+                rr.append(metro(res_.mesh, truth, diameter_m=diam, samples=samples))
+                fl = _floor(truth, rig)
+                ff.append(metro(fl.mesh, truth, diameter_m=diam, samples=samples))
+                c = _containment(res_.mesh, truth)
+                missed.append(c["truth_outside_hull_pct"])
+                excess.append(c["hull_excess_pct"])
+                fl_missed.append(_containment(fl.mesh, truth)["truth_outside_hull_pct"])
+                if res == "320x240" and run == 0:
+                    for _ in range(WARMUP):
+                        reconstruct_from_frames(frames, model_r, lights_cal)
+                    ts = []
+                    for _ in range(max(3, repeats // 3)):
+                        r_, _ = reconstruct_from_frames(frames, model_r, lights_cal)
+                        ts.append(r_.timings_ms)
+                    hull_ms = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
+                    e["hull_method"] = r_.method
+                    e["watertight"] = bool(r_.mesh.is_watertight)
+            if not rr:
+                continue
+            e[res] = {"mean_pct": _avg(rr, "mean_pct"), "rms_pct": _avg(rr, "rms_pct"),
+                      "max_pct": _avg(rr, "max_pct"), "floor_mean_pct": _avg(ff, "mean_pct"),
+                      "floor_max_pct": _avg(ff, "max_pct"),
+                      "floor_ratio": _avg(rr, "mean_pct") / _avg(ff, "mean_pct"),
+                      "missed_volume_pct": float(np.mean(missed)),
+                      "hull_excess_pct": float(np.mean(excess)),
+                      "floor_missed_volume_pct": float(np.mean(fl_missed)), "runs": len(rr),
+                      "mean_pct_of_bbox_diagonal": _avg(rr, "mean_m") / float(
+                          np.linalg.norm(mesh.extents)) * 100}
+            if hull_ms:
+                e["hull_ms"] = hull_ms
+            print(f"{name:11s} {res} mean {e[res]['mean_pct']:.3f} % floor "
+                  f"{e[res]['floor_mean_pct']:.3f} % ratio {e[res]['floor_ratio']:.3f} missed "
+                  f"{e[res]['missed_volume_pct']:.3f} %"
+                  + (f" hull {hull_ms['total']:.1f} ms" if hull_ms else ""), flush=True)
+        del world
+    meta["organic"] = out
+    meta["organic_note"] = ("scenes/objects/organic (build_organic.py); placed within "
+                            f"{POS_RANGE_M / 2} m of the desk centre at a random yaw; the "
+                            "floor keeps the exact shadows' holes")
+
+    def worst(res, key):
+        vals = [e[res][key] for e in out.values() if res in e]
+        return float(max(vals)) if vals else float("nan")
+    return {"hull_ms_organic_max": float(max(e["hull_ms"]["total"] for e in out.values()
+                                             if "hull_ms" in e)),
+            "organic_floor_ratio_max_320x240": worst("320x240", "floor_ratio"),
+            "organic_floor_ratio_max_640x480": worst("640x480", "floor_ratio"),
+            "organic_missed_volume_pct_max": max(worst("320x240", "missed_volume_pct"),
+                                                 worst("640x480", "missed_volume_pct"))}
+
+
 def main() -> int:
     args = parse_args("reconstruction", __doc__.splitlines()[0])
     cpu = pin_one_core()
     load_start = [round(x, 2) for x in os.getloadavg()]
     configure_llvm()
+    ref = Reference()
+    ref.sample()
     from pwb.reconstruction.evaluation import horizontal_diameter, metro, pymeshlab_hausdorff
     from pwb.reconstruction.reconstruct import reconstruct_from_frames
     from pwb.rig import load_rig
@@ -410,14 +505,55 @@ def main() -> int:
     scaling["note"] = ("lights_N: rings of N lights at the rig's nominal positions (no rod "
                        "session for them), the calibrated under-desk camera")
     meta["scaling"] = scaling
+    figures["hull_ms_24_lights"] = scaling["lights_24"]["hull_ms_median"]
+
+    # --- the peer: voxel carving from the same frames, camera and lights -----------------
+    from _carve import carve_mesh
+
+    carve_meta = {}
+    for name in ("cone", "pyramid"):
+        frames, truth = first_frames[name], first_truth[name]
+        _, views = reconstruct_from_frames(frames, model, lights_cal)
+        regions = [v.region_desk for v in views if v.usable]
+        diam = horizontal_diameter(lib.mesh(name))
+        for vox in ((2e-3, 1e-3) if name == "cone" else (2e-3,)):
+            t0 = time.perf_counter()
+            mesh, nvox = carve_mesh(frames, model, lights_cal, regions, vox)
+            ms = (time.perf_counter() - t0) * 1e3
+            r = metro(mesh, truth, diameter_m=diam, samples=samples)
+            tag = f"carve_{vox * 1e3:.0f}mm"
+            carve_meta[f"{name}_{tag}"] = {"ms": ms, "voxels_kept": nvox,
+                                          "watertight": bool(mesh.is_watertight),
+                                          **r.to_dict(), **_containment(mesh, truth)}
+            if name == "cone":
+                figures[f"{tag}_ms"] = ms
+                figures[f"{tag}_cone_mean_pct"] = r.mean_pct
+    figures["hull_speedup_vs_carve_1mm"] = figures["carve_1mm_ms"] / figures[
+        "hull_ms_cone_median"]
+    carve_meta["method"] = ("benchmarks/_carve.py: a numpy voxel carve (nearest-pixel "
+                            "silhouette look-up through the calibrated camera from the "
+                            "calibrated lights) and scikit-image marching cubes; one run "
+                            "each (seconds: its timing is not a median); pwb's figures are "
+                            "cone_mean_pct (3 runs) and hull_ms_cone_median")
+    meta["carve_peer"] = carve_meta
+
+    # --- organic objects: thin features, many-vertex shadows -------------------------------
+    figures.update(bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats))
     meta["wall_s"] = time.perf_counter() - t_start
     meta["quick"] = quick
+    ref.sample()
     order = ["cone_mean_pct", "cone_rms_pct", "cone_max_pct", "pyramid_mean_pct",
              "pyramid_rms_pct", "pyramid_max_pct", "cone_floor_mean_pct",
              "pyramid_floor_mean_pct", "cone_mean_pct_640x480", "cone_floor_mean_pct_640x480",
              "cylinder_side_mean_pct", "cylinder_side_max_pct", "hull_ms_cone_median",
-             "hull_ms_pyramid_median", "metro_pymeshlab_ratio"]
-    write_results(args.out, {k: figures[k] for k in order}, meta)
+             "hull_ms_pyramid_median", "metro_pymeshlab_ratio", "hull_ms_24_lights",
+             "hull_ms_organic_max", "organic_floor_ratio_max_320x240",
+             "organic_floor_ratio_max_640x480", "organic_missed_volume_pct_max",
+             "carve_2mm_ms", "carve_2mm_cone_mean_pct", "carve_1mm_ms",
+             "carve_1mm_cone_mean_pct", "hull_speedup_vs_carve_1mm"]
+    figures = {k: figures[k] for k in order}
+    ref.add_to(figures, meta)
+    write_results(args.out, figures, meta)
     return 0
 
 
