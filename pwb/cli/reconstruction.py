@@ -201,6 +201,7 @@ def args_evaluate(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
     import trimesh
 
     from pwb.reconstruction.evaluation import (
@@ -223,11 +224,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         rec, _ = align_principal(rec, truth)
     d = args.diameter or horizontal_diameter(truth)
     r = metro(rec, truth, diameter_m=d, samples=args.samples)
-    say(f"diameter {d:.4f} m, {args.samples} samples per direction"
-         + (", aligned" if args.align else ""))
-    say(f"max  {r.max_m:.5f} m  ({r.max_pct:.2f} %)")
-    say(f"mean {r.mean_m:.5f} m  ({r.mean_pct:.2f} %)")
-    say(f"rms  {r.rms_m:.5f} m  ({r.rms_pct:.2f} %)")
+    diag = float(np.linalg.norm(truth.extents))
+    basis = ("given with --diameter" if args.diameter else
+             "the reference's largest horizontal extent, as the paper's Table 1 uses it")
+    say(f"object size {d:.4f} m ({basis}); bounding-box diagonal {diag:.4f} m; "
+        f"{args.samples} samples per direction" + (", aligned" if args.align else ""))
+    say("distance       m       % of size  % of bbox diagonal")
+    for name, m in (("max ", r.max_m), ("mean", r.mean_m), ("rms ", r.rms_m)):
+        say(f"{name}     {m:.5f}   {100 * m / d:8.3f}   {100 * m / diag:8.3f}")
     if args.pymeshlab:
         ml = pymeshlab_hausdorff(rec, truth, samples=args.samples)
         say(f"pymeshlab: max {ml['max_m']:.5f} m, mean {ml['mean_m']:.5f} m, "

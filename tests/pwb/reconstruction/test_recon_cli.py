@@ -19,7 +19,15 @@ def test_evaluate_prints_metro(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "b.stl"), str(tmp_path / "a.ply"),
                  "--samples", "5000"]) == 0
     out = capsys.readouterr().out
-    assert "max  0.00100 m" in out
+    assert "largest horizontal extent, as the paper's Table 1 uses it" in out
+    assert "% of bbox diagonal" in out
+    row = next(line for line in out.splitlines() if line.startswith("max"))
+    m, pct_size, pct_diag = (float(x) for x in row.split()[1:])
+    assert m == pytest.approx(0.001, abs=2e-5)
+    # size: the footprint's largest extent (its diagonal), as the paper's Table 1
+    assert pct_size == pytest.approx(100 * m / (0.2 ** 2 + 0.1 ** 2) ** 0.5, rel=1e-3)
+    assert pct_diag == pytest.approx(100 * m / (0.2 ** 2 + 0.1 ** 2 + 0.05 ** 2) ** 0.5,
+                                     rel=1e-3)
 
 
 def test_evaluate_missing_file(tmp_path, capsys):
