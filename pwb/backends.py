@@ -95,6 +95,10 @@ class Backend:
         How much earlier than its timestamp a frame's exposure may have started (exposure,
         readout, driver buffering). Live devices stamped on grab: about two frame periods;
         the twin stamps the exposure itself: 0. Capture waits this out beyond a light's ramp.
+    truth_meshes : callable or None
+        A simulation's ground truth: ``truth_meshes()`` gives ``{id: (t, pose, mesh)}``,
+        each object's true mesh (trimesh, world metres) placed and lifted as rendered at its
+        first placement (time ``t``, :class:`~pwb.types.Pose`). None for real devices.
     """
 
     cameras: dict[str, Camera]
@@ -106,6 +110,7 @@ class Backend:
     frame_period: float | None = None
     clock: Callable[[], float] | None = None
     frame_latency_s: float = 0.0
+    truth_meshes: Callable[[], dict] | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

@@ -174,4 +174,4 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
             "side": TwinCamera(world, twin_lights, "side", period, period / 2, loop=loop)}
     return Backend(cams, controller, dict(world.models), url=f"twin:{arg}", rig=rig,
                    duration=scenario.duration, frame_period=period,
-                   clock=lambda: clock.now)
+                   clock=lambda: clock.now, truth_meshes=world.truth_meshes)

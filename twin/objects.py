@@ -27,7 +27,17 @@ from shapely.geometry import MultiPolygon, Polygon
 from pwb.errors import ConfigError
 from pwb.types import Pose
 
-MESH_SUFFIXES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".gltf": "gltf", ".glb": "glb"}
+#: Every surface-mesh format this trimesh reads (OBJ, PLY, STL, OFF, glTF/GLB; more where
+#: its optional loaders are installed), by suffix; point clouds (XYZ) are not surfaces.
+MESH_SUFFIXES = {f".{t}": t for t in sorted(trimesh.exchange.load.mesh_formats())
+                 if t not in ("xyz", "stl_ascii")}
+#: Length units a scenario may state for a mesh file, in metres.
+UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
+#: Where a scenario's mesh has its object frame: ``"file"`` (the file's own origin and
+#: axes, +z up; the file's z = 0 rests on the glass) or ``"base_centre"`` (moved so that its
+#: lowest point is at z = 0 and its footprint's bounding box is centred at x = y = 0, the
+#: library's convention).
+ORIGINS = ("file", "base_centre")
 SYMMETRIES = ("none", "rotational", "n-fold")
 DEFAULT_LIBRARY_DIR = Path(__file__).resolve().parents[1] / "scenes" / "objects"
 
@@ -63,8 +73,9 @@ def load_mesh(path, *, need_volume: bool = False) -> trimesh.Trimesh:
     Parameters
     ----------
     path : str or Path
-        An ``.obj``, ``.ply``, ``.stl``, ``.gltf`` or ``.glb`` file. A glTF scene (several
-        nodes or primitives) is concatenated into one mesh, node transforms applied.
+        Any mesh format trimesh reads (:data:`MESH_SUFFIXES`: OBJ, PLY, STL, OFF, glTF/GLB,
+        ...). A scene (several nodes or primitives) is concatenated into one mesh, node
+        transforms applied.
     need_volume : bool
         The caller needs a closed solid (volume, inside tests, booleans): a mesh that is
         not watertight or not consistently wound raises instead of warning.
@@ -109,6 +120,38 @@ def load_mesh(path, *, need_volume: bool = False) -> trimesh.Trimesh:
                           "repair the mesh (e.g. remove broken vertices) and export again")
     mesh = trimesh.Trimesh(vertices, faces, process=True)
     return _check_closed(mesh, path, need_volume)
+
+
+def place_mesh(mesh: trimesh.Trimesh, *, units: str = "m", origin: str = "file"
+               ) -> trimesh.Trimesh:
+    """A loaded mesh in metres and in its object frame, as a scenario states them.
+
+    Parameters
+    ----------
+    units : str
+        The file's length unit, a key of :data:`UNITS_M` (``"mm"`` scales by 0.001).
+    origin : {"file", "base_centre"}
+        See :data:`ORIGINS`.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        A copy (the input is left alone).
+    """
+    if units not in UNITS_M:
+        raise ValueError(f"unknown units {units!r}; use one of {', '.join(UNITS_M)}")
+    if origin not in ORIGINS:
+        raise ValueError(f"unknown origin {origin!r}; use one of {', '.join(ORIGINS)}")
+    out = mesh.copy()
+    if UNITS_M[units] != 1.0:
+        out.apply_scale(UNITS_M[units])
+    if origin == "base_centre":
+        v = out.vertices
+        z0 = v[:, 2].min()
+        base = v[v[:, 2] <= z0 + CONTACT_Z_MAX, :2]
+        c = (base.min(axis=0) + base.max(axis=0)) / 2
+        out.apply_translation([-c[0], -c[1], -z0])
+    return out
 
 
 def _triangles(loaded) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,10 @@ A scenario names its rig, declares the objects and arms it uses, and lists event
 
     [[objects]]
     id = "cone1"
-    mesh = "cone"                           # a library name or a mesh path
+    mesh = "cone"                           # a library name or a mesh path (any format
+                                            # trimesh reads: PLY, OBJ, STL, OFF, GLB, ...)
+    units = "mm"                            # a mesh file's length unit (default "m")
+    origin = "base_centre"                  # or "file" (default): where its frame is
 
     [[arms]]
     id = "right"
@@ -55,6 +58,7 @@ import numpy as np
 from pwb.errors import ConfigError
 from pwb.types import LightState, Pose
 from twin.arm import ArmPose
+from twin.objects import MESH_SUFFIXES, ORIGINS, UNITS_M
 from twin.targets import TargetSpec, rotation_ypr
 
 _ARM_ANGLES = ("yaw", "pitch", "elbow", "wrist_pitch", "wrist_yaw", "roll")
@@ -98,21 +102,26 @@ class Scenario:
     fps: float | None = None
     targets: dict[str, TargetSpec] = field(default_factory=dict)
     target_keys: dict[str, list[Keyframe]] = field(default_factory=dict)
+    #: id -> {"units": ..., "origin": ...} for objects given as mesh files
+    object_specs: dict[str, dict] = field(default_factory=dict)
 
     @classmethod
     def static(cls, rig_path: str | Path, objects: dict[str, str] | None = None,
                arms: list[str] | None = None, *, targets: dict[str, TargetSpec] | None = None,
-               realism: bool = True, seed: int = 0, duration: float = 1.0) -> Scenario:
+               realism: bool = True, seed: int = 0, duration: float = 1.0,
+               object_specs: dict[str, dict] | None = None) -> Scenario:
         """A scenario with object, arm and target slots but no events, posed from code.
 
-        ``objects`` maps instance ids to library names or mesh paths.
+        ``objects`` maps instance ids to library names or mesh paths; ``object_specs`` the
+        units and origin of mesh paths (``{"units": "mm", "origin": "base_centre"}``;
+        default metres, the file's frame).
         """
         objects = dict(objects or {})
         arms = list(arms or [])
         targets = dict(targets or {})
         return cls("static", Path("<code>"), Path(rig_path).resolve(), duration, seed, realism,
                    objects, arms, {k: [] for k in objects}, {k: [] for k in arms}, [], None,
-                   targets, {k: [] for k in targets})
+                   targets, {k: [] for k in targets}, dict(object_specs or {}))
 
     def state_at(self, t: float) -> SceneState:
         objs = {oid: _interp(keys, t, _lerp_pose) for oid, keys in self.object_keys.items()}
@@ -242,6 +251,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ConfigError(path, "duration", f"must be a positive number of seconds, "
                           f"got {duration!r}", "add e.g. duration = 5.0")
     objects: dict[str, str] = {}
+    object_specs: dict[str, dict] = {}
     for i, o in enumerate(data.get("objects", [])):
         if not isinstance(o, dict) or "id" not in o or "mesh" not in o:
             raise ConfigError(path, f"objects[{i}]", "needs id and mesh",
@@ -250,8 +260,21 @@ def load_scenario(path: str | Path) -> Scenario:
             raise ConfigError(path, f"objects[{i}].id", f"duplicate id {o['id']!r}",
                               "give every object a unique id")
         mesh = str(o["mesh"])
-        if any(mesh.endswith(e) for e in (".ply", ".obj", ".stl", ".glb", ".gltf")):
+        if Path(mesh).suffix.lower() in MESH_SUFFIXES:
             mesh = str((path.parent / mesh).resolve())
+            spec = {"units": str(o.get("units", "m")), "origin": str(o.get("origin", "file"))}
+            if spec["units"] not in UNITS_M:
+                raise ConfigError(path, f"objects[{i}].units", f"unknown unit {spec['units']!r}",
+                                  "use one of " + ", ".join(UNITS_M))
+            if spec["origin"] not in ORIGINS:
+                raise ConfigError(path, f"objects[{i}].origin",
+                                  f"unknown origin {spec['origin']!r}",
+                                  "use one of " + ", ".join(ORIGINS))
+            object_specs[o["id"]] = spec
+        elif "units" in o or "origin" in o:
+            raise ConfigError(path, f"objects[{i}]", f"units/origin given for {mesh!r}, which "
+                              "is a library name (library meshes are in metres, base-centred)",
+                              "drop them, or give a mesh file path")
         objects[o["id"]] = mesh
     arms = []
     for i, a in enumerate(data.get("arms", [])):
@@ -268,7 +291,7 @@ def load_scenario(path: str | Path) -> Scenario:
                   int(data.get("seed", 0)), bool(data.get("realism", True)), objects, arms,
                   {k: [] for k in objects}, {k: [] for k in arms}, [],
                   float(data["fps"]) if "fps" in data else None, targets,
-                  {k: [] for k in targets})
+                  {k: [] for k in targets}, object_specs)
     events = data.get("events", [])
     order = sorted(range(len(events)), key=lambda i: float(events[i].get("t", 0.0))
                    if isinstance(events[i], dict) else 0.0)

@@ -16,7 +16,7 @@ import numpy as np
 from pwb.rig import Rig, load_rig
 from pwb.types import CameraModel, LightState, Pose
 from twin.arm import ArmPose, arm_keypoints, arm_mesh, pointing_direction
-from twin.objects import ObjectLibrary, check_placement, footprint, load_mesh
+from twin.objects import ObjectLibrary, check_placement, footprint, load_mesh, place_mesh
 from twin.reflection import DiffuserModel, GlassToCamera
 from twin.scenario import Scenario, SceneState
 from twin.scene import SENSOR_ORTHO, SENSOR_SIDE, SENSOR_UNDER, TwinScene, ortho_raster_size
@@ -89,6 +89,29 @@ class TwinWorld:
     seed : int
     """
 
+    def truth_meshes(self) -> dict:
+        """Each object's true mesh where the twin renders it: at its first placement in the
+        scenario, lifted by ``OBJECT_LIFT_M`` as the render lifts it (world metres).
+
+        Returns
+        -------
+        dict of str to (float, Pose, trimesh.Trimesh)
+            id -> (scenario time of that placement, pose, placed mesh); objects never
+            placed are left out.
+        """
+        from twin.scene import OBJECT_LIFT_M
+
+        out = {}
+        for oid, mesh in self.meshes.items():
+            kf = next((k for k in self.scenario.object_keys[oid] if k.value is not None), None)
+            if kf is None:
+                continue
+            m = mesh.copy()
+            m.apply_transform(kf.value.matrix)
+            m.apply_translation([0.0, 0.0, OBJECT_LIFT_M])
+            out[oid] = (float(kf.t), kf.value, m)
+        return out
+
     def __init__(self, scenario: Scenario, rig: Rig | None = None, *, realism: bool = True,
                  seed: int = 0, library_dir: Path | str = LIBRARY_DIR):
         self.scenario = scenario
@@ -99,7 +122,10 @@ class TwinWorld:
         self.meshes = {}
         self.mesh_names = {}
         for oid, mesh in scenario.objects.items():
-            m = lib.mesh(mesh) if mesh in lib.names else load_mesh(mesh)
+            if mesh in lib.names:
+                m = lib.mesh(mesh)
+            else:
+                m = place_mesh(load_mesh(mesh), **scenario.object_specs.get(oid, {}))
             self.meshes[oid] = m
             self.mesh_names[oid] = mesh
             for kf in scenario.object_keys[oid]:

@@ -28,6 +28,33 @@ def args_render(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def write_truth_meshes(backend, out: Path) -> list[str]:
+    """Write each object's placed true mesh (as rendered, lift included) beside the frames.
+
+    ``<out>/truth_meshes/<id>.ply`` (binary PLY, world metres) and
+    ``<out>/truth_meshes/meshes.json`` (per id: file, scenario time of the placement,
+    pose ``t`` (m) and ``R``, and the lift). Nothing for a backend without ground truth.
+    """
+    from pwb.recording import atomic_write_bytes, atomic_write_json
+
+    if backend.truth_meshes is None:
+        return []
+    folder = Path(out) / "truth_meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    index = {}
+    for oid, (t, pose, mesh) in backend.truth_meshes().items():
+        atomic_write_bytes(folder / f"{oid}.ply", mesh.export(file_type="ply"))
+        index[oid] = {"file": f"{oid}.ply", "placed_at_s": t,
+                      "pose_t_m": [float(x) for x in pose.t],
+                      "pose_R": [[float(x) for x in r] for r in pose.R],
+                      "note": "world metres, lifted as the twin renders it (base 0.5 mm "
+                              "above the glass); evaluate a hull against it with pwb "
+                              "evaluate"}
+    if index:
+        atomic_write_json(folder / "meshes.json", index)
+    return list(index)
+
+
 def render(args: argparse.Namespace, *, overwrite: bool) -> Path:
     """Record ``args.scenario`` on the twin; the recording folder."""
     from pwb.backends import open_backend
@@ -50,8 +77,11 @@ def render(args: argparse.Namespace, *, overwrite: bool) -> Path:
         counts = record_backend(backend, out, max_frames=args.frames, bit_depth=args.bit_depth,
                                 exr=not args.no_exr, overwrite=overwrite or args.overwrite,
                                 progress=not args.quiet, total_hint=total)
+        meshes = write_truth_meshes(backend, out)
     say(f"wrote {sum(counts.values())} frames ({', '.join(f'{k}: {v}' for k, v in counts.items())})"
         f" with ground truth to {out}/")
+    if meshes:
+        say(f"wrote the placed truth meshes ({', '.join(meshes)}) to {out}/truth_meshes/")
     say(f"play it back through the replay backend: replay:{out}")
     return out
 
