@@ -28,11 +28,25 @@ TARGETS = {
     "cylinder_side_max_pct": (20.0, "<"), "hull_ms_cone_median": (30.0, "<="),
     "hull_ms_pyramid_median": (30.0, "<="),
     "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
+    # issue 15 / 16: peers, organic objects
+    "hull_ms_organic_max": (30.0, "<="), "hull_ms_24_lights": (60.0, "<="),
+    "organic_floor_ratio_max_320x240": (1.15, "<="),
+    "organic_floor_ratio_max_640x480": (1.08, "<="),
+    "organic_missed_volume_pct_max": (0.1, "<="), "hull_speedup_vs_carve_1mm": (100.0, ">="),
 }
+#: Targets that are a comparison with a peer in the same run: figure -> (peer, "<" or ">").
+PEER_TARGETS = {"hu_recognition_accuracy": ("recognition_accuracy", "<"),
+                "carve_1mm_cone_mean_pct": ("cone_mean_pct", ">"),
+                "pythonosc_bundle_us": ("pwb_bundle_us", ">")}
 ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
+    if key in PEER_TARGETS and PEER_TARGETS[key][0] in figures:
+        peer, op = PEER_TARGETS[key]
+        ok = value < figures[peer] if op == "<" else value > figures[peer]
+        word = "below" if op == "<" else "above"
+        return f"peer: pwb's `{peer}` {word} it: " + ("met" if ok else "**not met**")
     if key == "cone_mean_pct_640x480" and "cone_floor_mean_pct_640x480" in figures:
         lim = 1.5 * figures["cone_floor_mean_pct_640x480"]
         return f"≤ 1.5 × floor = {lim:.3g}: " + ("met" if value <= lim else "**not met**")
@@ -44,17 +58,23 @@ def verdict(key: str, value: float, figures: dict) -> str:
 
 
 def main() -> None:
-    print("| benchmark | figure | value | target |")
-    print("|---|---|---|---|")
+    print("| benchmark | figure | value | ÷ ref_ms | target |")
+    print("|---|---|---|---|---|")
     for name in ORDER:
         path = ROOT / "benchmarks" / "results" / f"{name}.json"
         if not path.is_file():
             continue
         figures = json.loads(path.read_text())["figures"]
         for k, v in figures.items():
-            if k.startswith(("bent_", "flat_", "fist_")):
-                continue  # the other arm sets: in the JSON
-            print(f"| {name} | `{k}` | {v:.4g} | {verdict(k, v, figures)} |")
+            if k.startswith(("bent_", "flat_", "fist_", "two_arm_")) or k.endswith("_per_ref"):
+                continue  # the other arm sets: in the JSON; per-ref figures: their column
+            rel = figures.get(f"{k}_per_ref")
+            rel_s = "" if rel is None else f"{rel:.4g}"
+            print(f"| {name} | `{k}` | {v:.4g} | {rel_s} | {verdict(k, v, figures)} |")
+    print("\nref_ms: the reference workload timed in the same run (OpenCV blur + threshold + "
+          "contours on a fixed 320x240 frame, one manifold3d boolean; see "
+          "benchmarks/_common.py); ÷ ref_ms is the timing over it, comparable across "
+          "machines.")
 
 
 if __name__ == "__main__":
