@@ -24,6 +24,31 @@ PAPER = [("vision (1 object / 5 objects)", "43 / 60 ms"), ("network (UDP)", "8 m
          ("target for selection (section 3)", "75-100 ms")]
 
 
+def button_to_mesh(rep: dict, meshes: list, period: float) -> list[dict]:
+    """From the virtual button's press being accepted (the switch to CAPTURE) to the mesh's
+    announcement, in the twin's clock and in frame periods: the light switches, the settle
+    waits and exposures up to the last kept frame (its timestamp), then the hull's compute
+    time (wall clock; on hardware the camera clock runs on during it). The button's dwell
+    (``MODES.button_dwell_s``, before the press is accepted) is given beside, not counted.
+    """
+    from pwb.config import MODES
+
+    starts = [tr["t"] for tr in rep["transitions"] if tr["to"] == "capture"]
+    out = []
+    for t0, m in zip(starts, meshes, strict=False):
+        if not m.get("ok"):
+            continue
+        t_mesh = m["t"] + m["hull_ms"] / 1e3
+        out.append({"frames": (t_mesh - t0) / period, "s": t_mesh - t0,
+                    "exposures": m["exposures"], "frames_kept": m["frames_kept"],
+                    "capture_s": m["t"] - t0, "hull_ms": m["hull_ms"],
+                    "button_dwell_s": MODES.button_dwell_s,
+                    "bound": "the capture: per light one switch, the rig's settle time "
+                             "(ceiling_lights.settle_s) plus the settle margin, then one "
+                             "kept exposure; the hull after the last"})
+    return out
+
+
 def bundle_peer(repeats: int) -> tuple[dict, dict]:
     """pwb's OSC encoder against python-osc's builders on the same bundle.
 
@@ -111,7 +136,7 @@ def main() -> None:
     cal = Path("calibration")
     ensure_calibration(DEFAULT_BACKEND, cal, None)
     runs = 1 if args.quick else 3
-    lat, per_stage, frames = [], {}, 0
+    lat, per_stage, frames, fps, b2m = [], {}, 0, [], []
     for _ in range(runs):
         with TuioListener("127.0.0.1", 0) as lis:
             lis.start()
@@ -119,7 +144,7 @@ def main() -> None:
             with UdpTransport([("127.0.0.1", lis.port)]) as tx:
                 wb = start(backend, cal, Path("out/bench_latency"), tx)
                 t0 = time.perf_counter()
-                rep = wb.run(max_frames=150 if args.quick else None)
+                rep = wb.run(max_frames=180 if args.quick else None)
                 wall = time.perf_counter() - t0
             backend.close()
             time.sleep(0.2)
@@ -128,14 +153,24 @@ def main() -> None:
         for k, v in wb.stats.stage_ms.items():
             per_stage.setdefault(k, []).extend(v)
         frames += rep["frames"]["under"]
+        fps.append(rep["frames"]["under"] / wall)
+        b2m.extend(button_to_mesh(rep, wb.stats.meshes, backend.frame_period))
     a = np.asarray(lat)
     figures = {"frame_to_datagram_ms_median": float(np.median(a)),
-               "frame_to_datagram_ms_p95": float(np.percentile(a, 95))}
+               "frame_to_datagram_ms_p95": float(np.percentile(a, 95)),
+               "live_fps": float(np.median(fps))}
+    if b2m:
+        figures["button_to_mesh_frames"] = float(np.median([b["frames"] for b in b2m]))
     meta = {"runs": runs, "frames": frames, "events_received_last_run": received,
             "wall_s_last_run": wall, "targets": {"median": 2.0, "p95": 5.0},
             "stage_ms_median": {k: float(np.median(v)) for k, v in per_stage.items()},
             "stage_ms_p95": {k: float(np.percentile(v, 95)) for k, v in per_stage.items()},
-            "transitions_last_run": rep["transitions"], "paper": dict(PAPER)}
+            "transitions_last_run": rep["transitions"], "paper": dict(PAPER),
+            "live_fps_note": "under-desk frames the live loop processed per wall-clock second "
+                             "on the twin with realism on, rendering included (the twin "
+                             "renders each frame on this machine's CPU: a real camera "
+                             "would not cost the host that)",
+            "button_to_mesh": b2m}
     f, m = bundle_peer(2000 if args.quick else 20000)
     figures.update(f)
     meta.update(m)

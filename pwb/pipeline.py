@@ -346,7 +346,8 @@ class Workbench:
         self.stats.t_last = t_now
         self._last_t.clear()
         self._last_index.clear()
-        entry = {"t": t_now, "ok": False}
+        entry = {"t": t_now, "ok": False, "exposures": len(cap.reports),
+                 "frames_kept": len(cap.frames)}
         if not cap.ok:
             entry["reason"] = cap.reason
             log.warning("capture refused: %s", cap.reason)
@@ -364,6 +365,7 @@ class Workbench:
                                         "capture_s": cap.duration_s})
                 self.transport.send([encode_mesh(sid, str(paths["gltf"].resolve()))])
                 entry.update(ok=True, session_id=sid, path=str(paths["gltf"]),
+                             hull_ms=float(result.timings_ms.get("total", 0.0)),
                              faces=int(len(result.mesh.faces)),
                              volume_m3=float(result.mesh.volume))
                 log.info("reconstructed object %d: %s", sid, paths["gltf"])
