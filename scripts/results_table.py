@@ -1,6 +1,8 @@
 """Print the benchmark figures of benchmarks/results/*.json as a Markdown table with targets.
 
-Run: ``.venv/bin/python scripts/results_table.py`` (the README's "Measured" table).
+Run: ``.venv/bin/python scripts/results_table.py`` (the README's "Measured" table). Figures
+of ``benchmarks/results/NAME.json`` (the full runs) first, then those only the latest
+``--quick`` run in ``benchmarks/results/quick/NAME.json`` has, marked "(quick)".
 """
 
 from __future__ import annotations
@@ -65,12 +67,17 @@ def main() -> None:
         if not path.is_file():
             continue
         figures = json.loads(path.read_text())["figures"]
-        for k, v in figures.items():
+        quick_path = ROOT / "benchmarks" / "results" / "quick" / f"{name}.json"
+        quick = json.loads(quick_path.read_text())["figures"] if quick_path.is_file() else {}
+        # figures the full run does not have yet come from the latest --quick run, marked
+        rows = [(k, v, figures, "") for k, v in figures.items()]
+        rows += [(k, v, quick, " (quick)") for k, v in quick.items() if k not in figures]
+        for k, v, src, mark in rows:
             if k.startswith(("bent_", "flat_", "fist_", "two_arm_")) or k.endswith("_per_ref"):
                 continue  # the other arm sets: in the JSON; per-ref figures: their column
-            rel = figures.get(f"{k}_per_ref")
+            rel = src.get(f"{k}_per_ref")
             rel_s = "" if rel is None else f"{rel:.4g}"
-            print(f"| {name} | `{k}` | {v:.4g} | {rel_s} | {verdict(k, v, figures)} |")
+            print(f"| {name} | `{k}`{mark} | {v:.4g} | {rel_s} | {verdict(k, v, src)} |")
     print("\nref_ms: the reference workload timed in the same run (OpenCV blur + threshold + "
           "contours on a fixed 320x240 frame, one manifold3d boolean; see "
           "benchmarks/_common.py); ÷ ref_ms is the timing over it, comparable across "
