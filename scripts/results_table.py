@@ -48,7 +48,8 @@ def verdict(key: str, value: float, figures: dict) -> str:
         peer, op = PEER_TARGETS[key]
         ok = value < figures[peer] if op == "<" else value > figures[peer]
         word = "below" if op == "<" else "above"
-        return f"peer: pwb's `{peer}` {word} it: " + ("met" if ok else "**not met**")
+        return (f"peer {word} pwb's `{peer}` = {figures[peer]:.4g}: "
+                + ("met" if ok else "**not met**"))
     if key == "cone_mean_pct_640x480" and "cone_floor_mean_pct_640x480" in figures:
         lim = 1.5 * figures["cone_floor_mean_pct_640x480"]
         return f"≤ 1.5 × floor = {lim:.3g}: " + ("met" if value <= lim else "**not met**")
