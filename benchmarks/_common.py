@@ -101,8 +101,9 @@ REFERENCE_WORK = (
     "frame (a vignetted lit level, a disc, an ellipse with a hole and a bar in shadow, "
     "Gaussian noise of seed 0) OpenCV GaussianBlur 5x5 + threshold + findContours "
     "(RETR_CCOMP, CHAIN_APPROX_NONE), then one manifold3d boolean (a 48-segment sphere "
-    "minus a cube, evaluated); ref_ms is the median wall time of 41 runs, taken at the "
-    "start and again at the end of the benchmark (the median of all 82). Every timing "
+    "minus a cube, evaluated); ref_ms is the median wall time of its runs: 41 at the "
+    "start and 41 at the end of the benchmark, and (where the benchmark does it) 3 between "
+    "every two timed repeats, so that it sees the load the timings saw. Every timing "
     "figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
     "converted to ms first): comparable across machines where milliseconds are not.")
 
@@ -148,10 +149,15 @@ class Reference:
     def __init__(self) -> None:
         self.samples: list[float] = []
 
-    def sample(self) -> float:
-        s = reference_samples()
+    def sample(self, repeats: int = 41) -> float:
+        s = reference_samples(repeats)
         self.samples.extend(s.tolist())
         return float(np.median(s))
+
+    def between(self) -> None:
+        """A few reference runs between two timed repeats: on a shared machine the load
+        changes within a run, and ``ref_ms`` should see the load the timings saw."""
+        self.sample(3)
 
     @property
     def ms(self) -> float:
@@ -160,7 +166,7 @@ class Reference:
     def add_to(self, figures: dict, meta: dict) -> None:
         """Put ``ref_ms`` and every timing's ``_per_ref`` in ``figures``; the definition
         and the samples' spread in ``meta``."""
-        if len(self.samples) < 50:
+        if len(self.samples) < 82:
             self.sample()
         figures["ref_ms"] = self.ms
         add_per_ref(figures)

@@ -151,7 +151,7 @@ def _avg(results, attr):
     return float(np.mean([getattr(r, attr) for r in results]))
 
 
-def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats) -> dict:
+def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats, ref) -> dict:
     """The organic test objects (``scenes/objects/organic``) at 320x240 and 640x480.
 
     Per object and resolution: the pipeline's Metro errors beside the floor's (the hull of
@@ -203,6 +203,7 @@ def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats) ->
                         reconstruct_from_frames(frames, model_r, lights_cal)
                     ts = []
                     for _ in range(max(3, repeats // 3)):
+                        ref.between()
                         r_, _ = reconstruct_from_frames(frames, model_r, lights_cal)
                         ts.append(r_.timings_ms)
                     hull_ms = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
@@ -386,6 +387,7 @@ def main() -> int:
         for _ in range(WARMUP):  # untimed: caches and allocator settle after the renders
             reconstruct_from_frames(frames, model, lights_cal)
         for _ in range(repeats if name in ("cone", "pyramid") else max(3, repeats // 5)):
+            ref.between()
             res, _ = reconstruct_from_frames(frames, model, lights_cal)
             ts.append(res.timings_ms)
         med = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
@@ -484,6 +486,7 @@ def main() -> int:
             truth = _placed(cone, pose)
             ts = []
             for _ in range(max(3, repeats // 3)):
+                ref.between()
                 res, _ = reconstruct_from_frames(frames, model, rign.ceiling.positions)
                 ts.append(res.timings_ms["total"])
             r = metro(res.mesh, truth, diameter_m=d_cone, samples=samples // 2)
@@ -538,7 +541,8 @@ def main() -> int:
     meta["carve_peer"] = carve_meta
 
     # --- organic objects: thin features, many-vertex shadows -------------------------------
-    figures.update(bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats))
+    figures.update(bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats,
+                                 ref))
     meta["wall_s"] = time.perf_counter() - t_start
     meta["quick"] = quick
     ref.sample()
