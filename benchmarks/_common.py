@@ -101,8 +101,10 @@ REFERENCE_WORK = (
     "frame (a vignetted lit level, a disc, an ellipse with a hole and a bar in shadow, "
     "Gaussian noise of seed 0) OpenCV GaussianBlur 5x5 + threshold + findContours "
     "(RETR_CCOMP, CHAIN_APPROX_NONE), then one manifold3d boolean (a 48-segment sphere "
-    "minus a cube, evaluated); ref_ms is the median wall time of its runs: 41 at the "
-    "start and 41 at the end of the benchmark, and (where the benchmark does it) 3 between "
+    "minus a cube, evaluated), all of it REF_LOOPS = 8 times in a row (about 15 ms on an "
+    "idle core: as long as the timed work, so that a shared machine's preemptions hit it "
+    "alike; a 2 ms workload often runs within one time slice untouched); ref_ms is the median wall time of its runs: 21 at the "
+    "start and 21 at the end of the benchmark, and (where the benchmark does it) 3 between "
     "every two timed repeats, so that it sees the load the timings saw. Every timing "
     "figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
     "converted to ms first): comparable across machines where milliseconds are not.")
@@ -119,6 +121,10 @@ def _reference_frame() -> np.ndarray:
     return np.clip(img * 255, 0, 255).astype(np.uint8)
 
 
+#: Passes of the reference work per timed run (see :data:`REFERENCE_WORK`).
+REF_LOOPS = 8
+
+
 def reference_samples(repeats: int = 41) -> np.ndarray:
     """Time the reference workload (:data:`REFERENCE_WORK`) ``repeats`` times, in ms."""
     import cv2
@@ -129,11 +135,12 @@ def reference_samples(repeats: int = 41) -> np.ndarray:
     cv2.setNumThreads(1)  # the reference is single-threaded wherever it runs
 
     def work():
-        b = cv2.GaussianBlur(frame, (5, 5), 1.0)
-        _, t = cv2.threshold(b, 100, 255, cv2.THRESH_BINARY_INV)
-        cv2.findContours(t, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-        s = m3.Manifold.sphere(0.1, 48) - m3.Manifold.cube((0.1, 0.1, 0.1))
-        s.num_tri()
+        for _ in range(REF_LOOPS):
+            b = cv2.GaussianBlur(frame, (5, 5), 1.0)
+            _, t = cv2.threshold(b, 100, 255, cv2.THRESH_BINARY_INV)
+            cv2.findContours(t, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+            s = m3.Manifold.sphere(0.1, 48) - m3.Manifold.cube((0.1, 0.1, 0.1))
+            s.num_tri()
 
     try:
         for _ in range(3):
@@ -149,7 +156,7 @@ class Reference:
     def __init__(self) -> None:
         self.samples: list[float] = []
 
-    def sample(self, repeats: int = 41) -> float:
+    def sample(self, repeats: int = 21) -> float:
         s = reference_samples(repeats)
         self.samples.extend(s.tolist())
         return float(np.median(s))
@@ -166,7 +173,7 @@ class Reference:
     def add_to(self, figures: dict, meta: dict) -> None:
         """Put ``ref_ms`` and every timing's ``_per_ref`` in ``figures``; the definition
         and the samples' spread in ``meta``."""
-        if len(self.samples) < 82:
+        if len(self.samples) < 42:
             self.sample()
         figures["ref_ms"] = self.ms
         add_per_ref(figures)

@@ -202,11 +202,15 @@ def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats, re
                     for _ in range(WARMUP):
                         reconstruct_from_frames(frames, model_r, lights_cal)
                     ts = []
+                    cpu = []
                     for _ in range(max(3, repeats // 3)):
                         ref.between()
+                        c0 = time.thread_time()
                         r_, _ = reconstruct_from_frames(frames, model_r, lights_cal)
+                        cpu.append((time.thread_time() - c0) * 1e3)
                         ts.append(r_.timings_ms)
                     hull_ms = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
+                    e["hull_cpu_ms"] = float(np.median(cpu))
                     e["hull_method"] = r_.method
                     e["watertight"] = bool(r_.mesh.is_watertight)
             if not rr:
@@ -386,12 +390,17 @@ def main() -> int:
         ts = []
         for _ in range(WARMUP):  # untimed: caches and allocator settle after the renders
             reconstruct_from_frames(frames, model, lights_cal)
+        cpu = []
         for _ in range(repeats if name in ("cone", "pyramid") else max(3, repeats // 5)):
             ref.between()
+            c0 = time.thread_time()
             res, _ = reconstruct_from_frames(frames, model, lights_cal)
+            cpu.append((time.thread_time() - c0) * 1e3)
             ts.append(res.timings_ms)
         med = {k: float(np.median([t[k] for t in ts])) for k in ts[0]}
         meta["objects"][name]["hull_ms"] = med
+        meta["objects"][name]["hull_cpu_ms"] = float(np.median(cpu))
+        meta["objects"][name]["hull_method"] = res.method
         if name in ("cone", "pyramid"):
             figures[f"hull_ms_{name}_median"] = med["total"]
 
