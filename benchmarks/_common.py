@@ -105,8 +105,8 @@ REFERENCE_WORK = (
     "idle core: as long as the timed work, so that a shared machine's preemptions hit it "
     "alike; a 2 ms workload often runs within one time slice untouched); ref_ms is the "
     "median wall time of its runs: 21 at the start and 21 at the end of the benchmark, "
-    "and (where the benchmark does it) 3 between every two timed repeats, so that it sees the load the timings saw. Every timing "
-    "figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
+    "and (where the benchmark does it) 3 between every two timed repeats, so that it "
+    "sees the load the timings saw. Every timing figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
     "converted to ms first): comparable across machines where milliseconds are not.")
 
 
