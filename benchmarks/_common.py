@@ -97,17 +97,18 @@ def time_ms(fn, repeats: int) -> np.ndarray:
 # --- the reference workload ------------------------------------------------------------------
 #: What ``ref_ms`` times, for the results' meta.
 REFERENCE_WORK = (
-    "one fixed piece of work, the same on every machine: on a fixed synthetic 320x240 8-bit "
-    "frame (a vignetted lit level, a disc, an ellipse with a hole and a bar in shadow, "
-    "Gaussian noise of seed 0) OpenCV GaussianBlur 5x5 + threshold + findContours "
-    "(RETR_CCOMP, CHAIN_APPROX_NONE), then one manifold3d boolean (a 48-segment sphere "
+    "one fixed piece of work, the same on every machine: on a fixed synthetic 320x240 "
+    "8-bit frame (a vignetted lit level, a disc, an ellipse with a hole and a bar in "
+    "shadow, Gaussian noise of seed 0) OpenCV GaussianBlur 5x5 + threshold + findContours"
+    " (RETR_CCOMP, CHAIN_APPROX_NONE), then one manifold3d boolean (a 48-segment sphere "
     "minus a cube, evaluated), all of it REF_LOOPS = 8 times in a row (about 15 ms on an "
     "idle core: as long as the timed work, so that a shared machine's preemptions hit it "
     "alike; a 2 ms workload often runs within one time slice untouched); ref_ms is the "
     "median wall time of its runs: 21 at the start and 21 at the end of the benchmark, "
-    "and (where the benchmark does it) 3 between every two timed repeats, so that it "
-    "sees the load the timings saw. Every timing figure NAME is reported also as NAME_per_ref = NAME / ref_ms (microsecond figures "
-    "converted to ms first): comparable across machines where milliseconds are not.")
+    "and (where the benchmark does it) 3 between every two timed repeats, so that it sees"
+    " the load the timings saw. Every timing figure NAME is reported also as NAME_per_ref"
+    " = NAME / ref_ms (microsecond figures converted to ms first): comparable across "
+    "machines where milliseconds are not.")
 
 
 def _reference_frame() -> np.ndarray:
