@@ -35,6 +35,7 @@ TARGETS = {
     "organic_floor_ratio_max_320x240": (1.15, "<="),
     "organic_floor_ratio_max_640x480": (1.08, "<="),
     "organic_missed_volume_pct_max": (0.1, "<="), "hull_speedup_vs_carve_1mm": (100.0, ">="),
+    "button_to_mesh_frames": (16.0, "<="), "live_fps": (30.0, ">="),
 }
 #: Targets that are a comparison with a peer in the same run: figure -> (peer, "<" or ">").
 PEER_TARGETS = {"hu_recognition_accuracy": ("recognition_accuracy", "<"),
