@@ -99,6 +99,10 @@ class Backend:
         A simulation's ground truth: ``truth_meshes()`` gives ``{id: (t, pose, mesh)}``,
         each object's true mesh (trimesh, world metres) placed and lifted as rendered at its
         first placement (time ``t``, :class:`~pwb.types.Pose`). None for real devices.
+    settle_s : float or None
+        The lights' settle time measured on this rig's frames (``pwb doctor --backend``,
+        :func:`pwb.bringup.use_light_timing`): from a switch command's return to full
+        output on the frames' timebase, frame latency included. None: the rig's guess.
     """
 
     cameras: dict[str, Camera]
@@ -111,6 +115,7 @@ class Backend:
     clock: Callable[[], float] | None = None
     frame_latency_s: float = 0.0
     truth_meshes: Callable[[], dict] | None = None
+    settle_s: float | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

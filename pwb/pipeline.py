@@ -97,11 +97,14 @@ class Workbench:
         ``status(workbench, frame)`` after every frame (the CLI's live status line).
     lights_now : LightState, optional
         The lights as start-up left them (settled), so the first frame is not discarded.
+    view : pwb.view.server.LiveFeed, optional
+        The live view (``pwb run --view``): ``view.frame(t, mode, tuio, latency_ms)`` after
+        each frame's datagrams are sent, ``view.mesh(s_id, path)`` per mesh announced.
     """
 
     def __init__(self, backend: Backend, tracker, pointer, shadow_background: np.ndarray,
                  lights_world: np.ndarray, side_model, transport, out_dir: str | Path, *,
-                 reopen=None, status=None, lights_now: LightState | None = None):
+                 reopen=None, status=None, lights_now: LightState | None = None, view=None):
         self.backend, self.tracker, self.pointer = backend, tracker, pointer
         rig = backend.rig
         self.rig = rig
@@ -110,7 +113,7 @@ class Workbench:
         self.transport, self.out_dir = transport, Path(out_dir)
         self.lights_world = np.asarray(lights_world, float)
         self.side_model = side_model
-        self.reopen, self.status = reopen, status
+        self.reopen, self.status, self.view = reopen, status, view
         self.stats = RunStats()
         self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
         # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
@@ -119,6 +122,7 @@ class Workbench:
                                        ).astype(np.float32)
         self._lights: LightState | None = lights_now
         self.light_gain: float | None = None
+        self.maintenance = None  # pwb.maintenance.Maintenance, set by pwb.startup.start
         self._settle_until = -np.inf
         self._last_t: dict[str, float] = {}
         self._last_index: dict[str, int] = {}
@@ -130,18 +134,26 @@ class Workbench:
 
     # -- devices ---------------------------------------------------------------------------
     def _apply_lights(self, want: LightState) -> None:
-        if want == self._lights:
-            return
         ctl = self.backend.lights
-        if want.under:
-            ctl.set_under(True)
-        else:
-            ctl.set_under(False)
-            ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
-        ctl.set_side(want.side)
+        try:
+            health = getattr(ctl, "check", None)  # a serial controller's keep-alive fault
+            if health is not None:
+                health()
+            if want == self._lights:
+                return
+            if want.under:
+                ctl.set_under(True)
+            else:
+                ctl.set_under(False)
+                ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
+            ctl.set_side(want.side)
+        except BackendError as e:  # the light controller is gone: reopen, switch again
+            self._reconnect(e)
+            return
         self._lights = want
-        self._settle_until = (self.stats.t_last + self.rig.ceiling.settle_s
-                              + PIPELINE.settle_margin_s)
+        settle = self.backend.settle_s  # measured by pwb doctor, else the rig's guess
+        self._settle_until = (self.stats.t_last + PIPELINE.settle_margin_s
+                              + (self.rig.ceiling.settle_s if settle is None else settle))
 
     def _read(self, name: str) -> Frame | None:
         """The next usable frame of one camera; None for a bad, repeated or settling frame.
@@ -182,8 +194,11 @@ class Workbench:
         for attempt in range(PIPELINE.max_reconnects):
             time.sleep(PIPELINE.reconnect_wait_s * (attempt + 1))
             try:
+                settle = self.backend.settle_s
                 self.backend.close()
                 self.backend = self.reopen()
+                if self.backend.settle_s is None:  # the measured timing is the rig's
+                    self.backend.settle_s = settle
                 self.stats.reconnects += 1
                 self._lights = None
                 log.info("backend reconnected (%d)", self.stats.reconnects)
@@ -197,6 +212,8 @@ class Workbench:
         """One loop iteration. Raises StopIteration at the end of the source."""
         cmd = self.machine.command()
         if cmd.mode is Mode.CAPTURE:
+            if self.view is not None:
+                self.view.frame(self.stats.t_last, cmd.mode.value, None)
             self._capture()
             return
         self._apply_lights(cmd.lights)
@@ -216,6 +233,9 @@ class Workbench:
         self.stats.time("encode", (time.perf_counter() - t0) * 1e3)
         self.transport.send(datagrams)
         self.stats.latency_ms.append((time.perf_counter() - t_avail) * 1e3)
+        if self.view is not None:
+            self.view.frame(frame.timestamp, self.machine.mode.value, tuio,
+                            self.stats.latency_ms[-1])
         if self.status is not None:
             self.status(self, frame)
 
@@ -268,6 +288,8 @@ class Workbench:
         t0 = time.perf_counter()
         out = self.tracker.update(frame)
         self.stats.time("objects", (time.perf_counter() - t0) * 1e3)
+        if self.maintenance is not None:
+            self.maintenance.under_frame(frame.image, frame.timestamp)  # a bumped camera?
         new_object = None
         objects, blobs = [], []
         outlines = None  # desk outlines of this frame's blobs, when a track needs them
@@ -341,7 +363,17 @@ class Workbench:
 
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
-        cap = capture_shadows(self.backend, side=True)
+        try:
+            cap = capture_shadows(self.backend, side=True)
+        except BackendError as e:  # a device failed mid-capture: reopen, report, go on
+            from pwb.reconstruction.capture import ShadowCapture
+
+            self._reconnect(e)
+            cap = ShadowCapture(ok=False, reason=f"a device failed during the capture ({e}); "
+                                "reconnected: press the button again")
+        if self.maintenance is not None and cap.ok:
+            self.maintenance.after_capture(cap, max((r.timestamp for r in cap.reports),
+                                                    default=self.stats.t_last))
         t_now = max(self.stats.t_last, max((r.timestamp for r in cap.reports), default=0.0))
         self.stats.t_last = t_now
         self._last_t.clear()
@@ -364,6 +396,8 @@ class Workbench:
                                         "timings_ms": result.timings_ms,
                                         "capture_s": cap.duration_s})
                 self.transport.send([encode_mesh(sid, str(paths["gltf"].resolve()))])
+                if self.view is not None:
+                    self.view.mesh(sid, paths["gltf"].resolve())
                 entry.update(ok=True, session_id=sid, path=str(paths["gltf"]),
                              hull_ms=float(result.timings_ms.get("total", 0.0)),
                              faces=int(len(result.mesh.faces)),
@@ -412,4 +446,6 @@ class Workbench:
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
         rep["light_gain"] = self.light_gain
+        if self.maintenance is not None:
+            rep["maintenance"] = self.maintenance.report()
         return rep
