@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import ROOT, parse_args, write_results
+from _common import ROOT, Reference, parse_args, write_results
 
 from pwb.env import configure_llvm
 
@@ -217,6 +217,8 @@ def pipeline_delta(groups: dict[str, list[float]]) -> float:
 
 def main() -> None:
     args = parse_args("view", __doc__)
+    ref = Reference()
+    ref.sample()
     configure_llvm()
     import os
 
@@ -272,6 +274,7 @@ def main() -> None:
                          "frames_with": int(len(with_view)),
                          "frames_without": int(len(without))},
             "browser": "Debian chromium, headless, SwiftShader", "quick": bool(args.quick)}
+    ref.add_to(figures, meta)
     write_results(args.out, figures, meta)
     ok = lambda k: "met" if abs(figures[k]) <= TARGETS[k] else "NOT met"  # noqa: E731
     print(f"\ntargets: tuio->ws median <= 2 ms ({ok('tuio_to_ws_ms_median')}), p95 <= 5 ms "
