@@ -63,3 +63,17 @@ def test_pocket_is_grown_across_its_lid():
     p = Polygon(ps[0])
     assert p.area == pytest.approx(0.1 * 0.1 + 0.1 * 0.01)  # the slot plus the grown strip
     assert p.bounds[3] == pytest.approx(0.21)
+
+
+@pytest.mark.parametrize("name, organic, method", [("cone", False, "pockets"),
+                                                   ("ring", False, "pockets"),
+                                                   ("dog", True, "cones")])
+def test_visual_hull_picks_the_cheaper_exact_path(rig, name, organic, method):
+    """Near-convex shadows (at most ``max_pockets`` pockets a view) take the polytope minus
+    pockets, deeply non-convex ones every cone; both give a watertight hull."""
+    from pwb.reconstruction.hull import visual_hull
+
+    mesh = _lib(organic).mesh(name).copy()
+    mesh.apply_translation([0.0, 0.02, 5e-4])
+    res = visual_hull(_views(mesh, rig.ceiling.positions), rig.ceiling.positions)
+    assert res.ok and res.method == method and res.mesh.is_watertight
