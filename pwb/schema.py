@@ -387,7 +387,14 @@ SCENARIO = Table({
     "fps": Key(_N, "frame rate (frames/s), overrides the rig's", lo=0.1, hi=1000),
     "objects": Key("tables", "objects on the desk", sub=Table({
         "id": Key(_S, "instance id, used by events", True),
-        "mesh": Key(_S, "a library name (scenes/objects) or a mesh path", True)})),
+        "mesh": Key(_S, "a library name (scenes/objects) or a mesh file path (any format "
+                        "trimesh reads: PLY, OBJ, STL, OFF, GLB/glTF, ...)", True),
+        "units": Key(_S, "a mesh file's length unit (mesh files only)", default="m",
+                     choices=("m", "cm", "mm", "in", "ft")),
+        "origin": Key(_S, "a mesh file's object frame: 'file' keeps its origin (its z = 0 "
+                      "rests on the glass), 'base_centre' centres its footprint and puts its "
+                      "lowest point on the glass (mesh files only)", default="file",
+                      choices=("file", "base_centre"))})),
     "arms": Key("tables", "arms", sub=Table({"id": Key(_S, "arm id", True)})),
     "targets": Key("tables", "calibration targets (printed boards the twin can place)",
                    sub=Table({"id": Key(_S, "target id", True),

@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_docs_formats_is_up_to_date():
-    """Run `python scripts/gen_formats.py` after changing pwb/schema.py."""
-    assert (ROOT / "docs" / "formats.md").read_text() == schema.markdown() + "\n"
+    """Run `python scripts/gen_formats.py` after changing pwb/schema.py or
+    docs/formats_own_object.md (the hand-written part, appended after the tables)."""
+    own = (ROOT / "docs" / "formats_own_object.md").read_text()
+    assert (ROOT / "docs" / "formats.md").read_text() == schema.markdown() + "\n\n" + own
 
 
 T = schema.Table({"n": schema.Key("int", "a count", True, lo=1, hi=9),
