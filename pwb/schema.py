@@ -15,6 +15,9 @@ same :class:`~pwb.errors.ConfigError`. :func:`read_toml` and :func:`read_json` o
 with errors that name it (missing, unreadable, not UTF-8, not TOML / JSON, nested too
 deep). ``docs/formats.md`` is written from these tables by :func:`markdown`
 (``python scripts/gen_formats.py``), so the documentation and the checks cannot drift.
+
+Long module: the tables of every format live together on purpose (one place to read and to
+document them); the checking machinery is the smaller half.
 """
 
 from __future__ import annotations

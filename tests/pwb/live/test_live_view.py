@@ -123,16 +123,22 @@ def _replay(browser, hello: dict, datagrams: list[bytes]) -> dict:
     from pwb.view.server import ViewServer
 
     assert hello["type"] == "hello" and datagrams
-    dec, p3d, pointing = TuioDecoder(), {}, []
+    dec, p3d, pointing, live_end = TuioDecoder(), {}, [], 0
     for i, dg in enumerate(datagrams):
-        for e in dec.feed(dg):
+        events = dec.feed(dg)
+        for e in events:
             if e.profile == "p3d" and e.kind == "remove":
                 p3d.pop(e.s_id, None)
             elif e.profile == "p3d":
                 p3d[e.s_id] = e.values
+        if any(e.kind != "remove" for e in events):
+            live_end = i + 1
         if p3d:
             pointing.append((i, {k: dict(v) for k, v in p3d.items()}))
     mid, streamed = pointing[len(pointing) // 2]
+    # pwb run ends with an empty alive per profile (no ghosts in a client): the desk as the
+    # run last saw it is the state just before those; after them the page shows nothing
+    assert live_end < len(datagrams), "the stream did not end with its empty alives"
     with ViewServer(hello, port=0) as srv:
         port = srv.listen_tuio("127.0.0.1", 0)
         page = browser.new_page(bypass_csp=True, viewport={"width": 800, "height": 500})
@@ -140,7 +146,8 @@ def _replay(browser, hello: dict, datagrams: list[bytes]) -> dict:
         page.wait_for_function("window.__pwbState.connected")
         states, sent = [], 0
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
-            for part in (datagrams[:mid + 1], datagrams[mid + 1:]):
+            for part in (datagrams[:mid + 1], datagrams[mid + 1:live_end],
+                         datagrams[live_end:]):
                 for dg in part:
                     tx.sendto(dg, ("127.0.0.1", port))
                     time.sleep(0.001)
@@ -153,7 +160,8 @@ def _replay(browser, hello: dict, datagrams: list[bytes]) -> dict:
                 time.sleep(0.3)
                 states.append(page.evaluate("window.__pwbState"))
         page.close()
-    return {"mid": states[0], "streamed_p3d": streamed, "final": states[1]}
+    return {"mid": states[0], "streamed_p3d": streamed, "final": states[1],
+            "after_shutdown": states[2]}
 
 
 def test_page_shows_the_reports_objects(watched):
@@ -222,3 +230,5 @@ def test_replayed_tuio_stream_is_mirrored(watched):
         c = np.dot(p["dir"], d) / np.linalg.norm(p["dir"]) / np.linalg.norm(d)
         assert math.degrees(math.acos(min(1.0, c))) < 0.1
     assert final["errors"] == [] and mid["errors"] == []
+    gone = replay["after_shutdown"]
+    assert gone["objects"] == [] and gone["pointers"] == [], "ghosts after the run's end"
