@@ -19,6 +19,7 @@ after the side camera's exact silhouette cuts it, and the error then.
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -45,10 +46,45 @@ def bbox_diagonal_m(mesh) -> float:
     return float(np.linalg.norm(hi - lo))
 
 
-def _scores(rec, truth, diam: float, diag: float, samples: int, seed: int) -> dict:
+@lru_cache(maxsize=64)
+def _truth_side(key: tuple, samples: int, seed: int):
+    """Metro's truth-side half for one placed object, cached per worker: the truth's
+    samples (seed + 1) and its distance index (seed + 2), as
+    :func:`pwb.reconstruction.evaluation.metro` draws them. ``key`` = (name, x, y, yaw,
+    lift)."""
+    from pwb.reconstruction.evaluation import SurfaceDistance, sample_surface
+
+    name, x, y, yaw, lift = key
+    truth = placed_mesh(name, PoseSpec(x, y, yaw, 0), lift)
+    pb, _ = sample_surface(truth.vertices, truth.faces, samples, seed=seed + 1)
+    return pb, SurfaceDistance(truth.vertices, truth.faces, seed=seed + 2)
+
+
+def metro_cached(rec, truth_key: tuple, *, diameter_m: float, samples: int, seed: int):
+    """:func:`pwb.reconstruction.evaluation.metro` of ``rec`` against the placed object
+    ``truth_key``, with the truth's half cached: the same numbers, half the index builds
+    when many layouts are scored on the same poses."""
+    from pwb.reconstruction.evaluation import MetroResult, SurfaceDistance, sample_surface
+
+    pb, sd_truth = _truth_side(truth_key, samples, seed)
+    pa, _ = sample_surface(rec.vertices, rec.faces, samples, seed=seed)
+    d_ab = sd_truth(pa)
+    d_ba = SurfaceDistance(rec.vertices, rec.faces, seed=seed + 3)(pb)
+    d = np.concatenate([d_ab, d_ba])
+    mx, mean, rms = float(d.max()), float(d.mean()), float(np.sqrt(np.mean(d ** 2)))
+    k = 100.0 / diameter_m
+    return MetroResult(mx, mean, rms, mx * k, mean * k, rms * k, float(diameter_m),
+                       float(d_ab.mean()), float(d_ba.mean()), int(samples))
+
+
+def _scores(rec, truth, diam: float, diag: float, samples: int, seed: int,
+            truth_key: tuple | None = None) -> dict:
     from pwb.reconstruction.evaluation import metro
 
-    r = metro(rec, truth, diameter_m=diam, samples=samples, seed=seed)
+    if truth_key is None:
+        r = metro(rec, truth, diameter_m=diam, samples=samples, seed=seed)
+    else:
+        r = metro_cached(rec, truth_key, diameter_m=diam, samples=samples, seed=seed)
     k = diam / diag
     return {"mean_pct": r.mean_pct, "rms_pct": r.rms_pct, "max_pct": r.max_pct,
             "mean_m": r.mean_m, "rms_m": r.rms_m, "max_m": r.max_m,
@@ -97,10 +133,11 @@ def floor_unit(task: dict) -> dict:
         return out
     diam, diag = diameter_m(name), bbox_diagonal_m(truth)
     top = float(truth.bounds[1, 2])
+    key = (name, pose.x, pose.y, pose.yaw, OBJECT_LIFT_M)
     out.update(ok=True, hull_ms=hull_ms, diameter_m=diam, bbox_diagonal_m=diag,
                flat_top_m2=flat_top_m2(truth),
                cap_mm=(float(hull.mesh.bounds[1, 2]) - top) * 1e3,
-               **_scores(hull.mesh, truth, diam, diag, samples, seed))
+               **_scores(hull.mesh, truth, diam, diag, samples, seed, key))
     if task.get("side"):
         cone = side_cone(truth, rig.side_camera.model())
         if cone is None:
@@ -111,7 +148,7 @@ def floor_unit(task: dict) -> dict:
             if hs.ok:
                 out["side"] = {"ok": True,
                                "cap_mm": (float(hs.mesh.bounds[1, 2]) - top) * 1e3,
-                               **_scores(hs.mesh, truth, diam, diag, samples, seed)}
+                               **_scores(hs.mesh, truth, diam, diag, samples, seed, key)}
             else:
                 out["side"] = {"ok": False, "reason": hs.reason}
     return out

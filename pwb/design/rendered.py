@@ -1,0 +1,206 @@
+"""The rendered stage: the twin renders the shadows, the pipeline reconstructs them.
+
+Stage: design, units of work that go through the backend seam only
+(:func:`pwb.backends.open_backend` with a ``twin:`` scenario written for the unit), so pwb
+still never imports the twin. Calibration is made the way ``pwb run`` makes it on its first
+run (:mod:`pwb.calibration.sessions`: the under-desk camera from the chessboard scenario,
+the side camera from the side boards, the ceiling lights from the rod session), here on
+copies of those scenarios that name the rig under study; the pipeline then takes its models
+and light positions from that folder through :mod:`pwb.calibration.inputs`, as
+``pwb reconstruct`` does.
+
+Calibration folders are cached under a root by content: the cameras' sections once per
+camera set, the lights' once per rig, so a sweep's confirmation calibrates each layout once.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pwb.design.objects import OBJECT_LIFT_M, PoseSpec, diameter_m, placed_mesh
+from pwb.design.rigfile import digest, dumps, rig_from_flat
+from pwb.env import REPO_ROOT
+from pwb.errors import PwbError
+
+log = logging.getLogger(__name__)
+
+SCENARIOS = REPO_ROOT / "scenes" / "scenarios"
+DEFAULT_ROOT = Path("out/design/calibration")
+#: Rig tables the cameras' calibration depends on (the lights' depends on all of it).
+CAMERA_TABLES = ("desk", "under_camera", "side_camera", "side_light", "under_lights",
+                 "sensor", "render")
+
+
+def _scenario_copy(src: Path, rig_file: Path, dst: Path) -> Path:
+    """``src`` with its rig replaced by ``rig_file`` and relative paths made absolute."""
+    text = src.read_text()
+    text = re.sub(r'(?m)^rig = ".*"$', f"rig = {json.dumps(str(rig_file))}", text)
+    text = re.sub(r'"(\.\./[^"]+)"', lambda m: json.dumps(str((src.parent / m.group(1))
+                                                              .resolve())), text)
+    dst.write_text(text)
+    return dst
+
+
+def _write_rig(flat: dict, folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "rig.toml"
+    if not path.is_file():
+        path.write_text(dumps(flat, "The rig under study, flattened (pwb design)."))
+    return path
+
+
+def calibrate_unit(task: dict) -> dict:
+    """Calibrate a rig on the twin into ``root/<rig digest>/`` (cached).
+
+    Parameters
+    ----------
+    task : dict
+        ``rig`` (flattened table), ``root`` (cache folder).
+
+    Returns
+    -------
+    dict
+        ``folder``, ``rig_file``, ``made`` (sections made now) and ``seconds``.
+
+    Raises
+    ------
+    PwbError
+        A calibration session failed (the message says which and why).
+    """
+    from pwb.calibration.sessions import (
+        calibrate_lights_session,
+        calibrate_side_session,
+        calibrate_under_session,
+    )
+    from pwb.env import configure_llvm
+
+    configure_llvm()
+    flat, root = task["rig"], Path(task["root"]).resolve()
+    rig = rig_from_flat(flat)
+    folder = root / f"rig-{digest(flat)}"
+    rig_file = _write_rig(flat, folder)
+    t0 = time.perf_counter()
+    made = []
+    cams = root / f"cameras-{digest({k: flat.get(k) for k in CAMERA_TABLES})}"
+    if not (cams / "calibration.json").is_file() or not (cams / "done").is_file():
+        cams.mkdir(parents=True, exist_ok=True)
+        cam_rig = _write_rig(flat, cams)
+        res = (rig.under_camera.width, rig.under_camera.height)
+        calibrate_under_session(f"twin:{_scenario_copy(SCENARIOS / 'calibrate.toml', cam_rig, cams / 'calibrate.toml')}",
+                                cams, resolution=res)
+        calibrate_side_session(f"twin:{_scenario_copy(SCENARIOS / 'calibrate_side.toml', cam_rig, cams / 'calibrate_side.toml')}",
+                               cams)
+        (cams / "done").write_text("under, side\n")
+        made += ["under", "side"]
+    if not (folder / "done").is_file():
+        shutil.copyfile(cams / "calibration.json", folder / "calibration.json")
+        scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
+                             folder / "calibrate_lights.toml")
+        done = calibrate_lights_session(f"twin:{scn}", folder)
+        if done.path is None:
+            raise PwbError(f"light calibration failed on rig {rig.name}: "
+                           f"{done.calibration.reason}")
+        (folder / "done").write_text("lights\n")
+        made.append("lights")
+    return {"folder": str(folder), "rig_file": str(rig_file), "made": made,
+            "seconds": time.perf_counter() - t0}
+
+
+def _pose_scenario(task: dict, folder: Path) -> Path:
+    p = task["pose"]
+    name = task["object"]
+    path = folder / "poses" / f"{name}_{p['index']}_{task['seed']}.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(
+        f'name = "design_{name}_{p["index"]}"\nrig = {json.dumps(task["rig_file"])}\n'
+        f"duration = 30.0\nseed = {int(task['seed'])}\nrealism = true\n\n"
+        f'[[objects]]\nid = "obj"\nmesh = "{name}"\n\n'
+        f'[[events]]\nt = 0.0\nobject = "obj"\n'
+        f'place = {{ x = {p["x"]!r}, y = {p["y"]!r}, yaw = {p["yaw_deg"]!r} }}\n\n'
+        f"[[events]]\nt = 0.0\nlights = {{}}\n")
+    return path
+
+
+def render_unit(task: dict) -> dict:
+    """One rendered reconstruction: a pure function of (rig, object, pose, seed).
+
+    Parameters
+    ----------
+    task : dict
+        ``rig`` (flattened table), ``folder`` and ``rig_file`` (from :func:`calibrate_unit`),
+        ``object``, ``pose``, ``seed`` (the twin's noise and Metro's), ``samples``.
+
+    Returns
+    -------
+    dict
+        As :func:`pwb.design.floor.floor_unit` (``ok``, scores or ``reason``) plus
+        ``capture_s`` (backend time of the capture) and ``hull_ms``.
+    """
+    from pwb.backends import open_backend
+    from pwb.calibration.inputs import camera_models, light_positions
+    from pwb.design.floor import _scores, bbox_diagonal_m
+    from pwb.env import configure_llvm
+    from pwb.reconstruction.capture import capture_shadows
+    from pwb.reconstruction.reconstruct import reconstruct_from_frames
+
+    configure_llvm()
+    folder = Path(task["folder"])
+    p = task["pose"]
+    name = task["object"]
+    pose = PoseSpec(p["x"], p["y"], float(np.radians(p["yaw_deg"])), p["index"])
+    scn = _pose_scenario(task, folder)
+    out = {"object": name, "pose": p, "seed": int(task["seed"])}
+    t0 = time.perf_counter()
+    with open_backend(f"twin:{scn}") as backend:
+        rig = backend.rig
+        cap = capture_shadows(backend)
+        if not cap.ok:
+            out.update(ok=False, reason=f"capture refused: {cap.reason}")
+            return out
+        under, _side, _src = camera_models(folder, backend)
+        lights, _lsrc = light_positions(folder, rig)
+        res, _views = reconstruct_from_frames(cap.frames, under, lights, desk_z=rig.desk.z,
+                                              flags=cap.flags)
+    out["render_s"] = time.perf_counter() - t0
+    out["capture_s"] = cap.duration_s
+    out["views_used"] = [int(k) for k in res.views_used]
+    out["dropped"] = {str(k): list(v) for k, v in res.dropped.items()}
+    if not res.ok:
+        out.update(ok=False, reason=res.reason)
+        return out
+    truth = placed_mesh(name, pose, OBJECT_LIFT_M)
+    out.update(ok=True, hull_ms=res.timings_ms["total"],
+               **_scores(res.mesh, truth, diameter_m(name), bbox_diagonal_m(truth),
+                         int(task.get("samples", 20_000)), int(task["seed"])))
+    return out
+
+
+def rendered_stage(flat: dict, pose_sets: dict, seed: int, engine,
+                   calibration_root: str | Path | None = None, *, samples: int = 20_000,
+                   rig_path=None) -> dict:
+    """Calibrate the rig (cached) and render + reconstruct every (object, pose).
+
+    Returns
+    -------
+    dict
+        ``calibration`` (the folder, what was made), ``units`` and the summary of
+        :func:`pwb.design.evaluate.summarise` (``rendered_`` prefixed means).
+    """
+    from pwb.design.evaluate import summarise
+
+    root = Path(calibration_root or DEFAULT_ROOT)
+    (cal,) = engine.map("calibrate", [{"rig": flat, "root": str(root)}], desc="calibrate")
+    tasks = [{"rig": flat, "folder": cal["folder"], "rig_file": cal["rig_file"],
+              "object": name, "pose": p.to_dict(), "seed": int(seed) + p.index,
+              "samples": samples}
+             for name, ps in pose_sets.items() for p in ps]
+    units = engine.map("render", tasks, desc="render")
+    summ = summarise(units, list(pose_sets), prefix="rendered_")
+    return {"calibration": cal, "units": units, **summ}
