@@ -132,6 +132,12 @@ class _RenderActor:
     def run(self, task: dict) -> dict:
         return run_unit("render", task)
 
+    def info(self) -> dict:
+        """This actor's process and whether Mitsuba is loaded in it."""
+        import sys
+
+        return {"pid": os.getpid(), "mitsuba": "mitsuba" in sys.modules}
+
 
 class RayEngine:
     """Units as Ray tasks (rendered ones on actors).

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pwb.design.coverage import DEFAULT_HEIGHT_M, DEFAULT_RADIUS_M, coverage_map
 from pwb.design.cost import layout_cost
+from pwb.design.coverage import DEFAULT_HEIGHT_M, DEFAULT_RADIUS_M, coverage_map
 from pwb.design.floor import DEFAULT_SAMPLES
 from pwb.design.objects import DEFAULT_OBJECTS, check_names, draw_poses
 from pwb.design.pointing import pointing_coverage

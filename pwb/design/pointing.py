@@ -55,7 +55,6 @@ def pointing_coverage(rig, margin_px: float = 2.0, arms_path: str = str(ARMS)) -
         pose ``tips_xy`` (N, 2) with ``covered`` (N,) bool for the map.
     """
     arms = load_arms(arms_path)
-    faces = arms["faces"]
     L = rig.ceiling.positions[rig.ceiling.gesture_light]
     view = view_region(rig)
     hy = rig.desk.half_extent[1]

@@ -93,14 +93,17 @@ def calibrate_unit(task: dict) -> dict:
         cams.mkdir(parents=True, exist_ok=True)
         cam_rig = _write_rig(flat, cams)
         res = (rig.under_camera.width, rig.under_camera.height)
-        calibrate_under_session(f"twin:{_scenario_copy(SCENARIOS / 'calibrate.toml', cam_rig, cams / 'calibrate.toml')}",
-                                cams, resolution=res)
-        calibrate_side_session(f"twin:{_scenario_copy(SCENARIOS / 'calibrate_side.toml', cam_rig, cams / 'calibrate_side.toml')}",
-                               cams)
+        for scn, session, kw in (("calibrate.toml", calibrate_under_session,
+                                  {"resolution": res}),
+                                 ("calibrate_side.toml", calibrate_side_session, {})):
+            copy = _scenario_copy(SCENARIOS / scn, cam_rig, cams / scn)
+            session(f"twin:{copy}", cams, **kw)
         (cams / "done").write_text("under, side\n")
         made += ["under", "side"]
     if not (folder / "done").is_file():
-        shutil.copyfile(cams / "calibration.json", folder / "calibration.json")
+        for f in cams.iterdir():  # the cameras' sections: calibration.json and its arrays
+            if f.suffix in (".json", ".npz"):
+                shutil.copyfile(f, folder / f.name)
         scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
                              folder / "calibrate_lights.toml")
         done = calibrate_lights_session(f"twin:{scn}", folder)

@@ -284,7 +284,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, engine, *, report=None,
                 continue
             todo.append((rec, flat))
         tasks, spans = [], []
-        for rec, flat in todo:
+        for _rec, flat in todo:
             t = floor_tasks(flat, poses, spec.eval_seed, spec.samples)
             spans.append((len(tasks), len(tasks) + len(t)))
             tasks.extend(t)

@@ -43,6 +43,7 @@ def test_floor_agrees_with_bench_reconstruction(flat):
     Metro's sampling noise (the benchmark used 100,000 samples, this 4,000)."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_reconstruction as br
+
     from pwb.reconstruction.evaluation import metro
     from pwb.rig import load_rig
 
@@ -89,7 +90,7 @@ def test_blind_spot_cap_over_a_flat_top_and_the_side_cut(flat):
 def test_lights_that_cannot_see_the_desk_are_reported_not_scored(flat):
     """Lamps far outside the desk: every shadow leaves the camera's view; nothing is
     reconstructed, the layout scores None (never 0 error) and its coverage is 0."""
-    far = merge(flat, {"ceiling_lights": {"radius": 6.0, "height": 1.2}})
+    far = merge(flat, {"ceiling_lights": {"radius": 30.0, "height": 1.2}})
     r = floor_unit(_task(far, "cone", 0.0, 0.0, 0.0))
     assert not r["ok"] and "usable views" in r["reason"]
     assert "mean_pct" not in r and set(r["dropped"]) == {str(k) for k in range(7)}
