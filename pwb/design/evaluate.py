@@ -11,19 +11,15 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import numpy as np
-
 from pwb.design.cost import layout_cost
 from pwb.design.coverage import DEFAULT_HEIGHT_M, DEFAULT_RADIUS_M, coverage_map
 from pwb.design.floor import DEFAULT_SAMPLES
 from pwb.design.objects import DEFAULT_OBJECTS, check_names, draw_poses
 from pwb.design.pointing import pointing_coverage
 from pwb.design.rigfile import read_flat, rig_from_flat
+from pwb.design.summary import SCORES, summarise  # noqa: F401  (re-exported)
 
 log = logging.getLogger(__name__)
-
-SCORES = ("mean_pct", "rms_pct", "max_pct", "mean_pct_diag", "rms_pct_diag", "max_pct_diag")
-
 
 def floor_tasks(flat: dict, poses: dict, seed: int, samples: int = DEFAULT_SAMPLES, *,
                 side_first: bool = False) -> list[dict]:
@@ -32,44 +28,6 @@ def floor_tasks(flat: dict, poses: dict, seed: int, samples: int = DEFAULT_SAMPL
     return [{"rig": flat, "object": name, "pose": p.to_dict(), "seed": int(seed) + p.index,
              "samples": int(samples), "side": bool(side_first and p.index == 0)}
             for name, ps in poses.items() for p in ps]
-
-
-def summarise(results: list[dict], objects, prefix: str = "floor_") -> dict:
-    """Means over the reconstructed units and per object; how many were reconstructed.
-
-    Returns
-    -------
-    dict
-        ``{prefix}mean_pct`` ... over every reconstructed (object, pose), ``cap_mm`` (mean
-        cap over objects with a flat top), ``reconstructed_pct``, and ``per_object`` (each
-        object's means, ``n_ok`` of ``n``, the per-pose values for spreads). Scores are None
-        where nothing was reconstructed: never a zero error.
-    """
-    ok = [r for r in results if r.get("ok")]
-    out: dict = {"units": len(results), "reconstructed": len(ok),
-                 "reconstructed_pct": 100.0 * len(ok) / max(len(results), 1)}
-    for s in SCORES:
-        out[prefix + s] = float(np.mean([r[s] for r in ok])) if ok else None
-    caps = [r["cap_mm"] for r in ok if r.get("flat_top_m2", 0) > 1e-4 and "cap_mm" in r]
-    out["cap_mm"] = float(np.mean(caps)) if caps else None
-    per = {}
-    for name in objects:
-        rs = [r for r in results if r["object"] == name]
-        oks = [r for r in rs if r.get("ok")]
-        e = {"n": len(rs), "n_ok": len(oks),
-             "values": [r["mean_pct"] if r.get("ok") else None for r in rs],
-             "reasons": [r.get("reason", "") for r in rs if not r.get("ok")]}
-        for s in SCORES:
-            e[s] = float(np.mean([r[s] for r in oks])) if oks else None
-        if oks and "cap_mm" in oks[0]:
-            e["cap_mm"] = float(np.mean([r["cap_mm"] for r in oks]))
-            e["flat_top"] = bool(oks[0].get("flat_top_m2", 0) > 1e-4)
-        side = [r["side"] for r in oks if isinstance(r.get("side"), dict)]
-        if side:
-            e["side"] = side[0]
-        per[name] = e
-    out["per_object"] = per
-    return out
 
 
 def layout_metrics(flat: dict, floor_results: list[dict], objects, *,

@@ -196,7 +196,7 @@ def rendered_stage(flat: dict, pose_sets: dict, seed: int, engine,
         ``calibration`` (the folder, what was made), ``units`` and the summary of
         :func:`pwb.design.evaluate.summarise` (``rendered_`` prefixed means).
     """
-    from pwb.design.evaluate import summarise
+    from pwb.design.summary import summarise
 
     root = Path(calibration_root or DEFAULT_ROOT)
     (cal,) = engine.map("calibrate", [{"rig": flat, "root": str(root)}], desc="calibrate")
