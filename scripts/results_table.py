@@ -28,8 +28,10 @@ TARGETS = {
     "cylinder_side_max_pct": (20.0, "<"), "hull_ms_cone_median": (30.0, "<="),
     "hull_ms_pyramid_median": (30.0, "<="),
     "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
+    "ray_scaling_2v1": (1.7, ">="), "ray_overhead_frac": (0.05, "<="),
+    "floor_ratio_best7_reference": (0.75, "<="), "rendered_ratio_best7_reference": (0.8, "<="),
 }
-ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
+ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "design"]
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
