@@ -1,0 +1,46 @@
+"""The rendered stage through the backend seam: scenarios written for a rig and a pose."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pwb.design.rendered import SCENARIOS, _scenario_copy, _write_rig, render_unit
+from pwb.design.rigfile import merge, read_flat
+
+ROOT = Path(__file__).resolve().parents[3]
+REF = ROOT / "scenes" / "rigs" / "reference.toml"
+
+
+def test_calibration_scenarios_are_copied_for_the_rig_under_study(tmp_path):
+    from twin.scenario import load_scenario
+
+    flat = merge(read_flat(REF), {"ceiling_lights": {"height": 1.6}, "name": "low"})
+    rig_file = _write_rig(flat, tmp_path)
+    for name in ("calibrate.toml", "calibrate_side.toml", "calibrate_lights.toml"):
+        copy = _scenario_copy(SCENARIOS / name, rig_file, tmp_path / name)
+        sc = load_scenario(copy)
+        assert Path(sc.rig_path).resolve() == rig_file.resolve()
+        assert sc.duration == load_scenario(SCENARIOS / name).duration
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_one_rendered_reconstruction_of_the_cone(tmp_path):
+    """The twin renders the cone's seven shadows and the pipeline reconstructs them. The
+    folder has no calibration, so the pipeline takes the rig's nominal models (what
+    :mod:`pwb.calibration.inputs` falls back to); the error is near the floor's."""
+    from pwb.env import configure_llvm
+
+    configure_llvm()
+    flat = read_flat(REF)
+    rig_file = _write_rig(flat, tmp_path)
+    r = render_unit({"rig": flat, "folder": str(tmp_path), "rig_file": str(rig_file),
+                     "object": "cone", "pose": {"x": 0.05, "y": -0.03, "yaw_deg": 20.0,
+                                                "index": 0},
+                     "seed": 0, "samples": 2000})
+    assert r["ok"], r.get("reason")
+    assert r["views_used"] == list(range(7))
+    assert 0.1 < r["mean_pct"] < 1.5
+    assert r["capture_s"] == pytest.approx(7 * 2 / 30, abs=0.05)
