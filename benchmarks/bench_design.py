@@ -18,6 +18,9 @@ Run: ``python benchmarks/bench_design.py [--quick] [--out FILE]``. Writes
   --render`` on poses the best7 sweep never used (seed 4242, 2 poses of each of the eight
   default objects): floor, and the twin rendering with the pipeline reconstructing,
   calibrated as ``pwb run`` calibrates. ``--quick``: cone and cylinder, one pose.
+  ``--confirm DIR`` takes that comparison from a finished ``pwb design sweep``
+  confirmation (``DIR/results.json`` of ``confirm/``: the same call, the base rig and the
+  sweep's best layout, which ``scenes/rigs/best7.toml`` copies) instead of rendering again.
 
 Wall-clock figures on a shared machine are noisy: the load average is in ``meta``.
 """
@@ -112,7 +115,31 @@ def _overhead(ray, n: int) -> dict:
             "median_unit_ms": float(np.median(inside) * 1e3)}
 
 
+def _confirm_arg() -> Path | None:
+    import sys
+
+    if "--confirm" not in sys.argv:
+        return None
+    i = sys.argv.index("--confirm")
+    path = Path(sys.argv[i + 1])
+    del sys.argv[i:i + 2]
+    return path
+
+
+def _from_folder(folder: Path) -> tuple[dict, dict, dict]:
+    """(reference, best) results and meta from a compare / confirmation folder."""
+    import json
+
+    data = json.loads((folder / "results.json").read_text())
+    ref, best = data["results"][:2]
+    return ref, best, {"source": str(folder / "results.json"), "rigs": data["rigs"][:2],
+                       "objects": data["objects"], "poses": data["poses"],
+                       "seed": data["seed"], "samples": data["samples"],
+                       "comparison": data["comparison"][:1]}
+
+
 def main() -> int:
+    confirm = _confirm_arg()
     args = parse_args("design", __doc__.splitlines()[0])
     from pwb.env import configure_llvm
 
@@ -153,18 +180,23 @@ def main() -> int:
         figures["ray_overhead_frac"] = ov["frac"]
         meta["ray_overhead"] = ov
     # --- reference against best7, rendered, on unseen poses -------------------------------
-    objects = ("cone", "cylinder") if quick else None
     from pwb.design.objects import DEFAULT_OBJECTS
 
-    objects = objects or DEFAULT_OBJECTS
-    out = ROOT / "out" / "design" / ("bench_confirm_quick" if quick else "bench_confirm")
-    with LocalEngine(2, progress=False) as eng:
-        t0 = time.perf_counter()
-        res = write_compare([REF, BEST7], out, objects=objects, poses=1 if quick else 2,
-                            seed=4242, samples=10_000, render=True, engine=eng,
-                            calibration_root=ROOT / "out" / "design" / "calibration")
-        meta["compare_render_s"] = time.perf_counter() - t0
-    ref, best = res["results"]
+    if confirm is not None:
+        ref, best, cmeta = _from_folder(confirm)
+        objects = cmeta["objects"]
+    else:
+        objects = ("cone", "cylinder") if quick else DEFAULT_OBJECTS
+        out = ROOT / "out" / "design" / ("bench_confirm_quick" if quick else "bench_confirm")
+        with LocalEngine(2, progress=False) as eng:
+            t0 = time.perf_counter()
+            res = write_compare([REF, BEST7], out, objects=objects, poses=1 if quick else 2,
+                                seed=4242, samples=10_000, render=True, engine=eng,
+                                calibration_root=ROOT / "out" / "design" / "calibration")
+            meta["compare_render_s"] = time.perf_counter() - t0
+        ref, best = res["results"]
+        cmeta = {"source": str(out), "objects": list(objects), "seed": 4242,
+                 "comparison": res["comparison"], "lines": res["summary_lines"]}
     figures["floor_mean_pct_reference"] = ref["floor_mean_pct"]
     figures["floor_mean_pct_best7"] = best["floor_mean_pct"]
     figures["rendered_mean_pct_reference"] = ref["rendered"]["rendered_mean_pct"]
@@ -172,25 +204,20 @@ def main() -> int:
     figures["floor_ratio_best7_reference"] = best["floor_mean_pct"] / ref["floor_mean_pct"]
     figures["rendered_ratio_best7_reference"] = (best["rendered"]["rendered_mean_pct"]
                                                  / ref["rendered"]["rendered_mean_pct"])
-    meta["compare"] = {"objects": list(objects), "seed": 4242, "report": str(out),
-                       "lines": res["summary_lines"],
-                       "reconstructed": {"reference": [ref["reconstructed"], ref["units"]],
-                                         "best7": [best["reconstructed"], best["units"]]},
-                       "rendered_reconstructed": {
-                           "reference": [ref["rendered"]["reconstructed"],
-                                         ref["rendered"]["units"]],
-                           "best7": [best["rendered"]["reconstructed"],
-                                     best["rendered"]["units"]]},
-                       "coverage_pct": {"reference": ref["coverage_pct"],
-                                        "best7": best["coverage_pct"]},
-                       "per_object_floor": {n: [ref["per_object"][n]["mean_pct"],
-                                                best["per_object"][n]["mean_pct"]]
-                                            for n in objects},
-                       "per_object_rendered": {
-                           n: [ref["rendered"]["per_object"][n]["mean_pct"],
-                               best["rendered"]["per_object"][n]["mean_pct"]]
-                           for n in objects},
-                       "comparison": res["comparison"]}
+    cmeta.update({
+        "reconstructed": {"reference": [ref["reconstructed"], ref["units"]],
+                          "best7": [best["reconstructed"], best["units"]]},
+        "rendered_reconstructed": {
+            "reference": [ref["rendered"]["reconstructed"], ref["rendered"]["units"]],
+            "best7": [best["rendered"]["reconstructed"], best["rendered"]["units"]]},
+        "coverage_pct": {"reference": ref["coverage_pct"], "best7": best["coverage_pct"]},
+        "pointing_pct": {"reference": ref["pointing_pct"], "best7": best["pointing_pct"]},
+        "per_object_floor": {n: [ref["per_object"][n]["mean_pct"],
+                                 best["per_object"][n]["mean_pct"]] for n in objects},
+        "per_object_rendered": {n: [ref["rendered"]["per_object"][n]["mean_pct"],
+                                    best["rendered"]["per_object"][n]["mean_pct"]]
+                                for n in objects}})
+    meta["compare"] = cmeta
     meta["targets"] = {"ray_scaling_2v1": ">= 1.7 on 2 idle cores",
                        "ray_overhead_frac": "<= 0.05",
                        "floor_ratio_best7_reference": "<= 0.75",

@@ -33,12 +33,21 @@ from pwb.recording import atomic_write_bytes, atomic_write_json
 log = logging.getLogger(__name__)
 
 TRIALS_FILE = "trials.jsonl"
+#: Random trials before TPE models (fixed, so that raising ``trials`` extends a sweep).
+TPE_STARTUP = 10
 #: What TPE is told for a trial that could not be scored (no pose reconstructed).
 UNSCORED = 1e3
 
 
 def spec_digest(spec: SweepSpec) -> str:
-    return hashlib.sha256(spec.path.read_bytes()).hexdigest()[:16]
+    """What a resumed sweep must share with the one in ``--out``: every field of the spec
+    but ``trials`` (raising it extends a sweep: the trials before are the same)."""
+    import tomllib
+
+    data = tomllib.loads(spec.path.read_text())
+    data.pop("trials", None)
+    blob = json.dumps(data, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
 
 
 # --- parameters ---------------------------------------------------------------------------
@@ -101,7 +110,7 @@ def tpe_params(spec: SweepSpec, done: list[dict], batch_index: int, n: int) -> l
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     dist = _distributions(spec)
     sampler = optuna.samplers.TPESampler(
-        seed=spec.seed * 7919 + batch_index, n_startup_trials=max(4, min(10, spec.trials // 4)),
+        seed=spec.seed * 7919 + batch_index, n_startup_trials=TPE_STARTUP,
         multivariate=True)
     study = optuna.create_study(sampler=sampler, direction="minimize")
     for rec in done:

@@ -131,3 +131,13 @@ def test_a_changed_spec_does_not_resume_into_the_old_folder(tmp_path):
     (out / "sweep.json").write_text(json.dumps({"spec": "other", "spec_digest": "x"}))
     with pytest.raises(ConfigError, match="another spec"):
         run_sweep(spec, out, LocalEngine(1, progress=False))
+
+
+def test_raising_trials_extends_a_finished_sweep(tmp_path):
+    out = tmp_path / "sweep"
+    first = run_sweep(_spec(tmp_path, method="random", trials=1, batch=1), out,
+                      LocalEngine(1, progress=False))
+    assert first["ran"] == [0]
+    more = run_sweep(_spec(tmp_path, method="random", trials=2, batch=1), out,
+                     LocalEngine(1, progress=False))
+    assert more["ran"] == [1] and sorted(more["trials"]) == [0, 1]
