@@ -163,11 +163,16 @@ class RayEngine:
         if not self.ray.is_initialized():
             kw = {"include_dashboard": False, "log_to_driver": False,
                   "runtime_env": env, "configure_logging": False}
-            if address:
-                self.ray.init(address=address, **kw)
-            else:
-                self.ray.init(num_cpus=self.workers, **kw)
-                self._started = True
+            try:
+                if address:
+                    self.ray.init(address=address, **kw)
+                else:
+                    self.ray.init(num_cpus=self.workers, **kw)
+                    self._started = True
+            except (ConnectionError, RuntimeError, ValueError) as e:
+                raise PwbError(f"Ray did not start{f' at {address}' if address else ''}: {e}; "
+                               "check --address (e.g. auto, or ray://HOST:10001) or run "
+                               "without it for a local instance") from e
         if address:
             self.workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)))
         self._remote = self.ray.remote(num_cpus=1)(run_unit)

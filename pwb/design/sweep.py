@@ -312,6 +312,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, engine, *, report=None,
     return {"trials": done, "base": base_m, "ran": ran}
 
 
+def _num(v) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
 def best_trials(trials: dict, k: int = 10) -> list[dict]:
     """The ``k`` best feasible trials, best first (ties: fewer lights, lower id)."""
     ok = [r for r in trials.values() if r.get("feasible") and r.get("value") is not None]
@@ -344,7 +348,7 @@ def write_outputs(spec: SweepSpec, out: str | Path, state: dict, top: int = 5) -
                          name=f"{spec.name}_best_{k}",
                          header=f"Found by pwb design sweep {spec.path.name}, trial "
                                 f"{r['trial']}: {spec.objective} {r['value']:.3f} (base "
-                                f"{base.get(spec.objective)})")
+                                f"{_num(base.get(spec.objective))})")
         files.append(str(path))
         m = r["metrics"]
         rows.append({"rank": k, "trial": r["trial"], "value": r["value"],
@@ -357,7 +361,7 @@ def write_outputs(spec: SweepSpec, out: str | Path, state: dict, top: int = 5) -
                 out / "pareto.png")
     bv = base.get(spec.objective)
     lines = [f"# Sweep {spec.name}: best layouts ({spec.objective}, lower is better)", "",
-             f"Base rig {spec.base.name}: {spec.objective} {bv:.3f}, coverage "
+             f"Base rig {spec.base.name}: {spec.objective} {_num(bv)}, coverage "
              f"{base['coverage_pct']:.1f} %, {base['lights']} lights", "",
              "| rank | trial | value | vs base | lights | coverage % | pointing % | "
              "reconstructed % | params |", "|---|---|---|---|---|---|---|---|---|"]
