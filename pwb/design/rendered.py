@@ -193,8 +193,8 @@ def rendered_stage(flat: dict, pose_sets: dict, seed: int, engine,
     Returns
     -------
     dict
-        ``calibration`` (the folder, what was made), ``units`` and the summary of
-        :func:`pwb.design.evaluate.summarise` (``rendered_`` prefixed means).
+        ``calibration`` (the folder, what was made), ``results`` (one per unit) and the
+        summary of :func:`pwb.design.summary.summarise` (``rendered_`` prefixed means).
     """
     from pwb.design.summary import summarise
 
@@ -206,4 +206,4 @@ def rendered_stage(flat: dict, pose_sets: dict, seed: int, engine,
              for name, ps in pose_sets.items() for p in ps]
     units = engine.map("render", tasks, desc="render")
     summ = summarise(units, list(pose_sets), prefix="rendered_")
-    return {"calibration": cal, "units": units, **summ}
+    return {"calibration": cal, **summ, "results": units}

@@ -124,7 +124,7 @@ def write_compare(rigs: list, out: str | Path, *, objects, poses: int, seed: int
                                                 out / "objects.png", rendered=rend)
     if render:
         files["rendered_map"] = figures.plot_error_maps(
-            [(lab, r["rendered"]["units"], h)
+            [(lab, r["rendered"]["results"], h)
              for lab, r, h in zip(labels, results, half, strict=True)],
             out / "rendered_map.png", label="rendered mean error (% of diameter)")
     for k, r in enumerate(rigs):
@@ -136,8 +136,8 @@ def write_compare(rigs: list, out: str | Path, *, objects, poses: int, seed: int
              "coverage_pct": results[k]["coverage_pct"] - results[0]["coverage_pct"],
              "pointing_pct": results[k]["pointing_pct"] - results[0]["pointing_pct"]}
         if render:
-            c["rendered"] = paired_difference(results[0]["rendered"]["units"],
-                                              results[k]["rendered"]["units"])
+            c["rendered"] = paired_difference(results[0]["rendered"]["results"],
+                                              results[k]["rendered"]["results"])
         comparison.append(c)
     payload = {"objects": list(objects), "poses": poses, "seed": seed, "samples": samples,
                "render": render, "rigs": [str(r) for r in rigs],
