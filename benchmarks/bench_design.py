@@ -15,7 +15,8 @@ Run: ``python benchmarks/bench_design.py [--quick] [--out FILE]``. Writes
 - ``ray_overhead_frac``: 40 floor units on Ray with 1 worker, one at a time: (wall time -
   the units' own time measured inside the tasks) / the units' own time.
 - ``floor_mean_pct_*`` / ``rendered_mean_pct_*``: ``pwb design compare reference best7
-  --render`` on poses the best7 sweep never used (seed 4242, 2 poses of each of the eight
+  --render`` over the (object, pose) pairs both rigs reconstruct, on poses the best7 sweep
+  never used (seed 4242, 2 poses of each of the eight
   default objects): floor, and the twin rendering with the pipeline reconstructing,
   calibrated as ``pwb run`` calibrates. ``--quick``: cone and cylinder, one pose.
   ``--confirm DIR`` takes that comparison from a finished ``pwb design sweep``
@@ -197,13 +198,22 @@ def main() -> int:
         ref, best = res["results"]
         cmeta = {"source": str(out), "objects": list(objects), "seed": 4242,
                  "comparison": res["comparison"], "lines": res["summary_lines"]}
-    figures["floor_mean_pct_reference"] = ref["floor_mean_pct"]
-    figures["floor_mean_pct_best7"] = best["floor_mean_pct"]
-    figures["rendered_mean_pct_reference"] = ref["rendered"]["rendered_mean_pct"]
-    figures["rendered_mean_pct_best7"] = best["rendered"]["rendered_mean_pct"]
-    figures["floor_ratio_best7_reference"] = best["floor_mean_pct"] / ref["floor_mean_pct"]
-    figures["rendered_ratio_best7_reference"] = (best["rendered"]["rendered_mean_pct"]
-                                                 / ref["rendered"]["rendered_mean_pct"])
+    # the same poses for both rigs: the (object, pose) pairs both reconstructed
+    cmp = cmeta["comparison"][0]
+    figures["floor_mean_pct_reference"] = cmp["floor"]["a_mean"]
+    figures["floor_mean_pct_best7"] = cmp["floor"]["b_mean"]
+    figures["rendered_mean_pct_reference"] = cmp["rendered"]["a_mean"]
+    figures["rendered_mean_pct_best7"] = cmp["rendered"]["b_mean"]
+    figures["floor_ratio_best7_reference"] = cmp["floor"]["b_mean"] / cmp["floor"]["a_mean"]
+    figures["rendered_ratio_best7_reference"] = (cmp["rendered"]["b_mean"]
+                                                 / cmp["rendered"]["a_mean"])
+    cmeta["pairs"] = {"floor": cmp["floor"]["n"], "rendered": cmp["rendered"]["n"]}
+    cmeta["own_reconstructed_means"] = {
+        "note": "each rig's mean over the poses it reconstructed (best7 also reconstructs "
+                "poses near the desk's edge that the reference cannot, and they are hard)",
+        "floor": [ref["floor_mean_pct"], best["floor_mean_pct"]],
+        "rendered": [ref["rendered"]["rendered_mean_pct"],
+                     best["rendered"]["rendered_mean_pct"]]}
     cmeta.update({
         "reconstructed": {"reference": [ref["reconstructed"], ref["units"]],
                           "best7": [best["reconstructed"], best["units"]]},

@@ -30,10 +30,9 @@ def _engine_args(p: argparse.ArgumentParser) -> None:
 
 
 def _eval_args(p: argparse.ArgumentParser) -> None:
-    from pwb.design.objects import DEFAULT_OBJECTS
-
-    p.add_argument("--objects", default=",".join(DEFAULT_OBJECTS),
-                   help="comma-separated library objects (default: %(default)s)")
+    p.add_argument("--objects", default=None, metavar="NAMES",
+                   help="comma-separated library objects (default: cone, pyramid, cylinder, "
+                        "mug, box, l_block, watering_can, doll)")
     p.add_argument("--poses", type=int, default=3, help="poses per object (default 3)")
     p.add_argument("--seed", type=int, default=0, help="pose seed (default 0)")
     p.add_argument("--samples", type=int, default=10_000,
@@ -84,8 +83,10 @@ def _engine(args):
 
 
 def _objects(args):
-    from pwb.design.objects import check_names
+    from pwb.design.objects import DEFAULT_OBJECTS, check_names
 
+    if args.objects is None:
+        return DEFAULT_OBJECTS
     return check_names(o.strip() for o in args.objects.split(",") if o.strip())
 
 
