@@ -33,18 +33,22 @@ TARGETS = {
     "rss_growth_mb": (5.0, "<="), "latency_drift": (1.1, "<="),
     "faults_survived_ratio": (1.0, ">="), "frames_lost_beyond_faults": (0, "<="),
     "tuio_to_ws_ms_median": (2.0, "<="), "tuio_to_ws_ms_p95": (5.0, "<="),
+
     # issue 15 / 16: peers, organic objects
     "hull_ms_organic_max": (30.0, "<="), "hull_ms_24_lights": (60.0, "<="),
     "organic_floor_ratio_max_320x240": (1.15, "<="),
     "organic_floor_ratio_max_640x480": (1.08, "<="),
     "organic_missed_volume_pct_max": (0.1, "<="), "hull_speedup_vs_carve_1mm": (100.0, ">="),
     "button_to_mesh_frames": (16.0, "<="), "live_fps": (30.0, ">="),
+    # issue 13: the designer
+    "ray_scaling_2v1": (1.7, ">="), "ray_overhead_frac": (0.05, "<="),
+    "floor_ratio_best7_reference": (0.75, "<="), "rendered_ratio_best7_reference": (0.8, "<="),
 }
 #: Targets that are a comparison with a peer in the same run: figure -> (peer, "<" or ">").
 PEER_TARGETS = {"hu_recognition_accuracy": ("recognition_accuracy", "<"),
                 "carve_1mm_cone_mean_pct": ("cone_mean_pct", ">"),
                 "pythonosc_bundle_us": ("pwb_bundle_us", ">")}
-ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "view", "faults"]
+ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "view", "faults", "design"]
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
