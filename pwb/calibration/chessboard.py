@@ -1,8 +1,8 @@
 """Lens distortion and the desk plane from chessboards lying on the glass.
 
 Stage: calibration (the ``under`` section; see :mod:`pwb.calibration.under` for what is
-observable and how the desk frame is anchored). ``cv2.findChessboardCorners`` +
-``cornerSubPix`` find the inner corners of each view; the nominal camera model maps them
+observable and how the desk frame is anchored). The one corner finder
+(:mod:`pwb.calibration.corners`) finds the inner corners of each view; the nominal camera model maps them
 roughly onto the desk, which only decides the corner order (a proper rotation of the
 board's corner grid, never a mirror); ``cv2.calibrateCamera`` with the focal length and
 principal point fixed solves ``k1, k2`` and every board's pose; the first view's board
@@ -20,9 +20,6 @@ import numpy as np
 from pwb.types import CameraModel
 
 log = logging.getLogger(__name__)
-
-_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
-
 
 @dataclass(frozen=True)
 class BoardFit:
@@ -60,18 +57,13 @@ def find_corners(image: np.ndarray, corners: tuple[int, int], *,
                  fast: bool = False) -> np.ndarray | None:
     """(N, 2) sub-pixel inner corners of a chessboard in a frame, or None.
 
-    ``fast`` rejects frames without a board quickly (``CALIB_CB_FAST_CHECK``).
+    The one finder of every calibration (:func:`pwb.calibration.corners.find_chessboard`);
+    ``corners`` are inner corners as OpenCV counts them; ``fast`` rejects frames without a
+    board quickly.
     """
-    img = np.asarray(image, np.float32)
-    hi = float(np.percentile(img, 99.5))
-    u8 = (np.clip(img / max(hi, 1e-6), 0, 1) * 255).astype(np.uint8)
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    if fast:
-        flags |= cv2.CALIB_CB_FAST_CHECK
-    ok, c = cv2.findChessboardCorners(u8, corners, flags=flags)
-    if not ok:
-        return None
-    return cv2.cornerSubPix(u8, c, (5, 5), (-1, -1), _SUBPIX).reshape(-1, 2).astype(np.float64)
+    from pwb.calibration.corners import find_chessboard
+
+    return find_chessboard(image, corners, fast=fast)
 
 
 def _order_by_nominal(pts_img: np.ndarray, grid: np.ndarray, nominal: CameraModel,

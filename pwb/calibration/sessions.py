@@ -175,18 +175,30 @@ def calibrate_side_session(url: str = f"twin:{DEFAULT_SIDE_SCENARIO}",
     from pwb.calibration.side import calibrate_side, chessboard_corners
     from pwb.calibration.store import update_section
 
+    from pwb.calibration.lens import load_lens, save_lens
+
     inner = (squares[0] - 1, squares[1] - 1)
     with open_backend(url) as backend:
         from pwb.calibration.side import under_model_for
 
         under_model, source = under_model_for(out, backend.nominal_models["under"])
+        nominal_side = backend.nominal_models["side"]
+        lens = load_lens(out, "side", nominal_side.width, nominal_side.height)
         intrinsic, pairs = collect_views(backend, inner)
         result = calibrate_side(intrinsic, pairs, chessboard_corners(squares, square),
-                                inner, under_model, backend.nominal_models["side"])
+                                inner, under_model, nominal_side, lens=lens)
         rig_name = getattr(backend.rig, "name", "")
     if not result.ok:
-        raise PwbError(f"side calibration failed: {result.reason}")
-    path = update_section(out, "side", result.section(source), rig=rig_name)
+        kept = ""
+        if lens is None and result.lens is not None:  # the fitted lens outlives the pose
+            save_lens(out, "side", result.lens, rig=rig_name, source=url)
+            kept = (f"; the lens fitted from the tilted views was kept (section 'lens_side' "
+                    f"of {out}): the next `pwb calibrate-side` reuses it")
+        raise PwbError(f"side calibration failed: {result.reason}{kept}")
+    sec = result.section(source)
+    sec.data["lens_source"] = "calibration (pwb calibrate-lens)" if lens is not None \
+        else "fitted from the tilted views"
+    path = update_section(out, "side", sec, rig=rig_name)
     return SideSession(result, source, path)
 
 
@@ -262,3 +274,131 @@ def calibrate_lights_session(url: str = f"twin:{DEFAULT_LIGHTS_SCENARIO}",
                    "under_model_source": model_source, "source": url})
     path = update_section(out, "lights", sec, rig=rig.name)
     return LightsSession(cal, session, rig, path)
+
+
+# --- a camera's lens ----------------------------------------------------------------------
+
+#: Schemes of a backend URL (anything else given to ``calibrate-lens`` is a ``cv:`` source).
+_URL_SCHEMES = ("cv:", "twin:", "replay:")
+
+
+def lens_source_url(source: str) -> str:
+    """A backend URL for ``pwb calibrate-lens SOURCE``.
+
+    A URL (``cv:...``, ``twin:...``, ``replay:...``) is used as is; anything else (a device
+    index or path, a video file, a folder or glob of photographs) becomes the bare camera
+    ``cv:under=SOURCE,rig=none``.
+    """
+    if source.startswith(_URL_SCHEMES):
+        return source
+    if "," in source:
+        raise ConfigError("SOURCE", "value", f"{source!r} holds a comma, which the cv: URL "
+                          "grammar splits on", "rename the folder or file without commas")
+    return f"cv:under={source},rig=none"
+
+
+@dataclass(frozen=True)
+class LensSession:
+    """A finished lens calibration: the fit, where it was written, what was read."""
+
+    lens: object  # pwb.calibration.lens.LensCalibration
+    path: Path | None
+    frames_read: int
+    url: str
+
+
+def collect_lens_views(camera, inner: tuple[int, int], *, every: int = 1,
+                       max_views: int = 60, live_frames: int = 40,
+                       live_interval_s: float = 0.5, min_move: float = 0.02,
+                       on_view: Callable[[int, bool], None] | None = None):
+    """Read a camera and search its frames for the board.
+
+    A finite source (photographs, a video) is read to its end (every ``every``-th frame
+    searched); a live one for ``live_frames`` frames ``live_interval_s`` apart (the
+    operator moves the board between them). A found board that moved less than
+    ``min_move`` of the image diagonal since the last kept one is a duplicate and skipped
+    (a video dwells on each pose).
+
+    Returns
+    -------
+    (views, size, frames_read) : (list of LensView, (W, H), int)
+    """
+    import time
+
+    from pwb.calibration.lens import detect_views
+
+    views: list = []
+    last = None
+    read = 0
+    diag = float(np.hypot(camera.width, camera.height))
+    live = bool(getattr(camera, "live", False))
+    while len(views) < max_views and (not live or read < live_frames):
+        try:
+            frame, info = camera.read()
+        except StopIteration:
+            break
+        read += 1
+        if (read - 1) % every:
+            continue
+        label = Path(info["path"]).name if info.get("path") else f"frame {frame.index}"
+        (v,) = detect_views([frame.image], inner, [label])
+        if v.corners_img is not None and last is not None and \
+                np.mean(np.linalg.norm(v.corners_img - last, axis=1)) < min_move * diag:
+            continue
+        if v.corners_img is not None:
+            last = v.corners_img
+        if v.corners_img is not None or not live:
+            views.append(v)
+        if on_view is not None:
+            on_view(read, v.corners_img is not None)
+        if live:
+            time.sleep(live_interval_s)
+    return views, (camera.width, camera.height), read
+
+
+def calibrate_lens_session(source: str, out: str | Path | None = DEFAULT_CALIBRATION, *,
+                           camera: str = "under", inner: tuple[int, int] = (9, 6),
+                           square: float = 0.025, every: int = 1, max_views: int = 60,
+                           live_frames: int = 40, live_interval_s: float = 0.5,
+                           on_view: Callable[[int, bool], None] | None = None
+                           ) -> LensSession:
+    """Calibrate one camera's lens from chessboard views (:mod:`pwb.calibration.lens`) and
+    write the folder's ``lens_<camera>`` section (``out=None``: write nothing).
+
+    Parameters
+    ----------
+    source : str
+        A backend URL, or a device, video file, folder or glob (:func:`lens_source_url`).
+    camera : str
+        The rig camera the lens belongs to (``under`` or ``side``); with a bare source it
+        names the section only.
+    inner : (cols, rows)
+        The board's inner corners, as OpenCV counts them.
+    square : float
+        Square side (m).
+
+    Raises
+    ------
+    PwbError
+        The source cannot be opened, or the fit is refused (with what to do).
+    """
+    from pwb.backends import open_backend
+    from pwb.calibration.lens import fit_lens, save_lens
+
+    url = lens_source_url(source)
+    bare = url != source
+    with open_backend(url) as backend:
+        name = "under" if bare else camera
+        cam = backend.cameras.get(name)
+        if cam is None:
+            raise BackendError(f"{url}: no {name!r} camera; name one of "
+                               f"{sorted(backend.cameras)} with --camera")
+        views, size, read = collect_lens_views(
+            cam, inner, every=every, max_views=max_views, live_frames=live_frames,
+            live_interval_s=live_interval_s, on_view=on_view)
+        rig = getattr(backend.rig, "name", "") if backend.rig is not None else ""
+    if not views:
+        raise PwbError(f"{source}: no frames were read")
+    lens = fit_lens(views, inner, square, size)
+    path = save_lens(out, camera, lens, rig=rig, source=source) if out is not None else None
+    return LensSession(lens, path, read, url)

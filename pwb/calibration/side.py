@@ -42,8 +42,6 @@ from pwb.calibration.store import Section, load_calibration
 from pwb.errors import ConfigError
 from pwb.types import CameraModel
 
-#: Boards detected on an image upsampled by this factor (small, foreshortened boards).
-UPSAMPLE = 2
 #: Fewer intrinsic views than this cannot fix K and the radial terms.
 MIN_INTRINSIC_VIEWS = 6
 #: A board whose corners reproject worse than this (px) is dropped from the pose fit.
@@ -65,6 +63,8 @@ class SideCalibration:
         Reprojection errors of the two steps.
     views : dict
         How many views each step used.
+    lens : pwb.calibration.lens.LensCalibration or None
+        The intrinsics used (given, or fitted in step 1): kept even where step 2 failed.
     """
 
     ok: bool
@@ -73,6 +73,7 @@ class SideCalibration:
     intrinsic_rms_px: float = float("nan")
     extrinsic_rms_px: float = float("nan")
     views: dict = field(default_factory=dict)
+    lens: object = None
 
     def section(self, under_source: str) -> Section:
         """The calibration-folder ``side`` section of this result."""
@@ -95,32 +96,24 @@ def chessboard_corners(squares: tuple[int, int], square: float) -> np.ndarray:
 
 
 def detect_corners(image: np.ndarray, inner: tuple[int, int]) -> np.ndarray | None:
-    """Inner chessboard corners in a frame, sub-pixel.
+    """Inner chessboard corners in a frame, sub-pixel (the one finder of every calibration,
+    :func:`pwb.calibration.corners.find_chessboard`; the frame is not enlarged).
 
     Parameters
     ----------
     image : (H, W) float
         0..1 frame.
-    inner : (cols - 1, rows - 1)
-        Inner corners per row and column.
+    inner : (cols, rows)
+        Inner corners per row and column, as OpenCV counts them (squares - 1 each).
 
     Returns
     -------
     corners_img : (N, 2) float64 or None
         ``(u, v)`` pixels, row by row in the detector's order; None when not found.
     """
-    img = np.asarray(image, np.float32)
-    top = float(np.percentile(img, 99.5))
-    if top <= 1e-6:
-        return None
-    u8 = (np.clip(img / top, 0, 1) * 255).astype(np.uint8)
-    big = cv2.resize(u8, None, fx=UPSAMPLE, fy=UPSAMPLE, interpolation=cv2.INTER_CUBIC)
-    ok, c = cv2.findChessboardCornersSB(big, inner,
-                                        flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
-    if not ok:
-        return None
-    # pixel centres: (u_big + 0.5) / s - 0.5
-    return (c.reshape(-1, 2).astype(np.float64) + 0.5) / UPSAMPLE - 0.5
+    from pwb.calibration.corners import find_chessboard
+
+    return find_chessboard(image, inner)
 
 
 def _grid_orders(inner: tuple[int, int]) -> list[np.ndarray]:
@@ -167,9 +160,35 @@ def board_corners_desk(image: np.ndarray, corners_target: np.ndarray, inner: tup
     return corners_target @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
 
 
+def fit_intrinsics(intrinsic_images: list[np.ndarray], inner: tuple[int, int],
+                   corners_target: np.ndarray, size: tuple[int, int]):
+    """Step 1: the lens from the tilted views (:func:`pwb.calibration.lens.fit_lens`: the
+    lens model and a free principal point where the views determine them).
+
+    Returns
+    -------
+    LensCalibration, or str
+        The reason (with what to do) where the views do not suffice.
+    """
+    from pwb.calibration.lens import detect_views, fit_lens
+    from pwb.errors import PwbError
+
+    views = detect_views(intrinsic_images, inner)
+    found = sum(v.corners_img is not None for v in views)
+    if found < MIN_INTRINSIC_VIEWS:
+        return (f"the board was found in {found} of {len(intrinsic_images)} intrinsic views, "
+                f"need {MIN_INTRINSIC_VIEWS}: tilt it less, bring it nearer, light it")
+    square = float(np.linalg.norm(corners_target[1] - corners_target[0]))
+    try:
+        return fit_lens(views, inner, square, size, min_views=MIN_INTRINSIC_VIEWS)
+    except PwbError as e:
+        return str(e)
+
+
 def calibrate_side(intrinsic_images: list[np.ndarray], extrinsic_pairs: list[tuple],
                    corners_target: np.ndarray, inner: tuple[int, int],
-                   under_model: CameraModel, nominal_side: CameraModel) -> SideCalibration:
+                   under_model: CameraModel, nominal_side: CameraModel, *,
+                   lens=None) -> SideCalibration:
     """Calibrate the side camera (see the module header for the procedure).
 
     Parameters
@@ -186,26 +205,30 @@ def calibrate_side(intrinsic_images: list[np.ndarray], extrinsic_pairs: list[tup
     nominal_side : CameraModel
         The rig's nominal side camera: its size, and its position as the prior that picks
         between the two 180-degree-symmetric poses.
+    lens : pwb.calibration.lens.LensCalibration, optional
+        The side camera's lens (``pwb calibrate-lens --camera side``): step 1 is skipped and
+        only the pose is fitted.
 
     Returns
     -------
     SideCalibration
     """
     w, h = nominal_side.width, nominal_side.height
-    obj2d = np.asarray(corners_target, np.float32)
-    views = [c for c in (detect_corners(im, inner) for im in intrinsic_images) if c is not None]
-    if len(views) < MIN_INTRINSIC_VIEWS:
-        return SideCalibration(False, f"the board was found in {len(views)} of "
-                               f"{len(intrinsic_images)} intrinsic views, need "
-                               f"{MIN_INTRINSIC_VIEWS}: tilt it less, bring it nearer, light it")
-    flags = (cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3 | cv2.CALIB_FIX_PRINCIPAL_POINT
-             | cv2.CALIB_FIX_ASPECT_RATIO)
-    K0 = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1.0]])
-    flags |= cv2.CALIB_USE_INTRINSIC_GUESS
-    rms_i, K, dist, _, _ = cv2.calibrateCamera([obj2d] * len(views),
-                                               [v.astype(np.float32) for v in views], (w, h),
-                                               K0, None, flags=flags)
-    dist = dist.ravel()[:5].astype(np.float64)
+    for im in (*intrinsic_images, *(p[1] for p in extrinsic_pairs)):
+        if im.shape[:2] != (h, w):
+            return SideCalibration(False, f"the side frames are {im.shape[1]}x{im.shape[0]}, "
+                                   f"the side camera's model {w}x{h}: open the source with a "
+                                   "model of its size (the rig's resolution)")
+    if lens is not None:
+        lens = lens.scaled_to(w, h)
+        K, dist = lens.K.copy(), np.asarray(lens.dist, float)[:5].copy()
+        rms_i, n_views = float(lens.rms_px), lens.views_used
+    else:
+        lens = fit_intrinsics(intrinsic_images, inner, corners_target, (w, h))
+        if isinstance(lens, str):
+            return SideCalibration(False, lens)
+        K, dist, rms_i, n_views = lens.K, lens.dist, lens.rms_px, lens.views_used
+    views = [None] * n_views
     objs, imgs = [], []
     prior = nominal_side.center_world
     for under_img, side_img in extrinsic_pairs:
@@ -231,17 +254,18 @@ def calibrate_side(intrinsic_images: list[np.ndarray], extrinsic_pairs: list[tup
     if not objs:
         return SideCalibration(False, "no board on the glass was found by both cameras: lay it "
                                "flat nearer the side camera, under lights on for the under view",
-                               intrinsic_rms_px=float(rms_i), views={"intrinsic": len(views)})
+                               intrinsic_rms_px=float(rms_i), views={"intrinsic": len(views)},
+                               lens=lens)
     res = _pnp(np.vstack(objs), np.vstack(imgs), K, dist)
     if res is None:
         return SideCalibration(False, "solvePnP failed on the boards on the glass: add boards",
-                               intrinsic_rms_px=float(rms_i))
+                               intrinsic_rms_px=float(rms_i), lens=lens)
     T_world_cam = np.linalg.inv(res[0])
     model = CameraModel(K, dist, T_world_cam, w, h, "side")
     return SideCalibration(True, "", model, float(rms_i), res[1],
                            {"intrinsic": len(views), "extrinsic": len(objs),
                             "intrinsic_offered": len(intrinsic_images),
-                            "extrinsic_offered": len(extrinsic_pairs)})
+                            "extrinsic_offered": len(extrinsic_pairs)}, lens=lens)
 
 
 def under_model_for(folder: str | Path | None, nominal_under: CameraModel

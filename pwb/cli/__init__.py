@@ -20,7 +20,7 @@ import logging
 import sys
 
 from pwb import __version__
-from pwb.cli import listen, objects, pointing, reconstruction, render, run, tools
+from pwb.cli import lens, listen, objects, pointing, reconstruction, render, run, tools
 from pwb.cli.console import EXIT_ERROR, Command, say
 from pwb.errors import PwbError
 
@@ -29,7 +29,7 @@ __all__ = ["COMMANDS", "Command", "EXIT_ERROR", "build_parser", "main", "say"]
 log = logging.getLogger("pwb")
 
 #: The command groups, in the order their commands appear in ``pwb --help``.
-GROUPS = (tools, render, run, listen, reconstruction, objects, pointing)
+GROUPS = (tools, render, run, listen, reconstruction, objects, lens, pointing)
 
 COMMANDS: list[Command] = [c for g in GROUPS for c in g.COMMANDS]
 

@@ -1,0 +1,152 @@
+"""The one chessboard corner finder of every calibration (lens, under-desk, side camera).
+
+Stage: calibration, detection. The board is counted in **inner corners**, as OpenCV counts
+them: a board of 10 x 7 squares has 9 x 6 inner corners (OpenCV's sample series
+``left*.jpg`` is such a board).
+
+Procedure, on the frame at its own resolution (a full frame is never enlarged):
+
+1. the classic ``cv2.findChessboardCorners`` (adaptive threshold: fast, ~20 ms on a
+   640 x 480 photograph, and sure on a sharp, evenly lit board); where it finds nothing,
+   ``cv2.findChessboardCornersSB`` (the sector-based detector: robust to blur, noise and
+   low contrast) with the settings of :data:`SB_FLAGS` in turn; only on small frames
+   (under :data:`SMALL_FRAME_PX`), where all fail, the sector detector on the frame
+   enlarged 2x (the twin's 320 x 240 side camera sees a board lying on the glass with
+   squares of a few pixels);
+2. ``cv2.cornerSubPix`` with a window sized to the board as imaged: a half-width of a
+   third of the smallest corner spacing (2..11 px). A fixed 11 x 11 window reaches the
+   next corner on boards imaged with squares under ~24 px and drags corners by pixels
+   (OpenCV's own answer for ``left02.jpg`` has one corner 7.6 px off this way).
+
+The corner order is the detector's (row by row); callers that need a particular order
+(a board seen mirrored from below, a 180-degree turn) choose it themselves.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+#: Half-width of the sub-pixel window as a fraction of the smallest corner spacing.
+WINDOW_FRACTION = 1.0 / 3.0
+WINDOW_MIN, WINDOW_MAX = 2, 11
+#: Frames smaller than this (long side, px) are searched again at 2x when nothing is found
+#: at 1x (a 320 x 240 camera images a board lying on the glass with squares of a few px).
+SMALL_FRAME_PX = 640
+#: The sector detector's settings, tried in turn: normalised (real photographs), plain
+#: (dim, already stretched frames), exhaustive with accuracy (the slow, thorough search).
+SB_FLAGS = (cv2.CALIB_CB_NORMALIZE_IMAGE, 0, cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+
+
+def to_u8(image: np.ndarray) -> np.ndarray:
+    """An 8-bit grey image for OpenCV's detectors.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+        ``uint8`` is kept as is (colour converted to grey); float (0..1 or any range) and
+        ``uint16`` are scaled so that the 99.5th percentile maps to 255.
+
+    Returns
+    -------
+    (H, W) uint8
+    """
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    if img.dtype == np.uint8:
+        return img
+    f = img.astype(np.float32)
+    hi = float(np.percentile(f, 99.5))
+    return (np.clip(f / max(hi, 1e-6), 0, 1) * 255).astype(np.uint8)
+
+
+def corner_spacing(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
+    """Smallest distance (px) between neighbouring corners of a found board.
+
+    Parameters
+    ----------
+    corners_img : (N, 2) float
+        Row by row, ``inner = (cols, rows)``.
+    """
+    cols, rows = inner
+    g = np.asarray(corners_img, float).reshape(rows, cols, 2)
+    d = [np.linalg.norm(np.diff(g, axis=a), axis=2).min() for a in (0, 1) if g.shape[a] > 1]
+    return float(min(d))
+
+
+def refine(u8: np.ndarray, corners_img: np.ndarray, inner: tuple[int, int]) -> np.ndarray:
+    """Sub-pixel corners with a window sized to the imaged squares (see the module header)."""
+    c = np.asarray(corners_img, np.float32).reshape(-1, 1, 2)
+    w = int(np.clip(np.floor(corner_spacing(c.reshape(-1, 2), inner) * WINDOW_FRACTION),
+                    WINDOW_MIN, WINDOW_MAX))
+    c = cv2.cornerSubPix(u8, c.copy(), (w, w), (-1, -1), _SUBPIX)
+    return c.reshape(-1, 2).astype(np.float64)
+
+
+def find_chessboard(image: np.ndarray, inner: tuple[int, int], *,
+                    fast: bool = False) -> np.ndarray | None:
+    """Sub-pixel inner corners of a chessboard in a frame, or None.
+
+    Parameters
+    ----------
+    image : (H, W) float or uint8/uint16, or (H, W, 3) colour
+        The frame (see :func:`to_u8`).
+    inner : (cols, rows)
+        Inner corners per row and per column, as OpenCV counts them (a 10 x 7-square board
+        is ``(9, 6)``).
+    fast : bool
+        Reject frames without a board quickly (the classic detector's fast check, and no
+        exhaustive sector search).
+
+    Returns
+    -------
+    corners_img : (cols * rows, 2) float64 or None
+        ``(u, v)`` pixel centres, row by row in the detector's order.
+    """
+    u8 = to_u8(image)
+    if int(u8.max()) - int(u8.min()) < 16:
+        return None  # blank frame: nothing to find
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, c = cv2.findChessboardCorners(u8, inner,
+                                      flags=flags | (cv2.CALIB_CB_FAST_CHECK if fast else 0))
+    if ok:
+        return refine(u8, c, inner)
+    for sb_flags in SB_FLAGS[:2] if fast else SB_FLAGS:
+        ok, c = cv2.findChessboardCornersSB(u8, inner, flags=sb_flags)
+        if ok:
+            return refine(u8, c, inner)
+    return _find_small(u8, inner)
+
+
+def _find_small(u8: np.ndarray, inner: tuple[int, int]) -> np.ndarray | None:
+    """Last resort for small frames only (under :data:`SMALL_FRAME_PX` on the long side):
+    the sector detector on the frame enlarged 2x, corners mapped back (pixel centres:
+    ``(u + 0.5) / 2 - 0.5``) and refined at 1x where the squares allow it."""
+    if max(u8.shape) >= SMALL_FRAME_PX:
+        return None
+    big = cv2.resize(u8, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+    ok, c = cv2.findChessboardCornersSB(
+        big, inner, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+    if not ok:
+        return None
+    c = (c.reshape(-1, 2).astype(np.float64) + 0.5) / 2 - 0.5
+    if corner_spacing(c, inner) * WINDOW_FRACTION >= 2 * WINDOW_MIN:
+        return refine(u8, c, inner)
+    return c
+
+
+def sharpness_px(image: np.ndarray, inner: tuple[int, int], corners_img: np.ndarray) -> float:
+    """Mean width (px) of the board's black-white edges (``cv2.estimateChessboardSharpness``).
+
+    A focused board images its edges ~2-3 px wide; motion blur or defocus widens them.
+    NaN where OpenCV cannot measure it.
+    """
+    u8 = to_u8(image)
+    try:
+        s, _ = cv2.estimateChessboardSharpness(
+            u8, inner, np.asarray(corners_img, np.float32).reshape(-1, 1, 2))
+    except cv2.error:
+        return float("nan")
+    return float(s[0])

@@ -1,0 +1,501 @@
+"""A camera's lens from chessboard views: intrinsics with a data-chosen distortion model.
+
+Stage: calibration, intrinsics (``pwb calibrate-lens``; reused by ``pwb calibrate-side``
+and ``pwb calibrate``, which then fit only the pose the desk boards constrain).
+
+Procedure (:func:`calibrate_lens`):
+
+1. **Views.** Each image is searched for the board (:func:`pwb.calibration.corners.
+   find_chessboard`, inner corners as OpenCV counts them). A found board whose edges are
+   much wider than the series' (``cv2.estimateChessboardSharpness``: motion blur, defocus)
+   is rejected as blurred.
+2. **Fit.** ``cv2.calibrateCameraExtended`` with a free principal point and free
+   ``fx, fy``, for each lens model ``k1 k2``, ``k1 k2 p1 p2``, ``k1 k2 k3``,
+   ``k1 k2 k3 p1 p2``. A model is admissible when every term it adds is determined by the
+   views (its value more than :data:`DETERMINED_SIGMAS` standard deviations from 0); of
+   the admissible models the one with the lowest Bayesian information criterion
+   ``2N ln(rms^2) + p ln(2N)`` (N corners, p parameters) is kept: a term stays only where
+   it pays for itself. The same test holds the principal point at the image centre where
+   the views do not place it significantly off it (or not to within
+   :data:`PRINCIPAL_MAX_SD_PX`), and the pixels square where ``fx - fy`` is within its
+   uncertainty; the result says so. Where the views cannot fix the focal length
+   (fronto-parallel views only) the fit is refused with what to do.
+3. **Outliers.** A view whose reprojection rms exceeds :data:`OUTLIER_FACTOR` times the
+   median (and :data:`OUTLIER_MIN_PX`) is dropped and the fit repeated, one view at a time.
+
+The result records per-view errors, what was rejected and why, and a **coverage picture**
+(:func:`coverage_image`) of where in the image the corners fell: distortion is only known
+where corners were seen.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from pwb.calibration.corners import find_chessboard, sharpness_px
+from pwb.errors import PwbError
+
+log = logging.getLogger(__name__)
+
+#: Fewer views than this cannot fix the focal length, principal point and distortion.
+MIN_VIEWS = 4
+#: A term is determined when |value| > this many standard deviations.
+DETERMINED_SIGMAS = 3.0
+#: A principal point less certain than this (px, one sigma) is held at the image centre.
+PRINCIPAL_MAX_SD_PX = 5.0
+#: A focal length less certain than this (fraction, one sigma) is refused.
+FOCAL_MAX_REL_SD = 0.02
+#: A view is blurred when its edges are this much wider than the series' median and wider
+#: than :data:`BLUR_MIN_PX`.
+BLUR_FACTOR, BLUR_MIN_PX = 1.6, 5.0
+#: A view is an outlier above this factor of the median per-view rms, and this many px.
+OUTLIER_FACTOR, OUTLIER_MIN_PX = 4.0, 1.0
+#: Coverage grid: cells across and down.
+COVERAGE_CELLS = (8, 6)
+
+#: The lens models tried: name, OpenCV flags, the distortion terms they free.
+_BASE = cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5 | cv2.CALIB_FIX_K6
+LENS_MODELS = (
+    ("k1 k2", _BASE | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST, ()),
+    ("k1 k2 p1 p2", _BASE | cv2.CALIB_FIX_K3, (2, 3)),
+    ("k1 k2 k3", _BASE | cv2.CALIB_ZERO_TANGENT_DIST, (4,)),
+    ("k1 k2 k3 p1 p2", _BASE, (2, 3, 4)),
+)
+
+
+def board_object_points(inner: tuple[int, int], square: float) -> np.ndarray:
+    """(cols * rows, 3) float32 inner corners in the board frame (m), row by row from the
+    first corner, ``z = 0`` (OpenCV's convention)."""
+    cols, rows = inner
+    g = np.zeros((cols * rows, 3), np.float32)
+    g[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
+    return g
+
+
+@dataclass
+class LensView:
+    """One offered view.
+
+    Attributes
+    ----------
+    label : str
+        Where it came from (file name, frame number).
+    corners_img : (N, 2) float64 or None
+        Found inner corners (px); None when the board was not found.
+    sharpness_px : float
+        Mean edge width (px), NaN when not found.
+    used : bool
+    reason : str
+        Why not used ("" when used).
+    rms_px : float
+        Reprojection rms of this view in the final fit (NaN when not used).
+    """
+
+    label: str
+    corners_img: np.ndarray | None
+    sharpness_px: float = float("nan")
+    used: bool = False
+    reason: str = ""
+    rms_px: float = float("nan")
+
+
+@dataclass
+class LensCalibration:
+    """A lens: pinhole intrinsics and distortion at one image size.
+
+    Attributes
+    ----------
+    K : (3, 3) float64
+        ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (px, pixel-centre convention).
+    dist : (5,) float64
+        OpenCV order ``k1 k2 p1 p2 k3`` (terms not in the model are 0).
+    width, height : int
+        Image size the lens was calibrated at (px).
+    rms_px : float
+        Reprojection rms over the views used.
+    model : str
+        The lens model chosen (e.g. ``"k1 k2 p1 p2"``).
+    principal_point_free : bool
+        False where the views could not place it and it was held at the image centre.
+    std : dict
+        One-sigma uncertainties (``fx fy cx cy`` px, distortion terms).
+    views : list of LensView
+    inner : (int, int)
+        The board's inner corners (cols, rows); ``square`` its square side (m).
+    notes : list of str
+        What the fit decided and why (models refused, principal point held).
+    """
+
+    K: np.ndarray
+    dist: np.ndarray
+    width: int
+    height: int
+    rms_px: float
+    model: str
+    principal_point_free: bool
+    std: dict
+    views: list[LensView] = field(default_factory=list)
+    inner: tuple[int, int] = (0, 0)
+    square: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def views_used(self) -> int:
+        return sum(v.used for v in self.views)
+
+    @property
+    def views_offered(self) -> int:
+        return len(self.views)
+
+    def summary(self) -> dict:
+        """The JSON result of ``pwb calibrate-lens --json`` (see the issue's format)."""
+        return {"fx": float(self.K[0, 0]), "fy": float(self.K[1, 1]),
+                "cx": float(self.K[0, 2]), "cy": float(self.K[1, 2]),
+                "dist": [float(v) for v in self.dist], "rms_px": float(self.rms_px),
+                "views_used": self.views_used, "views_offered": self.views_offered,
+                "width": self.width, "height": self.height, "model": self.model,
+                "principal_point_free": self.principal_point_free,
+                "std": {k: float(v) for k, v in self.std.items()},
+                "board_inner_corners": list(self.inner), "square_m": self.square,
+                "per_view": [{"view": v.label, "used": v.used, "reason": v.reason,
+                              "rms_px": None if np.isnan(v.rms_px) else float(v.rms_px),
+                              "sharpness_px": None if np.isnan(v.sharpness_px)
+                              else float(v.sharpness_px)} for v in self.views],
+                "notes": list(self.notes)}
+
+    def to_dict(self) -> dict:
+        """For the calibration folder (:func:`lens_section`)."""
+        d = self.summary()
+        d["K"] = self.K.tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> LensCalibration:
+        views = [LensView(v["view"], None, v.get("sharpness_px") or float("nan"), v["used"],
+                          v["reason"], v["rms_px"] if v["rms_px"] is not None else float("nan"))
+                 for v in d.get("per_view", [])]
+        return cls(np.asarray(d["K"], float), np.asarray(d["dist"], float), int(d["width"]),
+                   int(d["height"]), float(d["rms_px"]), d["model"],
+                   bool(d["principal_point_free"]), dict(d.get("std", {})), views,
+                   tuple(d.get("board_inner_corners", (0, 0))), float(d.get("square_m", 0.0)),
+                   list(d.get("notes", [])))
+
+    def scaled_to(self, width: int, height: int) -> LensCalibration:
+        """The same lens for frames resized to ``width x height`` (same aspect only).
+
+        Raises
+        ------
+        PwbError
+            Another aspect ratio: no exact scaling exists.
+        """
+        if (width, height) == (self.width, self.height):
+            return self
+        s = width / self.width
+        if abs(height / self.height - s) > 1e-9:
+            raise PwbError(f"the lens was calibrated at {self.width}x{self.height}, frames are "
+                           f"{width}x{height} (another aspect ratio); run `pwb calibrate-lens` "
+                           "at this resolution")
+        K = self.K.copy()
+        K[0, 0] *= s
+        K[1, 1] *= s
+        K[0, 2] = (K[0, 2] + 0.5) * s - 0.5
+        K[1, 2] = (K[1, 2] + 0.5) * s - 0.5
+        return LensCalibration(K, self.dist.copy(), width, height, self.rms_px * s, self.model,
+                               self.principal_point_free, dict(self.std), self.views,
+                               self.inner, self.square,
+                               [*self.notes, f"scaled from {self.width}x{self.height}"])
+
+
+def detect_views(images, inner: tuple[int, int], labels: list[str] | None = None
+                 ) -> list[LensView]:
+    """Search each image for the board and measure its sharpness.
+
+    Parameters
+    ----------
+    images : iterable of (H, W) or (H, W, 3) arrays
+    inner : (cols, rows)
+        Inner corners, as OpenCV counts them.
+    labels : list of str, optional
+        A name per image (default its index).
+    """
+    out = []
+    for k, img in enumerate(images):
+        label = labels[k] if labels is not None else str(k)
+        c = find_chessboard(img, inner)
+        if c is None:
+            out.append(LensView(label, None, reason="board not found"))
+            continue
+        out.append(LensView(label, c, sharpness_px(img, inner, c)))
+    return out
+
+
+@dataclass
+class _Fit:
+    rms: float
+    K: np.ndarray
+    dist: np.ndarray
+    std: np.ndarray
+    per_view: np.ndarray
+    model: str
+    flags: int
+
+
+def _calibrate(obj, pts, size, flags, K0=None) -> _Fit:
+    n = len(pts)
+    K0 = K0 if K0 is not None else np.array(
+        [[size[0], 0, (size[0] - 1) / 2], [0, size[0], (size[1] - 1) / 2], [0, 0, 1.0]])
+    rms, K, dist, _r, _t, sd, _se, pve = cv2.calibrateCameraExtended(
+        [obj] * n, [p.astype(np.float32).reshape(-1, 1, 2) for p in pts], size, K0.copy(),
+        np.zeros(5), flags=flags,
+        criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12))
+    return _Fit(float(rms), K, dist.ravel()[:5].astype(np.float64), sd.ravel().astype(float),
+                pve.ravel().astype(float), "", flags)
+
+
+def _choose_model(obj, pts, size, extra_flags: int, notes: list[str]) -> _Fit:
+    """Fit every lens model, keep the admissible one with the lowest BIC."""
+    n_obs = 2 * len(obj) * len(pts)
+    best, best_bic = None, np.inf
+    for name, flags, terms in LENS_MODELS:
+        try:
+            fit = _calibrate(obj, pts, size, flags | extra_flags)
+        except cv2.error as e:  # a degenerate set of views
+            notes.append(f"{name}: OpenCV could not fit it ({e.err})")
+            continue
+        fit.model = name
+        # sd order: fx fy cx cy k1 k2 p1 p2 k3 ...
+        sd_terms = {0: fit.std[4], 1: fit.std[5], 2: fit.std[6], 3: fit.std[7], 4: fit.std[8]}
+        weak = [i for i in terms if abs(fit.dist[i]) <= DETERMINED_SIGMAS * sd_terms[i]]
+        if weak:
+            names = {2: "p1", 3: "p2", 4: "k3"}
+            notes.append(f"model {name!r} refused: {', '.join(names[i] for i in weak)} not "
+                         "determined by these views")
+            continue
+        n_par = 4 + 2 + len(terms)
+        bic = n_obs * np.log(max(fit.rms, 1e-9) ** 2) + n_par * np.log(n_obs)
+        if bic < best_bic:
+            best, best_bic = fit, bic
+    if best is None:
+        raise PwbError("no lens model could be fitted to these views; offer more views of the "
+                       "board, tilted and spread over the image")
+    return best
+
+
+def _hold_what_views_do_not_fix(fit: _Fit, size: tuple[int, int], notes: list[str]) -> int:
+    """OpenCV flags holding the principal point at the centre and the pixels square where
+    the views do not find them significantly otherwise (:data:`DETERMINED_SIGMAS`)."""
+    extra = 0
+    centre = ((size[0] - 1) / 2, (size[1] - 1) / 2)
+    off = (fit.K[0, 2] - centre[0], fit.K[1, 2] - centre[1])
+    sd = (fit.std[2], fit.std[3])
+    if max(sd) > PRINCIPAL_MAX_SD_PX or all(
+            abs(o) <= DETERMINED_SIGMAS * s for o, s in zip(off, sd)):
+        notes.append(f"principal point held at the image centre: the views place it "
+                     f"({off[0]:+.1f}, {off[1]:+.1f}) +- ({sd[0]:.1f}, {sd[1]:.1f}) px from it, "
+                     "not significantly off (tilt the board more to free it)")
+        extra |= cv2.CALIB_FIX_PRINCIPAL_POINT
+    if abs(fit.K[0, 0] - fit.K[1, 1]) <= DETERMINED_SIGMAS * np.hypot(fit.std[0], fit.std[1]):
+        notes.append(f"square pixels: fx - fy = {fit.K[0, 0] - fit.K[1, 1]:+.2f} px is within "
+                     "the uncertainty")
+        extra |= cv2.CALIB_FIX_ASPECT_RATIO
+    return extra
+
+
+def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
+             size: tuple[int, int], *, min_views: int = MIN_VIEWS) -> LensCalibration:
+    """Fit the lens to the found views (rejecting blurred and outlying ones).
+
+    Parameters
+    ----------
+    views : list of LensView
+        From :func:`detect_views` (modified: ``used``, ``reason``, ``rms_px`` are set).
+    inner : (cols, rows)
+    square : float
+        Square side (m); it scales only the board poses, not the intrinsics.
+    size : (width, height)
+        Image size (px).
+
+    Raises
+    ------
+    PwbError
+        Too few usable views, or views that cannot fix the focal length.
+    """
+    obj = board_object_points(inner, square)
+    notes: list[str] = []
+    found = [v for v in views if v.corners_img is not None]
+    sharp = np.array([v.sharpness_px for v in found])
+    if len(found) and np.isfinite(sharp).any():
+        limit = max(BLUR_FACTOR * float(np.nanmedian(sharp)), BLUR_MIN_PX)
+        for v in found:
+            if np.isfinite(v.sharpness_px) and v.sharpness_px > limit:
+                v.reason = f"blurred (edges {v.sharpness_px:.1f} px wide, limit {limit:.1f})"
+    pool = [v for v in found if not v.reason]
+    if len(pool) < min_views:
+        raise PwbError(f"the board was usable in {len(pool)} of {len(views)} views, need "
+                       f"{min_views}: show the whole board ({inner[0]}x{inner[1]} inner corners)"
+                       " sharp, tilted, at several places across the image")
+    extra, decided = 0, False
+    while True:
+        fit = _choose_model(obj, [v.corners_img for v in pool], size, extra, notes)
+        if not decided:
+            decided = True
+            extra = _hold_what_views_do_not_fix(fit, size, notes)
+            if extra:
+                continue
+        med = float(np.median(fit.per_view))
+        worst = int(np.argmax(fit.per_view))
+        bad = fit.per_view[worst] > max(OUTLIER_FACTOR * med, OUTLIER_MIN_PX)
+        if bad and len(pool) > min_views:
+            pool[worst].reason = (f"outlier (rms {fit.per_view[worst]:.2f} px, median "
+                                  f"{med:.2f})")
+            pool = pool[:worst] + pool[worst + 1:]
+            continue
+        break
+    rel = max(fit.std[0] / fit.K[0, 0], fit.std[1] / fit.K[1, 1])
+    if not np.isfinite(rel) or rel > FOCAL_MAX_REL_SD:
+        raise PwbError(f"these views fix the focal length only to +-{rel * 100:.1f} %: tilt the "
+                       "board 20-45 degrees towards the camera in several views")
+    for v, e in zip(pool, fit.per_view):
+        v.used, v.rms_px = True, float(e)
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    std = {n: float(s) for n, s in zip(names, fit.std[:9])}
+    log.info("lens: model %s, rms %.3f px, %d of %d views", fit.model, fit.rms, len(pool),
+             len(views))
+    return LensCalibration(fit.K.astype(np.float64), fit.dist, int(size[0]), int(size[1]),
+                           fit.rms, fit.model, not extra & cv2.CALIB_FIX_PRINCIPAL_POINT, std,
+                           list(views), tuple(inner),
+                           float(square), notes)
+
+
+def calibrate_lens(images, inner: tuple[int, int], square: float, *,
+                   labels: list[str] | None = None) -> LensCalibration:
+    """Calibrate a lens from images of a chessboard (see the module header).
+
+    Parameters
+    ----------
+    images : list of (H, W) or (H, W, 3) arrays
+        The camera's frames; images of another size than most are refused (reported).
+    inner : (cols, rows)
+        Inner corners, as OpenCV counts them (a 10 x 7-square board is ``(9, 6)``).
+    square : float
+        Square side (m).
+    labels : list of str, optional
+        A name per image for the per-view report (unique).
+
+    Raises
+    ------
+    PwbError
+        No images, or a fit refused (see :func:`fit_lens`).
+    """
+    images = list(images)
+    if not images:
+        raise PwbError("no images to calibrate the lens from")
+    labels = labels if labels is not None else [str(k) for k in range(len(images))]
+    shapes = [im.shape[:2] for im in images]
+    h, w = max(set(shapes), key=shapes.count)  # the series' size; others are refused
+    keep = [k for k, s in enumerate(shapes) if s == (h, w)]
+    views = detect_views([images[k] for k in keep], inner, [labels[k] for k in keep])
+    by_label = {v.label: v for v in views}
+    all_views = [by_label.get(labels[k]) or LensView(
+        labels[k], None, reason=f"size {shapes[k][1]}x{shapes[k][0]}, the series is {w}x{h}")
+        for k in range(len(images))]
+    lens = fit_lens(all_views, inner, square, (w, h))
+    return lens
+
+
+def coverage_image(lens: LensCalibration, views: list[LensView] | None = None) -> np.ndarray:
+    """A picture of where in the image the corners fell.
+
+    Used views' corners in green, rejected ones in red, over a grid of
+    :data:`COVERAGE_CELLS`; cells no corner fell in are shaded grey: the distortion there
+    is extrapolated. The covered fraction is written in the corner.
+
+    Returns
+    -------
+    (H, W, 3) uint8 BGR
+    """
+    views = lens.views if views is None else views
+    w, h = lens.width, lens.height
+    img = np.full((h, w, 3), 24, np.uint8)
+    nx, ny = COVERAGE_CELLS
+    hit = np.zeros((ny, nx), bool)
+    for v in views:
+        if v.corners_img is None:
+            continue
+        colour = (60, 200, 60) if v.used else (60, 60, 220)
+        for u, vv in v.corners_img:
+            cv2.circle(img, (int(round(u)), int(round(vv))), 2, colour, -1, cv2.LINE_AA)
+            if v.used:
+                hit[min(int(vv * ny / h), ny - 1), min(int(u * nx / w), nx - 1)] = True
+    for j in range(ny):
+        for i in range(nx):
+            x0, y0 = i * w // nx, j * h // ny
+            x1, y1 = (i + 1) * w // nx - 1, (j + 1) * h // ny - 1
+            if not hit[j, i]:
+                roi = img[y0:y1, x0:x1]
+                roi[:] = np.maximum(roi, 70)
+            cv2.rectangle(img, (x0, y0), (x1, y1), (110, 110, 110), 1)
+    cv2.putText(img, f"coverage {hit.mean() * 100:.0f}%  views {lens.views_used}/"
+                f"{lens.views_offered}  rms {lens.rms_px:.2f}px", (6, h - 8),
+                cv2.FONT_HERSHEY_SIMPLEX, max(0.35, w / 1600), (230, 230, 230), 1, cv2.LINE_AA)
+    return img
+
+
+def coverage_fraction(lens: LensCalibration) -> float:
+    """Fraction of the :data:`COVERAGE_CELLS` grid with a used corner in it."""
+    nx, ny = COVERAGE_CELLS
+    hit = np.zeros((ny, nx), bool)
+    for v in lens.views:
+        if v.used and v.corners_img is not None:
+            u, vv = v.corners_img[:, 0], v.corners_img[:, 1]
+            hit[np.clip((vv * ny / lens.height).astype(int), 0, ny - 1),
+                np.clip((u * nx / lens.width).astype(int), 0, nx - 1)] = True
+    return float(hit.mean())
+
+
+# --- the calibration folder ---------------------------------------------------------------
+
+def lens_section_name(camera: str) -> str:
+    """The calibration folder's section holding camera ``camera``'s lens."""
+    return f"lens_{camera}"
+
+
+def save_lens(folder, camera: str, lens: LensCalibration, *, rig: str = "",
+              source: str = ""):
+    """Write (replace) the ``lens_<camera>`` section of a calibration folder, atomically.
+
+    Returns
+    -------
+    Path of the folder's ``calibration.json``.
+    """
+    from pwb.calibration.store import Section, update_section
+
+    data = lens.to_dict()
+    data["camera"], data["source"] = camera, source
+    return update_section(folder, lens_section_name(camera), Section(data), rig=rig)
+
+
+def load_lens(folder, camera: str, width: int | None = None,
+              height: int | None = None) -> LensCalibration | None:
+    """Camera ``camera``'s lens from a calibration folder, or None where it has none.
+
+    With ``width, height`` the lens is scaled to that frame size where exact
+    (:meth:`LensCalibration.scaled_to`; another aspect ratio raises PwbError).
+    """
+    from pathlib import Path
+
+    from pwb.calibration.store import load_calibration
+
+    if folder is None or not (Path(folder) / "calibration.json").is_file():
+        return None
+    sec = load_calibration(folder).sections.get(lens_section_name(camera))
+    if sec is None:
+        return None
+    lens = LensCalibration.from_dict(sec.data)
+    if width is not None and height is not None:
+        lens = lens.scaled_to(int(width), int(height))
+    return lens
