@@ -9,12 +9,15 @@ Procedure, on the frame at its own resolution (a full frame is never enlarged):
 1. the classic ``cv2.findChessboardCorners`` (adaptive threshold: fast, ~20 ms on a
    640 x 480 photograph, and sure on a sharp, evenly lit board); where it finds nothing,
    ``cv2.findChessboardCornersSB`` (the sector-based detector: robust to blur, noise and
-   low contrast) with the settings of :data:`SB_FLAGS` in turn; only on small frames
-   (under :data:`SMALL_FRAME_PX`), where all fail, the sector detector on the frame
-   enlarged 2x (the twin's 320 x 240 side camera sees a board lying on the glass with
-   squares of a few pixels);
+   low contrast) with the settings of :data:`SB_FLAGS` in turn. Small frames (under
+   :data:`SMALL_FRAME_PX` on the long side) are first searched enlarged 2x by the sector
+   detector with its accuracy refinement: the twin's 320 x 240 side camera sees a board
+   lying on the glass with squares of a few pixels, whose corners that places best
+   (median error 0.08 px against 0.14 px at 1x on the twin's side views);
 2. ``cv2.cornerSubPix`` with a window sized to the board as imaged: a half-width of a
-   third of the smallest corner spacing (2..11 px). A fixed 11 x 11 window reaches the
+   third of the smallest corner spacing (2..11 px); the sector detector's own sub-pixel
+   corners are kept where that window would be under :data:`REFINE_MIN_HALF_WINDOW`
+   (on small squares they are the better ones). A fixed 11 x 11 window reaches the
    next corner on boards imaged with squares under ~24 px and drags corners by pixels
    (OpenCV's own answer for ``left02.jpg`` has one corner 7.6 px off this way).
 
@@ -31,6 +34,9 @@ _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
 #: Half-width of the sub-pixel window as a fraction of the smallest corner spacing.
 WINDOW_FRACTION = 1.0 / 3.0
 WINDOW_MIN, WINDOW_MAX = 2, 11
+#: The sector detector's corners are refined only where the window would be at least this
+#: half-width (px): on smaller squares its own sub-pixel corners are the better ones.
+REFINE_MIN_HALF_WINDOW = 3
 #: Frames smaller than this (long side, px) are searched again at 2x when nothing is found
 #: at 1x (a 320 x 240 camera images a board lying on the glass with squares of a few px).
 SMALL_FRAME_PX = 640
@@ -108,22 +114,45 @@ def find_chessboard(image: np.ndarray, inner: tuple[int, int], *,
     u8 = to_u8(image)
     if int(u8.max()) - int(u8.min()) < 16:
         return None  # blank frame: nothing to find
+    small = max(u8.shape) < SMALL_FRAME_PX
+    if small:  # tiny squares: the sector detector at 2x places their corners best
+        c = _find_small(u8, inner)
+        if c is not None:
+            return c
+    finders = [_classic, *(_sector(f) for f in (SB_FLAGS[:2] if fast else SB_FLAGS))]
+    for find in finders:
+        c, refine_always = find(u8, inner, fast)
+        if c is not None:
+            return _refined(u8, c, inner, refine_always)
+    return None
+
+
+def _classic(u8, inner, fast):
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     ok, c = cv2.findChessboardCorners(u8, inner,
                                       flags=flags | (cv2.CALIB_CB_FAST_CHECK if fast else 0))
-    if ok:
-        return refine(u8, c, inner)
-    for sb_flags in SB_FLAGS[:2] if fast else SB_FLAGS:
+    return (c if ok else None), True  # its corners are pixel-rough: always refined
+
+
+def _sector(sb_flags):
+    def find(u8, inner, fast):
         ok, c = cv2.findChessboardCornersSB(u8, inner, flags=sb_flags)
-        if ok:
-            return refine(u8, c, inner)
-    return _find_small(u8, inner)
+        return (c if ok else None), False
+    return find
+
+
+def _refined(u8, c, inner, always: bool) -> np.ndarray:
+    """``refine`` where the squares are large enough for it (or ``always``)."""
+    c = np.asarray(c, np.float64).reshape(-1, 2)
+    if always or corner_spacing(c, inner) * WINDOW_FRACTION >= REFINE_MIN_HALF_WINDOW:
+        return refine(u8, c, inner)
+    return c
 
 
 def _find_small(u8: np.ndarray, inner: tuple[int, int]) -> np.ndarray | None:
-    """Last resort for small frames only (under :data:`SMALL_FRAME_PX` on the long side):
-    the sector detector on the frame enlarged 2x, corners mapped back (pixel centres:
-    ``(u + 0.5) / 2 - 0.5``) and refined at 1x where the squares allow it."""
+    """Small frames only (under :data:`SMALL_FRAME_PX` on the long side): the sector
+    detector on the frame enlarged 2x, corners mapped back (pixel centres:
+    ``(u + 0.5) / 2 - 0.5``) and refined at 1x where the squares are large enough."""
     if max(u8.shape) >= SMALL_FRAME_PX:
         return None
     big = cv2.resize(u8, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
@@ -132,9 +161,7 @@ def _find_small(u8: np.ndarray, inner: tuple[int, int]) -> np.ndarray | None:
     if not ok:
         return None
     c = (c.reshape(-1, 2).astype(np.float64) + 0.5) / 2 - 0.5
-    if corner_spacing(c, inner) * WINDOW_FRACTION >= 2 * WINDOW_MIN:
-        return refine(u8, c, inner)
-    return c
+    return _refined(u8, c, inner, False)
 
 
 def sharpness_px(image: np.ndarray, inner: tuple[int, int], corners_img: np.ndarray) -> float:
