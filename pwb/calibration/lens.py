@@ -19,7 +19,8 @@ Procedure (:func:`calibrate_lens`):
    the views do not place it significantly off it (or not to within
    :data:`PRINCIPAL_MAX_SD_PX`), and the pixels square where ``fx - fy`` is within its
    uncertainty; the result says so. Where the views cannot fix the focal length
-   (fronto-parallel views only) the fit is refused with what to do.
+   (boards all square-on to the camera, :func:`perspective`, or a focal length known to
+   worse than :data:`FOCAL_MAX_REL_SD`) the fit is refused with what to do.
 3. **Outliers.** A view whose reprojection rms exceeds :data:`OUTLIER_FACTOR` times the
    median (and :data:`OUTLIER_MIN_PX`) is dropped and the fit repeated, one view at a time.
 
@@ -47,8 +48,11 @@ MIN_VIEWS = 4
 DETERMINED_SIGMAS = 3.0
 #: A principal point less certain than this (px, one sigma) is held at the image centre.
 PRINCIPAL_MAX_SD_PX = 5.0
+#: Views whose boards are all this near square-on (:func:`perspective`) are refused: the
+#: focal length trades against the distance.
+MIN_PERSPECTIVE = 0.03
 #: A focal length less certain than this (fraction, one sigma) is refused.
-FOCAL_MAX_REL_SD = 0.02
+FOCAL_MAX_REL_SD = 0.05
 #: A view is blurred when its edges are this much wider than the series' median and wider
 #: than :data:`BLUR_MIN_PX`.
 BLUR_FACTOR, BLUR_MIN_PX = 1.6, 5.0
@@ -285,6 +289,16 @@ def _choose_model(obj, pts, size, extra_flags: int, notes: list[str]) -> _Fit:
     return best
 
 
+def perspective(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
+    """How far a view is from square-on: the larger relative difference between the
+    lengths of the board's opposite outer edges (0 for a board square to the camera)."""
+    cols, rows = inner
+    g = np.asarray(corners_img, float).reshape(rows, cols, 2)
+    top, bottom = np.linalg.norm(g[0, -1] - g[0, 0]), np.linalg.norm(g[-1, -1] - g[-1, 0])
+    left, right = np.linalg.norm(g[-1, 0] - g[0, 0]), np.linalg.norm(g[-1, -1] - g[0, -1])
+    return float(max(abs(top - bottom) / max(top, bottom), abs(left - right) / max(left, right)))
+
+
 def _hold_what_views_do_not_fix(fit: _Fit, size: tuple[int, int], notes: list[str]) -> int:
     """OpenCV flags holding the principal point at the centre and the pixels square where
     the views do not find them significantly otherwise (:data:`DETERMINED_SIGMAS`)."""
@@ -338,6 +352,11 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
         raise PwbError(f"the board was usable in {len(pool)} of {len(views)} views, need "
                        f"{min_views}: show the whole board ({inner[0]}x{inner[1]} inner corners)"
                        " sharp, tilted, at several places across the image")
+    tilt = max(perspective(v.corners_img, inner) for v in pool)
+    if tilt < MIN_PERSPECTIVE:
+        raise PwbError(f"every view shows the board nearly square-on (opposite edges differ by "
+                       f"at most {tilt * 100:.1f} %), which cannot fix the focal length: tilt "
+                       "the board 20-45 degrees towards the camera in several views")
     extra, decided = 0, False
     while True:
         fit = _choose_model(obj, [v.corners_img for v in pool], size, extra, notes)
