@@ -2,7 +2,7 @@
 # Make this checkout runnable: LLVM 19 for drjit, a .venv with the locked packages, pwb
 # installed in editable mode. Idempotent; a second run takes well under a second:
 #   - apt is skipped when /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 exists (or
-#     DRJIT_LIBLLVM_PATH names an existing file);
+#     DRJIT_LIBLLVM_PATH names an existing file) and opencv-doc's sample data is there;
 #   - pip is skipped when .venv/.setup-stamp holds the sha256 of requirements.lock +
 #     pyproject.toml and pwb imports from this checkout.
 # Environment: PYTHON (default python3, must be >= 3.11) creates the venv.
@@ -38,6 +38,19 @@ else
     apt_install libllvm19
     [[ -f $LLVM19 ]] || die "libllvm19 installed but $LLVM19 is missing"
     say "LLVM 19 installed"
+fi
+
+# 1b. OpenCV's sample photographs of a real lens (Debian's opencv-doc: examples/data/left*.jpg
+#     and left_intrinsics.yml; Apache-2.0 / BSD-3-Clause) for the lens calibration tests.
+#     Skipped when present; without root the tests that need them skip.
+OPENCV_DATA=/usr/share/doc/opencv-doc/examples/data/left_intrinsics.yml
+if [[ -f $OPENCV_DATA ]]; then
+    say "opencv-doc sample data present, skipping apt"
+elif [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+    apt_install opencv-doc
+    [[ -f $OPENCV_DATA ]] || die "opencv-doc installed but $OPENCV_DATA is missing"
+else
+    say "note: opencv-doc not installed (needs root); the real-lens tests will skip"
 fi
 
 # 2. The virtual environment.

@@ -104,7 +104,7 @@ def _order_by_nominal(pts_img: np.ndarray, grid: np.ndarray, nominal: CameraMode
 
 def fit_desk_camera(images: list[np.ndarray], nominal: CameraModel, *,
                     corners: tuple[int, int] = (8, 5), square: float = 0.05,
-                    face_height: float = 1e-3) -> BoardFit:
+                    face_height: float = 1e-3, lens=None) -> BoardFit:
     """Distortion and desk pose from chessboards lying on the glass.
 
     Parameters
@@ -120,6 +120,10 @@ def fit_desk_camera(images: list[np.ndarray], nominal: CameraModel, *,
         Square side (m).
     face_height : float
         Height of the printed face above the glass (m).
+    lens : pwb.calibration.lens.LensCalibration, optional
+        The camera's lens (``pwb calibrate-lens --camera under``, at the frames' size): its
+        K and distortion are used and held; only the desk pose and the boards' poses are
+        fitted (what boards lying on the glass constrain).
 
     Returns
     -------
@@ -127,6 +131,9 @@ def fit_desk_camera(images: list[np.ndarray], nominal: CameraModel, *,
         Not ok (with the reason) when the origin board is not found or fewer than 3 boards
         are.
     """
+    if lens is not None:
+        nominal = CameraModel(lens.K.copy(), np.asarray(lens.dist, float).copy(),
+                              nominal.T_world_cam, nominal.width, nominal.height, nominal.name)
     grid = board_points(corners, square)
     obj_pts, img_pts, poses = [], [], []
     for k, img in enumerate(images):
@@ -150,19 +157,25 @@ def fit_desk_camera(images: list[np.ndarray], nominal: CameraModel, *,
     if len(obj_pts) < 3:
         return BoardFit(False, f"only {len(obj_pts)} boards found; lay the board at 3 or "
                         "more positions across the image", views=len(obj_pts))
-    model, rms = _fit_plane(obj_pts, img_pts, poses, nominal, face_height)
+    model, rms = _fit_plane(obj_pts, img_pts, poses, nominal, face_height,
+                            hold_lens=lens is not None)
     return BoardFit(True, "", model, float(rms), len(obj_pts))
 
 
 def _fit_plane(obj_pts: list[np.ndarray], img_pts: list[np.ndarray], poses: list[np.ndarray],
-               nominal: CameraModel, face_height: float) -> tuple[CameraModel, float]:
+               nominal: CameraModel, face_height: float, *,
+               hold_lens: bool = False) -> tuple[CameraModel, float]:
     """Joint fit: ``k1, k2``, the desk's pose in the camera and every board's ``(x, y, yaw)``
     on it (the origin board fixed at 0), all boards in the one plane ``z = face_height``.
 
     Per-board 3D poses (``cv2.calibrateCamera``) would let each board's depth absorb the
     radial distortion at its place (a fronto-parallel view cannot tell them apart); one
     shared plane removes that freedom. Focal length and principal point stay nominal.
+    With ``hold_lens`` the nominal's whole distortion (a calibrated lens) is held too and
+    only the poses are fitted.
     """
+    from pwb.types import distort_normalized
+
     from scipy.optimize import least_squares
 
     K = nominal.K
@@ -176,7 +189,11 @@ def _fit_plane(obj_pts: list[np.ndarray], img_pts: list[np.ndarray], poses: list
     obj = np.vstack(obj_pts)
     meas = np.vstack(img_pts)
 
+    held = np.asarray(nominal.dist, float)
+
     def project(x):
+        if hold_lens:
+            x = np.concatenate([[0.0, 0.0], x])
         k1, k2 = x[0], x[1]
         R, _ = cv2.Rodrigues(x[2:5])
         t = x[5:8]
@@ -186,18 +203,22 @@ def _fit_plane(obj_pts: list[np.ndarray], img_pts: list[np.ndarray], poses: list
         py = obj[:, 0] * s_ + obj[:, 1] * c + bp[:, 1]
         P = np.stack([px, py, np.full_like(px, face_height)], axis=1) @ R.T + t
         xn, yn = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
+        if hold_lens:
+            xd, yd = distort_normalized(xn, yn, held)
+            return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
         r2 = xn * xn + yn * yn
         f = 1 + k1 * r2 + k2 * r2 * r2
         return np.stack([K[0, 0] * xn * f + K[0, 2], K[1, 1] * yn * f + K[1, 2]], axis=1)
 
+    x0 = x0[2:] if hold_lens else x0
     sol = least_squares(lambda x: (project(x) - meas).ravel(), x0, method="lm", x_scale="jac")
-    x = sol.x
+    x = np.concatenate([[0.0, 0.0], sol.x]) if hold_lens else sol.x
     R, _ = cv2.Rodrigues(x[2:5])
     T_cam_desk = np.eye(4)
     T_cam_desk[:3, :3] = R
     T_cam_desk[:3, 3] = x[5:8]
-    rms = float(np.sqrt(np.mean(np.sum((project(x) - meas) ** 2, axis=1))))
-    dist = np.array([x[0], x[1], 0.0, 0.0, 0.0])
+    rms = float(np.sqrt(np.mean(np.sum((project(sol.x) - meas) ** 2, axis=1))))
+    dist = held[:5].copy() if hold_lens else np.array([x[0], x[1], 0.0, 0.0, 0.0])
     model = CameraModel(K.copy(), dist, np.linalg.inv(T_cam_desk), nominal.width,
                         nominal.height, nominal.name)
     return model, rms

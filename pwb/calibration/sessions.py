@@ -75,8 +75,12 @@ def calibrate_under_session(url: str = f"twin:{DEFAULT_UNDER_SCENARIO}",
                             seed: int = 0) -> UnderSession:
     """Play the under-desk calibration (empty desk, white card, chessboards on the glass)
     and write the folder's ``under`` section (see
-    :func:`pwb.calibration.under.calibrate_from_frames`)."""
+    :func:`pwb.calibration.under.calibrate_from_frames`). Where the folder holds the
+    under-desk camera's lens (``pwb calibrate-lens --camera under``) it is held and the
+    boards fit only the desk pose."""
     from pwb.calibration.under import calibrate_from_frames, save_under
+
+    from pwb.calibration.lens import load_lens
 
     with open_for_calibration(url, resolution, seed) as backend:
         if backend.lights is not None:
@@ -84,7 +88,8 @@ def calibrate_under_session(url: str = f"twin:{DEFAULT_UNDER_SCENARIO}",
         images = read_all(backend.cameras["under"])
         nominal = backend.nominal_models["under"]
         rig = getattr(backend.rig, "name", "")
-    fit = calibrate_from_frames(images, nominal)
+    lens = load_lens(out, "under", nominal.width, nominal.height)
+    fit = calibrate_from_frames(images, nominal, lens=lens)
     if not fit.ok:
         raise PwbError(f"calibration failed: {fit.reason} (frames: {fit.counts})")
     path = save_under(out, fit.calibration, rig)

@@ -304,7 +304,7 @@ class UnderFit:
 
 def calibrate_from_frames(images: list[np.ndarray], nominal: CameraModel, *,
                           corners: tuple[int, int] = BOARD_CORNERS,
-                          square: float = BOARD_SQUARE_M) -> UnderFit:
+                          square: float = BOARD_SQUARE_M, lens=None) -> UnderFit:
     """The whole under-view calibration from one sequence of under-lit frames.
 
     The sequence (``scenes/scenarios/calibrate.toml`` on the twin) starts with the empty
@@ -313,6 +313,9 @@ def calibrate_from_frames(images: list[np.ndarray], nominal: CameraModel, *,
     never by script: nearly equal to the first frame is empty desk; a frame with a
     chessboard is a board view (consecutive equal views count once); anything else is the
     white card.
+
+    ``lens`` (a :class:`~pwb.calibration.lens.LensCalibration` from ``pwb calibrate-lens``)
+    holds the camera's intrinsics; the boards then fit only the desk pose.
 
     Returns
     -------
@@ -347,7 +350,7 @@ def calibrate_from_frames(images: list[np.ndarray], nominal: CameraModel, *,
         return UnderFit(False, "no white-card frames: pass the white card over the desk",
                         counts=counts)
     fit = fit_desk_camera(boards, nominal, corners=corners, square=square,
-                          face_height=OBJECTS.board_face_height_m)
+                          face_height=OBJECTS.board_face_height_m, lens=lens)
     if not fit.ok:
         return UnderFit(False, fit.reason, counts=counts)
     cal = UnderCalibration.from_model(fit.model, background_image(empty), white_image(white),

@@ -145,3 +145,39 @@ def test_procedure_sorts_frames(rig):
     assert np.allclose(fit.calibration.background, 0.03)
     assert fit.calibration.white.max() == pytest.approx(0.85)
     assert not calibrate_from_frames([empty] + boards, nominal).ok  # no white frames
+
+
+def test_a_calibrated_lens_is_held_and_only_the_desk_pose_fitted(rig):
+    """A lens whose principal point is 9 px off centre, with tangential terms: with the lens
+    from ``pwb calibrate-lens`` held, the boards on the glass fit the desk pose exactly;
+    fitted with the nominal K (principal point at the centre) they cannot."""
+    from pwb.calibration.lens import LensCalibration
+    from pwb.types import CameraModel
+
+    base = rig.under_camera.model(dist=np.zeros(5))
+    K = base.K.copy()
+    K[0, 2] += 9.0
+    K[1, 2] -= 5.0
+    dist = np.array([-0.05, 0.01, 0.002, -0.0015, 0.0])
+    truth = CameraModel(K, dist, base.T_world_cam, base.width, base.height, "under")
+    lens = LensCalibration(K, dist, base.width, base.height, 0.1, "k1 k2 p1 p2", True, {})
+    poses = [(0, 0, 0)] + [(x, y, 0) for x in (-0.52, 0, 0.52) for y in (-0.4, 0.4)] + \
+        [(-0.45, 0.0, 0.5), (0.45, 0.0, -0.5)]
+    imgs = [_board_image(truth, *p) for p in poses]
+    g = np.stack(np.meshgrid(np.linspace(-0.7, 0.7, 15), np.linspace(-0.5, 0.5, 11)),
+                 -1).reshape(-1, 2)
+    errs, centre = {}, {}
+    for name, kw in (("held", {"lens": lens}), ("nominal", {})):
+        fit = fit_desk_camera(imgs, base, **kw)
+        assert fit.ok, fit.reason
+        cal = UnderCalibration.from_model(fit.model, np.zeros((240, 320)), np.ones((240, 320)))
+        errs[name] = np.hypot(*(cal.img_to_desk(truth.project(np.c_[g, np.zeros(len(g))]))
+                                - g).T)
+        centre[name] = np.linalg.norm(fit.model.center_world - truth.center_world)
+        if name == "held":
+            np.testing.assert_allclose(fit.model.K, K)
+            np.testing.assert_allclose(fit.model.dist, dist)
+    assert np.median(errs["held"]) < 1e-3 and errs["held"].max() < 2e-3
+    # on the glass a shifted principal point hides in the desk pose; off it (the viewing
+    # rays the reconstruction casts) it does not: the camera's position shows it
+    assert centre["held"] < 0.005 and centre["held"] < 0.5 * centre["nominal"], centre
