@@ -36,7 +36,14 @@ import numpy as np
 from pwb.config import OBJECTS
 from pwb.errors import ConfigError
 from pwb.recording import atomic_write_bytes
-from pwb.tracking.signature import MOMENT_M, MOMENT_ORDERS, Shape, best_shift, cyclic_costs
+from pwb.tracking.signature import (
+    MOMENT_M,
+    MOMENT_ORDERS,
+    Shape,
+    best_shift,
+    cyclic_costs,
+    radial_signature,
+)
 
 log = logging.getLogger(__name__)
 
@@ -83,6 +90,7 @@ class ObjectModel:
     moment_index: int = -1
     moment: complex = 0j
     learned: int = 0  # templates added online
+    detail: float = 0.0  # signature change under half a direction step (m), detail_of
 
     @property
     def hole_radius(self) -> float:
@@ -110,13 +118,14 @@ class ObjectModel:
         return {"templates": np.round(self.templates, 7).tolist(), "area": self.area,
                 "hole_area": self.hole_area, "ref_offset": self.ref_offset.tolist(),
                 "fold": self.fold, "moment_index": self.moment_index,
-                "moment": [self.moment.real, self.moment.imag]}
+                "moment": [self.moment.real, self.moment.imag], "detail": self.detail}
 
     @classmethod
     def from_dict(cls, name: str, d: dict) -> ObjectModel:
         return cls(name, np.asarray(d["templates"], float), float(d["area"]),
                    float(d["hole_area"]), np.asarray(d["ref_offset"], float), int(d["fold"]),
-                   int(d["moment_index"]), complex(*d["moment"]))
+                   int(d["moment_index"]), complex(*d["moment"]),
+                   detail=float(d.get("detail", 0.0)))
 
 
 @dataclass
@@ -159,6 +168,70 @@ class ObjectLibrary:
         return cls({n: ObjectModel.from_dict(n, d) for n, d in data["objects"].items()})
 
 
+#: Highest rotational symmetry order looked for (a 36-pointed star still has 10 degrees
+#: between its points, two signature directions).
+MAX_FOLD = 36
+#: Directions of the fine signature the symmetry and the detail are measured on.
+FINE_DIRECTIONS = 720
+#: The symmetry tolerance of a detailed shape: this many times its own detail.
+SYMMETRY_DETAIL_GAIN = 0.5
+
+
+def trimmed_rms(d: np.ndarray, trim: float = OBJECTS.trim_fraction) -> float:
+    """rms of ``d`` leaving out its worst ``trim`` fraction (grazing rays, spike tips)."""
+    d2 = np.sort(np.asarray(d, float) ** 2)
+    keep = max(1, len(d2) - int(round(trim * len(d2))))
+    return float(np.sqrt(d2[:keep].mean()))
+
+
+def symmetry_order(shape: Shape) -> int:
+    """Rotational symmetry of a footprint, of any order up to :data:`MAX_FOLD`.
+
+    0 round, ``n`` when the footprint repeats every ``2 pi / n``, 1 none. Measured on a
+    fine signature (:data:`FINE_DIRECTIONS` directions over every contour point, so thin
+    spikes are seen): the shape is ``n``-fold when its signature sampled turned by every
+    ``2 pi k / n`` matches itself (trimmed rms under ``OBJECTS.symmetry_rms_m``, raised
+    to :data:`SYMMETRY_DETAIL_GAIN` times the shape's own :func:`detail_of`: spikes a
+    pixel or two wide image differently at each orientation on the pixel grid); the
+    largest such ``n`` is the order.
+    """
+    fold = footprint_fold(shape.signature)
+    if fold == 0:
+        return 0
+    pts, c = shape.outer_desk, shape.centroid
+    base = radial_signature(pts, c, FINE_DIRECTIONS, max_points=None)
+    tol = max(OBJECTS.symmetry_rms_m, SYMMETRY_DETAIL_GAIN * detail_of(shape))
+    cache: dict[float, float] = {}
+
+    def mismatch(turn: float) -> float:
+        key = round(turn % (2 * np.pi), 9)
+        if key not in cache:
+            sig = radial_signature(pts, c, FINE_DIRECTIONS, offset=turn, max_points=None)
+            cache[key] = trimmed_rms(sig - base)
+        return cache[key]
+
+    for n in range(MAX_FOLD, 1, -1):
+        if mismatch(2 * np.pi / n) >= tol:
+            continue
+        if all(mismatch(2 * np.pi * k / n) < tol for k in range(2, n)):
+            return n
+    return 1
+
+
+def detail_of(shape: Shape, angle: float = 0.0) -> float:
+    """How much the shape's signature changes under half a direction step (m).
+
+    A smooth footprint barely changes (a fraction of a millimetre); thin spikes, which the
+    72 rays hit or miss, change by centimetres. The acceptance of a match scales with it
+    (:func:`pwb.tracking.recognition.acceptance_for`).
+    """
+    half = np.pi / OBJECTS.directions
+    a = radial_signature(shape.outer_desk, shape.centroid, offset=angle, max_points=None)
+    b = radial_signature(shape.outer_desk, shape.centroid, offset=angle + half,
+                         max_points=None)
+    return trimmed_rms(a - b)
+
+
 def footprint_fold(sig: np.ndarray) -> int:
     """Rotational symmetry of a signature: 0 round, n-fold, or 1 (none)."""
     cost = cyclic_costs(sig, sig[None, :])[:, 0]
@@ -197,7 +270,7 @@ def learn_model(name: str, shapes: list[Shape]) -> ObjectModel:
     if not shapes:
         raise ValueError("learn_model needs at least one view of the object")
     first = shapes[0]
-    fold = footprint_fold(first.signature)
+    fold = symmetry_order(first)
     strength = moment_strength(first)
     usable = [i for i in range(len(MOMENT_ORDERS))
               if fold > 0 and MOMENT_M[i] % max(fold, 1) == 0 and strength[i] > MOMENT_MIN]
@@ -211,10 +284,9 @@ def learn_model(name: str, shapes: list[Shape]) -> ObjectModel:
         cost = cyclic_costs(s.signature, model.templates[:1])[:, 0]
         _, coarse = best_shift(cost)
         angle = estimate_angle(s, model, coarse)
-        from pwb.tracking.signature import radial_signature
-
         sig = radial_signature(s.outer_desk, s.centroid, offset=angle)
         model.templates = np.vstack([model.templates, sig[None, :]])
+    model.detail = float(np.median([detail_of(s) for s in shapes]))
     model.area = float(np.median([s.area for s in shapes]))
     model.hole_area = float(np.median([s.hole_area for s in shapes]))
     log.info("learned %s: %d views, fold %d, moment %d", name, len(shapes), fold, mi)

@@ -7,7 +7,11 @@ rms signature difference with the difference of hole radii (round shapes differ 
 and holes, both in the signature and the hole term). A shape is reported as **unknown**
 unless its best object is within the acceptance distance and clearly better than the
 next object (a ratio test): nothing is forced into a class. Near a track's last position
-the acceptance distance grows (tracking informs recognition, as in the paper).
+the acceptance distance grows (tracking informs recognition, as in the paper). A shape
+with thin features (a star's 1-2 px spikes, which the 72 rays hit or miss as it turns)
+has its acceptance scaled with its own detail (:func:`acceptance_for`), and where it has
+no orientation moment (symmetry of an order no moment has, e.g. 10) its fine angle is
+searched (:func:`_searched`).
 
 The fine angle comes from the phase of the model's orientation moment
 (:mod:`pwb.tracking.library`), resolved against the coarse angle; the reported position is
@@ -24,6 +28,14 @@ from pwb.config import OBJECTS
 from pwb.tracking.library import MOMENT_M, ObjectLibrary, ObjectModel, rotate
 from pwb.tracking.signature import Shape, best_shift, cyclic_costs, radial_signature
 
+#: A model whose :attr:`~pwb.tracking.library.ObjectModel.detail` exceeds this (m) and that
+#: has no orientation moment gets its fine angle by search (:func:`_searched`).
+DETAIL_SEARCH_M = 2.0e-3
+#: Grid of the angle search over two direction steps.
+ANGLE_SEARCH_STEPS = 21
+#: Acceptance of a detailed shape: this many times its own sub-step signature change.
+DETAIL_ACCEPT_GAIN = 0.5
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -33,6 +45,7 @@ class Candidate:
     distance: float  # m, rms signature difference combined with the hole term
     angle: float  # coarse rotation of the shape against the object frame (rad)
     template: int
+    accept: float = 0.0  # the object's own acceptance floor (m), acceptance_for
 
 
 @dataclass(frozen=True)
@@ -103,6 +116,8 @@ def _refined(shape: Shape, model: ObjectModel, coarse: float) -> tuple[float, fl
         return rms, 0.0, j
     if model.moment_index < 0:
         angle = estimate_angle(shape, model, coarse)
+        if model.detail > DETAIL_SEARCH_M:
+            return _searched(shape, model, angle)
         rms, j = distance_at(shape, model, angle)
         return rms, angle, j
     # every solution of the moment's phase within one period: a near-square footprint
@@ -116,6 +131,34 @@ def _refined(shape: Shape, model: ObjectModel, coarse: float) -> tuple[float, fl
         if best is None or rms < best[0]:
             best = (rms, angle, j)
     return best
+
+
+def _searched(shape: Shape, model: ObjectModel, coarse: float) -> tuple[float, float, int]:
+    """The fine angle of a detailed shape without an orientation moment (a star): the
+    distance minimised over angles around the coarse one, within one direction step
+    either side, by a grid of :data:`ANGLE_SEARCH_STEPS` and a parabola through the best."""
+    step = 2 * np.pi / OBJECTS.directions
+    grid = coarse + np.linspace(-step, step, ANGLE_SEARCH_STEPS)
+    res = [distance_at(shape, model, a) for a in grid]
+    d = np.array([r[0] for r in res])
+    k = int(np.argmin(d))
+    angle = float(grid[k])
+    if 0 < k < len(grid) - 1:
+        den = d[k - 1] - 2 * d[k] + d[k + 1]
+        if den > 1e-12:
+            angle += float(np.clip(0.5 * (d[k - 1] - d[k + 1]) / den, -0.5, 0.5)) * (
+                grid[1] - grid[0])
+    rms, j = distance_at(shape, model, angle)
+    if rms > d[k]:
+        rms, j, angle = d[k], res[k][1], float(grid[k])
+    return rms, float(angle % model.period()), j
+
+
+def acceptance_for(model: ObjectModel, accept: float = OBJECTS.accept_rms_m) -> float:
+    """The acceptance distance (m) for one object: ``accept``, raised for a shape whose
+    signature changes much under sub-step rotation (thin features: :attr:`ObjectModel.
+    detail`) to :data:`DETAIL_ACCEPT_GAIN` times that change."""
+    return max(accept, DETAIL_ACCEPT_GAIN * model.detail)
 
 
 def distance_at(shape: Shape, model: ObjectModel, angle: float) -> tuple[float, int]:
@@ -163,7 +206,7 @@ def rank(shape: Shape, library: ObjectLibrary, only: str | None = None,
         _, coarse = best_shift(cost[:, j])
         rms, angle, j = _refined(shape, m, coarse)
         dh = shape.hole_radius - m.hole_radius
-        return [Candidate(only, float(np.hypot(rms, dh)), angle, j)]
+        return [Candidate(only, float(np.hypot(rms, dh)), angle, j, acceptance_for(m, 0.0))]
     names, owner, T, holes = _stack(library)
     if not len(T):
         return []
@@ -178,10 +221,10 @@ def rank(shape: Shape, library: ObjectLibrary, only: str | None = None,
         out.append(Candidate(n, float(np.hypot(rms, dh[i])), angle, j - int(idx[0])))
     out.sort(key=lambda c: c.distance)
     for k, c in enumerate(out[:refine]):
-        rms, angle, j = _refined(shape, library.models[c.name], c.angle)
-        out[k] = Candidate(c.name, float(np.hypot(rms, shape.hole_radius -
-                                                  library.models[c.name].hole_radius)),
-                           angle, j)
+        m = library.models[c.name]
+        rms, angle, j = _refined(shape, m, c.angle)
+        out[k] = Candidate(c.name, float(np.hypot(rms, shape.hole_radius - m.hole_radius)),
+                           angle, j, acceptance_for(m, 0.0))
     out.sort(key=lambda c: c.distance)
     return out
 
@@ -206,11 +249,11 @@ def decide(cands: list[Candidate], *, accept: float = OBJECTS.accept_rms_m,
     second = cands[1].distance if len(cands) > 1 else np.inf
     if prefer is not None and best.name != prefer:
         mine = next((c for c in cands if c.name == prefer), None)
-        if mine is not None and mine.distance < accept and \
+        if mine is not None and mine.distance < max(accept, mine.accept) and \
                 best.distance > OBJECTS.ratio_to_second * mine.distance:
             return Match(prefer, mine.distance, best.distance, mine.angle,
                          mine.distance < OBJECTS.certain_rms_m)
-    if best.distance > accept:
+    if best.distance > max(accept, best.accept):
         return Match(None, best.distance, second, best.angle, False,
                      f"nearest object {best.name} is {best.distance * 1e3:.1f} mm away")
     if best.name != prefer and best.distance > OBJECTS.ratio_to_second * second:

@@ -99,7 +99,8 @@ def directions(n: int) -> np.ndarray:
 
 
 def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.directions,
-                     *, offset: float = 0.0) -> np.ndarray:
+                     *, offset: float = 0.0,
+                     max_points: int | None = SIGNATURE_POINTS) -> np.ndarray:
     """Distance from ``centre`` to a closed contour in ``n`` directions.
 
     Direction ``k`` is ``phi_k = 2 pi k / n + offset``. Each contour edge ``P_i -> P_i+1``
@@ -117,6 +118,9 @@ def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.direc
     offset : float
         Rotation of the direction fan (rad): the signature of the shape turned by
         ``-offset``.
+    max_points : int or None
+        Contours are thinned to this many points first (None: every point, for thin
+        features such as a star's 1-2 px spikes).
 
     Returns
     -------
@@ -124,8 +128,8 @@ def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.direc
         0 where a ray meets nothing.
     """
     p = np.asarray(pts, float) - centre
-    if len(p) > SIGNATURE_POINTS:
-        p = p[np.linspace(0, len(p), SIGNATURE_POINTS, endpoint=False).astype(np.intp)]
+    if max_points is not None and len(p) > max_points:
+        p = p[np.linspace(0, len(p), max_points, endpoint=False).astype(np.intp)]
     step = 2 * np.pi / n
     a = np.arctan2(p[:, 1], p[:, 0]) - offset
     q = roll_rows(p, -1)

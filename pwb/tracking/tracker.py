@@ -35,7 +35,14 @@ from pwb.segmentation.blobs import Blob, border_zone, find_blobs
 from pwb.segmentation.normalise import Normaliser, check_frame
 from pwb.tracking.filters import PoseFilter
 from pwb.tracking.library import ObjectLibrary
-from pwb.tracking.recognition import acceptance, decide, distance_at, estimate_angle, rank
+from pwb.tracking.recognition import (
+    acceptance,
+    acceptance_for,
+    decide,
+    distance_at,
+    estimate_angle,
+    rank,
+)
 from pwb.tracking.signature import Shape, describe, radial_signature
 from pwb.tracking.stability import Stability
 from pwb.types import Frame
@@ -262,7 +269,7 @@ class ObjectTracker:
                 t.filt.update_angle(angle, model.period())
             return
         dist, _ = distance_at(shape, model, angle)
-        if dist < acceptance(d):
+        if dist < acceptance_for(model, acceptance(d)):
             self._accept(t, shape, t.name, dist, angle, d)
             return
         t.fails += 1
