@@ -4,9 +4,10 @@
   sequence (default ``twin:scenes/scenarios/calibrate.toml``: empty desk, white card
   sweep, chessboards on the glass; :func:`pwb.calibration.sessions.calibrate_under_session`)
   and writes the ``under`` section of the calibration folder.
-- ``pwb learn NAME [--backend URL] [--calibration DIR] [--library FILE]`` shows one object
-  to the camera and adds it to the object library (default ``DIR/objects.json``;
-  :func:`pwb.tracking.learning.learn_object`).
+- ``pwb learn NAME [--backend URL | --image FILE...] [--calibration DIR] [--library FILE]``
+  shows one object to the camera (or photographs of it) and adds it to the object library
+  (default ``DIR/objects.json``; :func:`pwb.tracking.learning.learn_object`,
+  :func:`pwb.tracking.learning.learn_from_images`).
 """
 
 from __future__ import annotations
@@ -53,14 +54,30 @@ def args_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", type=Path, default=DEFAULT_CALIBRATION, metavar="DIR")
     p.add_argument("--library", type=Path, default=None, metavar="FILE",
                    help=f"object library (default: DIR/{LIBRARY_FILE})")
+    p.add_argument("--image", nargs="+", default=None, metavar="FILE",
+                   help="learn from photographs of the under-lit desk (or folders of them), "
+                        "each showing the object alone, at the calibration's resolution; "
+                        "the first defines the object's frame")
     p.add_argument("--seed", type=int, default=0)
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
-    from pwb.tracking.learning import learn_object
+    from pwb.tracking.learning import learn_from_images, learn_object
 
-    done = learn_object(args.name, url=args.backend, calibration=args.calibration,
-                        library_path=args.library, seed=args.seed)
+    if args.image:
+        if args.backend:
+            from pwb.errors import ConfigError
+
+            raise ConfigError("--image", "value", "is given with --backend",
+                              "learn from photographs or from a backend, not both")
+        got = learn_from_images(args.name, args.image, calibration=args.calibration,
+                                library_path=args.library)
+        for why in got.skipped:
+            say(f"  skipped {why}")
+        done = got.learned
+    else:
+        done = learn_object(args.name, url=args.backend, calibration=args.calibration,
+                            library_path=args.library, seed=args.seed)
     m = done.model
     say(f"learned {args.name}: {done.views} views, area {m.area * 1e6:.0f} mm^2, "
         f"symmetry {'round' if m.fold == 0 else f'{m.fold}-fold'}; "

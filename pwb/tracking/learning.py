@@ -5,6 +5,10 @@ on the desk (on the twin without a source: a scenario placing the library mesh a
 desk centre at yaw 0, which defines the object's frame, then at two other poses), keeps
 one settled shape per pose (:func:`shapes_of_views`), learns the model
 (:func:`pwb.tracking.library.learn_model`) and writes the library atomically.
+
+:func:`learn_from_images` does the same from photographs of the under-lit desk (``pwb
+learn NAME --image FILE...``): each photograph, of the calibration's size, showing the
+object alone, is one view; the first defines the object's frame.
 """
 
 from __future__ import annotations
@@ -134,3 +138,127 @@ def learn_object(name: str, *, url: str | None = None,
     library.add(model)
     library.save(lib_path)
     return Learned(model, len(views), lib_path, len(library.models))
+
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pnm")
+
+
+def image_paths(items) -> list[Path]:
+    """Files of ``items`` (files, or folders whose images are taken sorted by name).
+
+    Raises
+    ------
+    PwbError
+        A path that does not exist, or no image at all.
+    """
+    out: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            out += sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise PwbError(f"{p}: no such file or folder; give photographs of the under-lit "
+                           "desk (or a folder of them)")
+    if not out:
+        raise PwbError(f"no photographs in {[str(i) for i in items]} (looked for "
+                       f"{', '.join(IMAGE_SUFFIXES)})")
+    return out
+
+
+def read_desk_image(path: str | Path) -> np.ndarray:
+    """(H, W) float32 in [0, 1] from a photograph: grey (colour converted), 8 or 16 bit.
+
+    Raises
+    ------
+    PwbError
+        Not an image OpenCV reads, or another bit depth.
+    """
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise PwbError(f"{path}: not an image OpenCV can read")
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    if img.dtype == np.uint8:
+        return img.astype(np.float32) / 255.0
+    if img.dtype == np.uint16:
+        return img.astype(np.float32) / 65535.0
+    raise PwbError(f"{path}: {img.dtype} pixels; give 8- or 16-bit photographs")
+
+
+def shapes_of_images(images: list[np.ndarray], tracker, labels: list[str]):
+    """One shape per photograph showing exactly one whole object.
+
+    Returns
+    -------
+    (shapes, skipped) : (list of Shape, list of str)
+        ``skipped`` says, per photograph left out, why.
+    """
+    shapes, skipped = [], []
+    for img, label in zip(images, labels):
+        blobs, found = tracker.shapes(img)
+        if len(found) != 1:
+            skipped.append(f"{label}: {len(found)} objects seen, need exactly one")
+        elif blobs[0].cut:
+            skipped.append(f"{label}: the object is cut by the image border")
+        else:
+            shapes.append(found[0])
+    return shapes, skipped
+
+
+@dataclass(frozen=True)
+class LearnedFromImages:
+    """A model learned from photographs, the photographs left out and why."""
+
+    learned: Learned
+    skipped: list
+
+
+def learn_from_images(name: str, images, *, calibration: str | Path = "calibration",
+                      library_path: str | Path | None = None) -> LearnedFromImages:
+    """Learn object ``name`` from photographs of the under-lit desk and add it to the library.
+
+    Parameters
+    ----------
+    images : list of paths
+        Photographs (or folders of them), each showing the object alone, wholly on the desk,
+        at the calibration's resolution; the first defines the object's frame (angle 0 and
+        its reference point).
+    calibration : path
+        Calibration folder with the ``under`` section (its model and background).
+    library_path : path, optional
+        Object library (default ``<calibration>/objects.json``).
+
+    Raises
+    ------
+    PwbError
+        No usable photograph (each says why), or photographs of another size than the
+        calibration (ConfigError naming both).
+    """
+    from pwb.calibration.under import load_under
+    from pwb.tracking.library import ObjectLibrary, learn_model
+    from pwb.tracking.tracker import ObjectTracker
+
+    calibration = Path(calibration)
+    lib_path = Path(library_path or calibration / LIBRARY_FILE)
+    paths = image_paths(images)
+    frames = [read_desk_image(p) for p in paths]
+    h, w = frames[0].shape
+    for p, f in zip(paths, frames):
+        if f.shape != (h, w):
+            raise PwbError(f"{p} is {f.shape[1]}x{f.shape[0]}, {paths[0]} {w}x{h}: give "
+                           "photographs of one camera at one resolution")
+    cal = load_under(calibration, w, h)
+    library = ObjectLibrary.load(lib_path) if lib_path.is_file() else ObjectLibrary()
+    tracker = ObjectTracker(cal, library)
+    views, skipped = shapes_of_images(frames, tracker, [p.name for p in paths])
+    if not views:
+        raise PwbError(f"no photograph shows one whole object: {'; '.join(skipped)}")
+    model = learn_model(name, views)
+    library.add(model)
+    library.save(lib_path)
+    return LearnedFromImages(Learned(model, len(views), lib_path, len(library.models)),
+                             skipped)
