@@ -160,6 +160,7 @@ class SideSession:
     result: object  # pwb.calibration.side.SideCalibration
     under_source: str
     path: Path
+    lens_source: str = ""
 
 
 def calibrate_side_session(url: str = f"twin:{DEFAULT_SIDE_SCENARIO}",
@@ -204,7 +205,7 @@ def calibrate_side_session(url: str = f"twin:{DEFAULT_SIDE_SCENARIO}",
     sec.data["lens_source"] = "calibration (pwb calibrate-lens)" if lens is not None \
         else "fitted from the tilted views"
     path = update_section(out, "side", sec, rig=rig_name)
-    return SideSession(result, source, path)
+    return SideSession(result, source, path, sec.data["lens_source"])
 
 
 # --- ceiling lights -----------------------------------------------------------------------

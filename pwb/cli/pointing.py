@@ -2,7 +2,8 @@
 
 ``calibrate-side`` plays a calibration session from a backend (on the twin:
 ``scenes/scenarios/calibrate_side.toml``; :func:`pwb.calibration.sessions.
-calibrate_side_session`) and writes the ``side`` section of the calibration folder.
+calibrate_side_session`) and writes the ``side`` section of the calibration folder; a
+side lens from ``pwb calibrate-lens --camera side`` in that folder is reused.
 ``point`` prints the pointing rays of a backend's frames.
 """
 
@@ -24,21 +25,31 @@ def args_calibrate_side(p: argparse.ArgumentParser) -> None:
                    help="backend URL of the calibration session (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("calibration"), metavar="DIR",
                    help="calibration folder (default: %(default)s)")
-    p.add_argument("--squares", default="7x5", help="chessboard squares COLSxROWS (7x5)")
+    p.add_argument("--board", default=None, metavar="COLSxROWS",
+                   help="the board's INNER corners, as OpenCV counts them (a 7 x 5-square "
+                        "board has 6x4); overrides --squares")
+    p.add_argument("--squares", default="7x5",
+                   help="chessboard squares COLSxROWS (7x5), i.e. inner corners one fewer each")
     p.add_argument("--square", type=float, default=0.06, help="square side in metres (0.06)")
 
 
 def cmd_calibrate_side(args: argparse.Namespace) -> int:
     from pwb.calibration.sessions import calibrate_side_session, parse_squares
+    from pwb.cli.lens import parse_board
 
-    done = calibrate_side_session(args.source, args.out, squares=parse_squares(args.squares),
-                                  square=args.square)
+    if args.board is not None:
+        c, r = parse_board(args.board)
+        squares = (c + 1, r + 1)
+    else:
+        squares = parse_squares(args.squares)
+    done = calibrate_side_session(args.source, args.out, squares=squares, square=args.square)
     result = done.result
     c = result.model.center_world
     say(f"side camera calibrated from {result.views['intrinsic']} views (intrinsics, rms "
         f"{result.intrinsic_rms_px:.2f} px) and {result.views['extrinsic']} boards on the glass "
         f"(pose, rms {result.extrinsic_rms_px:.2f} px; under model: {done.under_source})")
-    say(f"camera centre {np.round(c, 3).tolist()} m, fx {result.model.K[0, 0]:.1f} px")
+    say(f"camera centre {np.round(c, 3).tolist()} m, fx {result.model.K[0, 0]:.1f} px "
+        f"(lens: {done.lens_source})")
     say(f"wrote the 'side' section to {done.path}")
     return 0
 

@@ -209,3 +209,32 @@ def test_calibrate_lens_from_a_video_file(tmp_path):
     assert done.lens.views_offered <= len(files) + 1
     ref = _opencv_answer()
     assert done.lens.K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.01)
+
+
+@needs_data
+def test_side_session_keeps_the_lens_when_the_pose_fails_and_reuses_it(tmp_path):
+    """``cv:`` with folders of photographs as both cameras (real cv2 reads): the side
+    camera sees the real lens's series, the under-desk camera an empty desk, so no board
+    on the glass is seen by both. The fitted lens is kept in the folder, and the next
+    session takes it up instead of fitting it again."""
+    from pwb.calibration.sessions import calibrate_side_session
+
+    side = tmp_path / "side"
+    side.mkdir()
+    for f in _photos():
+        if f.name != "left.jpg":
+            (side / f.name).write_bytes(f.read_bytes())
+    under = tmp_path / "under"
+    under.mkdir()
+    for i in range(13):
+        cv2.imwrite(str(under / f"u{i:02d}.png"), np.full((240, 320), 20, np.uint8))
+    url = f"cv:under={under},side={side}"  # the rig's 320x240 side model scales to 640x480
+    out = tmp_path / "cal"
+    with pytest.raises(PwbError, match="lens fitted from the tilted views was kept"):
+        calibrate_side_session(url, out, squares=(10, 7), square=0.025)
+    kept = load_lens(out, "side")
+    assert kept.views_used == 13 and kept.width == 640
+    assert abs(kept.K[0, 2] - 342.3) < 3.0
+    with pytest.raises(PwbError, match="no board on the glass") as e:
+        calibrate_side_session(url, out, squares=(10, 7), square=0.025)
+    assert "was kept" not in str(e.value)  # reused, not fitted again
