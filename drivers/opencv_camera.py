@@ -280,8 +280,8 @@ class OpenCVCamera:
         imgs = [self._imread(f) for f in files]
         sizes = [im.shape[:2] for im in imgs]
         size = max(set(sizes), key=sizes.count)
-        self._files = [f for f, s in zip(files, sizes) if s == size]
-        for f, s in zip(files, sizes):
+        self._files = [f for f, s in zip(files, sizes, strict=True) if s == size]
+        for f, s in zip(files, sizes, strict=True):
             if s != size:
                 self.skipped.append(f"{f.name}: {s[1]}x{s[0]}, the series is "
                                     f"{size[1]}x{size[0]}")

@@ -2,11 +2,12 @@
 
 Stage: calibration (the ``under`` section; see :mod:`pwb.calibration.under` for what is
 observable and how the desk frame is anchored). The one corner finder
-(:mod:`pwb.calibration.corners`) finds the inner corners of each view; the nominal camera model maps them
-roughly onto the desk, which only decides the corner order (a proper rotation of the
-board's corner grid, never a mirror); ``cv2.calibrateCamera`` with the focal length and
-principal point fixed solves ``k1, k2`` and every board's pose; the first view's board
-(the calibration origin) sets the desk frame.
+(:mod:`pwb.calibration.corners`) finds the inner corners of each view; the nominal camera
+model maps them roughly onto the desk, which only decides the corner order (a proper
+rotation of the board's corner grid, never a mirror); one joint fit with the focal length
+and principal point fixed solves ``k1, k2`` and every board's pose (with a calibrated lens,
+``pwb calibrate-lens``, the whole lens is held and only the poses are fitted); the first
+view's board (the calibration origin) sets the desk frame.
 """
 
 from __future__ import annotations
@@ -174,9 +175,9 @@ def _fit_plane(obj_pts: list[np.ndarray], img_pts: list[np.ndarray], poses: list
     With ``hold_lens`` the nominal's whole distortion (a calibrated lens) is held too and
     only the poses are fitted.
     """
-    from pwb.types import distort_normalized
-
     from scipy.optimize import least_squares
+
+    from pwb.types import distort_normalized
 
     K = nominal.K
     T0 = nominal.T_cam_world

@@ -307,7 +307,7 @@ def _hold_what_views_do_not_fix(fit: _Fit, size: tuple[int, int], notes: list[st
     off = (fit.K[0, 2] - centre[0], fit.K[1, 2] - centre[1])
     sd = (fit.std[2], fit.std[3])
     if max(sd) > PRINCIPAL_MAX_SD_PX or all(
-            abs(o) <= DETERMINED_SIGMAS * s for o, s in zip(off, sd)):
+            abs(o) <= DETERMINED_SIGMAS * s for o, s in zip(off, sd, strict=True)):
         notes.append(f"principal point held at the image centre: the views place it "
                      f"({off[0]:+.1f}, {off[1]:+.1f}) +- ({sd[0]:.1f}, {sd[1]:.1f}) px from it, "
                      "not significantly off (tilt the board more to free it)")
@@ -378,10 +378,10 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
     if not np.isfinite(rel) or rel > FOCAL_MAX_REL_SD:
         raise PwbError(f"these views fix the focal length only to +-{rel * 100:.1f} %: tilt the "
                        "board 20-45 degrees towards the camera in several views")
-    for v, e in zip(pool, fit.per_view):
+    for v, e in zip(pool, fit.per_view, strict=True):
         v.used, v.rms_px = True, float(e)
     names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-    std = {n: float(s) for n, s in zip(names, fit.std[:9])}
+    std = {n: float(s) for n, s in zip(names, fit.std[:9], strict=True)}
     log.info("lens: model %s, rms %.3f px, %d of %d views", fit.model, fit.rms, len(pool),
              len(views))
     return LensCalibration(fit.K.astype(np.float64), fit.dist, int(size[0]), int(size[1]),

@@ -78,9 +78,8 @@ def calibrate_under_session(url: str = f"twin:{DEFAULT_UNDER_SCENARIO}",
     :func:`pwb.calibration.under.calibrate_from_frames`). Where the folder holds the
     under-desk camera's lens (``pwb calibrate-lens --camera under``) it is held and the
     boards fit only the desk pose."""
-    from pwb.calibration.under import calibrate_from_frames, save_under
-
     from pwb.calibration.lens import load_lens
+    from pwb.calibration.under import calibrate_from_frames, save_under
 
     with open_for_calibration(url, resolution, seed) as backend:
         if backend.lights is not None:
@@ -178,10 +177,9 @@ def calibrate_side_session(url: str = f"twin:{DEFAULT_SIDE_SCENARIO}",
         Side of one square (m).
     """
     from pwb.backends import open_backend
+    from pwb.calibration.lens import load_lens, save_lens
     from pwb.calibration.side import calibrate_side, chessboard_corners
     from pwb.calibration.store import update_section
-
-    from pwb.calibration.lens import load_lens, save_lens
 
     inner = (squares[0] - 1, squares[1] - 1)
     with open_backend(url) as backend:

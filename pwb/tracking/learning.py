@@ -198,7 +198,7 @@ def shapes_of_images(images: list[np.ndarray], tracker, labels: list[str]):
         ``skipped`` says, per photograph left out, why.
     """
     shapes, skipped = [], []
-    for img, label in zip(images, labels):
+    for img, label in zip(images, labels, strict=True):
         blobs, found = tracker.shapes(img)
         if len(found) != 1:
             skipped.append(f"{label}: {len(found)} objects seen, need exactly one")
@@ -247,7 +247,7 @@ def learn_from_images(name: str, images, *, calibration: str | Path = "calibrati
     paths = image_paths(images)
     frames = [read_desk_image(p) for p in paths]
     h, w = frames[0].shape
-    for p, f in zip(paths, frames):
+    for p, f in zip(paths, frames, strict=True):
         if f.shape != (h, w):
             raise PwbError(f"{p} is {f.shape[1]}x{f.shape[0]}, {paths[0]} {w}x{h}: give "
                            "photographs of one camera at one resolution")

@@ -99,7 +99,6 @@ def test_colour_video_is_converted_to_grey(tmp_path):
 
 def test_folder_of_photographs_is_a_source(tmp_path):
     """16-bit PNGs and an 8-bit one of another size: the odd one is skipped, noted."""
-    from drivers.opencv_camera import OpenCVCamera
 
     for i in range(4):
         img = np.full((240, 320), 1000 * (i + 1), np.uint16)

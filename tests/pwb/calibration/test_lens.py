@@ -133,7 +133,7 @@ def test_views_that_cannot_fix_the_lens_are_refused():
     # fronto-parallel synthetic views: the focal length is not observable
     K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
     obj = board_object_points(INNER, 0.025)
-    views, rng = [], np.random.default_rng(0)
+    views = []
     for dx in (-0.05, 0.0, 0.05, 0.02, -0.03):
         pix, _ = cv2.projectPoints(obj, np.zeros(3), np.array([dx - 0.1, -0.06, 0.5]), K,
                                    None)
