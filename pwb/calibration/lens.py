@@ -14,7 +14,8 @@ Procedure (:func:`calibrate_lens`):
    ``k1 k2 k3 p1 p2``. A model is admissible when every term it adds is determined by the
    views (its value more than :data:`DETERMINED_SIGMAS` standard deviations from 0); of
    the admissible models the one with the lowest Bayesian information criterion
-   ``2N ln(rms^2) + p ln(2N)`` (N corners, p parameters) is kept: a term stays only where
+   ``2N ln(rms^2) + p ln(2N)`` (N corners, p parameters) is kept, and a model with more
+   terms only where it lowers the rms by :data:`MODEL_MIN_GAIN`: a term stays only where
    it pays for itself. The same test holds the principal point at the image centre where
    the views do not place it significantly off it (or not to within
    :data:`PRINCIPAL_MAX_SD_PX`), and the pixels square where ``fx - fy`` is within its
@@ -58,6 +59,10 @@ FOCAL_MAX_REL_SD = 0.05
 BLUR_FACTOR, BLUR_MIN_PX = 1.6, 5.0
 #: A view is an outlier above this factor of the median per-view rms, and this many px.
 OUTLIER_FACTOR, OUTLIER_MIN_PX = 4.0, 1.0
+#: A lens model with more terms is taken only where it lowers the rms by this fraction:
+#: higher-order terms fitted to a small sharp improvement extrapolate wildly outside the
+#: corners seen (k3 against k2 on a dozen views).
+MODEL_MIN_GAIN = 0.03
 #: Coverage grid: cells across and down.
 COVERAGE_CELLS = (8, 6)
 
@@ -281,6 +286,11 @@ def _choose_model(obj, pts, size, extra_flags: int, notes: list[str]) -> _Fit:
             continue
         n_par = 4 + 2 + len(terms)
         bic = n_obs * np.log(max(fit.rms, 1e-9) ** 2) + n_par * np.log(n_obs)
+        if best is not None and fit.rms > (1 - MODEL_MIN_GAIN) * best.rms:
+            notes.append(f"model {name!r} not taken: rms {fit.rms:.3f} px against "
+                         f"{best.rms:.3f} px with {best.model!r}, under "
+                         f"{MODEL_MIN_GAIN * 100:.0f} % better")
+            continue
         if bic < best_bic:
             best, best_bic = fit, bic
     if best is None:
