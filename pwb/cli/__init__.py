@@ -22,7 +22,18 @@ import logging
 import sys
 
 from pwb import __version__
-from pwb.cli import design, listen, objects, pointing, reconstruction, render, run, tools, view
+from pwb.cli import (
+    design,
+    lens,
+    listen,
+    objects,
+    pointing,
+    reconstruction,
+    render,
+    run,
+    tools,
+    view,
+)
 from pwb.cli.console import EXIT_ERROR, Command, say
 from pwb.errors import PwbError
 
@@ -31,7 +42,7 @@ __all__ = ["COMMANDS", "Command", "EXIT_ERROR", "build_parser", "main", "say"]
 log = logging.getLogger("pwb")
 
 #: The command groups, in the order their commands appear in ``pwb --help``.
-GROUPS = (tools, render, run, listen, view, reconstruction, objects, pointing, design)
+GROUPS = (tools, render, run, listen, view, reconstruction, objects, lens, pointing, design)
 
 COMMANDS: list[Command] = [c for g in GROUPS for c in g.COMMANDS]
 

@@ -47,6 +47,7 @@ class ObjectModel:
     moment_index: int = -1
     moment: complex = 0j
     learned: int = 0  # templates added online
+    detail: float = 0.0  # signature change under half a direction step (m), detail_of
 
     @property
     def hole_radius(self) -> float:
@@ -74,10 +75,11 @@ class ObjectModel:
         return {"templates": np.round(self.templates, 7).tolist(), "area": self.area,
                 "hole_area": self.hole_area, "ref_offset": self.ref_offset.tolist(),
                 "fold": self.fold, "moment_index": self.moment_index,
-                "moment": [self.moment.real, self.moment.imag]}
+                "moment": [self.moment.real, self.moment.imag], "detail": self.detail}
 
     @classmethod
     def from_dict(cls, name: str, d: dict) -> ObjectModel:
         return cls(name, np.asarray(d["templates"], float), float(d["area"]),
                    float(d["hole_area"]), np.asarray(d["ref_offset"], float), int(d["fold"]),
-                   int(d["moment_index"]), complex(*d["moment"]))
+                   int(d["moment_index"]), complex(*d["moment"]),
+                   detail=float(d.get("detail", 0.0)))
