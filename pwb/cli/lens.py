@@ -65,7 +65,7 @@ def args_calibrate_lens(p: argparse.ArgumentParser) -> None:
 def cmd_calibrate_lens(args: argparse.Namespace) -> int:
     import cv2
 
-    from pwb.calibration.lens import coverage_fraction, coverage_image
+    from pwb.calibration.lens_coverage import coverage_fraction, coverage_image
     from pwb.calibration.sessions import calibrate_lens_session
     from pwb.errors import ConfigError
     from pwb.recording import atomic_write_bytes, atomic_write_json

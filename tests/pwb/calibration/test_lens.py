@@ -26,11 +26,10 @@ from pwb.calibration.corners import find_chessboard
 from pwb.calibration.lens import (
     board_object_points,
     calibrate_lens,
-    coverage_fraction,
-    coverage_image,
     load_lens,
     save_lens,
 )
+from pwb.calibration.lens_coverage import coverage_fraction, coverage_image
 from pwb.errors import PwbError
 
 DATA = Path("/usr/share/doc/opencv-doc/examples/data")
