@@ -89,6 +89,12 @@ def otsu_split(values: np.ndarray, lo: float, hi: float,
     return t, float(dim_mean), float(bright_mean), float(w0[k] / total)
 
 
+def _mean32(vals: np.ndarray) -> float:
+    """``float(vals.mean())`` of a float32 array, bit for bit, without ``np.mean``'s Python
+    layer (the float32 sum divided in float64 by the count, rounded back to float32)."""
+    return float(np.float32(float(vals.sum()) / len(vals)))
+
+
 def border_zone(active: np.ndarray) -> np.ndarray:
     """(H, W) bool: pixels on the image border or next to the edge of the active area."""
     zone = ~active
@@ -98,7 +104,8 @@ def border_zone(active: np.ndarray) -> np.ndarray:
 
 
 def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = None,
-               threshold: float = OBJECTS.threshold, min_hole_px: float = 4.0) -> list[Blob]:
+               threshold: float = OBJECTS.threshold, min_hole_px: float = 4.0,
+               clock=None) -> list[Blob]:
     """Segment a normalised frame into blobs with sub-pixel contours.
 
     Parameters
@@ -113,6 +120,9 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         Global threshold.
     min_hole_px : float
         Smaller holes are ignored (a gap between two feet, noise).
+    clock : StageClock, optional
+        Laps ``blobs`` (threshold, borders, per-blob Otsu) and ``contours`` (sub-pixel
+        refinement) (:mod:`pwb.stageclock`).
 
     Returns
     -------
@@ -125,8 +135,10 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
     # contours are needed anyway: each outer border is one blob, its children its holes
     contours, hier = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     if hier is None:
+        if clock:
+            clock.lap("blobs")
         return []
-    hier = hier[0]
+    hier = hier[0].tolist()  # Python ints: indexed per contour below
     h, w = norm.shape
     out: list = []  # Blob, or the fields of one whose borders are still to be refined
     todo: list[tuple[np.ndarray, float, bool]] = []  # (border pixels, level, is a hole)
@@ -140,7 +152,7 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         x1, y1 = min(x + bw + _MARGIN, w), min(y + bh + _MARGIN, h)
         crop = norm[y0:y1, x0:x1]
         lab = np.zeros(crop.shape, np.uint8)
-        cv2.drawContours(lab, contours, ci, 1, -1, offset=(-x0, -y0))
+        cv2.drawContours(lab, (c,), 0, 1, -1, offset=(-x0, -y0))  # not all: each is copied
         lab = lab.view(bool) & mask[y0:y1, x0:x1].view(bool)  # holes are 0 in the mask
         vals = crop[lab]
         if len(vals) < min_area_px:
@@ -173,13 +185,17 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
                 todo.append((hc.reshape(-1, 2), level, True))
             child = hier[child][0]
         cut = bool((zone[y0:y1, x0:x1] & lab).any())
-        out.append((first, len(todo), len(vals), float(vals.mean()), plateau, t_blob, cut,
+        out.append((first, len(todo), len(vals), _mean32(vals), plateau, t_blob, cut,
                     (x, y, bw, bh)))
+    if clock:
+        clock.lap("blobs")
     if todo:
         ref = refine_contours(norm, [t[0] for t in todo], [t[1] for t in todo],
                               [t[2] for t in todo])
         out = [b if isinstance(b, Blob) else
                Blob(ref[b[0]], tuple(ref[b[0] + 1:b[1]]), *b[2:]) for b in out]
+    if clock:
+        clock.lap("contours")
     return out
 
 
@@ -222,6 +238,6 @@ def _trace(crop: np.ndarray, lab: np.ndarray, offset: tuple[int, int], t_blob: f
             child = hier[child][0]
         zz = zone[oy + y:oy + y + bh, ox + x:ox + x + bw]
         cut = bool((zz & region).any())
-        blobs.append(Blob(outer, tuple(holes), area, float(vals.mean()), plateau, t_blob, cut,
+        blobs.append(Blob(outer, tuple(holes), area, _mean32(vals), plateau, t_blob, cut,
                           (ox + x, oy + y, bw, bh)))
     return blobs

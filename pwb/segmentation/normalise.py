@@ -84,12 +84,12 @@ def check_frame(image, shape: tuple[int, int]) -> FrameStatus:
     if image.dtype.kind != "f":
         return FrameStatus(False, f"image dtype is {image.dtype}, expected float32 in [0, 1] "
                            "(drivers convert their integer formats)")
-    sub = image[::4, ::4].flatten()  # a copy, partitioned in place below
+    sub = image[::4, ::4]  # a view: counted, never copied or sorted
     if not np.isfinite(sub).all():
         return FrameStatus(False, "image holds NaN or infinite values")
-    if _percentile_inplace(sub, 99.0) < FRAME_CHECKS.dark_p99:
+    if _percentile_below(sub, 99.0, FRAME_CHECKS.dark_p99):
         return FrameStatus(False, "frame is dark (are the under-desk lights on?)")
-    if float(np.mean(sub >= 0.999)) > FRAME_CHECKS.saturated_fraction:
+    if np.count_nonzero(sub >= 0.999) / sub.size > FRAME_CHECKS.saturated_fraction:
         return FrameStatus(False, "frame is saturated (exposure far too long)")
     return FrameStatus(True)
 
@@ -102,6 +102,29 @@ def _percentile_inplace(x: np.ndarray, q: float) -> float:
     hi = min(lo + 1, len(x) - 1)
     x.partition((lo, hi))
     return float(x[lo] + (x[hi] - x[lo]) * (pos - lo))
+
+
+def _percentile_below(x: np.ndarray, q: float, limit: float) -> bool:
+    """``np.percentile(x, q) < limit`` (linear interpolation) for finite ``x``, without
+    sorting: one count of the values below ``limit`` places the two order statistics the
+    percentile interpolates between; only when they straddle ``limit`` are they read
+    (the largest value below it, the smallest at or above it), and the interpolation is
+    then the same arithmetic as :func:`_percentile_inplace`.
+    """
+    n = x.size
+    pos = q / 100.0 * (n - 1)
+    lo = int(pos)
+    hi = min(lo + 1, n - 1)
+    below = x < np.float64(limit)  # compared exactly (a bare float would round to x.dtype)
+    c = int(np.count_nonzero(below))  # order statistics 0 .. c-1 are below the limit
+    if hi < c:
+        return True
+    if lo >= c:
+        return False
+    t = x.dtype.type  # interpolated in the array's precision, as np.percentile does
+    x_lo = t(np.max(x, where=below, initial=-np.inf))  # order statistic c - 1 = lo
+    x_hi = t(np.min(x, where=~below, initial=np.inf))  # order statistic c = hi
+    return float(x_lo + (x_hi - x_lo) * (pos - lo)) < limit
 
 
 def require_frame(image, shape: tuple[int, int]) -> np.ndarray:

@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from pwb.config import OBJECTS
-from pwb.segmentation.contours import complex_moments, polygon_area_centroid, roll_rows
+from pwb.segmentation.contours import roll_rows
 
 #: Complex moments kept per shape, and the rotation order (p - q) of each.
 MOMENT_ORDERS = ((2, 1), (2, 0), (3, 0), (4, 0))
@@ -71,15 +71,12 @@ class Shape:
 
     @cached_property
     def moments(self) -> np.ndarray:
-        return complex_moments([self.outer_desk, *self.holes_desk], self.centroid,
-                               MOMENT_ORDERS)
+        # describe_all fills this in for every shape it makes (one pass for all blobs)
+        return _moments_all([(self.outer_desk, *self.holes_desk)], self.centroid[None, :])[0]
 
     def moment(self, index: int) -> complex:
-        """One of :attr:`moments` (only that one is computed when the rest are not)."""
-        if "moments" in self.__dict__:
-            return complex(self.__dict__["moments"][index])
-        return complex(complex_moments([self.outer_desk, *self.holes_desk], self.centroid,
-                                       (MOMENT_ORDERS[index],))[0])
+        """One of :attr:`moments`."""
+        return complex(self.moments[index])
 
     @property
     def hole_radius(self) -> float:
@@ -156,16 +153,128 @@ def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.direc
 
 def describe(outer_desk: np.ndarray, holes_desk: tuple[np.ndarray, ...] = ()) -> Shape:
     """A :class:`Shape` from a contour (and holes) in desk metres."""
-    a, c = polygon_area_centroid(outer_desk)
-    area = abs(a)
-    hole_area = 0.0
-    if holes_desk:
-        hs = [polygon_area_centroid(h) for h in holes_desk]
-        hole_area = sum(abs(ha) for ha, _ in hs)
-        # centroid of the region with holes
-        c = (c * area - sum(abs(ha) * hc for ha, hc in hs)) / max(area - hole_area, 1e-12)
-    lo, hi = outer_desk.min(axis=0), outer_desk.max(axis=0)
-    return Shape(outer_desk, tuple(holes_desk), area - hole_area, hole_area, c, (lo + hi) / 2)
+    return describe_all([(outer_desk, tuple(holes_desk))])[0]
+
+
+def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> list[Shape]:
+    """:func:`describe` of several regions in one pass (a frame's blobs).
+
+    Area, centroid, bounding box and the moments of every region come from one set of
+    array operations over all their rings (the per-call overhead, not the points,
+    dominates a frame's few blobs); each region gets the same result as on its own (sums
+    run per ring, in order).
+
+    Parameters
+    ----------
+    regions : list of (outer, holes)
+        ``outer`` (N, 2) float contour on the desk (m), ``holes`` a tuple of (M, 2).
+
+    Returns
+    -------
+    shapes : list of Shape
+        With :attr:`Shape.moments` already filled in.
+    """
+    if not regions:
+        return []
+    rings = [r for outer, holes in regions for r in (outer, *holes)]
+    per_region = [1 + len(holes) for _, holes in regions]
+    p, lens, starts, nxt = _rings(rings)
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = x[nxt], y[nxt]
+    c = x * yn - xn * y
+    # per ring: 2 A, 6 A cx, 6 A cy (polygon_area_centroid's sums, ring by ring, in order)
+    sums = np.add.reduceat(np.stack([c, (x + xn) * c, (y + yn) * c]), starts, axis=1)
+    area2, mx, my = sums.tolist()
+    shapes_c, out_c = [], []
+    r0 = 0
+    for (outer, holes), k in zip(regions, per_region):
+        a = 0.5 * area2[r0]
+        ca = np.array([mx[r0] / (6 * a), my[r0] / (6 * a)]) if abs(a) >= 1e-30 else \
+            outer.mean(axis=0)
+        area = abs(a) if abs(a) >= 1e-30 else 0.0
+        hole_area = 0.0
+        if holes:
+            hs = []
+            for j in range(r0 + 1, r0 + k):
+                ha = 0.5 * area2[j]
+                hc = np.array([mx[j] / (6 * ha), my[j] / (6 * ha)]) if abs(ha) >= 1e-30 else \
+                    rings[j].mean(axis=0)
+                hs.append((ha if abs(ha) >= 1e-30 else 0.0, hc))
+            hole_area = sum(abs(ha) for ha, _ in hs)
+            # centroid of the region with holes
+            ca = (ca * area - sum(abs(ha) * hc for ha, hc in hs)) / max(area - hole_area,
+                                                                         1e-12)
+        shapes_c.append((area, hole_area))
+        out_c.append(ca)
+        r0 += k
+    centres = np.array(out_c)
+    moments = _moments_all([(o, *h) for o, h in regions], centres, (p, lens, starts, nxt))
+    first = np.cumsum(per_region) - per_region  # each region's outer ring
+    lo = np.minimum.reduceat(p, starts, axis=0)[first]
+    hi = np.maximum.reduceat(p, starts, axis=0)[first]
+    bbox = (lo + hi) / 2
+    out = []
+    for i, ((outer, holes), (area, hole_area)) in enumerate(zip(regions, shapes_c)):
+        sh = Shape(outer, tuple(holes), area - hole_area, hole_area, centres[i], bbox[i])
+        sh.__dict__["moments"] = moments[i]
+        out.append(sh)
+    return out
+
+
+def _rings(rings: list[np.ndarray]):
+    """All rings as one (N, 2) float64 array: the points, each ring's length and start, and
+    the index of every point's successor in its ring."""
+    lens = np.array([len(r) for r in rings], np.intp)
+    p = np.concatenate(rings).astype(float, copy=False) if len(rings) > 1 else \
+        np.asarray(rings[0], float)
+    starts = np.cumsum(lens) - lens
+    nxt = np.arange(1, len(p) + 1)
+    nxt[starts + lens - 1] = starts
+    return p, lens, starts, nxt
+
+
+# Dunavant's degree-4 rule on a triangle (the same as complex_moments'): 6 points, the
+# weights of the two orbits.
+_A, _B = 0.445948490915965, 0.091576213509771
+_B1 = np.array([_A, 1 - 2 * _A, _A, _B, 1 - 2 * _B, _B])
+_B2 = np.array([_A, _A, 1 - 2 * _A, _B, _B, 1 - 2 * _B])
+_WA, _WB = 0.223381589678011, 0.109951743655322
+
+
+def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
+                 packed=None) -> np.ndarray:
+    """(R, 4) complex ``c21, c20, c30, c40`` of regions (outer ring, then holes) about
+    their centres: :func:`~pwb.segmentation.contours.complex_moments` for ``MOMENT_ORDERS``,
+    every region at once, in real arithmetic (triangle fans from the centre, the same
+    degree-4 rule; sums per ring in order)."""
+    per_region = np.array([len(r) for r in regions], np.intp)
+    rings = [r for reg in regions for r in reg]
+    p, lens, starts, nxt = packed if packed is not None else _rings(rings)
+    cen = np.repeat(np.repeat(centres, per_region, axis=0), lens, axis=0)
+    z = p - cen
+    zx, zy = z[:, 0], z[:, 1]
+    zxn, zyn = zx[nxt], zy[nxt]
+    tri = 0.5 * (zx * zyn - zy * zxn)  # signed triangle areas, fan from the centre
+    # outer rings count positive, holes negative, whatever their orientation
+    ring_sum = np.add.reduceat(tri, starts)
+    is_outer = np.zeros(len(lens), bool)
+    is_outer[np.cumsum(per_region) - per_region] = True
+    flip = np.where((ring_sum > 0) != is_outer, -1.0, 1.0)
+    tri = tri * np.repeat(flip, lens)
+    qx = zx[:, None] * _B1 + zxn[:, None] * _B2  # (N, 6) the rule's points
+    qy = zy[:, None] * _B1 + zyn[:, None] * _B2
+    xx, yy, xy = qx * qx, qy * qy, qx * qy
+    ar, ai = xx - yy, 2 * xy  # q^2
+    mag = xx + yy  # q conj(q)
+    f = np.stack([mag * qx, mag * qy,  # c21 = q^2 conj(q)
+                  ar, ai,  # c20
+                  ar * qx - ai * qy, ar * qy + ai * qx,  # c30
+                  ar * ar - ai * ai, 2 * ar * ai])  # c40: (8, N, 6)
+    g = (f[..., 0] + f[..., 1] + f[..., 2]) * _WA + (f[..., 3] + f[..., 4] + f[..., 5]) * _WB
+    g *= tri
+    ring_start = starts[np.cumsum(per_region) - per_region]
+    m = np.add.reduceat(g, ring_start, axis=1)  # (8, R): the rings of a region in order
+    return (m[0::2] + 1j * m[1::2]).T
 
 
 _SHIFT_IDX: dict[int, np.ndarray] = {}

@@ -33,11 +33,12 @@ from pwb.calibration.under import UnderCalibration
 from pwb.config import OBJECTS
 from pwb.segmentation.blobs import Blob, border_zone, find_blobs
 from pwb.segmentation.normalise import Normaliser, check_frame
+from pwb.stageclock import StageClock
 from pwb.tracking.filters import PoseFilter
 from pwb.tracking.library import ObjectLibrary
 from pwb.tracking.pose import estimate_angle
 from pwb.tracking.recognition import acceptance, decide, distance_at, rank
-from pwb.tracking.signature import Shape, describe, radial_signature
+from pwb.tracking.signature import Shape, describe_all, radial_signature
 from pwb.tracking.stability import Stability
 from pwb.types import Frame
 
@@ -143,11 +144,19 @@ class ObjectTracker:
         Learned objects; online refinement adds templates to it.
     refine : bool
         Online model refinement on (the default).
+    clock : StageClock, optional
+        Per-stage timing of :meth:`update` (a benchmark's profile); None, the default,
+        times nothing. Stages: ``check``, ``normalise``, ``blobs`` (threshold, borders,
+        per-blob Otsu), ``contours`` (sub-pixel), ``describe`` (desk mapping, area,
+        centroid, moments), ``associate`` (prediction, pairing), ``recognition``
+        (signatures against the library or the track's object), ``pose`` (fine angle),
+        ``filters`` (track updates), ``tracks`` (bookkeeping, new tracks, the report).
     """
 
     def __init__(self, calibration: UnderCalibration, library: ObjectLibrary, *,
-                 refine: bool = True):
+                 refine: bool = True, clock: StageClock | None = None):
         self.cal = calibration
+        self.clock = clock
         self.library = library
         self.refine = refine
         self.normaliser = Normaliser(calibration.background, calibration.white)
@@ -162,12 +171,29 @@ class ObjectTracker:
 
     def shapes(self, image: np.ndarray) -> tuple[list[Blob], list[Shape]]:
         """Blobs and their desk shapes in one (checked) frame image."""
+        clk = self.clock
         norm = self.normaliser(image)
+        if clk:
+            clk.lap("normalise")
         blobs = find_blobs(norm, min_area_px=self.min_area_px, zone=self.zone,
-                           min_hole_px=self.min_hole_px)
-        to_desk = self.cal.img_to_desk
-        shapes = [describe(to_desk(b.outer_img), tuple(to_desk(h) for h in b.holes_img))
-                  for b in blobs]
+                           min_hole_px=self.min_hole_px, clock=clk)
+        if not blobs:
+            if clk:
+                clk.lap("describe")
+            return blobs, []
+        # every border of every blob mapped to the desk in one call, then described together
+        rings = [r for b in blobs for r in (b.outer_img, *b.holes_img)]
+        desk = self.cal.img_to_desk(np.concatenate(rings) if len(rings) > 1 else rings[0])
+        regions, i0 = [], 0
+        for b in blobs:
+            ring_desk = []
+            for r in (b.outer_img, *b.holes_img):
+                ring_desk.append(desk[i0:i0 + len(r)])
+                i0 += len(r)
+            regions.append((ring_desk[0], tuple(ring_desk[1:])))
+        shapes = describe_all(regions)
+        if clk:
+            clk.lap("describe")
         return blobs, shapes
 
     def update(self, frame: Frame) -> TrackerOutput:
@@ -176,10 +202,17 @@ class ObjectTracker:
         A frame of the wrong shape or dtype, dark or saturated, is flagged
         (``flagged=True`` with the reason) and leaves every track as it was.
         """
+        clk = self.clock
+        if clk:
+            clk.start()
         st = check_frame(frame.image, self.cal.shape)
         if not st.ok:
             log.warning("frame %d flagged: %s", frame.index, st.reason)
+            if clk:
+                clk.stop("check")
             return TrackerOutput([t.report() for t in self.tracks], True, st.reason)
+        if clk:
+            clk.lap("check")
         blobs, shapes = self.shapes(frame.image)
         dt = 0.0 if self._t is None else max(float(frame.timestamp) - self._t, 0.0)
         self._t = float(frame.timestamp)
@@ -187,6 +220,8 @@ class ObjectTracker:
         for t in self.tracks:
             t.filt.predict_angle(dt)
         pairs = self._associate(pred, shapes)
+        if clk:
+            clk.lap("associate")
         matched_t, matched_s = set(), set()
         for ti, si, d in pairs:
             self._update_track(self.tracks[ti], shapes[si], blobs[si], d)
@@ -208,8 +243,11 @@ class ObjectTracker:
                 t.age = 1
                 keep.append(t)
         self.tracks = keep
-        return TrackerOutput([t.report() for t in self.tracks if t.missed == 0], False, "",
-                             blobs)
+        out = TrackerOutput([t.report() for t in self.tracks if t.missed == 0], False, "",
+                            blobs)
+        if clk:
+            clk.stop("tracks")
+        return out
 
     def _associate(self, pred: np.ndarray, shapes: list[Shape]) -> list[tuple[int, int, float]]:
         """Greedy nearest pairs (track, shape, distance) inside the gate."""
@@ -232,12 +270,17 @@ class ObjectTracker:
         return out
 
     def _update_track(self, t: _TrackState, shape: Shape, blob: Blob, d: float | None) -> None:
+        clk = self.clock
         t.missed = 0
         t.cut = blob.cut
         stable = t.stability.update(shape.area, blob.mean_intensity)
         if t.name is None:
             if stable and not blob.cut:
+                if clk:
+                    clk.lap("tracks")
                 m = decide(rank(shape, self.library))
+                if clk:
+                    clk.lap("recognition")
                 if m.name is not None:
                     self._accept(t, shape, m.name, m.distance, m.angle, d)
                     return
@@ -248,21 +291,31 @@ class ObjectTracker:
             t.fails += 1
             return  # a merged or cut blob: coast on the prediction
         predicted = t.filt.angle()
+        if clk:
+            clk.lap("tracks")
         if model.fold == 0:
             angle = 0.0
         elif model.moment_index >= 0 and predicted is not None:
             angle = estimate_angle(shape, model, predicted)
+            if clk:
+                clk.lap("pose")
         else:
             (c,) = rank(shape, self.library, only=t.name)
             angle = c.angle
+            if clk:
+                clk.lap("recognition")
         t.since_check += 1
         if stable and t.fails == 0 and t.since_check < CHECK_EVERY:
             # identity not in doubt: position and angle only (tracking informs recognition)
             t.filt.update(shape.centroid)
             if model.has_angle:
                 t.filt.update_angle(angle, model.period())
+            if clk:
+                clk.lap("filters")
             return
         dist, _ = distance_at(shape, model, angle)
+        if clk:
+            clk.lap("recognition")
         if dist < acceptance(d):
             self._accept(t, shape, t.name, dist, angle, d)
             return
@@ -294,12 +347,18 @@ class ObjectTracker:
         t.filt.update(shape.centroid)
         if not model.has_angle:
             t.filt.update_angle(0.0, 2 * np.pi)
+            if self.clock:
+                self.clock.lap("filters")
             return
         t.filt.update_angle(angle, model.period())
+        if self.clock:
+            self.clock.lap("filters")
         if self.refine and distance >= OBJECTS.certain_rms_m and t.stability.stable:
             # online refinement: remember the signature that caused doubt (paper, sec. 5)
             model.add_template(radial_signature(shape.outer_desk, shape.centroid,
                                                 offset=angle))
             log.debug("%s: added a template (%.1f mm), %d now", name, distance * 1e3,
                       len(model.templates))
+            if self.clock:
+                self.clock.lap("recognition")
         del d
