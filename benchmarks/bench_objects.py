@@ -23,7 +23,12 @@ Run: ``python benchmarks/bench_objects.py [--quick] [--out FILE]``; writes
    a swap is a change of the track id matched to an object after its first match.
 4. **Speed**: frames rendered first, then ``ObjectTracker.update`` (segmentation,
    recognition, tracking) timed per frame on one core (BLAS and OpenCV single-threaded),
-   over repeats of the rendered frames after warm-up.
+   over repeats of the rendered frames after warm-up, the timing thread pinned to one CPU.
+5. **Profile**: a second pass over the same frames with a :class:`pwb.stageclock.StageClock`
+   on the tracker: the median milliseconds per frame of each stage (check, normalise,
+   blobs, contours, describe, associate, recognition, pose, filters, tracks) in
+   ``meta.profile_ms``, so that a slowdown has a name. Taken apart from the timed pass
+   (the laps cost a little).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import os
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
+import contextlib  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -201,6 +207,43 @@ def render_timing_frames(rig, count, nobj, seed=0):
                                LightState(under=True), k)[0] for k in range(count)]
 
 
+@contextlib.contextmanager
+def pinned():
+    """Pin the calling thread to one CPU (the last it may use) for the block."""
+    try:
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {max(before)})
+    except (AttributeError, OSError):  # not Linux: unpinned
+        yield None
+        return
+    try:
+        yield max(before)
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def stage_profile(cal, lib, images, repeats):
+    """Median ms per frame of each tracker stage (``StageClock.summary``), pinned."""
+    import cv2
+
+    from pwb.stageclock import StageClock
+    from pwb.tracking.tracker import ObjectTracker
+    from pwb.types import Frame
+
+    cv2.setNumThreads(1)
+    tracker = ObjectTracker(cal, lib)
+    for k, img in enumerate(images[:5]):
+        tracker.update(Frame(img, k, k / 30, "under"))
+    tracker.clock = StageClock()
+    i = 5
+    with pinned():
+        for _ in range(repeats):
+            for img in images:
+                tracker.update(Frame(img, i, i / 30, "under"))
+                i += 1
+    return {k: round(v["median_ms"], 4) for k, v in tracker.clock.summary().items()}
+
+
 def time_tracker(cal, lib, images, repeats):
     import cv2
 
@@ -212,13 +255,14 @@ def time_tracker(cal, lib, images, repeats):
     for k, img in enumerate(images[:5]):  # warm-up: tracks created and recognised
         tracker.update(Frame(img, k, k / 30, "under"))
     ms, i = [], 5
-    for _ in range(repeats):
-        for img in images:
-            f = Frame(img, i, i / 30, "under")
-            t0 = time.perf_counter()
-            out = tracker.update(f)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            i += 1
+    with pinned():
+        for _ in range(repeats):
+            for img in images:
+                f = Frame(img, i, i / 30, "under")
+                t0 = time.perf_counter()
+                out = tracker.update(f)
+                ms.append((time.perf_counter() - t0) * 1e3)
+                i += 1
     return np.array(ms), len(out.tracks)
 
 
@@ -244,10 +288,11 @@ def main() -> None:
     swaps, swap_meta = id_swaps(cal, lib, rig)
 
     n_frames, repeats = (40, 5) if not args.quick else (10, 20)
-    timing = {}
+    timing, profile = {}, {}
     for nobj in (1, 5, 20):
         imgs = render_timing_frames(rig, n_frames, nobj)
         timing[(320, nobj)] = time_tracker(cal, lib, imgs, repeats)
+        profile[f"320_{nobj}obj"] = stage_profile(cal, lib, imgs, repeats)
     rig640 = rig.with_resolution(640, 480)
     cal640 = calibrate_under((640, 480))
     world640 = TwinWorld(Scenario.static(rig640.path, {n: n for n in NAMES}), rig640,
@@ -255,6 +300,7 @@ def main() -> None:
     lib640 = learn_library(world640, ObjectTracker, cal640, NAMES, light)
     imgs = render_timing_frames(rig640, n_frames, 5)
     timing[(640, 5)] = time_tracker(cal640, lib640, imgs, repeats)
+    profile["640_5obj"] = stage_profile(cal640, lib640, imgs, repeats)
 
     med = {k: float(np.median(v[0])) for k, v in timing.items()}
     p95 = {k: float(np.percentile(v[0], 95)) for k, v in timing.items()}
@@ -289,7 +335,11 @@ def main() -> None:
         "frame_ms_640x480_5obj_p95": p95[(640, 5)],
         "per_object_ms_320_1_to_5": (med[(320, 5)] - med[(320, 1)]) / 4,
         "per_object_ms_320_5_to_20": (med[(320, 20)] - med[(320, 5)]) / 15,
-        "one_core": "OMP/OPENBLAS threads 1, cv2.setNumThreads(1)",
+        "one_core": "OMP/OPENBLAS threads 1, cv2.setNumThreads(1), timing thread pinned",
+        "profile_ms": profile,
+        "profile_note": "median ms per frame of each ObjectTracker stage (pwb.stageclock), "
+                        "a second pass over the timed frames; 'total' is the profiled "
+                        "frame",
         "targets": {"recognition_accuracy": ">= 0.995", "false_objects": 0,
                     "position_err_mm_median": "<= 1.0", "position_err_mm_p95": "<= 3",
                     "angle_err_deg_median": "<= 1", "angle_err_deg_p95": "<= 3",

@@ -142,7 +142,7 @@ def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
     out = np.empty((n_all, 2))
     out[:, 0] = x + s * nx
     out[:, 1] = y + s * ny
-    return [out[s0:s0 + n] for s0, n in zip(starts.tolist(), lens.tolist())]
+    return [out[s0:s0 + n] for s0, n in zip(starts.tolist(), lens.tolist(), strict=True)]
 
 
 def polygon_area_centroid(pts: np.ndarray) -> tuple[float, np.ndarray]:

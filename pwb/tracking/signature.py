@@ -187,7 +187,7 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
     area2, mx, my = sums.tolist()
     shapes_c, out_c = [], []
     r0 = 0
-    for (outer, holes), k in zip(regions, per_region):
+    for (outer, holes), k in zip(regions, per_region, strict=True):
         a = 0.5 * area2[r0]
         ca = np.array([mx[r0] / (6 * a), my[r0] / (6 * a)]) if abs(a) >= 1e-30 else \
             outer.mean(axis=0)
@@ -214,7 +214,7 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
     hi = np.maximum.reduceat(p, starts, axis=0)[first]
     bbox = (lo + hi) / 2
     out = []
-    for i, ((outer, holes), (area, hole_area)) in enumerate(zip(regions, shapes_c)):
+    for i, ((outer, holes), (area, hole_area)) in enumerate(zip(regions, shapes_c, strict=True)):
         sh = Shape(outer, tuple(holes), area - hole_area, hole_area, centres[i], bbox[i])
         sh.__dict__["moments"] = moments[i]
         out.append(sh)
@@ -233,48 +233,45 @@ def _rings(rings: list[np.ndarray]):
     return p, lens, starts, nxt
 
 
-# Dunavant's degree-4 rule on a triangle (the same as complex_moments'): 6 points, the
-# weights of the two orbits.
-_A, _B = 0.445948490915965, 0.091576213509771
-_B1 = np.array([_A, 1 - 2 * _A, _A, _B, 1 - 2 * _B, _B])
-_B2 = np.array([_A, _A, 1 - 2 * _A, _B, _B, 1 - 2 * _B])
-_WA, _WB = 0.223381589678011, 0.109951743655322
-
-
 def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
                  packed=None) -> np.ndarray:
     """(R, 4) complex ``c21, c20, c30, c40`` of regions (outer ring, then holes) about
-    their centres: :func:`~pwb.segmentation.contours.complex_moments` for ``MOMENT_ORDERS``,
-    every region at once, in real arithmetic (triangle fans from the centre, the same
-    degree-4 rule; sums per ring in order)."""
+    their centres, every region at once.
+
+    The same integrals as :func:`~pwb.segmentation.contours.complex_moments` (a fan of
+    triangles ``(0, a, b)`` from the centre, ``a, b`` consecutive contour points as
+    complex numbers, outer rings counted positive and holes negative), in closed form:
+    over a triangle of area ``T``, with ``s = a^2 + b^2``,
+
+    - ``c20 = T (s + ab) / 6``, ``c30 = T s (a + b) / 10``,
+      ``c40 = T (s (s + ab) - (ab)^2) / 15``,
+    - ``c21 = T (a^2 (3 conj a + conj b) + 2 ab (conj a + conj b)
+      + b^2 (conj a + 3 conj b)) / 30``
+
+    (the simplex integrals of the barycentric monomials, exact as the degree-4 rule is).
+    """
     per_region = np.array([len(r) for r in regions], np.intp)
     rings = [r for reg in regions for r in reg]
     p, lens, starts, nxt = packed if packed is not None else _rings(rings)
-    cen = np.repeat(np.repeat(centres, per_region, axis=0), lens, axis=0)
-    z = p - cen
-    zx, zy = z[:, 0], z[:, 1]
-    zxn, zyn = zx[nxt], zy[nxt]
-    tri = 0.5 * (zx * zyn - zy * zxn)  # signed triangle areas, fan from the centre
+    cen = centres.repeat(per_region, axis=0).repeat(lens, axis=0)
+    z = np.ascontiguousarray(p - cen).view(np.complex128)[:, 0]
+    zn = z[nxt]
+    za, zb = z.conj(), zn.conj()
+    tri = (za * zn).imag * 0.5  # signed triangle areas, fan from the centre
     # outer rings count positive, holes negative, whatever their orientation
+    region_start = (per_region.cumsum() - per_region)
     ring_sum = np.add.reduceat(tri, starts)
     is_outer = np.zeros(len(lens), bool)
-    is_outer[np.cumsum(per_region) - per_region] = True
-    flip = np.where((ring_sum > 0) != is_outer, -1.0, 1.0)
-    tri = tri * np.repeat(flip, lens)
-    qx = zx[:, None] * _B1 + zxn[:, None] * _B2  # (N, 6) the rule's points
-    qy = zy[:, None] * _B1 + zyn[:, None] * _B2
-    xx, yy, xy = qx * qx, qy * qy, qx * qy
-    ar, ai = xx - yy, 2 * xy  # q^2
-    mag = xx + yy  # q conj(q)
-    f = np.stack([mag * qx, mag * qy,  # c21 = q^2 conj(q)
-                  ar, ai,  # c20
-                  ar * qx - ai * qy, ar * qy + ai * qx,  # c30
-                  ar * ar - ai * ai, 2 * ar * ai])  # c40: (8, N, 6)
-    g = (f[..., 0] + f[..., 1] + f[..., 2]) * _WA + (f[..., 3] + f[..., 4] + f[..., 5]) * _WB
-    g *= tri
-    ring_start = starts[np.cumsum(per_region) - per_region]
-    m = np.add.reduceat(g, ring_start, axis=1)  # (8, R): the rings of a region in order
-    return (m[0::2] + 1j * m[1::2]).T
+    is_outer[region_start] = True
+    tri *= np.where((ring_sum > 0) != is_outer, -1.0, 1.0).repeat(lens)
+    a2, b2, ab = z * z, zn * zn, z * zn
+    s2 = a2 + b2
+    h2 = s2 + ab
+    cc = za + zb
+    f = np.array([(a2 * (cc + 2 * za) + b2 * (cc + 2 * zb) + 2 * ab * cc) * (1 / 30),
+                  h2 * (1 / 6), s2 * (z + zn) * (1 / 10), (s2 * h2 - ab * ab) * (1 / 15)])
+    f *= tri
+    return np.add.reduceat(f, starts[region_start], axis=1).T  # a region's rings in order
 
 
 _SHIFT_IDX: dict[int, np.ndarray] = {}

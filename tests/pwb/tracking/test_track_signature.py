@@ -40,7 +40,7 @@ def test_rotation_is_a_cyclic_shift():
     sig1 = describe(densify(place(kite, 0.3, -0.1, np.radians(35)))).signature
     cost = cyclic_costs(sig1, sig0[None])[:, 0]
     assert int(np.argmin(cost)) == 7  # 35 degrees = 7 steps
-    assert np.sqrt(cost.min()) < 1e-3
+    assert np.sqrt(max(cost.min(), 0.0)) < 1e-3  # the minimum is 0 to rounding (+-1e-18)
 
 
 def test_mirror_shapes_stay_distinct_and_size_counts():
