@@ -161,7 +161,9 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         # Otsu only where a dim class is more than the blob's own edge pixels (a sharp
         # object's edge pixels are dim too; a reflection halo is wider than one pixel)
         kq = int(0.9 * (len(vals) - 1))
-        plateau = float(np.partition(vals, kq)[kq])
+        part = vals.copy()  # np.partition without its Python layer; vals keeps its order
+        part.partition(kq)
+        plateau = float(part[kq])
         dim_px = int(np.count_nonzero(vals < OBJECTS.otsu_dim_ratio * plateau))
         if dim_px >= OBJECTS.otsu_dim_fraction * len(vals):
             edge_px = len(vals) - int(cv2.erode(lab.view(np.uint8), _CROSS).sum())

@@ -98,27 +98,36 @@ def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
 
     if not contours:
         return []
-    parts = [np.asarray(c, np.float32).reshape(-1, 2) for c in contours]
+    parts = [np.asarray(c).reshape(-1, 2) for c in contours]
     lens = np.array([len(c) for c in parts], np.intp)
-    p = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    p = (np.concatenate(parts) if len(parts) > 1 else parts[0]).astype(np.float32)
     n_all = len(p)
-    starts = np.cumsum(lens) - lens
-    # index of each point within its contour, and of the points k ahead / behind (cyclic)
-    base = np.repeat(starts, lens)
-    size = np.repeat(lens, lens)
-    local = np.arange(n_all) - base
+    starts = lens.cumsum() - lens
     k = _TANGENT_SPAN
-    t = p[base + (local + k) % size] - p[base + (local - k) % size]
+    idx = np.arange(n_all)
+    if lens.min() > k:
+        # the points k ahead / behind and the next one, cyclic within each contour
+        ends = starts + lens
+        ahead, behind, nxt = idx + k, idx - k, idx + 1
+        for d in range(1, k + 1):
+            ahead[ends - d] -= lens
+            behind[starts + d - 1] += lens
+        nxt[ends - 1] = starts
+    else:  # tiny contours: modular indices
+        base = starts.repeat(lens)
+        size = lens.repeat(lens)
+        local = idx - base
+        ahead, behind = base + (local + k) % size, base + (local - k) % size
+        nxt = base + (local + 1) % size
+    t = p[ahead] - p[behind]
     x, y = p[:, 0], p[:, 1]
-    nxt = base + (local + 1) % size
     # shoelace sign per contour (float32 products summed as the single-contour code did)
-    cr = x * y[nxt] - y * x[nxt]
-    area2 = np.add.reduceat(cr.astype(np.float64), starts) if len(parts) > 1 else \
-        np.array([float(x @ y[nxt] - y @ x[nxt])])
+    area2 = np.add.reduceat((x * y[nxt] - y * x[nxt]).astype(np.float64), starts) \
+        if len(parts) > 1 else np.array([float(x @ y[nxt] - y @ x[nxt])])
     # (t_y, -t_x) points out of a polygon of positive shoelace area; we want the dark side:
     # out of an outer border, into a hole (the caller says which)
     sign_c = np.where(area2 > 0, 1.0, -1.0) * np.where(np.asarray(holes, bool), -1.0, 1.0)
-    sign = np.repeat(sign_c.astype(np.float32), lens)
+    sign = sign_c.astype(np.float32).repeat(lens)
     norm = np.hypot(t[:, 0], t[:, 1])
     np.maximum(norm, 1e-6, out=norm)
     nx = t[:, 1] * (sign / norm)
@@ -128,15 +137,14 @@ def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
     my = y[:, None] + _STEPS32[None, :] * ny[:, None]
     v = cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     # float32 like the samples (a Python float level compares as float32 too)
-    lev = np.repeat(np.asarray(levels, np.float32), lens)[:, None]
-    above = v >= lev
+    lev = np.asarray(levels, np.float32).repeat(lens)
+    above = v >= lev[:, None]
     cross = above[:, :-1] & ~above[:, 1:]
     has = cross.any(axis=1)
-    j = np.argmax(cross, axis=1)
-    rows = np.arange(n_all)
-    v0, v1 = v[rows, j], v[rows, j + 1]
+    j = cross.argmax(axis=1)
+    v0, v1 = v[idx, j], v[idx, j + 1]
     dv = v0 - v1
-    frac = np.clip((v0 - lev[:, 0]) / np.where(dv != 0, dv, 1.0), 0.0, 1.0)
+    frac = np.minimum(np.maximum((v0 - lev) / np.where(dv != 0, dv, 1.0), 0.0), 1.0)
     step = _STEPS[1] - _STEPS[0]
     s = np.where(has, _STEPS[j] + frac * step, 0.5)
     out = np.empty((n_all, 2))

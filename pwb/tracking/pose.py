@@ -10,6 +10,8 @@ signature.
 
 from __future__ import annotations
 
+import cmath
+
 import numpy as np
 
 from pwb.tracking.model import ObjectModel
@@ -42,7 +44,7 @@ def estimate_angle(shape: Shape, model: ObjectModel, coarse: float) -> float:
     if model.moment_index >= 0:
         m = int(MOMENT_M[model.moment_index])
         c = shape.moment(model.moment_index)
-        base = (np.angle(c) - np.angle(model.moment)) / m
+        base = (cmath.phase(c) - cmath.phase(model.moment)) / m
         step = 2 * np.pi / m
         angle = base + step * round((coarse - base) / step)
     return float(angle % period)

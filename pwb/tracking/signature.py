@@ -183,7 +183,7 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
     xn, yn = x[nxt], y[nxt]
     c = x * yn - xn * y
     # per ring: 2 A, 6 A cx, 6 A cy (polygon_area_centroid's sums, ring by ring, in order)
-    sums = np.add.reduceat(np.stack([c, (x + xn) * c, (y + yn) * c]), starts, axis=1)
+    sums = np.add.reduceat(np.array([c, (x + xn) * c, (y + yn) * c]), starts, axis=1)
     area2, mx, my = sums.tolist()
     shapes_c, out_c = [], []
     r0 = 0

@@ -25,6 +25,7 @@ in reflection mode: its blurred reflection is dropped by the per-blob threshold.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -125,8 +126,8 @@ class _TrackState:
         c = np.array([self.filt.x.p, self.filt.y.p])
         angle = self.filt.angle() if self.name is not None else None
         pos = c
-        if self.name is not None and angle is not None and np.any(self.ref_offset):
-            ca, sa = np.cos(angle), np.sin(angle)
+        if self.name is not None and angle is not None and self.ref_offset.any():
+            ca, sa = math.cos(angle), math.sin(angle)
             pos = c + np.array([ca * self.ref_offset[0] - sa * self.ref_offset[1],
                                 sa * self.ref_offset[0] + ca * self.ref_offset[1]])
         return Track(self.id, self.name, pos, angle, np.array([self.filt.x.v, self.filt.y.v]),
