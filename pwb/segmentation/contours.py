@@ -119,11 +119,12 @@ def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
         local = idx - base
         ahead, behind = base + (local + k) % size, base + (local - k) % size
         nxt = base + (local + 1) % size
-    t = p[ahead] - p[behind]
+    t = p.take(ahead, axis=0) - p.take(behind, axis=0)
     x, y = p[:, 0], p[:, 1]
     # shoelace sign per contour (float32 products summed as the single-contour code did)
-    area2 = np.add.reduceat((x * y[nxt] - y * x[nxt]).astype(np.float64), starts) \
-        if len(parts) > 1 else np.array([float(x @ y[nxt] - y @ x[nxt])])
+    xn, yn = x.take(nxt), y.take(nxt)
+    area2 = np.add.reduceat((x * yn - y * xn).astype(np.float64), starts) \
+        if len(parts) > 1 else np.array([float(x @ yn - y @ xn)])
     # (t_y, -t_x) points out of a polygon of positive shoelace area; we want the dark side:
     # out of an outer border, into a hole (the caller says which)
     sign_c = np.where(area2 > 0, 1.0, -1.0) * np.where(np.asarray(holes, bool), -1.0, 1.0)
@@ -132,21 +133,24 @@ def refine_contours(image: np.ndarray, contours: list[np.ndarray], levels, holes
     np.maximum(norm, 1e-6, out=norm)
     nx = t[:, 1] * (sign / norm)
     ny = t[:, 0] * (-sign / norm)
-    # one C call samples every profile (bilinear, 1/32 px weights: < 0.02 px here)
-    mx = x[:, None] + _STEPS32[None, :] * nx[:, None]
-    my = y[:, None] + _STEPS32[None, :] * ny[:, None]
+    # one C call samples every profile (bilinear, 1/32 px weights: < 0.02 px here); the
+    # profiles run down the columns of (steps, points) maps, each row one offset
+    mx = x + _STEPS32[:, None] * nx
+    my = y + _STEPS32[:, None] * ny
     v = cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     # float32 like the samples (a Python float level compares as float32 too)
     lev = np.asarray(levels, np.float32).repeat(lens)
-    above = v >= lev[:, None]
-    cross = above[:, :-1] & ~above[:, 1:]
-    has = cross.any(axis=1)
-    j = cross.argmax(axis=1)
-    v0, v1 = v[idx, j], v[idx, j + 1]
+    above = v >= lev
+    cross = above[:-1] & ~above[1:]
+    has = cross.any(axis=0)
+    j = cross.argmax(axis=0)
+    flat = j * n_all + idx
+    vf = v.ravel()
+    v0, v1 = vf.take(flat), vf.take(flat + n_all)
     dv = v0 - v1
     frac = np.minimum(np.maximum((v0 - lev) / np.where(dv != 0, dv, 1.0), 0.0), 1.0)
     step = _STEPS[1] - _STEPS[0]
-    s = np.where(has, _STEPS[j] + frac * step, 0.5)
+    s = np.where(has, _STEPS.take(j) + frac * step, 0.5)
     out = np.empty((n_all, 2))
     out[:, 0] = x + s * nx
     out[:, 1] = y + s * ny
