@@ -153,7 +153,7 @@ def find_blobs(norm: np.ndarray, *, min_area_px: int, zone: np.ndarray | None = 
         crop = norm[y0:y1, x0:x1]
         lab = np.zeros(crop.shape, np.uint8)
         cv2.drawContours(lab, (c,), 0, 1, -1, offset=(-x0, -y0))  # not all: each is copied
-        lab = lab.view(bool) & mask[y0:y1, x0:x1].view(bool)  # holes are 0 in the mask
+        lab = np.bitwise_and(lab, mask[y0:y1, x0:x1], out=lab).view(bool)  # holes are 0
         vals = crop[lab]
         if len(vals) < min_area_px:
             continue

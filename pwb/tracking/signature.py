@@ -156,7 +156,8 @@ def describe(outer_desk: np.ndarray, holes_desk: tuple[np.ndarray, ...] = ()) ->
     return describe_all([(outer_desk, tuple(holes_desk))])[0]
 
 
-def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> list[Shape]:
+def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]],
+                 points: np.ndarray | None = None) -> list[Shape]:
     """:func:`describe` of several regions in one pass (a frame's blobs).
 
     Area, centroid, bounding box and the moments of every region come from one set of
@@ -168,6 +169,9 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
     ----------
     regions : list of (outer, holes)
         ``outer`` (N, 2) float contour on the desk (m), ``holes`` a tuple of (M, 2).
+    points : (sum of N, 2) float64, optional
+        Every ring of every region, in order, in one array (when the caller has it: the
+        rings are then views of it), saving their concatenation.
 
     Returns
     -------
@@ -178,7 +182,7 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
         return []
     rings = [r for outer, holes in regions for r in (outer, *holes)]
     per_region = [1 + len(holes) for _, holes in regions]
-    p, lens, starts, nxt = _rings(rings)
+    p, lens, starts, nxt = _rings(rings, points)
     x, y = p[:, 0], p[:, 1]
     xn, yn = x[nxt], y[nxt]
     c = x * yn - xn * y
@@ -221,16 +225,22 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> li
     return out
 
 
-def _rings(rings: list[np.ndarray]):
-    """All rings as one (N, 2) float64 array: the points, each ring's length and start, and
-    the index of every point's successor in its ring."""
+def _rings(rings: list[np.ndarray], points: np.ndarray | None = None):
+    """All rings as one (N, 2) float64 array (``points`` when given): the points, each
+    ring's length and start, and the index of every point's successor in its ring."""
     lens = np.array([len(r) for r in rings], np.intp)
-    p = np.concatenate(rings).astype(float, copy=False) if len(rings) > 1 else \
-        np.asarray(rings[0], float)
+    if points is not None:
+        p = np.asarray(points, float)
+    else:
+        p = np.concatenate(rings).astype(float, copy=False) if len(rings) > 1 else \
+            np.asarray(rings[0], float)
     starts = np.cumsum(lens) - lens
     nxt = np.arange(1, len(p) + 1)
     nxt[starts + lens - 1] = starts
     return p, lens, starts, nxt
+
+
+_MOMENT_SCALE = np.array([1 / 30, 1 / 6, 1 / 10, 1 / 15])[:, None]
 
 
 def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
@@ -255,7 +265,7 @@ def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
     p, lens, starts, nxt = packed if packed is not None else _rings(rings)
     cen = centres.repeat(per_region, axis=0).repeat(lens, axis=0)
     z = np.ascontiguousarray(p - cen).view(np.complex128)[:, 0]
-    zn = z[nxt]
+    zn = z.take(nxt)
     za, zb = z.conj(), zn.conj()
     tri = (za * zn).imag * 0.5  # signed triangle areas, fan from the centre
     # outer rings count positive, holes negative, whatever their orientation
@@ -267,11 +277,13 @@ def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
     a2, b2, ab = z * z, zn * zn, z * zn
     s2 = a2 + b2
     h2 = s2 + ab
-    cc = za + zb
-    f = np.array([(a2 * (cc + 2 * za) + b2 * (cc + 2 * zb) + 2 * ab * cc) * (1 / 30),
-                  h2 * (1 / 6), s2 * (z + zn) * (1 / 10), (s2 * h2 - ab * ab) * (1 / 15)])
+    # per triangle, before the constant factors: c21 (the a^2 (3 conj a + conj b) + ...
+    # sum regrouped), c20, c30, c40
+    f = np.array([s2 * (za + zb) + 2 * (a2 * za + b2 * zb + ab * (za + zb)), h2,
+                  s2 * (z + zn), s2 * h2 - ab * ab])
     f *= tri
-    return np.add.reduceat(f, starts[region_start], axis=1).T  # a region's rings in order
+    m = np.add.reduceat(f, starts[region_start], axis=1)  # a region's rings in order
+    return (m * _MOMENT_SCALE).T
 
 
 _SHIFT_IDX: dict[int, np.ndarray] = {}

@@ -192,7 +192,7 @@ class ObjectTracker:
                 ring_desk.append(desk[i0:i0 + len(r)])
                 i0 += len(r)
             regions.append((ring_desk[0], tuple(ring_desk[1:])))
-        shapes = describe_all(regions)
+        shapes = describe_all(regions, desk)
         if clk:
             clk.lap("describe")
         return blobs, shapes
