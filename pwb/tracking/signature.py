@@ -201,29 +201,32 @@ def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]],
     c = x * yn - xn * y
     # per ring: 2 A, 6 A cx, 6 A cy (polygon_area_centroid's sums, ring by ring, in order)
     sums = np.add.reduceat(np.array([c, (x + xn) * c, (y + yn) * c]), starts, axis=1)
-    area2, mx, my = sums
-    a = 0.5 * area2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ring_c = np.stack([mx / (6 * a), my / (6 * a)], axis=1)  # (rings, 2)
-    ring_a = np.abs(a)
-    tiny = ring_a < 1e-30
-    if tiny.any():  # a degenerate ring: area 0, the centroid its points' mean
-        for j in np.flatnonzero(tiny).tolist():
-            ring_a[j] = 0.0
-            ring_c[j] = rings[j].mean(axis=0)
-    first = np.cumsum(per_region) - per_region  # each region's outer ring
-    areas = ring_a[first]
-    hole_areas = np.zeros(len(regions))
-    centres = ring_c[first]
-    for i, k in enumerate(per_region):
-        if k > 1:  # centroid of the region with holes
-            r0 = int(first[i])
-            hs = [(ring_a[j], ring_c[j]) for j in range(r0 + 1, r0 + k)]
-            hole_areas[i] = hole_area = sum(ha for ha, _ in hs)
-            centres[i] = (ring_c[r0] * areas[i] - sum(ha * hc for ha, hc in hs)) / max(
-                areas[i] - hole_area, 1e-12)
-    shapes_c = list(zip(areas.tolist(), hole_areas.tolist(), strict=True))
+    area2, mx, my = sums.tolist()
+    shapes_c, out_c = [], []
+    r0 = 0
+    for (outer, holes), k in zip(regions, per_region, strict=True):
+        a = 0.5 * area2[r0]
+        ca = np.array([mx[r0] / (6 * a), my[r0] / (6 * a)]) if abs(a) >= 1e-30 else \
+            outer.mean(axis=0)
+        area = abs(a) if abs(a) >= 1e-30 else 0.0
+        hole_area = 0.0
+        if holes:
+            hs = []
+            for j in range(r0 + 1, r0 + k):
+                ha = 0.5 * area2[j]
+                hc = np.array([mx[j] / (6 * ha), my[j] / (6 * ha)]) if abs(ha) >= 1e-30 else \
+                    rings[j].mean(axis=0)
+                hs.append((ha if abs(ha) >= 1e-30 else 0.0, hc))
+            hole_area = sum(abs(ha) for ha, _ in hs)
+            # centroid of the region with holes
+            ca = (ca * area - sum(abs(ha) * hc for ha, hc in hs)) / max(area - hole_area,
+                                                                         1e-12)
+        shapes_c.append((area, hole_area))
+        out_c.append(ca)
+        r0 += k
+    centres = np.array(out_c)
     moments = _moments_all([(o, *h) for o, h in regions], centres, (p, lens, starts, nxt))
+    first = np.cumsum(per_region) - per_region  # each region's outer ring
     lo = np.minimum.reduceat(p, starts, axis=0)[first]
     hi = np.maximum.reduceat(p, starts, axis=0)[first]
     bbox = (lo + hi) / 2
