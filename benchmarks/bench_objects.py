@@ -223,7 +223,10 @@ def pinned():
 
 
 def stage_profile(cal, lib, images, repeats):
-    """Median ms per frame of each tracker stage (``StageClock.summary``), pinned."""
+    """Median ms per frame of each tracker stage (``StageClock.summary``), pinned; on a
+    copy of the library (online refinement here leaves the timed passes' library as is)."""
+    import copy
+
     import cv2
 
     from pwb.stageclock import StageClock
@@ -231,7 +234,7 @@ def stage_profile(cal, lib, images, repeats):
     from pwb.types import Frame
 
     cv2.setNumThreads(1)
-    tracker = ObjectTracker(cal, lib)
+    tracker = ObjectTracker(cal, copy.deepcopy(lib))
     for k, img in enumerate(images[:5]):
         tracker.update(Frame(img, k, k / 30, "under"))
     tracker.clock = StageClock()
