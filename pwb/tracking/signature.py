@@ -95,19 +95,6 @@ def directions(n: int) -> np.ndarray:
     return _DIRS[n]
 
 
-_THIN: dict[int, np.ndarray] = {}
-
-
-def _thinning(n: int) -> np.ndarray:
-    """Indices of ``SIGNATURE_POINTS`` evenly spaced points of ``n`` (cached per ``n``)."""
-    idx = _THIN.get(n)
-    if idx is None:
-        if len(_THIN) > 4096:
-            _THIN.clear()
-        idx = _THIN[n] = np.linspace(0, n, SIGNATURE_POINTS, endpoint=False).astype(np.intp)
-    return idx
-
-
 def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.directions,
                      *, offset: float = 0.0) -> np.ndarray:
     """Distance from ``centre`` to a closed contour in ``n`` directions.
@@ -135,7 +122,7 @@ def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.direc
     """
     p = np.asarray(pts, float) - centre
     if len(p) > SIGNATURE_POINTS:
-        p = p[_thinning(len(p))]
+        p = p[np.linspace(0, len(p), SIGNATURE_POINTS, endpoint=False).astype(np.intp)]
     step = 2 * np.pi / n
     a = np.arctan2(p[:, 1], p[:, 0]) - offset
     q = roll_rows(p, -1)
