@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import errno
 import json
 import logging
 import os
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from pwb.errors import FrameError
+from pwb.errors import FrameError, PwbError
 from pwb.types import CameraModel, Frame
 
 log = logging.getLogger(__name__)
@@ -78,11 +79,30 @@ def _openexr():
 # --------------------------------------------------------------------------- atomic files
 
 
+class WriteError(PwbError, OSError):
+    """A file cannot be written (read-only folder, disk full); the message names it."""
+
+
 def _atomic_write(path: Path, write) -> None:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then move it into place.
 
-    The temporary file ends in ``.tmp`` and is removed if ``write`` fails.
+    The temporary file ends in ``.tmp`` and is removed if ``write`` fails; an OSError
+    (no space, no permission) becomes :class:`WriteError` naming ``path``.
     """
+    try:
+        _atomic_write_os(path, write)
+    except WriteError:
+        raise
+    except OSError as e:
+        raise WriteError(e.errno, f"{path}: cannot be written ({e.strerror or e}); free disk "
+                         "space or write to another folder (the old file, if any, is "
+                         "intact)") from e
+    except RuntimeError as e:  # OpenEXR reports a failed write (a full disk) this way
+        raise WriteError(errno.EIO, f"{path}: cannot be written ({e}); free disk space or "
+                         "write to another folder (the old file, if any, is intact)") from e
+
+
+def _atomic_write_os(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     umask = os.umask(0)

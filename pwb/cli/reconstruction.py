@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 from pathlib import Path
 
-from pwb.cli.console import Command, say
-from pwb.errors import ConfigError, PwbError
+from pwb.cli.console import Command, nonneg_int, positive_float, say
+from pwb.errors import PwbError
 from pwb.rig import parse_resolution
 
 log = logging.getLogger(__name__)
@@ -36,11 +37,11 @@ def args_reconstruct(p: argparse.ArgumentParser) -> None:
                    help="comma-separated mesh formats (default: %(default)s)")
     p.add_argument("--side", action="store_true",
                    help="add the side camera's silhouette cone (cuts caps over flat tops)")
-    p.add_argument("--tol-mm", type=float, default=None,
+    p.add_argument("--tol-mm", type=positive_float, default=None,
                    help="polygon simplification tolerance on the desk, mm")
     p.add_argument("--resolution", default=None, metavar="WxH",
                    help="under-desk camera resolution (twin only), e.g. 640x480")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=nonneg_int, default=None)
     p.add_argument("--no-realism", dest="realism", action="store_false", default=None)
     p.add_argument("--no-plot", dest="plot", action="store_false",
                    help="skip hull.png (the shadows with their polygons, and the hull)")
@@ -71,6 +72,9 @@ def cmd_reconstruct(args: argparse.Namespace) -> int:
             raise PwbError(f"{args.url}: the backend does not say which rig it is; the "
                            "reconstruction needs the light positions (open a twin: scenario "
                            "or a hardware backend with a rig)")
+        from pwb.bringup import use_light_timing
+
+        use_light_timing(backend, args.calibration)  # the settle time pwb doctor measured
         t0 = time.perf_counter()
         cap = capture_shadows(backend, side=args.side)
         t_cap = time.perf_counter() - t0
@@ -188,50 +192,72 @@ def cmd_calibrate_lights(args: argparse.Namespace) -> int:
     return 0
 
 
+def _samples(text: str) -> int:
+    from pwb.reconstruction.evaluation import MAX_SAMPLES
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= v <= MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"{v}: give 1..{MAX_SAMPLES} samples per direction")
+    return v
+
+
+def _positive_m(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of metres") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive, finite length (m)")
+    return v
+
+
 def args_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", type=Path, help="reconstructed mesh (PLY, OBJ, STL, glTF)")
     p.add_argument("truth", type=Path, help="reference mesh in the same frame")
-    p.add_argument("--samples", type=int, default=100_000, help="per direction")
+    p.add_argument("--samples", type=_samples, default=100_000, help="per direction "
+                   "(1..5000000, default %(default)s)")
+    p.add_argument("--allow-open", action="store_true",
+                   help="measure meshes that are not closed surfaces (refused by default)")
     p.add_argument("--align", action="store_true",
                    help="align centres of mass and principal axes first (the paper's method)")
-    p.add_argument("--diameter", type=float, default=None,
+    p.add_argument("--diameter", type=_positive_m, default=None,
                    help="object diameter (m) for the percentages (default: the reference "
                         "mesh's largest horizontal extent)")
     p.add_argument("--pymeshlab", action="store_true", help="also run MeshLab's filter")
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    import trimesh
+    import numpy as np
 
     from pwb.reconstruction.evaluation import (
         align_principal,
         horizontal_diameter,
+        load_mesh,
         metro,
         pymeshlab_hausdorff,
     )
 
-    meshes = []
-    for p in (args.mesh, args.truth):
-        if not p.is_file():
-            raise ConfigError(p, "<file>", "does not exist", "give a mesh file path")
-        m = trimesh.load(p, force="mesh")
-        if len(m.faces) == 0:
-            raise ConfigError(p, "<mesh>", "has no triangles", "export a triangle mesh")
-        meshes.append(m)
-    rec, truth = meshes
+    rec, truth = (load_mesh(p, require_closed=not args.allow_open)
+                  for p in (args.mesh, args.truth))
     if args.align:
         rec, _ = align_principal(rec, truth)
     d = args.diameter or horizontal_diameter(truth)
     r = metro(rec, truth, diameter_m=d, samples=args.samples)
-    say(f"diameter {d:.4f} m, {args.samples} samples per direction"
-         + (", aligned" if args.align else ""))
-    say(f"max  {r.max_m:.5f} m  ({r.max_pct:.2f} %)")
-    say(f"mean {r.mean_m:.5f} m  ({r.mean_pct:.2f} %)")
-    say(f"rms  {r.rms_m:.5f} m  ({r.rms_pct:.2f} %)")
+    diag = float(np.linalg.norm(truth.extents))
+    basis = ("given with --diameter" if args.diameter else
+             "the reference's largest horizontal extent, as the paper's Table 1 uses it")
+    say(f"object size {d:.4f} m ({basis}); bounding-box diagonal {diag:.4f} m; "
+        f"{args.samples} samples per direction" + (", aligned" if args.align else ""))
+    say("distance       m       % of size  % of bbox diagonal")
+    for name, m in (("max ", r.max_m), ("mean", r.mean_m), ("rms ", r.rms_m)):
+        say(f"{name}     {m:.5f}   {100 * m / d:8.3f}   {100 * m / diag:8.3f}")
     if args.pymeshlab:
         ml = pymeshlab_hausdorff(rec, truth, samples=args.samples)
         say(f"pymeshlab: max {ml['max_m']:.5f} m, mean {ml['mean_m']:.5f} m, "
-             f"rms {ml['rms_m']:.5f} m")
+            f"rms {ml['rms_m']:.5f} m")
     return 0
 
 
