@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from pwb.config import OBJECTS
-from pwb.segmentation.contours import complex_moments, polygon_area_centroid, roll_rows
+from pwb.segmentation.contours import roll_rows
 
 #: Complex moments kept per shape, and the rotation order (p - q) of each.
 MOMENT_ORDERS = ((2, 1), (2, 0), (3, 0), (4, 0))
@@ -71,15 +71,12 @@ class Shape:
 
     @cached_property
     def moments(self) -> np.ndarray:
-        return complex_moments([self.outer_desk, *self.holes_desk], self.centroid,
-                               MOMENT_ORDERS)
+        # describe_all fills this in for every shape it makes (one pass for all blobs)
+        return _moments_all([(self.outer_desk, *self.holes_desk)], self.centroid[None, :])[0]
 
     def moment(self, index: int) -> complex:
-        """One of :attr:`moments` (only that one is computed when the rest are not)."""
-        if "moments" in self.__dict__:
-            return complex(self.__dict__["moments"][index])
-        return complex(complex_moments([self.outer_desk, *self.holes_desk], self.centroid,
-                                       (MOMENT_ORDERS[index],))[0])
+        """One of :attr:`moments`."""
+        return complex(self.moments[index])
 
     @property
     def hole_radius(self) -> float:
@@ -160,16 +157,137 @@ def radial_signature(pts: np.ndarray, centre: np.ndarray, n: int = OBJECTS.direc
 
 def describe(outer_desk: np.ndarray, holes_desk: tuple[np.ndarray, ...] = ()) -> Shape:
     """A :class:`Shape` from a contour (and holes) in desk metres."""
-    a, c = polygon_area_centroid(outer_desk)
-    area = abs(a)
-    hole_area = 0.0
-    if holes_desk:
-        hs = [polygon_area_centroid(h) for h in holes_desk]
-        hole_area = sum(abs(ha) for ha, _ in hs)
-        # centroid of the region with holes
-        c = (c * area - sum(abs(ha) * hc for ha, hc in hs)) / max(area - hole_area, 1e-12)
-    lo, hi = outer_desk.min(axis=0), outer_desk.max(axis=0)
-    return Shape(outer_desk, tuple(holes_desk), area - hole_area, hole_area, c, (lo + hi) / 2)
+    return describe_all([(outer_desk, tuple(holes_desk))])[0]
+
+
+def describe_all(regions: list[tuple[np.ndarray, tuple[np.ndarray, ...]]],
+                 points: np.ndarray | None = None) -> list[Shape]:
+    """:func:`describe` of several regions in one pass (a frame's blobs).
+
+    Area, centroid, bounding box and the moments of every region come from one set of
+    array operations over all their rings (the per-call overhead, not the points,
+    dominates a frame's few blobs); each region gets the same result as on its own (sums
+    run per ring, in order).
+
+    Parameters
+    ----------
+    regions : list of (outer, holes)
+        ``outer`` (N, 2) float contour on the desk (m), ``holes`` a tuple of (M, 2).
+    points : (sum of N, 2) float64, optional
+        Every ring of every region, in order, in one array (when the caller has it: the
+        rings are then views of it), saving their concatenation.
+
+    Returns
+    -------
+    shapes : list of Shape
+        With :attr:`Shape.moments` already filled in.
+    """
+    if not regions:
+        return []
+    rings = [r for outer, holes in regions for r in (outer, *holes)]
+    per_region = [1 + len(holes) for _, holes in regions]
+    p, lens, starts, nxt = _rings(rings, points)
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = x[nxt], y[nxt]
+    c = x * yn - xn * y
+    # per ring: 2 A, 6 A cx, 6 A cy (polygon_area_centroid's sums, ring by ring, in order)
+    sums = np.add.reduceat(np.array([c, (x + xn) * c, (y + yn) * c]), starts, axis=1)
+    area2, mx, my = sums.tolist()
+    shapes_c, out_c = [], []
+    r0 = 0
+    for (outer, holes), k in zip(regions, per_region, strict=True):
+        a = 0.5 * area2[r0]
+        ca = np.array([mx[r0] / (6 * a), my[r0] / (6 * a)]) if abs(a) >= 1e-30 else \
+            outer.mean(axis=0)
+        area = abs(a) if abs(a) >= 1e-30 else 0.0
+        hole_area = 0.0
+        if holes:
+            hs = []
+            for j in range(r0 + 1, r0 + k):
+                ha = 0.5 * area2[j]
+                hc = np.array([mx[j] / (6 * ha), my[j] / (6 * ha)]) if abs(ha) >= 1e-30 else \
+                    rings[j].mean(axis=0)
+                hs.append((ha if abs(ha) >= 1e-30 else 0.0, hc))
+            hole_area = sum(abs(ha) for ha, _ in hs)
+            # centroid of the region with holes
+            ca = (ca * area - sum(abs(ha) * hc for ha, hc in hs)) / max(area - hole_area,
+                                                                         1e-12)
+        shapes_c.append((area, hole_area))
+        out_c.append(ca)
+        r0 += k
+    centres = np.array(out_c)
+    moments = _moments_all([(o, *h) for o, h in regions], centres, (p, lens, starts, nxt))
+    first = np.cumsum(per_region) - per_region  # each region's outer ring
+    lo = np.minimum.reduceat(p, starts, axis=0)[first]
+    hi = np.maximum.reduceat(p, starts, axis=0)[first]
+    bbox = (lo + hi) / 2
+    out = []
+    for i, ((outer, holes), (area, hole_area)) in enumerate(zip(regions, shapes_c, strict=True)):
+        sh = Shape(outer, tuple(holes), area - hole_area, hole_area, centres[i], bbox[i])
+        sh.__dict__["moments"] = moments[i]
+        out.append(sh)
+    return out
+
+
+def _rings(rings: list[np.ndarray], points: np.ndarray | None = None):
+    """All rings as one (N, 2) float64 array (``points`` when given): the points, each
+    ring's length and start, and the index of every point's successor in its ring."""
+    lens = np.array([len(r) for r in rings], np.intp)
+    if points is not None:
+        p = np.asarray(points, float)
+    else:
+        p = np.concatenate(rings).astype(float, copy=False) if len(rings) > 1 else \
+            np.asarray(rings[0], float)
+    starts = np.cumsum(lens) - lens
+    nxt = np.arange(1, len(p) + 1)
+    nxt[starts + lens - 1] = starts
+    return p, lens, starts, nxt
+
+
+_MOMENT_SCALE = np.array([1 / 30, 1 / 6, 1 / 10, 1 / 15])[:, None]
+
+
+def _moments_all(regions: list[tuple[np.ndarray, ...]], centres: np.ndarray,
+                 packed=None) -> np.ndarray:
+    """(R, 4) complex ``c21, c20, c30, c40`` of regions (outer ring, then holes) about
+    their centres, every region at once.
+
+    The same integrals as :func:`~pwb.segmentation.contours.complex_moments` (a fan of
+    triangles ``(0, a, b)`` from the centre, ``a, b`` consecutive contour points as
+    complex numbers, outer rings counted positive and holes negative), in closed form:
+    over a triangle of area ``T``, with ``s = a^2 + b^2``,
+
+    - ``c20 = T (s + ab) / 6``, ``c30 = T s (a + b) / 10``,
+      ``c40 = T (s (s + ab) - (ab)^2) / 15``,
+    - ``c21 = T (a^2 (3 conj a + conj b) + 2 ab (conj a + conj b)
+      + b^2 (conj a + 3 conj b)) / 30``
+
+    (the simplex integrals of the barycentric monomials, exact as the degree-4 rule is).
+    """
+    per_region = np.array([len(r) for r in regions], np.intp)
+    rings = [r for reg in regions for r in reg]
+    p, lens, starts, nxt = packed if packed is not None else _rings(rings)
+    cen = centres.repeat(per_region, axis=0).repeat(lens, axis=0)
+    z = np.ascontiguousarray(p - cen).view(np.complex128)[:, 0]
+    zn = z.take(nxt)
+    za, zb = z.conj(), zn.conj()
+    tri = (za * zn).imag * 0.5  # signed triangle areas, fan from the centre
+    # outer rings count positive, holes negative, whatever their orientation
+    region_start = (per_region.cumsum() - per_region)
+    ring_sum = np.add.reduceat(tri, starts)
+    is_outer = np.zeros(len(lens), bool)
+    is_outer[region_start] = True
+    tri *= np.where((ring_sum > 0) != is_outer, -1.0, 1.0).repeat(lens)
+    a2, b2, ab = z * z, zn * zn, z * zn
+    s2 = a2 + b2
+    h2 = s2 + ab
+    # per triangle, before the constant factors: c21 (the a^2 (3 conj a + conj b) + ...
+    # sum regrouped), c20, c30, c40
+    f = np.array([s2 * (za + zb) + 2 * (a2 * za + b2 * zb + ab * (za + zb)), h2,
+                  s2 * (z + zn), s2 * h2 - ab * ab])
+    f *= tri
+    m = np.add.reduceat(f, starts[region_start], axis=1)  # a region's rings in order
+    return (m * _MOMENT_SCALE).T
 
 
 _SHIFT_IDX: dict[int, np.ndarray] = {}
