@@ -193,8 +193,10 @@ def _parts(pose: ArmPose):
     -------
     parts : list of ((n, 3) float64, (m, 3) int64)
     info : dict
-        ``elbow``, ``wrist`` (3,), ``R_fore`` (3, 3), ``tips`` {finger: (3,)}, and
-        ``hand_slice`` (the vertex range of the palm and fingers in the stacked mesh).
+        ``elbow``, ``wrist`` (3,), ``R_fore``, ``R_hand`` (3, 3), ``tips`` {finger: (3,)},
+        ``joints`` {finger: (4, 3): knuckle, the two middle joints, last joint}, ``radii``
+        {finger: float} and ``hand_slice`` (the vertex range of the palm and fingers in the
+        stacked mesh).
     """
     sh = pose.shoulder
     R_up = _rz(pose.yaw) @ _rx(pose.pitch) @ _ry(pose.roll)
@@ -219,7 +221,7 @@ def _parts(pose: ArmPose):
     palm_hand = lo + _BOX_CORNERS * (hi - lo)
     parts.append((wrist + palm_hand @ R_hand.T, _BOX_FACES))
 
-    tips = {}
+    tips, joints, radii = {}, {}, {}
     for name, (x0, lengths, radius, splay) in FINGERS.items():
         if name == "thumb":
             swing, tilt, curls = THUMB_CURLED if pose.hand in ("point", "fist") else THUMB_FLAT
@@ -230,15 +232,18 @@ def _parts(pose: ArmPose):
             curls = CURL_STRAIGHT if straight else CURL_FIST
             F = R_hand @ _rz(splay)
             p = wrist + R_hand @ np.array([x0, KNUCKLE_Y, 0.0])
+        js = [p]
         for length, curl in zip(lengths, curls, strict=True):
             F = F @ _rx(-curl)  # flex toward the palm side (-z of the finger)
             q = p + length * F[:, 1]
             parts.append((_capsule(p, q, radius, radius, F, FINGER_RES), cap_f))
             p = q
+            js.append(p)
         tips[name] = p + radius * F[:, 1]
+        joints[name], radii[name] = np.array(js), radius
     hand_stop = sum(len(p[0]) for p in parts)
-    info = {"elbow": elbow, "wrist": wrist, "R_fore": R_fore, "tips": tips,
-            "hand_slice": slice(hand_start, hand_stop)}
+    info = {"elbow": elbow, "wrist": wrist, "R_fore": R_fore, "R_hand": R_hand, "tips": tips,
+            "joints": joints, "radii": radii, "hand_slice": slice(hand_start, hand_stop)}
     return parts, info
 
 
@@ -280,19 +285,22 @@ def arm_keypoints(pose: ArmPose) -> dict[str, np.ndarray]:
     Returns
     -------
     keypoints : dict of str to (3,) float64
-        World metres: ``shoulder``, ``elbow``, ``wrist`` and ``fingertip``: the tip of the
-        index finger (``"point"``), of the middle finger (``"flat"``), or for ``"fist"`` the
-        hand's mesh vertex farthest along the forearm direction. Finger tips are on the
-        surface (the tip vertex of the last phalanx), not at the last joint.
+        World metres: ``shoulder``, ``elbow``, ``wrist`` and ``fingertip``, the hand's
+        pointing tip (``docs/pointing.md``): the tip of the index finger (``"point"``), of
+        the middle finger (``"flat"``), or for ``"fist"`` the front of the fist, the
+        foremost point along the hand's own axis of the middle finger's curled knuckle (its
+        first middle joint, the PIP). Finger tips are on the surface (the tip vertex of the
+        last phalanx), not at the last joint. The fist's tip is an anatomical point, not the
+        hand's extreme vertex along some direction: that one jumps between knuckles as the
+        wrist turns.
     """
-    parts, info = _parts(pose)
+    _, info = _parts(pose)
     if pose.hand == "point":
         tip = info["tips"]["index"]
     elif pose.hand == "flat":
         tip = info["tips"]["middle"]
     else:
-        hand = np.vstack([v for v, _ in parts])[info["hand_slice"]]
-        tip = hand[np.argmax(hand @ info["R_fore"][:, 1])]
+        tip = info["joints"]["middle"][1] + info["radii"]["middle"] * info["R_hand"][:, 1]
     return {"shoulder": pose.shoulder.copy(), "elbow": info["elbow"], "wrist": info["wrist"],
             "fingertip": np.array(tip, dtype=np.float64)}
 
@@ -305,10 +313,11 @@ def pointing_direction(pose: ArmPose) -> np.ndarray:
 
 
 def random_arm_pose(rng: np.random.Generator, *, bent: bool = False, hand: str = "point",
-                    desk=(0.8, 0.6), max_tries: int = 100_000) -> ArmPose:
+                    desk=(0.8, 0.6), max_tries: int = 100_000,
+                    shoulder_x: tuple[float, float] = (-0.4, 0.4)) -> ArmPose:
     """Sample a pose that points over the desk, by rejection.
 
-    The shoulder is drawn near the front edge (x in [-0.4, 0.4], y in [-0.80, -0.70], z in
+    The shoulder is drawn near the front edge (x in ``shoulder_x``, y in [-0.80, -0.70], z in
     [0.35, 0.50]); a pose is kept when its fingertip lies over the desk (``|x| < hx - 0.1``,
     ``-hy + 0.1 < y < hy - 0.1``, z in [0.05, 0.35]) and no mesh vertex is below z = 0.02.
 
@@ -322,6 +331,8 @@ def random_arm_pose(rng: np.random.Generator, *, bent: bool = False, hand: str =
         Half width and half depth of the desk (m).
     max_tries : int
         Give up after this many rejected samples.
+    shoulder_x : (2,) float
+        Range of the shoulder's x (m): one user's place along the front edge.
 
     Returns
     -------
@@ -337,7 +348,7 @@ def random_arm_pose(rng: np.random.Generator, *, bent: bool = False, hand: str =
     hx, hy = desk[0] - DESK_MARGIN, desk[1] - DESK_MARGIN
     deg = np.radians
     for _ in range(max_tries):
-        shoulder = rng.uniform([-0.4, -0.80, 0.35], [0.4, -0.70, 0.50])
+        shoulder = rng.uniform([shoulder_x[0], -0.80, 0.35], [shoulder_x[1], -0.70, 0.50])
         elbow = rng.uniform(deg(20), deg(60)) if bent else rng.uniform(0.0, deg(5))
         pose = ArmPose(shoulder=shoulder, yaw=rng.uniform(deg(-70), deg(70)),
                        pitch=rng.uniform(deg(-80), deg(5)), elbow=elbow,
@@ -351,3 +362,96 @@ def random_arm_pose(rng: np.random.Generator, *, bent: bool = False, hand: str =
             return pose
     raise RuntimeError(f"no arm pose over a desk of half extent {desk} in {max_tries} tries; "
                        "use a larger desk or relax the limits in twin/arm.py")
+
+
+def _lerp_pose(a: ArmPose, b: ArmPose, s: float) -> ArmPose:
+    """The pose a fraction ``s`` of the way from ``a`` to ``b`` (angles and shoulder linear)."""
+    kw = {n: getattr(a, n) + (getattr(b, n) - getattr(a, n)) * s
+          for n in ("yaw", "pitch", "roll", "elbow", "wrist_pitch", "wrist_yaw")}
+    return ArmPose(shoulder=a.shoulder + (b.shoulder - a.shoulder) * s, hand=a.hand, **kw)
+
+
+def _shadow_polyline(pose: ArmPose, light_world: np.ndarray) -> np.ndarray:
+    """(4, 2) shoulder, elbow, wrist and tip carried from the light onto the glass (x, y)."""
+    kp = arm_keypoints(pose)
+    p = np.stack([kp["shoulder"], kp["elbow"], kp["wrist"], kp["fingertip"]])
+    s = light_world[2] / (light_world[2] - p[:, 2])
+    return (light_world + s[:, None] * (p - light_world))[:, :2]
+
+
+def _segment_distance(a0, a1, b0, b1) -> float:
+    """Smallest distance between 2D segments a0-a1 and b0-b1 (they do not cross)."""
+    def point_seg(p, q0, q1):
+        d = q1 - q0
+        t = np.clip((p - q0) @ d / max(d @ d, 1e-12), 0.0, 1.0)
+        return float(np.linalg.norm(p - (q0 + t * d)))
+    return min(point_seg(a0, b0, b1), point_seg(a1, b0, b1), point_seg(b0, a0, a1),
+               point_seg(b1, a0, a1))
+
+
+def shadows_apart(pose_a: ArmPose, pose_b: ArmPose, light_world, min_gap_m: float) -> bool:
+    """Whether the two arms' shadow axes (shoulder-elbow-wrist-tip, from the light onto the
+    glass) stay ``min_gap_m`` apart and do not cross (the shadows are separate regions when
+    the gap exceeds an arm's shadow width)."""
+    L = np.asarray(light_world, np.float64)
+    pa, pb = _shadow_polyline(pose_a, L), _shadow_polyline(pose_b, L)
+    for i in range(3):
+        for j in range(3):
+            a0, a1, b0, b1 = pa[i], pa[i + 1], pb[j], pb[j + 1]
+            da, db = a1 - a0, b1 - b0
+            den = da[0] * db[1] - da[1] * db[0]
+            if abs(den) > 1e-12:  # crossing segments
+                w = b0 - a0
+                s = (w[0] * db[1] - w[1] * db[0]) / den
+                t = (w[0] * da[1] - w[1] * da[0]) / den
+                if 0 <= s <= 1 and 0 <= t <= 1:
+                    return False
+            if _segment_distance(a0, a1, b0, b1) < min_gap_m:
+                return False
+    return True
+
+
+def random_two_arm_sequence(rng: np.random.Generator, frames: int, light_world, *,
+                            hand: str = "point", min_gap_m: float = 0.15,
+                            desk=(0.8, 0.6), max_tries: int = 10_000
+                            ) -> list[tuple[ArmPose, ArmPose]]:
+    """Two users side by side at the front edge, both arms moving: ``frames`` pose pairs.
+
+    User ``a`` stands on the left half (shoulder x in [-0.40, -0.12]), ``b`` on the right
+    ([0.12, 0.40]); each arm moves linearly (angles and shoulder) from one random pose
+    (:func:`random_arm_pose`, bent or straight at random per arm) to another. Kept when
+    every frame keeps the arms' shadows ``min_gap_m`` apart (seen from the gesture light
+    ``light_world``) and above the glass; their bodies always merge in the side view (both
+    leave it through the front edge).
+
+    Returns
+    -------
+    poses : list of (ArmPose, ArmPose)
+        Per frame, user ``a``'s arm and user ``b``'s.
+
+    Raises
+    ------
+    RuntimeError
+        No such sequence within ``max_tries``.
+    """
+    if frames < 1:
+        raise ValueError(f"frames must be at least 1, got {frames}")
+    for _ in range(max_tries):
+        ends = []
+        for sx in ((-0.40, -0.12), (0.12, 0.40)):
+            bent = bool(rng.uniform() < 0.5)
+            ends.append([random_arm_pose(rng, bent=bent, hand=hand, desk=desk, shoulder_x=sx)
+                         for _ in range(2)])
+        seq = []
+        for k in range(frames):
+            s = k / max(frames - 1, 1)
+            pa, pb = (_lerp_pose(e[0], e[1], s) for e in ends)
+            if not shadows_apart(pa, pb, light_world, min_gap_m):
+                break
+            if min(arm_mesh(pa)[0][:, 2].min(), arm_mesh(pb)[0][:, 2].min()) < MIN_CLEARANCE:
+                break
+            seq.append((pa, pb))
+        if len(seq) == frames:
+            return seq
+    raise RuntimeError(f"no two-arm sequence of {frames} frames with shadows {min_gap_m} m "
+                       f"apart in {max_tries} tries; lower min_gap_m")

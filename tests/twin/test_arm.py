@@ -11,6 +11,7 @@ import trimesh
 from twin.arm import (
     HAND_SHAPES,
     ArmPose,
+    _parts,
     arm_faces,
     arm_keypoints,
     arm_mesh,
@@ -104,9 +105,12 @@ def test_fingertip_is_on_the_mesh_and_ahead_of_the_wrist(rng, hand):
         pose = _random_angles(rng, hand)
         v, _ = arm_mesh(pose)
         kp = arm_keypoints(pose)
-        assert np.linalg.norm(v - kp["fingertip"], axis=1).min() < 1e-6
+        # the fist's tip lies on a knuckle's skin, between tessellation vertices
+        assert np.linalg.norm(v - kp["fingertip"], axis=1).min() < (
+            3e-3 if hand == "fist" else 1e-6)
         fore = (kp["wrist"] - kp["elbow"]) / pose.fore_len
-        assert (kp["fingertip"] - kp["wrist"]) @ fore > 0.05
+        # a fist's knuckles sit low on a strongly bent wrist: less reach along the forearm
+        assert (kp["fingertip"] - kp["wrist"]) @ fore > (0.02 if hand == "fist" else 0.05)
 
 
 def test_pointing_finger_is_the_farthest_point_of_a_straight_hand():
@@ -115,6 +119,19 @@ def test_pointing_finger_is_the_farthest_point_of_a_straight_hand():
     kp = arm_keypoints(pose)
     fore = (kp["wrist"] - kp["elbow"]) / pose.fore_len
     assert np.max(v @ fore) == pytest.approx(kp["fingertip"] @ fore, abs=1e-9)
+
+
+def test_fist_tip_is_the_front_of_the_fist():
+    # the knuckles' front: near the hand's extreme along its own axis, not on the palm
+    for wrist_yaw in (-0.25, 0.0, 0.25):
+        pose = ArmPose(pitch=-0.4, wrist_yaw=wrist_yaw, wrist_pitch=0.2, hand="fist")
+        v, _ = arm_mesh(pose)
+        kp = arm_keypoints(pose)
+        _, info = _parts(pose)
+        ax = info["R_hand"][:, 1]
+        hand = v[info["hand_slice"]]
+        assert np.max(hand @ ax) - kp["fingertip"] @ ax < 0.008
+        assert (kp["fingertip"] - kp["wrist"]) @ ax > 0.09
 
 
 def test_hand_shapes_change_the_fingers():
