@@ -115,6 +115,13 @@ class Pointing:
     #: A side ray meeting the shadow plane at less than this angle (rad, 6 deg) amplifies a
     #: half-pixel error to centimetres: degenerate, reported as such.
     min_ray_plane_angle: float = 0.105
+    #: Where the side ray meets the shadow plane too obliquely (above), the fingertip is
+    #: the point of the light's ray through the shadow's fingertip nearest the side ray,
+    #: when the two rays cross at more than this (rad, 20 deg: a half-pixel error stays a
+    #: couple of mm) and pass within ``max_tip_gap_m`` of each other (a correct pair passes
+    #: within a few mm: the fingertip's own thickness).
+    min_line_angle: float = 0.35
+    max_tip_gap_m: float = 0.02
     #: The 3D fingertip's own shadow must land this close to the shadow's fingertip (m);
     #: farther means the two views saw different things (another arm, an object).
     max_tip_mismatch_m: float = 0.05
@@ -139,6 +146,19 @@ class Pointing:
     #: arm, an elbow bent 20 deg or more far beyond): a bent arm's shoulder->fingertip line
     #: does not pass near its upper arm's axis.
     axis_max_bend: float = 0.08
+    #: Shadow: the edges of its straight stretch next to the border are sampled on
+    #: profiles from this far to this far (px) along it from the origin, each this far
+    #: (px) to either side (an arm's shadow is ~25 px across at 320x240).
+    shadow_axis_px: tuple[float, float] = (2.0, 40.0)
+    shadow_axis_half_width_px: float = 20.0
+    #: The body model of a bent arm (docs/pointing.md): the shoulder lies on the upper
+    #: arm's axis this far (m) from the elbow, and the elbow this far from the pointing tip.
+    #: Adult anthropometry, not measured per user: shoulder-elbow about 0.30-0.37 m,
+    #: elbow-fingertip about 0.43-0.48 m (from memory of anthropometric tables); the
+    #: twin's arm is 0.30 and 0.27 + a hand of 0.17-0.19. An error of 3 cm moves the
+    #: shoulder 3 cm along the upper arm: about 0.5 degree for an elbow bent 40 degrees.
+    upper_arm_m: float = 0.30
+    forearm_hand_m: float = 0.45
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).
@@ -157,6 +177,14 @@ class Pointing:
     latency_s: float = 0.0
     #: A track not updated for this long (s) restarts from the next measurement.
     max_gap_s: float = 0.25
+    #: Arm ids: a shadow arm continues the arm of the previous shadow frame whose origin
+    #: and fingertip (summed distances on the glass, m) lie within this of its own; a hand
+    #: at 2 m/s moves 7 cm between frames at 30 fps, the origin far less. Farther: a new arm.
+    track_gate_m: float = 0.25
+    #: Two arms whose 3D fingertips lie closer than this (m) were both found on the one
+    #: arm the side camera sees: ambiguous. (Side fingertips may coincide: two tips on one
+    #: line of sight, each triangulated in its own shadow plane, are both right.)
+    min_tip_separation_m: float = 0.04
 
 
 POINTING = Pointing()

@@ -232,9 +232,10 @@ class Workbench:
         for k, r in enumerate(self.pointer.rays):
             if not r.ok:
                 continue
-            pointers.append(Pointer3D(k + 1, r.fingertip_world, r.direction_world))
+            sid = r.arm_id if r.arm_id > 0 else k + 1  # one session per arm (per user)
+            pointers.append(Pointer3D(sid, r.fingertip_world, r.direction_world))
             if r.cursor_desk is not None and self.rig.desk.contains_xy(*r.cursor_desk[:2]):
-                cursors.append(TuioCursor(k + 1, float(r.cursor_desk[0]),
+                cursors.append(TuioCursor(sid, float(r.cursor_desk[0]),
                                           float(r.cursor_desk[1])))
         for r in rays:
             if r.ok:

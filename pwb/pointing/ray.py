@@ -56,6 +56,10 @@ class PointingRay:
         Where ``arm_world`` came from: ``"shadow_origin"`` (the arm point casting the
         shadow's origin, seen by the side camera) or ``"side_origin"`` (the paper's: the
         side ray through the side view's origin); ``""`` when not ok.
+    arm_id : int
+        Which arm (which user) this is: the tracker gives each shadow arm an id when it
+        appears and keeps it while the arm's shadow moves on continuously (1, 2, ...);
+        -1 when no tracker assigned one.
     """
 
     ok: bool
@@ -68,6 +72,7 @@ class PointingRay:
     ray_plane_angle: float = float("nan")
     tip_mismatch_m: float = float("nan")
     arm_source: str = ""
+    arm_id: int = -1
 
     @classmethod
     def failed(cls, reason: str, timestamp: float = 0.0, **kw) -> PointingRay:
@@ -88,7 +93,8 @@ class PointingRay:
                 "fingertip_world": arr(self.fingertip_world), "arm_world": arr(self.arm_world),
                 "direction_world": arr(self.direction_world),
                 "cursor_desk": arr(self.cursor_desk), "ray_plane_angle": self.ray_plane_angle,
-                "tip_mismatch_m": self.tip_mismatch_m, "arm_source": self.arm_source}
+                "tip_mismatch_m": self.tip_mismatch_m, "arm_source": self.arm_source,
+                "arm_id": self.arm_id}
 
 
 def desk_cursor(origin_world: np.ndarray, direction_world: np.ndarray, desk_z: float = 0.0,

@@ -30,6 +30,7 @@ from pwb.pointing.border import (
     cached_table,
     roi_of,
 )
+from pwb.pointing.limb import limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -178,6 +179,16 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
+        left = right = None
+        if res.change is not None:
+            edges = limb_edges(res.change, region.origin_img,
+                               region.tip_img - region.origin_img, 1.0 - params.shadow_level,
+                               t_range=params.shadow_axis_px,
+                               half_width_px=params.shadow_axis_half_width_px)
+            if edges is not None:
+                k = len(edges[0])
+                e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
+                left, right = e[:k], e[k:]
         arms.append(ShadowArm(region, pts[4 * i], pts[4 * i + 1],
-                              ne * math.sqrt(max(0.0, 1 - c * c))))
+                              ne * math.sqrt(max(0.0, 1 - c * c)), left, right))
     return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp)

@@ -48,6 +48,7 @@ from pwb.pointing.border import (
     refine_tip,
     roi_of,
 )
+from pwb.pointing.limb import limb_edges
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.types import CameraModel
@@ -254,20 +255,20 @@ def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray
     Returns
     -------
     (left_img, right_img) : ((K, 2), (K, 2)) float64 or None
-        As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found or
-        the arm is bent (the fitted upper arm turns from ``toward_img`` by more than
-        ``axis_max_bend``: a point on its axis does not approach the shoulder->fingertip
-        line).
+        As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found.
+        A bent arm's edges are the upper arm's too: with the shadow's they give its 3D
+        axis, on which the body model places the shoulder
+        (:func:`pwb.pointing.triangulation.triangulate`).
     """
     tx, ty = float(toward_img[0]) - float(start_img[0]), float(toward_img[1]) - float(start_img[1])
     edges = edge_points(change, start_img, np.array([tx, ty]), params.side_level,
                         t_range=params.side_axis_px,
                         half_width_px=params.side_axis_half_width_px)
+    if edges is None:  # profiles cut by the image border, or a bent arm's turn
+        edges = limb_edges(change, start_img, np.array([tx, ty]), params.side_level,
+                           t_range=params.side_axis_px,
+                           half_width_px=params.side_axis_half_width_px)
     if edges is None:
-        return None
-    d_fit = edges[2]
-    cos_bend = (float(d_fit[0]) * tx + float(d_fit[1]) * ty) / max(math.hypot(tx, ty), 1e-9)
-    if cos_bend < math.cos(params.axis_max_bend):
         return None
     return edges[0], edges[1]
 

@@ -9,10 +9,16 @@ filters the 3D fingertip and upper-arm point and predicts them ahead by ``latenc
 one ray comes out per side frame, describing the arm at the side frame's time plus the
 latency.
 
-Several arms: the shadows of two arms separate easily, the side views often merge (the
-paper's limitation). Each shadow arm is triangulated on its own (the light's rays find its
-points in the side image); where the side image shows fewer separate arms than the shadow,
-or one side region serves two shadows, every arm is reported ``ambiguous``.
+Several arms (several users): the shadows of two arms separate easily, the side views
+often merge (the paper's limitation: the users' bodies leave the side image through the
+same border). The shadow tells them apart: each shadow arm is triangulated on its own,
+the light's rays through its own shadow origin and fingertip finding its points in the
+side image, however the side regions connect; the 3D fingertip's shadow must land on its
+own shadow's fingertip. Continuity keeps them apart in time: each shadow arm gets an id
+(``PointingRay.arm_id``) that it keeps while its shadow moves on continuously (matched to
+the previous frame's arms, :func:`match_arms`), and the filters are kept per id. Two arms
+are ``ambiguous`` only when both were found on the same side-view arm (their fingertips
+coincide there).
 
 One frame's way through (a one-way flow, each view analysed once):
 shadow frame -> :func:`~pwb.pointing.shadow_view.observe_shadow` ->
@@ -57,9 +63,48 @@ def shadow_lines(shadow: ShadowObservation, side_model: CameraModel, light_world
             for a, ok in zip(shadow.arms, triangulable(shadow, params=params), strict=True)]
 
 
+def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
+               ) -> list[int | None]:
+    """Which previous arm each new arm continues (index into ``prev``, or None).
+
+    Parameters
+    ----------
+    prev, new : list of (4,) float
+        Each arm's shadow origin and fingertip on the glass, ``(ox, oy, tx, ty)`` (m).
+    gate : float
+        Largest summed origin and fingertip distance (m) of a continuation.
+
+    Returns
+    -------
+    match : list of (int or None)
+        Per new arm. The assignment minimises the summed distance over all one-to-one
+        pairings (a handful of arms: every pairing is tried).
+    """
+    from itertools import permutations
+
+    if not prev or not new:
+        return [None] * len(new)
+    cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
+                      for p in prev] for n in new])
+    # a pairing beyond the gate costs as much as leaving both unpaired
+    cost = np.minimum(cost, 2 * gate)
+    k = min(len(prev), len(new))
+    best, best_cost = [], np.inf
+    for rows in permutations(range(len(new)), k):
+        for cols in permutations(range(len(prev)), k):
+            c = float(sum(cost[r, q] for r, q in zip(rows, cols, strict=True)))
+            if c < best_cost:
+                best, best_cost = list(zip(rows, cols, strict=True)), c
+    out: list[int | None] = [None] * len(new)
+    for r, q in best:
+        if cost[r, q] <= gate:
+            out[r] = q
+    return out
+
+
 def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
               light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
-              params: Pointing = POINTING) -> list[PointingRay]:
+              params: Pointing = POINTING, ids: list[int] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -72,6 +117,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         :func:`shadow_lines` of the same ``shadow``.
     side_model : CameraModel
     light_world : (3,) float
+    ids : list of int, optional
+        Each shadow arm's id, stamped on its ray (``PointingRay.arm_id``).
 
     Returns
     -------
@@ -97,28 +144,27 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
         rays.append(triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                                 light_world, desk_z=desk_z, timestamp=timestamp,
-                                params=params))
-    if len(rays) > 1 and not _separate(side, rays, side_model):
-        return [PointingRay.failed("ambiguous", timestamp) for _ in rays]
+                                params=params,
+                                shadow_axis=(arm.axis_left_desk, arm.axis_right_desk)))
+    if len(rays) > 1:
+        rays = _apart(rays, params, timestamp)
+    if ids is not None:
+        rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
 
 
-def _separate(side: SideObservation, rays: list[PointingRay], side_model: CameraModel) -> bool:
-    """Every ok ray's points lie in one side region of their own (no region serves two)."""
-    if not all(r.ok for r in rays):
-        return False
-    labels = side.region_labels
-    h, w = labels.shape
-    used = set()
-    for r in rays:
-        uv = np.round(side_model.project(np.stack([r.arm_world, r.fingertip_world]))).astype(int)
-        uv[:, 0] = np.clip(uv[:, 0], 0, w - 1)
-        uv[:, 1] = np.clip(uv[:, 1], 0, h - 1)
-        la, lt = labels[uv[0, 1], uv[0, 0]], labels[uv[1, 1], uv[1, 0]]
-        if la == 0 or la != lt or la in used:
-            return False
-        used.add(la)
-    return True
+def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:
+    """Rays of several arms, each failed ``ambiguous`` where it and another were both
+    found on one arm (their 3D fingertips coincide). Each ray already passed its own
+    consistency check: its fingertip's shadow lands on its own shadow's fingertip."""
+    out = list(rays)
+    for i in range(len(rays)):
+        for j in range(i + 1, len(rays)):
+            a, b = rays[i], rays[j]
+            if a.ok and b.ok and np.linalg.norm(a.fingertip_world - b.fingertip_world) < (
+                    params.min_tip_separation_m):
+                out[i] = out[j] = PointingRay.failed("ambiguous", timestamp)
+    return out
 
 
 class PointingTracker:
@@ -150,8 +196,12 @@ class PointingTracker:
         self.desk_z, self.filtered, self.params = float(desk_z), bool(filtered), params
         self.shadow: ShadowObservation | None = None
         self.shadow_t = 0.0
-        self._shadow_filters: list[ConstantVelocityKalman] = []
-        self._ray_filters: list[ConstantVelocityKalman] = []
+        self._shadow_filters: dict[int, ConstantVelocityKalman] = {}
+        self._ray_filters: dict[int, ConstantVelocityKalman] = {}
+        #: the id of every arm of ``self.shadow``, in its order
+        self.arm_ids: list[int] = []
+        self._last_desk: dict[int, np.ndarray] = {}
+        self._next_id = 1
         self.rays: list[PointingRay] = []
 
     def _kf(self, scale: float) -> ConstantVelocityKalman:
@@ -182,8 +232,9 @@ class PointingTracker:
         if shadow is None:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
+        ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
-                         timestamp=t, params=self.params)
+                         timestamp=t, params=self.params, ids=ids)
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         return self.rays
 
@@ -194,8 +245,8 @@ class PointingTracker:
             return shadow
         ppm = self.params.px_per_m
         arms = []
-        for f, a in zip(self._shadow_filters, shadow.arms, strict=True):
-            z = f.predict(t) / ppm
+        for i, a in zip(self.arm_ids, shadow.arms, strict=True):
+            z = self._shadow_filters[i].predict(t) / ppm
             arms.append(replace(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
                                 tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
         return replace(shadow, arms=tuple(arms))
@@ -206,19 +257,51 @@ class PointingTracker:
                                      params=self.params)
         self.shadow_t = frame.timestamp
         arms = self.shadow.arms
-        if len(self._shadow_filters) != len(arms):
-            self._shadow_filters = [self._kf(self.params.px_per_m) for _ in arms]
+        self.arm_ids = self._assign_ids(arms, frame.timestamp)
         ppm = self.params.px_per_m
-        for f, a in zip(self._shadow_filters, arms, strict=True):
+        for i, a in zip(self.arm_ids, arms, strict=True):
             o, tip = a.origin_desk, a.tip_desk
-            f.update(np.array([o[0], o[1], tip[0], tip[1]]) * ppm, frame.timestamp)
+            self._shadow_filters[i].update(np.array([o[0], o[1], tip[0], tip[1]]) * ppm,
+                                           frame.timestamp)
+
+    def _assign_ids(self, arms, t: float) -> list[int]:
+        """Ids of the new shadow's arms: a previous arm's where one continues it
+        (:func:`match_arms`, against the previous arms' positions, predicted to ``t``
+        when filtering), a new one otherwise; the filters of arms gone are dropped."""
+        ppm = self.params.px_per_m
+        prev_ids = list(self._last_desk)
+        prev = []
+        for i in prev_ids:
+            f = self._shadow_filters.get(i)
+            prev.append(f.predict(t) / ppm if self.filtered and f is not None and f.ready
+                        else self._last_desk[i])
+        new = [np.array([a.origin_desk[0], a.origin_desk[1], a.tip_desk[0], a.tip_desk[1]])
+               for a in arms]
+        match = match_arms(prev, new, self.params.track_gate_m)
+        ids = []
+        for m in match:
+            if m is None:
+                ids.append(self._next_id)
+                self._next_id += 1
+            else:
+                ids.append(prev_ids[m])
+        self._last_desk = dict(zip(ids, new, strict=True))
+        for i in list(self._shadow_filters):
+            if i not in self._last_desk:
+                del self._shadow_filters[i]
+                self._ray_filters.pop(i, None)
+        for i in ids:
+            if i not in self._shadow_filters:
+                self._shadow_filters[i] = self._kf(ppm)
+        return ids
 
     def _filter_rays(self, rays: list[PointingRay], t: float) -> list[PointingRay]:
-        if len(self._ray_filters) != len(rays):
-            self._ray_filters = [self._kf(self.params.px_per_m) for _ in rays]
         out = []
         ppm, ahead = self.params.px_per_m, t + self.params.latency_s
-        for f, r in zip(self._ray_filters, rays, strict=True):
+        for r in rays:
+            f = self._ray_filters.get(r.arm_id)
+            if f is None:
+                f = self._ray_filters[r.arm_id] = self._kf(ppm)
             if not r.ok:
                 f.reset()
                 out.append(r)
@@ -229,5 +312,6 @@ class PointingTracker:
             d = tip - arm
             d /= np.linalg.norm(d)
             out.append(PointingRay(True, "", ahead, tip, arm, d, desk_cursor(tip, d, self.desk_z),
-                                   r.ray_plane_angle, r.tip_mismatch_m, r.arm_source))
+                                   r.ray_plane_angle, r.tip_mismatch_m, r.arm_source,
+                                   r.arm_id))
         return out

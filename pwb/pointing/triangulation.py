@@ -202,13 +202,77 @@ def _axis_point(arm_world, p_img, origin_desk, light_world, side_model, side, ti
                   float(origin_desk[2]) - lz)
     nv = nx * vx + ny * vy + nz * vz
     if abs(nv) < 1e-9:
-        return None, tip_ray
+        return None, tip_ray, n
     s = (nx * (float(c[0]) - lx) + ny * (float(c[1]) - ly) + nz * (float(c[2]) - lz)) / nv
     px, py, pz = lx + s * vx, ly + s * vy, lz + s * vz
     if math.sqrt((px - float(arm_world[0])) ** 2 + (py - float(arm_world[1])) ** 2
                  + (pz - float(arm_world[2])) ** 2) > params.axis_max_shift_m:
-        return None, tip_ray
-    return np.array([px, py, pz]), tip_ray
+        return None, tip_ray, n
+    return np.array([px, py, pz]), tip_ray, n
+
+
+def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
+                        axis_left_desk: np.ndarray, axis_right_desk: np.ndarray,
+                        origin_desk: np.ndarray, toward_world: np.ndarray) -> np.ndarray:
+    """(3,) unit direction of the upper arm's 3D axis, toward ``toward_world``.
+
+    The axis lies in the side camera's axis plane (normal ``side_normal``) and in the
+    light's: the plane through the light and the shadow's straight stretch, fitted to its
+    edges on the glass (:func:`pwb.pointing.arm_axis.axis_plane` with the light as the
+    centre); it runs along their intersection.
+    """
+    L = np.asarray(light_world, np.float64)
+    n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
+                     np.asarray(origin_desk, np.float64) - L)
+    d = np.cross(side_normal, n_l)
+    d /= max(np.linalg.norm(d), 1e-12)
+    return d if d @ toward_world >= 0 else -d
+
+
+def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
+                   params: Pointing = POINTING) -> np.ndarray | None:
+    """The shoulder of a bent arm from a point and the direction of its upper arm's axis.
+
+    The body model (``upper_arm_m``, ``forearm_hand_m``): the elbow ``E = A + s u`` lies
+    on the axis ``forearm_hand_m`` from the pointing tip ``T`` (the root nearer ``A`` of
+    ``|A + s u - T| = l_f``), the shoulder ``upper_arm_m`` behind the elbow.
+
+    Returns
+    -------
+    shoulder_world : (3,) float64 or None
+        None when ``A`` lies beyond the elbow (``s <= 0``: the point is on the forearm) or
+        no elbow fits (the tip is farther from the axis than ``forearm_hand_m``).
+    """
+    a = np.asarray(arm_world, np.float64)
+    w = np.asarray(tip_world, np.float64) - a
+    b = float(up_dir @ w)
+    disc = b * b - float(w @ w) + params.forearm_hand_m ** 2
+    if disc < 0:
+        return None
+    s = b - math.sqrt(disc)
+    if s <= 0:
+        return None
+    return a + (s - params.upper_arm_m) * up_dir
+
+
+def _tip_on_light_ray(L, tip_desk, center, d, params):
+    """The point of the light's ray ``L -> tip_desk`` nearest the side ray ``center + s d``,
+    or None when the two cross at less than ``min_line_angle`` or miss each other by more
+    than ``max_tip_gap_m``."""
+    u = tip_desk - L
+    u = u / np.linalg.norm(u)
+    d = np.asarray(d, np.float64)
+    w = L - np.asarray(center, np.float64)
+    b = float(u @ d)
+    den = 1.0 - b * b  # both unit: sin^2 of their angle
+    if den < math.sin(params.min_line_angle) ** 2:
+        return None
+    tu = (b * float(d @ w) - float(u @ w)) / den
+    sd = (float(d @ w) - b * float(u @ w)) / den
+    p, q = L + tu * u, np.asarray(center, np.float64) + sd * d
+    if np.linalg.norm(p - q) > params.max_tip_gap_m:
+        return None
+    return p
 
 
 def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_img: np.ndarray,
@@ -232,7 +296,9 @@ def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_i
 
 def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
                 side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
-                timestamp: float = 0.0, params: Pointing = POINTING) -> PointingRay:
+                timestamp: float = 0.0, params: Pointing = POINTING,
+                shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None
+                ) -> PointingRay:
     """The 3D pointing ray of one arm from its shadow and its side view.
 
     Parameters
@@ -252,27 +318,34 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         Height of the glass.
     timestamp : float
         Stamped on the result.
+    shadow_axis : ((K, 3), (K, 3)) float or None
+        ``ShadowArm.axis_left_desk``, ``axis_right_desk``: with the side view's upper-arm
+        edges they give the upper arm's 3D axis; where it turns from the line to the
+        fingertip by more than ``axis_max_bend`` (a bent arm) the ray runs from the
+        shoulder of the body model (:func:`shoulder_point`, ``arm_source`` is
+        ``"shoulder_model"``), as the pointing model asks (``docs/pointing.md``).
 
     Returns
     -------
     PointingRay
-        ``ok`` with the fingertip, upper-arm point, direction and cursor; or a reason:
-        ``too_short`` (collinear plane), ``parallel``, ``behind``, ``inconsistent``.
+        ``ok`` with the fingertip, upper-arm point (or shoulder), direction and cursor; or
+        a reason: ``too_short`` (collinear plane), ``parallel``, ``behind``,
+        ``inconsistent``.
     """
     plane = shadow_plane(light_world, origin_desk, tip_desk)
     if plane is None:
         return PointingRay.failed("too_short", timestamp)
     n, off = plane
     L = np.asarray(light_world, np.float64)
-    arm_po = None
+    arm_po = side_normal = None
     tip_img = np.asarray(side.tip_img, np.float64)
     tip_ray = None
     if side.crossing_t is not None:
         O = np.asarray(origin_desk, np.float64)
         arm_po = L + side.crossing_t * (O - L)
         if side.axis_left_img is not None:
-            on_axis, tip_ray = _axis_point(arm_po, side.crossing_img, O, L, side_model, side,
-                                           tip_img, params)
+            on_axis, tip_ray, side_normal = _axis_point(arm_po, side.crossing_img, O, L,
+                                                        side_model, side, tip_img, params)
             if on_axis is not None:
                 arm_po = on_axis
     # the paper's upper-arm point (side origin's ray) only when the shadow-origin one is missing
@@ -293,7 +366,12 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         hits.append(((cx + sd * dx, cy + sd * dy, cz + sd * dz), sd, abs(nd)))
     angle = math.asin(min(max(min(h[2] for h in hits), 0.0), 1.0))
     if angle < params.min_ray_plane_angle:
-        return PointingRay.failed("parallel", timestamp, ray_plane_angle=angle)
+        tip_ll = (_tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
+                                    dirs[-1], params) if arm_po is not None else None)
+        if tip_ll is None:
+            return PointingRay.failed("parallel", timestamp, ray_plane_angle=angle)
+        s_tip = float(np.dot(tip_ll - (cx, cy, cz), dirs[-1]))
+        hits[-1] = (tuple(float(v) for v in tip_ll), s_tip, hits[-1][2])
     tx, ty, tz = hits[-1][0]
     if arm_po is not None:
         ax, ay, az = float(arm_po[0]), float(arm_po[1]), float(arm_po[2])
@@ -317,5 +395,15 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     tip = np.array([tx, ty, tz])
     arm = arm_po if arm_po is not None else np.array([ax, ay, az])
     direction = np.array([ex / length, ey / length, ez / length])
+    if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
+        # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
+        up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
+                                 np.asarray(origin_desk, np.float64), tip - arm)
+        if float(up @ direction) < math.cos(params.axis_max_bend):
+            shoulder = shoulder_point(arm, up, tip, params=params)
+            if shoulder is not None:
+                arm, source = shoulder, "shoulder_model"
+                direction = tip - arm
+                direction /= np.linalg.norm(direction)
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source)

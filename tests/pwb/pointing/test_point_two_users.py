@@ -1,0 +1,60 @@
+"""Two users at once (issue 16, point 4): the shadow tells their arms apart, continuity in
+time keeps each arm's id, a merged side view does not make them ambiguous."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.pointing.tracker import PointingTracker, match_arms
+from pwb.types import Frame, LightState
+
+
+def test_match_arms_continues_the_nearest_and_starts_new_ones():
+    prev = [np.array([-0.2, -0.6, -0.1, 0.1]), np.array([0.2, -0.6, 0.25, 0.0])]
+    # the two arms moved a little and arrive in the other order; a third one appears
+    new = [np.array([0.21, -0.6, 0.27, 0.02]), np.array([0.0, -0.6, 0.0, 0.4]),
+           np.array([-0.19, -0.6, -0.12, 0.12])]
+    assert match_arms(prev, new, 0.25) == [1, None, 0]
+    assert match_arms([], new, 0.25) == [None, None, None]
+    assert match_arms(prev, [np.array([0.9, 0.9, 0.9, 0.9])], 0.25) == [None]
+
+
+@pytest.mark.render
+def test_two_users_keep_their_ids_through_a_merged_side_view(rig):
+    from twin.arm import random_two_arm_sequence
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    world = TwinWorld(Scenario.static(rig.path, arms=["a", "b"]), rig, realism=True, seed=3)
+    k = rig.ceiling.gesture_light
+    light = rig.ceiling.positions[k]
+    lu, ls = LightState(ceiling=(k,)), LightState(ceiling=(k,), side=True)
+    empty = SceneState(0.0, {}, {}, None)
+    bg_u, _ = world.render_state("under", empty, lu, 0)
+    bg_s, _ = world.render_state("side", empty, ls, 0)
+    # the nominal models stand in for calibration here (test_point_calibration covers it)
+    tracker = PointingTracker(world.models["under"], world.models["side"], light, bg_u, bg_s,
+                              filtered=False)
+    seq = random_two_arm_sequence(np.random.default_rng(5), 4, light)
+    ids = {"a": set(), "b": set()}
+    answered = 0
+    for j, (pa, pb) in enumerate(seq):
+        st = SceneState(0.0, {}, {"a": pa, "b": pb}, None)
+        iu, tr = world.render_state("under", st, lu, 10 + j)
+        is_, _ = world.render_state("side", st, ls, 10 + j)
+        tracker.update(Frame(iu, j, j / 30, "under"))
+        rays = tracker.update(Frame(is_, j, j / 30 + 1 / 60, "side"))
+        assert len(rays) == 2
+        assert all(r.reason != "ambiguous" for r in rays)
+        for arm in tr["arms"]:
+            tip = np.asarray(arm["keypoints"]["fingertip"])
+            ok = [r for r in rays if r.ok]
+            if not ok:
+                continue
+            r = min(ok, key=lambda r: np.linalg.norm(r.fingertip_world - tip))
+            assert np.linalg.norm(r.fingertip_world - tip) < 0.03
+            ids[arm["id"]].add(r.arm_id)
+            answered += 1
+    assert answered >= 6  # of 8 arm-frames
+    assert len(ids["a"]) == len(ids["b"]) == 1 and ids["a"] != ids["b"]
