@@ -141,10 +141,10 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
-    #: ... and only where the fitted upper arm turns from the direction to the fingertip by
-    #: less than this (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the
-    #: arm, an elbow bent 20 deg or more far beyond): a bent arm's shoulder->fingertip line
-    #: does not pass near its upper arm's axis.
+    #: An upper arm whose 3D axis turns from the line to the fingertip by more than this
+    #: (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the arm, an elbow
+    #: bent 20 deg or more far beyond) is a bent arm: its shoulder->fingertip line does not
+    #: pass near the upper-arm point, and the body model's shoulder anchors the ray.
     axis_max_bend: float = 0.08
     #: Shadow: the edges of its straight stretch next to the border are sampled on
     #: profiles from this far to this far (px) along it from the origin, each this far

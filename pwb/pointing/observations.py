@@ -131,9 +131,8 @@ class SideArm:
         That crossing point's image (the projection of ``L + crossing_t (O - L)``).
     axis_left_img, axis_right_img : (K, 2) float64 or None
         Sub-pixel edge points on both sides of the upper arm next to the crossing, paired
-        by profile (:func:`pwb.pointing.arm_axis.edge_points`); None without a crossing,
-        when the edges are not found, or for a bent arm (the fitted upper arm turns from the
-        hand by more than ``axis_max_bend``).
+        by profile (:func:`pwb.pointing.side_view.axis_edges`); None without a crossing
+        or when the edges are not found.
     """
 
     origin_img: np.ndarray

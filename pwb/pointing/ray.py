@@ -43,7 +43,9 @@ class PointingRay:
     fingertip_world : (3,) float64 or None
         The 3D fingertip.
     arm_world : (3,) float64 or None
-        A 3D point on the upper arm (where the arm leaves the side camera's view).
+        The ray's anchor on the body: a 3D point on the upper arm, or for a bent arm the
+        body model's shoulder (``arm_source``; the pointing model of ``docs/pointing.md``
+        runs from the shoulder to the pointing tip).
     direction_world : (3,) float64 or None
         Unit vector from ``arm_world`` to ``fingertip_world``.
     cursor_desk : (3,) float64 or None
@@ -55,7 +57,8 @@ class PointingRay:
     arm_source : str
         Where ``arm_world`` came from: ``"shadow_origin"`` (the arm point casting the
         shadow's origin, seen by the side camera) or ``"side_origin"`` (the paper's: the
-        side ray through the side view's origin); ``""`` when not ok.
+        side ray through the side view's origin), ``"shoulder_model"`` (a bent arm's
+        shoulder, placed on its upper arm's 3D axis by the body model); ``""`` when not ok.
     arm_id : int
         Which arm (which user) this is: the tracker gives each shadow arm an id when it
         appears and keeps it while the arm's shadow moves on continuously (1, 2, ...);

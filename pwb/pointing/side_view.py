@@ -23,9 +23,9 @@ through the shadow's origin and fingertip, imaged by the side camera
   since farthest-from-origin alone picks the elbow or the body when they lie farther from
   the side origin than the hand;
 - the upper arm's two outline edges next to the crossing
-  (:func:`pwb.pointing.arm_axis.edge_points`), from which the geometry fits the side
-  camera's axis plane; not for a bent arm, whose fitted upper arm turns away from the hand
-  by more than ``axis_max_bend``.
+  (:func:`pwb.pointing.arm_axis.edge_points`, else :func:`pwb.pointing.limb.limb_edges`
+  where profiles leave the image or start on the outline), from which the geometry fits
+  the side camera's axis plane (with the shadow's, the upper arm's 3D axis of a bent arm).
 """
 
 from __future__ import annotations

@@ -27,9 +27,22 @@ looks along them):
   the silhouette obliquely), so the point is then moved along the light's ray onto the
   side camera's *axis plane*, the bisector of the planes tangent to the upper arm fitted
   to many edge points on both sides of it (``SideArm.axis_left_img``/``axis_right_img``,
-  :func:`pwb.pointing.arm_axis.axis_plane`); the side view gives no edges for a bent arm.
+  :func:`pwb.pointing.arm_axis.axis_plane`).
 - The side view's fingertip is searched next to the image of the light's ray through the
-  shadow's fingertip (``SideArm.tip_img``).
+  shadow's fingertip (``SideArm.tip_img``). Where the side ray cuts the shadow plane too
+  obliquely (``parallel``) or its cut lands off the shadow's fingertip, the fingertip is
+  instead the point of the light's ray through the shadow's tip nearest the side ray, when
+  the two rays cross steeply and pass close (``min_line_angle``, ``max_tip_gap_m``).
+
+And the pointing model's (``docs/pointing.md``): the ray runs from the shoulder to the
+pointing tip. For a straight arm the upper-arm point lies on that line. For a bent arm the
+upper arm's 3D axis is the intersection of the side camera's axis plane and the light's
+(fitted to the edges of the shadow's straight stretch next to the border,
+``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_direction`); where it
+turns from the line to the fingertip by more than ``axis_max_bend``, the body model puts
+the elbow on that axis ``forearm_hand_m`` from the tip and the shoulder ``upper_arm_m``
+behind it (:func:`shoulder_point`), and the ray runs from there
+(``arm_source = "shoulder_model"``).
 """
 
 from __future__ import annotations
@@ -386,6 +399,14 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     k = (desk_z - lz) / (tz - lz)
     mismatch = math.hypot(lx + k * (tx - lx) - float(tip_desk[0]),
                           ly + k * (ty - ly) - float(tip_desk[1]))
+    if mismatch > params.max_tip_mismatch_m and arm_po is not None:
+        # an oblique cut of the plane carried a side-tip error far along it: the light's
+        # ray through the shadow's tip, where the side ray passes it, when it does
+        tip_ll = _tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
+                                   dirs[-1], params)
+        if tip_ll is not None:
+            tx, ty, tz = (float(v) for v in tip_ll)
+            mismatch = 0.0
     ex, ey, ez = tx - ax, ty - ay, tz - az
     length = math.sqrt(ex * ex + ey * ey + ez * ez)
     lo, hi = params.arm_length_m
