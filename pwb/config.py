@@ -151,6 +151,21 @@ class Pointing:
     #: (px) to either side (an arm's shadow is ~25 px across at 320x240).
     shadow_axis_px: tuple[float, float] = (2.0, 40.0)
     shadow_axis_half_width_px: float = 20.0
+    #: The hand model in the shadow (``pwb.pointing.limb.far_end_centre``): the hand's
+    #: centreline is measured from this far to this far (m on the glass) behind the
+    #: shadow's extreme point, on profiles this long (m) to either side. 4-7 cm behind the
+    #: far end every hand shape is all hand (a pointing finger is 9 cm, a fist 10 cm long)
+    #: and all four fingers of a flat hand are cut (the little finger ends 3 cm short of
+    #: the middle one); the extreme point may lie at the hand's side (the index tip of a
+    #: flat hand 8 cm wide), so the profiles reach 10 cm to either side.
+    hand_centre_back_m: tuple[float, float] = (0.04, 0.07)
+    hand_half_width_m: float = 0.10
+    #: ... and the modelled tip lies at most this far (m) from the extreme point (a flat
+    #: hand's middle fingertip from its index tip: 2-3 cm); farther, the extreme is kept.
+    hand_max_shift_m: float = 0.035
+    #: A hand whose shadow there is narrower than this (m) is a pointing finger (~2 cm
+    #: wide in the shadow; a flat hand or a fist 8-10 cm): its extreme point is its tip.
+    hand_min_width_m: float = 0.04
     #: The body model of a bent arm (docs/pointing.md): the shoulder lies on the upper
     #: arm's axis this far (m) from the elbow, and the elbow this far from the pointing tip.
     #: Adult anthropometry, not measured per user: shoulder-elbow about 0.30-0.37 m,

@@ -30,15 +30,27 @@ TARGETS = {
     "frame_to_datagram_ms_median": (2.0, "<="), "frame_to_datagram_ms_p95": (5.0, "<="),
 }
 ORDER = ["twin", "objects", "pointing", "reconstruction", "latency"]
+#: issue 16: every arm bend, hand shape and the two-user set (prefixed keys of pointing.json)
+ARM_SETS = ("bent_", "flat_", "fist_", "two_arm_")
+ARM_SET_TARGETS = {
+    "direction_err_deg_median": (2.0, "<="), "direction_err_deg_p95": (5.0, "<="),
+    "fingertip_err_cm_median": (1.5, "<="), "cursor_err_cm_median": (3.0, "<="),
+    "valid_fraction": (0.95, ">="), "id_swaps": (0, "<="), "ambiguous_fraction": (0, "<="),
+}
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
     if key == "cone_mean_pct_640x480" and "cone_floor_mean_pct_640x480" in figures:
         lim = 1.5 * figures["cone_floor_mean_pct_640x480"]
         return f"≤ 1.5 × floor = {lim:.3g}: " + ("met" if value <= lim else "**not met**")
-    if key not in TARGETS:
+    targets = TARGETS
+    for prefix in ARM_SETS:
+        if key.startswith(prefix):
+            key, targets = key[len(prefix):], ARM_SET_TARGETS
+            break
+    if key not in targets:
         return ""
-    t, op = TARGETS[key]
+    t, op = targets[key]
     ok = {"<=": value <= t, "<": value < t, ">=": value >= t}[op]
     return f"{op.replace('<=', '≤').replace('>=', '≥')} {t:g}: " + ("met" if ok else "**not met**")
 
@@ -52,8 +64,8 @@ def main() -> None:
             continue
         figures = json.loads(path.read_text())["figures"]
         for k, v in figures.items():
-            if k.startswith(("bent_", "flat_", "fist_")):
-                continue  # the other arm sets: in the JSON
+            if k.startswith(ARM_SETS) and not verdict(k, v, figures):
+                continue  # the other arm sets' untargeted figures: in the JSON
             print(f"| {name} | `{k}` | {v:.4g} | {verdict(k, v, figures)} |")
 
 

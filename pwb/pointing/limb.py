@@ -13,6 +13,10 @@ of ``level`` on both sides), with two differences that the shadow's upper arm ne
 
 The returned edges back-project, with :func:`pwb.pointing.arm_axis.axis_plane`, to the
 plane through the camera (or the light that cast the shadow) and the limb's axis.
+
+:func:`far_end_centre` models the hand in one view: not the silhouette's extreme point but
+where the hand's centreline leaves it (the pointing finger's tip, the middle of a flat
+hand's far end, the centre of a fist's front).
 """
 
 from __future__ import annotations
@@ -72,20 +76,15 @@ def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, l
         below = (prof <= level) | ~inside
         # each profile's run: the one holding the line, else the one nearest it (a start
         # on the outline, a first direction across the limb's bend)
-        dist = np.where(below, np.inf, np.abs(np.arange(len(ss)) - mid)[None, :])
+        idx = np.arange(len(ss))
+        dist = np.where(below, np.inf, np.abs(idx - mid)[None, :])
         jc = np.argmin(dist, axis=1)
         rows = np.arange(len(ts))
         found = np.isfinite(dist[rows, jc])
-        jl = np.empty(len(ts), int)
-        jr = np.empty(len(ts), int)
-        for i in np.flatnonzero(found):
-            b_row = below[i]
-            lo = np.flatnonzero(b_row[:jc[i]])
-            hi = np.flatnonzero(b_row[jc[i]:])
-            jl[i] = lo[-1] if len(lo) else -1
-            jr[i] = jc[i] + hi[0] if len(hi) else -1
-        ok = found.copy()
-        ok[found] &= (jl[found] >= 0) & (jr[found] >= 0)
+        # the run's ends: the last sample outside it before jc, the first one after
+        jl = np.where(below & (idx[None, :] < jc[:, None]), idx[None, :], -1).max(axis=1)
+        jr = np.where(below & (idx[None, :] > jc[:, None]), idx[None, :], len(ss)).min(axis=1)
+        ok = found & (jl >= 0) & (jr < len(ss))
         r = np.flatnonzero(ok)
         ok[r] &= inside[r, jl[r]] & inside[r, jr[r]]
         r = np.flatnonzero(ok)
@@ -124,3 +123,123 @@ def _line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
     th = 0.5 * math.atan2(2 * sxy, sxx - syy)
     return c, np.array([math.cos(th), math.sin(th)])
+
+
+def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+                   *, back_px: tuple[float, float], half_width_px: float,
+                   max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
+                   gap_px: float = 2.0, max_turn: float = 0.45) -> np.ndarray | None:
+    """Where the hand's centreline leaves the hand: its far end's centre, sub-pixel.
+
+    Profiles across the limb from ``back_px[0]`` to ``back_px[1]`` behind its extreme
+    point ``tip_img`` (along ``-dir``) find the hand's whole width (the run of ``change >
+    level`` nearest the profile's middle, across gaps of up to ``gap_px`` between
+    fingers); the line through their midpoints is the hand's
+    centreline (two passes, the second across the fitted line), followed forward to where
+    ``change`` falls below ``level``. For a pointing finger that is its tip; for a flat
+    hand, the middle of its far end (the middle finger's tip, where the extreme point may
+    be the index's or the ring finger's); for a fist, the middle of its front.
+
+    Parameters
+    ----------
+    change : (H, W) float32
+        Normalised change image.
+    tip_img, dir_img : (2,) float
+        The silhouette's extreme point and the arm's rough direction toward it.
+    level : float
+        Edge level of ``change``.
+    back_px : (2,) float
+        Stretch behind the extreme point (px) that is measured.
+    half_width_px : float
+        Half the profiles' length (px): more than half a hand's width.
+    max_shift_px : float
+        The result lies at most this far (px) from the extreme point (a flat hand's
+        centre from its index tip): farther, or no exit that close, gives None.
+    min_width_px : float
+        A hand narrower than this (px, median over the profiles) is one finger: its
+        extreme point is its tip already, and None is returned.
+    max_turn : float
+        A centreline turned from ``dir`` by more than this (rad, ~26 deg: a wrist turns
+        less) was fitted to noise; ``dir`` is kept instead.
+
+    Returns
+    -------
+    point_img : (2,) float64 or None
+        None when fewer than three profiles find the hand, or the centreline leaves it
+        farther than ``max_shift_px`` from the extreme point.
+    """
+    h, w = change.shape
+    tip = np.asarray(tip_img, np.float64)
+    d = np.asarray(dir_img, np.float64)
+    n = math.hypot(float(d[0]), float(d[1]))
+    if n < 1e-9:
+        return None
+    d = d / n
+    d0, tip0 = d, tip
+    ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
+    ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
+    ns = len(ss)
+    img = change if change.dtype == np.float32 else change.astype(np.float32)
+    for _ in range(2):
+        perp = np.array([-d[1], d[0]])
+        X = tip[0] + ts[:, None] * d[0] + ss[None] * perp[0]
+        Y = tip[1] + ts[:, None] * d[1] + ss[None] * perp[1]
+        inside = (X >= 0) & (X <= w - 1) & (Y >= 0) & (Y <= h - 1)
+        prof = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        above = (prof > level) & inside
+        # per profile the run nearest its middle, widened over gaps of up to gap_px (the
+        # fingers of a flat hand), not beyond: another part of the arm may lie beside
+        first = np.zeros(len(ts), int)
+        last = np.zeros(len(ts), int)
+        good = np.zeros(len(ts), bool)
+        gap = max(1, int(round(gap_px / 0.5)))
+        mid = ns // 2
+        for i in range(len(ts)):
+            idx = np.flatnonzero(above[i])
+            if len(idx) == 0:
+                continue
+            runs = np.split(idx, np.flatnonzero(np.diff(idx) > gap) + 1)
+            run = min(runs, key=lambda q: 0 if q[0] <= mid <= q[-1] else
+                      min(abs(q[0] - mid), abs(q[-1] - mid)))
+            first[i], last[i] = run[0], run[-1]
+            good[i] = run[0] > 0 and run[-1] < ns - 1
+        r = np.flatnonzero(good)
+        r = r[inside[r, first[r] - 1] & inside[r, last[r] + 1]]
+        if len(r) < 3:
+            return None
+        a, b = prof[r, first[r] - 1], prof[r, first[r]]
+        sl = ss[first[r] - 1] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
+        a, b = prof[r, last[r]], prof[r, last[r] + 1]
+        sr = ss[last[r]] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
+        if np.median(sr - sl) < min_width_px:  # one finger: its extreme point is its tip
+            return None
+        mids = tip + ts[r, None] * d + (0.5 * (sl + sr))[:, None] * perp
+        c, u = _line(mids)
+        if u @ d < 0:
+            u = -u
+        if u @ d0 < math.cos(max_turn):  # a short noisy stretch: keep the arm's direction
+            u = d0
+        d = u
+        tip = c + ((tip - c) @ u) * u  # the extreme point's foot on the centreline
+    # follow the centreline from the measured stretch's middle forward to the exit, at
+    # most max_shift_px past the extreme point
+    ks = np.arange(-0.5 * (back_px[0] + back_px[1]), max_shift_px, 0.25)
+    pts = tip + ks[:, None] * d
+    ok = (pts[:, 0] >= 0) & (pts[:, 0] <= w - 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= h - 1)
+    vals = cv2.remap(img, pts[:, 0].astype(np.float32)[None], pts[:, 1].astype(np.float32)[None],
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0].astype(np.float64)
+    vals[~ok] = -1.0
+    if vals[0] <= level:
+        return None
+    # the last exit: a gap between two fingers is crossed, not taken for the end
+    inside_k = np.flatnonzero(vals > level)
+    j = int(inside_k[-1])
+    if j + 1 >= len(vals) or vals[j + 1] < 0:  # no exit, or the image border cuts it
+        return None
+    a, b = vals[j], vals[j + 1]
+    f = (a - level) / max(a - b, 1e-9)
+    out = pts[j] + f * (pts[j + 1] - pts[j])
+    if np.linalg.norm(out - tip0) > max_shift_px:  # not this hand's end
+        return None
+    return out

@@ -36,7 +36,10 @@ class ShadowArm:
         Origin, fingertip and touching segment in under-camera pixels, and the area.
     origin_desk, tip_desk : (3,) float64
         Origin and fingertip on the glass (world metres); a tracker may replace them by
-        their filtered prediction (``dataclasses.replace``).
+        their filtered prediction (``dataclasses.replace``). The fingertip is the hand's
+        pointing tip as modelled (:func:`pwb.pointing.limb.far_end_centre`: where the
+        hand's centreline leaves the shadow), the region's extreme point where the model
+        finds no hand.
     width_m : float
         The shadow's width across itself where it touches the border (m): wider than
         ``max_border_width_m`` is two arms side by side merged into one region.

@@ -30,7 +30,7 @@ from pwb.pointing.border import (
     cached_table,
     roi_of,
 )
-from pwb.pointing.limb import limb_edges
+from pwb.pointing.limb import far_end_centre, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -167,12 +167,13 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
     res = analyze_shadow(image, inv_background, params=params)
     regions = res.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
+    # (and a pixel beside the tip: the scale there)
     pts = (unproject_desk(under_model, np.vstack(
-        [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in regions]), desk_z)
-        if regions else np.zeros((0, 3)))
+        [np.vstack([a.origin_img, a.tip_img, a.segment_img, a.tip_img + (1.0, 0.0)])
+         for a in regions]), desk_z) if regions else np.zeros((0, 3)))
     arms = []
     for i, region in enumerate(regions):
-        (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[4 * i:4 * i + 4].tolist()
+        (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[5 * i:5 * i + 4].tolist()
         dx, dy, dz = tx - ox, ty - oy, tz - oz
         ex, ey, ez = bx - ax, by - ay, bz - az
         nd = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
@@ -189,6 +190,19 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
                 k = len(edges[0])
                 e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
                 left, right = e[:k], e[k:]
-        arms.append(ShadowArm(region, pts[4 * i], pts[4 * i + 1],
+        tip_desk = pts[5 * i + 1]
+        if res.change is not None:
+            # the hand modelled: where its centreline leaves the shadow
+            mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
+            b0, b1 = params.hand_centre_back_m
+            centre = far_end_centre(res.change, region.tip_img,
+                                    region.tip_img - region.origin_img,
+                                    1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
+                                    half_width_px=params.hand_half_width_m / mpp,
+                                    max_shift_px=params.hand_max_shift_m / mpp,
+                                    min_width_px=params.hand_min_width_m / mpp)
+            if centre is not None:
+                tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
+        arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), left, right))
     return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp)
