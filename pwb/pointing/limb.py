@@ -29,8 +29,8 @@ import numpy as np
 
 def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
                *, t_range: tuple[float, float], step_px: float = 1.0,
-               half_width_px: float = 20.0, straight_px: float = 1.0, min_profiles: int = 5
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+               half_width_px: float = 20.0, straight_px: float = 1.0, min_profiles: int = 5,
+               iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Edges on both sides of a limb's straight stretch along ``start + t dir``.
 
     Parameters
@@ -47,6 +47,10 @@ def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, l
         A midpoint farther than this (px) from the line of the stretch so far ends it.
     min_profiles : int
         Fewer profiles with both edges: None.
+    iterations : int
+        Passes; each after the first samples across the direction the previous one
+        fitted (one pass suffices where only the edge points matter: an oblique profile
+        still ends on the outline).
 
     Returns
     -------
@@ -66,7 +70,7 @@ def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, l
     mid = len(ss) // 2
     img = change if change.dtype == np.float32 else change.astype(np.float32)
     el = er = None
-    for _ in range(2):
+    for _ in range(iterations):
         perp = np.array([-d[1], d[0]])
         X = p0[0] + ts[:, None] * d[0] + ss[None] * perp[0]
         Y = p0[1] + ts[:, None] * d[1] + ss[None] * perp[1]
@@ -176,10 +180,13 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
         return None
     d = d / n
     d0, tip0 = d, tip
+    img = change if change.dtype == np.float32 else change.astype(np.float32)
+    if min_width_px > 0 and _width_at(img, tip - 0.5 * (back_px[0] + back_px[1]) * d, d,
+                                      level, half_width_px) < min_width_px:
+        return None  # one finger (one profile says so): its extreme point is its tip
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
-    img = change if change.dtype == np.float32 else change.astype(np.float32)
     for _ in range(2):
         perp = np.array([-d[1], d[0]])
         X = tip[0] + ts[:, None] * d[0] + ss[None] * perp[0]
@@ -189,23 +196,23 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
                          borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
         above = (prof > level) & inside
         # per profile the run nearest its middle, widened over gaps of up to gap_px (the
-        # fingers of a flat hand), not beyond: another part of the arm may lie beside
-        first = np.zeros(len(ts), int)
-        last = np.zeros(len(ts), int)
-        good = np.zeros(len(ts), bool)
-        gap = max(1, int(round(gap_px / 0.5)))
+        # fingers of a flat hand: a closing along the profile), not beyond: another part
+        # of the arm may lie beside
+        k = 2 * max(1, int(round(gap_px / 0.5))) + 1
+        bridged = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_CLOSE,
+                                   np.ones((1, k), np.uint8)).astype(bool)
+        idx = np.arange(ns)
         mid = ns // 2
-        for i in range(len(ts)):
-            idx = np.flatnonzero(above[i])
-            if len(idx) == 0:
-                continue
-            runs = np.split(idx, np.flatnonzero(np.diff(idx) > gap) + 1)
-            run = min(runs, key=lambda q: 0 if q[0] <= mid <= q[-1] else
-                      min(abs(q[0] - mid), abs(q[-1] - mid)))
-            first[i], last[i] = run[0], run[-1]
-            good[i] = run[0] > 0 and run[-1] < ns - 1
-        r = np.flatnonzero(good)
-        r = r[inside[r, first[r] - 1] & inside[r, last[r] + 1]]
+        dist = np.where(bridged, np.abs(idx - mid)[None, :], ns)
+        jc = np.argmin(dist, axis=1)
+        rows = np.arange(len(ts))
+        found = dist[rows, jc] < ns
+        outside = ~bridged
+        jl = np.where(outside & (idx[None, :] < jc[:, None]), idx[None, :], -1).max(axis=1)
+        jr = np.where(outside & (idx[None, :] > jc[:, None]), idx[None, :], ns).min(axis=1)
+        first, last = jl + 1, jr - 1
+        r = np.flatnonzero(found & (jl >= 0) & (jr < ns))
+        r = r[inside[r, jl[r]] & inside[r, jr[r]] & above[r, first[r]] & above[r, last[r]]]
         if len(r) < 3:
             return None
         a, b = prof[r, first[r] - 1], prof[r, first[r]]
@@ -243,3 +250,22 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
     if np.linalg.norm(out - tip0) > max_shift_px:  # not this hand's end
         return None
     return out
+
+
+def _width_at(img: np.ndarray, p: np.ndarray, d: np.ndarray, level: float,
+              half_width_px: float) -> float:
+    """Width (px, to a sample) of the run of ``img > level`` across ``d`` nearest ``p``."""
+    n = int(2 * half_width_px) + 1
+    s = np.linspace(-half_width_px, half_width_px, n, dtype=np.float32)
+    xs = (float(p[0]) - float(d[1]) * s)[None]
+    ys = (float(p[1]) + float(d[0]) * s)[None]
+    above = cv2.remap(img, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0] > level
+    mid = n // 2
+    if not above[mid]:
+        idx = np.flatnonzero(above)
+        if len(idx) == 0:
+            return 0.0
+        mid = int(idx[np.argmin(np.abs(idx - mid))])
+    lo = mid - int(np.argmin(above[mid::-1])) if not above[:mid + 1].all() else 0
+    hi = mid + int(np.argmin(above[mid:])) if not above[mid:].all() else n
+    return float(hi - lo - 1) * (2.0 * half_width_px / (n - 1))

@@ -43,19 +43,12 @@ class ShadowArm:
     width_m : float
         The shadow's width across itself where it touches the border (m): wider than
         ``max_border_width_m`` is two arms side by side merged into one region.
-    axis_left_desk, axis_right_desk : (K, 3) float64 or None
-        Points on the two outline edges of the shadow's straight stretch next to the
-        border (the upper arm's shadow, or the forearm's where the upper arm's falls off
-        the desk), paired by profile, on the glass (:func:`pwb.pointing.limb.limb_edges`);
-        with the light they give the plane holding that limb's axis. None when not found.
     """
 
     region: ArmObservation
     origin_desk: np.ndarray
     tip_desk: np.ndarray
     width_m: float
-    axis_left_desk: np.ndarray | None = field(default=None, repr=False)
-    axis_right_desk: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def length_px(self) -> float:
@@ -84,6 +77,9 @@ class ShadowObservation:
     untouched: int = 0
     reason: str = ""
     timestamp: float = 0.0
+    #: (H, W) float32 the shadow's change image, for measurements made only when needed
+    #: (:func:`pwb.pointing.shadow_view.shadow_axis_edges`); None when not kept.
+    change: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)

@@ -180,16 +180,6 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-        left = right = None
-        if res.change is not None:
-            edges = limb_edges(res.change, region.origin_img,
-                               region.tip_img - region.origin_img, 1.0 - params.shadow_level,
-                               t_range=params.shadow_axis_px,
-                               half_width_px=params.shadow_axis_half_width_px)
-            if edges is not None:
-                k = len(edges[0])
-                e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
-                left, right = e[:k], e[k:]
         tip_desk = pts[5 * i + 1]
         if res.change is not None:
             # the hand modelled: where its centreline leaves the shadow
@@ -204,5 +194,34 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
             if centre is not None:
                 tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
-                              ne * math.sqrt(max(0.0, 1 - c * c)), left, right))
-    return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp)
+                              ne * math.sqrt(max(0.0, 1 - c * c))))
+    return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp,
+                             res.change)
+
+
+def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: CameraModel, *,
+                      desk_z: float = 0.0, params: Pointing = POINTING
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The edges of one shadow arm's straight stretch next to the border, on the glass.
+
+    Measured on demand (only a bent arm needs them) in the shadow's change image
+    (``ShadowObservation.change``) by :func:`pwb.pointing.limb.limb_edges`: with the light
+    they give the plane holding that limb's axis (the upper arm's, or the forearm's where
+    the upper arm's shadow falls off the desk).
+
+    Returns
+    -------
+    (left_desk, right_desk) : ((K, 3), (K, 3)) float64, or (None, None)
+        Paired by profile; None when the edges are not found or the change image is gone.
+    """
+    region = shadow.arms[index].region
+    if shadow.change is None:
+        return None, None
+    edges = limb_edges(shadow.change, region.origin_img, region.tip_img - region.origin_img,
+                       1.0 - params.shadow_level, t_range=params.shadow_axis_px, step_px=2.0,
+                       half_width_px=params.shadow_axis_half_width_px, iterations=1)
+    if edges is None:
+        return None, None
+    k = len(edges[0])
+    e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
+    return e[:k], e[k:]

@@ -273,6 +273,21 @@ def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray
     return edges[0], edges[1]
 
 
+def image_bend(side: SideArm) -> float:
+    """Angle (rad) between the upper arm's image direction (the midline of its edges) and
+    the direction from the crossing to the fingertip; 0 without edges. A bent arm shows
+    it (unless it bends along the side camera's line of sight)."""
+    if side.axis_left_img is None or side.crossing_img is None:
+        return 0.0
+    m = 0.5 * (side.axis_left_img + side.axis_right_img)
+    q = m - m.mean(axis=0)
+    sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
+    th = 0.5 * math.atan2(2 * sxy, sxx - syy)
+    tx, ty = (float(v) for v in side.tip_img - side.crossing_img)
+    c = abs(math.cos(th) * tx + math.sin(th) * ty) / max(math.hypot(tx, ty), 1e-9)
+    return math.acos(min(1.0, c))
+
+
 def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
                params: Pointing = POINTING) -> SideArm:
     """One shadow arm in the side view: crossing, fingertip and upper-arm edges.

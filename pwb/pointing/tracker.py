@@ -39,8 +39,8 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.shadow_view import observe_shadow, shadow_reference
-from pwb.pointing.side_view import observe_side
+from pwb.pointing.shadow_view import observe_shadow, shadow_axis_edges, shadow_reference
+from pwb.pointing.side_view import image_bend, observe_side
 from pwb.pointing.triangulation import light_lines, triangulate
 from pwb.types import CameraModel, Frame
 
@@ -104,7 +104,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
 
 def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
               light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
-              params: Pointing = POINTING, ids: list[int] | None = None) -> list[PointingRay]:
+              params: Pointing = POINTING, ids: list[int] | None = None,
+              under_model: CameraModel | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -119,6 +120,11 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     light_world : (3,) float
     ids : list of int, optional
         Each shadow arm's id, stamped on its ray (``PointingRay.arm_id``).
+    under_model : CameraModel, optional
+        The under-desk camera: with it, an arm whose side view shows a bend gets the
+        shadow's upper-arm edges (:func:`pwb.pointing.shadow_view.shadow_axis_edges`) and
+        its ray runs from the body model's shoulder (see
+        :func:`pwb.pointing.triangulation.triangulate`).
 
     Returns
     -------
@@ -135,17 +141,22 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
     rays = []
-    for arm, side_arm in zip(shadow.arms, side.arms, strict=True):
+    for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
             continue
         if side_arm is None:
             raise ValueError("the side observation was not searched along this shadow arm's "
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
+        shadow_axis = None
+        # measured only where the side view shows a bend (half the 3D threshold: a bend
+        # partly along the side camera's line of sight looks smaller)
+        if under_model is not None and image_bend(side_arm) > 0.5 * params.axis_max_bend:
+            shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
+                                            params=params)
         rays.append(triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                                 light_world, desk_z=desk_z, timestamp=timestamp,
-                                params=params,
-                                shadow_axis=(arm.axis_left_desk, arm.axis_right_desk)))
+                                params=params, shadow_axis=shadow_axis))
     if len(rays) > 1:
         rays = _apart(rays, params, timestamp)
     if ids is not None:
@@ -234,7 +245,8 @@ class PointingTracker:
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
-                         timestamp=t, params=self.params, ids=ids)
+                         timestamp=t, params=self.params, ids=ids,
+                         under_model=self.under_model)
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         return self.rays
 
