@@ -22,6 +22,7 @@ hand's far end, the centre of a fist's front).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -254,18 +255,20 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
 
 def _width_at(img: np.ndarray, p: np.ndarray, d: np.ndarray, level: float,
               half_width_px: float) -> float:
-    """Width (px, to a sample) of the run of ``img > level`` across ``d`` nearest ``p``."""
-    n = int(2 * half_width_px) + 1
-    s = np.linspace(-half_width_px, half_width_px, n, dtype=np.float32)
-    xs = (float(p[0]) - float(d[1]) * s)[None]
-    ys = (float(p[1]) + float(d[0]) * s)[None]
-    above = cv2.remap(img, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0] > level
-    mid = n // 2
-    if not above[mid]:
-        idx = np.flatnonzero(above)
-        if len(idx) == 0:
-            return 0.0
-        mid = int(idx[np.argmin(np.abs(idx - mid))])
-    lo = mid - int(np.argmin(above[mid::-1])) if not above[:mid + 1].all() else 0
-    hi = mid + int(np.argmin(above[mid:])) if not above[mid:].all() else n
-    return float(hi - lo - 1) * (2.0 * half_width_px / (n - 1))
+    """Width (px, to a pixel) of the limb across ``d`` at ``p``: its samples above
+    ``level`` on one profile (the hand there is all of the shadow across it)."""
+    s = _probe(round(float(half_width_px), 1))
+    dx, dy = float(d[0]), float(d[1])
+    xs = (s * -dy + float(p[0]))[None]
+    ys = (s * dx + float(p[1]))[None]
+    v = cv2.remap(img, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                  borderValue=0.0)
+    return float(np.count_nonzero(v > level))
+
+
+@lru_cache(maxsize=8)
+def _probe(half_width_px: float) -> np.ndarray:
+    """(N,) float32 sample offsets one pixel apart across a profile (read-only)."""
+    s = np.arange(-half_width_px, half_width_px + 1e-9, 1.0, dtype=np.float32)
+    s.flags.writeable = False
+    return s

@@ -140,6 +140,9 @@ class SideArm:
     crossing_img: np.ndarray | None = None
     axis_left_img: np.ndarray | None = field(default=None, repr=False)
     axis_right_img: np.ndarray | None = field(default=None, repr=False)
+    #: (2,) unit direction of the upper arm's midline in the image (fitted with the
+    #: edges), or None without them
+    axis_dir_img: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,9 +26,11 @@ from pwb.pointing.border import (
     ROI_MARGIN_PX,
     ArmObservation,
     BorderAnalysis,
+    ChangeBuffer,
     analyze_border,
     cached_table,
     roi_of,
+    zeros_outside,
 )
 from pwb.pointing.limb import far_end_centre, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
@@ -78,7 +80,8 @@ def _usable(inv_background: np.ndarray) -> np.ndarray:
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
-                   params: Pointing = POINTING) -> BorderAnalysis:
+                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None
+                   ) -> BorderAnalysis:
     """Arms in a shadow frame: regions of change touching the top row.
 
     The mask ``change > level`` is one comparison with a per-camera table
@@ -91,6 +94,9 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         Shadow frame (0..1).
     inv_background : (H, W) float32
         From :func:`shadow_reference`.
+    buffer : ChangeBuffer, optional
+        Where the change image is built (overwritten by the next call with it); else a new
+        array.
 
     Returns
     -------
@@ -112,7 +118,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
 
     mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX)
-    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change = zeros_outside(image.shape, (rows, cols), buffer)
     change[rows, cols] = (_usable(inv_background)[rows, cols]
                           - image[rows, cols] * inv_background[rows, cols])
     return analyze_border(change, mask, "top", level=level,
@@ -164,8 +170,17 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
     -------
     ShadowObservation
     """
-    res = analyze_shadow(image, inv_background, params=params)
-    regions = res.arms
+    return shadow_on_desk(analyze_shadow(image, inv_background, params=params), under_model,
+                          desk_z=desk_z, timestamp=timestamp, params=params)
+
+
+def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z: float = 0.0,
+                   timestamp: float = 0.0, params: Pointing = POINTING) -> ShadowObservation:
+    """The second half of :func:`observe_shadow`: an :func:`analyze_shadow` result carried
+    onto the glass (origins, fingertips as the hand model finds them, widths at the
+    border). The observation keeps the analysis' change image (``change``): valid until
+    the next shadow frame is analysed into the same buffer."""
+    regions = analysis.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
     pts = (unproject_desk(under_model, np.vstack(
@@ -181,11 +196,11 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
         tip_desk = pts[5 * i + 1]
-        if res.change is not None:
+        if analysis.change is not None:
             # the hand modelled: where its centreline leaves the shadow
             mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
-            centre = far_end_centre(res.change, region.tip_img,
+            centre = far_end_centre(analysis.change, region.tip_img,
                                     region.tip_img - region.origin_img,
                                     1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
                                     half_width_px=params.hand_half_width_m / mpp,
@@ -195,8 +210,8 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
                 tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c))))
-    return ShadowObservation(tuple(arms), res.merged, res.untouched, res.reason, timestamp,
-                             res.change)
+    return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
+                             timestamp, analysis.change)
 
 
 def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: CameraModel, *,

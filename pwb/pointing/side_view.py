@@ -42,11 +42,13 @@ from pwb.pointing.arm_axis import edge_points
 from pwb.pointing.border import (
     ROI_MARGIN_PX,
     BorderAnalysis,
+    ChangeBuffer,
     analyze_border,
     bilinear,
     cached_table,
     refine_tip,
     roi_of,
+    zeros_outside,
 )
 from pwb.pointing.limb import limb_edges
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
@@ -70,7 +72,8 @@ def side_change(image: np.ndarray, background: np.ndarray, *,
 
 
 def analyze_side(image: np.ndarray, background: np.ndarray, *,
-                 params: Pointing = POINTING, refine_tips: bool = True) -> BorderAnalysis:
+                 params: Pointing = POINTING, refine_tips: bool = True,
+                 buffer: ChangeBuffer | None = None) -> BorderAnalysis:
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
@@ -86,6 +89,9 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     refine_tips : bool
         False: pixel-level fingertips, to be refined by the caller where needed (see
         :func:`pwb.pointing.border.analyze_border`).
+    buffer : ChangeBuffer, optional
+        Where the change image is built (overwritten by the next call with it); else a new
+        array.
 
     Returns
     -------
@@ -102,7 +108,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     mask = cv2.compare(image, cached_table(background, ("side_thr", k), lambda: background + k),
                        cv2.CMP_GT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
-    change = np.zeros(image.shape, np.float32)  # calloc: only the box's pages are touched
+    change = zeros_outside(image.shape, (rows, cols), buffer)
     change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
@@ -240,7 +246,7 @@ def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
 
 
 def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray,
-               params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray] | None:
+               params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The upper arm's two outline edges next to ``start_img`` (for its axis plane).
 
     Parameters
@@ -254,7 +260,7 @@ def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray
 
     Returns
     -------
-    (left_img, right_img) : ((K, 2), (K, 2)) float64 or None
+    (left_img, right_img, dir_img) : ((K, 2), (K, 2), (2,)) float64 or None
         As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found.
         A bent arm's edges are the upper arm's too: with the shadow's they give its 3D
         axis, on which the body model places the shoulder
@@ -270,22 +276,20 @@ def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray
                            half_width_px=params.side_axis_half_width_px)
     if edges is None:
         return None
-    return edges[0], edges[1]
+    return edges
 
 
 def image_bend(side: SideArm) -> float:
-    """Angle (rad) between the upper arm's image direction (the midline of its edges) and
-    the direction from the crossing to the fingertip; 0 without edges. A bent arm shows
-    it (unless it bends along the side camera's line of sight)."""
-    if side.axis_left_img is None or side.crossing_img is None:
+    """Angle (rad) between the upper arm's image direction (the midline fitted with its
+    edges) and the direction from the crossing to the fingertip; 0 without edges. A bent
+    arm shows it (unless it bends along the side camera's line of sight)."""
+    if side.axis_dir_img is None or side.crossing_img is None:
         return 0.0
-    m = 0.5 * (side.axis_left_img + side.axis_right_img)
-    q = m - m.mean(axis=0)
-    sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
-    th = 0.5 * math.atan2(2 * sxy, sxx - syy)
-    tx, ty = (float(v) for v in side.tip_img - side.crossing_img)
-    c = abs(math.cos(th) * tx + math.sin(th) * ty) / max(math.hypot(tx, ty), 1e-9)
-    return math.acos(min(1.0, c))
+    tx = float(side.tip_img[0]) - float(side.crossing_img[0])
+    ty = float(side.tip_img[1]) - float(side.crossing_img[1])
+    c = (float(side.axis_dir_img[0]) * tx + float(side.axis_dir_img[1]) * ty) / max(
+        math.hypot(tx, ty), 1e-9)
+    return math.acos(min(1.0, abs(c)))
 
 
 def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
@@ -323,8 +327,8 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     edges = None
     if crossing_img is not None:
         edges = axis_edges(change, crossing_img, tip_img, params)
-    left, right = edges if edges is not None else (None, None)
-    return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right)
+    left, right, axis_dir = edges if edges is not None else (None, None, None)
+    return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right, axis_dir)
 
 
 def region_labels(change: np.ndarray, params: Pointing = POINTING) -> np.ndarray:
@@ -361,6 +365,15 @@ def observe_side(image: np.ndarray, background: np.ndarray, side_model: CameraMo
         than one arm was searched for.
     """
     regions = analyze_side(image, background, params=params, refine_tips=False)
+    return side_along(regions, side_model, lines, timestamp=timestamp, params=params)
+
+
+def side_along(regions: BorderAnalysis, side_model: CameraModel,
+               lines: Sequence[LightLines | None] = (), *, timestamp: float = 0.0,
+               params: Pointing = POINTING) -> SideObservation:
+    """The second half of :func:`observe_side`: the regions of
+    ``analyze_side(..., refine_tips=False)`` searched along each shadow arm's light lines
+    (:func:`look_along`)."""
     if not regions.arms:
         return SideObservation(regions, tuple(None for _ in lines), None, timestamp)
     arms = tuple(None if ln is None else look_along(regions, ln, side_model, params=params)
