@@ -225,7 +225,7 @@ class PointingTracker:
         self._ray_filters: dict[int, ConstantVelocityKalman] = {}
         #: the id of every arm of ``self.shadow``, in its order
         self.arm_ids: list[int] = []
-        self._last_desk: dict[int, np.ndarray] = {}
+        self._last_desk: dict[int, tuple[np.ndarray, float]] = {}  # id: (desk points, seen)
         self._next_id = 1
         self.rays: list[PointingRay] = []
         self.stage_s: dict[str, list[float]] | None = (
@@ -316,16 +316,19 @@ class PointingTracker:
         self._lap("shadow_filter")
 
     def _assign_ids(self, arms, t: float) -> list[int]:
-        """Ids of the new shadow's arms: a previous arm's where one continues it
-        (:func:`match_arms`, against the previous arms' positions, predicted to ``t``
-        when filtering), a new one otherwise; the filters of arms gone are dropped."""
+        """Ids of the new shadow's arms: a known arm's where one continues it
+        (:func:`match_arms`, against the known arms' positions, predicted to ``t`` when
+        filtering), a new one otherwise. An arm missing from a frame (its shadow merged
+        with another's, or cut) keeps its id for ``max_gap_s``: continuity, not the order
+        of the regions, tells the users apart; after that its filters are dropped."""
         ppm = self.params.px_per_m
-        prev_ids = list(self._last_desk)
+        known = [i for i, (_, seen) in self._last_desk.items()
+                 if t - seen <= self.params.max_gap_s]
         prev = []
-        for i in prev_ids:
+        for i in known:
             f = self._shadow_filters.get(i)
             prev.append(f.predict(t) / ppm if self.filtered and f is not None and f.ready
-                        else self._last_desk[i])
+                        else self._last_desk[i][0])
         new = [np.array([a.origin_desk[0], a.origin_desk[1], a.tip_desk[0], a.tip_desk[1]])
                for a in arms]
         match = match_arms(prev, new, self.params.track_gate_m)
@@ -335,8 +338,9 @@ class PointingTracker:
                 ids.append(self._next_id)
                 self._next_id += 1
             else:
-                ids.append(prev_ids[m])
-        self._last_desk = dict(zip(ids, new, strict=True))
+                ids.append(known[m])
+        self._last_desk = {i: self._last_desk[i] for i in known}
+        self._last_desk.update({i: (d, t) for i, d in zip(ids, new, strict=True)})
         for i in list(self._shadow_filters):
             if i not in self._last_desk:
                 del self._shadow_filters[i]

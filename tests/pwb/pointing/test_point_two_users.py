@@ -58,3 +58,26 @@ def test_two_users_keep_their_ids_through_a_merged_side_view(rig):
             answered += 1
     assert answered >= 6  # of 8 arm-frames
     assert len(ids["a"]) == len(ids["b"]) == 1 and ids["a"] != ids["b"]
+
+
+def test_an_arm_missing_for_a_frame_keeps_its_id(rig):
+    from types import SimpleNamespace
+
+    # the id bookkeeping alone: arms stand in for ShadowArm (only their desk points count)
+    bg = np.ones((rig.under_camera.height, rig.under_camera.width), np.float32)
+    tracker = PointingTracker(rig.under_camera.model(), rig.side_camera.model(),
+                              rig.ceiling.positions[0], bg, bg, filtered=False)
+
+    def arm(x, tip_y):
+        return SimpleNamespace(origin_desk=np.array([x, -0.6, 0.0]),
+                               tip_desk=np.array([x + 0.05, tip_y, 0.0]))
+
+    a, b = tracker._assign_ids([arm(-0.3, 0.0), arm(0.3, 0.1)], 0.0)
+    assert a != b
+    # b's shadow merges away for one frame, then comes back: the same id
+    assert tracker._assign_ids([arm(-0.29, 0.01)], 1 / 30) == [a]
+    assert tracker._assign_ids([arm(-0.28, 0.02), arm(0.31, 0.11)], 2 / 30) == [a, b]
+    # gone for longer than max_gap_s: a new arm
+    later = 2 / 30 + tracker.params.max_gap_s + 0.1
+    (c,) = tracker._assign_ids([arm(0.31, 0.11)], later)
+    assert c not in (a, b)
