@@ -20,15 +20,16 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from pwb.backends import Backend
-from pwb.config import PIPELINE
+from pwb.config import PIPELINE, TUIO_OUTPUT
 from pwb.errors import BackendError, FrameError
 from pwb.modes import DeskRect, Mode, ModeMachine, Observation
+from pwb.output.sessions import SessionIds
 from pwb.output.tuio import Pointer3D, TuioBlob, TuioCursor, TuioEncoder, TuioObject, encode_mesh
 from pwb.types import Frame, LightState
 
@@ -97,28 +98,38 @@ class Workbench:
         ``status(workbench, frame)`` after every frame (the CLI's live status line).
     lights_now : LightState, optional
         The lights as start-up left them (settled), so the first frame is not discarded.
+    view : pwb.view.server.LiveFeed, optional
+        The live view (``pwb run --view``): ``view.frame(t, mode, tuio, latency_ms)`` after
+        each frame's datagrams are sent, ``view.mesh(s_id, path)`` per mesh announced.
     """
 
     def __init__(self, backend: Backend, tracker, pointer, shadow_background: np.ndarray,
                  lights_world: np.ndarray, side_model, transport, out_dir: str | Path, *,
-                 reopen=None, status=None, lights_now: LightState | None = None):
+                 reopen=None, status=None, lights_now: LightState | None = None, view=None):
         self.backend, self.tracker, self.pointer = backend, tracker, pointer
         rig = backend.rig
         self.rig = rig
         self.machine = ModeMachine.from_rig(rig)
-        self.encoder = TuioEncoder.from_rig(rig)
+        limit = getattr(transport, "max_datagram_bytes", None)
+        self.encoder = TuioEncoder.from_rig(rig, settings=TUIO_OUTPUT if limit is None else
+                                            replace(TUIO_OUTPUT, max_datagram_bytes=int(limit)))
+        self.sessions = SessionIds()
         self.transport, self.out_dir = transport, Path(out_dir)
         self.lights_world = np.asarray(lights_world, float)
         self.side_model = side_model
-        self.reopen, self.status = reopen, status
+        self.reopen, self.status, self.view = reopen, status, view
         self.stats = RunStats()
-        self.class_ids = {n: i for i, n in enumerate(tracker.library.names)}
+        lib = tracker.library
+        # stable ids kept in the library file; an old file without them: alphabetical
+        self.class_ids = dict(getattr(lib, "class_ids", None) or
+                              {n: i for i, n in enumerate(lib.names)})
         # at half resolution: the test looks for regions of 25 cm^2 or more, not edges
         bg = np.asarray(shadow_background, np.float32)[::2, ::2]
         self._inv_shadow_bg = np.where(bg > PIPELINE.lit_min, 1.0 / np.maximum(bg, 1e-6), 0.0
                                        ).astype(np.float32)
         self._lights: LightState | None = lights_now
         self.light_gain: float | None = None
+        self.maintenance = None  # pwb.maintenance.Maintenance, set by pwb.startup.start
         self._settle_until = -np.inf
         self._last_t: dict[str, float] = {}
         self._last_index: dict[str, int] = {}
@@ -126,22 +137,31 @@ class Workbench:
         self._button_px: tuple[slice, slice] | None = None
         self._button: DeskRect | None = None
         self._stop = False
+        self._failures_in_a_row = 0
         self.button_level = 0.0  # fraction of the button's pixels showing a hand
 
     # -- devices ---------------------------------------------------------------------------
     def _apply_lights(self, want: LightState) -> None:
-        if want == self._lights:
-            return
         ctl = self.backend.lights
-        if want.under:
-            ctl.set_under(True)
-        else:
-            ctl.set_under(False)
-            ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
-        ctl.set_side(want.side)
+        try:
+            health = getattr(ctl, "check", None)  # a serial controller's keep-alive fault
+            if health is not None:
+                health()
+            if want == self._lights:
+                return
+            if want.under:
+                ctl.set_under(True)
+            else:
+                ctl.set_under(False)
+                ctl.set_ceiling(want.ceiling[0] if want.ceiling else None)
+            ctl.set_side(want.side)
+        except BackendError as e:  # the light controller is gone: reopen, switch again
+            self._reconnect(e)
+            return
         self._lights = want
-        self._settle_until = (self.stats.t_last + self.rig.ceiling.settle_s
-                              + PIPELINE.settle_margin_s)
+        settle = self.backend.settle_s  # measured by pwb doctor, else the rig's guess
+        self._settle_until = (self.stats.t_last + PIPELINE.settle_margin_s
+                              + (self.rig.ceiling.settle_s if settle is None else settle))
 
     def _read(self, name: str) -> Frame | None:
         """The next usable frame of one camera; None for a bad, repeated or settling frame.
@@ -158,6 +178,7 @@ class Workbench:
             self._reconnect(e)
             return None
         del info  # ground truth: never read by the pipeline
+        self._failures_in_a_row = 0
         last_t = self._last_t.get(name)
         if last_t is not None and frame.timestamp <= last_t:
             self.stats.repeated += 1
@@ -176,14 +197,21 @@ class Workbench:
         return frame
 
     def _reconnect(self, err: Exception) -> None:
+        """Reopen the backend after a failure; give up (end the run) after
+        ``PIPELINE.max_reconnects`` failures in a row without a good frame between them
+        (a long run survives any number of separate unplugs)."""
         log.error("backend failed: %s", err)
-        if self.reopen is None or self.stats.reconnects >= PIPELINE.max_reconnects:
+        self._failures_in_a_row += 1
+        if self.reopen is None or self._failures_in_a_row > PIPELINE.max_reconnects:
             raise StopIteration from err
         for attempt in range(PIPELINE.max_reconnects):
             time.sleep(PIPELINE.reconnect_wait_s * (attempt + 1))
             try:
+                settle = self.backend.settle_s
                 self.backend.close()
                 self.backend = self.reopen()
+                if self.backend.settle_s is None:  # the measured timing is the rig's
+                    self.backend.settle_s = settle
                 self.stats.reconnects += 1
                 self._lights = None
                 log.info("backend reconnected (%d)", self.stats.reconnects)
@@ -197,6 +225,8 @@ class Workbench:
         """One loop iteration. Raises StopIteration at the end of the source."""
         cmd = self.machine.command()
         if cmd.mode is Mode.CAPTURE:
+            if self.view is not None:
+                self.view.frame(self.stats.t_last, cmd.mode.value, None)
             self._capture()
             return
         self._apply_lights(cmd.lights)
@@ -212,10 +242,13 @@ class Workbench:
             obs, tuio = self._object(frame)
         t0 = time.perf_counter()
         self.machine.update(obs)
-        datagrams = self.encoder.update(frame.timestamp, **tuio)
+        datagrams = self.encoder.update(frame.timestamp, wall_time_s=time.time(), **tuio)
         self.stats.time("encode", (time.perf_counter() - t0) * 1e3)
         self.transport.send(datagrams)
         self.stats.latency_ms.append((time.perf_counter() - t_avail) * 1e3)
+        if self.view is not None:
+            self.view.frame(frame.timestamp, self.machine.mode.value, tuio,
+                            self.stats.latency_ms[-1])
         if self.status is not None:
             self.status(self, frame)
 
@@ -229,13 +262,19 @@ class Workbench:
         self.stats.time("pointing", (t1 - t0) * 1e3)
         self.stats.time("shadow_regions", (time.perf_counter() - t1) * 1e3)
         cursors, pointers = [], []
-        for k, r in enumerate(self.pointer.rays):
-            if not r.ok:
-                continue
-            sid = r.arm_id if r.arm_id > 0 else k + 1  # one session per arm (per user)
-            pointers.append(Pointer3D(sid, r.fingertip_world, r.direction_world))
-            if r.cursor_desk is not None and self.rig.desk.contains_xy(*r.cursor_desk[:2]):
-                cursors.append(TuioCursor(sid, float(r.cursor_desk[0]),
+        # one session per arm (per user): the tracker's arm id, else the ray's slot
+        rays_now = self.pointer.rays
+        key = {k: (r.arm_id if r.arm_id > 0 else ("slot", k)) for k, r in enumerate(rays_now)}
+        ok = [k for k, r in enumerate(rays_now) if r.ok]
+        on_desk = [k for k in ok if rays_now[k].cursor_desk is not None
+                   and self.rig.desk.contains_xy(*rays_now[k].cursor_desk[:2])]
+        p_ids = self.sessions.assign("p3d", [key[k] for k in ok])
+        c_ids = self.sessions.assign("2Dcur", [key[k] for k in on_desk])
+        for k in ok:
+            r = rays_now[k]
+            pointers.append(Pointer3D(p_ids[key[k]], r.fingertip_world, r.direction_world))
+            if key[k] in c_ids:
+                cursors.append(TuioCursor(c_ids[key[k]], float(r.cursor_desk[0]),
                                           float(r.cursor_desk[1])))
         for r in rays:
             if r.ok:
@@ -244,6 +283,8 @@ class Workbench:
                 self.stats.rays_failed[r.reason] = self.stats.rays_failed.get(r.reason, 0) + 1
         obs = Observation(frame_u.timestamp, arm_touching_border=touching,
                           detached_shadow=detached)
+        self.sessions.assign("2Dobj", [])
+        self.sessions.assign("2Dblb", [])
         return obs, {"objects": [], "blobs": [], "cursors": cursors, "pointers": pointers}
 
     def _shadow_regions(self, image: np.ndarray) -> tuple[bool, bool]:
@@ -269,20 +310,28 @@ class Workbench:
         t0 = time.perf_counter()
         out = self.tracker.update(frame)
         self.stats.time("objects", (time.perf_counter() - t0) * 1e3)
+        if self.maintenance is not None:
+            self.maintenance.under_frame(frame.image, frame.timestamp)  # a bumped camera?
         new_object = None
         objects, blobs = [], []
         outlines = None  # desk outlines of this frame's blobs, when a track needs them
         cal = self.tracker.cal
-        for tr in out.tracks:
-            if tr.missed:
-                continue
+        shown = [tr for tr in out.tracks if not tr.missed]
+        o_ids = self.sessions.assign("2Dobj", [tr.id for tr in shown if tr.name is not None])
+        b_ids = self.sessions.assign("2Dblb", [tr.id for tr in shown if tr.name is None])
+        self.sessions.assign("2Dcur", [])
+        self.sessions.assign("p3d", [])
+        for tr in shown:
             x, y = float(tr.position[0]), float(tr.position[1])
             if tr.name is not None:
-                objects.append(TuioObject(tr.id, self.class_ids.get(tr.name, -1), x, y,
+                sid = o_ids[tr.id]
+                objects.append(TuioObject(sid, self.class_ids.get(tr.name, -1), x, y,
                                           float(tr.angle or 0.0)))
                 seen = self.stats.objects.setdefault(tr.id, {
-                    "session_id": tr.id, "name": tr.name, "first_t": frame.timestamp})
-                seen.update(last_t=frame.timestamp, last_xy=[x, y], name=tr.name)
+                    "session_id": sid, "track": tr.id, "name": tr.name,
+                    "first_t": frame.timestamp})
+                seen.update(last_t=frame.timestamp, last_xy=[x, y], name=tr.name,
+                            session_id=sid)
                 if tr.id not in self._named and tr.stable:
                     self._named.add(tr.id)
                     outlines = outlines or self._blob_outlines(out.blobs)
@@ -291,7 +340,7 @@ class Workbench:
                 outlines = outlines or self._blob_outlines(out.blobs)
                 r = self._footprint_rect(outlines, tr.position)
                 w, h = r.x1 - r.x0, r.y1 - r.y0
-                blobs.append(TuioBlob(tr.id, x, y, 0.0, w, h, w * h))
+                blobs.append(TuioBlob(b_ids[tr.id], x, y, 0.0, w, h, w * h))
         button = self.machine.button
         if button is not self._button:
             self._button = button
@@ -342,7 +391,17 @@ class Workbench:
 
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
-        cap = capture_shadows(self.backend, side=True)
+        try:
+            cap = capture_shadows(self.backend, side=True)
+        except BackendError as e:  # a device failed mid-capture: reopen, report, go on
+            from pwb.reconstruction.capture import ShadowCapture
+
+            self._reconnect(e)
+            cap = ShadowCapture(ok=False, reason=f"a device failed during the capture ({e}); "
+                                "reconnected: press the button again")
+        if self.maintenance is not None and cap.ok:
+            self.maintenance.after_capture(cap, max((r.timestamp for r in cap.reports),
+                                                    default=self.stats.t_last))
         t_now = max(self.stats.t_last, max((r.timestamp for r in cap.reports), default=0.0))
         self.stats.t_last = t_now
         self._last_t.clear()
@@ -364,6 +423,8 @@ class Workbench:
                                         "timings_ms": result.timings_ms,
                                         "capture_s": cap.duration_s})
                 self.transport.send([encode_mesh(sid, str(paths["gltf"].resolve()))])
+                if self.view is not None:
+                    self.view.mesh(sid, paths["gltf"].resolve())
                 entry.update(ok=True, session_id=sid, path=str(paths["gltf"]),
                              faces=int(len(result.mesh.faces)),
                              volume_m3=float(result.mesh.volume))
@@ -379,18 +440,28 @@ class Workbench:
         """The session id of the object whose button was pressed (nearest the button)."""
         button = self.machine.button
         best, best_d = 0, np.inf
-        for sid, o in self.stats.objects.items():
+        for o in self.stats.objects.values():
             if button is None or "last_xy" not in o:
                 continue
             d = np.hypot(o["last_xy"][0] - button.center[0], o["last_xy"][1] - button.center[1])
             if d < best_d:
-                best, best_d = sid, d
+                best, best_d = o["session_id"], d
         return best
 
     # -- the loop ---------------------------------------------------------------------------
     def stop(self) -> None:
         """Ask the loop to end after the current iteration (signal handlers call this)."""
         self._stop = True
+
+    def say_goodbye(self) -> None:
+        """Send an empty ``alive`` for every profile, so clients drop every session (idempotent)."""
+        if getattr(self, "_said_goodbye", False):
+            return
+        self._said_goodbye = True
+        try:
+            self.transport.send(self.encoder.shutdown())
+        except Exception as e:  # the report matters more than the last datagram
+            log.warning("could not send the final empty alive: %s", e)
 
     def run(self, max_frames: int | None = None) -> dict:
         """Iterate until the source ends, :meth:`stop`, or ``max_frames`` under-desk frames."""
@@ -411,4 +482,6 @@ class Workbench:
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
         rep["light_gain"] = self.light_gain
+        if self.maintenance is not None:
+            rep["maintenance"] = self.maintenance.report()
         return rep

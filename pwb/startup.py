@@ -89,7 +89,7 @@ def settled_pair(backend, settle_s: float):
 
 
 def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, status=None,
-          report: Callable[[str], None] | None = None):
+          report: Callable[[str], None] | None = None, view=None):
     """Calibrated stages and backgrounds -> a ready :class:`~pwb.pipeline.Workbench`.
 
     Parameters
@@ -104,7 +104,10 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
         Where the TUIO bundles go.
     report : callable(str), optional
         Where a note on the lights' source goes (default: logging).
+    view : pwb.view.server.LiveFeed, optional
+        The live view's hook (``pwb run --view``), handed to the Workbench.
     """
+    from pwb.bringup import use_light_timing
     from pwb.calibration.inputs import live_light_positions
     from pwb.calibration.side import side_model_from
     from pwb.pipeline import Workbench
@@ -112,17 +115,44 @@ def start(backend, calibration: Path, out_dir: Path, transport, *, reopen=None, 
     from pwb.tracking.session import start_tracker
 
     rig = backend.rig
+    use_light_timing(backend, calibration)  # the settle time pwb doctor measured, if any
     tracker, check = start_tracker(backend, calibration)
+    maintenance = start_maintenance(backend, calibration, check.gain, report)
     side_model = side_model_from(calibration)
     lights, _source = live_light_positions(calibration, rig, report=report)
     gl = rig.ceiling.gesture_light
     backend.lights.set_ceiling(gl)
     backend.lights.set_side(True)
-    fu, fs = settled_pair(backend, rig.ceiling.settle_s)
+    fu, fs = settled_pair(backend, backend.settle_s if backend.settle_s is not None
+                          else rig.ceiling.settle_s)
     pointer = PointingTracker(tracker.cal.model, side_model, lights[gl], fu.image, fs.image,
                               desk_z=rig.desk.z)
     wb = Workbench(backend, tracker, pointer, fu.image, lights, side_model, transport, out_dir,
                    reopen=reopen, status=status,
-                   lights_now=LightState((gl,), False, True))
+                   lights_now=LightState((gl,), False, True), view=view)
     wb.light_gain = check.gain
+    wb.maintenance = maintenance
     return wb
+
+
+def start_maintenance(backend, calibration: Path, light_gain: float,
+                      report: Callable[[str], None] | None = None):
+    """Self-maintenance for the run (:mod:`pwb.maintenance`), with its first drift check:
+    the under-desk camera's view now (under lights on, as the tracker start left them)
+    against the calibration's background."""
+    from pwb.calibration.under import load_under
+    from pwb.maintenance import DRIFT_FRAMES, Maintenance
+
+    cam = backend.cameras["under"]
+    reference = load_under(calibration, cam.width, cam.height).background
+    m = Maintenance(reference, notify=report, light_gain=light_gain)
+    images, t = [], 0.0
+    for _ in range(DRIFT_FRAMES // 2):
+        try:
+            frame, _info = cam.read()
+        except StopIteration:
+            break
+        images.append(frame.image)
+        t = frame.timestamp
+    m.check_drift(images, t, confirm=1)  # at start one look is enough to ask
+    return m
