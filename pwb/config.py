@@ -121,6 +121,13 @@ class Pointing:
     #: A side ray meeting the shadow plane at less than this angle (rad, 6 deg) amplifies a
     #: half-pixel error to centimetres: degenerate, reported as such.
     min_ray_plane_angle: float = 0.105
+    #: Where the side ray meets the shadow plane too obliquely (above), the fingertip is
+    #: the point of the light's ray through the shadow's fingertip nearest the side ray,
+    #: when the two rays cross at more than this (rad, 20 deg: a half-pixel error stays a
+    #: couple of mm) and pass within ``max_tip_gap_m`` of each other (a correct pair passes
+    #: within a few mm: the fingertip's own thickness).
+    min_line_angle: float = 0.35
+    max_tip_gap_m: float = 0.02
     #: The 3D fingertip's own shadow must land this close to the shadow's fingertip (m);
     #: farther means the two views saw different things (another arm, an object).
     max_tip_mismatch_m: float = 0.05
@@ -140,11 +147,39 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
-    #: ... and only where the fitted upper arm turns from the direction to the fingertip by
-    #: less than this (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the
-    #: arm, an elbow bent 20 deg or more far beyond): a bent arm's shoulder->fingertip line
-    #: does not pass near its upper arm's axis.
+    #: An upper arm whose 3D axis turns from the line to the fingertip by more than this
+    #: (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the arm, an elbow
+    #: bent 20 deg or more far beyond) is a bent arm: its shoulder->fingertip line does not
+    #: pass near the upper-arm point, and the body model's shoulder anchors the ray.
     axis_max_bend: float = 0.08
+    #: Shadow: the edges of its straight stretch next to the border are sampled on
+    #: profiles from this far to this far (px) along it from the origin, each this far
+    #: (px) to either side (an arm's shadow is ~25 px across at 320x240).
+    shadow_axis_px: tuple[float, float] = (2.0, 40.0)
+    shadow_axis_half_width_px: float = 20.0
+    #: The hand model in the shadow (``pwb.pointing.limb.far_end_centre``): the hand's
+    #: centreline is measured from this far to this far (m on the glass) behind the
+    #: shadow's extreme point, on profiles this long (m) to either side. 4-7 cm behind the
+    #: far end every hand shape is all hand (a pointing finger is 9 cm, a fist 10 cm long)
+    #: and all four fingers of a flat hand are cut (the little finger ends 3 cm short of
+    #: the middle one); the extreme point may lie at the hand's side (the index tip of a
+    #: flat hand 8 cm wide), so the profiles reach 10 cm to either side.
+    hand_centre_back_m: tuple[float, float] = (0.04, 0.07)
+    hand_half_width_m: float = 0.10
+    #: ... and the modelled tip lies at most this far (m) from the extreme point (a flat
+    #: hand's middle fingertip from its index tip: 2-3 cm); farther, the extreme is kept.
+    hand_max_shift_m: float = 0.035
+    #: A hand whose shadow there is narrower than this (m) is a pointing finger (~2 cm
+    #: wide in the shadow; a flat hand or a fist 8-10 cm): its extreme point is its tip.
+    hand_min_width_m: float = 0.04
+    #: The body model of a bent arm (docs/pointing.md): the shoulder lies on the upper
+    #: arm's axis this far (m) from the elbow, and the elbow this far from the pointing tip.
+    #: Adult anthropometry, not measured per user: shoulder-elbow about 0.30-0.37 m,
+    #: elbow-fingertip about 0.43-0.48 m (from memory of anthropometric tables); the
+    #: twin's arm is 0.30 and 0.27 + a hand of 0.17-0.19. An error of 3 cm moves the
+    #: shoulder 3 cm along the upper arm: about 0.5 degree for an elbow bent 40 degrees.
+    upper_arm_m: float = 0.30
+    forearm_hand_m: float = 0.45
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).
@@ -163,6 +198,14 @@ class Pointing:
     latency_s: float = 0.0
     #: A track not updated for this long (s) restarts from the next measurement.
     max_gap_s: float = 0.25
+    #: Arm ids: a shadow arm continues the arm of the previous shadow frame whose origin
+    #: and fingertip (summed distances on the glass, m) lie within this of its own; a hand
+    #: at 2 m/s moves 7 cm between frames at 30 fps, the origin far less. Farther: a new arm.
+    track_gate_m: float = 0.25
+    #: Two arms whose 3D fingertips lie closer than this (m) were both found on the one
+    #: arm the side camera sees: ambiguous. (Side fingertips may coincide: two tips on one
+    #: line of sight, each triangulated in its own shadow plane, are both right.)
+    min_tip_separation_m: float = 0.04
 
 
 POINTING = Pointing()

@@ -262,16 +262,19 @@ class Workbench:
         self.stats.time("pointing", (t1 - t0) * 1e3)
         self.stats.time("shadow_regions", (time.perf_counter() - t1) * 1e3)
         cursors, pointers = [], []
-        ok = [k for k, r in enumerate(self.pointer.rays) if r.ok]
-        on_desk = [k for k in ok if self.pointer.rays[k].cursor_desk is not None
-                   and self.rig.desk.contains_xy(*self.pointer.rays[k].cursor_desk[:2])]
-        p_ids = self.sessions.assign("p3d", ok)
-        c_ids = self.sessions.assign("2Dcur", on_desk)
+        # one session per arm (per user): the tracker's arm id, else the ray's slot
+        rays_now = self.pointer.rays
+        key = {k: (r.arm_id if r.arm_id > 0 else ("slot", k)) for k, r in enumerate(rays_now)}
+        ok = [k for k, r in enumerate(rays_now) if r.ok]
+        on_desk = [k for k in ok if rays_now[k].cursor_desk is not None
+                   and self.rig.desk.contains_xy(*rays_now[k].cursor_desk[:2])]
+        p_ids = self.sessions.assign("p3d", [key[k] for k in ok])
+        c_ids = self.sessions.assign("2Dcur", [key[k] for k in on_desk])
         for k in ok:
-            r = self.pointer.rays[k]
-            pointers.append(Pointer3D(p_ids[k], r.fingertip_world, r.direction_world))
-            if k in c_ids:
-                cursors.append(TuioCursor(c_ids[k], float(r.cursor_desk[0]),
+            r = rays_now[k]
+            pointers.append(Pointer3D(p_ids[key[k]], r.fingertip_world, r.direction_world))
+            if key[k] in c_ids:
+                cursors.append(TuioCursor(c_ids[key[k]], float(r.cursor_desk[0]),
                                           float(r.cursor_desk[1])))
         for r in rays:
             if r.ok:

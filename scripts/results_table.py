@@ -49,6 +49,13 @@ PEER_TARGETS = {"hu_recognition_accuracy": ("recognition_accuracy", "<"),
                 "carve_1mm_cone_mean_pct": ("cone_mean_pct", ">"),
                 "pythonosc_bundle_us": ("pwb_bundle_us", ">")}
 ORDER = ["twin", "objects", "pointing", "reconstruction", "latency", "view", "faults", "design"]
+#: issue 16: every arm bend, hand shape and the two-user set (prefixed keys of pointing.json)
+ARM_SETS = ("bent_", "flat_", "fist_", "two_arm_")
+ARM_SET_TARGETS = {
+    "direction_err_deg_median": (2.0, "<="), "direction_err_deg_p95": (5.0, "<="),
+    "fingertip_err_cm_median": (1.5, "<="), "cursor_err_cm_median": (3.0, "<="),
+    "valid_fraction": (0.95, ">="), "id_swaps": (0, "<="), "ambiguous_fraction": (0, "<="),
+}
 
 
 def verdict(key: str, value: float, figures: dict) -> str:
@@ -66,9 +73,14 @@ def verdict(key: str, value: float, figures: dict) -> str:
     if key == "ws_to_page_ms_median" and "animation_frame_ms" in figures:
         lim = figures["animation_frame_ms"]
         return f"≤ one animation frame ({lim:.3g}): " + ("met" if value <= lim else "**not met**")
-    if key not in TARGETS:
+    targets = TARGETS
+    for prefix in ARM_SETS:
+        if key.startswith(prefix):
+            key, targets = key[len(prefix):], ARM_SET_TARGETS
+            break
+    if key not in targets:
         return ""
-    t, op = TARGETS[key]
+    t, op = targets[key]
     ok = {"<=": value <= t, "<": value < t, ">=": value >= t}[op]
     return f"{op.replace('<=', '≤').replace('>=', '≥')} {t:g}: " + ("met" if ok else "**not met**")
 
@@ -87,8 +99,8 @@ def main() -> None:
         rows = [(k, v, figures, "") for k, v in figures.items()]
         rows += [(k, v, quick, " (quick)") for k, v in quick.items() if k not in figures]
         for k, v, src, mark in rows:
-            if k.startswith(("bent_", "flat_", "fist_", "two_arm_")) or k.endswith("_per_ref"):
-                continue  # the other arm sets: in the JSON; per-ref figures: their column
+            if k.endswith("_per_ref") or (k.startswith(ARM_SETS) and not verdict(k, v, src)):
+                continue  # per-ref figures: their column; untargeted arm-set figures: the JSON
             rel = src.get(f"{k}_per_ref")
             rel_s = "" if rel is None else f"{rel:.4g}"
             print(f"| {name} | `{k}`{mark} | {v:.4g} | {rel_s} | {verdict(k, v, src)} |")

@@ -36,7 +36,10 @@ class ShadowArm:
         Origin, fingertip and touching segment in under-camera pixels, and the area.
     origin_desk, tip_desk : (3,) float64
         Origin and fingertip on the glass (world metres); a tracker may replace them by
-        their filtered prediction (``dataclasses.replace``).
+        their filtered prediction (``dataclasses.replace``). The fingertip is the hand's
+        pointing tip as modelled (:func:`pwb.pointing.limb.far_end_centre`: where the
+        hand's centreline leaves the shadow), the region's extreme point where the model
+        finds no hand.
     width_m : float
         The shadow's width across itself where it touches the border (m): wider than
         ``max_border_width_m`` is two arms side by side merged into one region.
@@ -74,6 +77,9 @@ class ShadowObservation:
     untouched: int = 0
     reason: str = ""
     timestamp: float = 0.0
+    #: (H, W) float32 the shadow's change image, for measurements made only when needed
+    #: (:func:`pwb.pointing.shadow_view.shadow_axis_edges`); None when not kept.
+    change: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,9 +130,8 @@ class SideArm:
         That crossing point's image (the projection of ``L + crossing_t (O - L)``).
     axis_left_img, axis_right_img : (K, 2) float64 or None
         Sub-pixel edge points on both sides of the upper arm next to the crossing, paired
-        by profile (:func:`pwb.pointing.arm_axis.edge_points`); None without a crossing,
-        when the edges are not found, or for a bent arm (the fitted upper arm turns from the
-        hand by more than ``axis_max_bend``).
+        by profile (:func:`pwb.pointing.side_view.axis_edges`); None without a crossing
+        or when the edges are not found.
     """
 
     origin_img: np.ndarray
@@ -135,6 +140,9 @@ class SideArm:
     crossing_img: np.ndarray | None = None
     axis_left_img: np.ndarray | None = field(default=None, repr=False)
     axis_right_img: np.ndarray | None = field(default=None, repr=False)
+    #: (2,) unit direction of the upper arm's midline in the image (fitted with the
+    #: edges), or None without them
+    axis_dir_img: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,6 +32,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
+from pwb.pointing.limb import far_end_centre, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -170,28 +171,72 @@ def observe_shadow(image: np.ndarray, inv_background: np.ndarray, under_model: C
     ShadowObservation
     """
     return shadow_on_desk(analyze_shadow(image, inv_background, params=params), under_model,
-                          desk_z=desk_z, timestamp=timestamp)
+                          desk_z=desk_z, timestamp=timestamp, params=params)
 
 
 def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z: float = 0.0,
-                   timestamp: float = 0.0) -> ShadowObservation:
+                   timestamp: float = 0.0, params: Pointing = POINTING) -> ShadowObservation:
     """The second half of :func:`observe_shadow`: an :func:`analyze_shadow` result carried
-    onto the glass (origins, fingertips, widths at the border)."""
+    onto the glass (origins, fingertips as the hand model finds them, widths at the
+    border). The observation keeps the analysis' change image (``change``): valid until
+    the next shadow frame is analysed into the same buffer."""
     regions = analysis.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
+    # (and a pixel beside the tip: the scale there)
     pts = (unproject_desk(under_model, np.vstack(
-        [np.vstack([a.origin_img, a.tip_img, a.segment_img]) for a in regions]), desk_z)
-        if regions else np.zeros((0, 3)))
+        [np.vstack([a.origin_img, a.tip_img, a.segment_img, a.tip_img + (1.0, 0.0)])
+         for a in regions]), desk_z) if regions else np.zeros((0, 3)))
     arms = []
     for i, region in enumerate(regions):
-        (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[4 * i:4 * i + 4].tolist()
+        (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[5 * i:5 * i + 4].tolist()
         dx, dy, dz = tx - ox, ty - oy, tz - oz
         ex, ey, ez = bx - ax, by - ay, bz - az
         nd = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-        arms.append(ShadowArm(region, pts[4 * i], pts[4 * i + 1],
+        tip_desk = pts[5 * i + 1]
+        if analysis.change is not None:
+            # the hand modelled: where its centreline leaves the shadow
+            mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
+            b0, b1 = params.hand_centre_back_m
+            centre = far_end_centre(analysis.change, region.tip_img,
+                                    region.tip_img - region.origin_img,
+                                    1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
+                                    half_width_px=params.hand_half_width_m / mpp,
+                                    max_shift_px=params.hand_max_shift_m / mpp,
+                                    min_width_px=params.hand_min_width_m / mpp)
+            if centre is not None:
+                tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
+        arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c))))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
-                             timestamp)
+                             timestamp, analysis.change)
+
+
+def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: CameraModel, *,
+                      desk_z: float = 0.0, params: Pointing = POINTING
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The edges of one shadow arm's straight stretch next to the border, on the glass.
+
+    Measured on demand (only a bent arm needs them) in the shadow's change image
+    (``ShadowObservation.change``) by :func:`pwb.pointing.limb.limb_edges`: with the light
+    they give the plane holding that limb's axis (the upper arm's, or the forearm's where
+    the upper arm's shadow falls off the desk).
+
+    Returns
+    -------
+    (left_desk, right_desk) : ((K, 3), (K, 3)) float64, or (None, None)
+        Paired by profile; None when the edges are not found or the change image is gone.
+    """
+    region = shadow.arms[index].region
+    if shadow.change is None:
+        return None, None
+    edges = limb_edges(shadow.change, region.origin_img, region.tip_img - region.origin_img,
+                       1.0 - params.shadow_level, t_range=params.shadow_axis_px, step_px=2.0,
+                       half_width_px=params.shadow_axis_half_width_px, iterations=1)
+    if edges is None:
+        return None, None
+    k = len(edges[0])
+    e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
+    return e[:k], e[k:]

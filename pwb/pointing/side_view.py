@@ -23,9 +23,9 @@ through the shadow's origin and fingertip, imaged by the side camera
   since farthest-from-origin alone picks the elbow or the body when they lie farther from
   the side origin than the hand;
 - the upper arm's two outline edges next to the crossing
-  (:func:`pwb.pointing.arm_axis.edge_points`), from which the geometry fits the side
-  camera's axis plane; not for a bent arm, whose fitted upper arm turns away from the hand
-  by more than ``axis_max_bend``.
+  (:func:`pwb.pointing.arm_axis.edge_points`, else :func:`pwb.pointing.limb.limb_edges`
+  where profiles leave the image or start on the outline), from which the geometry fits
+  the side camera's axis plane (with the shadow's, the upper arm's 3D axis of a bent arm).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
+from pwb.pointing.limb import limb_edges
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.types import CameraModel
@@ -245,7 +246,7 @@ def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
 
 
 def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray,
-               params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray] | None:
+               params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The upper arm's two outline edges next to ``start_img`` (for its axis plane).
 
     Parameters
@@ -259,23 +260,36 @@ def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray
 
     Returns
     -------
-    (left_img, right_img) : ((K, 2), (K, 2)) float64 or None
-        As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found or
-        the arm is bent (the fitted upper arm turns from ``toward_img`` by more than
-        ``axis_max_bend``: a point on its axis does not approach the shoulder->fingertip
-        line).
+    (left_img, right_img, dir_img) : ((K, 2), (K, 2), (2,)) float64 or None
+        As :func:`pwb.pointing.arm_axis.edge_points`; None when the edges are not found.
+        A bent arm's edges are the upper arm's too: with the shadow's they give its 3D
+        axis, on which the body model places the shoulder
+        (:func:`pwb.pointing.triangulation.triangulate`).
     """
     tx, ty = float(toward_img[0]) - float(start_img[0]), float(toward_img[1]) - float(start_img[1])
     edges = edge_points(change, start_img, np.array([tx, ty]), params.side_level,
                         t_range=params.side_axis_px,
                         half_width_px=params.side_axis_half_width_px)
+    if edges is None:  # profiles cut by the image border, or a bent arm's turn
+        edges = limb_edges(change, start_img, np.array([tx, ty]), params.side_level,
+                           t_range=params.side_axis_px,
+                           half_width_px=params.side_axis_half_width_px)
     if edges is None:
         return None
-    d_fit = edges[2]
-    cos_bend = (float(d_fit[0]) * tx + float(d_fit[1]) * ty) / max(math.hypot(tx, ty), 1e-9)
-    if cos_bend < math.cos(params.axis_max_bend):
-        return None
-    return edges[0], edges[1]
+    return edges
+
+
+def image_bend(side: SideArm) -> float:
+    """Angle (rad) between the upper arm's image direction (the midline fitted with its
+    edges) and the direction from the crossing to the fingertip; 0 without edges. A bent
+    arm shows it (unless it bends along the side camera's line of sight)."""
+    if side.axis_dir_img is None or side.crossing_img is None:
+        return 0.0
+    tx = float(side.tip_img[0]) - float(side.crossing_img[0])
+    ty = float(side.tip_img[1]) - float(side.crossing_img[1])
+    c = (float(side.axis_dir_img[0]) * tx + float(side.axis_dir_img[1]) * ty) / max(
+        math.hypot(tx, ty), 1e-9)
+    return math.acos(min(1.0, abs(c)))
 
 
 def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
@@ -313,8 +327,8 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     edges = None
     if crossing_img is not None:
         edges = axis_edges(change, crossing_img, tip_img, params)
-    left, right = edges if edges is not None else (None, None)
-    return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right)
+    left, right, axis_dir = edges if edges is not None else (None, None, None)
+    return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right, axis_dir)
 
 
 def region_labels(change: np.ndarray, params: Pointing = POINTING) -> np.ndarray:
