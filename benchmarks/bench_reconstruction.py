@@ -85,31 +85,17 @@ def _floor(mesh_world, rig):
 def _floor_with_side(mesh_world, rig, side_model):
     """The floor plus the side camera's exact silhouette cone (true mesh, central projection
     into the side camera, no rendering): what seven lights and the side view can do at best."""
-    import shapely
-    from shapely.geometry import Polygon
-
-    from pwb.config import RECONSTRUCTION
-    from pwb.reconstruction.cones import camera_cone
+    from pwb.design.truth import side_cone
     from pwb.reconstruction.hull import visual_hull
     from pwb.reconstruction.polygons import ShadowPolygon
     from pwb.reconstruction.projection import mesh_shadow
 
     v = np.asarray(mesh_world.vertices)
-    T = side_model.T_cam_world
-    pc = v @ T[:3, :3].T + T[:3, 3]
-    xy = pc[:, :2] / pc[:, 2:3]
-    tris = shapely.polygons(xy[np.asarray(mesh_world.faces)])
-    sil = shapely.union_all(tris[shapely.area(tris) > 0])
-    rings = []
-    for g in getattr(sil, "geoms", [sil]):
-        if isinstance(g, Polygon) and not g.is_empty:
-            rings.append(np.asarray(g.exterior.coords)[:-1])
-            rings.extend(np.asarray(h.coords)[:-1] for h in g.interiors)
-    cone = camera_cone(rings, side_model.T_world_cam, near_m=RECONSTRUCTION.side_near_m,
-                       far_m=RECONSTRUCTION.side_far_m)
+    cone = side_cone(mesh_world, side_model)
     views = [ShadowPolygon(mesh_shadow(v, mesh_world.faces, L), k)
              for k, L in enumerate(rig.ceiling.positions)]
-    return visual_hull(views, rig.ceiling.positions, extra_cones=[cone])
+    return visual_hull(views, rig.ceiling.positions,
+                       extra_cones=[cone] if cone is not None else None)
 
 
 def _containment(hull, truth) -> dict:
