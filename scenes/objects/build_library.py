@@ -290,24 +290,35 @@ def build(out_dir: Path = OUT_DIR) -> dict[str, trimesh.Trimesh]:
             mesh = to_trimesh(m.refine_to_length(REFINE_LENGTH) if name in FLAT else m)
         check(name, mesh)
         meshes[name] = mesh
+    return write_library(meshes, out_dir, library_toml(meshes))
+
+
+def write_library(meshes: dict[str, trimesh.Trimesh], out_dir: Path, toml_text: str
+                  ) -> dict[str, trimesh.Trimesh]:
+    """Write each mesh as ``NAME.ply`` and the index as ``library.toml`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     for name, mesh in meshes.items():
         write_ply(mesh, out_dir / f"{name}.ply")
-    (out_dir / "library.toml").write_text(library_toml(meshes), encoding="utf-8")
+    (out_dir / "library.toml").write_text(toml_text, encoding="utf-8")
     return meshes
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=OUT_DIR, help="output folder")
+def run_cli(build_fn, description: str, default_out: Path, argv=None) -> int:
+    """``--out DIR``, build into it, print one line per mesh (faces, size, genus)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", type=Path, default=default_out, help="output folder")
     args = parser.parse_args(argv)
-    meshes = build(args.out)
+    meshes = build_fn(args.out)
     for name, mesh in meshes.items():
         size = mesh.bounds[1] - mesh.bounds[0]
-        print(f"{name:13s} {len(mesh.faces):5d} faces  size "
+        print(f"{name:13s} {len(mesh.faces):6d} faces  size "
               + " x ".join(f"{s:.3f}" for s in size) + f" m  genus {(2 - mesh.euler_number) // 2}")
     print(f"wrote {len(meshes)} meshes and library.toml to {args.out}")
     return 0
+
+
+def main(argv=None) -> int:
+    return run_cli(build, __doc__.splitlines()[0], OUT_DIR, argv)
 
 
 if __name__ == "__main__":

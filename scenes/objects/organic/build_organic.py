@@ -30,7 +30,6 @@ output it uses, so a rebuild writes byte-identical files). What each one tests:
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -46,7 +45,6 @@ from build_library import (  # noqa: E402
     canonical,
     check,
     to_trimesh,
-    write_ply,
 )
 
 OUT_DIR = Path(__file__).resolve().parent
@@ -220,24 +218,13 @@ def build(out_dir: Path = OUT_DIR) -> dict:
         mesh = to_trimesh(fn())
         check(name, mesh)
         meshes[name] = mesh
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for name, mesh in meshes.items():
-        write_ply(mesh, out_dir / f"{name}.ply")
-    (out_dir / "library.toml").write_text(library_toml(meshes), encoding="utf-8")
-    return meshes
+    return build_library.write_library(meshes, out_dir, library_toml(meshes))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=OUT_DIR, help="output folder")
-    args = parser.parse_args(argv)
-    meshes = build(args.out)
-    for name, mesh in meshes.items():
-        size = mesh.bounds[1] - mesh.bounds[0]
-        print(f"{name:11s} {len(mesh.faces):6d} faces  size "
-              + " x ".join(f"{s:.3f}" for s in size) + f" m  genus {(2 - mesh.euler_number) // 2}")
-    print(f"wrote {len(meshes)} meshes and library.toml to {args.out}")
-    return 0
+    import build_library
+
+    return build_library.run_cli(build, __doc__.splitlines()[0], OUT_DIR, argv)
 
 
 if __name__ == "__main__":
