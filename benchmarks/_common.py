@@ -18,9 +18,12 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
-def parse_args(name: str, description: str) -> argparse.Namespace:
+def parse_args(name: str, description: str, extra=None) -> argparse.Namespace:
+    """``--quick`` and ``--out`` (and what ``extra(parser)`` adds)."""
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--quick", action="store_true", help="reduced size (about a minute)")
+    if extra is not None:
+        extra(p)
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / f"{name}.json",
                    help="results file (default: benchmarks/results/%(default)s)")
     return p.parse_args()

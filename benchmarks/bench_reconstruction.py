@@ -234,7 +234,9 @@ def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats, re
 
 
 def main() -> int:
-    args = parse_args("reconstruction", __doc__.splitlines()[0])
+    args = parse_args("reconstruction", __doc__.splitlines()[0], lambda p: p.add_argument(
+        "--organic-only", action="store_true",
+        help="calibrate, then only the organic objects (their figures alone in the results)"))
     cpu = pin_one_core()
     load_start = [round(x, 2) for x in os.getloadavg()]
     configure_llvm()
@@ -259,6 +261,7 @@ def main() -> int:
     meta: dict = {"samples_per_direction": samples, "runs": 3, "position_range_m": POS_RANGE_M,
                   "rig": str(REF_RIG.relative_to(ROOT)), "realism": True,
                   "simplify_tol_m": RECONSTRUCTION.simplify_tol_m,
+                  "simplify_tol_px": RECONSTRUCTION.simplify_tol_px,
                   "pinned_cpu": cpu, "load_average_at_start": load_start,
                   "timing_warmup_runs": WARMUP,
                   "headline": "true pose (the twin's exact placement); aligned figures beside",
@@ -297,6 +300,16 @@ def main() -> int:
                           * 1e3).tolist(),
         "note": "errors against the twin's true models and lamp positions (the reference "
                 "rig's lamps hang at nominal)"}
+    if args.organic_only:
+        figures.update(bench_organic(meta, rig, model, lights_cal, rng, quick, samples,
+                                     repeats, ref))
+        meta["wall_s"] = time.perf_counter() - t_start
+        meta["quick"] = quick
+        meta["organic_only"] = True
+        ref.sample()
+        ref.add_to(figures, meta)
+        write_results(args.out, figures, meta)
+        return 0
     per_obj_runs = {n: 3 for n in names}
     if quick:
         per_obj_runs.update({n: 1 for n in names if n not in ("cone", "pyramid")})

@@ -35,7 +35,11 @@ class Reconstruction:
     #: Gaussian smoothing (px) of the normalised image before tracing: averages pixel noise
     #: along the border (fewer polygon vertices at the same tolerance); a straight edge's
     #: half-level crossing does not move, corners round by well under a pixel.
-    contour_smooth_px: float = 1.0
+    contour_smooth_px: float = 0.0
+    trace_upsample: int = 4
+    min_ring_area_px: float = 0.5
+    ring_smooth_px: float = 1.0
+    hole_mass_max_px: float = 20.0
     #: Lit-level model: a polynomial of this degree in (u, v), fitted to block medians.
     #: Inverse-square fall-off, cosine and vignetting are smooth over the desk; 4 leaves
     #: < 1 % residual, and a 1 % level error moves a hard edge by ~0.01 px.
@@ -52,7 +56,9 @@ class Reconstruction:
     #: Polygon simplification (Douglas-Peucker) tolerance on the desk (m): 1.5 mm, under a
     #: third of a 320x240 pixel; measured on the twin it costs no accuracy (the hull's
     #: error is the views', not the polygons') and halves the vertices, so the cones.
-    simplify_tol_m: float = 1.5e-3
+    simplify_tol_m: float | None = None
+    simplify_tol_px: float = 0.15
+    containment_margin_px: float = 0.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
     border_margin_px: float = 1.0

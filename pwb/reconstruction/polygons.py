@@ -85,6 +85,15 @@ class ShadowPolygon:
                    for p in self.region_desk.geoms)
 
 
+def pixel_footprint_m(model: CameraModel, desk_z: float = 0.0) -> float:
+    """Side (m) of the square on the desk that one pixel at the image centre covers: the
+    scale of the pixel-derived tolerances (simplification, noise specks, margin)."""
+    cx, cy = (model.width - 1) / 2.0, (model.height - 1) / 2.0
+    p = pixels_to_desk(np.array([[cx, cy], [cx + 1, cy], [cx, cy + 1]]), model, desk_z)
+    a, b = p[1] - p[0], p[2] - p[0]
+    return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+
+
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
                    tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
                    ) -> ShadowPolygon:
@@ -101,14 +110,22 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     tol_m : float, optional
         Simplification tolerance on the desk; default ``cfg.simplify_tol_m``.
     """
-    tol = cfg.simplify_tol_m if tol_m is None else tol_m
+    px_m = pixel_footprint_m(model, desk_z)
+    if tol_m is not None:
+        tol = tol_m
+    elif cfg.simplify_tol_m is not None:
+        tol = cfg.simplify_tol_m
+    else:
+        tol = cfg.simplify_tol_px * px_m
     c = shadow_contours(ratio, cfg=cfg)
     flags = []
     if c.touches_border:
         flags.append("cut_by_desk_edge")
     rings = _img_to_desk(c.outer_img + c.holes_img, model, desk_z)
     outer, holes = rings[:len(c.outer_img)], rings[len(c.outer_img):]
-    region = simplify_region(rings_to_region(outer, holes), tol, cfg.min_region_area_m2)
+    region = simplify_region(rings_to_region(outer, holes), tol,
+                             cfg.min_ring_area_px * px_m * px_m,
+                             margin_m=cfg.containment_margin_px * px_m)
     if region.is_empty:
         flags.append("empty")
     elif region.area < 4 * cfg.min_region_area_m2:

@@ -116,23 +116,185 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     return gen.lines(level)
 
 
+def _keys_weights(s: int) -> np.ndarray:
+    """Cubic convolution (Keys, a = -0.5: Catmull-Rom) weights of the four samples around
+    each of ``s`` phases ``t = 0, 1/s, ..., (s-1)/s``, (s, 4)."""
+    t = np.arange(s) / s
+    x = np.stack([t + 1, t, 1 - t, 2 - t], axis=1)
+    a = -0.5
+    near = (a + 2) * x ** 3 - (a + 3) * x ** 2 + 1
+    far = a * x ** 3 - 5 * a * x ** 2 + 8 * a * x - 4 * a
+    return np.where(x <= 1, near, np.where(x < 2, far, 0.0))
+
+
+def _upsample_axis0(z: np.ndarray, s: int) -> np.ndarray:
+    """Cubic interpolation of ``z`` along axis 0 at steps of 1/s: ((n - 1) s + 1, ...)."""
+    n = z.shape[0]
+    p = np.concatenate([z[:1], z, z[-1:], z[-1:]], axis=0)  # p[i + 1] = z[i], edges held
+    w = _keys_weights(s)
+    out = np.empty(((n - 1) * s + 1,) + z.shape[1:])
+    for ph in range(s):
+        m = n if ph == 0 else n - 1
+        o = out[ph::s]
+        np.multiply(p[0:m], w[ph, 0], out=o)
+        for j in range(1, 4):
+            o += w[ph, j] * p[j:j + m]
+    return out
+
+
+def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
+    """Cubic (Catmull-Rom) interpolation of an image at steps of ``1/s`` pixel.
+
+    Sample ``(j, i)`` of the result lies at pixel ``(i / s, j / s)`` of ``z``; pixel samples
+    are kept exactly.
+
+    Parameters
+    ----------
+    z : (H, W) float
+    s : int
+        Steps per pixel (>= 1).
+
+    Returns
+    -------
+    (H', W') float64 with ``H' = (H - 1) s + 1``, ``W' = (W - 1) s + 1``.
+    """
+    z = np.asarray(z, np.float64)
+    if s <= 1:
+        return z
+    return _upsample_axis0(_upsample_axis0(z, s).T, s).T
+
+
+def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25) -> np.ndarray:
+    """Low-pass a closed border along its length, without shrinking it.
+
+    The traced border carries the pixels' noise (on the twin, mostly the renderer's four
+    samples per pixel: ~0.14 px standard deviation per pixel of border, independent from
+    one pixel to the next), which the hull turns into missed volume where it dips inward.
+    Averaging along the border, not across it (an image blur merges borders a pixel
+    apart), removes it: the ring is resampled every ``step_px`` of its length and filtered
+    with ``2 G - G G`` (``G`` a Gaussian of ``sigma_px`` along the ring): flat to second
+    order at low frequencies, so a round border keeps its radius where ``G`` alone would
+    pull it in by ``sigma^2 / (2 R)``; the noise at the pixel scale is cut.
+
+    Parameters
+    ----------
+    ring : (N, 2) float
+        Closed ring in pixels (last point not repeated).
+    sigma_px : float
+        Along the ring, in pixels; <= 0 returns the ring unchanged.
+
+    Returns
+    -------
+    (M, 2) float64
+        Resampled and smoothed ring; unchanged if shorter than ``8 sigma_px``.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    ring = np.asarray(ring, np.float64)
+    closed = np.vstack([ring, ring[:1]])
+    seg = np.hypot(*np.diff(closed, axis=0).T)
+    length = float(seg.sum())
+    if sigma_px <= 0 or length < 8 * sigma_px:
+        return ring
+    t = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(int(np.ceil(length / step_px)), 8)
+    ts = np.arange(n) * (length / n)
+    pts = np.stack([np.interp(ts, t, closed[:, 0]), np.interp(ts, t, closed[:, 1])], axis=1)
+    sig = sigma_px * n / length
+    g = gaussian_filter1d(pts, sig, axis=0, mode="wrap")
+    gg = gaussian_filter1d(g, sig, axis=0, mode="wrap")
+    return 2.0 * g - gg
+
+
+def hole_area_from_mass(ratio: np.ndarray, ring_img: np.ndarray, *, band_px: float = 1.5,
+                        dark_level: float = 0.08) -> float | None:
+    """The lit area (pixels^2) of a small hole in a shadow, read from the image's mass.
+
+    A box-filtered pixel holds the lit share of its area, so the sum of the normalised
+    image over the pixels around a hole in full shadow is the hole's area, whatever its
+    shape and however the blur spreads it: exact where a traced border is not (the level
+    crossing of a hole a pixel or two across pulls in at its ends, up to half its area).
+    The sum runs over the pixels whose centres lie within ``band_px`` of the traced hole;
+    the pixels in the next pixel-wide band out must be dark (below ``dark_level``), else
+    another lit area is near and None is returned.
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        Normalised shadow image.
+    ring_img : (N, 2) float
+        The traced hole border, pixels ``(u, v)``.
+    """
+    import shapely
+    from shapely.geometry import Polygon
+
+    H, W = ratio.shape
+    r = band_px + 1.0
+    u0 = max(int(np.floor(ring_img[:, 0].min() - r)), 0)
+    v0 = max(int(np.floor(ring_img[:, 1].min() - r)), 0)
+    u1 = min(int(np.ceil(ring_img[:, 0].max() + r)) + 1, W)
+    v1 = min(int(np.ceil(ring_img[:, 1].max() + r)) + 1, H)
+    if u1 - u0 < 3 or v1 - v0 < 3:
+        return None
+    vv, uu = np.mgrid[v0:v1, u0:u1]
+    poly = Polygon(ring_img)
+    if not poly.is_valid:
+        return None
+    d = shapely.distance(shapely.points(uu.ravel(), vv.ravel()), poly).reshape(uu.shape)
+    patch = np.asarray(ratio[v0:v1, u0:u1], np.float64)
+    rim = (d > band_px) & (d <= band_px + 1.0)
+    if not rim.any() or (patch[rim] > dark_level).any():
+        return None
+    return float(patch[d <= band_px].sum())
+
+
+def _mass_corrected_hole(ratio: np.ndarray, ring: np.ndarray, area_px: float
+                         ) -> np.ndarray:
+    """A small hole's ring offset to the area its pixels' mass gives
+    (:func:`hole_area_from_mass`); unchanged where that is unavailable or degenerate."""
+    from shapely.geometry import Polygon
+
+    mass = hole_area_from_mass(ratio, ring)
+    if mass is None:
+        return ring
+    poly = Polygon(ring)
+    delta = (mass - area_px) / max(poly.length, 1e-9)
+    if abs(delta) < 1e-6 or abs(delta) > 1.0:
+        return ring
+    grown = poly.buffer(delta, join_style="mitre", mitre_limit=5.0)
+    if grown.geom_type != "Polygon" or grown.is_empty or not grown.is_valid:
+        return ring
+    return np.asarray(grown.exterior.coords)[:-1]
+
+
 def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
-                    min_area_px: float = 2.0) -> ShadowContours:
+                    min_area_px: float | None = None) -> ShadowContours:
     """Trace the shadow borders of a normalised frame at ``cfg.shadow_level``.
 
-    The image is padded by one lit pixel so that a shadow reaching the border still gives
-    a closed contour (and is flagged ``touches_border``).
+    The image is traced where it was measured, without smoothing (a blur of a pixel fills
+    gaps a pixel wide and thins dark strokes until they vanish): cubic (Catmull-Rom)
+    interpolation at ``1 / cfg.trace_upsample`` pixel steps (:func:`upsample_cubic`), then
+    marching squares at the level. On a box-filtered image the level crossing of the
+    continuous image lies on the true border for any feature at least half a pixel wide
+    (a lit gap or a dark stroke of width ``w`` gives crossings ``w`` apart); the cubic
+    follows that image far closer than linear interpolation between pixel centres, which
+    loses a one-pixel gap that straddles two pixels and narrows one by a quarter on
+    average. The image is padded by one lit sample so that a shadow reaching the border
+    still gives a closed contour (and is flagged ``touches_border``).
 
     Parameters
     ----------
     ratio : (H, W) float
         :func:`normalise_shadow` output.
-    min_area_px : float
-        Rings enclosing less than this (pixels^2) are noise and dropped.
+    min_area_px : float, optional
+        Rings enclosing less than this (pixels^2) are noise and dropped; default
+        ``cfg.min_ring_area_px`` (see there: the rule comes from the measured noise).
     """
     ratio = np.asarray(ratio)
     if ratio.dtype not in (np.float32, np.float64):
         ratio = ratio.astype(np.float64)
+    if min_area_px is None:
+        min_area_px = cfg.min_ring_area_px
     H, W = ratio.shape
     level = np.float64(cfg.shadow_level)  # compared in float64, whatever the dtype
     dark = ratio < level
@@ -152,11 +314,14 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
 
         crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
                                 borderType=cv2.BORDER_REPLICATE)
-    padded = np.ones((crop.shape[0] + 2, crop.shape[1] + 2))
-    padded[1:-1, 1:-1] = crop
+    s = max(int(cfg.trace_upsample), 1)
+    up = upsample_cubic(crop, s)
+    padded = np.ones((up.shape[0] + 2, up.shape[1] + 2))
+    padded[1:-1, 1:-1] = up
     lines = _contour_lines(padded, cfg.shadow_level)
     m = cfg.border_margin_px
-    shift = np.array([c0 - 1.0, r0 - 1.0])
+    shift = np.array([c0 - 1.0 / s, r0 - 1.0 / s])
+    min_area_up = min_area_px * s * s
     for line in lines:
         ring_pad = np.asarray(line, float)
         if len(ring_pad) > 1 and abs(ring_pad[0] - ring_pad[-1]).max() < 1e-9:
@@ -164,17 +329,21 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
         if len(ring_pad) < 3:
             continue
         area = _signed_area(ring_pad)
-        if abs(area) < min_area_px:
+        if abs(area) < min_area_up:
             continue
-        ring = ring_pad + shift  # (u, v) of the frame
+        ring = ring_pad / s + shift  # (u, v) of the frame
+        if cfg.ring_smooth_px > 0:
+            ring = smooth_ring(ring, cfg.ring_smooth_px)
         is_outer = _outside_is_lit(padded, ring_pad, area, cfg.shadow_level,
-                                   cfg.outside_probe_px)
+                                   cfg.outside_probe_px * s)
         if is_outer:
             outer.append(ring)
             if (ring[:, 0].min() < m or ring[:, 1].min() < m or ring[:, 0].max() > W - 1 - m
                     or ring[:, 1].max() > H - 1 - m):
                 touches = True
         else:
+            if abs(area) < cfg.hole_mass_max_px * s * s:
+                ring = _mass_corrected_hole(ratio, ring, abs(area) / (s * s))
             holes.append(ring)
     top = int(np.count_nonzero(ratio[0] < level))
     return ShadowContours(outer, holes, touches, top)

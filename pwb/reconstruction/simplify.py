@@ -28,7 +28,7 @@ def _offset_ring(ring_simple, area_m2: float, tol_m: float):
     return out if isinstance(out, Polygon) and out.is_valid and not out.is_empty else None
 
 
-def _keep_area(simple: Polygon, original: Polygon, tol_m: float):
+def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float = 0.0):
     """Offset each ring of a simplified polygon by the distance that gives back its area.
 
     Douglas-Peucker keeps a subset of the border's points, so on a convex stretch every
@@ -43,11 +43,13 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float):
     """
     if simple.is_empty or len(simple.interiors) != len(original.interiors):
         return simple
-    ext = _offset_ring(simple.exterior, Polygon(original.exterior).area, tol_m)
+    lim = tol_m + margin_m
+    ext = _offset_ring(simple.exterior, Polygon(original.exterior).area
+                       + margin_m * original.exterior.length, lim)
     ext_ring = simple.exterior if ext is None else ext.exterior
     holes = []
     for h_s, h_o in zip(simple.interiors, original.interiors, strict=True):
-        grown = _offset_ring(h_s, Polygon(h_o).area, tol_m)
+        grown = _offset_ring(h_s, max(Polygon(h_o).area - margin_m * h_o.length, 0.0), lim)
         holes.append(h_s if grown is None else grown.exterior)
     out = Polygon(ext_ring, holes)
     if out.is_valid and len(out.interiors) == len(simple.interiors):
@@ -56,7 +58,8 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float):
     return out if out.is_valid else simple
 
 
-def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> MultiPolygon:
+def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
+                    margin_m: float = 0.0) -> MultiPolygon:
     """Area-keeping Douglas-Peucker simplification on the desk (m), dropping specks and tiny
     holes.
 
@@ -77,6 +80,6 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float) -> M
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
-            q = _keep_area(simple, q, tol_m)
+            q = _keep_area(simple, q, tol_m, margin_m)
         out.extend(as_multipolygon(q).geoms)
     return MultiPolygon(out)
