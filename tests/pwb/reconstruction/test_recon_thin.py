@@ -1,0 +1,206 @@
+"""Thin shadow features: gaps and holes a pixel wide keep their width and area.
+
+Synthetic frames are box-filtered exactly (16 x 16 samples a pixel: the coverage a real
+sensor integrates); the rendered ones come from the twin (realism on) and are held to the
+exact shadows of the same mesh (central projection, no rendering).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon, box
+
+from pwb.config import RECONSTRUCTION
+from pwb.reconstruction.polygons import (
+    normalise_shadow,
+    shadow_contours,
+    shadow_polygon,
+)
+from pwb.reconstruction.regions import rings_to_region
+
+
+def _coverage(dark: shapely.Geometry, H=60, W=80, ss=16) -> np.ndarray:
+    """Ratio image of a dark shape (pixel units, pixel centres at integers): 1 - the shape's
+    share of each pixel's area."""
+    v, u = np.mgrid[0:H * ss, 0:W * ss].astype(np.float64)
+    u = (u + 0.5) / ss - 0.5
+    v = (v + 0.5) / ss - 0.5
+    inside = shapely.contains_xy(dark, u.ravel(), v.ravel()).reshape(u.shape)
+    return 1.0 - inside.reshape(H, ss, W, ss).mean(axis=(1, 3))
+
+
+def _traced(ratio, cfg=RECONSTRUCTION):
+    c = shadow_contours(ratio, cfg=cfg)
+    return rings_to_region(c.outer_img, c.holes_img)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.25, 0.5, 0.75])
+@pytest.mark.parametrize("angle", [0.0, 7.0, 31.0])
+def test_one_pixel_gap_keeps_its_width(offset, angle):
+    """Two dark blocks a pixel apart: the lit gap between them comes out one pixel wide
+    (within 10 %) at any sub-pixel phase and slant; a blur of a pixel closes it."""
+    from shapely import affinity
+
+    left = box(20, 15, 40 + offset, 45)
+    right = box(41 + offset, 15, 60, 45)
+    dark = affinity.rotate(shapely.union(left, right), angle, origin=(40, 30))
+    window = affinity.rotate(box(30, 20, 50, 40), angle, origin=(40, 30))
+    ratio = _coverage(dark)
+    lit_true = window.difference(dark).area
+    got = _traced(ratio)
+    lit = window.difference(got).area
+    assert lit == pytest.approx(lit_true, rel=0.10)
+    blurred = _traced(ratio, dataclasses.replace(RECONSTRUCTION, contour_smooth_px=1.0))
+    assert window.difference(blurred).area < 0.5 * lit_true  # what the old blur did
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.3, 0.5])
+def test_one_pixel_hole_keeps_its_area(offset):
+    """A through-hole 1 x 6 px in a dark block: kept, its area within 10 % (read from the
+    pixels' mass where the border's level crossing pulls in at the slot's ends)."""
+    hole = box(30 + offset, 25 + offset, 31 + offset, 31 + offset)
+    dark = box(15, 12, 55, 45).difference(hole)
+    got = _traced(_coverage(dark))
+    (poly,) = got.geoms
+    assert len(poly.interiors) == 1
+    assert Polygon(poly.interiors[0]).area == pytest.approx(hole.area, rel=0.10)
+
+
+def test_thin_dark_stroke_is_kept():
+    """A dark stroke a pixel wide (an ear or a tail) stays in the shadow at its width."""
+    stroke = box(20, 29.3, 60, 30.3)
+    got = _traced(_coverage(stroke))
+    assert got.area == pytest.approx(stroke.area, rel=0.10)
+
+
+def test_noise_specks_are_dropped():
+    """Rings under ``min_ring_area_px`` (a fraction of a pixel: what the renderer's
+    sampling noise makes at saddles, ~0.02 px^2 measured) are dropped; a real hole of one
+    pixel^2 on a pixel is kept (one that straddles four pixels lights none of them past
+    the level: below what a level can see)."""
+    dark = box(15, 12, 55, 45).difference(box(29.5, 24.5, 30.5, 25.5))
+    c = shadow_contours(_coverage(dark))
+    assert len(c.holes_img) == 1
+    assert Polygon(c.holes_img[0]).area == pytest.approx(1.0, rel=0.10)
+    ratio = _coverage(box(15, 12, 55, 45))
+    ratio[28, 40] = 0.55  # a pixel that a noise spike lifted almost to lit
+    ratio[28, 41] = 0.52
+    c = shadow_contours(ratio)
+    assert len(c.outer_img) == 1 and not c.holes_img
+
+
+# --- rendered frames of the organic test objects -------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def organic(rig):
+    from twin.objects import ObjectLibrary
+    from twin.scenario import Scenario
+    from twin.world import TwinWorld
+
+    lib = ObjectLibrary.load("scenes/objects/organic")
+    names = ["hand", "letter_a", "dog"]
+    world = TwinWorld(Scenario.static(rig.path, {n: str(lib.path(n)) for n in names}), rig,
+                      realism=True, seed=5)
+    return world, lib, names
+
+
+def _render(organic, name, pose, lights):
+    from twin.scenario import SceneState
+    from twin.scene import OBJECT_LIFT_M
+
+    from pwb.reconstruction.projection import mesh_shadow
+    from pwb.types import LightState
+
+    world, lib, names = organic
+    st = SceneState(0.0, {n: (pose if n == name else None) for n in names}, {}, None)
+    mesh = lib.mesh(name).copy()
+    mesh.apply_transform(pose.matrix)
+    mesh.apply_translation([0.0, 0.0, OBJECT_LIFT_M])
+    out = []
+    for k in lights:
+        img = world.render_state("under", st, LightState(ceiling=(k,)), k)[0]
+        exact = mesh_shadow(np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                            world.rig.ceiling.positions[k])
+        sp = shadow_polygon(normalise_shadow(img), world.models["under"], k)
+        out.append((exact, sp))
+    return out
+
+
+def _holes(region):
+    return shapely.union_all([Polygon(h) for p in region.geoms for h in p.interiors])
+
+
+def _gap_zone(exact, px):
+    """The thin lit gaps of an exact shadow: the pieces a closing of 1.5 px fills that are
+    more than half a pixel wide on average (not the slivers of a concave corner), grown by
+    a pixel and kept inside the closing."""
+    r = 1.5 * px
+    closed = exact.buffer(r).buffer(-r)
+    pieces = [g for g in getattr(closed.difference(exact), "geoms", [])
+              if g.geom_type == "Polygon" and 2 * g.area / g.length > 0.5 * px]
+    return shapely.MultiPolygon(pieces).buffer(px).intersection(closed)
+
+
+@pytest.mark.render
+def test_rendered_letter_hole_keeps_its_area(organic):
+    """The A's counter, a through-hole, on rendered frames: its area within 10 % of the
+    exact shadow's in every view."""
+    from pwb.types import Pose
+
+    px = 1.6 / 320
+    for exact, sp in _render(organic, "letter_a", Pose.from_xy_yaw(0.02, -0.01, 0.4),
+                             range(7)):
+        assert sp.usable
+        true = _holes(exact).area
+        assert true > 20 * px * px
+        assert _holes(sp.region_desk).area == pytest.approx(true, rel=0.10), sp.light
+
+
+@pytest.mark.render
+def test_rendered_finger_gaps_keep_their_area(organic):
+    """The lit gaps between the hand's fingers, about a pixel wide, on rendered frames:
+    their lit area within 10 % of the exact shadows' over the views that have them (one
+    view alone scatters by up to ~20 %: the renderer's four samples a pixel quantise each
+    border pixel's coverage to quarters)."""
+    from pwb.types import Pose
+
+    px = 1.6 / 320
+    true = got = 0.0
+    for exact, sp in _render(organic, "hand", Pose.from_xy_yaw(-0.02, 0.03, 1.1),
+                             (0, 1, 2, 4, 5)):
+        zone = _gap_zone(exact, px)
+        t = zone.difference(exact).area
+        assert t > 5 * px * px, sp.light
+        true += t
+        got += zone.difference(sp.region_desk).area
+        assert got > 0
+    assert got == pytest.approx(true, rel=0.10)
+
+
+@pytest.mark.render
+def test_rendered_dog_keeps_its_thin_parts(organic):
+    """Legs, ears and tail: the shadow's parts under 3 px wide (what an opening of 1.5 px
+    removes; pieces over 0.4 px wide on average) stay in the traced shadow: 85 % of their
+    area over the views, 75 % in each (they are strips along the border, so its noise of
+    ~0.14 px cuts a share of them)."""
+    from pwb.types import Pose
+
+    px = 1.6 / 320
+    r = 1.5 * px
+    total = kept = 0.0
+    for exact, sp in _render(organic, "dog", Pose.from_xy_yaw(0.01, 0.02, 2.0), (2, 3, 4, 5)):
+        thin = exact.difference(exact.buffer(-r).buffer(r))
+        pieces = [t for t in getattr(thin, "geoms", [thin])
+                  if t.area > 0.5 * px * px and 2 * t.area / t.length > 0.4 * px]
+        t = shapely.union_all(pieces)
+        assert t.area > 20 * px * px, sp.light
+        k = t.intersection(sp.region_desk).area
+        assert k >= 0.75 * t.area, (sp.light, k / t.area)
+        total += t.area
+        kept += k
+    assert kept >= 0.85 * total
