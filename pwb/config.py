@@ -32,13 +32,32 @@ class Reconstruction:
     #: Normalised shadow level of a shadow border: point lights cast hard shadows, so the
     #: box-filtered edge crosses half the lit level at the true edge (sub-pixel, unbiased).
     shadow_level: float = 0.5
-    #: Gaussian smoothing (px) of the normalised image before tracing: averages pixel noise
-    #: along the border (fewer polygon vertices at the same tolerance); a straight edge's
-    #: half-level crossing does not move, corners round by well under a pixel.
+    #: Gaussian smoothing (px) of the normalised image before tracing. 0: none. A blur of a
+    #: pixel fills lit gaps a pixel wide and lifts dark strokes a pixel wide above the level
+    #: (ears, tails and legs vanish from the hull): the border is smoothed along its length
+    #: instead (``ring_smooth_px``).
     contour_smooth_px: float = 0.0
+    #: The normalised image is traced on a grid this many times finer than the pixels,
+    #: cubic (Catmull-Rom) between them: the level crossing then follows the box-filtered
+    #: image closely enough that a one-pixel gap keeps its width within ~7 % at any
+    #: sub-pixel phase (linear interpolation: lost where it straddles two pixels, a quarter
+    #: narrower on average). 1: marching squares on the pixels.
     trace_upsample: int = 4
+    #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
+    #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings
+    #: of 0.00-0.02 px^2 at saddle points; the smallest real holes traced were 0.4 px^2 and
+    #: a hole of one pixel^2 on a pixel traces as ~1 px^2. Nothing else filters by area:
+    #: holes of any size above this are kept.
     min_ring_area_px: float = 0.5
+    #: Smoothing along each traced border (px of its length; ``2 G - G G``, which keeps a
+    #: round border's radius): the border noise, measured on the twin's frames as 0.14 px
+    #: (standard deviation across the border, uncorrelated beyond ~1 px along it: the
+    #: renderer's four samples a pixel), falls to 0.12 px and the polygons' vertices by a
+    #: third; corners round by ~0.2 px. 0: off.
     ring_smooth_px: float = 1.0
+    #: Holes under this area (px^2) take their area from the pixels' mass (the sum of the
+    #: normalised image around them, :func:`~pwb.reconstruction.shadow_trace.hole_area_from_mass`):
+    #: the level crossing of a hole a pixel or two across pulls in at its ends.
     hole_mass_max_px: float = 20.0
     #: Lit-level model: a polynomial of this degree in (u, v), fitted to block medians.
     #: Inverse-square fall-off, cosine and vignetting are smooth over the desk; 4 leaves
@@ -50,14 +69,23 @@ class Reconstruction:
     lit_fit_reject: float = 0.8
     #: A lit level below this (fraction of full scale) cannot be normalised: dark frame.
     min_lit_level: float = 0.03
-    #: Shadow regions (and holes) smaller than this on the desk (m^2) are noise or specks:
-    #: 2 cm^2 is 8 px at 320x240, far below any object's footprint.
+    #: A view whose whole shadow is smaller than 4 times this on the desk (m^2) is flagged
+    #: degenerate (2 cm^2 is 8 px at 320x240, far below any object's footprint). Not an
+    #: area filter on holes or pieces: those go by ``min_ring_area_px``.
     min_region_area_m2: float = 2e-4
-    #: Polygon simplification (Douglas-Peucker) tolerance on the desk (m): 1.5 mm, under a
-    #: third of a 320x240 pixel; measured on the twin it costs no accuracy (the hull's
-    #: error is the views', not the polygons') and halves the vertices, so the cones.
+    #: Polygon simplification (Douglas-Peucker, area kept ring by ring) tolerance on the
+    #: desk (m); None: ``simplify_tol_px`` pixels at the image centre's footprint.
     simplify_tol_m: float | None = None
+    #: ... in pixels: about the border's noise after ``ring_smooth_px`` (0.12 px), so the
+    #: vertices follow the evidence and not the noise; at 320x240 0.75 mm on the desk (was
+    #: a fixed 1.5 mm: on exact shadows that alone missed 0.2-1 % of the organic objects'
+    #: volume).
     simplify_tol_px: float = 0.15
+    #: Every shadow border moved out by this (px) after simplification: a containment
+    #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
+    #: on the twin's organic set at 320x240: 0 misses 0.3-1.5 % of the objects' volume (the
+    #: border noise dipping inward; exact shadows shrunk by 0.05 px already miss 0.3-0.9 %),
+    #: 0.2 px misses under 0.07 % but raises pipeline / floor to 1.1-2.2.
     containment_margin_px: float = 0.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
