@@ -3,11 +3,13 @@
 Stage: reconstruction, after capture. A shadow frame is divided by the lit level of its
 light (a background image captured on the empty desk, or a smooth model fitted robustly to
 the frame's lit pixels), so that one level (half the lit level) marks every shadow border
-on the desk. Borders are traced with sub-pixel precision (marching squares, ``contourpy``),
-told apart into outer borders and hole borders by reading the pixels just outside them (as
-the paper does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
+on the desk. Borders are traced with sub-pixel precision without blurring the image (cubic
+interpolation, marching squares, ``contourpy``; smoothed along their length), told apart
+into outer borders and hole borders by reading the pixels just outside them (as the paper
+does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
 mapped through the under-desk camera model onto the glass plane and simplified with a
-tolerance in metres on the desk.
+tolerance set in pixels (``cfg.simplify_tol_px``, about the border's noise) and carried to
+metres by the pixel's footprint on the desk (:func:`pixel_footprint_m`).
 
 This module holds the result (:class:`ShadowPolygon`) and the one call that makes it
 (:func:`shadow_polygon`); the steps live in their own modules and their public names are
@@ -47,6 +49,7 @@ __all__ = [
     "lit_level",
     "normalise_shadow",
     "outside_is_lit",
+    "pixel_footprint_m",
     "pixels_to_desk",
     "region_rings",
     "rings_to_region",
@@ -108,7 +111,8 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
         seam where ``pwb.calibration`` plugs in).
     light : int
     tol_m : float, optional
-        Simplification tolerance on the desk; default ``cfg.simplify_tol_m``.
+        Simplification tolerance on the desk; default ``cfg.simplify_tol_m``, or where that
+        is None ``cfg.simplify_tol_px`` times :func:`pixel_footprint_m`.
     """
     px_m = pixel_footprint_m(model, desk_z)
     if tol_m is not None:

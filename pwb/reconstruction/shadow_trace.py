@@ -1,10 +1,15 @@
 """Shadow borders: a normalised shadow frame -> closed sub-pixel rings in pixels.
 
-Stage: reconstruction, after :mod:`pwb.reconstruction.shadow_ratio`. Borders are traced with
-sub-pixel precision at ``cfg.shadow_level`` (marching squares, ``contourpy``) and told apart
-into outer borders and hole borders by reading the pixels just outside them (as the paper
-does: lit outside -> outer border of a shadow, dark outside -> border of a hole). The rings
-then go onto the desk (:mod:`pwb.reconstruction.desk_map`).
+Stage: reconstruction, after :mod:`pwb.reconstruction.shadow_ratio`. Borders are traced
+where the image was measured, without blurring it: cubic (Catmull-Rom) interpolation at
+``1 / cfg.trace_upsample`` pixel (:func:`upsample_cubic`) and marching squares
+(``contourpy``) at ``cfg.shadow_level``, so gaps, holes and strokes a pixel wide keep their
+width; each border is then smoothed along its length (:func:`smooth_ring`), small holes take
+their area from the pixels' mass (:func:`hole_area_from_mass`), and rings under
+``cfg.min_ring_area_px`` (the noise's size, measured) are dropped. Outer borders and hole
+borders are told apart by reading the pixels just outside them (as the paper does: lit
+outside -> outer border of a shadow, dark outside -> border of a hole). The rings then go
+onto the desk (:mod:`pwb.reconstruction.desk_map`).
 
 Conventions (``pwb.types``): images ``[row, col]``, pixels ``(u, v)`` with pixel centres at
 integers.

@@ -2,9 +2,11 @@
 
 Stage: reconstruction, the last step of a shadow polygon. Each ring is simplified with
 Douglas-Peucker at a tolerance in metres on the desk (GEOS's topology-preserving variant
-where plain Douglas-Peucker would break the polygon), specks and tiny holes are dropped, and
-every ring is then offset by the uniform distance that gives back its area
-(:func:`_keep_area`): Douglas-Peucker alone shrinks convex borders.
+where plain Douglas-Peucker would break the polygon), pieces and holes under ``min_area_m2``
+(the tracer's noise rule, in metres) are dropped, and every ring is then offset by the
+uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone shrinks
+convex borders. An optional margin moves every border out by a further distance (outer
+borders out, holes in): a containment margin for the hull.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
                     margin_m: float = 0.0) -> MultiPolygon:
-    """Area-keeping Douglas-Peucker simplification on the desk (m), dropping specks and tiny
-    holes.
+    """Area-keeping Douglas-Peucker simplification on the desk (m), dropping pieces and holes
+    under ``min_area_m2``; ``margin_m`` moves every border out by that much more (holes
+    shrink by it).
 
     Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
     polygon with the same holes, GEOS's topology-preserving simplifier where it is not.

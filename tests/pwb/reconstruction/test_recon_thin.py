@@ -110,11 +110,10 @@ def organic(rig):
 
 
 def _render(organic, name, pose, lights):
-    from twin.scenario import SceneState
-    from twin.scene import OBJECT_LIFT_M
-
     from pwb.reconstruction.projection import mesh_shadow
     from pwb.types import LightState
+    from twin.scenario import SceneState
+    from twin.scene import OBJECT_LIFT_M
 
     world, lib, names = organic
     st = SceneState(0.0, {n: (pose if n == name else None) for n in names}, {}, None)
