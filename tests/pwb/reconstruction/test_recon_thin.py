@@ -203,3 +203,22 @@ def test_rendered_dog_keeps_its_thin_parts(organic):
         total += t.area
         kept += k
     assert kept >= 0.85 * total
+
+
+def test_containment_margin_moves_borders_out(rig):
+    """``containment_margin_px`` moves the outer border out and the hole's in by that much
+    (area change = perimeter x margin, ring by ring); the tolerance is set in pixels."""
+    from pwb.reconstruction.polygons import pixel_footprint_m
+
+    model = rig.under_camera.model()
+    px = pixel_footprint_m(model)
+    assert px == pytest.approx(1.6 / 320, rel=0.01)
+    ratio = _coverage(box(15, 12, 55, 45).difference(box(28, 22, 40, 34)), H=240, W=320, ss=2)
+    base = shadow_polygon(ratio, model, 0).region_desk
+    cfg = dataclasses.replace(RECONSTRUCTION, containment_margin_px=0.2)
+    grown = shadow_polygon(ratio, model, 0, cfg=cfg).region_desk
+    (p0,), (p1,) = base.geoms, grown.geoms
+    ext0, ext1 = Polygon(p0.exterior), Polygon(p1.exterior)
+    assert ext1.area - ext0.area == pytest.approx(0.2 * px * ext0.length, rel=0.05)
+    h0, h1 = Polygon(p0.interiors[0]), Polygon(p1.interiors[0])
+    assert h0.area - h1.area == pytest.approx(0.2 * px * h0.length, rel=0.05)
