@@ -39,10 +39,10 @@ class Reconstruction:
     contour_smooth_px: float = 0.0
     #: The normalised image is traced on a grid this many times finer than the pixels,
     #: cubic (Catmull-Rom) between them: the level crossing then follows the box-filtered
-    #: image closely enough that a one-pixel gap keeps its width within ~7 % at any
+    #: image closely enough that a one-pixel gap keeps its width within ~10 % at any
     #: sub-pixel phase (linear interpolation: lost where it straddles two pixels, a quarter
     #: narrower on average). 1: marching squares on the pixels.
-    trace_upsample: int = 4
+    trace_upsample: int = 3
     #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
     #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings
     #: of 0.00-0.02 px^2 at saddle points; the smallest real holes traced were 0.4 px^2 and
@@ -87,6 +87,11 @@ class Reconstruction:
     #: border noise dipping inward; exact shadows shrunk by 0.05 px already miss 0.3-0.9 %),
     #: 0.2 px misses under 0.07 % but raises pipeline / floor to 1.1-2.2.
     containment_margin_px: float = 0.0
+    #: Dents of a shadow's outer border against its convex hull shallower than this (px:
+    #: twice the simplification tolerance, 2.5 times the border's noise) are filled: not
+    #: evidence of a concavity, and a round shadow traced without blur has them all along
+    #: (the cone's hull would otherwise leave its convex fast path). Only adds area.
+    pocket_fill_px: float = 0.3
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
     border_margin_px: float = 1.0

@@ -11,6 +11,7 @@ borders out, holes in): a containment margin for the hull.
 
 from __future__ import annotations
 
+import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.reconstruction.regions import as_multipolygon
@@ -60,8 +61,45 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
     return out if out.is_valid else simple
 
 
+def fill_shallow_pockets(poly: Polygon, depth_m: float) -> Polygon:
+    """Fill the dents of a polygon's outer border shallower than ``depth_m``.
+
+    A dent of the border against its convex hull no deeper than the border's noise is not
+    evidence of a concavity (a round shadow traced without blur carries such dents along
+    its whole length); filled, the shadow stays convex where it is, so the hull keeps its
+    convex fast path, and the fill only adds area (the hull can only grow). Each dent is a
+    piece of ``convex hull - polygon``; its depth is the farthest its vertices lie from the
+    hull's border. Deeper dents (gaps between legs, the space between fingers) are kept.
+    """
+    import shapely
+
+    if depth_m <= 0 or poly.is_empty:
+        return poly
+    hull = poly.convex_hull
+    dents = hull.difference(Polygon(poly.exterior))
+    if dents.is_empty:
+        return poly
+    rim = hull.exterior
+    shallow = []
+    for d in getattr(dents, "geoms", [dents]):
+        if d.geom_type != "Polygon" or d.is_empty:
+            continue
+        pts = shapely.points(np.asarray(d.exterior.coords))
+        if float(shapely.distance(pts, rim).max()) < depth_m:
+            shallow.append(d)
+    if not shallow:
+        return poly
+    filled = shapely.union_all([Polygon(poly.exterior), *shallow])
+    if filled.geom_type != "Polygon" or not filled.is_valid:
+        return poly
+    holes = [h for h in poly.interiors if filled.contains(Polygon(h))]
+    out = Polygon(filled.exterior, holes)
+    out = out.simplify(0.0) if out.is_valid else poly
+    return out if out.is_valid and out.geom_type == "Polygon" else poly
+
+
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
-                    margin_m: float = 0.0) -> MultiPolygon:
+                    margin_m: float = 0.0, fill_depth_m: float = 0.0) -> MultiPolygon:
     """Area-keeping Douglas-Peucker simplification on the desk (m), dropping pieces and holes
     under ``min_area_m2``; ``margin_m`` moves every border out by that much more (holes
     shrink by it).
@@ -84,5 +122,7 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
             q = _keep_area(simple, q, tol_m, margin_m)
+            if fill_depth_m > 0 and isinstance(q, Polygon):
+                q = fill_shallow_pockets(q, fill_depth_m)
         out.extend(as_multipolygon(q).geoms)
     return MultiPolygon(out)
