@@ -90,7 +90,7 @@ class Reconstruction:
     #: Dents of a shadow's outer border against its convex hull shallower than this (px:
     #: twice the simplification tolerance, 2.5 times the border's noise) are filled: not
     #: evidence of a concavity, and a round shadow traced without blur has them all along
-    #: (the cone's hull would otherwise leave its convex fast path). Only adds area.
+    #: (the cone's hull would otherwise leave its convex fast path); the area is kept.
     pocket_fill_px: float = 0.3
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).

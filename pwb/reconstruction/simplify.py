@@ -61,13 +61,15 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
     return out if out.is_valid else simple
 
 
-def fill_shallow_pockets(poly: Polygon, depth_m: float) -> Polygon:
+def fill_shallow_pockets(poly: Polygon, depth_m: float, *, keep_area: bool = True) -> Polygon:
     """Fill the dents of a polygon's outer border shallower than ``depth_m``.
 
     A dent of the border against its convex hull no deeper than the border's noise is not
     evidence of a concavity (a round shadow traced without blur carries such dents along
     its whole length); filled, the shadow stays convex where it is, so the hull keeps its
-    convex fast path, and the fill only adds area (the hull can only grow). Each dent is a
+    convex fast path. With ``keep_area`` the filled border is then moved in by the uniform
+    distance that gives back the polygon's area (the dents are noise on both sides of the
+    true border: filling them alone would bias it out by about the noise). Each dent is a
     piece of ``convex hull - polygon``; its depth is the farthest its vertices lie from the
     hull's border. Deeper dents (gaps between legs, the space between fingers) are kept.
     """
@@ -89,9 +91,16 @@ def fill_shallow_pockets(poly: Polygon, depth_m: float) -> Polygon:
             shallow.append(d)
     if not shallow:
         return poly
-    filled = shapely.union_all([Polygon(poly.exterior), *shallow])
+    outer = Polygon(poly.exterior)
+    filled = shapely.union_all([outer, *shallow])
     if filled.geom_type != "Polygon" or not filled.is_valid:
         return poly
+    if keep_area:
+        # the dents were noise about the border, not beside it: give the area back
+        delta = (filled.area - outer.area) / max(filled.exterior.length, 1e-12)
+        shrunk = filled.buffer(-delta, join_style="mitre", mitre_limit=5.0)
+        if shrunk.geom_type == "Polygon" and shrunk.is_valid and not shrunk.is_empty:
+            filled = shrunk
     holes = [h for h in poly.interiors if filled.contains(Polygon(h))]
     out = Polygon(filled.exterior, holes)
     out = out.simplify(0.0) if out.is_valid else poly
