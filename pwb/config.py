@@ -87,11 +87,14 @@ class Reconstruction:
     #: border noise dipping inward; exact shadows shrunk by 0.05 px already miss 0.3-0.9 %),
     #: 0.2 px misses under 0.07 % but raises pipeline / floor to 1.1-2.2.
     containment_margin_px: float = 0.0
-    #: Dents of a shadow's outer border against its convex hull shallower than this (px:
-    #: twice the simplification tolerance, 2.5 times the border's noise) are filled: not
-    #: evidence of a concavity, and a round shadow traced without blur has them all along
-    #: (the cone's hull would otherwise leave its convex fast path); the area is kept.
-    pocket_fill_px: float = 0.3
+    #: Dents of a shadow's outer border against its convex hull shallower than this (px)
+    #: are filled, the area kept (:func:`~pwb.reconstruction.simplify.fill_shallow_pockets`):
+    #: a round shadow traced without blur carries noise dents all along, which take the
+    #: cone's hull off its convex fast path (3-4 times slower). 0: off, the default:
+    #: measured on the twin (bench_reconstruction --quick), 0.3 px kept the cone on the
+    #: fast path but raised its mean error from ~0.32 % to 0.349 % and the hand's
+    #: pipeline / floor at 320x240 from ~1.28 to 1.40.
+    pocket_fill_px: float = 0.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
     border_margin_px: float = 1.0
