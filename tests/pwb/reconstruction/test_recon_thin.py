@@ -222,3 +222,20 @@ def test_containment_margin_moves_borders_out(rig):
     assert ext1.area - ext0.area == pytest.approx(0.2 * px * ext0.length, rel=0.05)
     h0, h1 = Polygon(p0.interiors[0]), Polygon(p1.interiors[0])
     assert h0.area - h1.area == pytest.approx(0.2 * px * h0.length, rel=0.05)
+
+
+def test_shallow_dents_filled_with_the_area_kept():
+    """``fill_shallow_pockets``: a round border with noise dents comes out convex with its
+    area; a deep notch (a gap) is kept."""
+    from pwb.reconstruction.simplify import fill_shallow_pockets
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    r = 20 + rng.normal(0, 0.1, t.size)
+    noisy = Polygon(np.c_[r * np.cos(t), r * np.sin(t)])
+    out = fill_shallow_pockets(noisy, 0.5)
+    assert out.convex_hull.area == pytest.approx(out.area, rel=1e-9)
+    assert out.area == pytest.approx(noisy.area, rel=1e-3)
+    notched = noisy.difference(box(15, -0.5, 25, 0.5))
+    kept = fill_shallow_pockets(notched, 0.5)
+    assert kept.convex_hull.area - kept.area > 4.0  # the 5 x 1 notch is still there
