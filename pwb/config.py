@@ -83,17 +83,18 @@ class Reconstruction:
     simplify_tol_px: float = 0.15
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
-    #: on the twin's organic set at 320x240: 0 misses 0.3-1.5 % of the objects' volume (the
-    #: border noise dipping inward; exact shadows shrunk by 0.05 px already miss 0.3-0.9 %),
-    #: 0.2 px misses under 0.07 % but raises pipeline / floor to 1.1-2.2.
+    #: on the twin's organic set (true camera and lights): at 320x240, 0 misses 0.3-1.5 % of
+    #: the objects' volume (the border noise dipping inward; exact shadows shrunk by 0.05 px
+    #: already miss 0.3-0.9 %), 0.2 px misses under 0.07 % but raises pipeline / floor to
+    #: 1.1-2.2; at 640x480, 0 misses 0.07-0.43 %.
     containment_margin_px: float = 0.0
     #: Dents of a shadow's outer border against its convex hull shallower than this (px)
     #: are filled, the area kept (:func:`~pwb.reconstruction.simplify.fill_shallow_pockets`):
     #: a round shadow traced without blur carries noise dents all along, which take the
-    #: cone's hull off its convex fast path (3-4 times slower). 0: off, the default:
-    #: measured on the twin (bench_reconstruction --quick), 0.3 px kept the cone on the
-    #: fast path but raised its mean error from ~0.32 % to 0.349 % and the hand's
-    #: pipeline / floor at 320x240 from ~1.28 to 1.40.
+    #: cone's hull off its convex fast path. 0: off, the default: measured on the twin
+    #: (bench_reconstruction --quick, same poses), 0.3 px kept the cone on the fast path
+    #: (hull 60 ms against 50 ms off, on a shared machine) but raised its mean error from
+    #: 0.319 % to 0.349 % and the hand's pipeline / floor at 320x240 from 1.38 to 1.40.
     pocket_fill_px: float = 0.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
