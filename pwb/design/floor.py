@@ -30,6 +30,12 @@ from pwb.design.truth import exact_views, side_cone, view_region
 #: Metro samples per direction for the designer's floors (the benchmark uses 100,000;
 #: 10,000 moves a mean by well under 1 % of itself and is ten times faster).
 DEFAULT_SAMPLES = 10_000
+#: Dense surface samples behind each distance index (candidate triangles for the exact
+#: point-to-triangle distances; :class:`pwb.reconstruction.evaluation.SurfaceDistance`
+#: defaults to 200,000). Against brute-force exact distances, 25,000 moves a mean by about
+#: 1e-4 of itself (200,000: 5e-6), far below Metro's sampling noise at the designer's
+#: 3,000 to 20,000 samples, and builds eight times faster.
+INDEX_SAMPLES = 25_000
 
 
 def flat_top_m2(mesh, tol_m: float = 1e-3) -> float:
@@ -46,8 +52,8 @@ def bbox_diagonal_m(mesh) -> float:
     return float(np.linalg.norm(hi - lo))
 
 
-@lru_cache(maxsize=64)
-def _truth_side(key: tuple, samples: int, seed: int):
+@lru_cache(maxsize=256)
+def _truth_side(key: tuple, samples: int, seed: int, index_samples: int = INDEX_SAMPLES):
     """Metro's truth-side half for one placed object, cached per worker: the truth's
     samples (seed + 1) and its distance index (seed + 2), as
     :func:`pwb.reconstruction.evaluation.metro` draws them. ``key`` = (name, x, y, yaw,
@@ -57,19 +63,23 @@ def _truth_side(key: tuple, samples: int, seed: int):
     name, x, y, yaw, lift = key
     truth = placed_mesh(name, PoseSpec(x, y, yaw, 0), lift)
     pb, _ = sample_surface(truth.vertices, truth.faces, samples, seed=seed + 1)
-    return pb, SurfaceDistance(truth.vertices, truth.faces, seed=seed + 2)
+    return pb, SurfaceDistance(truth.vertices, truth.faces, seed=seed + 2,
+                               n_index=index_samples)
 
 
-def metro_cached(rec, truth_key: tuple, *, diameter_m: float, samples: int, seed: int):
+def metro_cached(rec, truth_key: tuple, *, diameter_m: float, samples: int, seed: int,
+                 index_samples: int = INDEX_SAMPLES):
     """:func:`pwb.reconstruction.evaluation.metro` of ``rec`` against the placed object
-    ``truth_key``, with the truth's half cached: the same numbers, half the index builds
-    when many layouts are scored on the same poses."""
+    ``truth_key``, with the truth's half cached (half the index builds when many layouts
+    are scored on the same poses) and ``index_samples`` behind each distance index (with
+    metro's 200,000: metro's numbers exactly)."""
     from pwb.reconstruction.evaluation import MetroResult, SurfaceDistance, sample_surface
 
-    pb, sd_truth = _truth_side(truth_key, samples, seed)
+    pb, sd_truth = _truth_side(truth_key, samples, seed, int(index_samples))
     pa, _ = sample_surface(rec.vertices, rec.faces, samples, seed=seed)
     d_ab = sd_truth(pa)
-    d_ba = SurfaceDistance(rec.vertices, rec.faces, seed=seed + 3)(pb)
+    d_ba = SurfaceDistance(rec.vertices, rec.faces, seed=seed + 3,
+                           n_index=int(index_samples))(pb)
     d = np.concatenate([d_ab, d_ba])
     mx, mean, rms = float(d.max()), float(d.mean()), float(np.sqrt(np.mean(d ** 2)))
     k = 100.0 / diameter_m

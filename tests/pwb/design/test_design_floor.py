@@ -39,12 +39,15 @@ def test_lift_matches_the_twin():
 
 def test_floor_agrees_with_bench_reconstruction(flat):
     """At the benchmark's own poses, the designer's floor is the benchmark's: the same
-    hull as its ``_floor`` (exact shadows, same lights), and the committed figures within
-    Metro's sampling noise (the benchmark used 100,000 samples, this 4,000)."""
+    solid as its ``_floor`` (exact shadows, same lights), its scores and the committed
+    figures within Metro's sampling noise (the benchmark used 100,000 samples, this
+    4,000)."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_reconstruction as br
 
+    from pwb.design.truth import exact_views, view_region
     from pwb.reconstruction.evaluation import metro
+    from pwb.reconstruction.hull import visual_hull
     from pwb.rig import load_rig
 
     rig = load_rig(REF)
@@ -59,10 +62,18 @@ def test_floor_agrees_with_bench_reconstruction(flat):
             ours.append(r["mean_pct"])
             if i == 0:  # the benchmark's own floor function on the same pose
                 truth = placed_mesh(name, PoseSpec(x, y, np.radians(yaw), i), OBJECT_LIFT_M)
-                theirs = metro(br._floor(truth, rig).mesh, truth, diameter_m=diameter_m(name),
-                               samples=4000, seed=i)
-                assert r["mean_pct"] == pytest.approx(theirs.mean_pct, rel=1e-3)
-                assert r["max_pct"] == pytest.approx(theirs.max_pct, rel=1e-2)
+                hull = br._floor(truth, rig).mesh
+                # the same solid (the designer's shadows are Clipper2's union, the
+                # benchmark's GEOS's: equal to 1e-8 m, triangulated apart) ...
+                ours_hull = visual_hull(exact_views(truth, rig.ceiling.positions,
+                                                    view_region(rig)), rig.ceiling.positions)
+                assert ours_hull.mesh.volume == pytest.approx(hull.volume, rel=1e-6)
+                assert np.allclose(ours_hull.mesh.bounds, hull.bounds, atol=1e-7)
+                # ... so the same scores to Metro's sampling noise (the samples fall on
+                # other triangles of the same surface)
+                theirs = metro(hull, truth, diameter_m=diameter_m(name), samples=4000, seed=i)
+                assert r["mean_pct"] == pytest.approx(theirs.mean_pct, rel=0.03)
+                assert r["max_pct"] == pytest.approx(theirs.max_pct, rel=0.03)
         assert np.mean(ours) == pytest.approx(entry["floor_mean_pct"], rel=0.05)
 
 
@@ -73,9 +84,13 @@ def test_metro_cached_equals_metro():
     rec = truth.copy()
     rec.apply_scale(1.03)
     a = metro(rec, truth, diameter_m=0.14, samples=1500, seed=3)
-    b = metro_cached(rec, ("box", 0.1, -0.05, 0.7, OBJECT_LIFT_M), diameter_m=0.14,
-                     samples=1500, seed=3)
+    key = ("box", 0.1, -0.05, 0.7, OBJECT_LIFT_M)
+    b = metro_cached(rec, key, diameter_m=0.14, samples=1500, seed=3, index_samples=200_000)
     assert (a.mean_m, a.rms_m, a.max_m) == (b.mean_m, b.rms_m, b.max_m)
+    # the designer's smaller distance index: the same figures to well under Metro's noise
+    c = metro_cached(rec, key, diameter_m=0.14, samples=1500, seed=3)
+    assert c.mean_m == pytest.approx(a.mean_m, rel=1e-3)
+    assert c.max_m == pytest.approx(a.max_m, rel=1e-2)
 
 
 def test_blind_spot_cap_over_a_flat_top_and_the_side_cut(flat):
