@@ -56,6 +56,37 @@ def _write_rig(flat: dict, folder: Path) -> Path:
     return path
 
 
+#: Rod heights (m) the light calibration tries, tallest first (the longest lever).
+ROD_HEIGHTS_M = (0.5, 0.4, 0.3, 0.2)
+
+
+def calibration_rod(rig, marks_xy=None):
+    """The tallest calibration rod whose shadows stay off the desk's front edge.
+
+    On the front edge a shadow reads as an arm over the desk and the capture is refused;
+    lamps far out behind the desk (a wide ring) throw the 0.5 m rod's shadow from the
+    front marks across it. ``marks_xy`` defaults to the session's 3 x 3 grid.
+    """
+    from pwb.reconstruction.lights_calib import CalibrationRod
+    from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY
+
+    marks = np.asarray(marks_xy if marks_xy is not None else DEFAULT_MARKS_XY, float)
+    hx, hy = rig.desk.half_extent
+    z0 = rig.desk.z
+    for h in ROD_HEIGHTS_M:
+        rod = CalibrationRod(h, 0.01)
+        clear = True
+        for L in np.asarray(rig.ceiling.positions, float):
+            s = (L[2] - z0) / (L[2] - z0 - h)
+            tip = L[:2] + (marks - L[:2]) * s
+            # the tip's disc (radius widened by s) within 2 cm of the front edge, over glass
+            near = (tip[:, 1] - rod.radius_m * s < -hy + 0.02) & (np.abs(tip[:, 0]) < hx)
+            clear &= not near.any()
+        if clear:
+            return rod
+    return CalibrationRod(ROD_HEIGHTS_M[-1], 0.01)
+
+
 def calibrate_unit(task: dict) -> dict:
     """Calibrate a rig on the twin into ``root/<rig digest>/`` (cached).
 
@@ -106,7 +137,14 @@ def calibrate_unit(task: dict) -> dict:
                 shutil.copyfile(f, folder / f.name)
         scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
                              folder / "calibrate_lights.toml")
-        done = calibrate_lights_session(f"twin:{scn}", folder)
+        rod = calibration_rod(rig)
+        if rod.height_m != 0.5:  # the scenario's rod mesh is the 0.5 m one: swap it
+            rod_file = folder / "calibration_rod.ply"
+            rod.mesh().export(rod_file)
+            text = scn.read_text()
+            scn.write_text(re.sub(r'mesh = "[^"]*calibration_rod\.ply"',
+                                  f"mesh = {json.dumps(str(rod_file))}", text))
+        done = calibrate_lights_session(f"twin:{scn}", folder, rod=rod)
         if done.path is None:
             raise PwbError(f"light calibration failed on rig {rig.name}: "
                            f"{done.calibration.reason}")

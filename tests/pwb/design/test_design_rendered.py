@@ -25,6 +25,28 @@ def test_calibration_scenarios_are_copied_for_the_rig_under_study(tmp_path):
         assert sc.duration == load_scenario(SCENARIOS / name).duration
 
 
+def test_the_light_calibration_rod_keeps_its_shadows_off_the_front_edge():
+    """The reference ring calibrates with the 0.5 m rod; a wide ring (lamps 2 m out, one
+    behind the desk) would throw that rod's shadow across the front edge, where it reads as
+    an arm and the capture is refused: a shorter rod is taken, whose shadows stay clear."""
+    import numpy as np
+
+    from pwb.design.rendered import calibration_rod
+    from pwb.design.rigfile import rig_from_flat
+    from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY
+
+    assert calibration_rod(rig_from_flat(read_flat(REF))).height_m == 0.5
+    wide = rig_from_flat(merge(read_flat(REF), {"ceiling_lights": {
+        "count": 6, "radius": 2.0, "height": 2.3}}))
+    rod = calibration_rod(wide)
+    assert rod.height_m < 0.5
+    marks = np.asarray(DEFAULT_MARKS_XY, float)
+    for L in wide.ceiling.positions:
+        s = L[2] / (L[2] - rod.height_m)
+        tip_y = L[1] + (marks[:, 1] - L[1]) * s
+        assert np.all(tip_y - rod.radius_m * s > -wide.desk.half_extent[1] + 0.02)
+
+
 @pytest.mark.render
 @pytest.mark.slow
 def test_one_rendered_reconstruction_of_the_cone(tmp_path):
