@@ -17,9 +17,12 @@ Procedure, on the frame at its own resolution (a full frame is never enlarged):
 2. ``cv2.cornerSubPix`` with a window sized to the board as imaged: a half-width of a
    third of the smallest corner spacing (2..11 px); the sector detector's own sub-pixel
    corners are kept where that window would be under :data:`REFINE_MIN_HALF_WINDOW`
-   (on small squares they are the better ones). A fixed 11 x 11 window reaches the
-   next corner on boards imaged with squares under ~24 px and drags corners by pixels
-   (OpenCV's own answer for ``left02.jpg`` has one corner 7.6 px off this way).
+   (on small squares they are the better ones). A fixed window can reach past a
+   board's outer squares (often cut narrower than the others) to its edge: OpenCV's
+   sample calibration (half-width 11, a 23 x 23 px window), on its own ``left*.jpg``
+   series, drags 15 corners at the ends of rows, in 4 views, by 0.7-6.2 px (2.4 px mean
+   error against a model fitted on the other views, 0.2 px for this window's corners),
+   which raises its focal length by 0.5 % (``docs/hardware.md``, lens calibration).
 
 The corner order is the detector's (row by row); callers that need a particular order
 (a board seen mirrored from below, a 180-degree turn) choose it themselves.

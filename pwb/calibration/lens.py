@@ -330,7 +330,8 @@ def _hold_what_views_do_not_fix(fit: _Fit, size: tuple[int, int], notes: list[st
 
 
 def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
-             size: tuple[int, int], *, min_views: int = MIN_VIEWS) -> LensCalibration:
+             size: tuple[int, int], *, min_views: int = MIN_VIEWS,
+             reject_outliers: bool = True) -> LensCalibration:
     """Fit the lens to the found views (rejecting blurred and outlying ones).
 
     Parameters
@@ -342,6 +343,9 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
         Square side (m); it scales only the board poses, not the intrinsics.
     size : (width, height)
         Image size (px).
+    reject_outliers : bool
+        False: keep every sharp view however large its error (step 3 skipped), to compare
+        the solver with another one on the same corners.
 
     Raises
     ------
@@ -378,7 +382,7 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
         med = float(np.median(fit.per_view))
         worst = int(np.argmax(fit.per_view))
         bad = fit.per_view[worst] > max(OUTLIER_FACTOR * med, OUTLIER_MIN_PX)
-        if bad and len(pool) > min_views:
+        if bad and reject_outliers and len(pool) > min_views:
             pool[worst].reason = (f"outlier (rms {fit.per_view[worst]:.2f} px, median "
                                   f"{med:.2f})")
             pool = pool[:worst] + pool[worst + 1:]

@@ -1,19 +1,34 @@
 """Lens calibration on real photographs: OpenCV's sample chessboard series of a real lens.
 
 The photographs and OpenCV's own answer come from Debian's ``opencv-doc`` package
-(``/usr/share/doc/opencv-doc/examples/data/left*.jpg`` and ``left_intrinsics.yml``;
-OpenCV's licence, Apache-2.0 / BSD-3-Clause, allows their use); ``scripts/setup.sh``
-installs it, nothing is fetched at run time.
+(``/usr/share/doc/opencv-doc/examples/data/left*.jpg``, ``right*.jpg`` and
+``left_intrinsics.yml``; OpenCV's licence, Apache-2.0 / BSD-3-Clause, allows their use);
+``scripts/setup.sh`` installs it, nothing is fetched at run time.
 
-OpenCV's answer was made with ``findChessboardCorners`` + an 11 x 11 ``cornerSubPix``
-window, a fixed aspect ratio and all five distortion terms. The test reproduces that
-procedure and checks pwb's fit against the answer; it also records that OpenCV's window,
-wider than the smallest board's squares, drags corners of ``left02.jpg`` by pixels (its
-per-view error 1.18 px against ~0.2 px for the others), which pwb's finder does not.
+How OpenCV's answer was made (reproduced to 0.01 % below): its sample program
+``samples/cpp/calibration.cpp`` (the yml's fields are that program's output):
+``findChessboardCorners`` (adaptive threshold, fast check, normalise), ``cornerSubPix``
+with its ``-ws`` default 11 (a half-width: a 23 x 23 px window) and criteria (30, 0.1),
+then ``calibrateCamera`` with ``flags: 2`` = ``CALIB_FIX_ASPECT_RATIO`` (aspect 1) plus
+``FIX_K4 | FIX_K5``: free principal point, ``k1 k2 p1 p2 k3`` all fitted (today's sample
+also fixes k3; the yml's k3 = 0.238 shows this one did not). RMS both ways is
+``sqrt(sum |residual|^2 / corners)``.
+
+What the issue's figures are tested as (``docs/hardware.md``, lens calibration):
+
+- **the solver on the same corners**: pwb's fit on the corners OpenCV's procedure finds,
+  every view kept: fx, fy within 0.5 %, cx, cy within 3 px, RMS within 10 % of OpenCV's;
+- **pwb's own finder**: every photograph in which OpenCV finds the board used; cx, cy
+  within 3 px; RMS not worse than 1.1x OpenCV's; fx, fy within 0.5 % of OpenCV's answer
+  is **not met** (-0.53 %, a strict xfail): that answer carries corners its 23 px window
+  drags off by up to 6 px, which raise its focal length by 0.5 %; with the window clear of
+  the board's edge OpenCV's own procedure agrees with pwb to 0.1 %. The tests below
+  measure each step of that.
 """
 
 from __future__ import annotations
 
+import functools
 import glob
 import json
 from pathlib import Path
@@ -22,10 +37,12 @@ import cv2
 import numpy as np
 import pytest
 
-from pwb.calibration.corners import find_chessboard
+from pwb.calibration.corners import corner_spacing, sharpness_px
 from pwb.calibration.lens import (
+    LensView,
     board_object_points,
     calibrate_lens,
+    fit_lens,
     load_lens,
     save_lens,
 )
@@ -36,27 +53,68 @@ DATA = Path("/usr/share/doc/opencv-doc/examples/data")
 needs_data = pytest.mark.skipif(not (DATA / "left_intrinsics.yml").is_file(),
                                 reason="opencv-doc not installed (scripts/setup.sh installs it)")
 INNER = (9, 6)
+SIZE = (640, 480)
+#: calibration.cpp's calibrateCamera flags for the yml's ``flags: 2``.
+OPENCV_FLAGS = cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5
 
 
 def _opencv_answer() -> dict:
     fs = cv2.FileStorage(str(DATA / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
     K = fs.getNode("camera_matrix").mat()
     out = {"K": K, "rms": fs.getNode("avg_reprojection_error").real(),
-           "n": int(fs.getNode("nframes").real()),
+           "n": int(fs.getNode("nframes").real()), "flags": int(fs.getNode("flags").real()),
+           "per_view": fs.getNode("per_view_reprojection_errors").mat().ravel(),
+           "dist": fs.getNode("distortion_coefficients").mat().ravel(),
            "board": (int(fs.getNode("board_width").real()),
                      int(fs.getNode("board_height").real()))}
     fs.release()
     return out
 
 
-def _photos() -> list[Path]:
-    return sorted(Path(p) for p in glob.glob(str(DATA / "left*.jpg")))
+def _photos(side: str = "left") -> list[Path]:
+    return sorted(Path(p) for p in glob.glob(str(DATA / f"{side}*.jpg")))
 
 
-def _opencv_finds(path: Path) -> bool:
-    g = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    return bool(cv2.findChessboardCorners(g, INNER, flags=cv2.CALIB_CB_ADAPTIVE_THRESH
-                                          | cv2.CALIB_CB_NORMALIZE_IMAGE)[0])
+@functools.cache
+def _grey(name: str) -> np.ndarray:
+    return cv2.imread(str(DATA / name), cv2.IMREAD_GRAYSCALE)
+
+
+@functools.cache
+def _opencv_corners(side: str = "left", ws: int = 11) -> dict[str, np.ndarray]:
+    """calibration.cpp's corners (see the module header) with ``-ws=ws``, by file name,
+    for the photographs in which it finds the board."""
+    out = {}
+    for p in _photos(side):
+        g = _grey(p.name)
+        ok, c = cv2.findChessboardCorners(g, INNER, flags=cv2.CALIB_CB_ADAPTIVE_THRESH
+                                          | cv2.CALIB_CB_FAST_CHECK
+                                          | cv2.CALIB_CB_NORMALIZE_IMAGE)
+        if ok:
+            crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)
+            out[p.name] = cv2.cornerSubPix(g, c, (ws, ws), (-1, -1), crit).reshape(-1, 2)
+    return out
+
+
+def _opencv_fit(corners: dict[str, np.ndarray] | list[np.ndarray], flags=OPENCV_FLAGS):
+    """calibration.cpp's calibrateCamera: (rms, K, dist, per-view rms)."""
+    pts = list(corners.values()) if isinstance(corners, dict) else list(corners)
+    obj = board_object_points(INNER, 0.025)
+    rms, K, dist, _r, _t, _si, _se, pve = cv2.calibrateCameraExtended(
+        [obj] * len(pts), [np.asarray(p, np.float32).reshape(-1, 1, 2) for p in pts], SIZE,
+        np.eye(3), np.zeros(5), flags=flags)
+    return rms, K, dist.ravel(), pve.ravel()
+
+
+def _clear_window(corners: dict[str, np.ndarray]) -> int:
+    """A cornerSubPix half-width clear of the board's edge for the whole series: a third of
+    the smallest corner spacing imaged (pwb's rule, :mod:`pwb.calibration.corners`)."""
+    return int(min(corner_spacing(c, INNER) for c in corners.values()) // 3)
+
+
+def _views(corners: dict[str, np.ndarray]) -> list[LensView]:
+    return [LensView(k, np.asarray(c, float), sharpness_px(_grey(k), INNER, c))
+            for k, c in corners.items()]
 
 
 @pytest.fixture(scope="module")
@@ -67,48 +125,130 @@ def lens():
 
 
 @needs_data
-def test_real_lens_matches_opencvs_answer(lens):
+def test_opencvs_answer_is_its_sample_procedure():
+    """left_intrinsics.yml is calibration.cpp's output, reproduced from the photographs."""
     ref = _opencv_answer()
     assert ref["board"] == INNER  # the board is counted in inner corners, as OpenCV does
-    K = lens.K
-    # Issue 11 asks fx, fy within 0.5 % of OpenCV's answer; pwb gets 533.1 px, -0.53 %.
-    # OpenCV's answer carries the dragged left02 corner (next test); with that corner
-    # placed right, OpenCV's own fit moves the same way. Bound: 0.6 %, not the 0.5 % asked.
-    assert K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.006), "fx"
-    assert K[1, 1] == pytest.approx(ref["K"][1, 1], rel=0.006), "fy"
-    assert abs(K[0, 2] - ref["K"][0, 2]) < 3.0 and abs(K[1, 2] - ref["K"][1, 2]) < 3.0
-    assert lens.principal_point_free  # 22 px off the image centre: found, not assumed
-    assert lens.rms_px <= 1.10 * ref["rms"]
-    # every photograph in which OpenCV finds the board is used
-    used = {v.label for v in lens.views if v.used}
-    found_by_opencv = {p.name for p in _photos() if _opencv_finds(p)}
-    assert len(found_by_opencv) == ref["n"] == 13
-    assert found_by_opencv <= used
-    assert lens.views_offered == len(_photos())  # left.jpg (another size) offered, refused
-    assert coverage_fraction(lens) > 0.5
+    assert ref["flags"] == cv2.CALIB_FIX_ASPECT_RATIO
+    corners = _opencv_corners()
+    assert len(corners) == ref["n"] == 13
+    rms, K, dist, per_view = _opencv_fit(corners)
+    assert K[0, 0] == pytest.approx(ref["K"][0, 0], rel=1e-4)
+    assert abs(K[0, 2] - ref["K"][0, 2]) < 0.1 and abs(K[1, 2] - ref["K"][1, 2]) < 0.1
+    np.testing.assert_allclose(dist, ref["dist"], atol=2e-3)  # k3 fitted (0.238)
+    assert rms == pytest.approx(ref["rms"], rel=0.01)
+    np.testing.assert_allclose(per_view, ref["per_view"], atol=5e-3)
 
 
 @needs_data
-def test_opencvs_procedure_reproduces_its_answer_and_its_bad_corner():
-    """OpenCV's answer is reproduced by its procedure; the 11 x 11 window is what differs."""
+def test_pwb_solver_on_opencvs_corners_matches_its_answer():
+    """The solver compared on the same corners: every view kept, pwb's own model choice."""
     ref = _opencv_answer()
-    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
-    pts, ours = [], {}
-    for p in _photos():
-        g = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
-        ok, c = cv2.findChessboardCorners(g, INNER, flags=cv2.CALIB_CB_ADAPTIVE_THRESH
-                                          | cv2.CALIB_CB_NORMALIZE_IMAGE)
-        if ok:
-            pts.append(cv2.cornerSubPix(g, c, (11, 11), (-1, -1), crit))
-            ours[p.name] = (pts[-1].reshape(-1, 2), find_chessboard(g, INNER))
+    lens = fit_lens(_views(_opencv_corners()), INNER, 0.025, SIZE, reject_outliers=False)
+    assert lens.views_used == 13
+    assert lens.K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.005), "fx"
+    assert lens.K[1, 1] == pytest.approx(ref["K"][1, 1], rel=0.005), "fy"
+    assert abs(lens.K[0, 2] - ref["K"][0, 2]) < 3.0 and abs(lens.K[1, 2] - ref["K"][1, 2]) < 3.0
+    assert lens.rms_px == pytest.approx(ref["rms"], rel=0.10)
+    # with outlier rejection (the default), the view whose corners OpenCV's window dragged
+    # most (left02, 1.18 px against a median of 0.19 px) is the one refused
+    robust = fit_lens(_views(_opencv_corners()), INNER, 0.025, SIZE)
+    refused = {v.label: v.reason for v in robust.views if not v.used}
+    assert list(refused) == ["left02.jpg"] and "outlier" in refused["left02.jpg"]
+
+
+@needs_data
+def test_real_lens_with_pwbs_finder(lens):
+    """pwb end to end (its finder, its model choice): the figures that hold."""
+    ref = _opencv_answer()
+    K = lens.K
+    assert abs(K[0, 2] - ref["K"][0, 2]) < 3.0 and abs(K[1, 2] - ref["K"][1, 2]) < 3.0
+    assert lens.principal_point_free  # 22 px off the image centre: found, not assumed
+    assert lens.rms_px <= 1.10 * ref["rms"]  # 0.19 px against OpenCV's 0.39 px
+    # every photograph in which OpenCV finds the board is used
+    used = {v.label for v in lens.views if v.used}
+    assert set(_opencv_corners()) <= used and len(used) == 13
+    assert lens.views_offered == len(_photos())  # left.jpg (another size) offered, refused
+    assert coverage_fraction(lens) > 0.5
+    # fx, fy within 0.5 % of OpenCV's own procedure with its window clear of the board's
+    # edge (-ws 7 here): the same photographs, OpenCV's finder and solver
+    ws = _clear_window(_opencv_corners())
+    _rms, K_cv, *_ = _opencv_fit(_opencv_corners(ws=ws))
+    assert K[0, 0] == pytest.approx(K_cv[0, 0], rel=0.005), "fx"
+    assert K[1, 1] == pytest.approx(K_cv[1, 1], rel=0.005), "fy"
+    assert abs(K[0, 2] - K_cv[0, 2]) < 3.0 and abs(K[1, 2] - K_cv[1, 2]) < 3.0
+
+
+@needs_data
+@pytest.mark.xfail(strict=True, reason="issue 11's fx, fy within 0.5 % of OpenCV's shipped "
+                   "answer: measured -0.53 % (533.08 against 535.92 px). That answer's 23 px "
+                   "cornerSubPix window drags 15 corners by up to 6 px and raises its focal "
+                   "length by 0.5 % (test_opencvs_window_drags_the_corners_its_answer_"
+                   "carries); see docs/hardware.md")
+def test_real_lens_focal_length_within_half_a_percent_of_opencvs_answer(lens):
+    ref = _opencv_answer()
+    assert lens.K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.005), "fx"
+    assert lens.K[1, 1] == pytest.approx(ref["K"][1, 1], rel=0.005), "fy"
+
+
+@needs_data
+def test_opencvs_window_drags_the_corners_its_answer_carries(lens):
+    """Why pwb's fx is 0.53 % under OpenCV's answer: corners, not the solver or the model.
+
+    Where OpenCV's and pwb's corners differ by over 0.5 px, each is checked against a model
+    fitted without its view (pwb's corners of the other 12 views, OpenCV's flags) and the
+    view's pose from the corners both agree on: OpenCV's are off, pwb's are not. Placing
+    those corners right in OpenCV's own corner set, or narrowing its window, brings
+    OpenCV's fit to pwb's focal length.
+    """
+    ref = _opencv_answer()
+    theirs = _opencv_corners()
+    mine = {v.label: v.corners_img for v in lens.views if v.used}
     obj = board_object_points(INNER, 0.025)
-    rms, K, *_ = cv2.calibrateCamera([obj] * len(pts), pts, (640, 480), None, None,
-                                     flags=cv2.CALIB_FIX_ASPECT_RATIO)
-    assert K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.002)
-    assert rms == pytest.approx(ref["rms"], rel=0.1)
-    theirs, mine = ours["left02.jpg"]
-    d = np.linalg.norm(theirs[:, None, :] - mine[None, :, :], axis=2).min(axis=1)
-    assert d.max() > 3.0  # a corner of left02 dragged by OpenCV's wide window
+    err_theirs, err_mine, views_off, fixed = [], [], set(), {}
+    for name, c in theirs.items():
+        d = np.linalg.norm(c - mine[name], axis=1)
+        fixed[name] = np.where((d > 0.5)[:, None], mine[name], c)
+        if d.max() <= 0.5:
+            continue
+        views_off.add(name)
+        _rms, K, dist, _pv = _opencv_fit([mine[k] for k in theirs if k != name])
+        ok, rv, tv = cv2.solvePnP(obj[d <= 0.5], mine[name][d <= 0.5], K, dist)
+        proj = cv2.projectPoints(obj, rv, tv, K, dist)[0].reshape(-1, 2)
+        err_theirs += list(np.linalg.norm(c - proj, axis=1)[d > 0.5])
+        err_mine += list(np.linalg.norm(mine[name] - proj, axis=1)[d > 0.5])
+    assert "left02.jpg" in views_off and len(err_theirs) >= 10  # 15 corners in 4 views
+    assert np.mean(err_theirs) > 1.5 and max(err_theirs) > 5.0  # 2.4 px mean, 6.2 max
+    assert np.mean(err_mine) < 0.4  # 0.2 px
+    # OpenCV's own fit with those corners placed right: pwb's focal length, half the rms
+    rms, K, *_ = _opencv_fit(fixed)
+    assert K[0, 0] == pytest.approx(lens.K[0, 0], rel=0.001)
+    assert K[0, 0] < (1 - 0.004) * ref["K"][0, 0] and rms < 0.6 * ref["rms"]
+    # OpenCV's procedure with windows clear of the board's edge: the same focal length
+    for ws in (5, 7, 9):
+        _rms, K, *_ = _opencv_fit(_opencv_corners(ws=ws))
+        assert K[0, 0] == pytest.approx(lens.K[0, 0], rel=0.0015), f"-ws={ws}"
+
+
+@needs_data
+def test_second_real_series_right_camera():
+    """Generality: OpenCV's right-camera series (no answer shipped for it alone). pwb uses
+    every view OpenCV finds the board in and agrees with OpenCV's procedure run with its
+    window clear of the board's edge; OpenCV's default window lands 0.8 % higher there too."""
+    files = _photos("right")
+    lens = calibrate_lens([cv2.imread(str(f)) for f in files], INNER, 0.025,
+                          labels=[f.name for f in files])
+    theirs = _opencv_corners("right")
+    assert len(theirs) == 13 and set(theirs) <= {v.label for v in lens.views if v.used}
+    ws = _clear_window(theirs)
+    rms_11, K_11, *_ = _opencv_fit(theirs)
+    _rms, K_cv, *_ = _opencv_fit(_opencv_corners("right", ws=ws))
+    K = lens.K
+    assert K[0, 0] == pytest.approx(K_cv[0, 0], rel=0.005), "fx"
+    assert K[1, 1] == pytest.approx(K_cv[1, 1], rel=0.005), "fy"
+    assert abs(K[0, 2] - K_cv[0, 2]) < 3.0 and abs(K[1, 2] - K_cv[1, 2]) < 3.0
+    assert lens.rms_px <= 1.10 * rms_11
+    assert K_11[0, 0] > 1.005 * K_cv[0, 0]  # the 23 px window's bias on this series
 
 
 @needs_data
