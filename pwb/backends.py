@@ -103,6 +103,14 @@ class Backend:
         The lights' settle time measured on this rig's frames (``pwb doctor --backend``,
         :func:`pwb.bringup.use_light_timing`): from a switch command's return to full
         output on the frames' timebase, frame latency included. None: the rig's guess.
+    restage : callable or None
+        A simulation that can play another scenario without loading its scene again:
+        ``restage(url, **options)`` opens ``url`` (same scheme, a scenario of the same
+        rig) on this backend's loaded scene, its objects placed in it, and gives the
+        frames a fresh ``open_backend(url, **options)`` gives; it works after
+        :meth:`close` too, and this backend must not be read after it. Raises
+        :class:`~pwb.errors.BackendError` when the scenario needs another scene (another
+        rig, more objects): open it then. None for real devices and replays.
     """
 
     cameras: dict[str, Camera]
@@ -116,6 +124,7 @@ class Backend:
     frame_latency_s: float = 0.0
     truth_meshes: Callable[[], dict] | None = None
     settle_s: float | None = None
+    restage: Callable[..., Backend] | None = None
 
     def close(self) -> None:
         for cam in self.cameras.values():

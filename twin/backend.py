@@ -16,7 +16,7 @@ from pwb.errors import BackendError, ConfigError
 from pwb.types import Frame
 from twin.lights import SimClock, TwinLights
 from twin.scenario import load_scenario
-from twin.world import TwinWorld
+from twin.world import SceneMismatch, TwinWorld
 
 
 class TwinCamera:
@@ -91,7 +91,8 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
                       fps: float | None = None, lights: str = "direct",
                       render_threads: int | None = None,
                       burnt_out: tuple[int, ...] = (),
-                      render_rig: str | Path | None = None) -> Backend:
+                      render_rig: str | Path | None = None,
+                      share: TwinWorld | None = None) -> Backend:
     """Open the twin on a scenario file.
 
     Parameters
@@ -121,6 +122,16 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
         rig that ``extends`` the scenario's and moves its ``ceiling_lights``), and ramp
         over its ``ceiling_lights.settle_s``. What light self-calibration (``pwb
         calibrate-lights``) and the bring-up (``pwb doctor --backend``) are for.
+    share : TwinWorld, optional
+        Stage the scenario on this world's loaded Mitsuba scene instead of loading one
+        (what ``Backend.restage`` passes; :meth:`TwinWorld.restaged`). The frames are the
+        same as a fresh open's.
+
+    Raises
+    ------
+    BackendError
+        The scenario cannot be opened, or cannot share ``share``'s scene (another rig, more
+        objects than its slots: the message says which; open it without ``share``).
     """
     if not arg:
         raise BackendError("twin: needs a scenario file, e.g. twin:scenes/scenarios/demo.toml")
@@ -152,9 +163,12 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
             raise BackendError(f"twin: render_rig {render_rig} has {world_rig.ceiling.count} "
                                f"ceiling lights, the scenario's rig {rig.ceiling.count}; move "
                                "the lights, keep their number")
-    world = TwinWorld(scenario, world_rig,
-                      realism=scenario.realism if realism is None else realism,
-                      seed=scenario.seed if seed is None else seed)
+    try:
+        world = TwinWorld(scenario, world_rig,
+                          realism=scenario.realism if realism is None else realism,
+                          seed=scenario.seed if seed is None else seed, share=share)
+    except SceneMismatch as e:
+        raise BackendError(f"twin: {e}; open it as a new backend") from e
     clock = SimClock()
     # the lamps ramp as they really do (render_rig's settle_s), the nominal rig only guesses
     twin_lights = TwinLights(rig.ceiling.count, world_rig.ceiling.settle_s, clock,
@@ -174,6 +188,15 @@ def open_twin_backend(arg: str, *, realism: bool | None = None, seed: int | None
     period = 1.0 / rate
     cams = {"under": TwinCamera(world, twin_lights, "under", period, 0.0, loop=loop),
             "side": TwinCamera(world, twin_lights, "side", period, period / 2, loop=loop)}
+    kept = {"resolution": resolution, "render_threads": render_threads,
+            "render_rig": render_rig}
+
+    def restage(url: str, **options) -> Backend:
+        scheme, _, new_arg = url.partition(":")
+        if scheme != "twin":
+            raise BackendError(f"restage({url!r}): a twin backend restages twin: scenarios")
+        return open_twin_backend(new_arg, **{**kept, **options}, share=world)
+
     return Backend(cams, controller, dict(world.models), url=f"twin:{arg}", rig=rig,
                    duration=scenario.duration, frame_period=period,
-                   clock=lambda: clock.now, truth_meshes=world.truth_meshes)
+                   clock=lambda: clock.now, truth_meshes=world.truth_meshes, restage=restage)

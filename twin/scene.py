@@ -5,7 +5,10 @@ lights, the two under-desk illuminators, the side spotlight, one mesh shape per 
 and per arm, and three sensors: the under-desk camera (0), the side camera (1) and an
 orthographic view of the glass from below (2) used by the reflection model
 (:mod:`twin.reflection`). Objects and arms move by rewriting their vertex positions through
-``mi.traverse`` + ``params.update()``, so kernels compile once and are reused.
+``mi.traverse`` + ``params.update()``, so kernels compile once and are reused; a slot can
+take another object (:meth:`TwinScene.rebind_objects`: its face and vertex buffers replaced,
+of any size), so one loaded scene stages every scenario of its rig (:meth:`TwinWorld.restaged
+<twin.world.TwinWorld.restaged>`).
 
 Lights are switched by ``sampling_weight`` *and* intensity. Each light that is on is
 rendered in its own pass and the passes are summed (rendering is linear in the emitters),
@@ -55,6 +58,17 @@ def _sensor_dict(mi, spec, spp: int) -> dict:
     }
 
 
+def rig_key(rig: Rig) -> str:
+    """Every field of a rig but its name and file, as one string: two rigs render alike
+    when their keys are equal."""
+    import dataclasses
+    import json
+
+    d = dataclasses.asdict(rig)
+    d.pop("name", None), d.pop("path", None)
+    return json.dumps(d, sort_keys=True, default=lambda a: np.asarray(a).tolist())
+
+
 def ortho_raster_size(rig: Rig) -> tuple[int, int]:
     """(width, height) of the desk raster: the under camera's pitch over the glass."""
     return rig.under_camera.width, rig.under_camera.height
@@ -73,6 +87,9 @@ class TwinScene:
     arm_vertex_counts : list of int
     """
 
+    #: Scenes loaded in this process (``mi.load_dict`` calls), for tests and benchmarks.
+    loads = 0
+
     def __init__(self, rig: Rig, object_meshes: dict[str, tuple[np.ndarray, np.ndarray]],
                  arm_topology: list[tuple[int, np.ndarray]] | None = None,
                  targets: dict | None = None):
@@ -80,8 +97,14 @@ class TwinScene:
         self.mi = mi
         self.rig = rig
         self.object_ids = list(object_meshes)
+        self.object_slots = len(self.object_ids)
         self._object_verts = {k: np.asarray(v, np.float64) for k, (v, _) in object_meshes.items()}
+        self._object_faces = {k: np.asarray(f, np.uint32) for k, (_, f) in object_meshes.items()}
         arm_topology = arm_topology or []
+        self._rig_key = rig_key(rig)
+        self._arm_topology = [(int(nv), np.asarray(f)) for nv, f in arm_topology]
+        self._targets = dict(targets or {})
+        TwinScene.loads += 1
         spp = rig.render.spp
         d: dict = {"type": "scene", "integrator": {"type": "direct", "emitter_samples": 1,
                                                      "bsdf_samples": 0}}
@@ -182,6 +205,66 @@ class TwinScene:
         p["faces"] = mi.UInt32(np.asarray(faces, np.uint32).ravel())
         p.update()
         return mesh
+
+    def rebind_objects(self, object_meshes: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        """Give the object slots other objects, in the loaded scene (no reload).
+
+        The ``k``-th object of ``object_meshes`` takes slot ``k``: its faces and vertex
+        buffers are replaced (their sizes may change; Mitsuba rebuilds the slot's
+        acceleration structure on :meth:`commit`), and it starts hidden, as a fresh scene's
+        objects do. Slots beyond the objects given stay hidden. A slot whose mesh is
+        unchanged keeps its buffers.
+
+        Parameters
+        ----------
+        object_meshes : dict of str to (vertices (N, 3) float, faces (M, 3) int)
+            As the constructor takes them; at most as many as the scene has slots.
+
+        Raises
+        ------
+        ValueError
+            More objects than slots (load a new scene for them).
+        """
+        slots = [f"obj{i:03d}" for i in range(self.object_slots)]
+        if len(object_meshes) > len(slots):
+            raise ValueError(f"{len(object_meshes)} objects, the loaded scene has "
+                             f"{len(slots)} object slots; load a new scene for them")
+        old = {self._shape_keys[oid]: self._object_faces[oid] for oid in self.object_ids}
+        self.object_ids = list(object_meshes)
+        self._shape_keys, self._object_verts, self._object_faces = {}, {}, {}
+        for key, (oid, (v, f)) in zip(slots, object_meshes.items(), strict=False):
+            faces = np.asarray(f, np.uint32)
+            self._shape_keys[oid] = key
+            self._object_verts[oid] = np.asarray(v, np.float64)
+            self._object_faces[oid] = faces
+            if not np.array_equal(old.get(key), faces):
+                self.params[f"{key}.faces"] = self.mi.UInt32(faces.ravel())
+            self.set_object_pose(oid, None)
+        for key in slots[len(object_meshes):]:
+            self._park_slot(key)
+
+    def _park_slot(self, key: str) -> None:
+        n = self.params[f"{key}.vertex_positions"].shape[0] // 3
+        self._set_vertices(key, np.zeros((n, 3)) + np.array([0.0, 0.0, PARK_Z_M]))
+
+    def host_reason(self, rig: Rig, n_objects: int, arm_topology: list, targets: dict
+                    ) -> str | None:
+        """Why this loaded scene cannot stage another scenario (None: it can).
+
+        It can when the rig is the same (every field), the scenario has at most as many
+        objects as the scene has object slots, the same arms and the same target boards.
+        """
+        if rig_key(rig) != self._rig_key:
+            return "another rig (every rig field must be the same)"
+        if n_objects > self.object_slots:
+            return f"{n_objects} objects, the loaded scene has {self.object_slots} slots"
+        if len(arm_topology) != len(self.arm_slots) or any(
+                nv != self._arm_topology[i][0] or not np.array_equal(f, self._arm_topology[i][1])
+                for i, (nv, f) in enumerate(arm_topology)):
+            return "other arms"
+        if dict(targets or {}) != self._targets:
+            return "other target boards"
+        return None
 
     def _set_vertices(self, key: str, verts_world: np.ndarray) -> None:
         self.params[f"{key}.vertex_positions"] = self.mi.Float(

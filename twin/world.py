@@ -8,6 +8,7 @@ truth goes beside the frame; the pipeline never sees it.
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -27,6 +28,10 @@ log = logging.getLogger(__name__)
 LIBRARY_DIR = Path(__file__).resolve().parent.parent / "scenes" / "objects"
 #: A light at or below this output level is treated as off (not rendered).
 LIGHT_OFF_LEVEL = 1e-4
+
+
+class SceneMismatch(ValueError):
+    """A scenario cannot be staged on a loaded scene (:meth:`TwinWorld.restaged`)."""
 
 
 #: An object whose base is higher than this above the glass has no footprint (m).
@@ -113,7 +118,8 @@ class TwinWorld:
         return out
 
     def __init__(self, scenario: Scenario, rig: Rig | None = None, *, realism: bool = True,
-                 seed: int = 0, library_dir: Path | str = LIBRARY_DIR):
+                 seed: int = 0, library_dir: Path | str = LIBRARY_DIR,
+                 share: TwinWorld | None = None):
         self.scenario = scenario
         self.rig = rig or load_rig(scenario.rig_path)
         self.seed = int(seed)
@@ -121,11 +127,19 @@ class TwinWorld:
         lib = ObjectLibrary.load(library_dir)
         self.meshes = {}
         self.mesh_names = {}
+        known = {} if share is None else {
+            (share.mesh_names[k], json.dumps(share.scenario.object_specs.get(k, {}),
+                                             sort_keys=True)): m
+            for k, m in share.meshes.items()}
         for oid, mesh in scenario.objects.items():
-            if mesh in lib.names:
+            spec = scenario.object_specs.get(oid, {})
+            m = known.get((mesh, json.dumps(spec, sort_keys=True)))
+            if m is not None:
+                pass  # the shared world's copy of the same mesh
+            elif mesh in lib.names:
                 m = lib.mesh(mesh)
             else:
-                m = place_mesh(load_mesh(mesh), **scenario.object_specs.get(oid, {}))
+                m = place_mesh(load_mesh(mesh), **spec)
             self.meshes[oid] = m
             self.mesh_names[oid] = mesh
             for kf in scenario.object_keys[oid]:
@@ -136,9 +150,21 @@ class TwinWorld:
         for _ in scenario.arms:
             v, f = arm_mesh(ArmPose(shoulder=np.array([0.0, -0.75, 0.45])))
             topo.append((len(v), f))
-        self.scene = TwinScene(
-            self.rig, {k: (np.asarray(m.vertices), np.asarray(m.faces))
-                       for k, m in self.meshes.items()}, topo, scenario.targets)
+        slots = {k: (np.asarray(m.vertices), np.asarray(m.faces)) for k, m in self.meshes.items()}
+        if share is None:
+            self.scene = TwinScene(self.rig, slots, topo, scenario.targets)
+        else:
+            why = share.scene.host_reason(self.rig, len(slots), topo, scenario.targets)
+            if why is not None:
+                raise SceneMismatch(f"scenario {scenario.path} cannot share the loaded scene "
+                                    f"of {share.scenario.path}: {why}")
+            self.scene = share.scene
+            self.scene.rebind_objects(slots)
+            for i in range(len(self.scene.arm_slots)):
+                self.scene.set_arm_vertices(i, None)
+            for tid in self.scene._target_keys:
+                self.scene.set_target_pose(tid, None)
+            self.scene.commit()
         opts = SensorOptions.on() if realism else SensorOptions.off()
         self.models: dict[str, CameraModel] = {}
         self.sensors: dict[str, SensorModel] = {}
@@ -148,12 +174,35 @@ class TwinWorld:
             self.models[name] = spec.model(dist=dist)
             self.sensors[name] = SensorModel(self.rig.sensor, self.models[name], opts, seed)
         raster = ortho_raster_size(self.rig)
-        self.diffuser = DiffuserModel(self.rig, (raster[1], raster[0]))
-        self.glass_to_cam = GlassToCamera(self.rig, self.models["under"], (raster[1], raster[0]))
+        if share is not None and share.realism == self.realism:  # both depend on rig, realism
+            self.diffuser, self.glass_to_cam = share.diffuser, share.glass_to_cam
+        else:
+            self.diffuser = DiffuserModel(self.rig, (raster[1], raster[0]))
+            self.glass_to_cam = GlassToCamera(self.rig, self.models["under"],
+                                              (raster[1], raster[0]))
         # contact outline of each object in its own frame, moved with the pose per frame
         self._footprints_obj = {oid: _rings(footprint(m, Pose())) for oid, m in self.meshes.items()}
         self._posed_t: float | None = None
         self._state: SceneState | None = None
+
+    def restaged(self, scenario: Scenario, *, realism: bool | None = None,
+                 seed: int | None = None) -> TwinWorld:
+        """A world playing ``scenario`` on this world's loaded scene (no Mitsuba reload).
+
+        The scene's object slots take the scenario's objects (:meth:`TwinScene.rebind_objects
+        <twin.scene.TwinScene.rebind_objects>`); the sensor models start from the seed as a
+        fresh world's do, so the frames are those of ``TwinWorld(scenario, ...)``. This world
+        must not render any more: the scene is the new world's now.
+
+        Raises
+        ------
+        SceneMismatch
+            ``scenario`` needs another scene: another rig, more objects than this scene has
+            slots, other arms or target boards (the message says which).
+        """
+        return TwinWorld(scenario, self.rig,
+                         realism=scenario.realism if realism is None else realism,
+                         seed=scenario.seed if seed is None else seed, share=self)
 
     # -- posing ---------------------------------------------------------------------------
     def pose_at(self, t: float) -> SceneState:

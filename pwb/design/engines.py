@@ -7,10 +7,14 @@ the same numbers, in the same order, from either engine.
 
 - :class:`LocalEngine` (the default): ``concurrent.futures`` processes (spawned: no
   inherited drjit state), a progress bar on stderr. Each worker process keeps what it
-  loaded (meshes, Mitsuba and its compiled kernels) between units.
+  loaded (meshes, Mitsuba and its compiled kernels, each rig's scene:
+  :class:`pwb.design.rendered.Stages`) between units.
 - :class:`RayEngine`: the same units as Ray tasks on a cluster (``address``) or on a local
   instance started for the run; the rendered units go to Ray actors, each of which starts
-  Mitsuba once and renders every unit sent to it.
+  Mitsuba once, loads a rig's scene once and re-places the object in it for every unit
+  sent to it.
+
+:func:`warm_workers` starts an engine's workers before a timed run.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ UNITS = {
     "floor": "pwb.design.floor:floor_unit",
     "render": "pwb.design.rendered:render_unit",
     "calibrate": "pwb.design.rendered:calibrate_unit",
+    "warm": "pwb.design.engines:warm_unit",
 }
 RAY_PIN = "ray==2.61.0"
 #: One BLAS thread per worker: the workers are the parallelism.
@@ -47,6 +52,36 @@ def unit_function(kind: str):
 def run_unit(kind: str, task: dict) -> dict:
     """Run one unit (what every engine's workers call)."""
     return unit_function(kind)(task)
+
+
+def warm_unit(task: dict) -> dict:
+    """Run ``task["task"]`` as a unit of ``task["kind"]`` (loading its code, caches and, for
+    rendered units, the scene) and say which process ran it: ``{"pid": ...}``."""
+    if task.get("kind"):
+        run_unit(task["kind"], task["task"])
+    return {"pid": os.getpid()}
+
+
+def warm_workers(engine, kind: str | None = None, task: dict | None = None, *,
+                 rounds: int = 5) -> int:
+    """Start every worker of ``engine`` and run one ``kind`` unit on each, before a timed
+    run (what a cluster that is already up has done): process start-up, imports and the
+    unit's first-call caches stay out of the timing.
+
+    Returns
+    -------
+    int
+        Distinct worker processes that ran a warm unit (``engine.workers`` unless the
+        workers could not all be reached in ``rounds`` rounds of ``2 * workers`` units).
+    """
+    pids: set[int] = set()
+    unit = {"kind": kind, "task": task}
+    for _ in range(rounds):
+        pids |= {r["pid"] for r in engine.map("warm", [unit] * (2 * engine.workers),
+                                              desc="warm")}
+        if len(pids) >= engine.workers:
+            break
+    return len(pids)
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -121,22 +156,31 @@ def import_ray():
 
 
 class _RenderActor:
-    """A Ray actor: one process that starts Mitsuba once and renders the units sent to it."""
+    """A Ray actor: one process that starts Mitsuba once and renders the units sent to it,
+    loading each rig's scene once (its :class:`~pwb.design.rendered.Stages`) and
+    re-placing the object in it for every later unit of that rig."""
 
     def __init__(self):
+        from pwb.design.rendered import Stages
         from pwb.env import configure_llvm
 
         configure_llvm()
         import mitsuba  # noqa: F401  (started once, here)
 
+        self.stages = Stages()
+
     def run(self, task: dict) -> dict:
-        return run_unit("render", task)
+        from pwb.design.rendered import render_unit
+
+        return render_unit(task, self.stages)
 
     def info(self) -> dict:
-        """This actor's process and whether Mitsuba is loaded in it."""
+        """This actor's process, whether Mitsuba is loaded in it and its scene loads
+        (``loads``: scenes loaded, ``restaged``: units staged on a loaded one)."""
         import sys
 
-        return {"pid": os.getpid(), "mitsuba": "mitsuba" in sys.modules}
+        return {"pid": os.getpid(), "mitsuba": "mitsuba" in sys.modules,
+                **self.stages.info()}
 
 
 class RayEngine:

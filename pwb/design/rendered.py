@@ -131,7 +131,63 @@ def _pose_scenario(task: dict, folder: Path) -> Path:
     return path
 
 
-def render_unit(task: dict) -> dict:
+class Stages:
+    """The backends a process has opened, one per rig, to stage the next unit on.
+
+    The first unit of a rig opens its backend (the twin loads the Mitsuba scene and
+    compiles its kernels); every later unit of that rig *restages* it
+    (:attr:`pwb.backends.Backend.restage`: the object re-placed in the loaded scene), which
+    gives the frames a fresh open gives. A Ray render actor holds one (:mod:`pwb.design.
+    engines`); the other processes (the local pool's workers, this one) share
+    :data:`PROCESS_STAGES`.
+
+    Parameters
+    ----------
+    keep : int
+        Rigs held at once (the least recently used is let go).
+
+    Attributes
+    ----------
+    loads : int
+        Backends opened (scene loads); ``restaged``: units staged on a loaded one.
+    """
+
+    def __init__(self, keep: int = 2):
+        self.keep = int(keep)
+        self.loads = 0
+        self.restaged = 0
+        self._held: dict[str, object] = {}
+
+    def open(self, key: str, url: str):
+        """A backend on ``url`` (a scenario of the rig named by ``key``)."""
+        from pwb.backends import open_backend
+        from pwb.errors import BackendError
+
+        held = self._held.pop(key, None)
+        backend = None
+        if held is not None and held.restage is not None:
+            try:
+                backend = held.restage(url)
+                self.restaged += 1
+            except BackendError as e:
+                log.info("loading the scene again: %s", e)
+        if backend is None:
+            backend = open_backend(url)
+            self.loads += 1
+        self._held[key] = backend
+        while len(self._held) > self.keep:
+            self._held.pop(next(iter(self._held)))
+        return backend
+
+    def info(self) -> dict:
+        return {"loads": self.loads, "restaged": self.restaged, "rigs_held": len(self._held)}
+
+
+#: The stages of this process (the local pool's workers and in-process runs).
+PROCESS_STAGES = Stages()
+
+
+def render_unit(task: dict, stages: Stages | None = None) -> dict:
     """One rendered reconstruction: a pure function of (rig, object, pose, seed).
 
     Parameters
@@ -139,6 +195,10 @@ def render_unit(task: dict) -> dict:
     task : dict
         ``rig`` (flattened table), ``folder`` and ``rig_file`` (from :func:`calibrate_unit`),
         ``object``, ``pose``, ``seed`` (the twin's noise and Metro's), ``samples``.
+    stages : Stages, optional
+        Where the backend comes from: a rig's scene is loaded once per :class:`Stages`
+        and re-used for its later units (default :data:`PROCESS_STAGES`). The result
+        does not depend on it.
 
     Returns
     -------
@@ -146,7 +206,6 @@ def render_unit(task: dict) -> dict:
         As :func:`pwb.design.floor.floor_unit` (``ok``, scores or ``reason``) plus
         ``capture_s`` (backend time of the capture) and ``hull_ms``.
     """
-    from pwb.backends import open_backend
     from pwb.calibration.inputs import camera_models, light_positions
     from pwb.design.floor import _scores, bbox_diagonal_m
     from pwb.env import configure_llvm
@@ -161,7 +220,8 @@ def render_unit(task: dict) -> dict:
     scn = _pose_scenario(task, folder)
     out = {"object": name, "pose": p, "seed": int(task["seed"])}
     t0 = time.perf_counter()
-    with open_backend(f"twin:{scn}") as backend:
+    stages = PROCESS_STAGES if stages is None else stages
+    with stages.open(digest(task["rig"]), f"twin:{scn}") as backend:
         rig = backend.rig
         cap = capture_shadows(backend)
         if not cap.ok:

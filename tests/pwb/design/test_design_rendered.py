@@ -44,3 +44,45 @@ def test_one_rendered_reconstruction_of_the_cone(tmp_path):
     assert r["views_used"] == list(range(7))
     assert 0.1 < r["mean_pct"] < 1.5
     assert r["capture_s"] == pytest.approx(7 * 2 / 30, abs=0.05)
+
+
+#: What differs between two runs of the same unit: timings.
+TIMINGS = ("render_s", "hull_ms")
+
+
+def _scores(r: dict) -> dict:
+    return {k: v for k, v in r.items() if k not in TIMINGS}
+
+
+def render_tasks(tmp_path, poses) -> list[dict]:
+    """Rendered tasks on the reference rig, uncalibrated (nominal models), one per
+    (object, x, y, yaw)."""
+    flat = read_flat(REF)
+    rig_file = _write_rig(flat, tmp_path)
+    return [{"rig": flat, "folder": str(tmp_path), "rig_file": str(rig_file), "object": name,
+             "pose": {"x": x, "y": y, "yaw_deg": yaw, "index": i}, "seed": 3 + i,
+             "samples": 1000}
+            for i, (name, x, y, yaw) in enumerate(poses)]
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_rigs_scene_is_loaded_once_and_restaged_with_the_same_results(tmp_path):
+    """Two units of one rig on one :class:`Stages`: the scene is loaded for the first and
+    the second object (another mesh) is placed in it; the second unit's result is the one a
+    freshly loaded scene gives."""
+    from pwb.design.rendered import Stages
+    from pwb.env import configure_llvm
+
+    configure_llvm()
+    first, second = render_tasks(tmp_path, [("cone", 0.1, 0.05, 10.0),
+                                            ("pyramid", -0.15, -0.1, 40.0)])
+    stages = Stages()
+    a = render_unit(first, stages)
+    b = render_unit(second, stages)
+    assert stages.info() == {"loads": 1, "restaged": 1, "rigs_held": 1}
+    fresh = Stages()
+    b_fresh = render_unit(second, fresh)
+    assert fresh.loads == 1
+    assert a["ok"] and b["ok"], (a.get("reason"), b.get("reason"))
+    assert _scores(b) == _scores(b_fresh)

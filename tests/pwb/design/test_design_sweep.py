@@ -77,12 +77,25 @@ def test_local_pool_and_ray_give_the_same_sweep(tmp_path, ray_engine):
 
 
 @pytest.mark.slow
-def test_ray_runs_rendered_units_on_actors(ray_engine):
-    """The rendered stage's actors: one process each, Mitsuba loaded once at start."""
+@pytest.mark.render
+def test_ray_renders_on_actors_that_load_the_scene_once(tmp_path, ray_engine):
+    """The rendered stage's actors: one process each, Mitsuba started once, the rig's scene
+    loaded once per actor and the object re-placed in it for each later unit; the results
+    are those of the local (in-process) engine."""
+    from test_design_rendered import _scores, render_tasks
+
     actors = ray_engine._render_actors()
     assert len(actors) == 2
     info = ray_engine.ray.get([a.info.remote() for a in actors])
     assert all(i["mitsuba"] for i in info) and info[0]["pid"] != info[1]["pid"]
+    tasks = render_tasks(tmp_path, [("cone", 0.1, 0.05, 10.0), ("box", 0.2, -0.1, 30.0),
+                                    ("pyramid", -0.15, -0.1, 40.0),
+                                    ("cylinder", -0.3, 0.2, 0.0)])
+    on_ray = ray_engine.map("render", tasks)
+    info = ray_engine.ray.get([a.info.remote() for a in actors])
+    assert [(i["loads"], i["restaged"]) for i in info] == [(1, 1), (1, 1)]
+    local = LocalEngine(1, progress=False).map("render", tasks)
+    assert [_scores(r) for r in on_ray] == [_scores(r) for r in local]
 
 
 @pytest.mark.slow
