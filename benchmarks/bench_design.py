@@ -8,10 +8,18 @@ Run: ``python benchmarks/bench_design.py [--quick] [--out FILE]``. Writes
   reference rig: seven exact shadows, the hull, Metro with 10,000 samples per direction)
   repeated in this process pinned to one core; 1 / median time.
 - ``sweep20_s_local`` / ``sweep20_s_ray``: a 20-layout random sweep (ring radius and
-  height, a second ring; cone and box, one pose each, Metro 2,000 samples: 40 floor units)
-  on the local pool with 2 workers and on a local Ray instance with 2 workers (its start-up
-  not included: ``meta.ray_init_s``).
-- ``ray_scaling_2v1``: the same sweep's wall time on Ray with 1 worker over 2 workers.
+  height, a second ring; cone and box, one pose each, Metro 2,000 samples: 2 base-rig
+  units, then 40 floor units submitted at once) on the local pool with 2 workers and on a
+  local Ray instance with 2 workers. Timed: ``run_sweep`` alone, on workers that are
+  already up, as on a running cluster: the instance's start-up (``meta.ray_init_s``) and
+  each worker's (process start, imports, first-call caches: :func:`~pwb.design.engines.
+  warm_workers` runs one floor unit on every worker first, ``meta.warm``) are not timed.
+  Median of ``meta.repeats`` runs, the engines alternating (Ray 2, Ray 1, Ray 2, ...).
+- ``ray_scaling_2v1``: the same sweep's wall time on Ray with 1 worker over 2 workers
+  (medians; each repeat's ratio in ``meta.ray_scaling_runs``). ``meta.worker_cores``: the
+  CPU seconds the workers used per second of each sweep (from ``/proc``): 2 and 1 on idle
+  cores; when other work holds the machine it shows what the workers got, and a ratio
+  below 1.7 with ``worker_cores`` well under 2 is contention, not the engine.
 - ``ray_overhead_frac``: 40 floor units on Ray with 1 worker, one at a time: (wall time -
   the units' own time measured inside the tasks) / the units' own time.
 - ``floor_mean_pct_*`` / ``rendered_mean_pct_*``: ``pwb design compare reference best7
@@ -76,17 +84,45 @@ def _floor_speed(repeats: int) -> tuple[float, list]:
     return 1.0 / float(np.median(ts)), ts
 
 
-def _sweep_s(engine, tmp: Path, tag: str) -> float:
+def _warm(engine) -> dict:
+    """Start ``engine``'s workers and run a floor unit on each (not timed by the sweep)."""
+    from pwb.design.engines import warm_workers
+    from pwb.design.rigfile import read_flat
+
+    task = {"rig": read_flat(REF), "object": "cone", "seed": 0, "samples": 500,
+            "pose": {"x": 0.0, "y": 0.0, "yaw_deg": 0.0, "index": 0}}
+    t0 = time.perf_counter()
+    pids = warm_workers(engine, "floor", task)
+    return {"workers": engine.workers, "warmed": len(pids), "pids": pids,
+            "s": time.perf_counter() - t0}
+
+
+def _cpu_s(pids) -> float:
+    """CPU seconds (user + system) the processes ``pids`` have used so far."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+def _sweep_s(engine, tmp: Path, tag: str, pids=()) -> float:
     from pwb.design.spec import load_spec
     from pwb.design.sweep import run_sweep
 
     spec_path = tmp / "sweep20.toml"
     spec_path.write_text(SWEEP20)
     spec = load_spec(spec_path)
-    t0 = time.perf_counter()
+    c0, t0 = _cpu_s(pids), time.perf_counter()
     state = run_sweep(spec, tmp / f"sweep20_{tag}", engine)
     dt = time.perf_counter() - t0
     assert len(state["trials"]) == 20
+    # the cores the workers got: near their number on idle cores, less under contention
+    state["worker_cores"] = (_cpu_s(pids) - c0) / dt
     return dt, state
 
 
@@ -161,23 +197,50 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         # --- a 20-layout sweep: local pool, Ray 2 workers, Ray 1 worker ----------------------
+        repeats = 1 if quick else 3
+        meta["repeats"] = repeats
+        meta["timed"] = ("run_sweep only, on warm workers (instance and worker start-up, "
+                         "imports and first-call caches before the timing)")
+        meta["warm"], meta["ray_init_s"] = {}, []
+        meta["worker_cores"] = {}
         with LocalEngine(2, progress=False) as eng:
-            figures["sweep20_s_local"], local = _sweep_s(eng, tmp, "local")
-        t0 = time.perf_counter()
-        ray2 = RayEngine(workers=2, progress=False)
-        meta["ray_init_s"] = time.perf_counter() - t0
-        ray2.map("floor", [])  # nothing: the instance is up
-        figures["sweep20_s_ray"], on_ray = _sweep_s(ray2, tmp, "ray2")
-        ray2.close()
-        same = all(local["trials"][i]["value"] == on_ray["trials"][i]["value"]
-                   for i in local["trials"])
+            meta["warm"]["local"] = _warm(eng)
+            figures["sweep20_s_local"], local = _sweep_s(eng, tmp, "local",
+                                                         meta["warm"]["local"]["pids"])
+            meta["worker_cores"]["local"] = local["worker_cores"]
+        runs: dict[int, list[float]] = {2: [], 1: []}
+        results = {}
+        for r in range(repeats):
+            for w in (2, 1):
+                t0 = time.perf_counter()
+                ray = RayEngine(workers=w, progress=False)
+                meta["ray_init_s"].append(time.perf_counter() - t0)
+                warm = meta["warm"][f"ray{w}_{r}"] = _warm(ray)
+                dt, results[w] = _sweep_s(ray, tmp, f"ray{w}_{r}", warm["pids"])
+                runs[w].append(dt)
+                meta["worker_cores"][f"ray{w}_{r}"] = results[w]["worker_cores"]
+                if w == 1 and r == repeats - 1:
+                    ov = _overhead(ray.ray, 10 if quick else 40)
+                ray.close()
+        figures["sweep20_s_ray"] = float(np.median(runs[2]))
+        meta["sweep20_s_ray_runs"] = runs[2]
+        meta["sweep20_s_ray_1worker"] = float(np.median(runs[1]))
+        meta["sweep20_s_ray_1worker_runs"] = runs[1]
+        figures["ray_scaling_2v1"] = meta["sweep20_s_ray_1worker"] / figures["sweep20_s_ray"]
+        meta["ray_scaling_runs"] = [a / b for a, b in zip(runs[1], runs[2], strict=True)]
+        c = meta["worker_cores"]
+        cpu = {w: float(np.median([runs[w][r] * c[f"ray{w}_{r}"] for r in range(repeats)]))
+               for w in (1, 2)}
+        meta["ray_cpu_s"] = cpu
+        meta["ray_scaling_2v1_cpu_estimate"] = {
+            "value": 2.0 * cpu[1] / cpu[2],
+            "note": "not measured: the scaling if each worker had a free core and stayed busy "
+                    "(2 x the 1-worker sweep's worker CPU seconds / the 2-worker sweep's); "
+                    "read it beside ray_scaling_2v1 when worker_cores is well under the "
+                    "workers' number"}
+        same = all(local["trials"][i]["value"] == results[w]["trials"][i]["value"]
+                   for i in local["trials"] for w in (1, 2))
         meta["sweep20_same_results_local_and_ray"] = same
-        ray1 = RayEngine(workers=1, progress=False)
-        s1, _ = _sweep_s(ray1, tmp, "ray1")
-        meta["sweep20_s_ray_1worker"] = s1
-        figures["ray_scaling_2v1"] = s1 / figures["sweep20_s_ray"]
-        ov = _overhead(ray1.ray, 10 if quick else 40)
-        ray1.close()
         figures["ray_overhead_frac"] = ov["frac"]
         meta["ray_overhead"] = ov
     # --- reference against best7, rendered, on unseen poses -------------------------------

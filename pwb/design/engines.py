@@ -63,16 +63,16 @@ def warm_unit(task: dict) -> dict:
 
 
 def warm_workers(engine, kind: str | None = None, task: dict | None = None, *,
-                 rounds: int = 5) -> int:
+                 rounds: int = 5) -> list[int]:
     """Start every worker of ``engine`` and run one ``kind`` unit on each, before a timed
     run (what a cluster that is already up has done): process start-up, imports and the
     unit's first-call caches stay out of the timing.
 
     Returns
     -------
-    int
-        Distinct worker processes that ran a warm unit (``engine.workers`` unless the
-        workers could not all be reached in ``rounds`` rounds of ``2 * workers`` units).
+    list of int
+        The process ids of the workers that ran a warm unit (``engine.workers`` of them
+        unless they could not all be reached in ``rounds`` rounds of ``2 * workers`` units).
     """
     pids: set[int] = set()
     unit = {"kind": kind, "task": task}
@@ -81,7 +81,7 @@ def warm_workers(engine, kind: str | None = None, task: dict | None = None, *,
                                               desc="warm")}
         if len(pids) >= engine.workers:
             break
-    return len(pids)
+    return sorted(pids)
 
 
 def _progress(total: int, desc: str, enabled: bool):
