@@ -77,6 +77,15 @@ def test_local_pool_and_ray_give_the_same_sweep(tmp_path, ray_engine):
 
 
 @pytest.mark.slow
+def test_warm_workers_reaches_every_ray_worker(ray_engine):
+    """What a benchmark runs before its timing: a unit on each worker, both processes up."""
+    from pwb.design.engines import warm_workers
+
+    pids = warm_workers(ray_engine)
+    assert len(pids) == 2 and len(set(pids)) == 2
+
+
+@pytest.mark.slow
 @pytest.mark.render
 def test_ray_renders_on_actors_that_load_the_scene_once(tmp_path, ray_engine):
     """The rendered stage's actors: one process each, Mitsuba started once, the rig's scene
