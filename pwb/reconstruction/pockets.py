@@ -80,9 +80,30 @@ def _interior_point(hs: np.ndarray, guess: np.ndarray) -> np.ndarray:
     return res.x[:3]
 
 
+def _inside_guess(rings: list[np.ndarray], hs: np.ndarray, desk_z: float) -> np.ndarray:
+    """A point strictly inside every half-space: the mean of the convex rings' vertex
+    centroids just above the desk (nearly always inside for one object's shadows), else a
+    point of the rings' common part, else the Chebyshev centre (:func:`_interior_point`)."""
+    c = np.mean([r.mean(axis=0) for r in rings], axis=0)
+    guess = np.array([c[0], c[1], desk_z + 1e-4])
+    if np.max(hs[:, :3] @ guess + hs[:, 3]) < -1e-7:
+        return guess
+    base = shapely.intersection_all([Polygon(r) for r in rings])
+    if base.is_empty or base.area <= 0:
+        raise PwbError("the shadows' convex hulls do not overlap on the desk: the shadows "
+                       "are inconsistent (wrong light positions or a moving object); "
+                       "recalibrate the lights (pwb calibrate-lights)")
+    c = np.asarray(base.representative_point().coords[0])
+    return _interior_point(hs, np.array([c[0], c[1], desk_z + 1e-4]))
+
+
 def convex_part(rings: list[np.ndarray], lights: list[np.ndarray], desk_z: float,
                 height_m: float):
     """``cap_i cone(conv P_i)`` cut to the slab, as a manifold3d Manifold.
+
+    Qhull's half-space intersection gives the polytope's vertices; manifold3d's own convex
+    hull of them gives the watertight mesh (a third of the time of Qhull's hull, its
+    facets' orientation and the vertex renumbering).
 
     Parameters
     ----------
@@ -96,29 +117,15 @@ def convex_part(rings: list[np.ndarray], lights: list[np.ndarray], desk_z: float
     manifold3d.Manifold
         A convex polytope (empty when the cones do not meet).
     """
-    from scipy.spatial import ConvexHull, HalfspaceIntersection
+    from scipy.spatial import HalfspaceIntersection
 
     m3 = _m3()
     hs = [np.array([[0.0, 0.0, -1.0, desk_z], [0.0, 0.0, 1.0, -(desk_z + height_m)]])]
     hs += [_halfspaces(r, L, desk_z) for r, L in zip(rings, lights, strict=True)]
     hs = np.concatenate(hs)
-    base = shapely.intersection_all([Polygon(r) for r in rings])
-    if base.is_empty or base.area <= 0:
-        raise PwbError("the shadows' convex hulls do not overlap on the desk: the shadows "
-                       "are inconsistent (wrong light positions or a moving object); "
-                       "recalibrate the lights (pwb calibrate-lights)")
-    c = np.asarray(base.representative_point().coords[0])
-    inside = _interior_point(hs, np.array([c[0], c[1], desk_z + 1e-4]))
+    inside = _inside_guess(rings, hs, desk_z)
     pts = HalfspaceIntersection(hs, inside).intersections
-    ch = ConvexHull(pts)
-    tri = ch.simplices.copy()
-    # orient every triangle outward (Qhull's facet normals point out)
-    v0, v1, v2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
-    flip = np.einsum("ij,ij->i", np.cross(v1 - v0, v2 - v0), ch.equations[:, :3]) < 0
-    tri[flip] = tri[flip][:, ::-1]
-    used, inv = np.unique(tri, return_inverse=True)
-    return m3.Manifold(m3.Mesh64(np.ascontiguousarray(pts[used]),
-                                 np.ascontiguousarray(inv.reshape(-1, 3).astype(np.uint64))))
+    return m3.Manifold.hull_points(np.ascontiguousarray(pts))
 
 
 def _grown_pocket(pocket: Polygon, hull_poly: Polygon) -> Polygon:
@@ -162,6 +169,8 @@ def pockets(region: MultiPolygon, min_depth_m: float = 0.0
     """
     hull_ring = _hull_ring(region)
     hull_poly = Polygon(hull_ring)
+    if hull_poly.area - region.area < MIN_POCKET_M2:
+        return hull_ring, []  # convex: every pocket would be round-off (below MIN_POCKET_M2)
     rest = hull_poly.difference(region)
     out = []
     for p in getattr(rest, "geoms", [rest]):
