@@ -26,10 +26,14 @@ import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
-from pwb.reconstruction.pockets import hull_by_pockets
+from pwb.reconstruction.pockets import hull_by_pockets, pocket_frustum
 from pwb.reconstruction.polygons import ShadowPolygon, region_rings
 
 log = logging.getLogger(__name__)
+
+#: Hole frusta end this far (m) above the cones' intersection (they need not reach the
+#: light; ending above the solid they cut, they leave no face in its faces).
+HOLE_TOP_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -81,16 +85,21 @@ def intersect_cones(cones: list, *, holes: list | None = None, desk_z: float = 0
 
     The solids are manifold3d Manifolds. The light cones start on the desk already; the
     cuts at the desk and at the slab's top are plane trims, done only where the result
-    reaches past them.
+    reaches past them. ``holes`` items may also be callables ``top_z -> Manifold``: they
+    are built once the intersection's top is known (frusta that end just above it, see
+    :func:`_hole_solids`).
     """
     m3 = _m3()
     if not cones:
         raise ValueError("intersect_cones needs at least one solid")
     solid = cones[0] if len(cones) == 1 else m3.Manifold.batch_boolean(list(cones),
                                                                        m3.OpType.Intersect)
-    if holes:
-        solid = m3.Manifold.batch_boolean([solid, *holes], m3.OpType.Subtract)
     box = solid.bounding_box()  # (x0, y0, z0, x1, y1, z1); evaluates the booleans
+    if holes:
+        top = min(box[5], desk_z + height_m) + HOLE_TOP_M
+        holes = [h(top) if callable(h) else h for h in holes]
+        solid = m3.Manifold.batch_boolean([solid, *holes], m3.OpType.Subtract)
+        box = solid.bounding_box()
     lo, hi = box[2], box[5]
     if lo < desk_z:
         solid = solid.trim_by_plane((0.0, 0.0, 1.0), float(desk_z))
@@ -105,13 +114,32 @@ def m3_intersect(solids: list):
     return m3.Manifold.batch_boolean(list(solids), m3.OpType.Intersect)
 
 
+def _hole_solids(hole_rings: list, L: np.ndarray, desk_z: float) -> list:
+    """One light's hole cones, to subtract from the intersection.
+
+    A single hole is its pyramid (apex at the light, reaching 1 cm below the desk). Several
+    holes of one light would all meet at the light as pyramids, and the batch union of
+    such solids is manifold3d's slowest case (the torus knot's 28 holes: ~175 ms); as
+    frusta ending just above the intersection (:func:`pocket_frustum`) they are disjoint,
+    so they are composed into one solid with no boolean, built once that top is known.
+    """
+    if len(hole_rings) == 1:
+        return [light_pyramid(hole_rings[0][::-1], L, desk_z=desk_z, below_m=0.01)]
+
+    def frusta(top_z, rings=tuple(hole_rings)):
+        return _m3().Manifold.compose([pocket_frustum(h[::-1], L, desk_z=desk_z, top_z=top_z)
+                                       for h in rings])
+    return [frusta]
+
+
 def _view_solids(views: list[ShadowPolygon], lights_world: np.ndarray, desk_z: float,
                  height_m: float) -> tuple[list, list]:
     """Each view's cone as solids to intersect and hole solids to subtract afterwards.
 
-    A shadow of one polygon gives its outer border's pyramid (apex at the light) and one
-    pyramid per hole, reaching 1 cm below the desk; a shadow of several polygons gives its
-    slab-cut cone (:func:`light_cone`), holes included.
+    A shadow of one polygon gives its outer border's pyramid (apex at the light) and its
+    holes' solids (:func:`_hole_solids`; some are callables of the intersection's top, see
+    :func:`intersect_cones`); a shadow of several polygons gives its slab-cut cone
+    (:func:`light_cone`), holes included.
     """
     cones, holes = [], []
     for v in views:
@@ -121,8 +149,8 @@ def _view_solids(views: list[ShadowPolygon], lights_world: np.ndarray, desk_z: f
             ext, hole_rings = parts[0]
             check_light_above(L, desk_z=desk_z, height_m=height_m)
             cones.append(light_pyramid(ext, L, desk_z=desk_z))
-            holes.extend(light_pyramid(h[::-1], L, desk_z=desk_z, below_m=0.01)
-                         for h in hole_rings)
+            if len(hole_rings):
+                holes.extend(_hole_solids(list(hole_rings), L, desk_z))
         else:
             cones.append(light_cone(v.region_desk, L, desk_z=desk_z, height_m=height_m))
     return cones, holes
