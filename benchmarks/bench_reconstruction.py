@@ -16,6 +16,10 @@ alignment (centres of mass and principal axes). The **floor** is the hull of exa
 (central projection of the true mesh from the same lights, no rendering): what a perfect
 imaging pipeline would give. Timings are medians on one core: the whole run is pinned to
 one CPU (and BLAS to one thread) before drjit and manifold3d start their thread pools.
+``hull_ms_*`` are wall-clock medians of seven frames to a mesh (what a user sees on a quiet
+machine); ``hull_cpu_ms_*`` the same runs' CPU time of the calling thread
+(``time.thread_time``: manifold3d's pool has one thread on the pinned core), which other
+processes sharing the machine do not inflate.
 """
 
 from __future__ import annotations
@@ -227,6 +231,8 @@ def bench_organic(meta, rig, model, lights_cal, rng, quick, samples, repeats, re
         return float(max(vals)) if vals else float("nan")
     return {"hull_ms_organic_max": float(max(e["hull_ms"]["total"] for e in out.values()
                                              if "hull_ms" in e)),
+            "hull_cpu_ms_organic_max": float(max(e["hull_cpu_ms"] for e in out.values()
+                                                 if "hull_cpu_ms" in e)),
             "organic_floor_ratio_max_320x240": worst("320x240", "floor_ratio"),
             "organic_floor_ratio_max_640x480": worst("640x480", "floor_ratio"),
             "organic_missed_volume_pct_max": max(worst("320x240", "missed_volume_pct"),
@@ -389,6 +395,7 @@ def main() -> int:
         meta["objects"][name]["hull_method"] = res.method
         if name in ("cone", "pyramid"):
             figures[f"hull_ms_{name}_median"] = med["total"]
+            figures[f"hull_cpu_ms_{name}_median"] = float(np.median(cpu))
 
     # --- cross-check against MeshLab ------------------------------------------------------
     cone = lib.mesh("cone")
@@ -479,13 +486,20 @@ def main() -> int:
             frames = {k: wn.render_state("under", st, LightState(ceiling=(k,)), k)[0]
                       for k in range(count)}
             truth = _placed(cone, pose)
-            ts = []
+            ts, cpu = [], []
+            for _ in range(WARMUP):
+                reconstruct_from_frames(frames, model, rign.ceiling.positions)
             for _ in range(max(3, repeats // 3)):
                 ref.between()
+                c0 = time.thread_time()
                 res, _ = reconstruct_from_frames(frames, model, rign.ceiling.positions)
+                cpu.append((time.thread_time() - c0) * 1e3)
                 ts.append(res.timings_ms["total"])
             r = metro(res.mesh, truth, diameter_m=d_cone, samples=samples // 2)
             scaling[f"lights_{count}"] = {"hull_ms_median": float(np.median(ts)),
+                                          "hull_cpu_ms_median": float(np.median(cpu)),
+                                          "hull_stage_ms": {k: res.timings_ms[k] for k in (
+                                              "polygons", "intersect")},
                                           "mean_pct": r.mean_pct, "max_pct": r.max_pct}
             del wn
     frames = first_frames["cone"]
@@ -504,6 +518,7 @@ def main() -> int:
                        "session for them), the calibrated under-desk camera")
     meta["scaling"] = scaling
     figures["hull_ms_24_lights"] = scaling["lights_24"]["hull_ms_median"]
+    figures["hull_cpu_ms_24_lights"] = scaling["lights_24"]["hull_cpu_ms_median"]
 
     # --- the peer: voxel carving from the same frames, camera and lights -----------------
     from _carve import carve_mesh
@@ -545,8 +560,9 @@ def main() -> int:
              "pyramid_rms_pct", "pyramid_max_pct", "cone_floor_mean_pct",
              "pyramid_floor_mean_pct", "cone_mean_pct_640x480", "cone_floor_mean_pct_640x480",
              "cylinder_side_mean_pct", "cylinder_side_max_pct", "hull_ms_cone_median",
-             "hull_ms_pyramid_median", "metro_pymeshlab_ratio", "hull_ms_24_lights",
-             "hull_ms_organic_max", "organic_floor_ratio_max_320x240",
+             "hull_ms_pyramid_median", "hull_cpu_ms_cone_median", "hull_cpu_ms_pyramid_median",
+             "metro_pymeshlab_ratio", "hull_ms_24_lights", "hull_cpu_ms_24_lights",
+             "hull_ms_organic_max", "hull_cpu_ms_organic_max", "organic_floor_ratio_max_320x240",
              "organic_floor_ratio_max_640x480", "organic_missed_volume_pct_max",
              "carve_2mm_ms", "carve_2mm_cone_mean_pct", "carve_1mm_ms",
              "carve_1mm_cone_mean_pct", "hull_speedup_vs_carve_1mm"]
