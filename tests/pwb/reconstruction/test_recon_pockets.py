@@ -77,3 +77,34 @@ def test_visual_hull_picks_the_cheaper_exact_path(rig, name, organic, method):
     mesh.apply_translation([0.0, 0.02, 5e-4])
     res = visual_hull(_views(mesh, rig.ceiling.positions), rig.ceiling.positions)
     assert res.ok and res.method == method and res.mesh.is_watertight
+
+
+def test_inconsistent_shadows_are_refused_with_what_to_do(rig):
+    """Shadows whose convex hulls share no point on the desk (a moving object, wrong light
+    positions) are refused with the fix, not turned into an empty or broken solid."""
+    from shapely.geometry import MultiPolygon, box
+
+    from pwb.errors import PwbError
+
+    lights = list(rig.ceiling.positions[:3])
+    regions = [MultiPolygon([box(x, 0.0, x + 0.05, 0.05)]) for x in (-0.3, 0.0, 0.3)]
+    with pytest.raises(PwbError, match="recalibrate the lights"):
+        hull_by_pockets(regions, lights)
+
+
+def test_an_off_centre_common_part_still_gives_the_cones_intersection(rig):
+    """Where the rings' mean centre lies outside the common part (the interior guess fails),
+    the common part's point seeds Qhull: the same solid as the cones' intersection."""
+    from shapely.geometry import MultiPolygon, Polygon
+
+    lights = list(rig.ceiling.positions[:3])
+    # long thin shadows crossing near one end: their centres' mean lies off the overlap
+    rings = [Polygon([(0.0, 0.0), (0.3, 0.0), (0.3, 0.02), (0.0, 0.02)]),
+             Polygon([(0.0, 0.0), (0.02, 0.0), (0.02, 0.3), (0.0, 0.3)]),
+             Polygon([(0.0, 0.0), (0.03, 0.0), (0.03, 0.03), (0.0, 0.03)])]
+    regions = [MultiPolygon([r]) for r in rings]
+    solid, n = hull_by_pockets(regions, lights)
+    views = [ShadowPolygon(r, k) for k, r in enumerate(regions)]
+    cones, holes = _view_solids(views, np.asarray(lights), 0.0, 1.0)
+    ref = intersect_cones(cones, holes=holes)
+    assert n == 0 and solid.volume() == pytest.approx(ref.volume(), rel=1e-7)
