@@ -11,6 +11,17 @@ boolean per light that has pockets), taken when the shadows have at most
 ``Reconstruction.max_pockets`` pockets per view; else every light's whole cone intersected
 (one batch boolean), which costs less when the shadows are deeply non-convex.
 
+Cost (thread CPU on one core, organic objects' 250-300 polygon vertices): the seven-cone
+intersection takes ~30 ms, almost all inside manifold3d (~2 ms for the first pair of
+pyramids, growing with the intermediate solid), and it does not get cheaper by: batch vs
+sequential vs tree order, lights taken opposite-first, the polytope intersected first,
+frusta cut at the polytope's top instead of pyramids, horizontal layers (2-8) unioned,
+``refine_to_length`` (shorter triangles, more of them: slower), staggered or deeper bases,
+a coarser manifold tolerance. Clipping every cone face against every other shadow in the
+desk plane with shapely (the polyhedral visual hull's first step) costs more than the whole
+boolean (57 ms for the dog). The cost follows the polygons' vertex count (the dog: 295 ->
+209 vertices at a 2.5 mm tolerance, 33 -> 24 ms).
+
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
 reconstruction with the reason (a result, not an exception: a fit that can fail).
