@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from _common import ROOT, Reference, parse_args, write_results
+from _prerender import FrameStore
 
 from pwb.env import configure_llvm
 
@@ -27,8 +28,10 @@ PAPER = [("vision (1 object / 5 objects)", "43 / 60 ms"), ("network (UDP)", "8 m
 def button_to_mesh(rep: dict, meshes: list, period: float) -> list[dict]:
     """From the virtual button's press being accepted (the switch to CAPTURE) to the mesh's
     announcement, in the twin's clock and in frame periods: the light switches, the settle
-    waits and exposures up to the last kept frame (its timestamp), then the hull's compute
-    time (wall clock; on hardware the camera clock runs on during it). The button's dwell
+    waits and the exposures up to the last frame read (its timestamp), then what ran after
+    it on the wall clock (the last view's polygon, the side cone, the hull, the export and
+    the datagram: on hardware the camera clock runs on during it) and any per-view work
+    done during the capture that outlasted the next light's settle wait. The button's dwell
     (``MODES.button_dwell_s``, before the press is accepted) is given beside, not counted.
     """
     from pwb.config import MODES
@@ -38,14 +41,22 @@ def button_to_mesh(rep: dict, meshes: list, period: float) -> list[dict]:
     for t0, m in zip(starts, meshes, strict=False):
         if not m.get("ok"):
             continue
-        t_mesh = m["t"] + m["hull_ms"] / 1e3
+        after_s = (m["after_capture_ms"] + m["overlap_excess_ms"]) / 1e3
+        t_mesh = m["t"] + after_s
         out.append({"frames": (t_mesh - t0) / period, "s": t_mesh - t0,
+                    "capture_frames": (m["t"] - t0) / period,
                     "exposures": m["exposures"], "frames_kept": m["frames_kept"],
-                    "capture_s": m["t"] - t0, "hull_ms": m["hull_ms"],
+                    "capture_s": m["t"] - t0, "after_capture_ms": m["after_capture_ms"],
+                    "overlap_excess_ms": m["overlap_excess_ms"], "hull_ms": m["hull_ms"],
                     "button_dwell_s": MODES.button_dwell_s,
-                    "bound": "the capture: per light one switch, the rig's settle time "
-                             "(ceiling_lights.settle_s) plus the settle margin, then one "
-                             "kept exposure; the hull after the last"})
+                    "bound": "the capture: per light one switch, then each camera read "
+                             "until it delivers a frame exposed the settle time "
+                             "(ceiling_lights.settle_s + margin) after the switch, the next "
+                             "light switched at once (the side camera runs half a period "
+                             "behind: 1-2 frame periods a light); retakes while the "
+                             "pressing hand is still in view; then the hull after the "
+                             "last frame (each other view's polygon made during the next "
+                             "light's settle wait)"})
     return out
 
 
@@ -119,6 +130,55 @@ def bundle_peer(repeats: int) -> tuple[dict, dict]:
     return figures, meta
 
 
+LIVE_FPS_NOTE = (
+    "live_fps: under-desk exposures the live loop consumed per wall-clock second (wb.run "
+    "only: gesture, object and capture modes, the hull included) with the twin's frames "
+    "pre-rendered: the scenario is played once rendering (its frames kept, "
+    "_prerender.FrameStore), then again served from memory as fast as the loop takes "
+    "them: the rate the pipeline can sustain, rendering not on its clock (>= 30: it keeps "
+    "up with 30 fps cameras). live_paced: a third pass serving each frame no earlier than "
+    "its exposure time on the wall clock (free-running cameras at their rate); "
+    "live_paced_late_frames counts frames the loop took up more than one frame period "
+    "after their exposure (a real camera would have dropped them). live_fps_rendering: "
+    "the old figure, frames per second of the rendering pass (the renderer's speed). "
+    "passes_identical: the later passes asked for exactly the first pass's renders and "
+    "saw the same modes, meshes and rays")
+
+
+def live_pass(store: FrameStore, cal: Path, name: str, max_frames: int | None) -> dict:
+    """One play of the demo through the live workbench with a real UDP listener; the
+    backend's renders go through ``store`` (``name`` "render": kept; "timed": served from
+    memory; "paced": served at the cameras' rate)."""
+    from pwb.backends import open_backend
+    from pwb.output.listen import TuioListener
+    from pwb.output.transport import UdpTransport
+    from pwb.startup import DEFAULT_BACKEND, backend_options, start
+
+    with TuioListener("127.0.0.1", 0) as lis:
+        lis.start()
+        backend = open_backend(DEFAULT_BACKEND, **backend_options(DEFAULT_BACKEND))
+        store.attach(backend)
+        store.start_pass()
+        with UdpTransport([("127.0.0.1", lis.port)]) as tx:
+            wb = start(backend, cal, Path("out/bench_latency"), tx)
+            misses0 = store.misses
+            under0 = store.served.get("under", 0)
+            store.pace = name == "paced"
+            t0 = time.perf_counter()
+            rep = wb.run(max_frames=max_frames)
+            wall = time.perf_counter() - t0
+        backend.close()
+        time.sleep(0.2)
+        received = len(lis.events)
+    signature = (rep["frames"], [(tr["t"], tr["to"]) for tr in rep["transitions"]],
+                 [(m["t"], m["ok"], m["exposures"], m.get("faces")) for m in wb.stats.meshes],
+                 rep["rays"]["ok"], sorted(rep["rays"]["failed"].items()))
+    return {"wb": wb, "rep": rep, "wall": wall, "backend": backend, "received": received,
+            "under_served": store.served.get("under", 0) - under0,
+            "misses": store.misses - (misses0 if name == "render" else 0),
+            "late_s": list(store.late_s), "signature": signature}
+
+
 def main() -> None:
     args = parse_args("latency", __doc__)
     configure_llvm()
@@ -126,39 +186,45 @@ def main() -> None:
     ref.sample()
     import os
 
-    from pwb.backends import open_backend
     from pwb.calibration.first_run import ensure_calibration
-    from pwb.output.listen import TuioListener
-    from pwb.output.transport import UdpTransport
-    from pwb.startup import DEFAULT_BACKEND, backend_options, start
+    from pwb.startup import DEFAULT_BACKEND
 
     os.chdir(ROOT)
     cal = Path("calibration")
     ensure_calibration(DEFAULT_BACKEND, cal, None)
     runs = 1 if args.quick else 3
-    lat, per_stage, frames, fps, b2m = [], {}, 0, [], []
+    max_frames = 180 if args.quick else None
+    lat, per_stage, frames, b2m = [], {}, 0, []
+    fps, fps_rendering, paced, same = [], [], [], []
     for _ in range(runs):
-        with TuioListener("127.0.0.1", 0) as lis:
-            lis.start()
-            backend = open_backend(DEFAULT_BACKEND, **backend_options(DEFAULT_BACKEND))
-            with UdpTransport([("127.0.0.1", lis.port)]) as tx:
-                wb = start(backend, cal, Path("out/bench_latency"), tx)
-                t0 = time.perf_counter()
-                rep = wb.run(max_frames=180 if args.quick else None)
-                wall = time.perf_counter() - t0
-            backend.close()
-            time.sleep(0.2)
-            received = len(lis.events)
+        store = FrameStore()
+        passes = {}
+        for name in ("render", "timed", "paced"):
+            out = live_pass(store, cal, name, max_frames)
+            passes[name] = out
+        ren, timed, pac = passes["render"], passes["timed"], passes["paced"]
+        wb, rep = ren["wb"], ren["rep"]
+        # the frame -> datagram figures as before: the rendering pass (rendering excluded)
         lat += wb.stats.latency_ms
         for k, v in wb.stats.stage_ms.items():
             per_stage.setdefault(k, []).extend(v)
         frames += rep["frames"]["under"]
-        fps.append(rep["frames"]["under"] / wall)
-        b2m.extend(button_to_mesh(rep, wb.stats.meshes, backend.frame_period))
+        fps_rendering.append(rep["frames"]["under"] / ren["wall"])
+        fps.append(timed["under_served"] / timed["wall"])
+        paced.append(pac)
+        same.append(all(p["signature"] == ren["signature"] and p["misses"] == 0
+                        for p in (timed, pac)))
+        b2m.extend(button_to_mesh(pac["rep"], pac["wb"].stats.meshes,
+                                  pac["backend"].frame_period))
+        received = ren["received"]
+        wall = ren["wall"]
     a = np.asarray(lat)
     figures = {"frame_to_datagram_ms_median": float(np.median(a)),
                "frame_to_datagram_ms_p95": float(np.percentile(a, 95)),
                "live_fps": float(np.median(fps))}
+    period = paced[-1]["backend"].frame_period
+    late = [x for p in paced for x in p["late_s"]]
+    figures["live_paced_late_frames"] = int(sum(x > period for x in late))
     if b2m:
         figures["button_to_mesh_frames"] = float(np.median([b["frames"] for b in b2m]))
     meta = {"runs": runs, "frames": frames, "events_received_last_run": received,
@@ -166,10 +232,15 @@ def main() -> None:
             "stage_ms_median": {k: float(np.median(v)) for k, v in per_stage.items()},
             "stage_ms_p95": {k: float(np.percentile(v, 95)) for k, v in per_stage.items()},
             "transitions_last_run": rep["transitions"], "paper": dict(PAPER),
-            "live_fps_note": "under-desk frames the live loop processed per wall-clock second "
-                             "on the twin with realism on, rendering included (the twin "
-                             "renders each frame on this machine's CPU: a real camera "
-                             "would not cost the host that)",
+            "live_fps_note": LIVE_FPS_NOTE,
+            "live_fps_rendering": float(np.median(fps_rendering)),
+            "live_paced": [{"wall_s": p["wall"], "under_frames": p["under_served"],
+                            "fps": p["under_served"] / p["wall"],
+                            "late_frames": len(p["late_s"]),
+                            "late_over_one_period": int(sum(x > period for x in p["late_s"])),
+                            "max_late_ms": 1e3 * max(p["late_s"], default=0.0)}
+                           for p in paced],
+            "passes_identical": bool(all(same)),
             "button_to_mesh": b2m}
     f, m = bundle_peer(2000 if args.quick else 20000)
     figures.update(f)

@@ -385,37 +385,43 @@ class Workbench:
         return slice(max(v0, 0), min(v1 + 1, h)), slice(max(u0, 0), min(u1 + 1, w))
 
     def _capture(self) -> None:
-        from pwb.reconstruction.capture import capture_shadows
+        """The 3D capture; each view's polygon made while the next light settles."""
+        from pwb.reconstruction.capture import ShadowCapture, capture_shadows
         from pwb.reconstruction.export import export_mesh
-        from pwb.reconstruction.reconstruct import reconstruct_from_frames
+        from pwb.reconstruction.reconstruct import reconstruct_from_views, shadow_view
 
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
-        try:
-            cap = capture_shadows(self.backend, side=True)
-        except BackendError as e:  # a device failed mid-capture: reopen, report, go on
-            from pwb.reconstruction.capture import ShadowCapture
+        model, desk_z = self.tracker.cal.model, self.rig.desk.z
+        views: dict = {}
 
+        def on_frame(k, image, _side_image):
+            views[k] = shadow_view(k, image, model, desk_z=desk_z)
+
+        try:
+            cap = capture_shadows(self.backend, side=True, on_frame=on_frame)
+        except BackendError as e:  # a device failed mid-capture: reopen, report, go on
             self._reconnect(e)
             cap = ShadowCapture(ok=False, reason=f"a device failed during the capture ({e}); "
                                 "reconnected: press the button again")
+        t_captured = time.perf_counter()
         if self.maintenance is not None and cap.ok:
             self.maintenance.after_capture(cap, max((r.timestamp for r in cap.reports),
                                                     default=self.stats.t_last))
-        t_now = max(self.stats.t_last, max((r.timestamp for r in cap.reports), default=0.0))
-        self.stats.t_last = t_now
+        self.stats.t_last = t_now = max(self.stats.t_last, cap.t_end)
         self._last_t.clear()
         self._last_index.clear()
-        entry = {"t": t_now, "ok": False, "exposures": len(cap.reports),
-                 "frames_kept": len(cap.frames)}
+        entry = {"t": t_now, "ok": False, "frames_kept": len(cap.frames), "exposures":
+                 dict(cap.exposures), "overlap_excess_ms": 1e3 * cap.overlap_excess_s()}
         if not cap.ok:
             entry["reason"] = cap.reason
             log.warning("capture refused: %s", cap.reason)
         else:
-            result, _views = reconstruct_from_frames(
-                cap.frames, self.tracker.cal.model, self.lights_world,
+            result, _views = reconstruct_from_views(  # (any view not made yet made now)
+                [views.get(k) or shadow_view(k, cap.frames[k], model, desk_z=desk_z)
+                 for k in sorted(cap.frames)], self.lights_world,
                 side_frames=list(cap.side_frames.values()) or None, side_model=self.side_model,
-                desk_z=self.rig.desk.z, flags=cap.flags)
+                desk_z=desk_z, flags=cap.flags, polygons_ms=1e3 * sum(cap.work_s.values()))
             if result.ok:
                 sid = self._captured_object()
                 paths = export_mesh(result.mesh, self.out_dir / "meshes", stem=f"object_{sid}",
@@ -434,6 +440,10 @@ class Workbench:
             else:
                 entry["reason"] = result.reason
                 log.warning("reconstruction refused: %s", result.reason)
+        # the last frame read -> the announcement (last view, side cone, hull, export, send)
+        last = cap.reports[-1].light if cap.reports else None
+        entry["after_capture_ms"] = 1e3 * (time.perf_counter() - t_captured
+                                           + cap.work_s.get(last, 0.0))
         self.stats.meshes.append(entry)
         self.stats.time("capture_and_hull", (time.perf_counter() - t0) * 1e3)
         self.machine.update(Observation(t_now, capture_done=True))
@@ -487,3 +497,4 @@ class Workbench:
         if self.maintenance is not None:
             rep["maintenance"] = self.maintenance.report()
         return rep
+

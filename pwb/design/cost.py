@@ -1,11 +1,13 @@
 """The cost of a light layout: lights, capture time, hull time.
 
 Stage: design. The capture (:func:`pwb.reconstruction.capture.capture_shadows`) switches
-each light on in turn, drops the frame in flight and waits out the lamp's ramp
-(``ceiling_lights.settle_s`` plus the config's margin) before it keeps a frame: about
-``1 + ceil(wait * fps)`` frames per light (at least two). The hull time is the measured
-median of the floor's hulls (the pipeline's own :func:`~pwb.reconstruction.hull.visual_hull`
-on exact shadows; on rendered shadows it is of the same order).
+each light on in turn and keeps the first frame exposed after the lamp's ramp
+(``ceiling_lights.settle_s`` plus the config's margin), switching the next light at once:
+with the switch at an exposure, ``1 + floor(wait * fps)`` frames per light (the under-desk
+camera alone; a side camera half a period out of step adds up to one more). The hull time
+is the measured median of the floor's hulls (the pipeline's own
+:func:`~pwb.reconstruction.hull.visual_hull` on exact shadows; on rendered shadows it is of
+the same order).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pwb.config import RECONSTRUCTION
 def frames_per_light(settle_s: float, fps: float, margin_s: float = 0.0) -> int:
     """Frames read per light before one settled frame is kept (the kept one included)."""
     wait = settle_s + margin_s
-    return max(2, 1 + math.ceil(wait * fps - 1e-9))
+    return 1 + math.floor(wait * fps + 1e-9)
 
 
 def layout_cost(rig, hull_ms: list[float] | None = None) -> dict:

@@ -2,10 +2,12 @@
 
 Stage: reconstruction, first step (paper section 7: about a second to capture). For each
 light: switch it on (``LightController.set_ceiling(k)``, which turns the others off), wait
-for it to settle, grab a frame, check it. Waiting is by reading and discarding frames: the
-switch happens no earlier than the newest exposure seen before it (``t_seen``), and a frame
-counts as settled when its exposure time is later than ``t_seen + settle_s + margin``; the
-first frame after a switch is always discarded (on hardware it may have been in flight).
+for it to settle, grab a frame, check it, switch the next one. Waiting is by reading and
+discarding frames: a frame counts as settled when its exposure time is later than the
+switch plus ``settle_s`` and the margin (and the backend's frame latency: frames in flight).
+The switch time is the backend's clock right after the command returned; a backend without
+a clock has it guessed (no earlier than the newest exposure seen before it, ``t_seen``),
+and then the first frame after a switch is always discarded as well.
 
 Every kept frame is checked:
 
@@ -15,15 +17,16 @@ Every kept frame is checked:
   user stands, paper section 6); the frame is retaken up to ``Reconstruction.arm_retries``
   times, after which the capture is refused with the reason.
 
-With ``side=True`` the side camera reads a frame after each under-camera frame (keeping
-the two clocks in step) with the side spotlight on; the frame kept per light feeds the side
-silhouette (:mod:`pwb.reconstruction.side`).
+With ``side=True`` the side spotlight is on and, after each light's under-desk frame, the
+side camera is read until it too delivers a settled frame; the frame kept per light feeds
+the side silhouette (:mod:`pwb.reconstruction.side`).
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,10 +80,30 @@ class ShadowCapture:
     reason: str = ""
     duration_s: float = 0.0
     wall_s: float = 0.0
+    #: Frames read per camera (discarded, retaken and kept), e.g. ``{"under": 7, ...}``.
+    exposures: dict[str, int] = field(default_factory=dict)
+    #: Each light's switch time on the frames' timebase (s).
+    switch_t: dict[int, float] = field(default_factory=dict)
+    #: Wall time (s) of ``on_frame`` per light (see :func:`capture_shadows`).
+    work_s: dict[int, float] = field(default_factory=dict)
+    #: Exposure time of the last frame read (s, the frames' timebase).
+    t_end: float = 0.0
 
     @property
     def dark_lights(self) -> list[int]:
         return [r.light for r in self.reports if r.status == "dark"]
+
+    def overlap_excess_s(self) -> float:
+        """Of the work done on each view while the next light settled (:attr:`work_s`),
+        what ran past that light's kept frame (s): on hardware the cameras' clock runs on
+        meanwhile. The last light's work comes after the capture and is not counted."""
+        excess = 0.0
+        kept = {r.light: r.timestamp for r in self.reports}
+        order = [r.light for r in self.reports]
+        for k, nxt in zip(order, order[1:], strict=False):
+            gap = kept[nxt] - self.switch_t.get(nxt, kept[nxt])
+            excess += max(0.0, self.work_s.get(k, 0.0) - gap)
+        return excess
 
 
 def is_dark(image: np.ndarray, checks: FrameChecks = FRAME_CHECKS) -> tuple[bool, float]:
@@ -123,9 +146,17 @@ def settle_wait_s(backend: Backend, settle_s: float | None = None, *,
 
 def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: bool = False,
                     settle_s: float | None = None, max_frames_per_light: int = 30,
-                    cfg: Reconstruction = RECONSTRUCTION, checks: FrameChecks = FRAME_CHECKS
+                    cfg: Reconstruction = RECONSTRUCTION, checks: FrameChecks = FRAME_CHECKS,
+                    on_frame: Callable[[int, np.ndarray, np.ndarray | None], None] | None = None
                     ) -> ShadowCapture:
     """Switch each ceiling light on in turn and grab one settled, checked frame.
+
+    Each camera is read until it delivers a frame exposed ``settle_wait_s`` after the switch
+    (the under-desk camera first, then the side camera); the next light is switched as soon
+    as both have one. Where the backend has a clock (``backend.clock``: the switch time is
+    known on the frames' timebase, ``frame_latency_s`` covers frames in flight) the first
+    such frame is kept; without one the switch time is a guess and the first frame after it
+    is always discarded.
 
     Parameters
     ----------
@@ -138,6 +169,10 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
         Ramp time of a switched light; default the rig's ``ceiling_lights.settle_s``.
     max_frames_per_light : int
         Give up on a light whose frames never settle after this many reads.
+    on_frame : callable, optional
+        ``on_frame(k, image, side_image)`` for each light's kept frames, called right after
+        the next light was switched (the last one's after the loop): work on a view while
+        the next light settles. Its wall time per light is ``ShadowCapture.work_s``.
 
     Returns
     -------
@@ -171,44 +206,61 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
     t_seen = -np.inf
     t_first = None
     t_last = 0.0
+    clocked = backend.clock is not None
+    pending = None  # (light, image, side image) for on_frame, once the next light is on
 
-    def read_pair():
+    def read(cam):
         nonlocal t_seen
-        f, _info = under.read()  # info is ground truth: never read here
+        f, _info = cam.read()  # info is ground truth: never read here
         t_seen = max(t_seen, f.timestamp)
-        s = None
-        if side_cam is not None:
-            s, _ = side_cam.read()
-            t_seen = max(t_seen, s.timestamp)
-        return f, s
+        out.exposures[cam.name] = out.exposures.get(cam.name, 0) + 1
+        return f
+
+    def settled_frame(cam, k, t_switch, discarded):
+        """The first frame of ``cam`` exposed ``wait`` after ``t_switch`` (and, without a
+        clock, not the first one read); (frame, frames discarded) or (None, n)."""
+        while True:
+            f = read(cam)
+            if f.timestamp > t_switch + wait and (clocked or discarded > 0):
+                return f, discarded
+            discarded += 1
+            if discarded > max_frames_per_light:
+                out.ok, out.reason = False, (
+                    f"light {k}: frames never settled after {discarded} reads; check "
+                    "the controller and the rig's ceiling_lights.settle_s")
+                return None, discarded
+
+    def run_pending():
+        nonlocal pending
+        if pending is not None and on_frame is not None:
+            t0 = time.perf_counter()
+            on_frame(*pending)
+            out.work_s[pending[0]] = time.perf_counter() - t0
+        pending = None
 
     try:
         if side_cam is not None:
             ctl.set_side(True)
-        read_pair()  # pre-roll: learn the backend's clock before the first switch
+        if not clocked:  # pre-roll: learn the backend's clock before the first switch
+            read(under)
+            if side_cam is not None:
+                read(side_cam)
         for k in lights:
             ctl.set_ceiling(k)
             # when the switch happened, on the cameras' timebase: the backend's clock right
             # after the controller returned (a serial controller returns on its reply); a
             # backend without one: one frame period after the last frame seen, since the
             # command goes out after that frame was read
-            t_switch = (float(backend.clock()) if backend.clock is not None
+            t_switch = (float(backend.clock()) if clocked
                         else t_seen + (backend.frame_period or 0.0))
             t_first = t_switch if t_first is None else t_first
+            out.switch_t[k] = t_switch
+            run_pending()
             discarded, attempts = 0, 0
-            frame = side_frame = None
             while True:
-                f, s = read_pair()
-                settled = discarded > 0 and f.timestamp > t_switch + wait and (
-                    s is None or s.timestamp > t_switch + wait)
-                if not settled:
-                    discarded += 1
-                    if discarded > max_frames_per_light:
-                        out.ok, out.reason = False, (
-                            f"light {k}: frames never settled after {discarded} reads; check "
-                            "the controller and the rig's ceiling_lights.settle_s")
-                        return out
-                    continue
+                f, discarded = settled_frame(under, k, t_switch, discarded)
+                if f is None:
+                    return out
                 attempts += 1
                 if arm_in_view(f.image, cfg=cfg) and not is_dark(f.image, checks)[0]:
                     if attempts <= cfg.arm_retries:
@@ -222,8 +274,13 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
                         "frames (an arm over the desk, or an object at the front edge); "
                         "ask the user to step back, then capture again")
                     return out
-                frame, side_frame = f, s
+                frame = f
                 break
+            side_frame = None
+            if side_cam is not None:
+                side_frame, discarded = settled_frame(side_cam, k, t_switch, discarded)
+                if side_frame is None:
+                    return out
             dark, p99 = is_dark(frame.image, checks)
             status = "dark" if dark else "ok"
             if dark:
@@ -234,7 +291,10 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
             out.frames[k] = frame.image
             if side_frame is not None:
                 out.side_frames[k] = side_frame.image
-            t_last = frame.timestamp
+            t_last = max(frame.timestamp, side_frame.timestamp if side_frame is not None
+                         else frame.timestamp)
+            pending = (k, frame.image, None if side_frame is None else side_frame.image)
+        run_pending()
     except StopIteration:
         out.ok, out.reason = False, ("the source ended during the capture; use a longer "
                                      "scenario or a live backend")
@@ -244,5 +304,6 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
         if side_cam is not None:
             ctl.set_side(False)
         out.wall_s = time.perf_counter() - t_wall
+        out.t_end = float(t_seen) if np.isfinite(t_seen) else 0.0
     out.duration_s = float(t_last - (t_first if t_first is not None else 0.0))
     return out

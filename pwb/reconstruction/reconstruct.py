@@ -20,6 +20,16 @@ from pwb.reconstruction.polygons import ShadowPolygon, normalise_shadow, shadow_
 from pwb.types import CameraModel
 
 
+def shadow_view(light: int, image: np.ndarray, model: CameraModel, *,
+                background: np.ndarray | None = None, desk_z: float = 0.0,
+                tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
+                ) -> ShadowPolygon:
+    """The :class:`ShadowPolygon` of one light's shadow frame (one view of
+    :func:`shadow_views`)."""
+    return shadow_polygon(normalise_shadow(image, background, cfg=cfg), model, light,
+                          desk_z=desk_z, tol_m=tol_m, cfg=cfg)
+
+
 def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
                  backgrounds: dict[int, np.ndarray] | None = None, desk_z: float = 0.0,
                  tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
@@ -35,12 +45,9 @@ def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
     backgrounds : dict of int to (H, W) float, optional
         Empty-desk frames per light (calibration); else the lit level is estimated.
     """
-    out = []
-    for k, img in sorted(frames.items()):
-        bg = None if backgrounds is None else backgrounds.get(k)
-        out.append(shadow_polygon(normalise_shadow(img, bg, cfg=cfg), model, k, desk_z=desk_z,
-                                  tol_m=tol_m, cfg=cfg))
-    return out
+    return [shadow_view(k, img, model, background=None if backgrounds is None
+                        else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m, cfg=cfg)
+            for k, img in sorted(frames.items())]
 
 
 def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
@@ -70,14 +77,33 @@ def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
         ``timings_ms`` gains ``polygons`` and ``total``.
     views : list of ShadowPolygon
     """
-    from dataclasses import replace
-
     t0 = time.perf_counter()
     views = shadow_views(frames, model, backgrounds=backgrounds, desk_z=desk_z, tol_m=tol_m,
                          cfg=cfg)
+    polygons_ms = (time.perf_counter() - t0) * 1e3
+    return reconstruct_from_views(views, lights_world, side_frames=side_frames,
+                                  side_model=side_model, desk_z=desk_z, flags=flags,
+                                  polygons_ms=polygons_ms, cfg=cfg)
+
+
+def reconstruct_from_views(views: list[ShadowPolygon], lights_world: np.ndarray, *,
+                           side_frames: list[np.ndarray] | None = None,
+                           side_model: CameraModel | None = None, desk_z: float = 0.0,
+                           flags: dict[int, tuple] | None = None, polygons_ms: float = 0.0,
+                           cfg: Reconstruction = RECONSTRUCTION
+                           ) -> tuple[HullResult, list[ShadowPolygon]]:
+    """The second half of :func:`reconstruct_from_frames`: shadow polygons already
+    extracted (:func:`shadow_views`, or one view at a time while a capture waits for the
+    next light: :func:`pwb.reconstruction.polygons.shadow_polygon` of
+    :func:`~pwb.reconstruction.polygons.normalise_shadow`, in light order) -> visual hull.
+
+    ``polygons_ms`` is reported as ``timings_ms["polygons"]`` and counted in ``total``.
+    """
+    from dataclasses import replace
+
+    t1 = time.perf_counter()
     if flags:
         views = [replace(v, flags=tuple(v.flags) + tuple(flags.get(v.light, ()))) for v in views]
-    t1 = time.perf_counter()
     extra = []
     if side_frames:
         from pwb.reconstruction.side import side_cone
@@ -91,5 +117,5 @@ def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
     res = visual_hull(views, lights_world, desk_z=desk_z, extra_cones=extra, cfg=cfg)
     t3 = time.perf_counter()
     tm = dict(res.timings_ms)
-    tm.update(polygons=(t1 - t0) * 1e3, side=(t2 - t1) * 1e3, total=(t3 - t0) * 1e3)
+    tm.update(polygons=polygons_ms, side=(t2 - t1) * 1e3, total=polygons_ms + (t3 - t1) * 1e3)
     return replace(res, timings_ms=tm), views

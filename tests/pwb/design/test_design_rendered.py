@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from pwb.design.cost import frames_per_light
 from pwb.design.rendered import SCENARIOS, _scenario_copy, _write_rig, render_unit
 from pwb.design.rigfile import merge, read_flat
 
@@ -43,7 +44,8 @@ def test_one_rendered_reconstruction_of_the_cone(tmp_path):
     assert r["ok"], r.get("reason")
     assert r["views_used"] == list(range(7))
     assert 0.1 < r["mean_pct"] < 1.5
-    assert r["capture_s"] == pytest.approx(7 * 2 / 30, abs=0.05)
+    # the first frame exposed after the 30 ms ramp, one frame a light
+    assert r["capture_s"] == pytest.approx(7 * frames_per_light(0.03, 30.0) / 30, abs=0.05)
 
 
 #: What differs between two runs of the same unit: timings.
