@@ -22,6 +22,7 @@ reported as such: two arms (or two users) must not be merged into one wrong ray.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -112,6 +113,8 @@ def _crossing(profile: np.ndarray, level: float) -> float | None:
 
 def _runs(line: np.ndarray) -> list[tuple[int, int]]:
     """Inclusive ``(start, end)`` index runs of True (nonzero) in a 1D array, in order."""
+    if line.dtype.itemsize == 1:  # a mask row: the runs of nonzero bytes, found in C
+        return [(m.start(), m.end() - 1) for m in _NONZERO_RUN.finditer(line.tobytes())]
     runs: list[list[int]] = []
     for i in np.flatnonzero(line).tolist():
         if runs and i == runs[-1][1] + 1:
@@ -119,6 +122,9 @@ def _runs(line: np.ndarray) -> list[tuple[int, int]]:
         else:
             runs.append([i, i])
     return [(a, b) for a, b in runs]
+
+
+_NONZERO_RUN = re.compile(b"[^\\x00]+")
 
 
 def _refine_run(prof: np.ndarray, s: int, e: int, level: float) -> tuple[float, float]:
