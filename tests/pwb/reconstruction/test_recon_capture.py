@@ -198,3 +198,26 @@ def test_settling_counts_from_the_backend_clock():
     assert cap.ok
     levels = dict(seen)
     assert all(levels[r.index] == 1.0 for r in cap.reports)
+
+
+def test_clocked_capture_keeps_the_first_settled_frame_and_works_while_the_next_settles():
+    """With the backend's clock the switch time is known: the first frame exposed after
+    the ramp is kept (one frame a light here), and each view's work runs once the next
+    light is switched on."""
+    clock = [0.0]
+    lights = FakeLights(clock)
+    cam = FakeCamera(clock, lights)
+    seen = _record_levels(cam)
+    calls = []
+    cap = capture_shadows(Backend({"under": cam}, lights, clock=lambda: clock[0]),
+                          settle_s=SETTLE, on_frame=lambda k, img, side: calls.append(
+                              (k, lights.on, side)))
+    assert cap.ok and sorted(cap.frames) == list(range(7))
+    levels = dict(seen)
+    assert all(levels[r.index] == 1.0 for r in cap.reports)
+    assert [r.discarded for r in cap.reports] == [1] + [0] * 6  # t = 0 is in the ramp
+    assert cap.exposures == {"under": 8}
+    assert cap.duration_s == pytest.approx(7 * PERIOD)
+    # view k's work while light k + 1 settles; the last one's before the lights go off
+    assert calls == [(k, min(k + 1, 6), None) for k in range(7)]
+    assert set(cap.work_s) == set(range(7)) and cap.overlap_excess_s() == 0.0
