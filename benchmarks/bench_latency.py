@@ -1,12 +1,25 @@
-"""Latency of the live loop: from a frame being available to its UDP datagram being sent.
+"""Latency of the live loop, its frame rate at the cameras' rate, button to mesh.
 
 Run: ``python benchmarks/bench_latency.py [--quick] [--out FILE]``. Plays the demo scenario
-through the live workbench (``pwb.startup.start``) with a real UDP listener on loopback, and
-measures, per under-desk frame, the time from ``read()`` returning (both cameras' frames in
-gesture mode) to ``sendto`` having returned for every datagram of that frame. Rendering
-is not counted: on hardware the frame arrives from the camera. Writes
-``benchmarks/results/latency.json`` and prints it beside the paper's budget (section 8).
-The calibration folder ``calibration/`` is made on first use (about 90 s on the twin).
+through the live workbench (``pwb.startup.start``) with a real UDP listener on loopback,
+three times per run (``_prerender.FrameStore``): rendering (the frames kept), then from
+memory as fast as the loop takes them, then from memory paced at the cameras' rate.
+
+- ``frame_to_datagram_ms_*``: per under-desk frame, the time from ``read()`` returning
+  (both cameras' frames in gesture mode) to ``sendto`` having returned for every datagram
+  of that frame, in the rendering pass (rendering is not counted: on hardware the frame
+  arrives from the camera);
+- ``live_fps``: under-desk exposures the loop consumed per wall-clock second in the
+  pass from memory (capture and hull included): the rate it can sustain with rendering
+  off its clock; ``live_paced_late_frames``: frames the paced pass handed over more than
+  one frame period late (a real camera would have dropped them);
+- ``button_to_mesh_frames``: from the press's acceptance to the mesh's announcement, in
+  frame periods of the twin's clock (the paced pass), with the exposures read and what
+  ran after the capture (:func:`button_to_mesh`).
+
+Writes ``benchmarks/results/latency.json`` and prints it beside the paper's budget
+(section 8). The calibration folder ``calibration/`` is made on first use (about 90 s on
+the twin).
 """
 
 from __future__ import annotations
@@ -180,7 +193,7 @@ def live_pass(store: FrameStore, cal: Path, name: str, max_frames: int | None) -
 
 
 def main() -> None:
-    args = parse_args("latency", __doc__)
+    args = parse_args("latency", __doc__.splitlines()[0])
     configure_llvm()
     ref = Reference()
     ref.sample()
