@@ -180,6 +180,28 @@ class Pointing:
     #: shoulder 3 cm along the upper arm: about 0.5 degree for an elbow bent 40 degrees.
     upper_arm_m: float = 0.30
     forearm_hand_m: float = 0.45
+    #: ... and for a fist, the elbow to the top of the knuckles (forearm 0.25-0.29 m and the
+    #: palm to the knuckles 0.09-0.10 m, from memory of the same tables; the twin's 0.27 and
+    #: 0.094): a fist's tip is the front of its curled fingers, not a fingertip.
+    forearm_fist_m: float = 0.36
+    #: The hand model, fist or flat hand (``docs/pointing.md``): a wide hand's shadow is
+    #: probed across itself where the points this far (m) behind the 3D tip along the ray
+    #: cast it: behind a fist's front (its knuckles) that is the wrist and forearm, ~5 cm
+    #: wide, behind a flat hand's tips its palm, 8 cm and more, behind a pointing
+    #: finger's tip its knuckles (the shadow magnifies all by ~1.1-1.2). Narrower than
+    #: ``fist_max_width_m`` (on the glass) at every probe is a fist.
+    fist_probe_m: tuple[float, ...] = (0.15, 0.17)
+    fist_max_width_m: float = 0.075
+    #: A fist's front corner (``pwb.pointing.limb.fist_corner``) is searched this close (m)
+    #: to its top front in the side view (the fist's height, 6 cm, with a margin) and is
+    #: kept when its 3D point lies at most ``fist_max_shift_m`` from that top front.
+    fist_search_m: float = 0.08
+    #: A corner closer than ``fist_min_shift_m`` to the top front is a finger's end, not a
+    #: fist's front 5-6 cm tall: the tip stays where the views found it.
+    fist_min_shift_m: float = 0.015
+    #: ... and its rounding is a finger's radius (m; adult fingers are 1.6-2 cm thick).
+    finger_radius_m: float = 0.009
+    fist_max_shift_m: float = 0.09
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).

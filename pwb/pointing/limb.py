@@ -130,10 +130,10 @@ def _line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c, np.array([math.cos(th), math.sin(th)])
 
 
-def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
                    *, back_px: tuple[float, float], half_width_px: float,
                    max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
-                   gap_px: float = 2.0, max_turn: float = 0.45) -> np.ndarray | None:
+                   gap_px: float = 2.0, max_turn: float = 0.45) -> tuple[np.ndarray | None, bool]:
     """Where the hand's centreline leaves the hand: its far end's centre, sub-pixel.
 
     Profiles across the limb from ``back_px[0]`` to ``back_px[1]`` behind its extreme
@@ -172,19 +172,23 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
     point_img : (2,) float64 or None
         None when fewer than three profiles find the hand, or the centreline leaves it
         farther than ``max_shift_px`` from the extreme point.
+    wide : bool
+        The profiles found a hand at least ``min_width_px`` wide (a flat hand or a fist),
+        whether or not its far end's centre was found.
     """
+    wide = False
     h, w = change.shape
     tip = np.asarray(tip_img, np.float64)
     d = np.asarray(dir_img, np.float64)
     n = math.hypot(float(d[0]), float(d[1]))
     if n < 1e-9:
-        return None
+        return None, wide
     d = d / n
     d0, tip0 = d, tip
     img = change if change.dtype == np.float32 else change.astype(np.float32)
     if min_width_px > 0 and _width_at(img, tip - 0.5 * (back_px[0] + back_px[1]) * d, d,
                                       level, half_width_px) < min_width_px:
-        return None  # one finger (one profile says so): its extreme point is its tip
+        return None, wide  # one finger (one profile says so): its extreme point is its tip
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
@@ -215,13 +219,14 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
         r = np.flatnonzero(found & (jl >= 0) & (jr < ns))
         r = r[inside[r, jl[r]] & inside[r, jr[r]] & above[r, first[r]] & above[r, last[r]]]
         if len(r) < 3:
-            return None
+            return None, wide
         a, b = prof[r, first[r] - 1], prof[r, first[r]]
         sl = ss[first[r] - 1] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
         a, b = prof[r, last[r]], prof[r, last[r] + 1]
         sr = ss[last[r]] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
         if np.median(sr - sl) < min_width_px:  # one finger: its extreme point is its tip
-            return None
+            return None, wide
+        wide = True
         mids = tip + ts[r, None] * d + (0.5 * (sl + sr))[:, None] * perp
         c, u = _line(mids)
         if u @ d < 0:
@@ -239,18 +244,25 @@ def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0].astype(np.float64)
     vals[~ok] = -1.0
     if vals[0] <= level:
-        return None
+        return None, wide
     # the last exit: a gap between two fingers is crossed, not taken for the end
     inside_k = np.flatnonzero(vals > level)
     j = int(inside_k[-1])
     if j + 1 >= len(vals) or vals[j + 1] < 0:  # no exit, or the image border cuts it
-        return None
+        return None, wide
     a, b = vals[j], vals[j + 1]
     f = (a - level) / max(a - b, 1e-9)
     out = pts[j] + f * (pts[j + 1] - pts[j])
     if np.linalg.norm(out - tip0) > max_shift_px:  # not this hand's end
-        return None
-    return out
+        return None, wide
+    return out, wide
+
+
+
+def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+                   **kwargs) -> np.ndarray | None:
+    """:func:`far_end_hand`'s point alone (None for one finger or when not found)."""
+    return far_end_hand(change, tip_img, dir_img, level, **kwargs)[0]
 
 
 def _width_at(img: np.ndarray, p: np.ndarray, d: np.ndarray, level: float,
@@ -272,3 +284,99 @@ def _probe(half_width_px: float) -> np.ndarray:
     s = np.arange(-half_width_px, half_width_px + 1e-9, 1.0, dtype=np.float32)
     s.flags.writeable = False
     return s
+
+
+def hand_width(change: np.ndarray, point_img: np.ndarray, dir_img: np.ndarray, level: float,
+               half_width_px: float) -> float:
+    """Width (px, to a pixel) of the limb across ``dir_img`` at ``point_img``: the samples
+    above ``level`` on one profile ``2 * half_width_px`` long (for telling a fist from a
+    flat hand: behind a fist's front lies the wrist, behind a flat hand's tips its palm)."""
+    d = np.asarray(dir_img, np.float64)
+    n = math.hypot(float(d[0]), float(d[1]))
+    if n < 1e-9:
+        return 0.0
+    img = change if change.dtype == np.float32 else change.astype(np.float32)
+    return _width_at(img, np.asarray(point_img, np.float64), d / n, level, half_width_px)
+
+
+def fist_corner(change: np.ndarray, near_img: np.ndarray, forward_img: np.ndarray,
+                level: float, *, radius_px: float, round_px: float = 0.0
+                ) -> np.ndarray | None:
+    """The lower front corner of a fist seen from the side: where its front face ends.
+
+    A fist's front is the face of the curled fingers' first phalanges, 5-6 cm tall, nearly
+    square to the hand's axis; its foremost point along that axis (the middle finger's
+    middle joint, the pointing tip of ``docs/pointing.md``) lies at the face's lower end,
+    where the fingers turn back under the palm. Along the axis alone that point is
+    ill-defined (the face is flat: a degree of error slides it along the face), so the
+    corner is taken as the silhouette's extreme point along the bisector of the hand's
+    forward direction and the image's downward perpendicular to it (a palm-down fist: the
+    face runs from the knuckles at the top down to the corner). On the corner's rounding
+    (a finger's radius) the bisector's extreme lies within a few millimetres of the joint's
+    front, for any forward direction within 45 degrees of the true one.
+
+    Parameters
+    ----------
+    change : (H, W) float32
+        The side view's normalised change image.
+    near_img : (2,) float
+        A point on the fist (the side view's fingertip as first found: its top front).
+    forward_img : (2,) float
+        The hand's direction in the image (toward the fingers).
+    level : float
+        Edge level of ``change``.
+    radius_px : float
+        The corner is searched this close (px) to ``near_img`` (a fist's height).
+    round_px : float
+        The corner's rounding (px: a finger's radius). The bisector's extreme lies on the
+        rounding 45 degrees below the joint's front; the joint's front is returned,
+        ``round_px * ((1 - 1/sqrt 2) forward - (1/sqrt 2) down)`` from it.
+
+    Returns
+    -------
+    corner_img : (2,) float64 or None
+        Sub-pixel (the ``level`` crossing along the bisector); None when no arm pixel lies
+        in reach or the direction is undefined.
+    """
+    f = np.asarray(forward_img, np.float64)
+    n = math.hypot(float(f[0]), float(f[1]))
+    if n < 1e-9:
+        return None
+    f = f / n
+    down = np.array([-f[1], f[0]])
+    if down[1] < 0:  # image v grows downward: the perpendicular with positive v
+        down = -down
+    b = f + down
+    b /= np.linalg.norm(b)
+    h, w = change.shape
+    r = int(math.ceil(radius_px))
+    u0, v0 = int(round(float(near_img[0]))), int(round(float(near_img[1])))
+    x0, x1 = max(u0 - r, 0), min(u0 + r + 1, w)
+    y0, y1 = max(v0 - r, 0), min(v0 + r + 1, h)
+    if x0 >= x1 or y0 >= y1:
+        return None
+    win = change[y0:y1, x0:x1]
+    vv, uu = np.nonzero(win > level)
+    if len(uu) == 0:
+        return None
+    du, dv = uu + x0 - float(near_img[0]), vv + y0 - float(near_img[1])
+    keep = du * du + dv * dv <= radius_px * radius_px
+    if not np.any(keep):
+        return None
+    score = np.where(keep, du * b[0] + dv * b[1], -np.inf)
+    k = int(np.argmax(score))
+    far = np.array([uu[k] + x0, vv[k] + y0], np.float64)
+    # sub-pixel: the level crossing along the bisector through that pixel
+    ts = np.arange(-3.0, 3.0 + 1e-9, 0.125)
+    pts = far + ts[:, None] * b
+    vals = cv2.remap(change if change.dtype == np.float32 else change.astype(np.float32),
+                     pts[:, 0].astype(np.float32)[None], pts[:, 1].astype(np.float32)[None],
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0].astype(np.float64)
+    above = np.flatnonzero(vals > level)
+    corner = far
+    if len(above) and above[-1] + 1 < len(vals):
+        j = int(above[-1])
+        a, c = vals[j], vals[j + 1]
+        corner = pts[j] + (a - level) / max(a - c, 1e-9) * (pts[j + 1] - pts[j])
+    k = 1.0 / math.sqrt(2.0)
+    return corner + round_px * ((1.0 - k) * f - k * down)

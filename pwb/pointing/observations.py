@@ -43,12 +43,16 @@ class ShadowArm:
     width_m : float
         The shadow's width across itself where it touches the border (m): wider than
         ``max_border_width_m`` is two arms side by side merged into one region.
+    wide_hand : bool
+        The hand model found a hand wider than a finger (a flat hand or a fist: the tip is
+        its centreline's exit, not the extreme point); False for a pointing finger.
     """
 
     region: ArmObservation
     origin_desk: np.ndarray
     tip_desk: np.ndarray
     width_m: float
+    wide_hand: bool = False
 
     @property
     def length_px(self) -> float:

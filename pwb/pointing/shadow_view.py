@@ -32,7 +32,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.limb import far_end_centre, limb_edges
+from pwb.pointing.limb import far_end_hand, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -196,11 +196,12 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
         tip_desk = pts[5 * i + 1]
+        wide = False
         if analysis.change is not None:
             # the hand modelled: where its centreline leaves the shadow
             mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
-            centre = far_end_centre(analysis.change, region.tip_img,
+            centre, wide = far_end_hand(analysis.change, region.tip_img,
                                     region.tip_img - region.origin_img,
                                     1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
                                     half_width_px=params.hand_half_width_m / mpp,
@@ -209,7 +210,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
             if centre is not None:
                 tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
-                              ne * math.sqrt(max(0.0, 1 - c * c))))
+                              ne * math.sqrt(max(0.0, 1 - c * c)), wide))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
 

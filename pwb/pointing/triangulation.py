@@ -243,12 +243,14 @@ def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
 
 
 def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
-                   params: Pointing = POINTING) -> np.ndarray | None:
+                   params: Pointing = POINTING, forearm_m: float | None = None
+                   ) -> np.ndarray | None:
     """The shoulder of a bent arm from a point and the direction of its upper arm's axis.
 
     The body model (``upper_arm_m``, ``forearm_hand_m``): the elbow ``E = A + s u`` lies
     on the axis ``forearm_hand_m`` from the pointing tip ``T`` (the root nearer ``A`` of
     ``|A + s u - T| = l_f``), the shoulder ``upper_arm_m`` behind the elbow.
+    ``forearm_m`` replaces ``forearm_hand_m`` (a fist: its knuckles, ``forearm_fist_m``).
 
     Returns
     -------
@@ -259,7 +261,8 @@ def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndar
     a = np.asarray(arm_world, np.float64)
     w = np.asarray(tip_world, np.float64) - a
     b = float(up_dir @ w)
-    disc = b * b - float(w @ w) + params.forearm_hand_m ** 2
+    reach = params.forearm_hand_m if forearm_m is None else forearm_m
+    disc = b * b - float(w @ w) + reach ** 2
     if disc < 0:
         return None
     s = b - math.sqrt(disc)
@@ -310,8 +313,8 @@ def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_i
 def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
                 side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
                 timestamp: float = 0.0, params: Pointing = POINTING,
-                shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None
-                ) -> PointingRay:
+                shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None,
+                fist_front_img: np.ndarray | None = None) -> PointingRay:
     """The 3D pointing ray of one arm from its shadow and its side view.
 
     Parameters
@@ -337,6 +340,12 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         fingertip by more than ``axis_max_bend`` (a bent arm) the ray runs from the
         shoulder of the body model (:func:`shoulder_point`, ``arm_source`` is
         ``"shoulder_model"``), as the pointing model asks (``docs/pointing.md``).
+    fist_front_img : (2,) float or None
+        A fist's front corner in the side image (:func:`pwb.pointing.limb.fist_corner`):
+        the arm is triangulated as above (its tip then is the fist's top front, where the
+        shadow's tip was cast), and the pointing tip is where the side ray through the
+        corner cuts the shadow plane; the ray runs from the body model's shoulder
+        (:func:`fist_ray`).
 
     Returns
     -------
@@ -421,10 +430,62 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
                                  np.asarray(origin_desk, np.float64), tip - arm)
         if float(up @ direction) < math.cos(params.axis_max_bend):
-            shoulder = shoulder_point(arm, up, tip, params=params)
+            reach = params.forearm_fist_m if fist_front_img is not None else None
+            shoulder = shoulder_point(arm, up, tip, params=params, forearm_m=reach)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
                 direction = tip - arm
                 direction /= np.linalg.norm(direction)
+    if fist_front_img is not None:
+        fist = fist_ray(tip, arm, source, fist_front_img, side_model, (n, off), params=params)
+        if fist is not None:
+            tip, arm, direction = fist
+            source = "shoulder_model"
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source)
+
+
+def fist_ray(top_world: np.ndarray, arm_world: np.ndarray, source: str,
+             front_img: np.ndarray, side_model: CameraModel,
+             plane: tuple[np.ndarray, float], *, params: Pointing = POINTING
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A fist's pointing tip and the ray to it from the body model's shoulder.
+
+    The views' common point of a fist is its top front (the knuckles: the light's ray
+    through the shadow's tip grazes them, ``top_world``); the pointing tip, the front of
+    the curled middle finger's middle joint, lies 5-6 cm below it on the fist's front
+    face. Its side image is the face's lower corner (``front_img``); the tip is where that
+    pixel's ray cuts the shadow plane (the plane holds the fist's middle, the shadow's
+    centreline). It is off the upper arm's axis by those centimetres, so the ray's anchor
+    is the shoulder itself: for a straight arm on the line from the upper-arm point
+    through the knuckles, ``upper_arm_m + forearm_fist_m`` from the knuckles; for a bent
+    arm the body model's shoulder already placed (``source == "shoulder_model"``).
+
+    Returns
+    -------
+    (tip_world, shoulder_world, direction_world) : three (3,) float64, or None
+        None when the corner's ray meets the plane too obliquely, behind the camera, or
+        farther than ``fist_max_shift_m`` from the knuckles, or closer than
+        ``fist_min_shift_m`` (a finger's end: not a fist).
+    """
+    n, off = plane
+    c = camera_center(side_model)
+    d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
+    nd = float(n @ d)
+    if abs(nd) < math.sin(params.min_ray_plane_angle):
+        return None
+    s = (off - float(n @ c)) / nd
+    if s <= 0:
+        return None
+    tip = c + s * d
+    shift = float(np.linalg.norm(tip - top_world))
+    if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
+        return None
+    shoulder = np.asarray(arm_world, np.float64)
+    if source != "shoulder_model":
+        u = np.asarray(top_world, np.float64) - shoulder
+        u /= max(np.linalg.norm(u), 1e-12)
+        shoulder = top_world - (params.upper_arm_m + params.forearm_fist_m) * u
+    direction = tip - shoulder
+    direction /= np.linalg.norm(direction)
+    return tip, shoulder, direction
