@@ -37,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.limb import fist_corner, hand_width
@@ -166,6 +167,15 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                           desk_z=desk_z, timestamp=timestamp, params=params,
                           shadow_axis=shadow_axis)
+        if (ray.ok and ray.arm_source == "shoulder_model"
+                and not on_side_arm(side.regions.change, side_model, ray.arm_world, params)):
+            # the body model's shoulder is off the side view's arm: the upper arm's axis
+            # was not the upper arm's (its shadow off the desk, the two planes nearly
+            # parallel): the upper-arm point anchors the ray instead
+            shadow_axis = None
+            ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
+                              light_world, desk_z=desk_z, timestamp=timestamp,
+                              params=params)
         if ray.ok and arm.wide_hand and under_model is not None:
             front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                                desk_z=desk_z, params=params)

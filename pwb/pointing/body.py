@@ -1,0 +1,33 @@
+"""The body model checked against the side view's arm.
+
+Stage: pointing, 3D with one image look-up (issue 16). The side camera sees the whole arm,
+the shoulder included (its left border lies behind it), so the body model's shoulder
+(:func:`pwb.pointing.triangulation.shoulder_point`) must project onto the side view's arm:
+its change image above ``side_level``. One placed off it was built on an upper-arm axis
+that was not the upper arm's (the shadow's straight stretch was the forearm's, the upper
+arm's shadow falling off the desk; or the side camera's and the light's planes were nearly
+parallel), and :func:`pwb.pointing.tracker.pair_rays` anchors that ray on the upper-arm
+point instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.border import bilinear
+from pwb.pointing.projection import project_points
+from pwb.types import CameraModel
+
+
+def on_side_arm(change: np.ndarray | None, side_model: CameraModel, point_world: np.ndarray,
+                params: Pointing = POINTING) -> bool:
+    """Whether a 3D point projects onto the side view's arm (``change`` above
+    ``side_level``); True without a change image."""
+    if change is None:
+        return True
+    uv = project_points(side_model, np.asarray(point_world, np.float64)[None])
+    h, w = change.shape
+    if not (0 <= uv[0, 0] <= w - 1 and 0 <= uv[0, 1] <= h - 1):
+        return False
+    return bool(bilinear(change, uv)[0] > params.side_level)
