@@ -131,6 +131,10 @@ class Pointing:
     #: The 3D fingertip's own shadow must land this close to the shadow's fingertip (m);
     #: farther means the two views saw different things (another arm, an object).
     max_tip_mismatch_m: float = 0.05
+    #: ... for a wide hand (a flat hand, a fist): its shadow's tip is the far end's centre,
+    #: the side view's its extreme point there, points of the hand up to half its width
+    #: (4 cm) apart.
+    wide_tip_mismatch_m: float = 0.08
     #: The light's ray through the shadow origin is searched for the arm from this height
     #: above the glass down to the glass (m), in this many samples (~0.5 px apart;
     #: crossings are interpolated between them).

@@ -164,8 +164,12 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
             shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
                                             params=params)
+        # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
+        # extreme there) may be points of the hand up to half its width apart
+        p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
+                 if arm.wide_hand else params)
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
-                          desk_z=desk_z, timestamp=timestamp, params=params,
+                          desk_z=desk_z, timestamp=timestamp, params=p_arm,
                           shadow_axis=shadow_axis)
         if (ray.ok and ray.arm_source == "shoulder_model"
                 and not on_side_arm(side.regions.change, side_model, ray.arm_world, params)):
@@ -175,14 +179,14 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
             shadow_axis = None
             ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                               light_world, desk_z=desk_z, timestamp=timestamp,
-                              params=params)
+                              params=p_arm)
         if ray.ok and arm.wide_hand and under_model is not None:
             front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                                desk_z=desk_z, params=params)
             if front is not None:  # a fist: its pointing tip is its front's lower corner
                 ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                                   light_world, desk_z=desk_z, timestamp=timestamp,
-                                  params=params, shadow_axis=shadow_axis,
+                                  params=p_arm, shadow_axis=shadow_axis,
                                   fist_front_img=front)
         rays.append(ray)
     if len(rays) > 1:
