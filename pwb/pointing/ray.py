@@ -63,6 +63,10 @@ class PointingRay:
         Which arm (which user) this is: the tracker gives each shadow arm an id when it
         appears and keeps it while the arm's shadow moves on continuously (1, 2, ...);
         -1 when no tracker assigned one.
+    elbow_world : (3,) float64 or None
+        The body model's elbow where it placed the shoulder of a bent arm
+        (``arm_source == "shoulder_model"``), for checking the model against the side
+        view; None otherwise.
     """
 
     ok: bool
@@ -76,6 +80,7 @@ class PointingRay:
     tip_mismatch_m: float = float("nan")
     arm_source: str = ""
     arm_id: int = -1
+    elbow_world: np.ndarray | None = None
 
     @classmethod
     def failed(cls, reason: str, timestamp: float = 0.0, **kw) -> PointingRay:

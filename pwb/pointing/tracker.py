@@ -171,8 +171,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                           desk_z=desk_z, timestamp=timestamp, params=p_arm,
                           shadow_axis=shadow_axis)
-        if (ray.ok and ray.arm_source == "shoulder_model"
-                and not on_side_arm(side.regions.change, side_model, ray.arm_world, params)):
+        if (ray.ok and ray.elbow_world is not None
+                and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
             # the body model's shoulder is off the side view's arm: the upper arm's axis
             # was not the upper arm's (its shadow off the desk, the two planes nearly
             # parallel): the upper-arm point anchors the ray instead
@@ -194,6 +194,13 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if ids is not None:
         rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
+def model_arm(ray: PointingRay) -> np.ndarray:
+    """(2, 3) points of a ray's body-model arm that the side view must show: the
+    shoulder and the middle of the upper arm."""
+    s, e = ray.arm_world, ray.elbow_world
+    return np.stack([s, 0.5 * (s + e)])
 
 
 def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservation,

@@ -425,6 +425,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     tip = np.array([tx, ty, tz])
     arm = arm_po if arm_po is not None else np.array([ax, ay, az])
     direction = np.array([ex / length, ey / length, ez / length])
+    elbow = None
     if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
         # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
         up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
@@ -434,6 +435,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
             shoulder = shoulder_point(arm, up, tip, params=params, forearm_m=reach)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
+                elbow = shoulder + params.upper_arm_m * up
                 direction = tip - arm
                 direction /= np.linalg.norm(direction)
     if fist_front_img is not None:
@@ -442,7 +444,8 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
             tip, arm, direction = fist
             source = "shoulder_model"
     return PointingRay(True, "", timestamp, tip, arm, direction,
-                       desk_cursor(tip, direction, desk_z), angle, mismatch, source)
+                       desk_cursor(tip, direction, desk_z), angle, mismatch, source,
+                       elbow_world=elbow)
 
 
 def fist_ray(top_world: np.ndarray, arm_world: np.ndarray, source: str,

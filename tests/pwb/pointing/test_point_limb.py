@@ -58,3 +58,59 @@ def test_far_end_centre_is_the_middle_of_a_wide_hand_not_its_extreme():
                         back_px=(16.0, 28.0), half_width_px=30.0,
                         max_shift_px=15.0)
     assert c2 is not None and abs(c2[0] - 100) < 0.5 and abs(c2[1] - ys.max()) < 1.0
+
+
+def test_far_end_hand_says_wide_for_a_hand_and_not_for_a_finger():
+    from pwb.pointing.limb import far_end_hand
+
+    img = np.zeros((240, 320), np.float32)
+    _band(img, (160, 0), (160, 120), 18)
+    cv2.rectangle(img, (146, 115), (174, 150), 1.0, thickness=-1)  # a fist: no finger out
+    img = cv2.GaussianBlur(img, (3, 3), 0.7)
+    ys, xs = np.nonzero(img > 0.5)
+    kw = dict(back_px=(8.0, 14.0), half_width_px=30.0, max_shift_px=5.0, min_width_px=8.0)
+    # from the middle of its front: the centre, and wide
+    point, wide = far_end_hand(img, np.array([158.0, ys.max()]), np.array([0.0, 1.0]), 0.5,
+                               **kw)
+    assert wide and point is not None and abs(point[0] - 160) < 1.5
+    # a shift limit the centre lies beyond: no centre, but still a wide hand
+    point, wide = far_end_hand(img, np.array([150.0, ys.max()]), np.array([0.0, 1.0]), 0.5,
+                               **{**kw, "max_shift_px": 3.0})
+    assert wide and point is None
+    img2 = np.zeros((240, 320), np.float32)
+    _band(img2, (100, 0), (100, 150), 5)
+    img2 = cv2.GaussianBlur(img2, (3, 3), 0.7)
+    ys, xs = np.nonzero(img2 > 0.5)
+    assert far_end_hand(img2, np.array([100.0, ys.max()]), np.array([0.0, 1.0]), 0.5,
+                        **kw) == (None, False)
+
+
+def test_hand_width_counts_the_limb_across_itself():
+    from pwb.pointing.limb import hand_width
+
+    img = np.zeros((240, 320), np.float32)
+    img[:, 140:160] = 1.0  # 20 px wide, vertical
+    assert hand_width(img, np.array([150.0, 100.0]), np.array([0.0, 1.0]), 0.5, 30.0) == 20
+    # the profile is across the given direction, whichever way it points
+    assert hand_width(img, np.array([150.0, 100.0]), np.array([0.0, -3.0]), 0.5, 30.0) == 20
+
+
+def test_fist_corner_is_the_front_of_the_lower_joint():
+    from pwb.pointing.limb import fist_corner
+
+    # a fist seen from the side, pointing right (+u), palm down: the forearm from the left,
+    # the fist a box whose front face (u = 200) runs from v = 100 down to a rounded lower
+    # corner, the joint (radius 4 px) centred at (196, 126)
+    img = np.zeros((240, 320), np.float32)
+    _band(img, (80, 108), (180, 108), 14)
+    cv2.rectangle(img, (170, 100), (196, 130), 1.0, thickness=-1)
+    cv2.rectangle(img, (170, 100), (200, 126), 1.0, thickness=-1)
+    cv2.circle(img, (196, 126), 4, 1.0, thickness=-1)
+    img = cv2.GaussianBlur(img, (3, 3), 0.7)
+    top = np.array([200.0, 100.0])  # where the views found the fist: its top front
+    for fwd in ((1.0, 0.0), (1.0, 0.3), (1.0, -0.3)):  # within 17 deg of the hand's axis
+        c = fist_corner(img, top, np.array(fwd), 0.5, radius_px=35.0, round_px=4.0)
+        assert c is not None
+        assert abs(c[0] - 200.5) < 1.5 and abs(c[1] - 126.5) < 2.0, (fwd, c)
+    assert fist_corner(np.zeros((240, 320), np.float32), top, np.array([1.0, 0.0]), 0.5,
+                       radius_px=35.0) is None

@@ -88,6 +88,29 @@ def test_accuracy_on_50_random_straight_arms(scene, rng):
     assert np.nanmedian(e[:, 2]) <= 3.5
 
 
+def test_a_fist_is_modelled(scene):
+    """A fist's pointing tip (the front of its curled middle finger, 5-6 cm below the
+    knuckles the two views meet on) is found by the hand model, and the ray runs from the
+    body model's shoulder (docs/pointing.md); before the model the tip was the knuckles,
+    4 cm off."""
+    from twin.arm import random_arm_pose
+
+    tracker = _tracker(scene)
+    rng = np.random.default_rng(21)
+    errs = []
+    for i in range(10):
+        pose = random_arm_pose(rng, hand="fist")
+        (ray,), tr = _rays(scene, tracker, {"a": pose}, 200 + i, t=i * 0.04)
+        if ray.ok:
+            kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+            errs.append(_errors(ray, kp) + (ray.arm_source == "shoulder_model",))
+    e = np.asarray(errs)
+    assert len(e) >= 8
+    fists = e[e[:, 3] == 1]
+    assert len(fists) >= 5  # modelled as a fist (the others: the views' tip, as before)
+    assert np.median(fists[:, 0]) <= 3.0 and np.median(fists[:, 1]) <= 3.0
+
+
 def test_no_arm_and_arm_in_one_view_only(scene):
     tracker = _tracker(scene)
     (ray,), _ = _rays(scene, tracker, {}, 100)

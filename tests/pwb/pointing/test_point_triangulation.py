@@ -100,3 +100,46 @@ def test_fast_projection_matches_the_camera_model(side, rng):
     pts = rng.uniform([-0.5, -0.6, 0.0], [0.5, 0.6, 0.5], (40, 3))
     np.testing.assert_allclose(project_points(side, pts), side.project(pts), atol=1e-9)
     np.testing.assert_allclose(project_points(side, pts[0]), side.project(pts[:1]), atol=1e-9)
+
+
+def test_fist_ray_cuts_the_shadow_plane_and_anchors_on_the_shoulder(side):
+    from pwb.config import POINTING
+    from pwb.pointing.triangulation import fist_ray
+
+    top = np.array([0.10, 0.00, 0.20])  # the knuckles, where both views' tips meet
+    arm = np.array([0.05, -0.55, 0.38])  # the upper-arm point, on the axis
+    o, f = shadow_of(np.stack([arm, top]), LIGHT)
+    n, off = shadow_plane(LIGHT, o, f)
+    down = np.array([0.0, 0.0, -1.0]) - n[2] * n
+    front = top + 0.05 * down / np.linalg.norm(down)  # 5 cm down the fist's face, in plane
+    out = fist_ray(top, arm, "shadow_origin", side.project(front[None])[0], side, (n, off))
+    assert out is not None
+    tip, shoulder, d = out
+    assert np.linalg.norm(tip - front) < 1e-3
+    # the shoulder: behind the knuckles on the line through the upper-arm point
+    reach = POINTING.upper_arm_m + POINTING.forearm_fist_m
+    assert abs(np.linalg.norm(top - shoulder) - reach) < 1e-9
+    u = (top - arm) / np.linalg.norm(top - arm)
+    assert np.linalg.norm(np.cross(shoulder - arm, u)) < 1e-9
+    assert np.allclose(d, (tip - shoulder) / np.linalg.norm(tip - shoulder))
+    # a bent arm's shoulder is kept as placed
+    s2 = np.array([0.0, -0.75, 0.45])
+    assert np.allclose(fist_ray(top, s2, "shoulder_model", side.project(front[None])[0],
+                                side, (n, off))[1], s2)
+    # a corner next to the knuckles is a finger's end, not a fist's front: None
+    assert fist_ray(top, arm, "shadow_origin", side.project(top[None])[0], side,
+                    (n, off)) is None
+
+
+def test_on_side_arm_checks_the_model_against_the_side_view(side, rig):
+    import cv2
+
+    from pwb.pointing.body import on_side_arm
+
+    p_in, p_out = np.array([0.0, -0.5, 0.3]), np.array([0.3, 0.2, 0.05])
+    change = np.zeros((rig.side_camera.height, rig.side_camera.width), np.float32)
+    u, v = side.project(p_in[None])[0]
+    cv2.circle(change, (int(round(u)), int(round(v))), 6, 1.0, thickness=-1)
+    assert on_side_arm(change, side, p_in[None])
+    assert not on_side_arm(change, side, np.stack([p_in, p_out]))
+    assert on_side_arm(None, side, p_out[None])  # no side image: nothing to check
