@@ -299,6 +299,11 @@ def hand_width(change: np.ndarray, point_img: np.ndarray, dir_img: np.ndarray, l
     return _width_at(img, np.asarray(point_img, np.float64), d / n, level, half_width_px)
 
 
+#: Samples (px) along the bisector through a fist's corner pixel, for its sub-pixel edge.
+_BISECTOR_T = np.arange(-3.0, 3.0 + 1e-9, 0.125)
+_BISECTOR_T.flags.writeable = False
+
+
 def fist_corner(change: np.ndarray, near_img: np.ndarray, forward_img: np.ndarray,
                 level: float, *, radius_px: float, round_px: float = 0.0
                 ) -> np.ndarray | None:
@@ -356,19 +361,16 @@ def fist_corner(change: np.ndarray, near_img: np.ndarray, forward_img: np.ndarra
     if x0 >= x1 or y0 >= y1:
         return None
     win = change[y0:y1, x0:x1]
-    vv, uu = np.nonzero(win > level)
-    if len(uu) == 0:
+    du = np.arange(x0, x1, dtype=np.float32) - np.float32(near_img[0])
+    dv = np.arange(y0, y1, dtype=np.float32) - np.float32(near_img[1])
+    score = dv[:, None] * np.float32(b[1]) + du[None, :] * np.float32(b[0])
+    ok = (win > level) & (dv[:, None] ** 2 + du[None, :] ** 2 <= np.float32(radius_px) ** 2)
+    k = int(np.argmax(np.where(ok, score, -np.inf)))
+    if not ok.flat[k]:
         return None
-    du, dv = uu + x0 - float(near_img[0]), vv + y0 - float(near_img[1])
-    keep = du * du + dv * dv <= radius_px * radius_px
-    if not np.any(keep):
-        return None
-    score = np.where(keep, du * b[0] + dv * b[1], -np.inf)
-    k = int(np.argmax(score))
-    far = np.array([uu[k] + x0, vv[k] + y0], np.float64)
+    far = np.array([x0 + k % (x1 - x0), y0 + k // (x1 - x0)], np.float64)
     # sub-pixel: the level crossing along the bisector through that pixel
-    ts = np.arange(-3.0, 3.0 + 1e-9, 0.125)
-    pts = far + ts[:, None] * b
+    pts = far + _BISECTOR_T[:, None] * b
     vals = cv2.remap(change if change.dtype == np.float32 else change.astype(np.float32),
                      pts[:, 0].astype(np.float32)[None], pts[:, 1].astype(np.float32)[None],
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0].astype(np.float64)

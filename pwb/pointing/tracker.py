@@ -51,7 +51,13 @@ from pwb.pointing.shadow_view import (
     shadow_reference,
 )
 from pwb.pointing.side_view import analyze_side, image_bend, side_along
-from pwb.pointing.triangulation import light_lines, shadow_of, triangulate
+from pwb.pointing.triangulation import (
+    fist_ray,
+    light_lines,
+    shadow_of,
+    shadow_plane,
+    triangulate,
+)
 from pwb.types import CameraModel, Frame
 
 
@@ -184,10 +190,10 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
             front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                                desk_z=desk_z, params=params)
             if front is not None:  # a fist: its pointing tip is its front's lower corner
-                ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
-                                  light_world, desk_z=desk_z, timestamp=timestamp,
-                                  params=p_arm, shadow_axis=shadow_axis,
-                                  fist_front_img=front)
+                fist = fist_ray(ray, front, side_model,
+                                shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
+                                desk_z=desk_z, params=params)
+                ray = fist if fist is not None else ray
         rays.append(ray)
     if len(rays) > 1:
         rays = _apart(rays, params, timestamp)

@@ -48,6 +48,7 @@ behind it (:func:`shoulder_point`), and the ray runs from there
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -313,8 +314,8 @@ def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_i
 def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
                 side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
                 timestamp: float = 0.0, params: Pointing = POINTING,
-                shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None,
-                fist_front_img: np.ndarray | None = None) -> PointingRay:
+                shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None
+                ) -> PointingRay:
     """The 3D pointing ray of one arm from its shadow and its side view.
 
     Parameters
@@ -340,12 +341,6 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         fingertip by more than ``axis_max_bend`` (a bent arm) the ray runs from the
         shoulder of the body model (:func:`shoulder_point`, ``arm_source`` is
         ``"shoulder_model"``), as the pointing model asks (``docs/pointing.md``).
-    fist_front_img : (2,) float or None
-        A fist's front corner in the side image (:func:`pwb.pointing.limb.fist_corner`):
-        the arm is triangulated as above (its tip then is the fist's top front, where the
-        shadow's tip was cast), and the pointing tip is where the side ray through the
-        corner cuts the shadow plane; the ray runs from the body model's shoulder
-        (:func:`fist_ray`).
 
     Returns
     -------
@@ -431,47 +426,43 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
                                  np.asarray(origin_desk, np.float64), tip - arm)
         if float(up @ direction) < math.cos(params.axis_max_bend):
-            reach = params.forearm_fist_m if fist_front_img is not None else None
-            shoulder = shoulder_point(arm, up, tip, params=params, forearm_m=reach)
+            shoulder = shoulder_point(arm, up, tip, params=params)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
                 elbow = shoulder + params.upper_arm_m * up
                 direction = tip - arm
                 direction /= np.linalg.norm(direction)
-    if fist_front_img is not None:
-        fist = fist_ray(tip, arm, source, fist_front_img, side_model, (n, off), params=params)
-        if fist is not None:
-            tip, arm, direction = fist
-            source = "shoulder_model"
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source,
                        elbow_world=elbow)
 
 
-def fist_ray(top_world: np.ndarray, arm_world: np.ndarray, source: str,
-             front_img: np.ndarray, side_model: CameraModel,
-             plane: tuple[np.ndarray, float], *, params: Pointing = POINTING
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """A fist's pointing tip and the ray to it from the body model's shoulder.
+def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
+             plane: tuple[np.ndarray, float], *, desk_z: float = 0.0,
+             params: Pointing = POINTING) -> PointingRay | None:
+    """A fist's ray: its pointing tip and the ray to it from the body model's shoulder.
 
     The views' common point of a fist is its top front (the knuckles: the light's ray
-    through the shadow's tip grazes them, ``top_world``); the pointing tip, the front of
-    the curled middle finger's middle joint, lies 5-6 cm below it on the fist's front
-    face. Its side image is the face's lower corner (``front_img``); the tip is where that
-    pixel's ray cuts the shadow plane (the plane holds the fist's middle, the shadow's
-    centreline). It is off the upper arm's axis by those centimetres, so the ray's anchor
-    is the shoulder itself: for a straight arm on the line from the upper-arm point
-    through the knuckles, ``upper_arm_m + forearm_fist_m`` from the knuckles; for a bent
-    arm the body model's shoulder already placed (``source == "shoulder_model"``).
+    through the shadow's tip grazes them), ``ray.fingertip_world`` as :func:`triangulate`
+    found it; the pointing tip, the front of the curled middle finger's middle joint,
+    lies 5-6 cm below it on the fist's front face. Its side image is the face's lower
+    corner (``front_img``, :func:`pwb.pointing.limb.fist_corner`); the tip is where that
+    pixel's ray cuts the shadow ``plane`` (``(normal, offset)`` of :func:`shadow_plane`; it
+    holds the fist's middle, the shadow's centreline). It is off the upper arm's axis by
+    those centimetres, so the ray's anchor is the shoulder itself: for a straight arm on
+    the line from the upper-arm point through the knuckles, ``upper_arm_m +
+    forearm_fist_m`` from the knuckles; for a bent arm (``ray.elbow_world`` set) the body
+    model's, with the elbow ``forearm_fist_m`` from the knuckles.
 
     Returns
     -------
-    (tip_world, shoulder_world, direction_world) : three (3,) float64, or None
+    PointingRay or None
         None when the corner's ray meets the plane too obliquely, behind the camera, or
         farther than ``fist_max_shift_m`` from the knuckles, or closer than
         ``fist_min_shift_m`` (a finger's end: not a fist).
     """
     n, off = plane
+    top = ray.fingertip_world
     c = camera_center(side_model)
     d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
     nd = float(n @ d)
@@ -481,14 +472,21 @@ def fist_ray(top_world: np.ndarray, arm_world: np.ndarray, source: str,
     if s <= 0:
         return None
     tip = c + s * d
-    shift = float(np.linalg.norm(tip - top_world))
+    shift = float(np.linalg.norm(tip - top))
     if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
         return None
-    shoulder = np.asarray(arm_world, np.float64)
-    if source != "shoulder_model":
-        u = np.asarray(top_world, np.float64) - shoulder
+    shoulder, elbow = ray.arm_world, ray.elbow_world
+    if elbow is not None:  # a bent arm: the model's shoulder, the elbow nearer the knuckles
+        u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
+        moved = shoulder_point(shoulder, u, top, params=params, forearm_m=params.forearm_fist_m)
+        if moved is not None:
+            shoulder, elbow = moved, moved + params.upper_arm_m * u
+    else:
+        u = top - shoulder
         u /= max(np.linalg.norm(u), 1e-12)
-        shoulder = top_world - (params.upper_arm_m + params.forearm_fist_m) * u
+        shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
     direction = tip - shoulder
     direction /= np.linalg.norm(direction)
-    return tip, shoulder, direction
+    return replace(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
+                   cursor_desk=desk_cursor(tip, direction, desk_z),
+                   arm_source="shoulder_model", elbow_world=elbow)

@@ -112,23 +112,30 @@ def test_fist_ray_cuts_the_shadow_plane_and_anchors_on_the_shoulder(side):
     n, off = shadow_plane(LIGHT, o, f)
     down = np.array([0.0, 0.0, -1.0]) - n[2] * n
     front = top + 0.05 * down / np.linalg.norm(down)  # 5 cm down the fist's face, in plane
-    out = fist_ray(top, arm, "shadow_origin", side.project(front[None])[0], side, (n, off))
-    assert out is not None
-    tip, shoulder, d = out
-    assert np.linalg.norm(tip - front) < 1e-3
+    d0 = (top - arm) / np.linalg.norm(top - arm)
+    ray = PointingRay(True, "", 0.0, top, arm, d0, desk_cursor(top, d0), 0.5, 0.0,
+                      "shadow_origin")
+    out = fist_ray(ray, side.project(front[None])[0], side, (n, off))
+    assert out is not None and out.ok and out.arm_source == "shoulder_model"
+    assert np.linalg.norm(out.fingertip_world - front) < 1e-3
     # the shoulder: behind the knuckles on the line through the upper-arm point
     reach = POINTING.upper_arm_m + POINTING.forearm_fist_m
-    assert abs(np.linalg.norm(top - shoulder) - reach) < 1e-9
-    u = (top - arm) / np.linalg.norm(top - arm)
-    assert np.linalg.norm(np.cross(shoulder - arm, u)) < 1e-9
-    assert np.allclose(d, (tip - shoulder) / np.linalg.norm(tip - shoulder))
-    # a bent arm's shoulder is kept as placed
-    s2 = np.array([0.0, -0.75, 0.45])
-    assert np.allclose(fist_ray(top, s2, "shoulder_model", side.project(front[None])[0],
-                                side, (n, off))[1], s2)
+    assert abs(np.linalg.norm(top - out.arm_world) - reach) < 1e-9
+    assert np.linalg.norm(np.cross(out.arm_world - arm, d0)) < 1e-9
+    d = out.fingertip_world - out.arm_world
+    assert np.allclose(out.direction_world, d / np.linalg.norm(d))
+    assert np.allclose(out.cursor_desk, desk_cursor(out.fingertip_world, out.direction_world))
+    # a bent arm: the model's shoulder moved along its upper arm, the elbow at the
+    # fist's reach from the knuckles
+    s2, e2 = np.array([0.0, -0.75, 0.45]), np.array([0.05, -0.50, 0.30])
+    e2 = s2 + POINTING.upper_arm_m * (e2 - s2) / np.linalg.norm(e2 - s2)
+    bent = fist_ray(PointingRay(True, "", 0.0, top, s2, d0, None, 0.5, 0.0, "shoulder_model",
+                                elbow_world=e2), side.project(front[None])[0], side, (n, off))
+    assert bent is not None
+    assert abs(np.linalg.norm(bent.elbow_world - top) - POINTING.forearm_fist_m) < 1e-9
+    assert np.linalg.norm(np.cross(bent.arm_world - s2, e2 - s2)) < 1e-9
     # a corner next to the knuckles is a finger's end, not a fist's front: None
-    assert fist_ray(top, arm, "shadow_origin", side.project(top[None])[0], side,
-                    (n, off)) is None
+    assert fist_ray(ray, side.project(top[None])[0], side, (n, off)) is None
 
 
 def test_on_side_arm_checks_the_model_against_the_side_view(side, rig):
