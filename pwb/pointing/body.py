@@ -1,10 +1,11 @@
 """The body model checked against the side view's arm.
 
 Stage: pointing, 3D with one image look-up (issue 16). The side camera sees the whole arm,
-the shoulder included (its left border lies behind it), so the body model's shoulder,
-elbow and the segments between them and toward the tip
-(:func:`pwb.pointing.triangulation.shoulder_point`) must project onto the side view's arm:
-its change image above ``side_level``. A model arm off it was built on an upper-arm axis
+the shoulder included (its left border lies behind it), so the body model's shoulder and
+the middle of its upper arm (:func:`pwb.pointing.triangulation.shoulder_point`,
+``PointingRay.elbow_world``) must project onto the side view's arm: its change image above
+``side_level`` (the elbow and the forearm are not checked: a model elbow a little off a
+thin forearm's image is common on good rays). A model arm off it was built on an upper-arm axis
 that was not the upper arm's (the shadow's straight stretch was the forearm's, the upper
 arm's shadow falling off the desk; or the side camera's and the light's planes were nearly
 parallel), and :func:`pwb.pointing.tracker.pair_rays` anchors that ray on the upper-arm
