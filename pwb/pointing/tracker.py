@@ -26,7 +26,10 @@ shadow frame -> :func:`~pwb.pointing.shadow_view.observe_shadow` ->
 side frame -> :func:`shadow_lines` (the shadow arms' light rays in side pixels, geometry)
 -> :func:`~pwb.pointing.side_view.observe_side` (its two halves) ->
 :class:`~pwb.pointing.observations.SideObservation` -> :func:`pair_rays`
-(:func:`~pwb.pointing.triangulation.triangulate` per arm, geometry only) -> filters.
+(:func:`~pwb.pointing.triangulation.triangulate` per arm, geometry only; on demand the
+shadow's upper-arm edges for a bent arm, the body model checked on the side view
+(:func:`pwb.pointing.body.on_side_arm`), and for a wide hand the fist model,
+:func:`fist_front` and :func:`~pwb.pointing.triangulation.fist_ray`) -> filters.
 """
 
 from __future__ import annotations
