@@ -48,6 +48,7 @@ behind it (:func:`shoulder_point`), and the ray runs from there
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -243,12 +244,14 @@ def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
 
 
 def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
-                   params: Pointing = POINTING) -> np.ndarray | None:
+                   params: Pointing = POINTING, forearm_m: float | None = None
+                   ) -> np.ndarray | None:
     """The shoulder of a bent arm from a point and the direction of its upper arm's axis.
 
     The body model (``upper_arm_m``, ``forearm_hand_m``): the elbow ``E = A + s u`` lies
     on the axis ``forearm_hand_m`` from the pointing tip ``T`` (the root nearer ``A`` of
     ``|A + s u - T| = l_f``), the shoulder ``upper_arm_m`` behind the elbow.
+    ``forearm_m`` replaces ``forearm_hand_m`` (a fist: its knuckles, ``forearm_fist_m``).
 
     Returns
     -------
@@ -259,7 +262,8 @@ def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndar
     a = np.asarray(arm_world, np.float64)
     w = np.asarray(tip_world, np.float64) - a
     b = float(up_dir @ w)
-    disc = b * b - float(w @ w) + params.forearm_hand_m ** 2
+    reach = params.forearm_hand_m if forearm_m is None else forearm_m
+    disc = b * b - float(w @ w) + reach ** 2
     if disc < 0:
         return None
     s = b - math.sqrt(disc)
@@ -416,6 +420,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     tip = np.array([tx, ty, tz])
     arm = arm_po if arm_po is not None else np.array([ax, ay, az])
     direction = np.array([ex / length, ey / length, ez / length])
+    elbow = None
     if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
         # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
         up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
@@ -424,7 +429,64 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
             shoulder = shoulder_point(arm, up, tip, params=params)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
+                elbow = shoulder + params.upper_arm_m * up
                 direction = tip - arm
                 direction /= np.linalg.norm(direction)
     return PointingRay(True, "", timestamp, tip, arm, direction,
-                       desk_cursor(tip, direction, desk_z), angle, mismatch, source)
+                       desk_cursor(tip, direction, desk_z), angle, mismatch, source,
+                       elbow_world=elbow)
+
+
+def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
+             plane: tuple[np.ndarray, float], *, desk_z: float = 0.0,
+             params: Pointing = POINTING) -> PointingRay | None:
+    """A fist's ray: its pointing tip and the ray to it from the body model's shoulder.
+
+    The views' common point of a fist is its top front (the knuckles: the light's ray
+    through the shadow's tip grazes them), ``ray.fingertip_world`` as :func:`triangulate`
+    found it; the pointing tip, the front of the curled middle finger's middle joint,
+    lies 5-6 cm below it on the fist's front face. Its side image is the face's lower
+    corner (``front_img``, :func:`pwb.pointing.limb.fist_corner`); the tip is where that
+    pixel's ray cuts the shadow ``plane`` (``(normal, offset)`` of :func:`shadow_plane`; it
+    holds the fist's middle, the shadow's centreline). It is off the upper arm's axis by
+    those centimetres, so the ray's anchor is the shoulder itself: for a straight arm on
+    the line from the upper-arm point through the knuckles, ``upper_arm_m +
+    forearm_fist_m`` from the knuckles; for a bent arm (``ray.elbow_world`` set) the body
+    model's, with the elbow ``forearm_fist_m`` from the knuckles.
+
+    Returns
+    -------
+    PointingRay or None
+        None when the corner's ray meets the plane too obliquely, behind the camera, or
+        farther than ``fist_max_shift_m`` from the knuckles, or closer than
+        ``fist_min_shift_m`` (a finger's end: not a fist).
+    """
+    n, off = plane
+    top = ray.fingertip_world
+    c = camera_center(side_model)
+    d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
+    nd = float(n @ d)
+    if abs(nd) < math.sin(params.min_ray_plane_angle):
+        return None
+    s = (off - float(n @ c)) / nd
+    if s <= 0:
+        return None
+    tip = c + s * d
+    shift = float(np.linalg.norm(tip - top))
+    if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
+        return None
+    shoulder, elbow = ray.arm_world, ray.elbow_world
+    if elbow is not None:  # a bent arm: the model's shoulder, the elbow nearer the knuckles
+        u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
+        moved = shoulder_point(shoulder, u, top, params=params, forearm_m=params.forearm_fist_m)
+        if moved is not None:
+            shoulder, elbow = moved, moved + params.upper_arm_m * u
+    else:
+        u = top - shoulder
+        u /= max(np.linalg.norm(u), 1e-12)
+        shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
+    direction = tip - shoulder
+    direction /= np.linalg.norm(direction)
+    return replace(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
+                   cursor_desk=desk_cursor(tip, direction, desk_z),
+                   arm_source="shoulder_model", elbow_world=elbow)
