@@ -34,18 +34,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from pwb import schema
 from pwb.backends import Backend
-from pwb.errors import BackendError, FrameError
-from pwb.recording import (
-    FORMAT,
-    FRAMES,
-    META,
-    TRUTH,
-    VERSION,
-    frame_stem,
-    to_float_image,
-    truth_name,
-)
+from pwb.errors import BackendError, ConfigError, FrameError
+from pwb.recording import FRAMES, META, TRUTH, frame_stem, to_float_image, truth_name
 from pwb.types import CameraModel, Frame
 
 log = logging.getLogger(__name__)
@@ -227,7 +219,8 @@ class ReplayCamera:
 def _read_frames_jsonl(folder: Path, name: str) -> list[float]:
     """Timestamps of a camera's frames, by position, from ``frames.jsonl``.
 
-    A last line cut short by a crash is skipped; anything else inconsistent raises
+    Each line is checked against :data:`pwb.schema.RECORDING_FRAME`. A last line cut short
+    by a crash (not JSON) is skipped; anything else inconsistent raises
     :class:`BackendError`.
     """
     path = folder / FRAMES
@@ -244,14 +237,19 @@ def _read_frames_jsonl(folder: Path, name: str) -> list[float]:
             continue
         try:
             entry = json.loads(line)
-            index, t = int(entry["index"]), float(entry["timestamp"])
-        except (ValueError, KeyError, TypeError) as exc:
+        except ValueError as exc:
             if k == len(lines) - 1:
                 log.warning("%s: last line is incomplete (a crash while recording?); "
                             "replaying the %d frames before it", path, len(times))
                 break
             raise BackendError(f"{path}:{k + 1}: not a frame record ({exc}); "
                                "the file is damaged, re-record") from exc
+        try:
+            schema.check(entry, schema.RECORDING_FRAME, f"{path}:{k + 1}",
+                         fix=schema.RECORDING_FIX)
+        except ConfigError as exc:
+            raise BackendError(f"replay: {exc}") from None
+        index, t = int(entry["index"]), float(entry["timestamp"])
         if index != len(times):
             raise BackendError(f"{path}:{k + 1}: index {index}, expected {len(times)}; frames "
                                "must be contiguous from 0, re-record")
@@ -264,37 +262,19 @@ def _read_frames_jsonl(folder: Path, name: str) -> list[float]:
 
 
 def read_meta(folder: str | Path) -> dict[str, Any]:
-    """Read and check ``DIR/meta.json`` of a recording.
+    """Read and check ``DIR/meta.json`` of a recording (:func:`pwb.schema.read_recording_meta`,
+    the schema :data:`pwb.schema.RECORDING`).
 
     Raises
     ------
     BackendError
-        The folder is missing, is not a recording, or has another format or version.
+        The folder is missing, is not a recording, has another format or version, or a
+        field is wrong; the message (the schema's) names the file, the field and the fix.
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise BackendError(f"replay: {folder} does not exist; give a recording folder "
-                           f"(replay:DIR), or {_HOW_TO_RECORD}")
-    path = folder / META
-    if not path.is_file():
-        raise BackendError(f"replay: {folder} is not a pwb recording (no {META}); "
-                           f"{_HOW_TO_RECORD}")
     try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise BackendError(f"{path}: unreadable ({exc}); {_HOW_TO_RECORD}") from exc
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-        raise BackendError(f"{path}: format {got!r}, expected {FORMAT!r}; this is not a pwb "
-                           f"recording, {_HOW_TO_RECORD}")
-    if meta.get("version") != VERSION:
-        raise BackendError(f"{path}: recording version {meta.get('version')!r}, this pwb reads "
-                           f"version {VERSION}; re-record it with this pwb")
-    if meta.get("bit_depth") not in _DTYPE:
-        raise BackendError(f"{path}: bit_depth {meta.get('bit_depth')!r}, expected 8 or 16")
-    if not isinstance(meta.get("cameras"), dict) or not meta["cameras"]:
-        raise BackendError(f"{path}: no cameras listed; {_HOW_TO_RECORD}")
-    return meta
+        return schema.read_recording_meta(folder)
+    except ConfigError as exc:
+        raise BackendError(f"replay: {exc}") from None
 
 
 def open_replay_backend(arg: str, **options: Any) -> Backend:
@@ -335,12 +315,8 @@ def open_replay_backend(arg: str, **options: Any) -> Backend:
                            "containing '%'; rename or move the folder")
     meta = read_meta(folder)
     models: dict[str, CameraModel] = {}
-    for name, d in meta["cameras"].items():
-        try:
-            models[name] = CameraModel.from_dict(d)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise BackendError(f"{folder / META}: cameras[{name!r}] is not a camera model "
-                               f"({exc!r}); re-record") from exc
+    for name, d in meta["cameras"].items():  # well-formed: checked by the schema
+        models[name] = CameraModel.from_dict(d)
     cameras = {name: ReplayCamera(folder / name, model, name=name, bit_depth=meta["bit_depth"],
                                   truth_dir=folder / TRUTH, loop=loop, realtime=realtime)
                for name, model in models.items()}

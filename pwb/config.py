@@ -324,6 +324,12 @@ class TuioOutput:
     #: Bundles above it are split by the encoder. For clients on another machine that
     #: cannot take IP fragments, 1472 (Ethernet MTU 1500 - 28) avoids fragmentation.
     max_datagram_bytes: int = 65507
+    #: The datagram limit must carry at least this many sessions per profile in one
+    #: ``alive`` list (an alive list is never split: see :mod:`pwb.output.tuio`); a smaller
+    #: limit is refused at start. 8: the users' arms and a desk's worth of objects; a
+    #: frame with more than a limit carries sends the sessions that fit and withholds the
+    #: rest (counted in the session report).
+    min_alive_sessions: int = 8
     #: Region of influence of a 3D pointer (/tuio2/p3d radius), m: about a fingertip's
     #: size plus the pointing position's uncertainty.
     pointer_radius_m: float = 0.02

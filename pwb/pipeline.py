@@ -483,6 +483,10 @@ class Workbench:
                                "reason": tr.reason} for tr in self.machine.transitions]
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
+        rep["tuio"] = {"max_datagram_bytes": self.encoder.settings.max_datagram_bytes,
+                       "alive_capacity": dict(self.encoder.capacity),
+                       "sessions_withheld": {a: dict(w) for a, w in
+                                             self.encoder.withheld.items()}}
         rep["light_gain"] = self.light_gain
         if self.maintenance is not None:
             rep["maintenance"] = self.maintenance.report()

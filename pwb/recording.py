@@ -16,12 +16,15 @@ Every file is written to a temporary ``*.tmp`` in its own folder, flushed and mo
 place with ``os.replace``, so no reader ever sees half a file. ``meta.json`` is written
 first and a frame's line is appended to ``frames.jsonl`` (flushed and fsynced) only after
 its image files are in place: after a crash, ``frames.jsonl`` lists exactly the frames that
-are complete. ``index`` is the file's position (contiguous from 0 per camera);
-``source_index`` is the ``Frame.index`` the backend gave it.
+are complete. A frame that cannot be written (a full disk) raises :class:`WriteError` and
+leaves the recording as it was before it: its files already written are removed and
+``frames.jsonl`` is cut back to its last whole line. ``index`` is the file's position
+(contiguous from 0 per camera); ``source_index`` is the ``Frame.index`` the backend gave it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import errno
@@ -80,7 +83,22 @@ def _openexr():
 
 
 class WriteError(PwbError, OSError):
-    """A file cannot be written (read-only folder, disk full); the message names it."""
+    """A file cannot be written (read-only folder, disk full); the message names it.
+
+    ``path`` is the file that could not be written, ``reason`` the system's words.
+    """
+
+    path: Path | None = None
+    reason: str = ""
+
+
+def _write_error(path: Path, e: BaseException) -> WriteError:
+    code = e.errno if isinstance(e, OSError) and e.errno else errno.EIO
+    why = (e.strerror if isinstance(e, OSError) and e.strerror else None) or str(e)
+    err = WriteError(code, f"{path}: cannot be written ({why}); free disk space or write to "
+                     "another folder (the old file, if any, is intact)")
+    err.path, err.reason = Path(path), why
+    return err
 
 
 def _atomic_write(path: Path, write) -> None:
@@ -93,13 +111,8 @@ def _atomic_write(path: Path, write) -> None:
         _atomic_write_os(path, write)
     except WriteError:
         raise
-    except OSError as e:
-        raise WriteError(e.errno, f"{path}: cannot be written ({e.strerror or e}); free disk "
-                         "space or write to another folder (the old file, if any, is "
-                         "intact)") from e
-    except RuntimeError as e:  # OpenEXR reports a failed write (a full disk) this way
-        raise WriteError(errno.EIO, f"{path}: cannot be written ({e}); free disk space or "
-                         "write to another folder (the old file, if any, is intact)") from e
+    except (OSError, RuntimeError) as e:  # OpenEXR reports a failed write as RuntimeError
+        raise _write_error(path, e) from e
 
 
 def _atomic_write_os(path: Path, write) -> None:
@@ -340,7 +353,8 @@ class RecordingWriter:
         self.exr = exr
         self._counts = {name: 0 for name in cameras}
         self._last_t: dict[str, float] = {}
-        self._jsonl: dict[str, Any] = {}
+        self._jsonl: dict[str, int] = {}  # camera -> fd of its frames.jsonl (O_APPEND)
+        self._jsonl_bytes: dict[str, int] = {}
         self._closed = False
 
         self._prepare(overwrite)
@@ -351,7 +365,9 @@ class RecordingWriter:
         (self.out_dir / TRUTH).mkdir()
         for name in self.cameras:
             (self.out_dir / name).mkdir()
-            self._jsonl[name] = open(self.out_dir / name / FRAMES, "x", encoding="utf-8")
+            self._jsonl[name] = os.open(self.out_dir / name / FRAMES,
+                                        os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o666)
+            self._jsonl_bytes[name] = 0
         atomic_write_json(self.out_dir / META, meta)
 
     def _prepare(self, overwrite: bool) -> None:
@@ -420,20 +436,41 @@ class RecordingWriter:
         i = self._counts[name]
         stem = frame_stem(i)
         cam_dir = self.out_dir / name
-        write_png(cam_dir / f"{stem}.png", image, self.bit_depth)
-        if self.exr:
-            write_exr(cam_dir / f"{stem}.exr", image)
-        if info:
-            atomic_write_json(self.out_dir / TRUTH / truth_name(name, i), info)
+        files = [cam_dir / f"{stem}.png", *([cam_dir / f"{stem}.exr"] if self.exr else []),
+                 *([self.out_dir / TRUTH / truth_name(name, i)] if info else [])]
         line = {"index": i, "timestamp": t, "file": f"{stem}.png",
                 "source_index": int(frame.index)}
-        fh = self._jsonl[name]
-        fh.write(json.dumps(line) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
+        try:
+            write_png(files[0], image, self.bit_depth)
+            if self.exr:
+                write_exr(files[1], image)
+            if info:
+                atomic_write_json(files[-1], info)
+            self._append_line(name, (json.dumps(line) + "\n").encode("utf-8"))
+        except BaseException:  # the frame is not in frames.jsonl: none of its files stay
+            for f in files:
+                with contextlib.suppress(OSError):
+                    f.unlink()
+            raise
         self._counts[name] = i + 1
         self._last_t[name] = t
         return i
+
+    def _append_line(self, name: str, data: bytes) -> None:
+        """Append one line to ``frames.jsonl`` and fsync it; on failure cut it back."""
+        fd, size = self._jsonl[name], self._jsonl_bytes[name]
+        try:
+            done = 0
+            while done < len(data):  # a full disk can take part of a line, then refuse
+                done += os.write(fd, data[done:])
+            os.fsync(fd)
+        except BaseException as e:  # no line cut short: shrinking a file needs no space
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, size)
+            if isinstance(e, OSError):
+                raise _write_error(self.out_dir / name / FRAMES, e) from e
+            raise
+        self._jsonl_bytes[name] = size + len(data)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -445,8 +482,9 @@ class RecordingWriter:
         if self._closed:
             return
         self._closed = True
-        for fh in self._jsonl.values():
-            fh.close()
+        for fd in self._jsonl.values():
+            with contextlib.suppress(OSError):
+                os.close(fd)
         log.debug("recording %s closed: %s", self.out_dir, self._counts)
 
     def __enter__(self) -> RecordingWriter:

@@ -26,6 +26,7 @@ import difflib
 import json
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,9 +49,11 @@ class Key:
     ----------
     kind : str
         ``number`` (finite int or float), ``int``, ``bool``, ``str``, ``vec`` (``n``
+        numbers; ``lengths`` instead allows several), ``matrix`` (``shape`` rows of
         numbers), ``points`` (a non-empty list of ``[x, y, z]``), ``ints`` (an int or a
         list of ints), ``table`` (``sub`` gives its keys), ``tables`` (a list of tables
-        of ``sub``), ``any`` (checked by its loader, e.g. a section's own data).
+        of ``sub``), ``map`` (a table of any names, each value a table of ``sub``), ``any``
+        (checked by its loader, e.g. a section's own data).
     doc : str
         What it means, with its unit.
     required : bool
@@ -61,7 +64,16 @@ class Key:
     choices : tuple, optional
         Allowed values of a ``str``.
     sub : Table, optional
-        Keys of a ``table`` / ``tables``.
+        Keys of a ``table`` / ``tables`` / ``map``.
+    lengths : tuple of int, optional
+        The lengths a ``vec`` may have (instead of ``n``).
+    shape : (int, int), optional
+        Rows and columns of a ``matrix``.
+    nullable : bool
+        ``null`` (JSON) is accepted too.
+    rule : callable, optional
+        ``rule(value) -> problem or None``: a check beyond type and range (a focal length
+        positive), run after them.
     """
 
     kind: str
@@ -73,6 +85,10 @@ class Key:
     choices: tuple = ()
     sub: Table | None = None
     default: Any = None
+    lengths: tuple = ()
+    shape: tuple | None = None
+    nullable: bool = False
+    rule: Callable[[Any], str | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -114,12 +130,15 @@ def _fix(k: Key) -> str:
             "bool": "write true or false",
             "str": ("write one of " + ", ".join(map(repr, k.choices))) if k.choices
             else 'write a quoted string, e.g. "name"',
-            "vec": f"write a list of {k.n} finite numbers{rng}, e.g. "
-                   f"[{', '.join(['0.0'] * (k.n or 1))}]",
+            "vec": f"write a list of {' or '.join(map(str, k.lengths or (k.n,)))} finite "
+                   f"numbers{rng}, e.g. [{', '.join(['0.0'] * (k.n or 1))}]",
+            "matrix": f"write {k.shape and k.shape[0]} rows of "
+                      f"{k.shape and k.shape[1]} finite numbers{rng}",
             "points": "write a list of [x, y, z] points in metres, e.g. [[0.0, 0.0, 1.0]]",
             "ints": f"write an integer{rng} or a list of them",
             "table": "write a table { key = value, ... }",
-            "tables": "write it as [[...]] tables"}.get(k.kind, "see docs/formats.md")
+            "tables": "write it as [[...]] tables",
+            "map": "write a table { name = { ... }, ... }"}.get(k.kind, "see docs/formats.md")
 
 
 def check(data: Any, table: Table, path, where: str = "", depth: int = 0, *,
@@ -142,8 +161,10 @@ def check(data: Any, table: Table, path, where: str = "", depth: int = 0, *,
     if fix is not None:
         try:
             check(data, table, path, where, depth)
-        except ConfigError as e:
-            raise ConfigError(e.path, e.field, e.problem, fix) from None
+        except ConfigError as e:  # a misspelt key keeps its suggestion
+            near = e.fix if e.fix.startswith("did you mean") else ""
+            raise ConfigError(e.path, e.field, e.problem,
+                              f"{near} Else {fix}" if near else fix) from None
         return
     if depth > MAX_DEPTH:
         raise ConfigError(path, where or "<root>", f"is nested deeper than {MAX_DEPTH} levels",
@@ -173,6 +194,8 @@ def check(data: Any, table: Table, path, where: str = "", depth: int = 0, *,
 
 def _check_value(v, k: Key, path, where: str, depth: int) -> None:
     problem = None
+    if v is None and k.nullable:
+        return
     if k.kind == "number":
         problem = _num_problem(v, k)
     elif k.kind == "int":
@@ -185,8 +208,10 @@ def _check_value(v, k: Key, path, where: str, depth: int) -> None:
         elif k.choices and v not in k.choices:
             problem = f"unknown value {v!r}"
     elif k.kind == "vec":
-        if not isinstance(v, list) or len(v) != k.n:
-            problem = f"must be a list of {k.n} numbers, got {v!r:.80}"
+        lengths = k.lengths or (k.n,)
+        if not isinstance(v, list) or len(v) not in lengths:
+            n = " or ".join(map(str, lengths))
+            problem = f"must be a list of {n} numbers, got {v!r:.80}"
         else:
             problem = next((f"element {i}: {p}" for i, x in enumerate(v)
                             if (p := _num_problem(x, k))), None)
@@ -202,6 +227,20 @@ def _check_value(v, k: Key, path, where: str, depth: int) -> None:
                                     if (q := _num_problem(x, k))), None)
                 if problem:
                     break
+    elif k.kind == "matrix":
+        rows, cols = k.shape
+        if (not isinstance(v, list) or len(v) != rows
+                or not all(isinstance(r, list) and len(r) == cols for r in v)):
+            problem = f"must be {rows} rows of {cols} numbers, got {v!r:.80}"
+        else:
+            problem = next((f"row {i}: {p}" for i, r in enumerate(v) for x in r
+                            if (p := _num_problem(x, k))), None)
+    elif k.kind == "map":
+        if not isinstance(v, dict) or not v:
+            problem = f"must be a non-empty table of names, got {v!r:.60}"
+        else:
+            for name, t in v.items():
+                check(t, k.sub or Table(open=True), path, f"{where}.{name}", depth + 1)
     elif k.kind == "ints":
         items = v if isinstance(v, list) else [v]
         problem = next((p for x in items if (p := _num_problem(x, k, integer=True))), None)
@@ -216,6 +255,8 @@ def _check_value(v, k: Key, path, where: str, depth: int) -> None:
         else:
             for i, t in enumerate(v):
                 check(t, k.sub or Table(open=True), path, f"{where}[{i}]", depth + 1)
+    if problem is None and k.rule is not None:
+        problem = k.rule(v)
     if problem:
         raise ConfigError(path, where, problem, _fix(k))
 
@@ -447,22 +488,101 @@ OBJECTS = Table({
                      sub=Table(open=True)),
 })
 
-#: ``DIR/meta.json`` of a recording (``pwb render``, ``pwb run --record``).
+def _focal_positive(K) -> str | None:
+    return None if K[0][0] > 0 and K[1][1] > 0 else (
+        f"focal lengths K[0][0] = {K[0][0]} and K[1][1] = {K[1][1]} must be positive")
+
+
+def _rigid_last_row(T) -> str | None:
+    return None if T[3] == [0, 0, 0, 1] else f"last row must be [0, 0, 0, 1], got {T[3]}"
+
+
+#: A camera model as pwb stores it (``CameraModel.to_dict()``, :mod:`pwb.types`).
+CAMERA_MODEL = Table({
+    "name": Key(_S, "the camera's name"),
+    "K": Key("matrix", "intrinsics (px), pixel-centre convention", True, shape=(3, 3),
+             lo=-1e7, hi=1e7, rule=_focal_positive),
+    "dist": Key("vec", "OpenCV distortion k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [tx ty]]]]", True,
+                lengths=(4, 5, 8, 12, 14), lo=-1e4, hi=1e4),
+    "T_world_cam": Key("matrix", "camera pose in the world (m), OpenCV camera axes", True,
+                       shape=(4, 4), lo=-1e4, hi=1e4, rule=_rigid_last_row),
+    "width": Key(_I, "image width (px)", True, lo=1, hi=MAX_RESOLUTION),
+    "height": Key(_I, "image height (px)", True, lo=1, hi=MAX_RESOLUTION),
+})
+
+#: ``DIR/meta.json`` of a recording (``pwb render``, ``pwb run --record``); read and checked
+#: by :func:`read_recording_meta`.
 RECORDING = Table({
     "format": Key(_S, "always \"pwb-recording\"", True, choices=("pwb-recording",)),
     "version": Key(_I, "format version (1)", True, lo=1, hi=1),
-    "cameras": Key("table", "name: CameraModel.to_dict()", True, sub=Table(open=True)),
+    "cameras": Key("map", "one camera model per recorded camera, by name (its folder)",
+                   True, sub=CAMERA_MODEL),
     "source": Key(_S, "backend URL the frames came from"),
-    "rig": Key("any", "rig file path or null"),
-    "bit_depth": Key(_I, "PNG depth", lo=8, hi=16),
-})
+    "rig": Key(_S, "the rig file, a path (null: none)", nullable=True),
+    "bit_depth": Key(_I, "PNG depth: 8 or 16", True, lo=8, hi=16,
+                     rule=lambda b: None if b in (8, 16) else f"must be 8 or 16, got {b}"),
+}, doc="Camera names are folder names inside `DIR` (not `truth`, no `/`).")
+#: One line of ``DIR/<camera>/frames.jsonl``: a frame whose files are all in place.
+RECORDING_FRAME = Table({
+    "index": Key(_I, "position in the recording, contiguous from 0", True, lo=0,
+                 hi=2**63 - 1),
+    "timestamp": Key(_N, "exposure time (s), increasing", True, lo=-1e12, hi=1e12),
+    "file": Key(_S, "the PNG beside frames.jsonl (NNNNNN.png)", True),
+    "source_index": Key(_I, "Frame.index the backend gave it", lo=-(2**63), hi=2**63 - 1),
+}, doc="One JSON object a line, appended once the frame's files are in place (a write "
+       "that fails leaves no line cut short); a reader skips a last line cut short by a "
+       "crash.")
+RECORDING_FIX = "re-record it (`pwb render SCENARIO --out DIR` or `pwb run --record DIR`)"
+_MAKE_RECORDING = "make one with `pwb render SCENARIO --out DIR`"
+
+
+def read_recording_meta(folder: str | Path) -> dict:
+    """Read and check ``DIR/meta.json`` of a recording against :data:`RECORDING`.
+
+    Returns
+    -------
+    dict
+        The parsed ``meta.json``: every camera model well-formed (3x3 ``K`` with positive
+        focal lengths, 4x4 ``T_world_cam``, finite), ``bit_depth`` 8 or 16.
+
+    Raises
+    ------
+    ConfigError
+        The folder is missing or holds no ``meta.json``; the file is unreadable, not JSON,
+        another format or version, or a field is wrong (the message names the field).
+    """
+    folder = Path(folder)
+    path = folder / "meta.json"
+    if not folder.is_dir():
+        raise ConfigError(folder, "<folder>", "does not exist",
+                          f"give a recording folder (replay:DIR), or {_MAKE_RECORDING}")
+    if not path.is_file():
+        raise ConfigError(folder, "meta.json", "is missing: this is not a pwb recording",
+                          f"give a recording folder, or {_MAKE_RECORDING}")
+    meta = read_json(path, kind="a recording index", fix=RECORDING_FIX)
+    if not isinstance(meta, dict):
+        raise ConfigError(path, "<root>", f"must be a JSON object, got {type(meta).__name__}",
+                          RECORDING_FIX)
+    if meta.get("format") != "pwb-recording":
+        raise ConfigError(path, "format", f"is {meta.get('format')!r}, expected "
+                          "'pwb-recording': this is not a pwb recording", _MAKE_RECORDING)
+    if meta.get("version") != 1:
+        raise ConfigError(path, "version", f"is recording version {meta.get('version')!r}, "
+                          "this pwb reads version 1", "re-record it with this pwb")
+    check(meta, RECORDING, path, fix=RECORDING_FIX)
+    for name in meta["cameras"]:
+        if name in ("", ".", "..", "truth") or "/" in name or "\\" in name:
+            raise ConfigError(path, "cameras", f"camera name {name!r} is not a folder name "
+                              "inside the recording", RECORDING_FIX)
+    return meta
 
 #: Every format, for :func:`markdown`: (title, file, table).
 FORMATS = (("Rig", "scenes/rigs/*.toml", RIG),
            ("Scenario", "scenes/scenarios/*.toml", SCENARIO),
            ("Calibration index", "calibration/calibration.json", CALIBRATION),
            ("Object library", "calibration/objects.json", OBJECTS),
-           ("Recording index", "DIR/meta.json", RECORDING))
+           ("Recording index", "DIR/meta.json", RECORDING),
+           ("Recording frame list", "DIR/<camera>/frames.jsonl", RECORDING_FRAME))
 
 
 def _rows(table: Table, prefix: str) -> list[str]:
@@ -473,12 +593,21 @@ def _rows(table: Table, prefix: str) -> list[str]:
             out.append(f"| `[{full}]` | table | {'yes' if k.required else ''} | | {k.doc} |")
             out += _rows(k.sub, f"{full}.")
             continue
+        if k.kind == "map" and k.sub is not None:
+            out.append(f"| `[{full}]` | table of names | {'yes' if k.required else ''} | "
+                       f"| {k.doc} |")
+            out += _rows(k.sub, f"{full}.NAME.")
+            continue
         if k.kind == "tables" and k.sub is not None:
             out.append(f"| `[[{full}]]` | list of tables | {'yes' if k.required else ''} | "
                        f"| {k.doc} |")
             out += _rows(k.sub, f"{full}[].")
             continue
-        kind = f"{k.n} numbers" if k.kind == "vec" else k.kind
+        kind = {"vec": f"{'/'.join(map(str, k.lengths or (k.n,)))} numbers",
+                "matrix": f"{k.shape[0]}x{k.shape[1]} numbers" if k.shape else "matrix"
+                }.get(k.kind, k.kind)
+        if k.nullable:
+            kind += " or null"
         rng = "" if k.lo is None and k.hi is None else f"{k.lo} .. {k.hi}"
         if k.choices:
             rng = ", ".join(f"`{c}`" for c in k.choices)

@@ -47,8 +47,10 @@ def args_run(p: argparse.ArgumentParser) -> None:
                    help="stop after N under frames")
     p.add_argument("--max-datagram", type=_datagram_bytes, default=None, metavar="BYTES",
                    help="largest TUIO datagram; bigger frames are split as reacTIVision "
-                        "splits them (default: 65507 when every target is on this machine, "
-                        "else 1472, an Ethernet MTU without fragmentation)")
+                        "splits them, an alive list is never split: sessions beyond what one "
+                        "datagram carries are withheld and counted in the report (default: "
+                        "65507 when every target is on this machine, else 1472, an Ethernet "
+                        "MTU without fragmentation)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.add_argument("--view", default=None, metavar="HOST:PORT",
                    help="also serve the live view (the desk in a browser) at HOST:PORT; "
@@ -95,6 +97,13 @@ def print_report(rep: dict, path: Path) -> None:
     for k, v in rep["stage_ms"].items():
         if v["n"]:
             say(f"  stage {k}: median {v['median']:.2f} ms, p95 {v['p95']:.2f} ms")
+    tuio = rep.get("tuio", {})
+    for a, w in tuio.get("sessions_withheld", {}).items():
+        say(f"  TUIO {a}: up to {w['most']} sessions withheld in {w['frames']} frames (its "
+            f"alive list holds {tuio['alive_capacity'][a]} in {tuio['max_datagram_bytes']}-"
+            "byte datagrams; raise --max-datagram)")
+    if rep.get("error"):
+        say(f"  ended by an error: {rep['error']}")
 
 
 class _Signals:
@@ -170,10 +179,16 @@ def _positive_int(text: str) -> int:
 
 
 def _datagram_bytes(text: str) -> int:
+    from pwb.config import TUIO_OUTPUT
+    from pwb.output.tuio import min_datagram_bytes
+
     v = _positive_int(text)
-    if not 64 <= v <= 65507:
-        raise argparse.ArgumentTypeError(f"{v}: a UDP datagram limit lies in 64..65507 bytes "
-                                         "(1472 for an Ethernet MTU of 1500)")
+    least = min_datagram_bytes()
+    if not least <= v <= 65507:
+        raise argparse.ArgumentTypeError(
+            f"{v}: give {least}..65507 bytes (1472 for an Ethernet MTU of 1500). A TUIO alive "
+            f"list is never split, and below {least} bytes one datagram cannot carry "
+            f"{TUIO_OUTPUT.min_alive_sessions} sessions with their source, one set and fseq")
     return v
 
 
@@ -217,6 +232,28 @@ def _write_report(path: Path, rep: dict) -> bool:
         return False
 
 
+def _write_failed(e, args: argparse.Namespace, record) -> PwbError:
+    """The error for a file of the run that could not be written mid-run (a full disk):
+    which option's folder, what the recording kept, the fix."""
+    path = getattr(e, "path", None)
+    opt = folder = None
+    for o, f in (("--record", args.record), ("--out", args.out)):
+        if f is not None and path is not None and \
+                Path(path).resolve().is_relative_to(Path(f).resolve()):
+            opt, folder = o, f
+            break
+    if opt is None:
+        return e
+    kept = ""
+    if record is not None:
+        counts = ", ".join(f"{c} {n}" for c, n in record.counts.items())
+        kept = (f" The recording {args.record} keeps the frames before, each complete "
+                f"({counts}); `--backend replay:{args.record}` plays them.")
+    return PwbError(f"{opt} {folder}: the run stopped because {path} cannot be written "
+                    f"({e.reason or e}).{kept} Fix: free disk space where {folder} is, or "
+                    f"give {opt} a folder on another disk, then run again")
+
+
 def _open_view(args: argparse.Namespace, rig, url: str):
     """The live view's server for ``--view`` (:mod:`pwb.view.server`), its URL shown."""
     import os
@@ -235,7 +272,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pwb.calibration.first_run import ensure_calibration
     from pwb.locks import check_writable
     from pwb.output.transport import UdpTransport, parse_target
-    from pwb.recording import RecordingWriter
+    from pwb.recording import RecordingWriter, WriteError
     from pwb.startup import AssumedLights, RecordingCamera, backend_options, start
 
     url = _default_from_anywhere(args.backend)
@@ -298,6 +335,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             error = PwbError(f"{url}: the source ended during start-up, before the first "
                              "frame of the live loop; give a longer scenario or recording "
                              "(start-up reads a few settled frames of both cameras)")
+        except WriteError as e:  # a full disk or a folder gone read-only during the run
+            error = _write_failed(e, args, record)
         except PwbError as e:
             error = e
         except RuntimeError as e:
@@ -309,9 +348,14 @@ def cmd_run(args: argparse.Namespace) -> int:
             if wb is not None:
                 wb.say_goodbye()  # every client drops every session: no ghost cursor
                 rep = wb.report()
+                if error is not None:
+                    rep["error"] = str(error)
             elif error is not None:
                 rep = {"aborted": f"during start-up: {error}"}
             written = _write_report(path, rep)
+            if error is not None and not written:
+                error = PwbError(f"{error} (The session report could not be written "
+                                 f"to {path} either: it is printed in full on stdout.)")
             if wb is not None:
                 print_report(rep, path if written else Path("<stdout>"))
             for what, close in (("backend", (wb.backend if wb is not None else backend)),

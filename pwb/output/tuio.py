@@ -23,6 +23,29 @@ A bundle too large for one datagram is split as TUIO 1.1's reference server does
 part repeats ``source`` and ``alive``, the parts before the last end with ``fseq -1``, the
 last with the frame id.
 
+An ``alive`` list is never split: TUIO 1.1 clients (the reference TuioClient, python-tuio)
+take every ``alive`` as the complete list and remove each session it does not name, so
+half a list would remove live sessions. The reference server (TUIO11_CPP ``TuioServer``)
+writes the whole list into its fixed packet buffer (1500 bytes for a remote host, 4096 on
+loopback) and oscpack throws ``OutOfBufferMemoryException`` when it does not fit: the
+server dies. pwb defines what happens instead (:attr:`TuioEncoder.capacity`):
+
+- a profile's capacity is the most sessions whose ids fill at most half a datagram beside
+  the messages every part carries (:func:`frame_bytes`), so each part of a split frame
+  still carries half a datagram of ``set`` messages (a list filling the whole datagram
+  would leave room for one ``set`` per part: hundreds of datagrams a frame). At the
+  1472-byte Ethernet limit that is 135 sessions per profile, at 65507 bytes over 6500;
+- at start, a limit with a capacity under ``TuioOutput.min_alive_sessions`` in any
+  profile is refused with the smallest limit that has it (:func:`min_datagram_bytes`;
+  ``pwb run --max-datagram`` checks it before anything starts);
+- in a frame with more sessions than a profile's capacity, the sessions the client
+  already has are kept, then new ones in the order given up to the capacity; the rest are
+  withheld: in neither ``alive`` nor ``set``, so for every client they are not on the desk
+  yet, and appear (as new sessions) once there is room. A session once sent is never
+  dropped while present, so no client sees an id vanish and come back. Withheld sessions
+  are counted per profile (:attr:`TuioEncoder.withheld`, in ``pwb run``'s session report)
+  and logged once per profile.
+
 TUIO 2.0 (tuio.org/?tuio20, M. Kaltenbrunner, 2014) carries the 3D pointing ray, one
 bundle per frame: ``/tuio2/frm`` first, the components, ``/tuio2/alv`` last::
 
@@ -66,6 +89,7 @@ TUIO 1.1's reference implementation (TuioObject.cpp) computes them.
 
 from __future__ import annotations
 
+import logging
 import math
 import struct
 import time
@@ -78,6 +102,8 @@ from pwb.output import osc
 
 if TYPE_CHECKING:
     from pwb.rig import Rig
+
+log = logging.getLogger(__name__)
 
 TWO_PI = 2.0 * math.pi
 PROFILE_OBJ, PROFILE_CUR, PROFILE_BLB = "/tuio/2Dobj", "/tuio/2Dcur", "/tuio/2Dblb"
@@ -218,6 +244,69 @@ def encode_mesh(s_id: int, path: str) -> bytes:
     return osc.message(MESH, "is", s_id, quote(str(path), safe="/:._-~"))
 
 
+def _osc_string_len(n_chars: int) -> int:
+    return n_chars + 4 - n_chars % 4
+
+
+def _profile_bytes(address: str, source: str) -> tuple[int, int]:
+    """(bytes of a one-part frame of ``address`` with an empty alive list and no set,
+    bytes of one set / p3d message)."""
+    if address == P3D:
+        name, _, addr = source.partition("@")
+        frm = osc.message(FRM, "itis", 0, 0.0, 0, f"{name}:0@{addr or 'localhost'}")
+        comp = (len(osc.osc_string(P3D)) + _osc_string_len(1 + len(P3D_TYPES))
+                + 4 * len(P3D_TYPES))
+        return osc.bundle_size([len(frm), len(osc.message(ALV, ""))]), comp
+    types = SET_TYPES[address]  # "s" for "set", then the values
+    one_set = (len(osc.osc_string(address)) + _osc_string_len(1 + len(types))
+               + len(osc.osc_string("set")) + 4 * (len(types) - 1))
+    fixed = [osc.message(address, "ss", "source", source), osc.message(address, "s", "alive"),
+             osc.message(address, "si", "fseq", 0)]
+    return osc.bundle_size([len(m) for m in fixed]), one_set
+
+
+def _alive_extra(address: str, n: int) -> int:
+    """Bytes ``n`` session ids add to an empty ``alive`` (``alv``) message."""
+    tags = 1 if address == P3D else 2  # "," or ",s" before the ids' "i"s
+    return _osc_string_len(tags + n) - _osc_string_len(tags) + 4 * n
+
+
+def frame_bytes(address: str, n_sessions: int, *, source: str = "pwb@localhost") -> int:
+    """The smallest datagram limit whose alive list carries ``n_sessions`` of one profile.
+
+    The rule (module header): beside the messages every part carries (TUIO 1.1: ``source``,
+    ``alive``, ``fseq``; TUIO 2.0: ``frm``, ``alv``), the session ids may fill at most half
+    the datagram, and one ``set`` (``p3d``) must fit too; so every part of a split frame
+    carries the whole alive list and at least half a datagram of ``set`` messages.
+    """
+    fixed, one = _profile_bytes(address, source)
+    extra = _alive_extra(address, int(n_sessions))
+    return fixed + max(2 * extra, extra + 4 + one)
+
+
+def alive_capacity(address: str, limit: int, *, source: str = "pwb@localhost") -> int:
+    """Most sessions the alive list of ``address`` carries in ``limit``-byte datagrams
+    (:func:`frame_bytes`' rule; 0 when not even a frame without sessions fits)."""
+    lo, hi = 0, 16384  # 16384 ids take 64 kB: more than a UDP datagram holds
+    if frame_bytes(address, 0, source=source) > limit:
+        return 0
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if frame_bytes(address, mid, source=source) <= limit:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def min_datagram_bytes(n_sessions: int | None = None, *, source: str = "pwb@localhost") -> int:
+    """The smallest datagram limit that carries ``n_sessions`` (default
+    ``TuioOutput.min_alive_sessions``) in every profile, with one ``set`` per part."""
+    n = TUIO_OUTPUT.min_alive_sessions if n_sessions is None else int(n_sessions)
+    return max(frame_bytes(a, n, source=source)
+               for a in (PROFILE_OBJ, PROFILE_CUR, PROFILE_BLB, P3D))
+
+
 class _Kinematics:
     """Last observation of one entity in TUIO units: velocities and accelerations by differences."""
 
@@ -258,6 +347,7 @@ class _Profile:
         self.address, self.settings = address, settings
         self.kin: dict[int, _Kinematics] = {}
         self.sent: dict[int, Any] = {}
+        self.alive: list[int] = []  # the ids of the last alive list sent
         self.refreshed_frame: int | None = None
         self.refreshed_t = 0.0
 
@@ -285,6 +375,7 @@ class _Profile:
                    or self.changed(self.sent[it.s_id], it)]
         for it in changed:
             self.sent[it.s_id] = it
+        self.alive = ids
         return ids, changed
 
     def changed(self, old: Any, new: Any) -> bool:
@@ -315,6 +406,22 @@ class TuioEncoder:
     settings : TuioOutput
         Thresholds, refresh period, datagram limit (:data:`pwb.config.TUIO_OUTPUT`).
 
+    Attributes
+    ----------
+    capacity : dict of str to int
+        Per profile address, the most sessions its ``alive`` list can carry in one datagram
+        (module header: an alive list is never split).
+    withheld : dict of str to dict
+        Per profile that had more sessions than its capacity: ``frames`` (how many frames
+        withheld some), ``most`` (the most withheld in one frame), ``last_t``.
+
+    Raises
+    ------
+    ValueError
+        ``settings.max_datagram_bytes`` over 65507, or too small to carry
+        ``settings.min_alive_sessions`` sessions in every profile (the message gives the
+        smallest limit that does).
+
     Examples
     --------
     >>> enc = TuioEncoder(source="pwb@localhost")
@@ -339,6 +446,19 @@ class TuioEncoder:
         self.frame_id = 0
         self._profiles = {a: _Profile(a, settings) for a in (PROFILE_OBJ, PROFILE_CUR,
                                                              PROFILE_BLB, P3D)}
+        limit = settings.max_datagram_bytes
+        self.capacity = {a: alive_capacity(a, limit, source=source) for a in self._profiles}
+        need = settings.min_alive_sessions
+        short = [a for a, n in self.capacity.items() if n < need]
+        if short:
+            least = min_datagram_bytes(need, source=source)
+            raise ValueError(
+                f"max_datagram_bytes={limit}: a {short[0]} datagram of that size carries "
+                f"{self.capacity[short[0]]} sessions (its source, alive list, one set and "
+                f"fseq), pwb needs room for {need} in every profile "
+                f"(TuioOutput.min_alive_sessions). Give at least {least} bytes "
+                "(1472 for an Ethernet MTU, 65507 on this machine)")
+        self.withheld: dict[str, dict[str, float]] = {}
 
     @classmethod
     def from_rig(cls, rig: Rig, *, source: str = "pwb@localhost",
@@ -401,9 +521,34 @@ class TuioEncoder:
         self._profiles = {a: _Profile(a, self.settings) for a in self._profiles}
         return out
 
+    def _fit(self, address: str, items: list, t: float) -> list:
+        """The items whose sessions fit the profile's alive list (module header): the ones
+        the client has first, then new ones in order; the rest withheld and counted."""
+        cap = self.capacity[address]
+        if len(items) <= cap:
+            return items
+        known = set(self._profiles[address].alive)
+        keep = {int(it.s_id) for it in items if int(it.s_id) in known}
+        for it in items:
+            if len(keep) >= cap:
+                break
+            keep.add(int(it.s_id))
+        out = [it for it in items if int(it.s_id) in keep]
+        w = self.withheld.setdefault(address, {"frames": 0, "most": 0, "last_t": t})
+        if not w["frames"]:
+            log.warning("%s: %d sessions, but a %d-byte datagram carries an alive list of %d; "
+                        "%d withheld until there is room (raise the datagram limit, "
+                        "pwb run --max-datagram, to send them all)", address, len(items),
+                        self.settings.max_datagram_bytes, cap, len(items) - len(out))
+        w["frames"] += 1
+        w["most"] = max(w["most"], len(items) - len(out))
+        w["last_t"] = t
+        return out
+
     def _frame11(self, address: str, items: list, t: float) -> list[bytes]:
         prof = self._profiles[address]
         prof.check(items)
+        items = self._fit(address, items, t)
         for it in items:
             _check_finite(address, it, (it.x_m, it.y_m, getattr(it, "angle_rad", 0.0)))
             u, v = desk_to_tuio(it.x_m, it.y_m, width_m=self.width_m, depth_m=self.depth_m)
@@ -434,6 +579,7 @@ class TuioEncoder:
     def _frame20(self, items: list[Pointer3D], t: float, wall: float) -> list[bytes]:
         prof = self._profiles[P3D]
         prof.check(items)
+        items = self._fit(P3D, items, t)
         for it in items:
             _check_finite(P3D, it, (*it.tip_m, *it.direction))
             x, y, z = (float(c) for c in it.tip_m)

@@ -151,10 +151,76 @@ def test_wrong_format_and_version(recording) -> None:
     out, _ = recording
     meta = json.loads((out / "meta.json").read_text())
     (out / "meta.json").write_text(json.dumps({**meta, "version": 99}))
-    with pytest.raises(BackendError, match="version 99"):
+    with pytest.raises(BackendError, match="version: is recording version 99"):
         open_backend(f"replay:{out}")
     (out / "meta.json").write_text(json.dumps({**meta, "format": "something-else"}))
     with pytest.raises(BackendError, match="something-else"):
+        open_backend(f"replay:{out}")
+
+
+def _cam(meta, **change):
+    meta["cameras"]["under"].update(change)
+    return meta
+
+
+# (id, change to meta.json, field named, problem): checked by pwb.schema.RECORDING
+META_CASES = [
+    ("nan-K", lambda m: _cam(m, K=[[float("nan"), 0, 1], [0, 50, 1], [0, 0, 1]]),
+     "cameras.under.K", "finite"),
+    ("K-shape", lambda m: _cam(m, K=[[50, 0], [0, 50]]), "cameras.under.K", "3 rows of 3"),
+    ("zero-focal", lambda m: _cam(m, K=[[0, 0, 1], [0, 50, 1], [0, 0, 1]]),
+     "cameras.under.K", "focal lengths"),
+    ("T-not-rigid", lambda m: _cam(m, T_world_cam=[[1, 0, 0, 0]] * 4),
+     "cameras.under.T_world_cam", "last row"),
+    ("dist-length", lambda m: _cam(m, dist=[0, 0, 0]), "cameras.under.dist",
+     "4 or 5 or 8 or 12 or 14"),
+    ("bool-width", lambda m: _cam(m, width=True), "cameras.under.width", "integer"),
+    ("unknown-camera-key", lambda m: _cam(m, widht=64), "cameras.under.widht",
+     "did you mean `cameras.under.width`"),
+    ("missing-height", lambda m: (m["cameras"]["under"].pop("height"), m)[1],
+     "cameras.under.height", "is missing"),
+    ("bit-depth-12", lambda m: {**m, "bit_depth": 12}, "bit_depth", "8 or 16"),
+    ("no-cameras", lambda m: {**m, "cameras": {}}, "cameras", "non-empty"),
+    ("rig-number", lambda m: {**m, "rig": 5}, "rig", "string"),
+    ("unknown-key", lambda m: {**m, "sourse": "x"}, "sourse", "did you mean `source`"),
+    ("not-an-object", lambda m: [m], "<root>", "JSON object"),
+    ("camera-folder-name", lambda m: {**m, "cameras": {"../x": m["cameras"]["under"]}},
+     "cameras", "folder name"),
+]
+
+
+@pytest.mark.parametrize("change,field,problem", [c[1:] for c in META_CASES],
+                         ids=[c[0] for c in META_CASES])
+def test_damaged_meta_names_file_field_and_fix(recording, change, field, problem) -> None:
+    out, _ = recording
+    meta = json.loads((out / "meta.json").read_text())
+    (out / "meta.json").write_text(json.dumps(change(meta)))
+    with pytest.raises(BackendError) as e:
+        open_backend(f"replay:{out}")
+    msg = str(e.value)
+    assert str(out / "meta.json") in msg and f": {field}: " in msg and problem in msg, msg
+    assert "Fix:" in msg
+
+
+def test_meta_json_that_is_not_json(recording) -> None:
+    out, _ = recording
+    (out / "meta.json").write_bytes(b'{"format": "pwb-rec\xff')
+    with pytest.raises(BackendError, match="meta.json: <encoding>: is not UTF-8"):
+        open_backend(f"replay:{out}")
+    (out / "meta.json").write_text('{"format": ')
+    with pytest.raises(BackendError, match="meta.json: <syntax>: is not valid JSON.*Fix: re-rec"):
+        open_backend(f"replay:{out}")
+
+
+def test_a_damaged_frame_line_names_the_line_and_field(recording) -> None:
+    out, _ = recording
+    jsonl = out / "under" / "frames.jsonl"
+    lines = jsonl.read_text().splitlines()
+    bad = json.loads(lines[3])
+    bad["timestamp"] = "soon"
+    lines[3] = json.dumps(bad)
+    jsonl.write_text("\n".join(lines) + "\n")
+    with pytest.raises(BackendError, match=r"frames.jsonl:4: timestamp: must be a number"):
         open_backend(f"replay:{out}")
 
 

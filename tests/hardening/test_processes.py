@@ -230,6 +230,75 @@ def test_a_full_disk_while_writing_keeps_the_old_file(small_tmpfs):
     assert target.read_bytes() == b"old" and not list(small_tmpfs.glob(".*.tmp"))
 
 
+@pytest.fixture
+def tmpfs_1m(tmp_path):
+    """A real 1 MB tmpfs (root only; skipped elsewhere)."""
+    mnt = tmp_path / "mnt1m"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
+                       capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def _fill(folder: Path) -> Path:
+    """Write a file until the disk refuses (ENOSPC); the file is returned."""
+    filler = folder / "filler"
+    with open(filler, "wb", buffering=0) as fh:
+        try:
+            while True:
+                fh.write(b"\x00" * 4096)
+        except OSError:
+            pass
+    return filler
+
+
+def test_a_full_disk_cuts_no_frame_line_short_and_the_recording_goes_on(tmpfs_1m):
+    """The disk fills exactly when a frame's line is appended to frames.jsonl (the frame's
+    image took the last free page, the line crosses into a new page): the line written in
+    part is cut back, the frame's image removed, WriteError names the file; once space is
+    freed the same frame is written and the recording replays whole. A real tmpfs, real
+    ENOSPC from the kernel; nothing simulated."""
+    from pwb.backends import open_backend
+    from pwb.recording import RecordingWriter, WriteError
+    from pwb.types import CameraModel, Frame
+
+    K = np.array([[8.0, 0.0, 3.5], [0.0, 8.0, 3.5], [0.0, 0.0, 1.0]])
+    model = CameraModel(K, np.zeros(5), np.eye(4), 8, 8, "under")
+    rec = tmpfs_1m / "rec"
+    w = RecordingWriter(rec, {"under": model}, exr=False)
+    jl = rec / "under" / "frames.jsonl"
+    img = np.full((8, 8), 0.5)
+    def t(i):
+        return 0.0331234567 * (i + 1)
+
+    i = 0
+    while True:  # until the next line crosses a 4096-byte page of frames.jsonl
+        w.write(Frame(img, i, t(i), "under"))
+        i += 1
+        line = json.dumps({"index": i, "timestamp": t(i), "file": f"{i:06d}.png",
+                           "source_index": i}) + "\n"  # the writer's next line
+        free_in_page = -jl.stat().st_size % 4096
+        if 0 < free_in_page < len(line):
+            break
+    before = jl.read_bytes()
+    filler = _fill(tmpfs_1m)
+    os.truncate(filler, filler.stat().st_size - 4096)  # one page free: the image takes it
+    with pytest.raises(WriteError, match="frames.jsonl: cannot be written .No space left"):
+        w.write(Frame(img, i, t(i), "under"))
+    assert jl.read_bytes() == before  # no line cut short
+    assert not (rec / "under" / f"{i:06d}.png").exists()  # the frame's image is gone too
+    assert not list(tmpfs_1m.glob("**/*.tmp"))
+    filler.unlink()
+    assert w.write(Frame(img, i, t(i), "under")) == i  # goes on
+    w.close()
+    with open_backend(f"replay:{rec}") as backend:
+        got = [backend.cameras["under"].read()[0].index for _ in range(i + 1)]
+    assert got == list(range(i + 1))
+
+
 def _add_models(path: str, prefix: str, n: int) -> None:
     from pwb.tracking.library import ObjectLibrary, ObjectModel
 
