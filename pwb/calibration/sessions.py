@@ -80,7 +80,9 @@ def calibrate_under_session(url: str = f"twin:{DEFAULT_UNDER_SCENARIO}",
     boards fit only the desk pose."""
     from pwb.calibration.lens import load_lens
     from pwb.calibration.under import calibrate_from_frames, save_under
+    from pwb.locks import check_writable
 
+    check_writable(out, "calibration")  # before the session, not after it
     with open_for_calibration(url, resolution, seed) as backend:
         if backend.lights is not None:
             backend.lights.set_under(True)
@@ -180,7 +182,9 @@ def calibrate_side_session(url: str = f"twin:{DEFAULT_SIDE_SCENARIO}",
     from pwb.calibration.lens import load_lens, save_lens
     from pwb.calibration.side import calibrate_side, chessboard_corners
     from pwb.calibration.store import update_section
+    from pwb.locks import check_writable
 
+    check_writable(out, "calibration")  # before the session, not after it
     inner = (squares[0] - 1, squares[1] - 1)
     with open_backend(url) as backend:
         from pwb.calibration.side import under_model_for
@@ -250,8 +254,11 @@ def calibrate_lights_session(url: str = f"twin:{DEFAULT_LIGHTS_SCENARIO}",
     from pwb.backends import open_backend
     from pwb.calibration.inputs import camera_models
     from pwb.calibration.store import Section, update_section
+    from pwb.locks import check_writable
     from pwb.reconstruction.lights_calib import CalibrationRod
     from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY, run_light_calibration
+
+    check_writable(out, "calibration")  # before the session, not after it
 
     if marks_xy is None and n_recover is None:
         marks_xy = list(DEFAULT_MARKS_XY)
@@ -391,7 +398,10 @@ def calibrate_lens_session(source: str, out: str | Path | None = DEFAULT_CALIBRA
     """
     from pwb.backends import open_backend
     from pwb.calibration.lens import fit_lens, save_lens
+    from pwb.locks import check_writable
 
+    if out is not None:
+        check_writable(out, "calibration")  # before the session, not after it
     url = lens_source_url(source)
     bare = url != source
     with open_backend(url) as backend:

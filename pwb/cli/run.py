@@ -251,7 +251,7 @@ def _write_failed(e, args: argparse.Namespace, record) -> PwbError:
                 f"({counts}); `--backend replay:{args.record}` plays them.")
     return PwbError(f"{opt} {folder}: the run stopped because {path} cannot be written "
                     f"({e.reason or e}).{kept} Fix: free disk space where {folder} is, or "
-                    f"give {opt} a folder on another disk, then run again")
+                    f"give {opt} a folder on another disk, then run again.")
 
 
 def _open_view(args: argparse.Namespace, rig, url: str):
@@ -354,8 +354,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                 rep = {"aborted": f"during start-up: {error}"}
             written = _write_report(path, rep)
             if error is not None and not written:
-                error = PwbError(f"{error} (The session report could not be written "
-                                 f"to {path} either: it is printed in full on stdout.)")
+                error = PwbError(f"{str(error).rstrip('.')}. The session report could not "
+                                 f"be written to {path} either: it is printed in full on "
+                                 "stdout.")
             if wb is not None:
                 print_report(rep, path if written else Path("<stdout>"))
             for what, close in (("backend", (wb.backend if wb is not None else backend)),

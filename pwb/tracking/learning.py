@@ -110,11 +110,14 @@ def learn_object(name: str, *, url: str | None = None,
     from pwb.calibration.store import load_calibration
     from pwb.calibration.under import load_under
     from pwb.env import REPO_ROOT
+    from pwb.locks import check_writable
     from pwb.tracking.library import ObjectLibrary, learn_model
     from pwb.tracking.tracker import ObjectTracker
 
     calibration = Path(calibration)
     lib_path = Path(library_path or calibration / LIBRARY_FILE)
+    if lib_path.parent.is_dir():  # before the session, not after it
+        check_writable(lib_path.parent, "object library")
     with tempfile.TemporaryDirectory() as tmp:
         if url is None:
             sc = Path(tmp) / f"learn_{name}.toml"

@@ -220,6 +220,26 @@ def test_read_only_folder_is_found_before_the_run(small_tmpfs, capsys):
     assert rc == 2 and "not writable" in err and str(tmp_path_out) in err, err
 
 
+def test_a_read_only_calibration_folder_is_found_before_the_session(small_tmpfs, capsys):
+    """`pwb calibrate` and `pwb learn` into a read-only folder: refused at once, naming the
+    folder, before any frame is rendered (issue 12: tracebacks instead of the fix)."""
+    from pwb import cli
+
+    (small_tmpfs / "cal").mkdir()
+    r = subprocess.run(["mount", "-o", "remount,ro", str(small_tmpfs)], capture_output=True)
+    if r.returncode:
+        pytest.skip("cannot remount read-only")
+    for argv, what in ((["calibrate", "--out", str(small_tmpfs / "cal")], "calibration"),
+                       (["calibrate-side", "--out", str(small_tmpfs / "cal")], "calibration"),
+                       (["learn", "cone", "--calibration", str(small_tmpfs / "cal")],
+                        "object library")):
+        rc = cli.main(argv)
+        err = capsys.readouterr().err
+        _no_traceback(err)
+        assert rc == 2 and f"{what} folder {small_tmpfs / 'cal'} is not writable" in err, err
+        assert "Read-only file system" in err, err
+
+
 def test_a_full_disk_while_writing_keeps_the_old_file(small_tmpfs):
     from pwb.recording import WriteError, atomic_write_bytes
 

@@ -46,3 +46,19 @@ def test_errors_say_what_to_do(tmp_path, rig):
     (tmp_path / "calibration.json").write_text(json.dumps(meta))
     with pytest.raises(ConfigError, match="version"):
         load_calibration(tmp_path)
+
+
+def test_stray_temporaries_of_killed_writers_are_cleaned_and_old_files_kept(tmp_path, rig):
+    """A writer killed mid-write leaves ``.NAME.*.tmp`` beside the file (the old file is
+    intact); the next writer of the folder removes them, under the folder's lock."""
+    model = rig.under_camera.model()
+    bg = np.zeros((240, 320), np.float32)
+    save_calibration(tmp_path, Calibration("r", {"under": Section({"model": model.to_dict()},
+                                                                  {"bg": bg})}))
+    strays = [tmp_path / ".calibration.json.k1ll3d.tmp", tmp_path / ".under.npz.k1ll3d.tmp"]
+    for p in strays:
+        p.write_bytes(b"half a file")
+    assert load_calibration(tmp_path).section("under").arrays["bg"].shape == (240, 320)
+    update_section(tmp_path, "under", Section({"model": model.to_dict()}, {"bg": bg + 1}))
+    assert not any(p.exists() for p in strays)
+    assert load_calibration(tmp_path).section("under").arrays["bg"][0, 0] == 1

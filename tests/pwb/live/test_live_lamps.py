@@ -47,3 +47,38 @@ def test_the_loop_survives_the_light_controller_being_unplugged(live_calibration
     m = rep["maintenance"]
     assert m["recalibrate"] is None and m["burnt_out"] == [] and m["light_gain"] is not None
     assert m["camera_drift"]  # the start's check ran
+
+
+def test_a_disconnect_mid_capture_is_a_refused_capture_and_the_loop_goes_on(live_calibration,
+                                                                           tmp_path):
+    """The cable comes out while the capture switches the ceiling lights one by one (issue
+    12: a raw SerialException): the capture is refused with the reason, the backend
+    reopened, and the loop goes on. A test double wraps the real driver's set_ceiling only
+    to pull the real pty at the third light; the failure is the driver's own."""
+    reopened = []
+
+    def reopen():
+        reopened.append(1)
+        return open_backend(DEMO, lights="serial")
+
+    backend = open_backend(DEMO, lights="serial")
+    with UdpTransport([("127.0.0.1", _closed_port())]) as tx:
+        wb = start(backend, live_calibration, tmp_path, tx, reopen=reopen)
+        ctl = wb.backend.lights
+        real, switched = ctl.set_ceiling, []
+
+        def set_ceiling(k):
+            switched.append(k)
+            if len(switched) == 3:
+                ctl._server.unplug()  # the USB cable comes out mid-capture
+            return real(k)
+
+        ctl.set_ceiling = set_ceiling
+        wb._capture()
+        entry = wb.stats.meshes[-1]
+        n0 = wb.stats.frames["under"]
+        rep = wb.run(max_frames=n0 + 20)
+        wb.backend.close()
+    assert len(switched) >= 3 and reopened == [1] and rep["reconnects"] == 1
+    assert not entry["ok"] and "a device failed during the capture" in entry["reason"]
+    assert rep["frames"]["under"] >= n0 + 20  # it kept running after the fault
