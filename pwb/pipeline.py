@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import time
+from array import array
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -38,7 +39,11 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class RunStats:
-    """What a run saw, for the session report (plain data, JSON-ready via ``summary``)."""
+    """What a run saw, for the session report (plain data, JSON-ready via ``summary``).
+
+    Per-frame timings are kept whole (the report's medians are exact) as ``array("d")``:
+    8 bytes a sample where a list of floats takes 32, the bookkeeping of a long run.
+    """
 
     frames: dict[str, int] = field(default_factory=lambda: {"under": 0, "side": 0})
     discarded_settling: int = 0
@@ -50,13 +55,13 @@ class RunStats:
     rays_failed: dict[str, int] = field(default_factory=dict)
     objects: dict[int, dict] = field(default_factory=dict)
     meshes: list[dict] = field(default_factory=list)
-    stage_ms: dict[str, list[float]] = field(default_factory=dict)
-    latency_ms: list[float] = field(default_factory=list)
+    stage_ms: dict[str, array] = field(default_factory=dict)
+    latency_ms: array = field(default_factory=lambda: array("d"))
     t_first: float | None = None
     t_last: float = 0.0
 
     def time(self, stage: str, ms: float) -> None:
-        self.stage_ms.setdefault(stage, []).append(ms)
+        self.stage_ms.setdefault(stage, array("d")).append(ms)
 
     def summary(self) -> dict:
         def pct(v):
