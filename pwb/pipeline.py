@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import time
-from array import array
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -39,11 +38,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class RunStats:
-    """What a run saw, for the session report (plain data, JSON-ready via ``summary``).
-
-    Per-frame timings are kept whole (the report's medians are exact) as ``array("d")``:
-    8 bytes a sample where a list of floats takes 32, the bookkeeping of a long run.
-    """
+    """What a run saw, for the session report (plain data, JSON-ready via ``summary``)."""
 
     frames: dict[str, int] = field(default_factory=lambda: {"under": 0, "side": 0})
     discarded_settling: int = 0
@@ -55,13 +50,13 @@ class RunStats:
     rays_failed: dict[str, int] = field(default_factory=dict)
     objects: dict[int, dict] = field(default_factory=dict)
     meshes: list[dict] = field(default_factory=list)
-    stage_ms: dict[str, array] = field(default_factory=dict)
-    latency_ms: array = field(default_factory=lambda: array("d"))
+    stage_ms: dict[str, list[float]] = field(default_factory=dict)
+    latency_ms: list[float] = field(default_factory=list)
     t_first: float | None = None
     t_last: float = 0.0
 
     def time(self, stage: str, ms: float) -> None:
-        self.stage_ms.setdefault(stage, array("d")).append(ms)
+        self.stage_ms.setdefault(stage, []).append(ms)
 
     def summary(self) -> dict:
         def pct(v):
@@ -498,11 +493,7 @@ class Workbench:
                                "reason": tr.reason} for tr in self.machine.transitions]
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
-        rep["tuio"] = {"max_datagram_bytes": self.encoder.settings.max_datagram_bytes,
-                       "alive_capacity": dict(self.encoder.capacity),
-                       "sessions_withheld": {a: dict(w) for a, w in
-                                             self.encoder.withheld.items()}}
-        rep["light_gain"] = self.light_gain
+        rep.update(tuio=self.encoder.report(), light_gain=self.light_gain)
         if self.maintenance is not None:
             rep["maintenance"] = self.maintenance.report()
         return rep

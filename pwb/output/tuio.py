@@ -521,6 +521,12 @@ class TuioEncoder:
         self._profiles = {a: _Profile(a, self.settings) for a in self._profiles}
         return out
 
+    def report(self) -> dict:
+        """The datagram limit, each profile's alive capacity, the sessions withheld."""
+        return {"max_datagram_bytes": self.settings.max_datagram_bytes,
+                "alive_capacity": dict(self.capacity),
+                "sessions_withheld": {a: dict(w) for a, w in self.withheld.items()}}
+
     def _fit(self, address: str, items: list, t: float) -> list:
         """The items whose sessions fit the profile's alive list (module header): the ones
         the client has first, then new ones in order; the rest withheld and counted."""
