@@ -493,7 +493,7 @@ class Workbench:
                                "reason": tr.reason} for tr in self.machine.transitions]
         rep["mode"] = self.machine.mode.value
         rep["transport"] = {f"{h}:{p}": vars(s) for (h, p), s in self.transport.stats.items()}
-        rep["light_gain"] = self.light_gain
+        rep.update(tuio=self.encoder.report(), light_gain=self.light_gain)
         if self.maintenance is not None:
             rep["maintenance"] = self.maintenance.report()
         return rep
