@@ -56,6 +56,37 @@ def _write_rig(flat: dict, folder: Path) -> Path:
     return path
 
 
+#: Rod heights (m) the light calibration tries, tallest first (the longest lever).
+ROD_HEIGHTS_M = (0.5, 0.4, 0.3, 0.2)
+
+
+def calibration_rod(rig, marks_xy=None):
+    """The tallest calibration rod whose shadows stay off the desk's front edge.
+
+    On the front edge a shadow reads as an arm over the desk and the capture is refused;
+    lamps far out behind the desk (a wide ring) throw the 0.5 m rod's shadow from the
+    front marks across it. ``marks_xy`` defaults to the session's 3 x 3 grid.
+    """
+    from pwb.reconstruction.lights_calib import CalibrationRod
+    from pwb.reconstruction.lights_session import DEFAULT_MARKS_XY
+
+    marks = np.asarray(marks_xy if marks_xy is not None else DEFAULT_MARKS_XY, float)
+    hx, hy = rig.desk.half_extent
+    z0 = rig.desk.z
+    for h in ROD_HEIGHTS_M:
+        rod = CalibrationRod(h, 0.01)
+        clear = True
+        for L in np.asarray(rig.ceiling.positions, float):
+            s = (L[2] - z0) / (L[2] - z0 - h)
+            tip = L[:2] + (marks - L[:2]) * s
+            # the tip's disc (radius widened by s) within 2 cm of the front edge, over glass
+            near = (tip[:, 1] - rod.radius_m * s < -hy + 0.02) & (np.abs(tip[:, 0]) < hx)
+            clear &= not near.any()
+        if clear:
+            return rod
+    return CalibrationRod(ROD_HEIGHTS_M[-1], 0.01)
+
+
 def calibrate_unit(task: dict) -> dict:
     """Calibrate a rig on the twin into ``root/<rig digest>/`` (cached).
 
@@ -106,7 +137,14 @@ def calibrate_unit(task: dict) -> dict:
                 shutil.copyfile(f, folder / f.name)
         scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
                              folder / "calibrate_lights.toml")
-        done = calibrate_lights_session(f"twin:{scn}", folder)
+        rod = calibration_rod(rig)
+        if rod.height_m != 0.5:  # the scenario's rod mesh is the 0.5 m one: swap it
+            rod_file = folder / "calibration_rod.ply"
+            rod.mesh().export(rod_file)
+            text = scn.read_text()
+            scn.write_text(re.sub(r'mesh = "[^"]*calibration_rod\.ply"',
+                                  f"mesh = {json.dumps(str(rod_file))}", text))
+        done = calibrate_lights_session(f"twin:{scn}", folder, rod=rod)
         if done.path is None:
             raise PwbError(f"light calibration failed on rig {rig.name}: "
                            f"{done.calibration.reason}")
@@ -131,7 +169,63 @@ def _pose_scenario(task: dict, folder: Path) -> Path:
     return path
 
 
-def render_unit(task: dict) -> dict:
+class Stages:
+    """The backends a process has opened, one per rig, to stage the next unit on.
+
+    The first unit of a rig opens its backend (the twin loads the Mitsuba scene and
+    compiles its kernels); every later unit of that rig *restages* it
+    (:attr:`pwb.backends.Backend.restage`: the object re-placed in the loaded scene), which
+    gives the frames a fresh open gives. A Ray render actor holds one (:mod:`pwb.design.
+    engines`); the other processes (the local pool's workers, this one) share
+    :data:`PROCESS_STAGES`.
+
+    Parameters
+    ----------
+    keep : int
+        Rigs held at once (the least recently used is let go).
+
+    Attributes
+    ----------
+    loads : int
+        Backends opened (scene loads); ``restaged``: units staged on a loaded one.
+    """
+
+    def __init__(self, keep: int = 2):
+        self.keep = int(keep)
+        self.loads = 0
+        self.restaged = 0
+        self._held: dict[str, object] = {}
+
+    def open(self, key: str, url: str):
+        """A backend on ``url`` (a scenario of the rig named by ``key``)."""
+        from pwb.backends import open_backend
+        from pwb.errors import BackendError
+
+        held = self._held.pop(key, None)
+        backend = None
+        if held is not None and held.restage is not None:
+            try:
+                backend = held.restage(url)
+                self.restaged += 1
+            except BackendError as e:
+                log.info("loading the scene again: %s", e)
+        if backend is None:
+            backend = open_backend(url)
+            self.loads += 1
+        self._held[key] = backend
+        while len(self._held) > self.keep:
+            self._held.pop(next(iter(self._held)))
+        return backend
+
+    def info(self) -> dict:
+        return {"loads": self.loads, "restaged": self.restaged, "rigs_held": len(self._held)}
+
+
+#: The stages of this process (the local pool's workers and in-process runs).
+PROCESS_STAGES = Stages()
+
+
+def render_unit(task: dict, stages: Stages | None = None) -> dict:
     """One rendered reconstruction: a pure function of (rig, object, pose, seed).
 
     Parameters
@@ -139,6 +233,10 @@ def render_unit(task: dict) -> dict:
     task : dict
         ``rig`` (flattened table), ``folder`` and ``rig_file`` (from :func:`calibrate_unit`),
         ``object``, ``pose``, ``seed`` (the twin's noise and Metro's), ``samples``.
+    stages : Stages, optional
+        Where the backend comes from: a rig's scene is loaded once per :class:`Stages`
+        and re-used for its later units (default :data:`PROCESS_STAGES`). The result
+        does not depend on it.
 
     Returns
     -------
@@ -146,7 +244,6 @@ def render_unit(task: dict) -> dict:
         As :func:`pwb.design.floor.floor_unit` (``ok``, scores or ``reason``) plus
         ``capture_s`` (backend time of the capture) and ``hull_ms``.
     """
-    from pwb.backends import open_backend
     from pwb.calibration.inputs import camera_models, light_positions
     from pwb.design.floor import _scores, bbox_diagonal_m
     from pwb.env import configure_llvm
@@ -161,7 +258,8 @@ def render_unit(task: dict) -> dict:
     scn = _pose_scenario(task, folder)
     out = {"object": name, "pose": p, "seed": int(task["seed"])}
     t0 = time.perf_counter()
-    with open_backend(f"twin:{scn}") as backend:
+    stages = PROCESS_STAGES if stages is None else stages
+    with stages.open(digest(task["rig"]), f"twin:{scn}") as backend:
         rig = backend.rig
         cap = capture_shadows(backend)
         if not cap.ok:
