@@ -96,6 +96,19 @@ class Reconstruction:
     #: (hull 60 ms against 50 ms off, on a shared machine) but raised its mean error from
     #: 0.319 % to 0.349 % and the hand's pipeline / floor at 320x240 from 1.38 to 1.40.
     pocket_fill_px: float = 0.0
+    #: Where the fine trace carries nothing the 1 px blurred trace loses, the blurred one is
+    #: used (``smooth_*`` below: main's round-one tracing, fewer vertices, round shadows
+    #: stay convex and take the hull's fast path). A view keeps its fine trace when the two
+    #: differ in their number of outer borders or holes, or when any point of one lies
+    #: farther than this (px) from the other (symmetric Hausdorff distance): a gap, hole,
+    #: ear or stroke a pixel or two wide that the blur closes or erases. The border noise
+    #: (0.14 px) and the blur's rounding of corners (under 0.5 px on the library's shapes)
+    #: stay below it. None: always the fine trace.
+    thin_feature_px: float | None = 1.0
+    #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
+    smooth_contour_px: float = 1.0
+    smooth_simplify_tol_m: float = 1.5e-3
+    smooth_min_ring_area_px: float = 2.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
     border_margin_px: float = 1.0

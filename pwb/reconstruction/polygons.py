@@ -29,7 +29,7 @@ integers; desk points ``(x, y)`` in world metres on the plane ``z = desk_z``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from shapely.geometry import MultiPolygon
@@ -49,6 +49,8 @@ __all__ = [
     "lit_level",
     "normalise_shadow",
     "outside_is_lit",
+    "blurred_trace_cfg",
+    "has_thin_features",
     "pixel_footprint_m",
     "pixels_to_desk",
     "region_rings",
@@ -97,6 +99,55 @@ def pixel_footprint_m(model: CameraModel, desk_z: float = 0.0) -> float:
     return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
 
 
+def _ring_polygons(c) -> MultiPolygon:
+    """The traced rings of :class:`ShadowContours` as one region in pixels."""
+    return as_multipolygon(rings_to_region(c.outer_img, c.holes_img))
+
+
+def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
+    """The settings of the blurred trace (round one's: ``cfg.smooth_*``) that
+    :func:`shadow_polygon` uses for views without thin features."""
+    return replace(cfg, contour_smooth_px=cfg.smooth_contour_px, trace_upsample=1,
+                   ring_smooth_px=0.0, min_ring_area_px=cfg.smooth_min_ring_area_px,
+                   hole_mass_max_px=0.0)
+
+
+def has_thin_features(fine, smooth, thin_px: float) -> bool:
+    """Does the fine trace of a shadow carry something the blurred trace lost?
+
+    Parameters
+    ----------
+    fine, smooth : ShadowContours
+        The same frame traced without blur (:func:`shadow_contours` with the config's
+        settings) and with the 1 px blur.
+    thin_px : float
+        Distance (px) between the two borders above which the blur has closed a gap or
+        erased a thin part (``cfg.thin_feature_px``).
+
+    Returns
+    -------
+    bool
+        True where the traces differ in their count of outer borders or holes, where
+        their borders' symmetric Hausdorff distance exceeds ``thin_px``, or where one
+        connected piece of their difference covers more than ``2 thin_px^2`` (a hole
+        or stroke that the blur shrank in place).
+    """
+    if (len(fine.outer_img), len(fine.holes_img)) != (len(smooth.outer_img),
+                                                       len(smooth.holes_img)):
+        return True
+    if not fine.outer_img:
+        return False
+    a, b = _ring_polygons(fine), _ring_polygons(smooth)
+    if a.is_empty or b.is_empty:
+        return a.is_empty != b.is_empty
+    if a.boundary.hausdorff_distance(b.boundary) > thin_px:
+        return True
+    # a part the blur shrank without moving any border point far: a small hole or a
+    # stroke that narrows (each piece of the two traces' difference over thin_px^2 * 2)
+    diff = a.symmetric_difference(b)
+    return any(g.area > 2.0 * thin_px * thin_px for g in getattr(diff, "geoms", [diff]))
+
+
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
                    tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
                    ) -> ShadowPolygon:
@@ -121,7 +172,21 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
         tol = cfg.simplify_tol_m
     else:
         tol = cfg.simplify_tol_px * px_m
-    c = shadow_contours(ratio, cfg=cfg)
+    if cfg.thin_feature_px is not None:
+        smooth_cfg = blurred_trace_cfg(cfg)
+        c_smooth = shadow_contours(ratio, cfg=smooth_cfg)
+        # detector: the unblurred trace on the pixels (cheap); the fine trace only where
+        # the blur lost something
+        c_raw = shadow_contours(ratio, cfg=replace(smooth_cfg, contour_smooth_px=0.0,
+                                                     min_ring_area_px=cfg.min_ring_area_px))
+        if has_thin_features(c_raw, c_smooth, cfg.thin_feature_px):
+            c = shadow_contours(ratio, cfg=cfg)
+        else:
+            c, cfg = c_smooth, smooth_cfg
+            if tol_m is None:
+                tol = cfg.smooth_simplify_tol_m
+    else:
+        c = shadow_contours(ratio, cfg=cfg)
     flags = []
     if c.touches_border:
         flags.append("cut_by_desk_edge")

@@ -93,6 +93,34 @@ def test_noise_specks_are_dropped():
     assert len(c.outer_img) == 1 and not c.holes_img
 
 
+def test_views_without_thin_features_keep_the_blurred_trace():
+    """The detector behind :func:`shadow_polygon`'s choice: a round shadow and a square one
+    (noise-free, any phase) carry nothing the 1 px blur loses, so their views keep round
+    one's blurred trace (fewer vertices, the hull's convex fast path); a lit gap a pixel
+    wide, a one-pixel hole and a dark stroke a pixel wide are found."""
+    from shapely.geometry import Point
+
+    from pwb.reconstruction.polygons import blurred_trace_cfg, has_thin_features
+
+    smooth = blurred_trace_cfg()
+    raw = dataclasses.replace(smooth, contour_smooth_px=0.0,
+                              min_ring_area_px=RECONSTRUCTION.min_ring_area_px)
+    thr = RECONSTRUCTION.thin_feature_px
+
+    def thin(dark):
+        ratio = _coverage(dark)
+        return has_thin_features(shadow_contours(ratio, cfg=raw),
+                                 shadow_contours(ratio, cfg=smooth), thr)
+
+    assert not thin(Point(40.3, 30.2).buffer(12.0))
+    assert not thin(box(22.25, 14.5, 57.5, 44.75))
+    assert thin(shapely.union(box(20, 15, 40.5, 45), box(41.5, 15, 60, 45)))
+    # (the detector traces the pixels linearly: a one-pixel hole exactly astride two
+    # pixels leaves both at the level, seen by the fine trace only; any other phase is seen)
+    assert thin(box(15, 12, 55, 45).difference(box(30.3, 25.3, 31.3, 31.3)))
+    assert thin(shapely.union(box(15, 12, 40, 45), box(40, 29.3, 70, 30.3)))
+
+
 # --- rendered frames of the organic test objects -------------------------------------------
 
 
