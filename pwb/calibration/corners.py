@@ -26,6 +26,14 @@ Procedure, on the frame at its own resolution (a full frame is never enlarged):
 
 The corner order is the detector's (row by row); callers that need a particular order
 (a board seen mirrored from below, a 180-degree turn) choose it themselves.
+
+Determinism: the sector detector draws from OpenCV's random generator (``cv::theRNG()``,
+one per thread, shared by every OpenCV call in it), so on a marginal frame whether it finds
+the board depended on what OpenCV had done before in the process (a twin side frame was
+found in a fresh process and missed after the under-desk calibration tests). Each sector
+search therefore starts from OpenCV's start-up state (:data:`SB_RNG_SEED`): a frame gives
+the same corners in any order, in any thread. Side effect: the calling thread's OpenCV
+generator is left re-seeded (``cv2.setRNGSeed``); nothing in pwb relies on it.
 """
 
 from __future__ import annotations
@@ -46,6 +54,9 @@ SMALL_FRAME_PX = 640
 #: The sector detector's settings, tried in turn: normalised (real photographs), plain
 #: (dim, already stretched frames), exhaustive with accuracy (the slow, thorough search).
 SB_FLAGS = (cv2.CALIB_CB_NORMALIZE_IMAGE, 0, cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+#: OpenCV's generator is re-seeded with this before each sector search; OpenCV maps 0 to
+#: its start-up state (0xFFFFFFFF), so results are those of a fresh process.
+SB_RNG_SEED = 0
 
 
 def to_u8(image: np.ndarray) -> np.ndarray:
@@ -139,9 +150,21 @@ def _classic(u8, inner, fast):
 
 def _sector(sb_flags):
     def find(u8, inner, fast):
-        ok, c = cv2.findChessboardCornersSB(u8, inner, flags=sb_flags)
+        ok, c = _sector_search(u8, inner, sb_flags)
         return (c if ok else None), False
     return find
+
+
+def _sector_search(u8: np.ndarray, inner: tuple[int, int], flags: int):
+    """``cv2.findChessboardCornersSB`` from a fixed generator state (see the module header).
+
+    Returns
+    -------
+    (ok, corners) : (bool, (N, 1, 2) float32 or None)
+        As OpenCV returns them.
+    """
+    cv2.setRNGSeed(SB_RNG_SEED)
+    return cv2.findChessboardCornersSB(u8, inner, flags=flags)
 
 
 def _refined(u8, c, inner, always: bool) -> np.ndarray:
@@ -159,8 +182,7 @@ def _find_small(u8: np.ndarray, inner: tuple[int, int]) -> np.ndarray | None:
     if max(u8.shape) >= SMALL_FRAME_PX:
         return None
     big = cv2.resize(u8, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
-    ok, c = cv2.findChessboardCornersSB(
-        big, inner, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+    ok, c = _sector_search(big, inner, cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
     if not ok:
         return None
     c = (c.reshape(-1, 2).astype(np.float64) + 0.5) / 2 - 0.5

@@ -40,28 +40,25 @@ def test_under_model_seam(tmp_path, rig):
 
 @pytest.mark.render
 def test_calibrate_side_from_rendered_boards(rig, tmp_path):
-    from twin.scenario import Scenario, SceneState, load_scenario
-    from twin.world import TwinWorld
+    """The CLI's procedure on the twin: ``pwb calibrate-side``'s own reading of the session
+    (:func:`collect_views`, every frame: ~3 per pose, 63 side frames), then the fit.
 
-    sc = load_scenario("scenes/scenarios/calibrate_side.toml")
-    spec = sc.targets["board"]
-    world = TwinWorld(Scenario.static(rig.path, targets={"b": spec}), rig, realism=True, seed=4)
-    lit, under = LightState(ceiling=(0,), side=True), LightState(under=True)
-    intrinsic, pairs = [], []
-    for i, kf in enumerate(sc.target_keys["board"]):
-        st = SceneState(0.0, {}, {}, None, {"b": kf.value})
-        side, _ = world.render_state("side", st, lit, i)
-        intrinsic.append(side)
-        if kf.value.t[2] < 0.01:  # lying on the glass
-            refl, _ = world.render_state("under", st, under, i)
-            pairs.append((refl, side))
-    nominal = {k: rig.camera(k).model() for k in ("under", "side")}
+    With one frame per pose (18 side frames) the rotation error is 0.34 degrees, over the
+    bound; with the frames the CLI uses it is ~0.16 (measured when this was written).
+    """
+    from pwb.backends import open_backend
+    from pwb.calibration.sessions import collect_views
+    from twin.scenario import load_scenario
+
+    spec = load_scenario("scenes/scenarios/calibrate_side.toml").targets["board"]
+    inner = (spec.squares[0] - 1, spec.squares[1] - 1)
+    with open_backend("twin:scenes/scenarios/calibrate_side.toml") as backend:
+        intrinsic, pairs = collect_views(backend, inner)
+        truth_under = backend.cameras["under"].model  # the twin's true cameras
+        truth = backend.cameras["side"].model
     res = calibrate_side(intrinsic, pairs, chessboard_corners(spec.squares, spec.square),
-                         (spec.squares[0] - 1, spec.squares[1] - 1), world.models["under"],
-                         nominal["side"])
+                         inner, truth_under, rig.camera("side").model())
     assert res.ok, res.reason
-    truth = world.models["side"]
-    # one frame per pose here (the CLI uses every frame: ~3 per pose): a looser bound
     assert np.linalg.norm(res.model.center_world - truth.center_world) < 0.035
     R = res.model.T_world_cam[:3, :3].T @ truth.T_world_cam[:3, :3]
     assert np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) < 0.3
@@ -73,3 +70,32 @@ def test_calibrate_side_from_rendered_boards(rig, tmp_path):
     back = side_model_from(tmp_path)
     np.testing.assert_allclose(back.T_world_cam, res.model.T_world_cam)
     assert load_calibration(tmp_path).sections["side"].data["under_model_source"] == "nominal"
+
+
+@pytest.mark.render
+def test_board_detection_does_not_depend_on_earlier_opencv_work(rig):
+    """The sector detector draws from OpenCV's per-thread random generator: this side frame
+    (a board tilted before the side camera, pose 16 of the side calibration) was found in a
+    fresh process and missed after other OpenCV work (the under-desk calibration tests), so
+    the side calibration's result depended on test order. Found or not, its corners must be
+    the same whatever state earlier OpenCV calls left the generator in."""
+    import cv2
+
+    from pwb.calibration.corners import find_chessboard
+    from twin.scenario import Scenario, SceneState, load_scenario
+    from twin.world import TwinWorld
+
+    sc = load_scenario("scenes/scenarios/calibrate_side.toml")
+    spec = sc.targets["board"]
+    world = TwinWorld(Scenario.static(rig.path, targets={"b": spec}), rig, realism=True, seed=4)
+    kf = sc.target_keys["board"][16]
+    img, _ = world.render_state("side", SceneState(0.0, {}, {}, None, {"b": kf.value}),
+                                LightState(ceiling=(0,), side=True), 16)
+    inner = (spec.squares[0] - 1, spec.squares[1] - 1)
+    fresh = find_chessboard(img, inner)
+    assert fresh is not None
+    for seed in (9, 13):  # states earlier OpenCV work may leave, under which it was missed
+        cv2.setRNGSeed(seed)
+        again = find_chessboard(img, inner)
+        assert again is not None, f"board missed after cv2.setRNGSeed({seed})"
+        np.testing.assert_array_equal(again, fresh)
