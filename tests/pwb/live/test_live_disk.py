@@ -106,11 +106,16 @@ def test_a_disk_that_fills_mid_run(live_calibration, tmp_path, tmpfs, out_on_the
             frames = [backend.cameras[cam].read()[0] for _ in range(n)]
             assert [f.index for f in frames] == list(range(n))
     report = out / "session_report.json"
-    if out_on_the_full_disk:  # no room for the report either: printed, nothing half-written
-        assert not report.exists() and not list(out.glob(".*.tmp"))
-        assert "printed in full on stdout" in msg[0]
-        start = stdout.index("{\n")
-        rep, _ = json.JSONDecoder().raw_decode(stdout[start:])
+    if out_on_the_full_disk:
+        # the report goes on the full disk too: written whole (atomically) where the room the
+        # failed frame's deleted files left is enough, else printed in full; never half-written
+        assert not list(out.glob(".*.tmp"))
+        if report.exists():
+            rep = json.loads(report.read_text())
+        else:
+            assert "printed in full on stdout" in msg[0]
+            start = stdout.index("{\n")
+            rep, _ = json.JSONDecoder().raw_decode(stdout[start:])
     else:
         rep = json.loads(report.read_text())
     assert rep["frames"]["under"] > 0 and "--record" in rep["error"]
