@@ -20,8 +20,10 @@ Run: ``python benchmarks/bench_design.py [--quick] [--out FILE]``. Writes
   CPU seconds the workers used per second of each sweep (from ``/proc``): 2 and 1 on idle
   cores; when other work holds the machine it shows what the workers got, and a ratio
   below 1.7 with ``worker_cores`` well under 2 is contention, not the engine.
-- ``ray_overhead_frac``: 40 floor units on Ray with 1 worker, one at a time: (wall time -
-  the units' own time measured inside the tasks) / the units' own time.
+- ``ray_overhead_frac``: 40 floor units on Ray with 1 worker, in the batches
+  :class:`~pwb.design.engines.RayEngine` sends (``unit_batches``: up to 8 units a task),
+  one task at a time: (wall time - the tasks' own time measured inside them) / the tasks'
+  own time. ``meta.ray_overhead``: the round trip per task (ms) and the units per task.
 - ``floor_mean_pct_*`` / ``rendered_mean_pct_*``: ``pwb design compare reference best7
   --render`` over the (object, pose) pairs both rigs reconstruct, on poses the best7 sweep
   never used (seed 4242, 2 poses of each of the eight
@@ -127,29 +129,33 @@ def _sweep_s(engine, tmp: Path, tag: str, pids=()) -> float:
 
 
 def _overhead(ray, n: int) -> dict:
-    from pwb.design.engines import run_unit
+    from pwb.design.engines import run_units, unit_batches
     from pwb.design.evaluate import floor_tasks
     from pwb.design.objects import draw_poses
     from pwb.design.rigfile import read_flat
 
     @ray.remote(num_cpus=1)
-    def timed(kind, task):
+    def timed(kind, batch):
         t0 = time.perf_counter()
-        run_unit(kind, task)
+        run_units(kind, batch)
         return time.perf_counter() - t0
 
     flat = read_flat(REF)
     tasks = floor_tasks(flat, draw_poses(["cone", "box"], n // 2, 11, (0.8, 0.6)), 11, 2000)
-    ray.get(timed.remote("floor", tasks[0]))  # warm the worker
+    ray.get(timed.remote("floor", tasks[:1]))  # warm the worker
+    batches = [tasks[b] for b in unit_batches(len(tasks), 1)]  # as RayEngine sends them
     inside, walls = [], []
-    for t in tasks:
+    for b in batches:
         t0 = time.perf_counter()
-        inside.append(ray.get(timed.remote("floor", t)))
+        inside.append(ray.get(timed.remote("floor", b)))
         walls.append(time.perf_counter() - t0)
     own, wall = float(np.sum(inside)), float(np.sum(walls))
-    return {"frac": (wall - own) / own, "units": len(tasks),
+    return {"frac": (wall - own) / own, "units": len(tasks), "tasks": len(batches),
+            "units_per_task": [len(b) for b in batches],
             "median_overhead_ms": float(np.median(np.array(walls) - np.array(inside)) * 1e3),
-            "median_unit_ms": float(np.median(inside) * 1e3)}
+            "median_task_ms": float(np.median(inside) * 1e3),
+            "median_unit_ms": float(np.median(np.array(inside) / [len(b) for b in batches])
+                                    * 1e3)}
 
 
 def _confirm_arg() -> Path | None:

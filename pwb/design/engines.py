@@ -54,6 +54,39 @@ def run_unit(kind: str, task: dict) -> dict:
     return unit_function(kind)(task)
 
 
+#: Units per Ray task at most, and tasks per worker aimed at: a floor unit takes 50-500 ms
+#: on one core and a Ray task's round trip about 5 ms on a local instance (measured by
+#: bench_design), so units go in batches (Ray's guidance for short tasks), small enough that
+#: the workers stay evenly loaded and the progress bar moves.
+MAX_UNITS_PER_TASK = 8
+TASKS_PER_WORKER = 8
+
+
+def unit_batches(n: int, workers: int) -> list[slice]:
+    """Split ``n`` units into consecutive batches, one Ray task each.
+
+    Parameters
+    ----------
+    n : int
+        Units to run.
+    workers : int
+        Workers that run them.
+
+    Returns
+    -------
+    list of slice
+        Consecutive, covering ``range(n)`` in order; each at most
+        :data:`MAX_UNITS_PER_TASK` long, about ``n / (workers * TASKS_PER_WORKER)``.
+    """
+    size = min(MAX_UNITS_PER_TASK, max(1, -(-n // (max(1, workers) * TASKS_PER_WORKER))))
+    return [slice(i, min(i + size, n)) for i in range(0, n, size)]
+
+
+def run_units(kind: str, tasks: list[dict]) -> list[dict]:
+    """Run a batch of units in order (one Ray task)."""
+    return [run_unit(kind, t) for t in tasks]
+
+
 def warm_unit(task: dict) -> dict:
     """Run ``task["task"]`` as a unit of ``task["kind"]`` (loading its code, caches and, for
     rendered units, the scene) and say which process ran it: ``{"pid": ...}``."""
@@ -219,7 +252,7 @@ class RayEngine:
                                "without it for a local instance") from e
         if address:
             self.workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)))
-        self._remote = self.ray.remote(num_cpus=1)(run_unit)
+        self._remote = self.ray.remote(num_cpus=1)(run_units)
         self._actors = None
 
     def _render_actors(self):
@@ -235,12 +268,17 @@ class RayEngine:
             if kind == "render":
                 actors = self._render_actors()
                 refs = [actors[i % len(actors)].run.remote(t) for i, t in enumerate(tasks)]
-            else:
-                refs = [self._remote.remote(kind, t) for t in tasks]
+                for ref in refs:
+                    r = self.ray.get(ref)
+                    bar.update()
+                    yield r
+                return
+            refs = [self._remote.remote(kind, tasks[b])
+                    for b in unit_batches(len(tasks), self.workers)]
             for ref in refs:
-                r = self.ray.get(ref)
-                bar.update()
-                yield r
+                for r in self.ray.get(ref):
+                    bar.update()
+                    yield r
         finally:
             bar.close()
 

@@ -112,6 +112,29 @@ def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
                    hole_mass_max_px=0.0)
 
 
+def _border_distance_exceeds(a, b, thin_px: float) -> bool:
+    """Is some vertex of one trace's borders farther than ``thin_px`` from the other's?
+
+    Vertex to nearest vertex first (a k-d tree: an upper bound of the distance to the other
+    border), then the exact distance to the other border's segments for the few vertices
+    that bound leaves above ``thin_px``. Equals the borders' discrete Hausdorff distance test
+    at a fraction of GEOS's all-pairs cost.
+    """
+    from scipy.spatial import cKDTree
+    import shapely
+
+    pa = np.concatenate(a.outer_img + a.holes_img)
+    pb = np.concatenate(b.outer_img + b.holes_img)
+    for p, q, other in ((pa, pb, b), (pb, pa, a)):
+        d, _ = cKDTree(q).query(p, distance_upper_bound=np.inf)
+        far = p[d > thin_px]
+        if len(far):
+            border = _ring_polygons(other).boundary
+            if np.any(shapely.distance(shapely.points(far), border) > thin_px):
+                return True
+    return False
+
+
 def has_thin_features(fine, smooth, thin_px: float) -> bool:
     """Does the fine trace of a shadow carry something the blurred trace lost?
 
@@ -128,24 +151,30 @@ def has_thin_features(fine, smooth, thin_px: float) -> bool:
     -------
     bool
         True where the traces differ in their count of outer borders or holes, where
-        their borders' symmetric Hausdorff distance exceeds ``thin_px``, or where one
-        connected piece of their difference covers more than ``2 thin_px^2`` (a hole
-        or stroke that the blur shrank in place).
+        their borders' symmetric (discrete) Hausdorff distance exceeds ``thin_px``, or
+        where their holes' areas (sorted) differ by more than ``2 thin_px^2`` (a hole
+        that the blur shrank in place).
     """
     if (len(fine.outer_img), len(fine.holes_img)) != (len(smooth.outer_img),
                                                        len(smooth.holes_img)):
         return True
     if not fine.outer_img:
         return False
-    a, b = _ring_polygons(fine), _ring_polygons(smooth)
-    if a.is_empty or b.is_empty:
-        return a.is_empty != b.is_empty
-    if a.boundary.hausdorff_distance(b.boundary) > thin_px:
+    if _border_distance_exceeds(fine, smooth, thin_px):
         return True
-    # a part the blur shrank without moving any border point far: a small hole or a
-    # stroke that narrows (each piece of the two traces' difference over thin_px^2 * 2)
-    diff = a.symmetric_difference(b)
-    return any(g.area > 2.0 * thin_px * thin_px for g in getattr(diff, "geoms", [diff]))
+    # a hole the blur shrank without moving any border point far (a slot a pixel or two
+    # wide): the holes' areas, sorted, differ by more than 2 thin_px^2
+    if fine.holes_img:
+        area = [sorted(abs(_shoelace(h)) for h in c.holes_img) for c in (fine, smooth)]
+        if np.max(np.abs(np.subtract(*area))) > 2.0 * thin_px * thin_px:
+            return True
+    return False
+
+
+def _shoelace(ring: np.ndarray) -> float:
+    """Signed area of a closed ring (N, 2)."""
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,

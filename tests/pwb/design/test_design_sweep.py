@@ -163,3 +163,16 @@ def test_raising_trials_extends_a_finished_sweep(tmp_path):
     more = run_sweep(_spec(tmp_path, method="random", trials=2, batch=1), out,
                      LocalEngine(1, progress=False))
     assert more["ran"] == [1] and sorted(more["trials"]) == [0, 1]
+
+
+@pytest.mark.parametrize("n,workers", [(0, 2), (1, 2), (3, 2), (40, 1), (40, 2), (41, 2),
+                                       (1000, 16)])
+def test_ray_tasks_carry_consecutive_batches_of_units(n, workers):
+    """RayEngine's batches: every unit once, in order, at most MAX_UNITS_PER_TASK a task,
+    and enough tasks that every worker gets some while there are units to share."""
+    from pwb.design.engines import MAX_UNITS_PER_TASK, unit_batches
+
+    batches = unit_batches(n, workers)
+    assert [i for b in batches for i in range(n)[b]] == list(range(n))
+    assert all(0 < b.stop - b.start <= MAX_UNITS_PER_TASK for b in batches)
+    assert len(batches) >= min(n, workers)
