@@ -123,7 +123,20 @@ def _progress(total: int, desc: str, enabled: bool):
     return tqdm(total=total, desc=desc, disable=not enabled, leave=False, unit="unit")
 
 
-class LocalEngine:
+class _Engine:
+    """What every engine shares: ``map`` over ``imap``, and use as a context manager."""
+
+    def map(self, kind: str, tasks: Iterable[dict], desc: str = "") -> list[dict]:
+        return list(self.imap(kind, tasks, desc))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class LocalEngine(_Engine):
     """A pool of ``workers`` local processes (1: run in this process, no pool)."""
 
     name = "local"
@@ -163,19 +176,10 @@ class LocalEngine:
         finally:
             bar.close()
 
-    def map(self, kind: str, tasks: Iterable[dict], desc: str = "") -> list[dict]:
-        return list(self.imap(kind, tasks, desc))
-
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def import_ray():
@@ -216,7 +220,7 @@ class _RenderActor:
                 **self.stages.info()}
 
 
-class RayEngine:
+class RayEngine(_Engine):
     """Units as Ray tasks (rendered ones on actors).
 
     Parameters
@@ -265,25 +269,19 @@ class RayEngine:
         tasks = list(tasks)
         bar = _progress(len(tasks), desc or kind, self.progress)
         try:
-            if kind == "render":
+            if kind == "render":  # one task at a time, to actors that hold the scene
                 actors = self._render_actors()
                 refs = [actors[i % len(actors)].run.remote(t) for i, t in enumerate(tasks)]
-                for ref in refs:
-                    r = self.ray.get(ref)
-                    bar.update()
-                    yield r
-                return
-            refs = [self._remote.remote(kind, tasks[b])
-                    for b in unit_batches(len(tasks), self.workers)]
+            else:
+                refs = [self._remote.remote(kind, tasks[b])
+                        for b in unit_batches(len(tasks), self.workers)]
             for ref in refs:
-                for r in self.ray.get(ref):
+                got = self.ray.get(ref)
+                for r in ([got] if kind == "render" else got):
                     bar.update()
                     yield r
         finally:
             bar.close()
-
-    def map(self, kind: str, tasks: Iterable[dict], desc: str = "") -> list[dict]:
-        return list(self.imap(kind, tasks, desc))
 
     def close(self) -> None:
         if self._actors:
@@ -293,12 +291,6 @@ class RayEngine:
         if self._started:
             self.ray.shutdown()
             self._started = False
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def make_engine(name: str = "local", *, workers: int | None = None,

@@ -38,7 +38,12 @@ from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.desk_map import _img_to_desk, pixels_to_desk
 from pwb.reconstruction.regions import as_multipolygon, region_rings, rings_to_region
 from pwb.reconstruction.shadow_ratio import lit_level, normalise_shadow
-from pwb.reconstruction.shadow_trace import ShadowContours, outside_is_lit, shadow_contours
+from pwb.reconstruction.shadow_trace import (
+    ShadowContours,
+    _signed_area,
+    outside_is_lit,
+    shadow_contours,
+)
 from pwb.reconstruction.simplify import simplify_region
 from pwb.types import CameraModel
 
@@ -120,13 +125,13 @@ def _border_distance_exceeds(a, b, thin_px: float) -> bool:
     that bound leaves above ``thin_px``. Equals the borders' discrete Hausdorff distance test
     at a fraction of GEOS's all-pairs cost.
     """
-    from scipy.spatial import cKDTree
     import shapely
+    from scipy.spatial import cKDTree
 
     pa = np.concatenate(a.outer_img + a.holes_img)
     pb = np.concatenate(b.outer_img + b.holes_img)
     for p, q, other in ((pa, pb, b), (pb, pa, a)):
-        d, _ = cKDTree(q).query(p, distance_upper_bound=np.inf)
+        d, _ = cKDTree(q).query(p)
         far = p[d > thin_px]
         if len(far):
             border = _ring_polygons(other).boundary
@@ -141,8 +146,8 @@ def has_thin_features(fine, smooth, thin_px: float) -> bool:
     Parameters
     ----------
     fine, smooth : ShadowContours
-        The same frame traced without blur (:func:`shadow_contours` with the config's
-        settings) and with the 1 px blur.
+        The same frame traced without blur and with the 1 px blur (:func:`shadow_polygon`
+        passes both traced on the pixels, :func:`blurred_trace_cfg`).
     thin_px : float
         Distance (px) between the two borders above which the blur has closed a gap or
         erased a thin part (``cfg.thin_feature_px``).
@@ -165,16 +170,10 @@ def has_thin_features(fine, smooth, thin_px: float) -> bool:
     # a hole the blur shrank without moving any border point far (a slot a pixel or two
     # wide): the holes' areas, sorted, differ by more than 2 thin_px^2
     if fine.holes_img:
-        area = [sorted(abs(_shoelace(h)) for h in c.holes_img) for c in (fine, smooth)]
+        area = [sorted(abs(_signed_area(h)) for h in c.holes_img) for c in (fine, smooth)]
         if np.max(np.abs(np.subtract(*area))) > 2.0 * thin_px * thin_px:
             return True
     return False
-
-
-def _shoelace(ring: np.ndarray) -> float:
-    """Signed area of a closed ring (N, 2)."""
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
