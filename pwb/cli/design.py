@@ -96,13 +96,16 @@ def _check_rig(path: Path) -> None:
     load_rig(path)  # a ConfigError names the field
 
 
-def cmd_evaluate(args: argparse.Namespace) -> int:
+def _report(args: argparse.Namespace, rigs: list) -> int:
+    """Evaluate ``rigs`` on the same objects and poses and write the report (one rig:
+    ``evaluate``; several: ``compare``)."""
     from pwb.design.report import write_compare
 
     objects = _objects(args)
-    _check_rig(args.rig)
+    for r in rigs:
+        _check_rig(r)
     with _engine(args) as engine:
-        res = write_compare([args.rig], args.out, objects=objects, poses=args.poses,
+        res = write_compare(rigs, args.out, objects=objects, poses=args.poses,
                             seed=args.seed, samples=args.samples, render=args.render,
                             engine=engine, coverage_height=args.coverage_height,
                             calibration_root=args.calibration_cache)
@@ -110,23 +113,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         say(line)
     say(f"wrote {args.out / 'report.html'}")
     return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    return _report(args, [args.rig])
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from pwb.design.report import write_compare
-
-    objects = _objects(args)
-    for r in args.rigs:
-        _check_rig(r)
-    with _engine(args) as engine:
-        res = write_compare(list(args.rigs), args.out, objects=objects, poses=args.poses,
-                            seed=args.seed, samples=args.samples, render=args.render,
-                            engine=engine, coverage_height=args.coverage_height,
-                            calibration_root=args.calibration_cache)
-    for line in res["summary_lines"]:
-        say(line)
-    say(f"wrote {args.out / 'report.html'}")
-    return 0
+    return _report(args, list(args.rigs))
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
