@@ -14,8 +14,13 @@ Procedure, on the frame at its own resolution (a full frame is never enlarged):
    detector with its accuracy refinement: the twin's 320 x 240 side camera sees a board
    lying on the glass with squares of a few pixels, whose corners that places best
    (median error 0.08 px against 0.14 px at 1x on the twin's side views);
-2. ``cv2.cornerSubPix`` with a window sized to the board as imaged: a half-width of a
-   third of the smallest corner spacing (2..11 px); the sector detector's own sub-pixel
+2. ``cv2.cornerSubPix`` with a window sized to the board as imaged, corner by corner: a
+   half-width of a third of the corner's own distance to its nearest neighbour (2..11 px),
+   so that a tilted board's near corners get the wider window their larger squares allow
+   and its far corners the narrow one theirs need (on OpenCV's sample series this lowers
+   the held-out reprojection error against a third of the board's smallest spacing for
+   every corner: 0.191 -> 0.190 px left, 0.192 -> 0.188 px right, ``docs/hardware.md``);
+   the sector detector's own sub-pixel
    corners are kept where that window would be under :data:`REFINE_MIN_HALF_WINDOW`
    (on small squares they are the better ones). A fixed window can reach past a
    board's outer squares (often cut narrower than the others) to its edge: OpenCV's
@@ -96,13 +101,46 @@ def corner_spacing(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
     return float(min(d))
 
 
+def local_spacing(corners_img: np.ndarray, inner: tuple[int, int]) -> np.ndarray:
+    """Each corner's distance (px) to its nearest neighbour along a row or column.
+
+    Parameters
+    ----------
+    corners_img : (N, 2) float
+        Row by row, ``inner = (cols, rows)``.
+
+    Returns
+    -------
+    (N,) float64
+    """
+    cols, rows = inner
+    g = np.asarray(corners_img, float).reshape(rows, cols, 2)
+    s = np.full((rows, cols), np.inf)
+    if cols > 1:
+        dx = np.linalg.norm(np.diff(g, axis=1), axis=2)
+        s[:, :-1] = np.minimum(s[:, :-1], dx)
+        s[:, 1:] = np.minimum(s[:, 1:], dx)
+    if rows > 1:
+        dy = np.linalg.norm(np.diff(g, axis=0), axis=2)
+        s[:-1, :] = np.minimum(s[:-1, :], dy)
+        s[1:, :] = np.minimum(s[1:, :], dy)
+    return s.ravel()
+
+
 def refine(u8: np.ndarray, corners_img: np.ndarray, inner: tuple[int, int]) -> np.ndarray:
-    """Sub-pixel corners with a window sized to the imaged squares (see the module header)."""
-    c = np.asarray(corners_img, np.float32).reshape(-1, 1, 2)
-    w = int(np.clip(np.floor(corner_spacing(c.reshape(-1, 2), inner) * WINDOW_FRACTION),
-                    WINDOW_MIN, WINDOW_MAX))
-    c = cv2.cornerSubPix(u8, c.copy(), (w, w), (-1, -1), _SUBPIX)
-    return c.reshape(-1, 2).astype(np.float64)
+    """Sub-pixel corners, each with a window sized to the squares around it (see the module
+    header): a half-width of :data:`WINDOW_FRACTION` of the corner's own spacing to its
+    nearest neighbour, clipped to ``WINDOW_MIN..WINDOW_MAX``."""
+    c = np.asarray(corners_img, np.float32).reshape(-1, 2)
+    w = np.clip(np.floor(local_spacing(c, inner) * WINDOW_FRACTION), WINDOW_MIN,
+                WINDOW_MAX).astype(int)
+    out = c.astype(np.float64)
+    for half in np.unique(w):  # one cornerSubPix call per window size
+        k = np.flatnonzero(w == half)
+        sub = cv2.cornerSubPix(u8, c[k].reshape(-1, 1, 2).copy(), (int(half), int(half)),
+                               (-1, -1), _SUBPIX)
+        out[k] = sub.reshape(-1, 2)
+    return out
 
 
 def find_chessboard(image: np.ndarray, inner: tuple[int, int], *,

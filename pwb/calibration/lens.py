@@ -9,17 +9,19 @@ Procedure (:func:`calibrate_lens`):
    find_chessboard`, inner corners as OpenCV counts them). A found board whose edges are
    much wider than the series' (``cv2.estimateChessboardSharpness``: motion blur, defocus)
    is rejected as blurred.
-2. **Fit.** ``cv2.calibrateCameraExtended`` with a free principal point and free
-   ``fx, fy``, for each lens model ``k1 k2``, ``k1 k2 p1 p2``, ``k1 k2 k3``,
-   ``k1 k2 k3 p1 p2``. A model is admissible when every term it adds is determined by the
-   views (its value more than :data:`DETERMINED_SIGMAS` standard deviations from 0); of
-   the admissible models the one with the lowest Bayesian information criterion
-   ``2N ln(rms^2) + p ln(2N)`` (N corners, p parameters) is kept, and a model with more
-   terms only where it lowers the rms by :data:`MODEL_MIN_GAIN`: a term stays only where
-   it pays for itself. The same test holds the principal point at the image centre where
-   the views do not place it significantly off it (or not to within
-   :data:`PRINCIPAL_MAX_SD_PX`), and the pixels square where ``fx - fy`` is within its
-   uncertainty; the result says so. Where the views cannot fix the focal length
+2. **Fit** (:mod:`pwb.calibration.lens_model`). ``cv2.calibrateCameraExtended`` with a
+   free principal point and free ``fx, fy``, for each lens model ``k1 k2``,
+   ``k1 k2 p1 p2``, ``k1 k2 k3``, ``k1 k2 k3 p1 p2``. A model is admissible when every term
+   it adds is determined by the views (more than :data:`DETERMINED_SIGMAS` standard
+   deviations from 0; ``k3`` alone, ``p1 p2`` jointly; the larger of the Gauss-Newton and
+   the jackknife-over-views deviations); of the admissible models the one with the lowest
+   Bayesian information criterion ``2N ln(rms^2) + p ln(2N)`` (N corners, p parameters) is
+   kept, and a model with more terms only where it lowers the rms by
+   :data:`MODEL_MIN_GAIN`: a term stays only where it pays for itself. The same test holds
+   the principal point at the image centre where the views do not place it significantly
+   off it (or not to within :data:`PRINCIPAL_MAX_SD_PX`), and the pixels square where
+   ``fx - fy`` is within its own uncertainty; the result says so. Where the views cannot
+   fix the focal length
    (boards all square-on to the camera, :func:`perspective`, or a focal length known to
    worse than :data:`FOCAL_MAX_REL_SD`) the fit is refused with what to do.
 3. **Outliers.** A view whose reprojection rms exceeds :data:`OUTLIER_FACTOR` times the
@@ -39,16 +41,20 @@ import cv2
 import numpy as np
 
 from pwb.calibration.corners import find_chessboard, sharpness_px
+from pwb.calibration.lens_model import (  # noqa: F401  (re-exported: the fit's settings)
+    DETERMINED_SIGMAS,
+    LENS_MODELS,
+    MODEL_MIN_GAIN,
+    PRINCIPAL_MAX_SD_PX,
+    choose_model,
+    hold_what_views_do_not_fix,
+)
 from pwb.errors import PwbError
 
 log = logging.getLogger(__name__)
 
 #: Fewer views than this cannot fix the focal length, principal point and distortion.
 MIN_VIEWS = 4
-#: A term is determined when |value| > this many standard deviations.
-DETERMINED_SIGMAS = 3.0
-#: A principal point less certain than this (px, one sigma) is held at the image centre.
-PRINCIPAL_MAX_SD_PX = 5.0
 #: Views whose boards are all this near square-on (:func:`perspective`) are refused: the
 #: focal length trades against the distance.
 MIN_PERSPECTIVE = 0.03
@@ -59,22 +65,8 @@ FOCAL_MAX_REL_SD = 0.05
 BLUR_FACTOR, BLUR_MIN_PX = 1.6, 5.0
 #: A view is an outlier above this factor of the median per-view rms, and this many px.
 OUTLIER_FACTOR, OUTLIER_MIN_PX = 4.0, 1.0
-#: A lens model with more terms is taken only where it lowers the rms by this fraction:
-#: higher-order terms fitted to a small sharp improvement extrapolate wildly outside the
-#: corners seen (k3 against k2 on a dozen views).
-MODEL_MIN_GAIN = 0.03
 #: Coverage grid: cells across and down.
 COVERAGE_CELLS = (8, 6)
-
-#: The lens models tried: name, OpenCV flags, the distortion terms they free.
-_BASE = cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5 | cv2.CALIB_FIX_K6
-LENS_MODELS = (
-    ("k1 k2", _BASE | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST, ()),
-    ("k1 k2 p1 p2", _BASE | cv2.CALIB_FIX_K3, (2, 3)),
-    ("k1 k2 k3", _BASE | cv2.CALIB_ZERO_TANGENT_DIST, (4,)),
-    ("k1 k2 k3 p1 p2", _BASE, (2, 3, 4)),
-)
-
 
 def board_object_points(inner: tuple[int, int], square: float) -> np.ndarray:
     """(cols * rows, 3) float32 inner corners in the board frame (m), row by row from the
@@ -242,63 +234,6 @@ def detect_views(images, inner: tuple[int, int], labels: list[str] | None = None
     return out
 
 
-@dataclass
-class _Fit:
-    rms: float
-    K: np.ndarray
-    dist: np.ndarray
-    std: np.ndarray
-    per_view: np.ndarray
-    model: str
-    flags: int
-
-
-def _calibrate(obj, pts, size, flags, K0=None) -> _Fit:
-    n = len(pts)
-    K0 = K0 if K0 is not None else np.array(
-        [[size[0], 0, (size[0] - 1) / 2], [0, size[0], (size[1] - 1) / 2], [0, 0, 1.0]])
-    rms, K, dist, _r, _t, sd, _se, pve = cv2.calibrateCameraExtended(
-        [obj] * n, [p.astype(np.float32).reshape(-1, 1, 2) for p in pts], size, K0.copy(),
-        np.zeros(5), flags=flags,
-        criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12))
-    return _Fit(float(rms), K, dist.ravel()[:5].astype(np.float64), sd.ravel().astype(float),
-                pve.ravel().astype(float), "", flags)
-
-
-def _choose_model(obj, pts, size, extra_flags: int, notes: list[str]) -> _Fit:
-    """Fit every lens model, keep the admissible one with the lowest BIC."""
-    n_obs = 2 * len(obj) * len(pts)
-    best, best_bic = None, np.inf
-    for name, flags, terms in LENS_MODELS:
-        try:
-            fit = _calibrate(obj, pts, size, flags | extra_flags)
-        except cv2.error as e:  # a degenerate set of views
-            notes.append(f"{name}: OpenCV could not fit it ({e.err})")
-            continue
-        fit.model = name
-        # sd order: fx fy cx cy k1 k2 p1 p2 k3 ...
-        sd_terms = {0: fit.std[4], 1: fit.std[5], 2: fit.std[6], 3: fit.std[7], 4: fit.std[8]}
-        weak = [i for i in terms if abs(fit.dist[i]) <= DETERMINED_SIGMAS * sd_terms[i]]
-        if weak:
-            names = {2: "p1", 3: "p2", 4: "k3"}
-            notes.append(f"model {name!r} refused: {', '.join(names[i] for i in weak)} not "
-                         "determined by these views")
-            continue
-        n_par = 4 + 2 + len(terms)
-        bic = n_obs * np.log(max(fit.rms, 1e-9) ** 2) + n_par * np.log(n_obs)
-        if best is not None and fit.rms > (1 - MODEL_MIN_GAIN) * best.rms:
-            notes.append(f"model {name!r} not taken: rms {fit.rms:.3f} px against "
-                         f"{best.rms:.3f} px with {best.model!r}, under "
-                         f"{MODEL_MIN_GAIN * 100:.0f} % better")
-            continue
-        if bic < best_bic:
-            best, best_bic = fit, bic
-    if best is None:
-        raise PwbError("no lens model could be fitted to these views; offer more views of the "
-                       "board, tilted and spread over the image")
-    return best
-
-
 def perspective(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
     """How far a view is from square-on: the larger relative difference between the
     lengths of the board's opposite outer edges (0 for a board square to the camera)."""
@@ -307,26 +242,6 @@ def perspective(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
     top, bottom = np.linalg.norm(g[0, -1] - g[0, 0]), np.linalg.norm(g[-1, -1] - g[-1, 0])
     left, right = np.linalg.norm(g[-1, 0] - g[0, 0]), np.linalg.norm(g[-1, -1] - g[0, -1])
     return float(max(abs(top - bottom) / max(top, bottom), abs(left - right) / max(left, right)))
-
-
-def _hold_what_views_do_not_fix(fit: _Fit, size: tuple[int, int], notes: list[str]) -> int:
-    """OpenCV flags holding the principal point at the centre and the pixels square where
-    the views do not find them significantly otherwise (:data:`DETERMINED_SIGMAS`)."""
-    extra = 0
-    centre = ((size[0] - 1) / 2, (size[1] - 1) / 2)
-    off = (fit.K[0, 2] - centre[0], fit.K[1, 2] - centre[1])
-    sd = (fit.std[2], fit.std[3])
-    if max(sd) > PRINCIPAL_MAX_SD_PX or all(
-            abs(o) <= DETERMINED_SIGMAS * s for o, s in zip(off, sd, strict=True)):
-        notes.append(f"principal point held at the image centre: the views place it "
-                     f"({off[0]:+.1f}, {off[1]:+.1f}) +- ({sd[0]:.1f}, {sd[1]:.1f}) px from it, "
-                     "not significantly off (tilt the board more to free it)")
-        extra |= cv2.CALIB_FIX_PRINCIPAL_POINT
-    if abs(fit.K[0, 0] - fit.K[1, 1]) <= DETERMINED_SIGMAS * np.hypot(fit.std[0], fit.std[1]):
-        notes.append(f"square pixels: fx - fy = {fit.K[0, 0] - fit.K[1, 1]:+.2f} px is within "
-                     "the uncertainty")
-        extra |= cv2.CALIB_FIX_ASPECT_RATIO
-    return extra
 
 
 def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
@@ -373,10 +288,11 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
                        "the board 20-45 degrees towards the camera in several views")
     extra, decided = 0, False
     while True:
-        fit = _choose_model(obj, [v.corners_img for v in pool], size, extra, notes)
+        fit = choose_model(obj, [v.corners_img for v in pool], size, extra, notes)
         if not decided:
             decided = True
-            extra = _hold_what_views_do_not_fix(fit, size, notes)
+            extra = hold_what_views_do_not_fix(obj, [v.corners_img for v in pool], size,
+                                               fit, notes)
             if extra:
                 continue
         med = float(np.median(fit.per_view))
@@ -396,6 +312,8 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
         v.used, v.rms_px = True, float(e)
     names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     std = {n: float(s) for n, s in zip(names, fit.std[:9], strict=True)}
+    if extra & cv2.CALIB_FIX_ASPECT_RATIO:  # OpenCV reports the one focal length's sd as fy's
+        std["fx"] = std["fy"] * float(fit.K[0, 0] / fit.K[1, 1])
     log.info("lens: model %s, rms %.3f px, %d of %d views", fit.model, fit.rms, len(pool),
              len(views))
     return LensCalibration(fit.K.astype(np.float64), fit.dist, int(size[0]), int(size[1]),
