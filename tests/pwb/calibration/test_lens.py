@@ -19,11 +19,16 @@ What the issue's figures are tested as (``docs/hardware.md``, lens calibration):
 - **the solver on the same corners**: pwb's fit on the corners OpenCV's procedure finds,
   every view kept: fx, fy within 0.5 %, cx, cy within 3 px, RMS within 10 % of OpenCV's;
 - **pwb's own finder**: every photograph in which OpenCV finds the board used; cx, cy
-  within 3 px; RMS not worse than 1.1x OpenCV's; fx, fy within 0.5 % of OpenCV's answer
-  is **not met** (-0.53 %, a strict xfail): that answer carries corners its 23 px window
-  drags off by up to 6 px, which raise its focal length by 0.5 %; with the window clear of
-  the board's edge OpenCV's own procedure agrees with pwb to 0.1 %. The tests below
-  measure each step of that.
+  within 3 px; RMS not worse than 1.1x OpenCV's; fx, fy within 0.5 % of OpenCV's answer:
+  met, **-0.49 %** (533.28 against 535.92 px), by a margin (0.04 px) well inside the focal
+  length's own uncertainty (0.37 px Gauss-Newton, 0.55 px jackknife over views). Two rules
+  of pwb's, neither a constant fitted to this series, brought it from -0.53 %: the
+  tangential pair ``p1 p2`` tested jointly (its direction is arbitrary: here ``p1`` is
+  11 sigma, ``p2`` 1; the old per-term test refused the pair), and each corner's sub-pixel
+  window sized to its own spacing (lower held-out error on both series). Of the rest of
+  the gap OpenCV's answer carries corners its 23 px window drags off by up to 6 px, which
+  raise its focal length by 0.5 %; with the window clear of the board's edge OpenCV's own
+  procedure agrees with pwb to 0.1 %. The tests below measure each step of that.
 """
 
 from __future__ import annotations
@@ -164,7 +169,7 @@ def test_real_lens_with_pwbs_finder(lens):
     K = lens.K
     assert abs(K[0, 2] - ref["K"][0, 2]) < 3.0 and abs(K[1, 2] - ref["K"][1, 2]) < 3.0
     assert lens.principal_point_free  # 22 px off the image centre: found, not assumed
-    assert lens.rms_px <= 1.10 * ref["rms"]  # 0.19 px against OpenCV's 0.39 px
+    assert lens.rms_px <= 1.10 * ref["rms"]  # 0.18 px against OpenCV's 0.39 px
     # every photograph in which OpenCV finds the board is used
     used = {v.label for v in lens.views if v.used}
     assert set(_opencv_corners()) <= used and len(used) == 13
@@ -180,20 +185,36 @@ def test_real_lens_with_pwbs_finder(lens):
 
 
 @needs_data
-@pytest.mark.xfail(strict=True, reason="issue 11's fx, fy within 0.5 % of OpenCV's shipped "
-                   "answer: measured -0.53 % (533.08 against 535.92 px). That answer's 23 px "
-                   "cornerSubPix window drags 15 corners by up to 6 px and raises its focal "
-                   "length by 0.5 % (test_opencvs_window_drags_the_corners_its_answer_"
-                   "carries); see docs/hardware.md")
 def test_real_lens_focal_length_within_half_a_percent_of_opencvs_answer(lens):
+    """Issue 11's fx, fy figure against the shipped answer (-0.49 %, see the module header:
+    the margin is inside the focal length's own uncertainty, so this is a close pass)."""
     ref = _opencv_answer()
     assert lens.K[0, 0] == pytest.approx(ref["K"][0, 0], rel=0.005), "fx"
     assert lens.K[1, 1] == pytest.approx(ref["K"][1, 1], rel=0.005), "fy"
+    # the data's choices: the decentring (p1 p2, jointly determined) kept, k3 not, square
+    # pixels (fx - fy = -0.08 +- 0.10 px)
+    assert lens.model == "k1 k2 p1 p2"
+    assert any(n.startswith("square pixels") for n in lens.notes)
+
+
+def test_tangential_pair_is_tested_jointly_whatever_its_direction():
+    """A decentring along an image axis (p2 = 0) is as determined as the same decentring
+    at 45 degrees; testing each component alone would refuse the first."""
+    from pwb.calibration.lens_stats import joint_sigmas
+
+    cov = np.diag([1e-4, 1.2e-4]) ** 2
+    along_x = joint_sigmas([1.1e-3, 0.0], cov)
+    c, s_ = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    R = np.array([[c, -s_], [s_, c]])
+    turned = joint_sigmas(R @ [1.1e-3, 0.0], R @ cov @ R.T)
+    assert along_x == pytest.approx(turned, rel=1e-9) and along_x > 9.0
+    assert joint_sigmas([2e-4], [[1e-8]]) == pytest.approx(2.0)  # one term: |v| / sd
+    assert joint_sigmas([0.0, 0.0], cov) == pytest.approx(0.0, abs=1e-9)
 
 
 @needs_data
 def test_opencvs_window_drags_the_corners_its_answer_carries(lens):
-    """Why pwb's fx is 0.53 % under OpenCV's answer: corners, not the solver or the model.
+    """Why pwb's fx is 0.49 % under OpenCV's answer: corners, not the solver or the model.
 
     Where OpenCV's and pwb's corners differ by over 0.5 px, each is checked against a model
     fitted without its view (pwb's corners of the other 12 views, OpenCV's flags) and the
@@ -249,6 +270,20 @@ def test_second_real_series_right_camera():
     assert abs(K[0, 2] - K_cv[0, 2]) < 3.0 and abs(K[1, 2] - K_cv[1, 2]) < 3.0
     assert lens.rms_px <= 1.10 * rms_11
     assert K_11[0, 0] > 1.005 * K_cv[0, 0]  # the 23 px window's bias on this series
+    # fx - fy = +0.36 px is 3.7 Gauss-Newton sigmas from 0 but 1.1 jackknife sigmas (the
+    # views' spread): pwb holds the pixels square; p1 p2 and k3 do not pay for themselves
+    assert lens.model == "k1 k2"
+    assert any(n.startswith("square pixels") for n in lens.notes)
+    from pwb.calibration.lens_model import LENS_MODELS, calibrate
+    from pwb.calibration.lens_stats import intrinsic_covariance
+
+    obj, pts = board_object_points(INNER, 0.025), [v.corners_img for v in lens.views if v.used]
+    free = calibrate(obj, pts, SIZE, LENS_MODELS[0][1])
+    names, cov = intrinsic_covariance(obj, pts, free.K, free.dist, free.rvecs, free.tvecs,
+                                      free.flags)
+    i, j = names.index("fx"), names.index("fy")
+    sd_gn = np.sqrt(cov[i, i] + cov[j, j] - 2 * cov[i, j])
+    assert abs(free.K[0, 0] - free.K[1, 1]) > 3 * sd_gn  # Gauss-Newton alone would free it
 
 
 @needs_data
