@@ -26,6 +26,20 @@ import numpy as np
 from pwb.pointing.border import ArmObservation, BorderAnalysis
 
 
+def evolve(obj, **changes):
+    """A copy of a frozen dataclass instance with some fields changed:
+    ``dataclasses.replace`` for the classes here and :class:`pwb.pointing.ray.PointingRay`
+    (no ``__post_init__``, no init-only fields), without its per-call overhead."""
+    new = object.__new__(type(obj))
+    d = new.__dict__
+    d.update(obj.__dict__)
+    for k, v in changes.items():
+        if k not in d:
+            raise TypeError(f"{type(obj).__name__} has no field {k!r}")
+        d[k] = v
+    return new
+
+
 @dataclass(frozen=True, eq=False)
 class ShadowArm:
     """One arm's shadow.

@@ -32,7 +32,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.limb import far_end_hand, limb_edges
+from pwb.pointing.kernels import far_end_hand, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel

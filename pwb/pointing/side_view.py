@@ -38,7 +38,6 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.arm_axis import edge_points
 from pwb.pointing.border import (
     ROI_MARGIN_PX,
     BorderAnalysis,
@@ -50,7 +49,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.limb import limb_edges
+from pwb.pointing.kernels import edge_points, limb_edges
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.types import CameraModel

@@ -34,6 +34,7 @@ shadow's upper-arm edges for a bent arm, the body model checked on the side view
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -44,7 +45,12 @@ from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.limb import fist_corner, hand_width
-from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
+from pwb.pointing.observations import (
+    LightLines,
+    ShadowObservation,
+    SideObservation,
+    evolve,
+)
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
@@ -99,10 +105,15 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
         Per new arm. The assignment minimises the summed distance over all one-to-one
         pairings (a handful of arms: every pairing is tried).
     """
-    from itertools import permutations
-
     if not prev or not new:
         return [None] * len(new)
+    if len(prev) == 1 and len(new) == 1:  # one arm (the common case): the same, directly
+        (px, py, pu, pv), (nx, ny, nu, nv) = prev[0].tolist(), new[0].tolist()
+        c = min(math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
+                + math.sqrt((nu - pu) ** 2 + (nv - pv) ** 2), 2 * gate)
+        return [0 if c <= gate else None]
+    from itertools import permutations
+
     cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
                       for p in prev] for n in new])
     # a pairing beyond the gate costs as much as leaving both unpaired
@@ -175,8 +186,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                                             params=params)
         # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
         # extreme there) may be points of the hand up to half its width apart
-        p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
-                 if arm.wide_hand else params)
+        p_arm = _wide_params(params) if arm.wide_hand else params
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                           desk_z=desk_z, timestamp=timestamp, params=p_arm,
                           shadow_axis=shadow_axis)
@@ -201,8 +211,23 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if len(rays) > 1:
         rays = _apart(rays, params, timestamp)
     if ids is not None:
-        rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
+        rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
+def _wide_params(params: Pointing) -> Pointing:
+    """``params`` with ``max_tip_mismatch_m = wide_tip_mismatch_m`` (a wide hand's), made
+    once per parameter set."""
+    entry = _WIDE.get(id(params))
+    if entry is None or entry[0] is not params:
+        entry = _WIDE[id(params)] = (params, replace(
+            params, max_tip_mismatch_m=params.wide_tip_mismatch_m))
+        if len(_WIDE) > 8:
+            _WIDE.pop(next(iter(_WIDE)))
+    return entry[1]
+
+
+_WIDE: dict = {}
 
 
 def model_arm(ray: PointingRay) -> np.ndarray:
@@ -368,9 +393,9 @@ class PointingTracker:
         arms = []
         for i, a in zip(self.arm_ids, shadow.arms, strict=True):
             z = self._shadow_filters[i].predict(t) / ppm
-            arms.append(replace(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
-                                tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
-        return replace(shadow, arms=tuple(arms))
+            arms.append(evolve(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
+                               tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
+        return evolve(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
         analysis = analyze_shadow(frame.image, self.inv_under, params=self.params,

@@ -1,0 +1,423 @@
+"""Compiled twins of the per-frame profile searches: the same maths, without numpy's
+per-call overhead on small arrays.
+
+Stage: pointing, speed (issue 15). A frame pair runs a dozen searches along and across
+short image lines (a few hundred bilinear samples each); as numpy expressions each costs
+tens of microseconds of call overhead, compiled (numba, ``cache=True``: compiled once per
+machine, then loaded from ``__pycache__``) a few. Each kernel here is the twin of a
+reference function elsewhere, which stays the readable definition and the one its tests
+exercise; ``tests/pwb/pointing/test_kernels.py`` checks that both give the same results
+on rendered frames (to float rounding):
+
+- :func:`edge_points` of :func:`pwb.pointing.arm_axis.edge_points`;
+- :func:`limb_edges` of :func:`pwb.pointing.limb.limb_edges`;
+- :func:`far_end_hand` of :func:`pwb.pointing.limb.far_end_hand`.
+
+Samples are bilinear with replicated borders, as ``cv2.remap`` (which computes them
+exactly in float32 for float maps): the coordinates are rounded to float32 as the
+reference's maps are, and each value to float32 as its output is.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _bl(img, x, y):
+    """Bilinear sample of float32 ``img`` at ``(x, y)``, replicated border (as
+    ``cv2.remap(..., INTER_LINEAR, BORDER_REPLICATE)`` with float32 maps)."""
+    h, w = img.shape
+    xf = np.float64(np.float32(x))
+    yf = np.float64(np.float32(y))
+    x0 = math.floor(xf)
+    y0 = math.floor(yf)
+    fx = xf - x0
+    fy = yf - y0
+    xa = min(max(x0, 0), w - 1)
+    xb = min(max(x0 + 1, 0), w - 1)
+    ya = min(max(y0, 0), h - 1)
+    yb = min(max(y0 + 1, 0), h - 1)
+    v = ((1.0 - fy) * ((1.0 - fx) * img[ya, xa] + fx * img[ya, xb])
+         + fy * ((1.0 - fx) * img[yb, xa] + fx * img[yb, xb]))
+    return np.float64(np.float32(v))
+
+
+@njit(cache=True)
+def _bl0(img, x, y):
+    """As :func:`_bl` with a constant 0 border (``BORDER_CONSTANT``)."""
+    h, w = img.shape
+    xf = np.float64(np.float32(x))
+    yf = np.float64(np.float32(y))
+    x0 = math.floor(xf)
+    y0 = math.floor(yf)
+    fx = xf - x0
+    fy = yf - y0
+    a = img[y0, x0] if 0 <= x0 < w and 0 <= y0 < h else 0.0
+    b = img[y0, x0 + 1] if 0 <= x0 + 1 < w and 0 <= y0 < h else 0.0
+    c = img[y0 + 1, x0] if 0 <= x0 < w and 0 <= y0 + 1 < h else 0.0
+    e = img[y0 + 1, x0 + 1] if 0 <= x0 + 1 < w and 0 <= y0 + 1 < h else 0.0
+    v = (1.0 - fy) * ((1.0 - fx) * a + fx * b) + fy * ((1.0 - fx) * c + fx * e)
+    return np.float64(np.float32(v))
+
+
+@njit(cache=True)
+def _line(mx, my, n):
+    """Centroid and unit direction of the total-least-squares line through the first
+    ``n`` points ``(mx, my)``."""
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        cx += mx[i]
+        cy += my[i]
+    cx /= n
+    cy /= n
+    sxx = syy = sxy = 0.0
+    for i in range(n):
+        qx, qy = mx[i] - cx, my[i] - cy
+        sxx += qx * qx
+        syy += qy * qy
+        sxy += qx * qy
+    th = 0.5 * math.atan2(2 * sxy, sxx - syy)
+    return cx, cy, math.cos(th), math.sin(th)
+
+
+@njit(cache=True)
+def _edge_points(img, p0x, p0y, dx, dy, ts, ss, level, iterations):
+    h, w = img.shape
+    nt, ns = len(ts), len(ss)
+    mid = ns // 2
+    el = np.empty((nt, 2))
+    er = np.empty((nt, 2))
+    k = 0
+    for _ in range(iterations):
+        px, py = -dy, dx
+        k = 0
+        for i in range(nt):
+            bx, by = p0x + ts[i] * dx, p0y + ts[i] * dy
+            xa, xb = bx + ss[0] * px, bx + ss[ns - 1] * px
+            ya, yb = by + ss[0] * py, by + ss[ns - 1] * py
+            if not (min(xa, xb) >= 0 and max(xa, xb) <= w - 1
+                    and min(ya, yb) >= 0 and max(ya, yb) <= h - 1):
+                continue
+            pm = _bl(img, bx + ss[mid] * px, by + ss[mid] * py)
+            if pm <= level:
+                continue
+            # first sample at or below level going out from the middle, each side
+            jl = -1
+            b = pm
+            for j in range(mid - 1, -1, -1):
+                a = _bl(img, bx + ss[j] * px, by + ss[j] * py)
+                if a <= level:
+                    jl = j
+                    break
+                b = a
+            if jl < 0:
+                continue
+            sl = ss[jl] + 0.5 * (level - a) / max(b - a, 1e-9)
+            jr = -1
+            a2 = pm
+            for j in range(mid + 1, ns):
+                b2 = _bl(img, bx + ss[j] * px, by + ss[j] * py)
+                if b2 <= level:
+                    jr = j
+                    break
+                a2 = b2
+            if jr < 0:
+                continue
+            sr = ss[jr - 1] + 0.5 * (a2 - level) / max(a2 - b2, 1e-9)
+            el[k, 0], el[k, 1] = bx + sl * px, by + sl * py
+            er[k, 0], er[k, 1] = bx + sr * px, by + sr * py
+            k += 1
+        if k < 4:
+            return el[:0], er[:0], 0.0, 0.0, False
+        mx = 0.5 * (el[:k, 0] + er[:k, 0])
+        my = 0.5 * (el[:k, 1] + er[:k, 1])
+        mcx, mcy, cx, cy = _line(mx, my, k)
+        if cx * dx + cy * dy < 0:
+            cx, cy = -cx, -cy
+        proj = (p0x - mcx) * cx + (p0y - mcy) * cy
+        p0x, p0y = mcx + proj * cx, mcy + proj * cy
+        dx, dy = cx, cy
+    return el[:k].copy(), er[:k].copy(), dx, dy, True
+
+
+@lru_cache(maxsize=32)
+def _arange(lo: float, hi: float, step: float, negate: bool = False) -> np.ndarray:
+    """``np.arange(lo, hi + 1e-9, step)`` (negated), made once (read-only)."""
+    a = np.arange(lo, hi + 1e-9, step)
+    if negate:
+        a = -a
+    a.flags.writeable = False
+    return a
+
+
+def _f32(change: np.ndarray) -> np.ndarray:
+    return change if change.dtype == np.float32 else change.astype(np.float32)
+
+
+def edge_points(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
+                *, t_range: tuple[float, float], step_px: float = 1.5,
+                half_width_px: float = 24.0, iterations: int = 2
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`pwb.pointing.arm_axis.edge_points`, compiled (same parameters and result)."""
+    dx, dy = float(dir_img[0]), float(dir_img[1])
+    n = math.sqrt(dx * dx + dy * dy)
+    if n < 1e-9:
+        return None
+    ts = _arange(float(t_range[0]), float(t_range[1]), float(step_px))
+    ss = _arange(-float(half_width_px), float(half_width_px), 0.5)
+    el, er, ux, uy, ok = _edge_points(_f32(change), float(start_img[0]), float(start_img[1]),
+                                      dx / n, dy / n, ts, ss, float(level), int(iterations))
+    return (el, er, np.array([ux, uy])) if ok else None
+
+
+@njit(cache=True)
+def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
+                iterations):
+    h, w = img.shape
+    nt, ns = len(ts), len(ss)
+    mid = ns // 2
+    el = np.empty((nt, 2))
+    er = np.empty((nt, 2))
+    prof = np.empty(ns)
+    below = np.empty(ns, np.bool_)
+    inside = np.empty(ns, np.bool_)
+    k = 0
+    for _ in range(iterations):
+        px, py = -dy, dx
+        k = 0
+        for i in range(nt):
+            bx, by = p0x + ts[i] * dx, p0y + ts[i] * dy
+            for j in range(ns):
+                x, y = bx + ss[j] * px, by + ss[j] * py
+                inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
+                prof[j] = _bl(img, x, y)
+                below[j] = prof[j] <= level or not inside[j]
+            # the run holding the line, else the one nearest it (first on a tie)
+            jc = -1
+            best = ns + 1
+            for j in range(ns):
+                if not below[j] and abs(j - mid) < best:
+                    best, jc = abs(j - mid), j
+            if jc < 0:
+                continue
+            jl = -1
+            for j in range(jc - 1, -1, -1):
+                if below[j]:
+                    jl = j
+                    break
+            jr = ns
+            for j in range(jc + 1, ns):
+                if below[j]:
+                    jr = j
+                    break
+            if jl < 0 or jr >= ns or not (inside[jl] and inside[jr]):
+                continue
+            a, b = prof[jl], prof[jl + 1]
+            sl = ss[jl] + 0.5 * (level - a) / max(b - a, 1e-9)
+            a, b = prof[jr - 1], prof[jr]
+            sr = ss[jr - 1] + 0.5 * (a - level) / max(a - b, 1e-9)
+            el[k, 0], el[k, 1] = bx + sl * px, by + sl * py
+            er[k, 0], er[k, 1] = bx + sr * px, by + sr * py
+            k += 1
+        if k < min_profiles:
+            return el[:0], er[:0], 0.0, 0.0, False
+        mx = 0.5 * (el[:k, 0] + er[:k, 0])
+        my = 0.5 * (el[:k, 1] + er[:k, 1])
+        # keep the straight stretch: cut at the first midpoint off the line of those before
+        m = k
+        for _ in range(2):
+            cx, cy, ux, uy = _line(mx, my, max(min_profiles, m // 2))
+            cut = k
+            for j in range(k):
+                if abs((mx[j] - cx) * uy - (my[j] - cy) * ux) > straight_px:
+                    cut = j
+                    break
+            m = cut
+            if m < min_profiles:
+                return el[:0], er[:0], 0.0, 0.0, False
+        k = m
+        cx, cy, ux, uy = _line(mx, my, k)
+        if ux * dx + uy * dy < 0:
+            ux, uy = -ux, -uy
+        proj = (p0x - cx) * ux + (p0y - cy) * uy
+        p0x, p0y = cx + proj * ux, cy + proj * uy
+        dx, dy = ux, uy
+    return el[:k].copy(), er[:k].copy(), dx, dy, True
+
+
+def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
+               *, t_range: tuple[float, float], step_px: float = 1.0,
+               half_width_px: float = 20.0, straight_px: float = 1.0, min_profiles: int = 5,
+               iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`pwb.pointing.limb.limb_edges`, compiled (same parameters and result)."""
+    dx, dy = float(dir_img[0]), float(dir_img[1])
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return None
+    ts = _arange(float(t_range[0]), float(t_range[1]), float(step_px))
+    ss = _arange(-float(half_width_px), float(half_width_px), 0.5)
+    el, er, ux, uy, ok = _limb_edges(_f32(change), float(start_img[0]), float(start_img[1]),
+                                     dx / n, dy / n, ts, ss, float(level), float(straight_px),
+                                     int(min_profiles), int(iterations))
+    return (el, er, np.array([ux, uy])) if ok else None
+
+
+@njit(cache=True)
+def _far_end_hand(img, tx, ty, dx, dy, ts, ss, probe, level, b_mid, half_width_px,
+                  max_shift_px, min_width_px, gap_px, max_turn, ks):
+    """(ok, x, y, wide) of :func:`far_end_hand`."""
+    h, w = img.shape
+    d0x, d0y, t0x, t0y = dx, dy, tx, ty
+    if min_width_px > 0:
+        # one profile, one pixel apart, constant border, its coordinates in float32
+        cnt = 0
+        pxf, pyf = np.float32(tx - b_mid * dx), np.float32(ty - b_mid * dy)
+        mdy, fdx = np.float32(-dy), np.float32(dx)
+        for s in probe:
+            x = np.float32(np.float32(s * mdy) + pxf)
+            y = np.float32(np.float32(s * fdx) + pyf)
+            if _bl0(img, x, y) > level:
+                cnt += 1
+        if cnt < min_width_px:
+            return False, 0.0, 0.0, False
+    nt, ns = len(ts), len(ss)
+    mid = ns // 2
+    half = max(1, int(round(gap_px / 0.5)))
+    prof = np.empty(ns)
+    inside = np.empty(ns, np.bool_)
+    above = np.empty(ns, np.bool_)
+    dil = np.empty(ns, np.bool_)
+    bridged = np.empty(ns, np.bool_)
+    mx = np.empty(nt)
+    my = np.empty(nt)
+    widths = np.empty(nt)
+    wide = False
+    for _ in range(2):
+        px, py = -dy, dx
+        k = 0
+        for i in range(nt):
+            bx, by = tx + ts[i] * dx, ty + ts[i] * dy
+            for j in range(ns):
+                x, y = bx + ss[j] * px, by + ss[j] * py
+                inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
+                prof[j] = _bl(img, x, y)
+                above[j] = prof[j] > level and inside[j]
+            # a closing along the profile (dilate, then erode; outside counts as set)
+            for j in range(ns):
+                v = False
+                for q in range(max(0, j - half), min(ns, j + half + 1)):
+                    if above[q]:
+                        v = True
+                        break
+                dil[j] = v
+            for j in range(ns):
+                v = True
+                for q in range(max(0, j - half), min(ns, j + half + 1)):
+                    if not dil[q]:
+                        v = False
+                        break
+                bridged[j] = v
+            jc = -1
+            best = ns
+            for j in range(ns):
+                if bridged[j] and abs(j - mid) < best:
+                    best, jc = abs(j - mid), j
+            if jc < 0:
+                continue
+            jl = -1
+            for j in range(jc - 1, -1, -1):
+                if not bridged[j]:
+                    jl = j
+                    break
+            jr = ns
+            for j in range(jc + 1, ns):
+                if not bridged[j]:
+                    jr = j
+                    break
+            if jl < 0 or jr >= ns:
+                continue
+            first, last = jl + 1, jr - 1
+            if not (inside[jl] and inside[jr] and above[first] and above[last]):
+                continue
+            a, b = prof[first - 1], prof[first]
+            sl = ss[first - 1] + 0.5 * (level - a) / max(b - a, 1e-9)
+            a, b = prof[last], prof[last + 1]
+            sr = ss[last] + 0.5 * (a - level) / max(a - b, 1e-9)
+            widths[k] = sr - sl
+            sm = 0.5 * (sl + sr)
+            mx[k] = bx + sm * px
+            my[k] = by + sm * py
+            k += 1
+        if k < 3:
+            return False, 0.0, 0.0, wide
+        if np.median(widths[:k]) < min_width_px:
+            return False, 0.0, 0.0, wide
+        wide = True
+        cx, cy, ux, uy = _line(mx, my, k)
+        if ux * dx + uy * dy < 0:
+            ux, uy = -ux, -uy
+        if ux * d0x + uy * d0y < math.cos(max_turn):
+            ux, uy = d0x, d0y
+        dx, dy = ux, uy
+        proj = (tx - cx) * ux + (ty - cy) * uy
+        tx, ty = cx + proj * ux, cy + proj * uy
+    # follow the centreline forward to its last exit
+    nk = len(ks)
+    vals = np.empty(nk)
+    last = -1
+    for i in range(nk):
+        x, y = tx + ks[i] * dx, ty + ks[i] * dy
+        if x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1:
+            vals[i] = _bl(img, x, y)
+        else:
+            vals[i] = -1.0
+        if vals[i] > level:
+            last = i
+    if vals[0] <= level:
+        return False, 0.0, 0.0, wide
+    j = last
+    if j + 1 >= nk or vals[j + 1] < 0:
+        return False, 0.0, 0.0, wide
+    a, b = vals[j], vals[j + 1]
+    f = (a - level) / max(a - b, 1e-9)
+    xa, ya = tx + ks[j] * dx, ty + ks[j] * dy
+    xb, yb = tx + ks[j + 1] * dx, ty + ks[j + 1] * dy
+    ox, oy = xa + f * (xb - xa), ya + f * (yb - ya)
+    if math.sqrt((ox - t0x) ** 2 + (oy - t0y) ** 2) > max_shift_px:
+        return False, 0.0, 0.0, wide
+    return True, ox, oy, wide
+
+
+@lru_cache(maxsize=8)
+def _probe(half_width_px: float) -> np.ndarray:
+    s = np.arange(-half_width_px, half_width_px + 1e-9, 1.0, dtype=np.float32)
+    s.flags.writeable = False
+    return s
+
+
+def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+                 *, back_px: tuple[float, float], half_width_px: float,
+                 max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
+                 gap_px: float = 2.0, max_turn: float = 0.45
+                 ) -> tuple[np.ndarray | None, bool]:
+    """:func:`pwb.pointing.limb.far_end_hand`, compiled (same parameters and result)."""
+    dx, dy = float(dir_img[0]), float(dir_img[1])
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return None, False
+    b0, b1 = float(back_px[0]), float(back_px[1])
+    ts = _arange(b0, b1, float(step_px), True)
+    ss = _arange(-float(half_width_px), float(half_width_px), 0.5)
+    b_mid = 0.5 * (b0 + b1)
+    ks = np.arange(-b_mid, float(max_shift_px), 0.25)
+    ok, x, y, wide = _far_end_hand(
+        _f32(change), float(tip_img[0]), float(tip_img[1]), dx / n, dy / n, ts, ss,
+        _probe(round(float(half_width_px), 1)), float(level), b_mid, float(half_width_px),
+        float(max_shift_px), float(min_width_px), float(gap_px), float(max_turn), ks)
+    return (np.array([x, y]) if ok else None), bool(wide)
