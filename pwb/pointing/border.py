@@ -29,6 +29,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from pwb.pointing.line_kernels import refine_tip as _refine_tip
+
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
 
@@ -378,7 +380,7 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         du = pts_i[:, 0] - float(origin[0])
         dv = pts_i[:, 1] - float(origin[1])
         far = pts_i[np.argmax(du * du + dv * dv)].astype(np.float64)
-        tip = (refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
+        tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
                else far.copy())
         arms.append(ArmObservation(origin, tip, seg, area))
     key = 0 if border == "top" else 1

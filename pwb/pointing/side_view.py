@@ -50,6 +50,10 @@ from pwb.pointing.border import (
     zeros_outside,
 )
 from pwb.pointing.kernels import edge_points, limb_edges
+from pwb.pointing.line_kernels import first_crossing as _first_crossing
+from pwb.pointing.line_kernels import last_exit as _last_exit
+from pwb.pointing.line_kernels import local_tip as _local_tip
+from pwb.pointing.line_kernels import refine_tip as _refine_tip
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.types import CameraModel
@@ -235,12 +239,12 @@ def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
     -------
     tip_img : (2,) float64 or None
     """
-    idx = last_exit(change, line_img, params.side_level)
+    idx = _last_exit(change, line_img, params.side_level)
     if idx is None:
         return None
     i = min(max(math.floor(idx), 0), len(t) - 2)
     near = line_img[i] + (idx - i) * (line_img[i + 1] - line_img[i])
-    return local_tip(change, near, from_img, params.side_level,
+    return _local_tip(change, near, from_img, params.side_level,
                      radius_px=params.side_tip_radius_px)
 
 
@@ -314,14 +318,14 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     side_arm = regions.arms[0]
     origin_img = np.asarray(side_arm.origin_img, np.float64)
     crossing_t = crossing_img = None
-    idx = first_crossing(change, lines.origin_img, params.side_level)
+    idx = _first_crossing(change, lines.origin_img, params.side_level)
     if idx is not None:
         crossing_t = _at(lines.t, idx)
         crossing_img = project_points(side_model, lines.origin_point(crossing_t))[0]
     from_img = crossing_img if crossing_img is not None else origin_img
     tip_img = tip_on_line(change, lines.t, lines.tip_img, from_img, params)
     if tip_img is None:  # the region's farthest point, refined only now that it is used
-        tip_img = refine_tip(change, origin_img, np.asarray(side_arm.tip_img, np.float64),
+        tip_img = _refine_tip(change, origin_img, np.asarray(side_arm.tip_img, np.float64),
                              params.side_level, reach_px=4.0 + params.side_bridge_px)
     edges = None
     if crossing_img is not None:

@@ -1,0 +1,168 @@
+"""Compiled twins of the searches along one image line: the fingertip's sub-pixel edge and
+the side view's crossings of the light's rays.
+
+Stage: pointing, speed (issue 15); as :mod:`pwb.pointing.kernels` (the same bilinear
+samples, the same results to float rounding, checked by
+``tests/pwb/pointing/test_kernels.py``), for
+
+- :func:`refine_tip` of :func:`pwb.pointing.border.refine_tip`;
+- :func:`local_tip` of :func:`pwb.pointing.side_view.local_tip`;
+- :func:`first_crossing` of :func:`pwb.pointing.side_view.first_crossing`;
+- :func:`last_exit` of :func:`pwb.pointing.side_view.last_exit`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pwb.pointing.kernels import _arange, _bl, _f32
+
+
+@njit(cache=True)
+def _refine_tip(img, ox, oy, tx, ty, level, offs, ts, step, across_px):
+    """(x, y) of :func:`refine_tip` (``tip`` itself where it gives the pixel tip)."""
+    dx, dy = tx - ox, ty - oy
+    n = math.hypot(dx, dy)
+    if n < 1e-6:
+        return tx, ty
+    dx, dy = dx / n, dy / n
+    px, py = -dy, dx
+    # lateral: change-weighted centre of a profile across the axis, one pixel behind the tip
+    ws = 0.0
+    wo = 0.0
+    for o in offs:
+        v = max(_bl(img, (tx - dx) + o * px, (ty - dy) + o * py) - 0.05, 0.0)
+        ws += v
+        wo += o * v
+    lat = wo / ws if ws > 1e-6 else 0.0
+    lat = min(max(lat, -across_px), across_px)
+    bx, by = tx + lat * px, ty + lat * py
+    # along: the first sample at or above level, then the first one below it after that
+    k = -1
+    prev = 0.0
+    for i in range(len(ts)):
+        v = _bl(img, bx + ts[i] * dx, by + ts[i] * dy)
+        if k < 0:
+            if v >= level:
+                k = i
+        elif v < level:
+            t = ts[0] + (i - 1 + (prev - level) / max(prev - v, 1e-9)) * step
+            return bx + t * dx, by + t * dy
+        prev = v
+    if k < 0:
+        return tx, ty
+    return bx, by
+
+
+def refine_tip(change: np.ndarray, origin: np.ndarray, tip: np.ndarray, level: float,
+               *, reach_px: float = 4.0, step_px: float = 0.125,
+               across_px: float = 2.0) -> np.ndarray:
+    """:func:`pwb.pointing.border.refine_tip`, compiled (same parameters and result)."""
+    offs = _arange(-across_px - 1.0, across_px + 1.0, 0.5)
+    ts = _arange(-float(reach_px), float(reach_px), float(step_px))
+    x, y = _refine_tip(_f32(change), float(origin[0]), float(origin[1]), float(tip[0]),
+                       float(tip[1]), float(level), offs, ts, float(step_px),
+                       float(across_px))
+    return np.array([x, y])
+
+
+@njit(cache=True)
+def _local_tip(img, u0, v0, fx, fy, level, radius_px):
+    h, w = img.shape
+    x0, x1 = max(u0 - radius_px, 0), min(u0 + radius_px + 1, w)
+    y0, y1 = max(v0 - radius_px, 0), min(v0 + radius_px + 1, h)
+    best = -1.0
+    bu = bv = -1
+    for v in range(y0, y1):
+        for u in range(x0, x1):
+            if img[v, u] > level:
+                d = (u - fx) ** 2 + (v - fy) ** 2
+                if d > best:
+                    best, bu, bv = d, u, v
+    return bu, bv
+
+
+def local_tip(change: np.ndarray, near_img: np.ndarray, from_img: np.ndarray, level: float,
+              *, radius_px: int = 6) -> np.ndarray | None:
+    """:func:`pwb.pointing.side_view.local_tip`, compiled (same parameters and result)."""
+    img = _f32(change)
+    fx, fy = float(from_img[0]), float(from_img[1])
+    bu, bv = _local_tip(img, int(round(near_img[0])), int(round(near_img[1])), fx, fy,
+                        float(level), int(radius_px))
+    if bu < 0:
+        return None
+    return refine_tip(img, from_img, np.array([bu, bv], np.float64), level)
+
+
+@njit(cache=True)
+def _profile(img, line, lo, hu, hv):
+    """Bilinear samples along (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
+    n = len(line)
+    prof = np.empty(n)
+    for i in range(n):
+        u, v = line[i, 0], line[i, 1]
+        if u >= lo and u <= hu and v >= lo and v <= hv:
+            prof[i] = _bl(img, u, v)
+        else:
+            prof[i] = -1.0
+    return prof
+
+
+@njit(cache=True)
+def _last_exit(img, line, level):
+    h, w = img.shape
+    prof = _profile(img, line, 0.0, w - 1.0, h - 1.0)
+    n = len(prof)
+    i = -1
+    for j in range(n - 1, -1, -1):
+        if prof[j] > level:
+            i = j
+            break
+    if i < 0 or i == n - 1:
+        return -1.0
+    a, b = prof[i], prof[i + 1]
+    return i + (a - level) / max(a - b, 1e-9)
+
+
+def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
+    """:func:`pwb.pointing.side_view.last_exit`, compiled (same parameters and result)."""
+    idx = _last_exit(_f32(change), np.asarray(line_img, np.float64), float(level))
+    return None if idx < 0 else float(idx)
+
+
+@njit(cache=True)
+def _first_crossing(img, line, level, margin_px):
+    h, w = img.shape
+    prof = _profile(img, line, margin_px, w - 1 - margin_px, h - 1 - margin_px)
+    n = len(prof)
+    i0 = -1
+    for j in range(n):
+        if prof[j] > level:
+            i0 = j
+            break
+    if i0 < 0:
+        return -1.0
+    i1 = n - 1
+    for j in range(i0 + 1, n):
+        if not prof[j] > level:
+            i1 = j - 1
+            break
+    if i0 == 0 or i1 == n - 1 or prof[i0 - 1] < 0 or prof[i1 + 1] < 0:
+        return -1.0
+    a, b = prof[i0 - 1], prof[i0]
+    lo = i0 - 1 + (level - a) / max(b - a, 1e-9)
+    a, b = prof[i1], prof[i1 + 1]
+    hi = i1 + (a - level) / max(a - b, 1e-9)
+    return 0.5 * (lo + hi)
+
+
+def first_crossing(change: np.ndarray, line_img: np.ndarray, level: float,
+                   *, margin_px: float = 1.0) -> float | None:
+    """:func:`pwb.pointing.side_view.first_crossing`, compiled (same parameters and
+    result)."""
+    idx = _first_crossing(_f32(change), np.asarray(line_img, np.float64), float(level),
+                          float(margin_px))
+    return None if idx < 0 else float(idx)
