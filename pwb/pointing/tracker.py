@@ -119,6 +119,11 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     # a pairing beyond the gate costs as much as leaving both unpaired
     cost = np.minimum(cost, 2 * gate)
     k = min(len(prev), len(new))
+    if k == 1:  # one pairing: the cheapest, the first in row order on a tie (as below)
+        r, q = divmod(int(np.argmin(cost)), len(prev))
+        out = [None] * len(new)
+        out[r] = q if cost[r, q] <= gate else None
+        return out
     best, best_cost = [], np.inf
     for rows in permutations(range(len(new)), k):
         for cols in permutations(range(len(prev)), k):

@@ -53,7 +53,7 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.arm_axis import axis_plane
+from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
