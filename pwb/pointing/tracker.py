@@ -107,11 +107,20 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     """
     if not prev or not new:
         return [None] * len(new)
-    if len(prev) == 1 and len(new) == 1:  # one arm (the common case): the same, directly
-        (px, py, pu, pv), (nx, ny, nu, nv) = prev[0].tolist(), new[0].tolist()
-        c = min(math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
-                + math.sqrt((nu - pu) ** 2 + (nv - pv) ** 2), 2 * gate)
-        return [0 if c <= gate else None]
+    if len(prev) == 1 or len(new) == 1:
+        # one pairing (the common case): the cheapest, the first in row order on a tie, as
+        # the search over all pairings below finds it
+        P, N = [p.tolist() for p in prev], [n.tolist() for n in new]
+        best_c, best_r, best_q = math.inf, 0, 0
+        for r, (nx, ny, nu, nv) in enumerate(N):
+            for q, (px, py, pu, pv) in enumerate(P):
+                c = min(math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
+                        + math.sqrt((nu - pu) ** 2 + (nv - pv) ** 2), 2 * gate)
+                if c < best_c:
+                    best_c, best_r, best_q = c, r, q
+        out: list[int | None] = [None] * len(new)
+        out[best_r] = best_q if best_c <= gate else None
+        return out
     from itertools import permutations
 
     cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
@@ -119,11 +128,6 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     # a pairing beyond the gate costs as much as leaving both unpaired
     cost = np.minimum(cost, 2 * gate)
     k = min(len(prev), len(new))
-    if k == 1:  # one pairing: the cheapest, the first in row order on a tie (as below)
-        r, q = divmod(int(np.argmin(cost)), len(prev))
-        out = [None] * len(new)
-        out[r] = q if cost[r, q] <= gate else None
-        return out
     best, best_cost = [], np.inf
     for rows in permutations(range(len(new)), k):
         for cols in permutations(range(len(prev)), k):
