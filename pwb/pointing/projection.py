@@ -4,13 +4,17 @@ Stage: pointing, camera geometry (no images). :meth:`pwb.types.CameraModel.rays`
 ``project`` done by OpenCV with per-model constants kept for the model's life: the same
 maths, many times faster for a handful of points. Used by both views (the shadow's points
 on the glass, the side view's crossing point) and by :mod:`pwb.pointing.triangulation`;
-it imports nothing else of :mod:`pwb.pointing`.
+it imports nothing else of :mod:`pwb.pointing` but its compiled twins
+(:mod:`pwb.pointing.camera_kernels`), used for the pinhole model with up to five
+distortion coefficients and no skew (OpenCV otherwise).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from pwb.pointing.camera_kernels import project as _project_kernel
+from pwb.pointing.camera_kernels import rays as _rays_kernel
 from pwb.types import CameraModel
 
 _UNDISTORT_CRITERIA = (3, 20, 1e-12)  # cv2.TERM_CRITERIA_COUNT | EPS: as CameraModel.rays
@@ -19,7 +23,9 @@ _UNDISTORT_CRITERIA = (3, 20, 1e-12)  # cv2.TERM_CRITERIA_COUNT | EPS: as Camera
 def model_consts(model: CameraModel) -> tuple:
     """Per-model constants for OpenCV (kept per model: its arrays are fixed for its life).
 
-    ``(model, rvec, tvec, K, dist, has_dist, R_world_cam^T, center_world)``.
+    ``(model, rvec, tvec, K, dist, has_dist, R_world_cam^T, center_world, fast)``;
+    ``fast`` is ``(fx, fy, cx, cy, k (5,), R_cam_world, t_cam_world)`` for
+    :mod:`pwb.pointing.camera_kernels`, or None where they do not apply.
     """
     import cv2
 
@@ -31,10 +37,23 @@ def model_consts(model: CameraModel) -> tuple:
         entry = _PROJ[key] = (model, rvec, T[:3, 3].copy(), np.asarray(model.K, np.float64),
                               np.asarray(model.dist, np.float64), bool(np.any(model.dist)),
                               np.ascontiguousarray(model.T_world_cam[:3, :3].T),
-                              model.center_world)
+                              model.center_world, _fast_consts(model))
         if len(_PROJ) > 8:
             _PROJ.pop(next(iter(_PROJ)))
     return entry
+
+
+def _fast_consts(model: CameraModel) -> tuple | None:
+    K = np.asarray(model.K, np.float64)
+    dist = np.asarray(model.dist, np.float64).ravel()
+    if (K.shape != (3, 3) or K[0, 1] != 0 or K[1, 0] != 0 or tuple(K[2]) != (0, 0, 1)
+            or len(dist) > 5 or np.any(dist[5:]) or not np.all(np.isfinite(K))):
+        return None
+    k = np.zeros(5)
+    k[:len(dist)] = dist
+    T = np.asarray(model.T_cam_world, np.float64)
+    return (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), k,
+            np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
 def camera_center(model: CameraModel) -> np.ndarray:
@@ -43,14 +62,20 @@ def camera_center(model: CameraModel) -> np.ndarray:
 
 
 def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
-    """(N, 3) unit world rays through pixels; :meth:`CameraModel.rays` done by OpenCV.
+    """(N, 3) unit world rays through pixels; :meth:`CameraModel.rays` done by OpenCV's
+    maths (compiled: :mod:`pwb.pointing.camera_kernels`).
 
     The same maths (iterative undistortion, then ``R @ (x, y, 1)``), ~20x faster for the
     few points a frame needs.
     """
     import cv2
 
-    _, _, _, K, dist, has_dist, Rt, _ = model_consts(model)
+    _, _, _, K, dist, has_dist, Rt, _, fast = model_consts(model)
+    if fast is not None:
+        fx, fy, cx, cy, k = fast[:5]
+        return _rays_kernel(np.ascontiguousarray(pts_img, np.float64).reshape(-1, 2),
+                            fx, fy, cx, cy, k, Rt, _UNDISTORT_CRITERIA[1],
+                            _UNDISTORT_CRITERIA[2])
     pts = np.asarray(pts_img, np.float64).reshape(-1, 1, 2)
     if has_dist:
         xy = cv2.undistortPoints(pts, K, dist, None, None, None,
@@ -62,7 +87,8 @@ def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
 
 
 def project_points(model: CameraModel, pts_world: np.ndarray) -> np.ndarray:
-    """(N, 2) pixels of world points; :meth:`CameraModel.project` done by OpenCV.
+    """(N, 2) pixels of world points; :meth:`CameraModel.project` done by OpenCV's maths
+    (compiled: :mod:`pwb.pointing.camera_kernels`).
 
     The same maths (``cv2.projectPoints`` with the model's K and distortion), several
     times faster for the line samples a frame projects. The model's ``rvec, tvec`` are
@@ -70,7 +96,13 @@ def project_points(model: CameraModel, pts_world: np.ndarray) -> np.ndarray:
     """
     import cv2
 
-    _, rvec, tvec, K, dist = model_consts(model)[:5]
+    consts = model_consts(model)
+    fast = consts[8]
+    if fast is not None:
+        fx, fy, cx, cy, k, R, t = fast
+        return _project_kernel(np.ascontiguousarray(pts_world, np.float64).reshape(-1, 3),
+                               R, t, fx, fy, cx, cy, k)
+    _, rvec, tvec, K, dist = consts[:5]
     pts = np.asarray(pts_world, np.float64).reshape(-1, 1, 3)
     uv, _ = cv2.projectPoints(pts, rvec, tvec, K, dist)
     return uv.reshape(-1, 2)
