@@ -166,3 +166,36 @@ def first_crossing(change: np.ndarray, line_img: np.ndarray, level: float,
     idx = _first_crossing(_f32(change), np.asarray(line_img, np.float64), float(level),
                           float(margin_px))
     return None if idx < 0 else float(idx)
+
+
+@njit(cache=True)
+def _knot_interp(uvk, J, Wa, Wb):
+    n, m = len(J), uvk.shape[1]
+    out = np.empty((n, m))
+    for i in range(n):
+        j = J[i]
+        for c in range(m):
+            out[i, c] = Wa[i] * uvk[j, c] + Wb[i] * uvk[j + 1, c]
+    return out
+
+
+def knot_interp(W: np.ndarray, uvk: np.ndarray) -> np.ndarray:
+    """``W @ uvk`` for a (N, K) linear-interpolation matrix ``W`` (at most two
+    neighbouring nonzeros a row, as :func:`pwb.pointing.triangulation._line_tables` makes
+    it) and (K, M) knot values: the two terms of each row, compiled."""
+    entry = _SPARSE.get(id(W))
+    if entry is None or entry[0] is not W:
+        K = W.shape[1]
+        J = np.minimum(np.argmax(W > 0, axis=1), K - 2)
+        rows = np.arange(len(W))
+        Wa, Wb = W[rows, J].copy(), W[rows, J + 1].copy()
+        if not np.array_equal(np.count_nonzero(W, axis=1),
+                              np.count_nonzero(np.stack([Wa, Wb], 1), axis=1)):
+            raise ValueError("knot_interp needs at most two neighbouring weights a row")
+        entry = _SPARSE[id(W)] = (W, J, Wa, Wb)
+        if len(_SPARSE) > 8:
+            _SPARSE.pop(next(iter(_SPARSE)))
+    return _knot_interp(np.ascontiguousarray(uvk, np.float64), entry[1], entry[2], entry[3])
+
+
+_SPARSE: dict = {}

@@ -54,6 +54,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.plane_kernels import axis_plane
+from pwb.pointing.line_kernels import knot_interp
 from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -189,7 +190,7 @@ def light_lines(origin_desk: np.ndarray, tip_desk: np.ndarray, light_world: np.n
     P = np.stack([O, F])
     knots = L + tk[None, :, None] * (P - L)[:, None, :]  # (2, K, 3)
     uvk = project_points(side_model, knots.reshape(-1, 3)).reshape(2, LINE_KNOTS, 2)
-    uv = W @ uvk.transpose(1, 0, 2).reshape(LINE_KNOTS, 4)
+    uv = knot_interp(W, uvk.transpose(1, 0, 2).reshape(LINE_KNOTS, 4))  # W @ knots
     return LightLines(L, O, F, t, uv[:, 0:2], uv[:, 2:4])
 
 
