@@ -421,3 +421,38 @@ def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         _probe(round(float(half_width_px), 1)), float(level), b_mid, float(half_width_px),
         float(max_shift_px), float(min_width_px), float(gap_px), float(max_turn), ks)
     return (np.array([x, y]) if ok else None), bool(wide)
+
+
+@njit(cache=True)
+def _side_change_into(out, image, background, r0, r1, c0, c1, scale):
+    z, one = np.float32(0.0), np.float32(1.0)
+    for y in range(r0, r1):
+        for x in range(c0, c1):
+            v = (image[y, x] - background[y, x]) * scale
+            out[y, x] = min(max(v, z), one)
+
+
+def side_change_into(out: np.ndarray, image: np.ndarray, background: np.ndarray,
+                     box: tuple[slice, slice], full_level: float) -> None:
+    """``out[box] = side_change(image[box], background[box])`` in place, float32 as
+    OpenCV computes it (:func:`pwb.pointing.side_view.side_change`: subtract, scale by
+    the float32 ``1 / full_level``, clip to [0, 1])."""
+    rows, cols = box
+    _side_change_into(out, image, background, rows.start, rows.stop, cols.start, cols.stop,
+                      np.float32(1.0 / full_level))
+
+
+@njit(cache=True)
+def _shadow_change_into(out, image, inv, usable, r0, r1, c0, c1):
+    for y in range(r0, r1):
+        for x in range(c0, c1):
+            out[y, x] = usable[y, x] - image[y, x] * inv[y, x]
+
+
+def shadow_change_into(out: np.ndarray, image: np.ndarray, inv_background: np.ndarray,
+                       usable: np.ndarray, box: tuple[slice, slice]) -> None:
+    """``out[box] = usable[box] - image[box] * inv_background[box]`` in place (float32,
+    as numpy computes it; :func:`pwb.pointing.shadow_view.analyze_shadow`)."""
+    rows, cols = box
+    _shadow_change_into(out, image, inv_background, usable, rows.start, rows.stop,
+                        cols.start, cols.stop)

@@ -32,7 +32,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.kernels import far_end_hand, limb_edges
+from pwb.pointing.kernels import far_end_hand, limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -119,8 +119,9 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX)
     change = zeros_outside(image.shape, (rows, cols), buffer)
-    change[rows, cols] = (_usable(inv_background)[rows, cols]
-                          - image[rows, cols] * inv_background[rows, cols])
+    if rows.stop > rows.start and cols.stop > cols.start:
+        shadow_change_into(change, image, inv_background, _usable(inv_background),
+                           (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           roi=(rows, cols))

@@ -49,7 +49,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.kernels import edge_points, limb_edges
+from pwb.pointing.kernels import edge_points, limb_edges, side_change_into
 from pwb.pointing.line_kernels import first_crossing as _first_crossing
 from pwb.pointing.line_kernels import last_exit as _last_exit
 from pwb.pointing.line_kernels import local_tip as _local_tip
@@ -112,7 +112,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
                        cv2.CMP_GT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
     change = zeros_outside(image.shape, (rows, cols), buffer)
-    change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
+    if rows.stop > rows.start and cols.stop > cols.start:
+        side_change_into(change, image, background, (rows, cols), params.side_full_level)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,

@@ -195,7 +195,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                                             params=params)
         # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
         # extreme there) may be points of the hand up to half its width apart
-        p_arm = _wide_params(params) if arm.wide_hand else params
+        p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
+                 if arm.wide_hand else params)
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                           desk_z=desk_z, timestamp=timestamp, params=p_arm,
                           shadow_axis=shadow_axis)
@@ -222,21 +223,6 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
-
-
-def _wide_params(params: Pointing) -> Pointing:
-    """``params`` with ``max_tip_mismatch_m = wide_tip_mismatch_m`` (a wide hand's), made
-    once per parameter set."""
-    entry = _WIDE.get(id(params))
-    if entry is None or entry[0] is not params:
-        entry = _WIDE[id(params)] = (params, replace(
-            params, max_tip_mismatch_m=params.wide_tip_mismatch_m))
-        if len(_WIDE) > 8:
-            _WIDE.pop(next(iter(_WIDE)))
-    return entry[1]
-
-
-_WIDE: dict = {}
 
 
 def model_arm(ray: PointingRay) -> np.ndarray:
