@@ -2,7 +2,8 @@
 
 Stage: pointing, the image primitives shared by the shadow view
 (:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
-imports nothing else of :mod:`pwb.pointing`. The caller turns its frame into a
+imports nothing else of :mod:`pwb.pointing` but the compiled twin of :func:`refine_tip`
+(:mod:`pwb.pointing.line_kernels`). The caller turns its frame into a
 *normalised change image* ``c`` (0 = unchanged, 1 = fully changed: fully shadowed, or as
 bright as the arm) and a change mask; this module does what the paper does with it:
 

@@ -53,9 +53,9 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.line_kernels import knot_interp
 from pwb.pointing.observations import LightLines, SideArm
+from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.types import CameraModel

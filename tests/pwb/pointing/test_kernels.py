@@ -1,0 +1,162 @@
+"""The compiled twins (pwb.pointing.*kernels) give their reference functions' results.
+
+Real inputs: rendered frame pairs of straight, bent, flat-hand and fist arms go through
+the tracker; every call it makes to a twin is recorded and replayed through the reference
+function (numpy / OpenCV), which must agree to float rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.pointing import arm_axis, border, kernels, limb, line_kernels, plane_kernels
+from pwb.pointing import shadow_view as shv
+from pwb.pointing import side_view as sv
+from pwb.pointing import triangulation as tri
+from pwb.pointing.tracker import PointingTracker
+from pwb.types import Frame, LightState
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def calls(rig):
+    """{twin name: [(args, kwargs, result), ...]} recorded on a tracker run."""
+    from twin.arm import random_arm_pose
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    world = TwinWorld(Scenario.static(rig.path, arms=["a"]), rig, realism=True, seed=5)
+    k = rig.ceiling.gesture_light
+    lu, ls = LightState(ceiling=(k,)), LightState(ceiling=(k,), side=True)
+    empty = SceneState(0.0, {}, {}, None)
+    bg_u, _ = world.render_state("under", empty, lu, 0)
+    bg_s, _ = world.render_state("side", empty, ls, 0)
+    tracker = PointingTracker(world.models["under"], world.models["side"],
+                              rig.ceiling.positions[k], bg_u, bg_s, filtered=True)
+    rec: dict = {}
+    patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
+               (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
+               (shv, "far_end_hand"), (shv, "limb_edges"), (border, "_refine_tip"),
+               (tri, "axis_plane")]
+    mp = pytest.MonkeyPatch()
+    for mod, name in patches:
+        fn = getattr(mod, name)
+        key = f"{mod.__name__.split('.')[-1]}.{name}"
+
+        def spy(*a, _fn=fn, _key=key, **kw):
+            out = _fn(*a, **kw)
+            a = tuple(x.copy() if isinstance(x, np.ndarray) else x for x in a)
+            rec.setdefault(_key, []).append((a, kw, out))
+            return out
+
+        mp.setattr(mod, name, spy)
+    rng = np.random.default_rng(15)
+    poses = ([random_arm_pose(rng) for _ in range(2)]
+             + [random_arm_pose(rng, bent=True) for _ in range(2)]
+             + [random_arm_pose(rng, hand=h) for h in ("flat", "fist")])
+    try:
+        for i, pose in enumerate(poses):
+            st = SceneState(0.0, {}, {"a": pose}, None)
+            iu, _ = world.render_state("under", st, lu, i + 1)
+            is_, _ = world.render_state("side", st, ls, i + 1)
+            tracker.update(Frame(iu, i, i / 30, "under"))
+            tracker.update(Frame(is_, i, i / 30 + 1 / 60, "side"))
+    finally:
+        mp.undo()
+    return rec
+
+
+REFERENCES = {
+    "side_view.edge_points": arm_axis.edge_points,
+    "side_view.limb_edges": limb.limb_edges,
+    "shadow_view.limb_edges": limb.limb_edges,
+    "shadow_view.far_end_hand": limb.far_end_hand,
+    "side_view._first_crossing": sv.first_crossing,
+    "side_view._last_exit": sv.last_exit,
+    "side_view._local_tip": sv.local_tip,
+    "side_view._refine_tip": border.refine_tip,
+    "border._refine_tip": border.refine_tip,
+    "triangulation.axis_plane": arm_axis.axis_plane,
+}
+
+
+#: Called only where the first search fails (the side view's edges, its fingertip).
+FALLBACKS = {"side_view.limb_edges", "side_view._refine_tip"}
+
+
+def _same(a, b, tol):
+    if a is None or b is None:
+        return a is None and b is None
+    if isinstance(a, tuple):
+        return len(a) == len(b) and all(_same(x, y, tol) for x, y in zip(a, b, strict=True))
+    if isinstance(a, (bool, np.bool_)):
+        return bool(a) == bool(b)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a.shape == b.shape and np.allclose(a, b, rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_twin_gives_the_reference_result(calls, name):
+    if name in FALLBACKS and not calls.get(name):
+        pytest.skip(f"{name} is a fallback the tracker did not need on these frames")
+    assert calls.get(name), f"the tracker never called {name} on these frames"
+    found = 0
+    for a, kw, out in calls[name]:
+        ref = REFERENCES[name](*a, **kw)
+        # pixels (1e-4 px) or unit normals: float rounding, near-threshold samples aside
+        assert _same(out, ref, 1e-4), (name, out, ref)
+        found += out is not None and not (isinstance(out, tuple) and out[0] is None)
+    assert found, f"{name} never found anything on these frames"
+
+
+def test_compiled_projection_is_opencvs(rig, rng):
+    import cv2
+
+    from pwb.pointing.projection import camera_rays, model_consts, project_points
+    from twin.scenario import Scenario
+    from twin.world import TwinWorld
+
+    world = TwinWorld(Scenario.static(rig.path), rig, realism=False, seed=0)
+    for model in world.models.values():
+        _, rvec, tvec, K, dist, _, _, c, fast = model_consts(model)
+        assert fast is not None
+        uv = rng.uniform((0, 0), (model.width - 1, model.height - 1), (200, 2))
+        xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), K, dist, None, None, None,
+                                 (3, 20, 1e-12)).reshape(-1, 2)
+        d = np.column_stack([xy, np.ones(len(xy))]) @ model.T_world_cam[:3, :3].T
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        assert np.allclose(camera_rays(model, uv), d, rtol=0, atol=1e-12)
+        pts = c + d * rng.uniform(0.3, 3.0, (len(d), 1))
+        ref, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, tvec, K, dist)
+        assert np.allclose(project_points(model, pts), ref.reshape(-1, 2), rtol=0, atol=1e-9)
+
+
+def test_change_images_built_in_place_are_the_reference(rng):
+    from pwb.config import POINTING
+
+    img = rng.random((40, 50)).astype(np.float32)
+    bg = (rng.random((40, 50)) * 0.3).astype(np.float32)
+    box = (slice(5, 30), slice(0, 44))
+    out = np.zeros_like(img)
+    kernels.side_change_into(out, img, bg, box, POINTING.side_full_level)
+    assert np.array_equal(out[box], sv.side_change(img[box], bg[box]))
+    assert not out[:5].any() and not out[30:].any()
+    inv = shv.shadow_reference(bg + 0.2)
+    us = shv._usable(inv)
+    kernels.shadow_change_into(out, img, inv, us, box)
+    assert np.array_equal(out[box], us[box] - img[box] * inv[box])
+
+
+def test_knot_interpolation_is_the_matrix_product(rng):
+    t, tk, W = tri._line_tables(0.25, 101)
+    uvk = rng.random((len(tk), 4)) * 300
+    assert np.allclose(line_kernels.knot_interp(W, uvk), W @ uvk, rtol=0, atol=1e-9)
+
+
+def test_axis_plane_twin_falls_back_where_the_closed_form_does_not_apply():
+    # rays all along one line: the moment matrix has a repeated zero eigenvalue
+    d = np.tile([[0.0, 0.0, 1.0]], (6, 1))
+    n = plane_kernels.axis_plane(np.zeros(3), d, d, np.array([1.0, 0.0, 0.0]))
+    assert n.shape == (3,) and np.all(np.isfinite(n))
