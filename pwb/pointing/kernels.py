@@ -66,6 +66,21 @@ def _bl0(img, x, y):
 
 
 @njit(cache=True)
+def _median(x, n):
+    """``np.median(x[:n])`` (an insertion sort of a copy: a few dozen values, and
+    ``np.median`` compiles slowly)."""
+    s = x[:n].copy()
+    for i in range(1, n):
+        v = s[i]
+        j = i - 1
+        while j >= 0 and s[j] > v:
+            s[j + 1] = s[j]
+            j -= 1
+        s[j + 1] = v
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+@njit(cache=True)
 def _line(mx, my, n):
     """Centroid and unit direction of the total-least-squares line through the first
     ``n`` points ``(mx, my)``."""
@@ -356,7 +371,7 @@ def _far_end_hand(img, tx, ty, dx, dy, ts, ss, probe, level, b_mid, half_width_p
             k += 1
         if k < 3:
             return False, 0.0, 0.0, wide
-        if np.median(widths[:k]) < min_width_px:
+        if _median(widths, k) < min_width_px:
             return False, 0.0, 0.0, wide
         wide = True
         cx, cy, ux, uy = _line(mx, my, k)

@@ -129,7 +129,7 @@ def _last_exit(img, line, level):
 
 def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
     """:func:`pwb.pointing.side_view.last_exit`, compiled (same parameters and result)."""
-    idx = _last_exit(_f32(change), np.asarray(line_img, np.float64), float(level))
+    idx = _last_exit(_f32(change), np.ascontiguousarray(line_img, np.float64), float(level))
     return None if idx < 0 else float(idx)
 
 
@@ -163,7 +163,7 @@ def first_crossing(change: np.ndarray, line_img: np.ndarray, level: float,
                    *, margin_px: float = 1.0) -> float | None:
     """:func:`pwb.pointing.side_view.first_crossing`, compiled (same parameters and
     result)."""
-    idx = _first_crossing(_f32(change), np.asarray(line_img, np.float64), float(level),
+    idx = _first_crossing(_f32(change), np.ascontiguousarray(line_img, np.float64), float(level),
                           float(margin_px))
     return None if idx < 0 else float(idx)
 

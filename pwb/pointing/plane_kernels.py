@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from pwb.pointing.kernels import _median
+
 
 @njit(cache=True)
 def _smallest_eigenvector(a, b, c, d, e, f):
@@ -30,15 +32,19 @@ def _smallest_eigenvector(a, b, c, d, e, f):
                + b02 * (b01 * b12 - b11 * b02))
         phi = math.acos(min(max(0.5 * det, -1.0), 1.0)) / 3.0
         lam = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
-        rows = ((a - lam, b, c), (b, d - lam, e), (c, e, f - lam))
-        bx = by = bz = 0.0
-        bn = 0.0
-        found = False
-        for iu, iv in ((0, 1), (0, 2), (1, 2)):
-            u, v = rows[iu], rows[iv]
-            x0 = u[1] * v[2] - u[2] * v[1]
-            x1 = u[2] * v[0] - u[0] * v[2]
-            x2 = u[0] * v[1] - u[1] * v[0]
+        # the largest cross product of two rows of M - lambda I (rows 0x1, 0x2, 1x2)
+        a0, d0, f0 = a - lam, d - lam, f - lam
+        bx, by, bz, bn, found = 0.0, 0.0, 0.0, 0.0, False
+        for m in range(3):
+            if m == 0:
+                u0, u1, u2, v0, v1, v2 = a0, b, c, b, d0, e
+            elif m == 1:
+                u0, u1, u2, v0, v1, v2 = a0, b, c, c, e, f0
+            else:
+                u0, u1, u2, v0, v1, v2 = b, d0, e, c, e, f0
+            x0 = u1 * v2 - u2 * v1
+            x1 = u2 * v0 - u0 * v2
+            x2 = u0 * v1 - u1 * v0
             nx = x0 * x0 + x1 * x1 + x2 * x2
             if nx > bn:
                 bx, by, bz, bn, found = x0, x1, x2, nx, True
@@ -80,12 +86,12 @@ def _plane_through(dirs):
     res = np.empty(n)
     for i in range(n):
         res[i] = abs(r[i, 0] * nx + r[i, 1] * ny + r[i, 2] * nz)
-    srt = np.sort(res)
-    med = srt[n // 2] if n % 2 else 0.5 * (srt[n // 2 - 1] + srt[n // 2])
+    med = _median(res, n)  # as np.median
     cnt = 0
     for i in range(n):
         keep[i] = res[i] <= 3.0 * med + 1e-6
-        cnt += keep[i]
+        if keep[i]:
+            cnt += 1
     if 3 <= cnt < n:
         a, b, c, d, e, f = _moments(r, keep)
         nx, ny, nz, ok = _smallest_eigenvector(a, b, c, d, e, f)

@@ -1,0 +1,58 @@
+"""Compile the pointing loop's kernels ahead of their first frame.
+
+Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernels`,
+:mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
+:mod:`~pwb.pointing.camera_kernels`) are compiled by numba on their first call and cached
+in ``__pycache__`` beside their modules (``cache=True``); later processes load them in a
+fraction of a second. A fresh checkout would pay the compilation (several seconds) in
+its first frame pair: :func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or
+``python -m pwb.pointing.jit``). It runs every kernel once on small inputs of the types
+the tracker passes (float32 images, float64 points, read-only sample grids).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def warm_up() -> float:
+    """Compile (or load from the cache) every pointing kernel; returns the seconds taken."""
+    from pwb.pointing import camera_kernels as ck
+    from pwb.pointing import kernels as k
+    from pwb.pointing import line_kernels as lk
+    from pwb.pointing import plane_kernels as pk
+
+    t0 = time.perf_counter()
+    img = np.zeros((24, 32), np.float32)
+    img[8:16, :20] = 1.0
+    p, d = np.array([2.0, 12.0]), np.array([1.0, 0.0])
+    k.edge_points(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
+    k.limb_edges(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
+    k.far_end_hand(img, np.array([19.0, 12.0]), d, 0.5, back_px=(2.0, 6.0),
+                   half_width_px=6.0, max_shift_px=3.0, min_width_px=1.0)
+    box = (slice(4, 20), slice(0, 24))
+    out = np.zeros_like(img)
+    k.side_change_into(out, img, img * 0.5, box, 0.12)
+    k.shadow_change_into(out, img, img, img, box)
+    line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
+    lk.first_crossing(img, line, 0.5)
+    lk.last_exit(img, line, 0.5)
+    lk.local_tip(img, np.array([19.0, 12.0]), p, 0.5)
+    lk.refine_tip(img, p, np.array([19.0, 12.0]), 0.5)
+    W = np.eye(4)[[0, 1, 1, 2, 3]] * 1.0
+    W.flags.writeable = False
+    lk.knot_interp(W, np.ones((4, 4)))
+    rays = np.array([[0.0, 0.1, 1.0], [0.1, 0.0, 1.0], [0.1, 0.1, 1.0], [0.0, 0.2, 1.0]])
+    pk.axis_plane(np.zeros(3), rays, rays[::-1].copy(), np.array([0.0, 0.0, 1.0]))
+    kk = np.zeros(5)
+    ck.project(rays, np.eye(3), np.zeros(3), 100.0, 100.0, 16.0, 12.0, kk)
+    ck.rays(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.stdout.write(f"pointing kernels ready in {warm_up():.1f} s\n")
