@@ -2,7 +2,7 @@
 
 Stage: pointing, the image primitives shared by the shadow view
 (:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
-imports nothing else of :mod:`pwb.pointing` but the compiled twin of :func:`refine_tip`
+imports nothing else of :mod:`pwb.pointing` but its compiled loops
 (:mod:`pwb.pointing.line_kernels`). The caller turns its frame into a
 *normalised change image* ``c`` (0 = unchanged, 1 = fully changed: fully shadowed, or as
 bright as the arm) and a change mask; this module does what the paper does with it:
@@ -30,6 +30,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from pwb.pointing.line_kernels import contour_scan as _contour_scan
+from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
 
 #: Borders of an image: the row or column the user's arm enters through.
@@ -354,13 +356,13 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     for c in contours:
         pts_i = c.reshape(-1, 2)
         # pixel count of a traced region: its polygon area plus half its boundary
-        area = int(cv2.contourArea(c) + 0.5 * len(pts_i) + 1)
+        # (contour_scan: cv2.contourArea and the points on the border, compiled)
+        poly_area, n_on, lo_b, hi_b = _contour_scan(pts_i, axis)
+        area = int(poly_area + 0.5 * len(pts_i) + 1)
         if area < min_area_px:
             continue
-        on_border = pts_i[pts_i[:, axis] == 0, 1 - axis]
         spans = []
-        if len(on_border):
-            lo_b, hi_b = on_border.min(), on_border.max()
+        if n_on:
             spans = [sp for (s_, e_), sp in zip(runs, spans_all, strict=True)
                      if s_ <= hi_b and e_ >= lo_b and sp[1] - sp[0] >= min_segment_px]
         if not spans:
@@ -378,9 +380,7 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
             origin = np.array([0.0, mid])
             seg = np.array([[0.0, lo], [0.0, hi]])
         # the contour point farthest from the origin (squared distances, as floats)
-        du = pts_i[:, 0] - float(origin[0])
-        dv = pts_i[:, 1] - float(origin[1])
-        far = pts_i[np.argmax(du * du + dv * dv)].astype(np.float64)
+        far = pts_i[_farthest(pts_i, float(origin[0]), float(origin[1]))].astype(np.float64)
         tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
                else far.copy())
         arms.append(ArmObservation(origin, tip, seg, area))

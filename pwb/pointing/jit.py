@@ -41,6 +41,9 @@ def warm_up() -> float:
     lk.last_exit(img, line, 0.5)
     lk.local_tip(img, np.array([19.0, 12.0]), p, 0.5)
     lk.refine_tip(img, p, np.array([19.0, 12.0]), 0.5)
+    c = np.array([[0, 0], [0, 5], [5, 5], [5, 0]], np.int32)
+    lk.contour_scan(c, 1)
+    lk.farthest(c, 2.5, 0.0)
     W = np.eye(4)[[0, 1, 1, 2, 3]] * 1.0
     W.flags.writeable = False
     lk.knot_interp(W, np.ones((4, 4)))

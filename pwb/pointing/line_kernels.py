@@ -8,7 +8,10 @@ samples, the same results to float rounding, checked by
 - :func:`refine_tip` of :func:`pwb.pointing.border.refine_tip`;
 - :func:`local_tip` of :func:`pwb.pointing.side_view.local_tip`;
 - :func:`first_crossing` of :func:`pwb.pointing.side_view.first_crossing`;
-- :func:`last_exit` of :func:`pwb.pointing.side_view.last_exit`.
+- :func:`last_exit` of :func:`pwb.pointing.side_view.last_exit`;
+- :func:`knot_interp`, the light lines' interpolation matrix applied to the knots;
+- :func:`contour_scan` and :func:`farthest`, a traced region's area, its points on the
+  border and its farthest point (:func:`pwb.pointing.border.analyze_border`).
 """
 
 from __future__ import annotations
@@ -199,3 +202,51 @@ def knot_interp(W: np.ndarray, uvk: np.ndarray) -> np.ndarray:
 
 
 _SPARSE: dict = {}
+
+
+@njit(cache=True)
+def contour_scan(pts, axis):
+    """One traced contour's figures for :func:`pwb.pointing.border.analyze_border`.
+
+    Parameters
+    ----------
+    pts : (N, 2) int32
+        The contour's points ``(u, v)``.
+    axis : int
+        The coordinate that is 0 on the border (1: the top row, 0: the left column).
+
+    Returns
+    -------
+    area, on_border, lo, hi : float, int, int, int
+        ``cv2.contourArea`` of the contour (the same sum: exact for pixel coordinates);
+        how many points lie on the border, and their extent along it.
+    """
+    n = len(pts)
+    a = 0.0
+    px, py = float(pts[n - 1, 0]), float(pts[n - 1, 1])
+    cnt = 0
+    lo, hi = 0, 0
+    for i in range(n):
+        x, y = float(pts[i, 0]), float(pts[i, 1])
+        a += px * y - py * x
+        px, py = x, y
+        if pts[i, axis] == 0:
+            c = pts[i, 1 - axis]
+            if cnt == 0 or c < lo:
+                lo = c
+            if cnt == 0 or c > hi:
+                hi = c
+            cnt += 1
+    return abs(a * 0.5), cnt, lo, hi
+
+
+@njit(cache=True)
+def farthest(pts, ox, oy):
+    """Index of the first of (N, 2) ``pts`` farthest from ``(ox, oy)``."""
+    best, k = -1.0, 0
+    for i in range(len(pts)):
+        du, dv = pts[i, 0] - ox, pts[i, 1] - oy
+        d = du * du + dv * dv
+        if d > best:
+            best, k = d, i
+    return k

@@ -160,3 +160,25 @@ def test_axis_plane_twin_falls_back_where_the_closed_form_does_not_apply():
     d = np.tile([[0.0, 0.0, 1.0]], (6, 1))
     n = plane_kernels.axis_plane(np.zeros(3), d, d, np.array([1.0, 0.0, 0.0]))
     assert n.shape == (3,) and np.all(np.isfinite(n))
+
+
+def test_contour_scan_is_opencvs_area_and_the_border_points(rng):
+    import cv2
+
+    mask = np.zeros((60, 80), np.uint8)
+    for _ in range(6):
+        cv2.circle(mask, tuple(int(v) for v in rng.integers(0, 60, 2)), int(rng.integers(3, 15)),
+                   255, -1)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    assert contours
+    for c in contours:
+        pts = c.reshape(-1, 2)
+        for axis in (0, 1):
+            area, n_on, lo, hi = line_kernels.contour_scan(pts, axis)
+            assert area == cv2.contourArea(c)
+            on = pts[pts[:, axis] == 0, 1 - axis]
+            assert n_on == len(on)
+            if len(on):
+                assert (lo, hi) == (on.min(), on.max())
+        d = (pts[:, 0] - 3.5) ** 2 + (pts[:, 1] - 0.0) ** 2
+        assert line_kernels.farthest(pts, 3.5, 0.0) == int(np.argmax(d))
