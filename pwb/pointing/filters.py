@@ -37,7 +37,12 @@ class ConstantVelocityKalman:
         self.t: float | None = None
         self.x: np.ndarray | None = None
         self.v: np.ndarray | None = None
-        self.P = np.zeros((2, 2))
+        self._p = (0.0, 0.0, 0.0, 0.0)  # the shared 2x2 covariance, row-major
+
+    @property
+    def P(self) -> np.ndarray:
+        """(2, 2) the covariance of ``(x, v)``, shared by all coordinates."""
+        return np.array(self._p).reshape(2, 2)
 
     def reset(self) -> None:
         self.t = self.x = self.v = None
@@ -56,14 +61,14 @@ class ConstantVelocityKalman:
         if (self.x is None or self.x.shape != z.shape
                 or t - self.t > self.max_gap_s):
             self.t, self.x, self.v = float(t), z.copy(), np.zeros_like(z)
-            self.P = np.diag([self.r, 1e6 * self.r])
+            self._p = (self.r, 0.0, 0.0, 1e6 * self.r)
             return self.x.copy()
         dt = float(t) - self.t
         if dt < 0:
             return self.x.copy()
         x = self.x + self.v * dt
         # P = F P F^T + Q and the gain, in closed form (2x2)
-        (p00, p01), (p10, p11) = self.P.tolist()
+        p00, p01, p10, p11 = self._p
         q = self.q
         a00 = p00 + dt * p10 + dt * (p01 + dt * p11) + q * (dt**3 / 3)
         a01 = p01 + dt * p11 + q * (dt**2 / 2)
@@ -74,7 +79,7 @@ class ConstantVelocityKalman:
         y = z - x
         self.x = x + k0 * y
         self.v = self.v + k1 * y
-        self.P = np.array([[a00 - k0 * a00, a01 - k0 * a01], [a10 - k1 * a00, a11 - k1 * a01]])
+        self._p = (a00 - k0 * a00, a01 - k0 * a01, a10 - k1 * a00, a11 - k1 * a01)
         self.t = float(t)
         return self.x.copy()
 
