@@ -34,6 +34,7 @@ shadow's upper-arm edges for a bent arm, the body model checked on the side view
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -44,7 +45,12 @@ from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.limb import fist_corner, hand_width
-from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
+from pwb.pointing.observations import (
+    LightLines,
+    ShadowObservation,
+    SideObservation,
+    evolve,
+)
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
@@ -99,10 +105,24 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
         Per new arm. The assignment minimises the summed distance over all one-to-one
         pairings (a handful of arms: every pairing is tried).
     """
-    from itertools import permutations
-
     if not prev or not new:
         return [None] * len(new)
+    if len(prev) == 1 or len(new) == 1:
+        # one pairing (the common case): the cheapest, the first in row order on a tie, as
+        # the search over all pairings below finds it
+        P, N = [p.tolist() for p in prev], [n.tolist() for n in new]
+        best_c, best_r, best_q = math.inf, 0, 0
+        for r, (nx, ny, nu, nv) in enumerate(N):
+            for q, (px, py, pu, pv) in enumerate(P):
+                c = min(math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
+                        + math.sqrt((nu - pu) ** 2 + (nv - pv) ** 2), 2 * gate)
+                if c < best_c:
+                    best_c, best_r, best_q = c, r, q
+        out: list[int | None] = [None] * len(new)
+        out[best_r] = best_q if best_c <= gate else None
+        return out
+    from itertools import permutations
+
     cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
                       for p in prev] for n in new])
     # a pairing beyond the gate costs as much as leaving both unpaired
@@ -201,7 +221,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if len(rays) > 1:
         rays = _apart(rays, params, timestamp)
     if ids is not None:
-        rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
+        rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
 
 
@@ -368,9 +388,9 @@ class PointingTracker:
         arms = []
         for i, a in zip(self.arm_ids, shadow.arms, strict=True):
             z = self._shadow_filters[i].predict(t) / ppm
-            arms.append(replace(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
-                                tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
-        return replace(shadow, arms=tuple(arms))
+            arms.append(evolve(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
+                               tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
+        return evolve(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
         analysis = analyze_shadow(frame.image, self.inv_under, params=self.params,
