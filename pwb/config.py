@@ -76,11 +76,20 @@ class Reconstruction:
     #: Polygon simplification (Douglas-Peucker, area kept ring by ring) tolerance on the
     #: desk (m); None: ``simplify_tol_px`` pixels at the image centre's footprint.
     simplify_tol_m: float | None = None
-    #: ... in pixels: about the border's noise after ``ring_smooth_px`` (0.12 px), so the
-    #: vertices follow the evidence and not the noise; at 320x240 0.75 mm on the desk (was
-    #: a fixed 1.5 mm: on exact shadows that alone missed 0.2-1 % of the organic objects'
-    #: volume).
-    simplify_tol_px: float = 0.15
+    #: ... in pixels. Douglas-Peucker picks the vertices, then each span's vertices move to
+    #: the corners of its least-squares line (``simplify_refit``): the lines average the
+    #: border's noise (0.12-0.14 px after ``ring_smooth_px``) instead of running through
+    #: noisy samples, so the span may be twice the noise. Measured on the twin's organic set
+    #: (320x240, 2 poses each, true camera and lights): 0.3 px refitted has 30 % fewer
+    #: vertices than 0.15 px plain (the hull's intersection 30 % cheaper) and no worse
+    #: accuracy (pipeline / floor max 1.36 -> 1.31, missed volume max 2.23 % -> 2.03 %);
+    #: 0.4 px misses up to 2.35 %. At 320x240 1.5 mm on the desk (was a fixed 1.5 mm
+    #: plain: on exact shadows that alone missed 0.2-1 % of the organic objects' volume).
+    simplify_tol_px: float = 0.3
+    #: Douglas-Peucker's vertices moved to the corners of the least-squares lines through
+    #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_ring`); the
+    #: blurred trace's ``smooth_simplify_tol_m`` too. False: plain Douglas-Peucker.
+    simplify_refit: bool = True
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
     #: on the twin's organic set (true camera and lights): at 320x240, 0 misses 0.3-1.5 % of

@@ -223,7 +223,8 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     region = simplify_region(rings_to_region(outer, holes), tol,
                              cfg.min_ring_area_px * px_m * px_m,
                              margin_m=cfg.containment_margin_px * px_m,
-                             fill_depth_m=cfg.pocket_fill_px * px_m)
+                             fill_depth_m=cfg.pocket_fill_px * px_m,
+                             refit=cfg.simplify_refit)
     if region.is_empty:
         flags.append("empty")
     elif region.area < 4 * cfg.min_region_area_m2:

@@ -17,6 +17,73 @@ from shapely.geometry import MultiPolygon, Polygon
 from pwb.reconstruction.regions import as_multipolygon
 
 
+def _fitted_ring(orig: np.ndarray, simple: np.ndarray, tol_m: float):
+    """Douglas-Peucker's vertices moved to the corners of least-squares lines.
+
+    orig: (N, 2) unclosed ring; simple: (M, 2) unclosed subset of orig (same order).
+    Each span between consecutive kept vertices gets its total-least-squares line through
+    all of the span's points (ends included); each vertex moves to where its two lines meet,
+    unless that is farther than tol_m from it (nearly parallel lines): then it stays.
+    """
+    n, m = len(orig), len(simple)
+    if m < 3:
+        return None
+    index = {tuple(p): i for i, p in enumerate(orig)}
+    try:
+        idx = np.array([index[tuple(p)] for p in simple])
+    except KeyError:
+        return None
+    # unroll the ring from the first kept vertex, closed
+    r = np.roll(orig, -idx[0], axis=0)
+    idx = (idx - idx[0]) % n
+    if np.any(np.diff(idx) <= 0):
+        return None
+    r = np.vstack([r, r[:1]])
+    c = r.mean(axis=0)
+    p = r - c
+    cs = np.vstack([np.zeros((1, 5)), np.cumsum(np.column_stack(
+        [p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1], p[:, 1] ** 2]), axis=0)])
+    lo = idx
+    hi = np.append(idx[1:], n)  # inclusive end of span k
+    s = cs[hi + 1] - cs[lo]
+    k = (hi - lo + 1).astype(float)
+    mx, my = s[:, 0] / k, s[:, 1] / k
+    sxx = s[:, 2] / k - mx * mx
+    sxy = s[:, 3] / k - mx * my
+    syy = s[:, 4] / k - my * my
+    # principal direction of each span (its line), angle from the 2x2 covariance
+    th = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+    d = np.column_stack([np.cos(th), np.sin(th)])
+    # spans of two points: their chord (covariance is exact then too)
+    q = np.column_stack([mx, my])  # a point on each line
+    # vertex k is the meeting of line k-1 and line k
+    d0, q0 = np.roll(d, 1, axis=0), np.roll(q, 1, axis=0)
+    cross = d0[:, 0] * d[:, 1] - d0[:, 1] * d[:, 0]
+    w = q - q0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0]) / cross
+    v = q0 + t[:, None] * d0
+    old = p[idx]
+    bad = ~np.isfinite(v).all(axis=1) | (np.hypot(*(v - old).T) > tol_m)
+    v[bad] = old[bad]
+    return v + c
+
+
+def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
+    """:func:`_fitted_ring` on every ring of a Douglas-Peucker result; the result as it
+    was where a ring cannot be refitted or the refitted polygon is not valid."""
+    def ring(s, o):
+        v = _fitted_ring(np.asarray(o.coords)[:-1], np.asarray(s.coords)[:-1], tol_m)
+        return np.asarray(s.coords)[:-1] if v is None else v
+
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
+        return simple
+    out = Polygon(ring(simple.exterior, original.exterior),
+                  [ring(h_s, h_o) for h_s, h_o in zip(simple.interiors, original.interiors,
+                                                      strict=True)])
+    return out if out.is_valid and len(out.interiors) == len(simple.interiors) else simple
+
+
 def _offset_ring(ring_simple, area_m2: float, tol_m: float):
     """One simplified ring as a polygon, moved out or in by the uniform distance that gives
     back ``area_m2``; None where that is degenerate (the ring is then left as it is)."""
@@ -108,7 +175,8 @@ def fill_shallow_pockets(poly: Polygon, depth_m: float, *, keep_area: bool = Tru
 
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
-                    margin_m: float = 0.0, fill_depth_m: float = 0.0) -> MultiPolygon:
+                    margin_m: float = 0.0, fill_depth_m: float = 0.0,
+                    refit: bool = False) -> MultiPolygon:
     """Area-keeping Douglas-Peucker simplification on the desk (m), dropping pieces and holes
     under ``min_area_m2``; ``margin_m`` moves every border out by that much more (holes
     shrink by it).
@@ -130,6 +198,8 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
+            if refit:
+                simple = _refit_polygon(simple, q, tol_m)
             q = _keep_area(simple, q, tol_m, margin_m)
             if fill_depth_m > 0 and isinstance(q, Polygon):
                 q = fill_shallow_pockets(q, fill_depth_m)

@@ -166,3 +166,34 @@ def test_simplification_keeps_each_rings_area():
             assert abs(P(ring_got).area / a_true - 1) < 5e-3
             assert P(ring_plain).area / a_true - 1 < -5e-3  # what plain DP loses
             assert len(ring_got.coords) <= len(ring_plain.coords)
+
+
+def test_refitted_simplification_follows_the_border_not_its_noise():
+    """A noisy round border: with Douglas-Peucker's vertices moved to the corners of the
+    spans' least-squares lines the polygon lies closer to the true circle than through the
+    noisy samples it keeps, with the same vertex count (a mitre may bevel one) and a valid
+    polygon (holes too)."""
+    import shapely
+    from shapely.geometry import Polygon as P
+
+    from pwb.reconstruction.polygons import as_multipolygon, simplify_region
+
+    rng = np.random.default_rng(3)
+    a = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+
+    def ring(r, sign):
+        rr = r + rng.normal(0, 0.6e-3, len(a))
+        return np.column_stack([rr * np.cos(sign * a), rr * np.sin(sign * a)])
+
+    noisy = P(ring(0.05, 1), [ring(0.02, -1)])
+    kw = dict(tol_m=1.5e-3, min_area_m2=1e-6)
+    plain = simplify_region(as_multipolygon(noisy), **kw).geoms[0]
+    fitted = simplify_region(as_multipolygon(noisy), **kw, refit=True).geoms[0]
+    assert fitted.is_valid and len(fitted.interiors) == 1
+    for r_true, got, ref in ((0.05, fitted.exterior, plain.exterior),
+                             (0.02, fitted.interiors[0], plain.interiors[0])):
+        assert abs(len(got.coords) - len(ref.coords)) <= 1  # a mitre may bevel
+        t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+        true_pts = shapely.points(r_true * np.cos(t), r_true * np.sin(t))
+        err = [shapely.distance(true_pts, g).mean() for g in (got, ref)]
+        assert err[0] < 0.8 * err[1]
