@@ -87,8 +87,8 @@ class Reconstruction:
     #: plain: on exact shadows that alone missed 0.2-1 % of the organic objects' volume).
     simplify_tol_px: float = 0.3
     #: Douglas-Peucker's vertices moved to the corners of the least-squares lines through
-    #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_ring`); the
-    #: blurred trace's ``smooth_simplify_tol_m`` too. False: plain Douglas-Peucker.
+    #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_rings`).
+    #: False: plain Douglas-Peucker.
     simplify_refit: bool = True
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
@@ -117,6 +117,10 @@ class Reconstruction:
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
     smooth_simplify_tol_m: float = 1.5e-3
+    #: ``simplify_refit`` for the blurred trace: off, its border carries little noise (the
+    #: cone's mean error 0.306 -> 0.297 % with it, for 1.6 ms more a capture on a shared
+    #: machine, a tenth of the cone's time).
+    smooth_simplify_refit: bool = False
     smooth_min_ring_area_px: float = 2.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).

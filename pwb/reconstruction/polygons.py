@@ -114,7 +114,7 @@ def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
     :func:`shadow_polygon` uses for views without thin features."""
     return replace(cfg, contour_smooth_px=cfg.smooth_contour_px, trace_upsample=1,
                    ring_smooth_px=0.0, min_ring_area_px=cfg.smooth_min_ring_area_px,
-                   hole_mass_max_px=0.0)
+                   hole_mass_max_px=0.0, simplify_refit=cfg.smooth_simplify_refit)
 
 
 def _border_distance_exceeds(a, b, thin_px: float) -> bool:

@@ -38,7 +38,16 @@ def rings_to_region(outer: list[np.ndarray], holes: list[np.ndarray]) -> MultiPo
             if not assigned[j] and h.area < p.area and p.contains(h.representative_point()):
                 mine.append(h)
                 assigned[j] = True
-        parts.append(p.difference(shapely.union_all(mine)) if mine else p)
+        if mine:
+            # holes that are disjoint and inside their border (the usual case) make a valid
+            # polygon as they are: no overlay (GEOS's difference: ~0.2 ms a hole)
+            q = (Polygon(p.exterior, [h.exterior for h in mine])
+                 if isinstance(p, Polygon) and not p.interiors
+                 and all(isinstance(h, Polygon) and not h.interiors for h in mine) else None)
+            parts.append(q if q is not None and q.is_valid
+                         else p.difference(shapely.union_all(mine)))
+        else:
+            parts.append(p)
     region = shapely.union_all(parts) if parts else Polygon()
     return as_multipolygon(region)
 

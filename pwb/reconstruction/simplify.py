@@ -17,70 +17,97 @@ from shapely.geometry import MultiPolygon, Polygon
 from pwb.reconstruction.regions import as_multipolygon
 
 
-def _fitted_ring(orig: np.ndarray, simple: np.ndarray, tol_m: float):
-    """Douglas-Peucker's vertices moved to the corners of least-squares lines.
+def _kept_indices(orig: np.ndarray, simple: np.ndarray) -> np.ndarray | None:
+    """Indices into ``orig`` (N, 2) of the vertices ``simple`` (M, 2) kept from it, in ring
+    order; None unless every one is found exactly (they are the ring's own samples)."""
+    order = np.argsort(orig[:, 0], kind="stable")
+    pos = np.searchsorted(orig[order, 0], simple[:, 0])
+    pos = np.minimum(pos, len(orig) - 1)
+    idx = order[pos]
+    if len(simple) < 3 or not np.array_equal(orig[idx], simple):
+        return None
+    idx = np.sort(idx)
+    return idx if np.all(np.diff(idx) > 0) else None
 
-    orig: (N, 2) unclosed ring; simple: (M, 2) unclosed subset of orig (same order).
-    Each span between consecutive kept vertices gets its total-least-squares line through
-    all of the span's points (ends included); each vertex moves to where its two lines meet,
-    unless that is farther than tol_m from it (nearly parallel lines): then it stays.
+
+def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
+    """Douglas-Peucker's vertices moved to the corners of least-squares lines, every ring
+    at once.
+
+    Each span between consecutive kept vertices of a ring (``origs[r][idxs[r]]``) gets the
+    total-least-squares line through all its samples (both ends included: a span of two
+    samples keeps its chord); each vertex moves to where its two spans' lines meet, unless
+    that is farther than ``tol_m`` from it (nearly parallel lines), where it stays. The
+    lines run through the border's noise instead of through two noisy samples, so the
+    polygon follows the border more closely at the same vertex count.
+
+    Parameters
+    ----------
+    origs : list of (N_r, 2) float
+        Unclosed rings (m).
+    idxs : list of (M_r >= 3,) int
+        Sorted indices of each ring's kept vertices.
+
+    Returns
+    -------
+    list of (M_r, 2) float
     """
-    n, m = len(orig), len(simple)
-    if m < 3:
-        return None
-    index = {tuple(p): i for i, p in enumerate(orig)}
-    try:
-        idx = np.array([index[tuple(p)] for p in simple])
-    except KeyError:
-        return None
-    # unroll the ring from the first kept vertex, closed
-    r = np.roll(orig, -idx[0], axis=0)
-    idx = (idx - idx[0]) % n
-    if np.any(np.diff(idx) <= 0):
-        return None
-    r = np.vstack([r, r[:1]])
-    c = r.mean(axis=0)
-    p = r - c
-    cs = np.vstack([np.zeros((1, 5)), np.cumsum(np.column_stack(
-        [p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1], p[:, 1] ** 2]), axis=0)])
-    lo = idx
-    hi = np.append(idx[1:], n)  # inclusive end of span k
-    s = cs[hi + 1] - cs[lo]
-    k = (hi - lo + 1).astype(float)
-    mx, my = s[:, 0] / k, s[:, 1] / k
-    sxx = s[:, 2] / k - mx * mx
-    sxy = s[:, 3] / k - mx * my
-    syy = s[:, 4] / k - my * my
-    # principal direction of each span (its line), angle from the 2x2 covariance
-    th = 0.5 * np.arctan2(2 * sxy, sxx - syy)
-    d = np.column_stack([np.cos(th), np.sin(th)])
-    # spans of two points: their chord (covariance is exact then too)
-    q = np.column_stack([mx, my])  # a point on each line
-    # vertex k is the meeting of line k-1 and line k
-    d0, q0 = np.roll(d, 1, axis=0), np.roll(q, 1, axis=0)
-    cross = d0[:, 0] * d[:, 1] - d0[:, 1] * d[:, 0]
-    w = q - q0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0]) / cross
-    v = q0 + t[:, None] * d0
-    old = p[idx]
+    pts, lo, hi, ring_of, cen = [], [], [], [], []
+    off = 0
+    for r, (o, idx) in enumerate(zip(origs, idxs, strict=True)):
+        n = len(o)
+        pts.append(o - o[0])  # each ring about its first sample (sums of small numbers)
+        pts.append(pts[-1])  # doubled: spans wrap past the start
+        lo.append(off + idx)
+        hi.append(off + np.append(idx[1:], idx[0] + n))  # inclusive ends
+        ring_of.append(np.full(len(idx), r))
+        cen.append(o[0])
+        off += 2 * n
+    lo, hi, ring_of = np.concatenate(lo), np.concatenate(hi), np.concatenate(ring_of)
+    cs = np.zeros((off + 1, 5))
+    p = cs[1:, :2]
+    np.concatenate(pts, out=p)
+    x, y = p[:, 0], p[:, 1]
+    np.multiply(x, x, out=cs[1:, 2])
+    np.multiply(x, y, out=cs[1:, 3])
+    np.multiply(y, y, out=cs[1:, 4])
+    old = p[lo]  # before the sums overwrite p
+    np.cumsum(cs[1:], axis=0, out=cs[1:])
+    s = (cs[hi + 1] - cs[lo]) / (hi - lo + 1)[:, None]
+    mx, my = s[:, 0], s[:, 1]
+    th = 0.5 * np.arctan2(2 * (s[:, 3] - mx * my), (s[:, 2] - mx * mx) - (s[:, 4] - my * my))
+    dx, dy = np.cos(th), np.sin(th)
+    # vertex k of a ring: where the lines of spans k-1 and k meet
+    first = np.flatnonzero(np.concatenate([[True], ring_of[1:] != ring_of[:-1]]))
+    last = np.append(first[1:], len(lo)) - 1
+    prev = np.arange(-1, len(lo) - 1)
+    prev[first] = last
+    cross = dx[prev] * dy - dy[prev] * dx
+    wx, wy = mx - mx[prev], my - my[prev]
+    t = np.divide(wx * dy - wy * dx, cross, out=np.full_like(cross, np.inf),
+                  where=cross != 0)
+    v = np.column_stack([mx[prev] + t * dx[prev], my[prev] + t * dy[prev]])
     bad = ~np.isfinite(v).all(axis=1) | (np.hypot(*(v - old).T) > tol_m)
     v[bad] = old[bad]
-    return v + c
+    return [v[a:b] + c for a, b, c in zip(first, last + 1, cen, strict=True)]
 
 
 def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
-    """:func:`_fitted_ring` on every ring of a Douglas-Peucker result; the result as it
-    was where a ring cannot be refitted or the refitted polygon is not valid."""
-    def ring(s, o):
-        v = _fitted_ring(np.asarray(o.coords)[:-1], np.asarray(s.coords)[:-1], tol_m)
-        return np.asarray(s.coords)[:-1] if v is None else v
-
+    """:func:`_fitted_rings` on every ring of a Douglas-Peucker result; the result as it
+    was where a ring's kept vertices cannot be found or the refitted polygon is invalid."""
     if simple.is_empty or len(simple.interiors) != len(original.interiors):
         return simple
-    out = Polygon(ring(simple.exterior, original.exterior),
-                  [ring(h_s, h_o) for h_s, h_o in zip(simple.interiors, original.interiors,
-                                                      strict=True)])
+    pairs = [(simple.exterior, original.exterior),
+             *zip(simple.interiors, original.interiors, strict=True)]
+    rings = [(np.asarray(o.coords)[:-1], np.asarray(s_.coords)[:-1]) for s_, o in pairs]
+    idxs = [_kept_indices(o, s_) for o, s_ in rings]
+    ok = [i for i, idx in enumerate(idxs) if idx is not None]
+    fitted = [s_ for _, s_ in rings]
+    if ok:
+        for i, v in zip(ok, _fitted_rings([rings[i][0] for i in ok], [idxs[i] for i in ok],
+                                          tol_m), strict=True):
+            fitted[i] = v
+    out = Polygon(fitted[0], fitted[1:])
     return out if out.is_valid and len(out.interiors) == len(simple.interiors) else simple
 
 
