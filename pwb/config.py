@@ -117,10 +117,13 @@ class Reconstruction:
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
     smooth_simplify_tol_m: float = 1.5e-3
-    #: ``simplify_refit`` for the blurred trace: off, its border carries little noise (the
-    #: cone's mean error 0.306 -> 0.297 % with it, for 1.6 ms more a capture on a shared
-    #: machine, a tenth of the cone's time).
-    smooth_simplify_refit: bool = False
+    #: ``simplify_refit`` for the blurred trace. Measured (twin, 320x240, two poses each):
+    #: on, the organic objects' views that take the blurred trace keep the missed volume
+    #: at most 2.03 % (off: 2.26 %, the figure) and the cone's and pyramid's mean errors
+    #: fall by 1-5 %, for ~0.2 ms a ring (the cone's polygons ~1.5 ms more a capture on a
+    #: loaded machine). Dropping the area-keeping offset after the refit (the lines are
+    #: unbiased) saved ~1 ms but raised the pyramid's error 0.36 -> 0.38-0.39 %.
+    smooth_simplify_refit: bool = True
     smooth_min_ring_area_px: float = 2.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).

@@ -22,6 +22,29 @@ desk plane with shapely (the polyhedral visual hull's first step) costs more tha
 boolean (57 ms for the dog). The cost follows the polygons' vertex count (the dog: 295 ->
 209 vertices at a 2.5 mm tolerance, 33 -> 24 ms).
 
+Measured in round two (issue 15; stored twin frames of the organic set, two poses each,
+thread CPU on one pinned core of a shared machine): the cost grows as ``N^1.6`` in the
+vertices per view (two ellipse pyramids of 50 / 100 / 200 / 400 sides: 2.0 / 5.4 / 16 /
+56 ms, for results of 192-1592 triangles): every side face is a sliver from the desk to its
+light, so every edge's box overlaps nearly every face's box of the other cone, and
+manifold3d tests those pairs. What did help is fewer vertices at the same accuracy: the
+simplification's vertices refitted to least-squares lines
+(:func:`pwb.reconstruction.simplify._fitted_rings`) at twice the tolerance (0.3 px):
+dog 476 -> 315 vertices, hull 54 -> 34 ms; hand 48 -> 32; letter A 55 -> 27; torus knot
+274 -> 162 (pipeline / floor and missed volume no worse: ``pwb.config``). What did not help
+(the same dog, intersection ~30 ms): pyramids with a ring of vertices at the
+intersection's top (the upper triangles beyond every box) or frusta after the first pair's
+intersection (37-59 ms); ``Manifold.simplify`` of the intermediate solid at 0.01-0.3 mm
+(45-47 ms, sequential); ``set_tolerance`` 0.01-0.3 mm on the cones (30-31 ms); the
+pockets path for deeply non-convex shadows (dog 133 ms, hand 132, letter A 90, torus knot
+295). The torus knot (28 holes, four a view) spends ~22 ms on the outer borders'
+intersection and ~130 ms subtracting the holes' frusta (their union alone ~110 ms: the
+frusta of different lights cross as the cones do); its own borders' cones built with the
+holes (extruded cross-sections) cost as much (211 ms), and so does subtracting each
+light's holes from its own pyramid first (262 ms). Reaching ~5 ms for an organic object
+needs an intersection that is not manifold3d's general boolean (an image-plane polyhedral
+visual hull with its own stitching): not attempted.
+
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
 reconstruction with the reason (a result, not an exception: a fit that can fail).

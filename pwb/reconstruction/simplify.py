@@ -52,18 +52,18 @@ def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
     -------
     list of (M_r, 2) float
     """
-    pts, lo, hi, ring_of, cen = [], [], [], [], []
+    pts, lo, hi, cen, first = [], [], [], [], [0]
     off = 0
-    for r, (o, idx) in enumerate(zip(origs, idxs, strict=True)):
+    for o, idx in zip(origs, idxs, strict=True):
         n = len(o)
         pts.append(o - o[0])  # each ring about its first sample (sums of small numbers)
         pts.append(pts[-1])  # doubled: spans wrap past the start
         lo.append(off + idx)
         hi.append(off + np.append(idx[1:], idx[0] + n))  # inclusive ends
-        ring_of.append(np.full(len(idx), r))
         cen.append(o[0])
+        first.append(first[-1] + len(idx))
         off += 2 * n
-    lo, hi, ring_of = np.concatenate(lo), np.concatenate(hi), np.concatenate(ring_of)
+    lo, hi = (np.concatenate(lo), np.concatenate(hi)) if len(lo) > 1 else (lo[0], hi[0])
     cs = np.zeros((off + 1, 5))
     p = cs[1:, :2]
     np.concatenate(pts, out=p)
@@ -78,8 +78,7 @@ def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
     th = 0.5 * np.arctan2(2 * (s[:, 3] - mx * my), (s[:, 2] - mx * mx) - (s[:, 4] - my * my))
     dx, dy = np.cos(th), np.sin(th)
     # vertex k of a ring: where the lines of spans k-1 and k meet
-    first = np.flatnonzero(np.concatenate([[True], ring_of[1:] != ring_of[:-1]]))
-    last = np.append(first[1:], len(lo)) - 1
+    first, last = first[:-1], [b - 1 for b in first[1:]]
     prev = np.arange(-1, len(lo) - 1)
     prev[first] = last
     cross = dx[prev] * dy - dy[prev] * dx
@@ -89,7 +88,7 @@ def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
     v = np.column_stack([mx[prev] + t * dx[prev], my[prev] + t * dy[prev]])
     bad = ~np.isfinite(v).all(axis=1) | (np.hypot(*(v - old).T) > tol_m)
     v[bad] = old[bad]
-    return [v[a:b] + c for a, b, c in zip(first, last + 1, cen, strict=True)]
+    return [v[a:b + 1] + c for a, b, c in zip(first, last, cen, strict=True)]
 
 
 def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
