@@ -8,8 +8,9 @@ interpolation, marching squares, ``contourpy``; smoothed along their length), to
 into outer borders and hole borders by reading the pixels just outside them (as the paper
 does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
 mapped through the under-desk camera model onto the glass plane and simplified with a
-tolerance set in pixels (``cfg.simplify_tol_px``, about the border's noise) and carried to
-metres by the pixel's footprint on the desk (:func:`pixel_footprint_m`).
+tolerance set in pixels (``cfg.simplify_tol_px``, about twice the border's noise: the
+vertices are refitted to least-squares lines, ``cfg.simplify_refit``) and carried to metres
+by the pixel's footprint on the desk (:func:`pixel_footprint_m`).
 
 This module holds the result (:class:`ShadowPolygon`) and the one call that makes it
 (:func:`shadow_polygon`); the steps live in their own modules and their public names are

@@ -3,9 +3,11 @@
 Stage: reconstruction, the last step of a shadow polygon. Each ring is simplified with
 Douglas-Peucker at a tolerance in metres on the desk (GEOS's topology-preserving variant
 where plain Douglas-Peucker would break the polygon), pieces and holes under ``min_area_m2``
-(the tracer's noise rule, in metres) are dropped, and every ring is then offset by the
-uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone shrinks
-convex borders. An optional margin moves every border out by a further distance (outer
+(the tracer's noise rule, in metres) are dropped; with ``refit`` the kept vertices move to
+the corners of each span's least-squares line (:func:`_fitted_rings`: the lines average the
+border's noise, so a span may be longer for the same fidelity); every ring is then offset by
+the uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone
+shrinks convex borders. An optional margin moves every border out by a further distance (outer
 borders out, holes in): a containment margin for the hull.
 """
 
@@ -209,7 +211,10 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
 
     Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
     polygon with the same holes, GEOS's topology-preserving simplifier where it is not.
-    The result is then offset to the area it had before (:func:`_keep_area`).
+    With ``refit`` the kept vertices then move to the corners of the spans' least-squares
+    lines (:func:`_fitted_rings`; each by at most ``tol_m``, the polygon kept only where
+    it stays valid with its holes). The result is then offset to the area it had before
+    (:func:`_keep_area`).
     """
     out = []
     for p in region.geoms:
