@@ -8,8 +8,9 @@ interpolation, marching squares, ``contourpy``; smoothed along their length), to
 into outer borders and hole borders by reading the pixels just outside them (as the paper
 does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
 mapped through the under-desk camera model onto the glass plane and simplified with a
-tolerance set in pixels (``cfg.simplify_tol_px``, about the border's noise) and carried to
-metres by the pixel's footprint on the desk (:func:`pixel_footprint_m`).
+tolerance set in pixels (``cfg.simplify_tol_px``, about twice the border's noise: the
+vertices are refitted to least-squares lines, ``cfg.simplify_refit``) and carried to metres
+by the pixel's footprint on the desk (:func:`pixel_footprint_m`).
 
 This module holds the result (:class:`ShadowPolygon`) and the one call that makes it
 (:func:`shadow_polygon`); the steps live in their own modules and their public names are
@@ -114,7 +115,7 @@ def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
     :func:`shadow_polygon` uses for views without thin features."""
     return replace(cfg, contour_smooth_px=cfg.smooth_contour_px, trace_upsample=1,
                    ring_smooth_px=0.0, min_ring_area_px=cfg.smooth_min_ring_area_px,
-                   hole_mass_max_px=0.0)
+                   hole_mass_max_px=0.0, simplify_refit=cfg.smooth_simplify_refit)
 
 
 def _border_distance_exceeds(a, b, thin_px: float) -> bool:
@@ -223,7 +224,8 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     region = simplify_region(rings_to_region(outer, holes), tol,
                              cfg.min_ring_area_px * px_m * px_m,
                              margin_m=cfg.containment_margin_px * px_m,
-                             fill_depth_m=cfg.pocket_fill_px * px_m)
+                             fill_depth_m=cfg.pocket_fill_px * px_m,
+                             refit=cfg.simplify_refit)
     if region.is_empty:
         flags.append("empty")
     elif region.area < 4 * cfg.min_region_area_m2:
