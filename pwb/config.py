@@ -288,6 +288,11 @@ class Pointing:
     #: arm the side camera sees: ambiguous. (Side fingertips may coincide: two tips on one
     #: line of sight, each triangulated in its own shadow plane, are both right.)
     min_tip_separation_m: float = 0.04
+    #: Several users (``pwb.pointing.continuity``): an arm refused on its first side tip is
+    #: tried at every exit of its light line, and the answer nearest its id's last 3D
+    #: fingertip is kept when within this (m; a hand moves up to ~7 cm between frames at
+    #: 30 fps: 2 m/s).
+    tip_jump_m: float = 0.07
 
 
 POINTING = Pointing()

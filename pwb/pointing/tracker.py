@@ -42,6 +42,7 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
+from pwb.pointing.continuity import nearest_to, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.limb import fist_corner, hand_width
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
@@ -124,7 +125,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
 def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
               light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
               params: Pointing = POINTING, ids: list[int] | None = None,
-              under_model: CameraModel | None = None) -> list[PointingRay]:
+              under_model: CameraModel | None = None,
+              previous_tips: dict[int, np.ndarray] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -144,6 +146,11 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         shadow's upper-arm edges (:func:`pwb.pointing.shadow_view.shadow_axis_edges`) and
         its ray runs from the body model's shoulder (see
         :func:`pwb.pointing.triangulation.triangulate`).
+    previous_tips : dict of int to (3,) float, optional
+        Each id's last 3D fingertip (within ``max_gap_s``): with several arms, an arm
+        refused on its first side tip is tried at every exit of its light line and the
+        answer nearest that tip, within ``tip_jump_m``, kept
+        (:mod:`pwb.pointing.continuity`).
 
     Returns
     -------
@@ -160,6 +167,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
     rays = []
+    several = len(shadow.arms) > 1 and ids is not None and previous_tips
     for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
@@ -167,42 +175,67 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         if side_arm is None:
             raise ValueError("the side observation was not searched along this shadow arm's "
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
-        shadow_axis = None
-        # measured only where the side view shows a bend (a straight arm's wrist turns
-        # its hand, not its upper arm: it stays below the threshold)
-        if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
-            shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
-                                            params=params)
-        # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
-        # extreme there) may be points of the hand up to half its width apart
-        p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
-                 if arm.wide_hand else params)
-        ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
-                          desk_z=desk_z, timestamp=timestamp, params=p_arm,
-                          shadow_axis=shadow_axis)
-        if (ray.ok and ray.elbow_world is not None
-                and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
-            # the body model's shoulder is off the side view's arm: the upper arm's axis
-            # was not the upper arm's (its shadow off the desk, the two planes nearly
-            # parallel): the upper-arm point anchors the ray instead
-            shadow_axis = None
-            ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
-                              light_world, desk_z=desk_z, timestamp=timestamp,
-                              params=p_arm)
-        if ray.ok and arm.wide_hand and under_model is not None:
-            front = fist_front(ray, shadow, side, under_model, side_model, light_world,
-                               desk_z=desk_z, params=params)
-            if front is not None:  # a fist: its pointing tip is its front's lower corner
-                fist = fist_ray(ray, front, side_model,
-                                shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
+        ray = arm_ray(shadow, i, side_arm, side, side_model, light_world, desk_z=desk_z,
+                      timestamp=timestamp, params=params, under_model=under_model)
+        prev = previous_tips.get(ids[i]) if several else None
+        if prev is not None and not ray.ok:
+            # two users: the side tip found may be the other user's hand; the one of
+            # every exit of the light line nearest this arm's last tip
+            # (pwb.pointing.continuity)
+            lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
                                 desk_z=desk_z, params=params)
-                ray = fist if fist is not None else ray
+            alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
+                           timestamp=timestamp, params=params, under_model=under_model)
+                   for c in tip_candidates(side.regions.change, lines, side_arm, params)]
+            best = nearest_to(alt, prev, params.tip_jump_m)
+            ray = best if best is not None else ray
         rays.append(ray)
     if len(rays) > 1:
         rays = _apart(rays, params, timestamp)
     if ids is not None:
         rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
+def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
+            side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
+            timestamp: float = 0.0, params: Pointing = POINTING,
+            under_model: CameraModel | None = None) -> PointingRay:
+    """The ray of shadow arm ``i`` seen as ``side_arm`` (a
+    :class:`~pwb.pointing.observations.SideArm`) in the side view: the body of
+    :func:`pair_rays` for one arm (triangulation, the body model checked on the side view,
+    the fist model)."""
+    arm = shadow.arms[i]
+    shadow_axis = None
+    # measured only where the side view shows a bend (a straight arm's wrist turns
+    # its hand, not its upper arm: it stays below the threshold)
+    if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
+        shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
+                                        params=params)
+    # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
+    # extreme there) may be points of the hand up to half its width apart
+    p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
+             if arm.wide_hand else params)
+    ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
+                      desk_z=desk_z, timestamp=timestamp, params=p_arm,
+                      shadow_axis=shadow_axis)
+    if (ray.ok and ray.elbow_world is not None
+            and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
+        # the body model's shoulder is off the side view's arm: the upper arm's axis
+        # was not the upper arm's (its shadow off the desk, the two planes nearly
+        # parallel): the upper-arm point anchors the ray instead
+        ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
+                          light_world, desk_z=desk_z, timestamp=timestamp,
+                          params=p_arm)
+    if ray.ok and arm.wide_hand and under_model is not None:
+        front = fist_front(ray, shadow, side, under_model, side_model, light_world,
+                           desk_z=desk_z, params=params)
+        if front is not None:  # a fist: its pointing tip is its front's lower corner
+            fist = fist_ray(ray, front, side_model,
+                            shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
+                            desk_z=desk_z, params=params)
+            ray = fist if fist is not None else ray
+    return ray
 
 
 def model_arm(ray: PointingRay) -> np.ndarray:
@@ -302,6 +335,8 @@ class PointingTracker:
         self._last_desk: dict[int, tuple[np.ndarray, float]] = {}  # id: (desk points, seen)
         self._next_id = 1
         self.rays: list[PointingRay] = []
+        #: id: (3D fingertip, time) of each arm's last answer (before filtering)
+        self._last_tips: dict[int, tuple[np.ndarray, float]] = {}
         self.stage_s: dict[str, list[float]] | None = (
             {k: [] for k in self.STAGES} if profile else None)
         self._lap_t = 0.0
@@ -352,8 +387,12 @@ class PointingTracker:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
+        prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
-                         timestamp=t, params=p, ids=ids, under_model=self.under_model)
+                         timestamp=t, params=p, ids=ids, under_model=self.under_model,
+                         previous_tips=prev)
+        self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
+        self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
         self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         self._lap("ray_filter")

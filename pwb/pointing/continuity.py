@@ -1,0 +1,93 @@
+"""Several users: each arm's fingertip kept on its own hand by continuity in time.
+
+Stage: pointing, side view and 3D (issue 16, point 4). With two users the side view is one
+region (their bodies leave it through the same border), and the light's ray through one
+arm's shadow fingertip, imaged in the side camera, may go on past that arm's fingertip and
+cross the other user's hand or forearm before it reaches the glass. The side fingertip is
+searched where that image line *last* leaves the arm (:func:`pwb.pointing.side_view.last_exit`),
+right for one arm, but with two it can be the other user's hand. Geometry cannot tell: every
+point of the light's ray casts the same shadow fingertip, and the side ray through any point
+of the ray's image meets the ray, so a wrong exit triangulates to a point of the right light
+ray (consistent with its shadow) at the wrong height.
+
+Time can: a hand moves a few centimetres between frames (2 m/s at 30 fps is 7 cm), so where
+an arm's new 3D fingertip lies farther than ``tip_jump_m`` from the one its id had in the
+previous frame, every exit of the line (the end of each run of the arm along it) is tried
+and the one whose 3D tip lies nearest the previous one is kept, when it is within
+``tip_jump_m``. Used only when a frame has several arms and the id had an answer within
+``max_gap_s``; a single arm is left as it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.border import bilinear
+from pwb.pointing.observations import LightLines, SideArm
+from pwb.pointing.side_view import local_tip
+
+
+def line_exits(change: np.ndarray, line_img: np.ndarray, level: float) -> list[float]:
+    """Fractional sample indices where a sampled image line leaves the arm (every run's
+    end, in order along the line; a run cut by the image border or the line's end gives
+    none).
+
+    Parameters
+    ----------
+    change : (H, W) float32
+        The side change image.
+    line_img : (N, 2) float
+        Samples of the projected line, from the light to the glass.
+    level : float
+        Edge level of ``change``.
+    """
+    h, w = change.shape
+    pts = np.asarray(line_img, np.float64)
+    prof = bilinear(change, pts)
+    u, v = pts[:, 0], pts[:, 1]
+    prof[~((u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1))] = -1.0
+    above = prof > level
+    ends = np.flatnonzero(above[:-1] & ~above[1:])
+    out = []
+    for i in ends:
+        a, b = prof[i], prof[i + 1]
+        if b < 0:
+            continue
+        out.append(float(i + (a - level) / max(a - b, 1e-9)))
+    return out
+
+
+def tip_candidates(change: np.ndarray, lines: LightLines, side: SideArm,
+                   params: Pointing = POINTING) -> list[SideArm]:
+    """``side`` with its fingertip replaced by the one found at each exit of the light's
+    ray through the shadow's fingertip (:func:`line_exits`, then
+    :func:`pwb.pointing.side_view.local_tip`, as the side view does at the last exit)."""
+    from_img = side.crossing_img if side.crossing_img is not None else side.origin_img
+    out = []
+    seen: list[np.ndarray] = []
+    for idx in line_exits(change, lines.tip_img, params.side_level):
+        i = min(max(math.floor(idx), 0), len(lines.t) - 2)
+        near = lines.tip_img[i] + (idx - i) * (lines.tip_img[i + 1] - lines.tip_img[i])
+        tip = local_tip(change, near, from_img, params.side_level,
+                        radius_px=params.side_tip_radius_px)
+        if tip is None or any(np.linalg.norm(tip - s) < 1.0 for s in seen):
+            continue
+        seen.append(tip)
+        out.append(replace(side, tip_img=tip))
+    return out
+
+
+def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float):
+    """The ok ray of ``rays`` whose fingertip lies nearest ``previous_tip``, when within
+    ``max_jump_m``; else None."""
+    best, best_d = None, max_jump_m
+    for r in rays:
+        if r.ok:
+            d = float(np.linalg.norm(r.fingertip_world - previous_tip))
+            if d <= best_d:
+                best, best_d = r, d
+    return best
