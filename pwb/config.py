@@ -191,6 +191,10 @@ class Pointing:
     #: the side view's its extreme point there, points of the hand up to half its width
     #: (4 cm) apart.
     wide_tip_mismatch_m: float = 0.08
+    #: ... and its 3D tip is the point of the light's ray through the shadow's tip nearest
+    #: the side ray (``pwb.pointing.hand``) where the two pass within this (m: half a
+    #: hand's width, the side view's extreme may be another finger's end).
+    wide_tip_gap_m: float = 0.04
     #: The light's ray through the shadow origin is searched for the arm from this height
     #: above the glass down to the glass (m), in this many samples (~0.5 px apart;
     #: crossings are interpolated between them).

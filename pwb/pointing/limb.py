@@ -14,9 +14,10 @@ of ``level`` on both sides), with two differences that the shadow's upper arm ne
 The returned edges back-project, with :func:`pwb.pointing.arm_axis.axis_plane`, to the
 plane through the camera (or the light that cast the shadow) and the limb's axis.
 
-:func:`far_end_centre` models the hand in one view: not the silhouette's extreme point but
-where the hand's centreline leaves it (the pointing finger's tip, the middle of a flat
-hand's far end, the centre of a fist's front).
+:func:`far_end_tips` models the hand in one view: not the silhouette's extreme point but
+the end of the hand's longest finger near its centreline (the pointing finger's tip, a flat
+hand's middle fingertip), and where the centreline leaves it (the centre of a fist's
+front).
 """
 
 from __future__ import annotations
@@ -130,11 +131,13 @@ def _line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c, np.array([math.cos(th), math.sin(th)])
 
 
-def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
                    *, back_px: tuple[float, float], half_width_px: float,
                    max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
-                   gap_px: float = 2.0, max_turn: float = 0.45) -> tuple[np.ndarray | None, bool]:
-    """Where the hand's centreline leaves the hand: its far end's centre, sub-pixel.
+                   gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2
+                   ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+    """The hand's far end as modelled: a flat hand's middle fingertip, a fist's front
+    centre, sub-pixel.
 
     Profiles across the limb from ``back_px[0]`` to ``back_px[1]`` behind its extreme
     point ``tip_img`` (along ``-dir``) find the hand's whole width (the run of ``change >
@@ -166,12 +169,22 @@ def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     max_turn : float
         A centreline turned from ``dir`` by more than this (rad, ~26 deg: a wrist turns
         less) was fitted to noise; ``dir`` is kept instead.
+    band_frac : float
+        A flat hand's tip is its middle finger's end: the longest finger, but not on the
+        centreline of the four fingers' span (about a tenth of the span beside it, toward
+        the index). So the far end is the last exit along the hand's axis over lines
+        parallel to the centreline within this fraction of the hand's width (median over
+        the profiles) of it: the middle finger's end, not the index's (a third of the
+        span out) nor the little finger's. 0: the centreline's exit alone.
 
     Returns
     -------
     point_img : (2,) float64 or None
         None when fewer than three profiles find the hand, or the centreline leaves it
         farther than ``max_shift_px`` from the extreme point.
+    centre_img : (2,) float64 or None
+        Where the centreline itself leaves the hand (a fist's front centre; None as
+        ``point_img``, or when that exit lies beyond ``max_shift_px``).
     wide : bool
         The profiles found a hand at least ``min_width_px`` wide (a flat hand or a fist),
         whether or not its far end's centre was found.
@@ -182,13 +195,13 @@ def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     d = np.asarray(dir_img, np.float64)
     n = math.hypot(float(d[0]), float(d[1]))
     if n < 1e-9:
-        return None, wide
+        return None, None, wide
     d = d / n
     d0, tip0 = d, tip
     img = change if change.dtype == np.float32 else change.astype(np.float32)
     if min_width_px > 0 and _width_at(img, tip - 0.5 * (back_px[0] + back_px[1]) * d, d,
                                       level, half_width_px) < min_width_px:
-        return None, wide  # one finger (one profile says so): its extreme point is its tip
+        return None, None, wide  # one finger (one profile says so): its extreme point is its tip
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
@@ -219,13 +232,13 @@ def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         r = np.flatnonzero(found & (jl >= 0) & (jr < ns))
         r = r[inside[r, jl[r]] & inside[r, jr[r]] & above[r, first[r]] & above[r, last[r]]]
         if len(r) < 3:
-            return None, wide
+            return None, None, wide
         a, b = prof[r, first[r] - 1], prof[r, first[r]]
         sl = ss[first[r] - 1] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
         a, b = prof[r, last[r]], prof[r, last[r] + 1]
         sr = ss[last[r]] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
         if np.median(sr - sl) < min_width_px:  # one finger: its extreme point is its tip
-            return None, wide
+            return None, None, wide
         wide = True
         mids = tip + ts[r, None] * d + (0.5 * (sl + sr))[:, None] * perp
         c, u = _line(mids)
@@ -235,34 +248,66 @@ def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
             u = d0
         d = u
         tip = c + ((tip - c) @ u) * u  # the extreme point's foot on the centreline
-    # follow the centreline from the measured stretch's middle forward to the exit, at
-    # most max_shift_px past the extreme point
+    # the last exit along the hand's axis, on lines parallel to the centreline within
+    # band_frac of the hand's width of it (band_frac 0: the centreline alone), from the
+    # measured stretch's middle forward, at most max_shift_px past the extreme point
     ks = np.arange(-0.5 * (back_px[0] + back_px[1]), max_shift_px, 0.25)
-    pts = tip + ks[:, None] * d
-    ok = (pts[:, 0] >= 0) & (pts[:, 0] <= w - 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= h - 1)
-    vals = cv2.remap(img, pts[:, 0].astype(np.float32)[None], pts[:, 1].astype(np.float32)[None],
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0].astype(np.float64)
-    vals[~ok] = -1.0
-    if vals[0] <= level:
-        return None, wide
-    # the last exit: a gap between two fingers is crossed, not taken for the end
-    inside_k = np.flatnonzero(vals > level)
-    j = int(inside_k[-1])
-    if j + 1 >= len(vals) or vals[j + 1] < 0:  # no exit, or the image border cuts it
-        return None, wide
-    a, b = vals[j], vals[j + 1]
-    f = (a - level) / max(a - b, 1e-9)
-    out = pts[j] + f * (pts[j + 1] - pts[j])
-    if np.linalg.norm(out - tip0) > max_shift_px:  # not this hand's end
-        return None, wide
-    return out, wide
+    band = band_frac * float(np.median(sr - sl))
 
+    offs = np.arange(-band, band + 1e-9, 0.5) if band >= 0.5 else np.zeros(1)
+    perp = np.array([-d[1], d[0]])
+    pts = tip + ks[None, :, None] * d + offs[:, None, None] * perp  # (lines, samples, 2)
+    ok = ((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0)
+          & (pts[..., 1] <= h - 1))
+    vals = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    vals[~ok] = -1.0
+    mid_line = len(offs) // 2
+    if vals[mid_line, 0] <= level:
+        return None, None, wide
+    exits, centre_k = [], None
+    for i in range(len(offs)):
+        inside_k = np.flatnonzero(vals[i] > level)
+        # the last exit: a gap between two fingers is crossed, not taken for the end
+        if len(inside_k) == 0 or inside_k[0] != 0:
+            continue  # this line does not start on the hand
+        j = int(inside_k[-1])
+        if j + 1 >= len(ks) or vals[i, j + 1] < 0:  # no exit, or the image border cuts it
+            if i == mid_line:
+                return None, None, wide
+            continue
+        a, b = vals[i, j], vals[i, j + 1]
+        k = j + (a - level) / max(a - b, 1e-9)
+        if i == mid_line:
+            centre_k = k
+        exits.append((k, i))
+    if not exits:
+        return None, None, wide
+    # the farthest exit; within half a pixel of it (a flat front: a fist's), the line
+    # nearest the centreline
+    k_max = max(k for k, _ in exits)
+    k, i = min((e for e in exits if e[0] >= k_max - 2.0), key=lambda e: abs(offs[e[1]]))
+    out = tip + (ks[0] + 0.25 * k) * d + offs[i] * perp
+    if np.linalg.norm(out - tip0) > max_shift_px:  # not this hand's end
+        return None, None, wide
+    centre = tip + (ks[0] + 0.25 * centre_k) * d if centre_k is not None else None
+    if centre is not None and np.linalg.norm(centre - tip0) > max_shift_px:
+        centre = None
+    return out, centre, wide
+
+
+def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+                 **kwargs) -> tuple[np.ndarray | None, bool]:
+    """:func:`far_end_tips` without the centreline's exit: ``(point_img, wide)``."""
+    point, _, wide = far_end_tips(change, tip_img, dir_img, level, **kwargs)
+    return point, wide
 
 
 def far_end_centre(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
                    **kwargs) -> np.ndarray | None:
-    """:func:`far_end_hand`'s point alone (None for one finger or when not found)."""
-    return far_end_hand(change, tip_img, dir_img, level, **kwargs)[0]
+    """:func:`far_end_tips`' centreline exit alone (a fist's front centre; None for one
+    finger or when not found)."""
+    return far_end_tips(change, tip_img, dir_img, level, **kwargs)[1]
 
 
 def _width_at(img: np.ndarray, p: np.ndarray, d: np.ndarray, level: float,

@@ -53,6 +53,10 @@ class ShadowArm:
     tip_desk: np.ndarray
     width_m: float
     wide_hand: bool = False
+    #: (3,) float64 or None: a wide hand's far end where its centreline leaves the shadow
+    #: (a fist's front centre; ``tip_desk`` is a flat hand's middle fingertip,
+    #: :func:`pwb.pointing.limb.far_end_tips`); None where not found.
+    centre_desk: np.ndarray | None = None
 
     @property
     def length_px(self) -> float:

@@ -32,7 +32,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.limb import far_end_hand, limb_edges
+from pwb.pointing.limb import far_end_tips, limb_edges
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
@@ -195,22 +195,25 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-        tip_desk = pts[5 * i + 1]
+        tip_desk, centre_desk = pts[5 * i + 1], None
         wide = False
         if analysis.change is not None:
-            # the hand modelled: where its centreline leaves the shadow
+            # the hand modelled: a flat hand's middle fingertip (and where its
+            # centreline leaves the shadow: a fist's front centre)
             mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
-            centre, wide = far_end_hand(analysis.change, region.tip_img,
+            tip_px, centre, wide = far_end_tips(analysis.change, region.tip_img,
                                     region.tip_img - region.origin_img,
                                     1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
                                     half_width_px=params.hand_half_width_m / mpp,
                                     max_shift_px=params.hand_max_shift_m / mpp,
                                     min_width_px=params.hand_min_width_m / mpp)
-            if centre is not None:
-                tip_desk = unproject_desk(under_model, centre[None], desk_z)[0]
+            if tip_px is not None:
+                both = unproject_desk(under_model, np.stack(
+                    [tip_px, centre if centre is not None else tip_px]), desk_z)
+                tip_desk, centre_desk = both[0], (both[1] if centre is not None else None)
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
-                              ne * math.sqrt(max(0.0, 1 - c * c)), wide))
+                              ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
 

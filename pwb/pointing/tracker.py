@@ -40,28 +40,19 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.continuity import nearest_to, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
-from pwb.pointing.limb import fist_corner, hand_width
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
-from pwb.pointing.projection import project_points
+from pwb.pointing.one_arm import arm_ray
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
     analyze_shadow,
-    shadow_axis_edges,
     shadow_on_desk,
     shadow_reference,
 )
-from pwb.pointing.side_view import analyze_side, image_bend, side_along
-from pwb.pointing.triangulation import (
-    fist_ray,
-    light_lines,
-    shadow_of,
-    shadow_plane,
-    triangulate,
-)
+from pwb.pointing.side_view import analyze_side, side_along
+from pwb.pointing.triangulation import light_lines
 from pwb.types import CameraModel, Frame
 
 
@@ -195,87 +186,6 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if ids is not None:
         rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
-
-
-def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
-            side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
-            timestamp: float = 0.0, params: Pointing = POINTING,
-            under_model: CameraModel | None = None) -> PointingRay:
-    """The ray of shadow arm ``i`` seen as ``side_arm`` (a
-    :class:`~pwb.pointing.observations.SideArm`) in the side view: the body of
-    :func:`pair_rays` for one arm (triangulation, the body model checked on the side view,
-    the fist model)."""
-    arm = shadow.arms[i]
-    shadow_axis = None
-    # measured only where the side view shows a bend (a straight arm's wrist turns
-    # its hand, not its upper arm: it stays below the threshold)
-    if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
-        shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
-                                        params=params)
-    # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
-    # extreme there) may be points of the hand up to half its width apart
-    p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
-             if arm.wide_hand else params)
-    ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
-                      desk_z=desk_z, timestamp=timestamp, params=p_arm,
-                      shadow_axis=shadow_axis)
-    if (ray.ok and ray.elbow_world is not None
-            and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
-        # the body model's shoulder is off the side view's arm: the upper arm's axis
-        # was not the upper arm's (its shadow off the desk, the two planes nearly
-        # parallel): the upper-arm point anchors the ray instead
-        ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
-                          light_world, desk_z=desk_z, timestamp=timestamp,
-                          params=p_arm)
-    if ray.ok and arm.wide_hand and under_model is not None:
-        front = fist_front(ray, shadow, side, under_model, side_model, light_world,
-                           desk_z=desk_z, params=params)
-        if front is not None:  # a fist: its pointing tip is its front's lower corner
-            fist = fist_ray(ray, front, side_model,
-                            shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
-                            desk_z=desk_z, params=params)
-            ray = fist if fist is not None else ray
-    return ray
-
-
-def model_arm(ray: PointingRay) -> np.ndarray:
-    """(2, 3) points of a ray's body-model arm that the side view must show: the
-    shoulder and the middle of the upper arm."""
-    s, e = ray.arm_world, ray.elbow_world
-    return np.stack([s, 0.5 * (s + e)])
-
-
-def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservation,
-               under_model: CameraModel, side_model: CameraModel, light_world: np.ndarray,
-               *, desk_z: float = 0.0, params: Pointing = POINTING) -> np.ndarray | None:
-    """A wide hand's front corner in the side image when it is a fist, else None.
-
-    The hand model (``docs/pointing.md``): the shadow is probed across itself where the
-    points ``fist_probe_m`` behind the 3D tip (along the ray) cast it; narrower there than
-    ``fist_max_width_m`` (at every probe) is a fist's wrist, where a flat hand's palm, or
-    a pointing hand's knuckles, are wider. The fist's lower front corner is then searched
-    in the side view next to its top front (:func:`pwb.pointing.limb.fist_corner`).
-    Measured on demand, for wide hands only.
-    """
-    if shadow.change is None or side.regions.change is None:
-        return None
-    tip, d = ray.fingertip_world, ray.direction_world
-    on_desk = shadow_of(tip - np.outer((0.0, *params.fist_probe_m), d), light_world, desk_z)
-    pts = project_points(under_model, on_desk)
-    dir_img = pts[0] - pts[-1]  # the arm's shadow in the image, from the probes to the tip
-    px_per_m = float(np.linalg.norm(dir_img)) / max(
-        float(np.linalg.norm(on_desk[0] - on_desk[-1])), 1e-9)
-    level = 1.0 - params.shadow_level
-    width_px = max(hand_width(shadow.change, p, dir_img, level,
-                              params.hand_half_width_m * px_per_m) for p in pts[1:])
-    if width_px >= params.fist_max_width_m * px_per_m:
-        return None  # a flat hand
-    top, back, up = project_points(side_model, np.stack(
-        [tip, tip - 0.05 * d, tip + np.array([0.0, 0.0, params.fist_search_m])]))
-    side_px_per_m = float(np.linalg.norm(up - top)) / params.fist_search_m
-    return fist_corner(side.regions.change, top, top - back, params.side_level,
-                       radius_px=params.fist_search_m * side_px_per_m,
-                       round_px=params.finger_radius_m * side_px_per_m)
 
 
 def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:

@@ -114,3 +114,26 @@ def test_fist_corner_is_the_front_of_the_lower_joint():
         assert abs(c[0] - 200.5) < 1.5 and abs(c[1] - 126.5) < 2.0, (fwd, c)
     assert fist_corner(np.zeros((240, 320), np.float32), top, np.array([1.0, 0.0]), 0.5,
                        radius_px=35.0) is None
+
+
+def test_far_end_hand_is_the_middle_fingertip_beside_the_centreline():
+    """A flat hand's tip is its middle finger's end (the longest finger), which lies beside
+    the four fingers' centreline (toward the index): not the centreline's exit (between
+    the middle and ring fingers here), nor the index's end."""
+    from pwb.pointing.limb import far_end_tips
+
+    img = np.zeros((240, 320), np.float32)
+    _band(img, (160, 0), (160, 120), 18)
+    cv2.rectangle(img, (146, 115), (174, 135), 1.0, thickness=-1)
+    # index, middle (longest), ring, little: a right hand seen from below, palm down
+    for x, length in ((149, 26), (156, 30), (163, 28), (170, 20)):
+        _band(img, (x, 130), (x, 130 + length), 7)
+    img = cv2.GaussianBlur(img, (3, 3), 0.7)
+    ys, xs = np.nonzero(img > 0.5)
+    extreme = np.array([xs[np.argmax(ys)], ys.max()], float)
+    tip, centre, wide = far_end_tips(img, extreme, np.array([0.0, 1.0]), 0.5,
+                                     back_px=(16.0, 28.0), half_width_px=30.0,
+                                     max_shift_px=15.0, min_width_px=8.0)
+    assert wide and tip is not None and centre is not None
+    assert abs(tip[0] - 156) < 2.0 and abs(tip[1] - (130 + 30 + 3.5)) < 1.5  # middle's end
+    assert abs(centre[0] - 159.5) < 1.5 and centre[1] < tip[1] - 1.0  # between fingers
