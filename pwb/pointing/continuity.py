@@ -10,7 +10,12 @@ point of the light's ray casts the same shadow fingertip, and the side ray throu
 of the ray's image meets the ray, so a wrong exit triangulates to a point of the right light
 ray (consistent with its shadow) at the wrong height.
 
-Time can: a hand moves a few centimetres between frames (2 m/s at 30 fps is 7 cm), so where
+And the other arm can: one hand of the side view is one user's. Where two arms' rays end
+on the same side-view hand and only one of them has another exit on its light line, that
+one takes it (:func:`other_hand`); where neither has, both tips may lie on one line of
+sight, each right in its own shadow plane, and both are kept.
+
+Time can too: a hand moves a few centimetres between frames (2 m/s at 30 fps is 7 cm), so where
 an arm's new 3D fingertip lies farther than ``tip_jump_m`` from the one its id had in the
 previous frame, every exit of the line (the end of each run of the arm along it) is tried
 and the one whose 3D tip lies nearest the previous one is kept, when it is within
@@ -91,3 +96,18 @@ def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float):
             if d <= best_d:
                 best, best_d = r, d
     return best
+
+
+def other_hand(arm, side_arm: SideArm, side, side_model, light_world: np.ndarray, *,
+               desk_z: float = 0.0, params: Pointing = POINTING) -> SideArm | None:
+    """``side_arm`` (of shadow arm ``arm``, a :class:`~pwb.pointing.observations.ShadowArm`,
+    in the :class:`~pwb.pointing.observations.SideObservation` ``side``) with its tip at
+    the last exit of its light line that is not its present tip's hand (farther than
+    ``side_tip_radius_px`` from it), or None where the line has no other exit."""
+    from pwb.pointing.triangulation import light_lines
+
+    lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
+                        desk_z=desk_z, params=params)
+    others = [c for c in tip_candidates(side.regions.change, lines, side_arm, params)
+              if np.linalg.norm(c.tip_img - side_arm.tip_img) > params.side_tip_radius_px]
+    return others[-1] if others else None

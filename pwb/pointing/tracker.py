@@ -41,7 +41,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
-from pwb.pointing.continuity import nearest_to, tip_candidates
+from pwb.pointing.continuity import nearest_to, other_hand, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
 from pwb.pointing.one_arm import arm_ray
@@ -157,11 +157,12 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         return [PointingRay.failed("no_side_arm", timestamp)]
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
-    rays = []
+    rays, used = [], []  # each ray and the side arm (its side tip) it was made from
     several = len(shadow.arms) > 1 and ids is not None and previous_tips
     for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
+            used.append(side_arm)
             continue
         if side_arm is None:
             raise ValueError("the side observation was not searched along this shadow arm's "
@@ -175,17 +176,52 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
             # (pwb.pointing.continuity)
             lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
                                 desk_z=desk_z, params=params)
+            cands = tip_candidates(side.regions.change, lines, side_arm, params)
             alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
                            timestamp=timestamp, params=params, under_model=under_model)
-                   for c in tip_candidates(side.regions.change, lines, side_arm, params)]
+                   for c in cands]
             best = nearest_to(alt, prev, params.tip_jump_m)
-            ray = best if best is not None else ray
+            if best is not None:
+                ray, side_arm = best, cands[alt.index(best)]
         rays.append(ray)
+        used.append(side_arm)
     if len(rays) > 1:
+        rays = _one_hand_each(rays, used, shadow, side, side_model, light_world, desk_z=desk_z,
+                              timestamp=timestamp, params=params, under_model=under_model)
         rays = _apart(rays, params, timestamp)
     if ids is not None:
         rays = [replace(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
+def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservation,
+                   side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
+                   *, desk_z: float, timestamp: float, params: Pointing,
+                   under_model: CameraModel | None) -> list[PointingRay]:
+    """One hand of the side view is one arm's: where two arms' side tips (``used``, the
+    side arms their rays were made from) lie within ``side_tip_radius_px`` of each other
+    and only one of them has another exit on its light line, that one takes it (the last
+    of its others, :func:`pwb.pointing.continuity.other_hand`), kept when its ray is ok.
+    Where neither has (two tips on one line of sight: each right in its own shadow plane)
+    or both have, both stay."""
+    out = list(rays)
+    n = len(rays)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not (out[i].ok and out[j].ok) or np.linalg.norm(
+                    used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
+                continue
+            alts = [other_hand(shadow.arms[k], used[k], side, side_model, light_world,
+                               desk_z=desk_z, params=params) for k in (i, j)]
+            if (alts[0] is None) == (alts[1] is None):
+                continue
+            q = 0 if alts[0] is not None else 1
+            k = (i, j)[q]
+            ray = arm_ray(shadow, k, alts[q], side, side_model, light_world, desk_z=desk_z,
+                          timestamp=timestamp, params=params, under_model=under_model)
+            if ray.ok:
+                out[k], used[k] = ray, alts[q]
+    return out
 
 
 def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:
