@@ -43,42 +43,32 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
     the hand model: a flat hand's tip on its shadow tip's light ray,
     :func:`pwb.pointing.hand.light_ray_tip`; a fist's front)."""
     arm = shadow.arms[i]
-    ray = _body_ray(shadow, i, arm, side_arm, side, side_model, light_world, desk_z=desk_z,
-                    timestamp=timestamp, params=params, under_model=under_model)
     if not arm.wide_hand:
-        return ray
-    if not ray.ok and arm.centre_desk is not None:  # the centre's, as a fist's
-        arm = replace(arm, tip_desk=arm.centre_desk, centre_desk=None)
-        ray = _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
-                        desk_z=desk_z, timestamp=timestamp, params=params,
-                        under_model=under_model)
-    if not ray.ok:
-        return ray
-    flat = light_ray_tip(ray, arm, side_arm, side_model, light_world, desk_z=desk_z,
-                         params=params)
-    if under_model is None:
-        return flat
-    front = fist_front(flat, shadow, side, under_model, side_model, light_world,
-                       desk_z=desk_z, params=params)
-    if front is None:  # a flat hand: its middle fingertip
-        return flat
-    # a fist: its shadow's tip is its front's centre, and its pointing tip the front's
-    # lower corner (fist_front, fist_ray)
-    if arm.centre_desk is not None:
-        arm = replace(arm, tip_desk=arm.centre_desk)
-        ray = _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
-                        desk_z=desk_z, timestamp=timestamp, params=params,
-                        under_model=under_model)
-        if not ray.ok:
-            return ray
+        return _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
+                         desk_z=desk_z, timestamp=timestamp, params=params,
+                         under_model=under_model)
+    # a wide hand: a fist (the shadow behind its front's centre is a wrist, fist_front),
+    # whose pointing tip is its front's lower corner (fist_ray); else a flat hand
+    centre = (replace(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
+              else arm)
+    ray = _body_ray(shadow, i, centre, side_arm, side, side_model, light_world,
+                    desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
+    if ray.ok and under_model is not None:
         front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                            desk_z=desk_z, params=params)
-        if front is None:
-            return ray
-    fist = fist_ray(ray, front, side_model,
-                    shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
-                    desk_z=desk_z, params=params)
-    return fist if fist is not None else ray
+        if front is not None:
+            fist = fist_ray(ray, front, side_model,
+                            shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
+                            desk_z=desk_z, params=params)
+            return fist if fist is not None else ray
+    # a flat hand: its middle fingertip (the shadow's tip), on its light ray
+    flat = ray if centre is arm else _body_ray(
+        shadow, i, arm, side_arm, side, side_model, light_world, desk_z=desk_z,
+        timestamp=timestamp, params=params, under_model=under_model)
+    if not flat.ok:
+        return ray
+    return light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
+                         params=params)
 
 
 def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObservation,
