@@ -53,9 +53,10 @@ class ShadowArm:
     tip_desk: np.ndarray
     width_m: float
     wide_hand: bool = False
-    #: (3,) float64 or None: a wide hand's far end where its centreline leaves the shadow
-    #: (a fist's front centre; ``tip_desk`` is a flat hand's middle fingertip,
-    #: :func:`pwb.pointing.limb.far_end_tips`); None where not found.
+    #: (3,) float64 or None: a wide hand's tip as a fist's: where its centreline leaves
+    #: the shadow (its front's centre), or its extreme point where that exit is not found
+    #: (``tip_desk`` is a flat hand's, its middle fingertip,
+    #: :func:`pwb.pointing.limb.far_end_tips`); None for a pointing finger.
     centre_desk: np.ndarray | None = None
 
     @property

@@ -210,8 +210,10 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                                     min_width_px=params.hand_min_width_m / mpp)
             if tip_px is not None:
                 both = unproject_desk(under_model, np.stack(
-                    [tip_px, centre if centre is not None else tip_px]), desk_z)
-                tip_desk, centre_desk = both[0], (both[1] if centre is not None else None)
+                    [tip_px, centre if centre is not None else region.tip_img]), desk_z)
+                tip_desk, centre_desk = both[0], both[1]
+            elif wide:
+                centre_desk = tip_desk  # a fist's tip where no far end is found: its extreme
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
