@@ -253,7 +253,6 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     # measured stretch's middle forward, at most max_shift_px past the extreme point
     ks = np.arange(-0.5 * (back_px[0] + back_px[1]), max_shift_px, 0.25)
     band = band_frac * float(np.median(sr - sl))
-
     offs = np.arange(-band, band + 1e-9, 0.5) if band >= 0.5 else np.zeros(1)
     perp = np.array([-d[1], d[0]])
     pts = tip + ks[None, :, None] * d + offs[:, None, None] * perp  # (lines, samples, 2)
@@ -265,24 +264,21 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     mid_line = len(offs) // 2
     if vals[mid_line, 0] <= level:
         return None, None, wide
-    exits, centre_k = [], None
-    for i in range(len(offs)):
-        inside_k = np.flatnonzero(vals[i] > level)
-        # the last exit: a gap between two fingers is crossed, not taken for the end
-        if len(inside_k) == 0 or inside_k[0] != 0:
-            continue  # this line does not start on the hand
-        j = int(inside_k[-1])
-        if j + 1 >= len(ks) or vals[i, j + 1] < 0:  # no exit, or the image border cuts it
-            if i == mid_line:
-                return None, None, wide
-            continue
-        a, b = vals[i, j], vals[i, j + 1]
-        k = j + (a - level) / max(a - b, 1e-9)
-        if i == mid_line:
-            centre_k = k
-        exits.append((k, i))
-    if not exits:
+    # per line the last exit: a gap between two fingers is crossed, not taken for the end;
+    # a line that does not start on the hand, or whose exit the image border or the
+    # sampled stretch cuts, has none
+    above = vals > level
+    n_k = vals.shape[1]
+    last = n_k - 1 - np.argmax(above[:, ::-1], axis=1)
+    rows = np.arange(len(offs))
+    nxt = np.minimum(last + 1, n_k - 1)
+    ok_line = above[:, 0] & (last + 1 < n_k) & (vals[rows, nxt] >= 0)
+    if not ok_line[mid_line]:
         return None, None, wide
+    a_v, b_v = vals[rows, last], vals[rows, nxt]
+    kk = last + (a_v - level) / np.maximum(a_v - b_v, 1e-9)
+    centre_k = float(kk[mid_line])
+    exits = [(float(kk[i]), int(i)) for i in np.flatnonzero(ok_line)]
     # the farthest exit; within half a pixel of it (a flat front: a fist's), the line
     # nearest the centreline
     k_max = max(k for k, _ in exits)

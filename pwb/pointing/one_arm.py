@@ -47,28 +47,39 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
                          desk_z=desk_z, timestamp=timestamp, params=params,
                          under_model=under_model)
-    # a wide hand: a fist (the shadow behind its front's centre is a wrist, fist_front),
-    # whose pointing tip is its front's lower corner (fist_ray); else a flat hand
+    # a wide hand: a fist (the shadow behind it is a wrist, fist_front), whose pointing
+    # tip is its front's lower corner, from its front's centre (fist_ray); else a flat
+    # hand, its middle fingertip (the shadow's tip) on that tip's light ray
+    flat = _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
+                     desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
     centre = (replace(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
               else arm)
-    ray = _body_ray(shadow, i, centre, side_arm, side, side_model, light_world,
-                    desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
-    if ray.ok and under_model is not None:
-        front = fist_front(ray, shadow, side, under_model, side_model, light_world,
-                           desk_z=desk_z, params=params)
-        if front is not None:
-            fist = fist_ray(ray, front, side_model,
-                            shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
-                            desk_z=desk_z, params=params)
-            return fist if fist is not None else ray
-    # a flat hand: its middle fingertip (the shadow's tip), on its light ray
-    flat = ray if centre is arm else _body_ray(
-        shadow, i, arm, side_arm, side, side_model, light_world, desk_z=desk_z,
-        timestamp=timestamp, params=params, under_model=under_model)
+    probe = flat
+    if not flat.ok and centre is not arm:
+        probe = flat = _body_ray(shadow, i, centre, side_arm, side, side_model,
+                                 light_world, desk_z=desk_z, timestamp=timestamp,
+                                 params=params, under_model=under_model)
+        arm = centre
     if not flat.ok:
+        return flat
+    if under_model is None or fist_front(probe, shadow, side, under_model, side_model,
+                                         light_world, desk_z=desk_z, params=params) is None:
+        return light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
+                             params=params)
+    # a fist: the ray from its front's centre, as the fist model asks
+    ray = flat if centre is arm else _body_ray(
+        shadow, i, centre, side_arm, side, side_model, light_world, desk_z=desk_z,
+        timestamp=timestamp, params=params, under_model=under_model)
+    if not ray.ok:
         return ray
-    return light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
-                         params=params)
+    front = fist_front(ray, shadow, side, under_model, side_model, light_world,
+                       desk_z=desk_z, params=params)
+    if front is None:
+        return ray
+    fist = fist_ray(ray, front, side_model,
+                    shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
+                    desk_z=desk_z, params=params)
+    return fist if fist is not None else ray
 
 
 def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObservation,
