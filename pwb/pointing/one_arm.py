@@ -39,9 +39,9 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
             under_model: CameraModel | None = None) -> PointingRay:
     """The ray of shadow arm ``i`` seen as ``side_arm`` (a
     :class:`~pwb.pointing.observations.SideArm`) in the side view: the body of
-    :func:`pair_rays` for one arm (triangulation, the body model checked on the side view,
-    the hand model: a flat hand's tip on its shadow tip's light ray,
-    :func:`pwb.pointing.hand.light_ray_tip`; a fist's front)."""
+    :func:`pwb.pointing.tracker.pair_rays` for one arm (triangulation, the body model
+    checked on the side view, the hand model: a flat hand's tip on its shadow tip's light
+    ray, :func:`pwb.pointing.hand.light_ray_tip`; a fist's front)."""
     arm = shadow.arms[i]
     if not arm.wide_hand:
         return _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
@@ -54,15 +54,14 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                      desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
     centre = (replace(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
               else arm)
-    probe = flat
     if not flat.ok and centre is not arm:
-        probe = flat = _body_ray(shadow, i, centre, side_arm, side, side_model,
+        flat = _body_ray(shadow, i, centre, side_arm, side, side_model,
                                  light_world, desk_z=desk_z, timestamp=timestamp,
                                  params=params, under_model=under_model)
         arm = centre
     if not flat.ok:
         return flat
-    if under_model is None or fist_front(probe, shadow, side, under_model, side_model,
+    if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params) is None:
         return light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
                              params=params)
