@@ -221,7 +221,7 @@ class Pointing:
     #: (px) to either side (an arm's shadow is ~25 px across at 320x240).
     shadow_axis_px: tuple[float, float] = (2.0, 40.0)
     shadow_axis_half_width_px: float = 20.0
-    #: The hand model in the shadow (``pwb.pointing.limb.far_end_centre``): the hand's
+    #: The hand model in the shadow (``pwb.pointing.limb.far_end_tips``): the hand's
     #: centreline is measured from this far to this far (m on the glass) behind the
     #: shadow's extreme point, on profiles this long (m) to either side. 4-7 cm behind the
     #: far end every hand shape is all hand (a pointing finger is 9 cm, a fist 10 cm long)

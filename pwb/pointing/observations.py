@@ -37,15 +37,15 @@ class ShadowArm:
     origin_desk, tip_desk : (3,) float64
         Origin and fingertip on the glass (world metres); a tracker may replace them by
         their filtered prediction (``dataclasses.replace``). The fingertip is the hand's
-        pointing tip as modelled (:func:`pwb.pointing.limb.far_end_centre`: where the
-        hand's centreline leaves the shadow), the region's extreme point where the model
-        finds no hand.
+        pointing tip as modelled (:func:`pwb.pointing.limb.far_end_tips`: a pointing
+        finger's tip, a flat hand's middle fingertip), the region's extreme point where
+        the model finds no hand.
     width_m : float
         The shadow's width across itself where it touches the border (m): wider than
         ``max_border_width_m`` is two arms side by side merged into one region.
     wide_hand : bool
         The hand model found a hand wider than a finger (a flat hand or a fist: the tip is
-        its centreline's exit, not the extreme point); False for a pointing finger.
+        the hand modelled, not the extreme point); False for a pointing finger.
     """
 
     region: ArmObservation
