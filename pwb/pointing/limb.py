@@ -237,7 +237,8 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         sl = ss[first[r] - 1] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
         a, b = prof[r, last[r]], prof[r, last[r] + 1]
         sr = ss[last[r]] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
-        if np.median(sr - sl) < min_width_px:  # one finger: its extreme point is its tip
+        width = float(np.median(sr - sl))
+        if width < min_width_px:  # one finger: its extreme point is its tip
             return None, None, wide
         wide = True
         mids = tip + ts[r, None] * d + (0.5 * (sl + sr))[:, None] * perp
@@ -252,15 +253,15 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     # band_frac of the hand's width of it (band_frac 0: the centreline alone), from the
     # measured stretch's middle forward, at most max_shift_px past the extreme point
     ks = np.arange(-0.5 * (back_px[0] + back_px[1]), max_shift_px, 0.25)
-    band = band_frac * float(np.median(sr - sl))
+    band = band_frac * width
     offs = np.arange(-band, band + 1e-9, 0.5) if band >= 0.5 else np.zeros(1)
     perp = np.array([-d[1], d[0]])
-    pts = tip + ks[None, :, None] * d + offs[:, None, None] * perp  # (lines, samples, 2)
-    ok = ((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0)
-          & (pts[..., 1] <= h - 1))
-    vals = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32),
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    vals[~ok] = -1.0
+    X = (tip[0] + ks * d[0])[None, :] + (offs * perp[0])[:, None]  # (lines, samples)
+    Y = (tip[1] + ks * d[1])[None, :] + (offs * perp[1])[:, None]
+    vals = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    if X.min() < 0 or X.max() > w - 1 or Y.min() < 0 or Y.max() > h - 1:
+        vals[(X < 0) | (X > w - 1) | (Y < 0) | (Y > h - 1)] = -1.0
     mid_line = len(offs) // 2
     if vals[mid_line, 0] <= level:
         return None, None, wide
