@@ -63,8 +63,11 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return flat
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params) is None:
-        return light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
-                             params=params)
+        # on the light's ray where the shadow's tip is the hand modelled (a far end found;
+        # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
+        modelled = arm.centre_desk is not None and arm.centre_desk is not arm.tip_desk
+        return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
+                              params=params) if modelled else flat)
     # a fist: the ray from its front's centre, as the fist model asks
     ray = flat if centre is arm else _body_ray(
         shadow, i, centre, side_arm, side, side_model, light_world, desk_z=desk_z,

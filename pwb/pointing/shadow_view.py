@@ -212,8 +212,8 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                 both = unproject_desk(under_model, np.stack(
                     [tip_px, centre if centre is not None else region.tip_img]), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
-            elif wide:
-                centre_desk = tip_desk  # a fist's tip where no far end is found: its extreme
+            elif wide:  # no far end found: a fist's tip is its extreme point (the same
+                centre_desk = tip_desk  # array: pwb.pointing.one_arm tells it by identity)
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
