@@ -3,6 +3,9 @@
 Geometry lives in the rig file (:mod:`pwb.rig`); what the algorithms choose lives here, one
 frozen dataclass per stage. Each stage's package owns its section below; values are plain
 numbers in metres, radians, seconds or pixels as their names say.
+
+Long module: every stage's settings stay in the one file an operator reads to see what
+pwb chooses; each section is a dataclass with its reasons beside its values.
 """
 
 from __future__ import annotations
@@ -207,6 +210,10 @@ class Pointing:
     #: the side view's its extreme point there, points of the hand up to half its width
     #: (4 cm) apart.
     wide_tip_mismatch_m: float = 0.08
+    #: ... and its 3D tip is the point of the light's ray through the shadow's tip nearest
+    #: the side ray (``pwb.pointing.hand``) where the two pass within this (m: half a
+    #: hand's width, the side view's extreme may be another finger's end).
+    wide_tip_gap_m: float = 0.04
     #: The light's ray through the shadow origin is searched for the arm from this height
     #: above the glass down to the glass (m), in this many samples (~0.5 px apart;
     #: crossings are interpolated between them).
@@ -233,7 +240,7 @@ class Pointing:
     #: (px) to either side (an arm's shadow is ~25 px across at 320x240).
     shadow_axis_px: tuple[float, float] = (2.0, 40.0)
     shadow_axis_half_width_px: float = 20.0
-    #: The hand model in the shadow (``pwb.pointing.limb.far_end_centre``): the hand's
+    #: The hand model in the shadow (``pwb.pointing.limb.far_end_tips``): the hand's
     #: centreline is measured from this far to this far (m on the glass) behind the
     #: shadow's extreme point, on profiles this long (m) to either side. 4-7 cm behind the
     #: far end every hand shape is all hand (a pointing finger is 9 cm, a fist 10 cm long)
@@ -304,6 +311,11 @@ class Pointing:
     #: arm the side camera sees: ambiguous. (Side fingertips may coincide: two tips on one
     #: line of sight, each triangulated in its own shadow plane, are both right.)
     min_tip_separation_m: float = 0.04
+    #: Several users (``pwb.pointing.continuity``): an arm refused on its first side tip is
+    #: tried at every exit of its light line, and the answer nearest its id's last 3D
+    #: fingertip is kept when within this (m; a hand moves up to ~7 cm between frames at
+    #: 30 fps: 2 m/s).
+    tip_jump_m: float = 0.07
 
 
 POINTING = Pointing()

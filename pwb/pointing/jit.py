@@ -30,8 +30,6 @@ def warm_up() -> float:
     p, d = np.array([2.0, 12.0]), np.array([1.0, 0.0])
     k.edge_points(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
     k.limb_edges(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
-    k.far_end_hand(img, np.array([19.0, 12.0]), d, 0.5, back_px=(2.0, 6.0),
-                   half_width_px=6.0, max_shift_px=3.0, min_width_px=1.0)
     box = (slice(4, 20), slice(0, 24))
     out = np.zeros_like(img)
     k.side_change_into(out, img, img * 0.5, box, 0.12)

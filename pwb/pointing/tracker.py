@@ -36,37 +36,28 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
 
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.body import on_side_arm
 from pwb.pointing.border import ChangeBuffer
+from pwb.pointing.continuity import nearest_to, other_hand, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
-from pwb.pointing.limb import fist_corner, hand_width
 from pwb.pointing.observations import (
     LightLines,
     ShadowObservation,
     SideObservation,
     evolve,
 )
-from pwb.pointing.projection import project_points
+from pwb.pointing.one_arm import arm_ray
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
     analyze_shadow,
-    shadow_axis_edges,
     shadow_on_desk,
     shadow_reference,
 )
-from pwb.pointing.side_view import analyze_side, image_bend, side_along
-from pwb.pointing.triangulation import (
-    fist_ray,
-    light_lines,
-    shadow_of,
-    shadow_plane,
-    triangulate,
-)
+from pwb.pointing.side_view import analyze_side, side_along
+from pwb.pointing.triangulation import light_lines
 from pwb.types import CameraModel, Frame
 
 
@@ -144,7 +135,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
 def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
               light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
               params: Pointing = POINTING, ids: list[int] | None = None,
-              under_model: CameraModel | None = None) -> list[PointingRay]:
+              under_model: CameraModel | None = None,
+              previous_tips: dict[int, np.ndarray] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -164,6 +156,11 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         shadow's upper-arm edges (:func:`pwb.pointing.shadow_view.shadow_axis_edges`) and
         its ray runs from the body model's shoulder (see
         :func:`pwb.pointing.triangulation.triangulate`).
+    previous_tips : dict of int to (3,) float, optional
+        Each id's last 3D fingertip (within ``max_gap_s``): with several arms, an arm
+        refused on its first side tip is tried at every exit of its light line and the
+        answer nearest that tip, within ``tip_jump_m``, kept
+        (:mod:`pwb.pointing.continuity`).
 
     Returns
     -------
@@ -179,90 +176,71 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         return [PointingRay.failed("no_side_arm", timestamp)]
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
-    rays = []
+    rays, used = [], []  # each ray and the side arm (its side tip) it was made from
+    several = len(shadow.arms) > 1 and ids is not None and previous_tips
     for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
+            used.append(side_arm)
             continue
         if side_arm is None:
             raise ValueError("the side observation was not searched along this shadow arm's "
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
-        shadow_axis = None
-        # measured only where the side view shows a bend (a straight arm's wrist turns
-        # its hand, not its upper arm: it stays below the threshold)
-        if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
-            shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
-                                            params=params)
-        # a wide hand's tip in the shadow (its far end's centre) and in the side view (its
-        # extreme there) may be points of the hand up to half its width apart
-        p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
-                 if arm.wide_hand else params)
-        ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
-                          desk_z=desk_z, timestamp=timestamp, params=p_arm,
-                          shadow_axis=shadow_axis)
-        if (ray.ok and ray.elbow_world is not None
-                and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
-            # the body model's shoulder is off the side view's arm: the upper arm's axis
-            # was not the upper arm's (its shadow off the desk, the two planes nearly
-            # parallel): the upper-arm point anchors the ray instead
-            shadow_axis = None
-            ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
-                              light_world, desk_z=desk_z, timestamp=timestamp,
-                              params=p_arm)
-        if ray.ok and arm.wide_hand and under_model is not None:
-            front = fist_front(ray, shadow, side, under_model, side_model, light_world,
-                               desk_z=desk_z, params=params)
-            if front is not None:  # a fist: its pointing tip is its front's lower corner
-                fist = fist_ray(ray, front, side_model,
-                                shadow_plane(light_world, arm.origin_desk, arm.tip_desk),
+        ray = arm_ray(shadow, i, side_arm, side, side_model, light_world, desk_z=desk_z,
+                      timestamp=timestamp, params=params, under_model=under_model)
+        prev = previous_tips.get(ids[i]) if several else None
+        if prev is not None and not ray.ok:
+            # two users: the side tip found may be the other user's hand; the one of
+            # every exit of the light line nearest this arm's last tip
+            # (pwb.pointing.continuity)
+            lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
                                 desk_z=desk_z, params=params)
-                ray = fist if fist is not None else ray
+            cands = tip_candidates(side.regions.change, lines, side_arm, params)
+            alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
+                           timestamp=timestamp, params=params, under_model=under_model)
+                   for c in cands]
+            best = nearest_to(alt, prev, params.tip_jump_m)
+            if best is not None:
+                ray, side_arm = best, cands[alt.index(best)]
         rays.append(ray)
+        used.append(side_arm)
     if len(rays) > 1:
+        rays = _one_hand_each(rays, used, shadow, side, side_model, light_world, desk_z=desk_z,
+                              timestamp=timestamp, params=params, under_model=under_model)
         rays = _apart(rays, params, timestamp)
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
 
 
-def model_arm(ray: PointingRay) -> np.ndarray:
-    """(2, 3) points of a ray's body-model arm that the side view must show: the
-    shoulder and the middle of the upper arm."""
-    s, e = ray.arm_world, ray.elbow_world
-    return np.stack([s, 0.5 * (s + e)])
-
-
-def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservation,
-               under_model: CameraModel, side_model: CameraModel, light_world: np.ndarray,
-               *, desk_z: float = 0.0, params: Pointing = POINTING) -> np.ndarray | None:
-    """A wide hand's front corner in the side image when it is a fist, else None.
-
-    The hand model (``docs/pointing.md``): the shadow is probed across itself where the
-    points ``fist_probe_m`` behind the 3D tip (along the ray) cast it; narrower there than
-    ``fist_max_width_m`` (at every probe) is a fist's wrist, where a flat hand's palm, or
-    a pointing hand's knuckles, are wider. The fist's lower front corner is then searched
-    in the side view next to its top front (:func:`pwb.pointing.limb.fist_corner`).
-    Measured on demand, for wide hands only.
-    """
-    if shadow.change is None or side.regions.change is None:
-        return None
-    tip, d = ray.fingertip_world, ray.direction_world
-    on_desk = shadow_of(tip - np.outer((0.0, *params.fist_probe_m), d), light_world, desk_z)
-    pts = project_points(under_model, on_desk)
-    dir_img = pts[0] - pts[-1]  # the arm's shadow in the image, from the probes to the tip
-    px_per_m = float(np.linalg.norm(dir_img)) / max(
-        float(np.linalg.norm(on_desk[0] - on_desk[-1])), 1e-9)
-    level = 1.0 - params.shadow_level
-    width_px = max(hand_width(shadow.change, p, dir_img, level,
-                              params.hand_half_width_m * px_per_m) for p in pts[1:])
-    if width_px >= params.fist_max_width_m * px_per_m:
-        return None  # a flat hand
-    top, back, up = project_points(side_model, np.stack(
-        [tip, tip - 0.05 * d, tip + np.array([0.0, 0.0, params.fist_search_m])]))
-    side_px_per_m = float(np.linalg.norm(up - top)) / params.fist_search_m
-    return fist_corner(side.regions.change, top, top - back, params.side_level,
-                       radius_px=params.fist_search_m * side_px_per_m,
-                       round_px=params.finger_radius_m * side_px_per_m)
+def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservation,
+                   side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
+                   *, desk_z: float, timestamp: float, params: Pointing,
+                   under_model: CameraModel | None) -> list[PointingRay]:
+    """One hand of the side view is one arm's: where two arms' side tips (``used``, the
+    side arms their rays were made from) lie within ``side_tip_radius_px`` of each other
+    and only one of them has another exit on its light line, that one takes it (the last
+    of its others, :func:`pwb.pointing.continuity.other_hand`), kept when its ray is ok.
+    Where neither has (two tips on one line of sight: each right in its own shadow plane)
+    or both have, both stay."""
+    out = list(rays)
+    n = len(rays)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not (out[i].ok and out[j].ok) or np.linalg.norm(
+                    used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
+                continue
+            alts = [other_hand(shadow.arms[k], used[k], side, side_model, light_world,
+                               desk_z=desk_z, params=params) for k in (i, j)]
+            if (alts[0] is None) == (alts[1] is None):
+                continue
+            q = 0 if alts[0] is not None else 1
+            k = (i, j)[q]
+            ray = arm_ray(shadow, k, alts[q], side, side_model, light_world, desk_z=desk_z,
+                          timestamp=timestamp, params=params, under_model=under_model)
+            if ray.ok:
+                out[k], used[k] = ray, alts[q]
+    return out
 
 
 def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:
@@ -322,6 +300,8 @@ class PointingTracker:
         self._last_desk: dict[int, tuple[np.ndarray, float]] = {}  # id: (desk points, seen)
         self._next_id = 1
         self.rays: list[PointingRay] = []
+        #: id: (3D fingertip, time) of each arm's last answer (before filtering)
+        self._last_tips: dict[int, tuple[np.ndarray, float]] = {}
         self.stage_s: dict[str, list[float]] | None = (
             {k: [] for k in self.STAGES} if profile else None)
         self._lap_t = 0.0
@@ -372,8 +352,12 @@ class PointingTracker:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
+        prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
-                         timestamp=t, params=p, ids=ids, under_model=self.under_model)
+                         timestamp=t, params=p, ids=ids, under_model=self.under_model,
+                         previous_tips=prev)
+        self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
+        self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
         self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         self._lap("ray_filter")

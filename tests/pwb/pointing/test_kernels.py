@@ -38,7 +38,7 @@ def calls(rig):
     rec: dict = {}
     patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
-               (shv, "far_end_hand"), (shv, "limb_edges"), (border, "_refine_tip"),
+               (shv, "limb_edges"), (border, "_refine_tip"),
                (tri, "axis_plane")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
@@ -72,7 +72,6 @@ REFERENCES = {
     "side_view.edge_points": arm_axis.edge_points,
     "side_view.limb_edges": limb.limb_edges,
     "shadow_view.limb_edges": limb.limb_edges,
-    "shadow_view.far_end_hand": limb.far_end_hand,
     "side_view._first_crossing": sv.first_crossing,
     "side_view._last_exit": sv.last_exit,
     "side_view._local_tip": sv.local_tip,
