@@ -55,6 +55,13 @@ class Reconstruction:
     #: renderer's four samples a pixel), falls to 0.12 px and the polygons' vertices by a
     #: third; corners round by ~0.2 px. 0: off.
     ring_smooth_px: float = 1.0
+    #: ... except where the border turns with a radius of curvature under this (px): tips,
+    #: corners and the ends of gaps keep their traced place (``smooth_ring``'s
+    #: ``keep_radius_px``). Smoothing at 1 px moves a border of radius R by well under its
+    #: 0.09 px noise for R >= 4 px, and by more than it below ~2 px, where it pulled tips in
+    #: (0.09 px on average against 0.04 px unsmoothed) and filled gap ends (0.30 against
+    #: 0.18 px). 0: smooth everywhere.
+    ring_keep_radius_px: float = 2.0
     #: Holes under this area (px^2) take their area from the pixels' mass (the sum of the
     #: normalised image around them, :func:`~pwb.reconstruction.shadow_trace.hole_area_from_mass`):
     #: the level crossing of a hole a pixel or two across pulls in at its ends.

@@ -79,11 +79,17 @@ class ShadowPolygon:
     flags : tuple of str
         Problems found (``"cut_by_desk_edge"``, ``"empty"``, ``"degenerate"``, ``"dark"``,
         ``"arm_in_view"``); a view with flags is not used for the hull.
+    trace : str
+        How the border was traced: ``"fine"`` (the pixels, sub-pixel cubic) or
+        ``"blurred"`` (the 1 px blurred trace, where ``cfg.thin_feature_px`` found nothing
+        thin in this view; :func:`pwb.reconstruction.reconstruct.retrace_thin` traces it
+        again fine when another view of the same capture has thin features).
     """
 
     region_desk: MultiPolygon
     light: int
     flags: tuple[str, ...] = field(default_factory=tuple)
+    trace: str = "fine"
 
     @property
     def usable(self) -> bool:
@@ -200,6 +206,7 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
         tol = cfg.simplify_tol_m
     else:
         tol = cfg.simplify_tol_px * px_m
+    trace = "fine"
     if cfg.thin_feature_px is not None:
         smooth_cfg = blurred_trace_cfg(cfg)
         c_smooth = shadow_contours(ratio, cfg=smooth_cfg)
@@ -210,7 +217,7 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
         if has_thin_features(c_raw, c_smooth, cfg.thin_feature_px):
             c = shadow_contours(ratio, cfg=cfg)
         else:
-            c, cfg = c_smooth, smooth_cfg
+            c, cfg, trace = c_smooth, smooth_cfg, "blurred"
             if tol_m is None:
                 tol = cfg.smooth_simplify_tol_m
     else:
@@ -228,4 +235,4 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
         flags.append("empty")
     elif region.area < 4 * cfg.min_region_area_m2:
         flags.append("degenerate")
-    return ShadowPolygon(region, light, tuple(flags))
+    return ShadowPolygon(region, light, tuple(flags), trace)

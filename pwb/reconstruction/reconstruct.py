@@ -45,9 +45,44 @@ def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
     backgrounds : dict of int to (H, W) float, optional
         Empty-desk frames per light (calibration); else the lit level is estimated.
     """
-    return [shadow_view(k, img, model, background=None if backgrounds is None
-                        else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m, cfg=cfg)
-            for k, img in sorted(frames.items())]
+    views = [shadow_view(k, img, model, background=None if backgrounds is None
+                         else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m, cfg=cfg)
+             for k, img in sorted(frames.items())]
+    return retrace_thin(views, frames, model, backgrounds=backgrounds, desk_z=desk_z,
+                        tol_m=tol_m, cfg=cfg)
+
+
+def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
+                 model: CameraModel, *, backgrounds: dict[int, np.ndarray] | None = None,
+                 desk_z: float = 0.0, tol_m: float | None = None,
+                 cfg: Reconstruction = RECONSTRUCTION) -> list[ShadowPolygon]:
+    """Where any view of a capture has thin features, every view of it traced fine.
+
+    Thin parts belong to the object, not to one view: a view whose blurred trace moves no
+    border point by more than ``cfg.thin_feature_px`` still has its tips rounded by the
+    blur (measured on the twin's organic set: by 0.6-1.0 px, the tips' borders 0.1-0.15 px
+    inside the exact shadow on average, and the hull missing up to 2 % of the object).
+    The views traced ``"blurred"`` (:class:`ShadowPolygon`'s ``trace``) are traced again
+    on the pixels when another view was traced ``"fine"``; a capture whose views are all
+    blurred (a cone, a box: nothing thin anywhere) keeps them.
+
+    Parameters
+    ----------
+    views : list of ShadowPolygon
+        One per light, as :func:`shadow_view` made them.
+    frames : dict of int to (H, W) float
+        The same capture's shadow frames (light index -> image).
+    """
+    from dataclasses import replace
+
+    if cfg.thin_feature_px is None or not any(v.trace == "fine" for v in views):
+        return views
+    if all(v.trace == "fine" for v in views):
+        return views
+    fine = replace(cfg, thin_feature_px=None)
+    return [v if v.trace == "fine" else shadow_view(
+        v.light, frames[v.light], model, background=None if backgrounds is None
+        else backgrounds.get(v.light), desk_z=desk_z, tol_m=tol_m, cfg=fine) for v in views]
 
 
 def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,

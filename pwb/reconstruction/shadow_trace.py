@@ -169,7 +169,8 @@ def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     return _upsample_axis0(_upsample_axis0(z, s).T, s).T
 
 
-def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25) -> np.ndarray:
+def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25, *,
+                keep_radius_px: float = 0.0) -> np.ndarray:
     """Low-pass a closed border along its length, without shrinking it.
 
     The traced border carries the pixels' noise (on the twin, mostly the renderer's four
@@ -181,12 +182,25 @@ def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25) -> np.
     order at low frequencies, so a round border keeps its radius where ``G`` alone would
     pull it in by ``sigma^2 / (2 R)``; the noise at the pixel scale is cut.
 
+    Where the border turns sharply (a tip, a corner, the end of a gap a pixel or two wide)
+    ``2 G - G G`` is no longer flat: it pulls tips in and fills the ends of gaps. With
+    ``keep_radius_px`` the border is left as traced wherever its radius of curvature (of
+    the ``G``-smoothed ring) is below that, blending to the smoothed border at twice it,
+    and within ``2 sigma_px`` along the ring of such a place. Measured on the twin's organic
+    set (320x240, borders against the exact shadows): with ``sigma_px = 1`` and
+    ``keep_radius_px = 2`` the tips' mean inward shift falls from 0.09 px to 0.06 px and
+    the gap ends' outward one from 0.30 px to 0.22 px (traced without smoothing: 0.04 and
+    0.18 px), while the noise on the rest of the border stays at 0.09-0.10 px (0.12 px
+    unsmoothed).
+
     Parameters
     ----------
     ring : (N, 2) float
         Closed ring in pixels (last point not repeated).
     sigma_px : float
         Along the ring, in pixels; <= 0 returns the ring unchanged.
+    keep_radius_px : float
+        Radius of curvature (px) below which the traced border is kept; 0: smooth all.
 
     Returns
     -------
@@ -208,7 +222,33 @@ def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25) -> np.
     sig = sigma_px * n / length
     g = gaussian_filter1d(pts, sig, axis=0, mode="wrap")
     gg = gaussian_filter1d(g, sig, axis=0, mode="wrap")
-    return 2.0 * g - gg
+    out = 2.0 * g - gg
+    if keep_radius_px <= 0:
+        return out
+    w = _sharp_turn_weight(g, keep_radius_px, sig)
+    if not w.any():
+        return out
+    return out + w[:, None] * (pts - out)
+
+
+def _sharp_turn_weight(g: np.ndarray, keep_radius_px: float, sig: float) -> np.ndarray:
+    """Per point of a resampled ring, how much of the traced border
+    :func:`smooth_ring` keeps (evenly spaced samples, ``sig``: the Gaussian's sigma in
+    samples): 1 where the ``G``-smoothed ring ``g`` turns with a radius under
+    ``keep_radius_px``, 0 beyond twice it, widened by ``2 sig`` samples along the ring."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    d1 = 0.5 * (np.roll(g, -1, axis=0) - np.roll(g, 1, axis=0))
+    d2 = np.roll(g, -1, axis=0) - 2.0 * g + np.roll(g, 1, axis=0)
+    speed = np.maximum(np.hypot(d1[:, 0], d1[:, 1]), 1e-12)
+    # samples are evenly spaced: |x' y'' - y' x''| / |x'|^3 is the curvature in 1/px
+    kappa = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed ** 3
+    w = np.clip(2.0 * kappa * keep_radius_px - 1.0, 0.0, 1.0)
+    if not w.any():
+        return w
+    half = max(int(round(2 * sig)), 1)
+    w = maximum_filter1d(w, 2 * half + 1, mode="wrap")
+    return np.clip(gaussian_filter1d(w, 0.5 * sig, mode="wrap"), 0.0, 1.0)
 
 
 def hole_area_from_mass(ratio: np.ndarray, ring_img: np.ndarray, *, band_px: float = 1.5,
@@ -338,7 +378,7 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
             continue
         ring = ring_pad / s + shift  # (u, v) of the frame
         if cfg.ring_smooth_px > 0:
-            ring = smooth_ring(ring, cfg.ring_smooth_px)
+            ring = smooth_ring(ring, cfg.ring_smooth_px, keep_radius_px=cfg.ring_keep_radius_px)
         is_outer = _outside_is_lit(padded, ring_pad, area, cfg.shadow_level,
                                    cfg.outside_probe_px * s)
         if is_outer:
