@@ -388,7 +388,7 @@ class Workbench:
         """The 3D capture; each view's polygon made while the next light settles."""
         from pwb.reconstruction.capture import ShadowCapture, capture_shadows
         from pwb.reconstruction.export import export_mesh
-        from pwb.reconstruction.reconstruct import reconstruct_from_views, shadow_view
+        from pwb.reconstruction.reconstruct import capture_views, next_view_cfg, shadow_view
 
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
@@ -396,7 +396,7 @@ class Workbench:
         views: dict = {}
 
         def on_frame(k, image, _side_image):
-            views[k] = shadow_view(k, image, model, desk_z=desk_z)
+            views[k] = shadow_view(k, image, model, desk_z=desk_z, cfg=next_view_cfg(views))
 
         try:
             cap = capture_shadows(self.backend, side=True, on_frame=on_frame)
@@ -417,11 +417,10 @@ class Workbench:
             entry["reason"] = cap.reason
             log.warning("capture refused: %s", cap.reason)
         else:
-            result, _views = reconstruct_from_views(  # (any view not made yet made now)
-                [views.get(k) or shadow_view(k, cap.frames[k], model, desk_z=desk_z)
-                 for k in sorted(cap.frames)], self.lights_world,
+            result, _views = capture_views(
+                views, cap.frames, model, self.lights_world, work_s=cap.work_s,
                 side_frames=list(cap.side_frames.values()) or None, side_model=self.side_model,
-                desk_z=desk_z, flags=cap.flags, polygons_ms=1e3 * sum(cap.work_s.values()))
+                desk_z=desk_z, flags=cap.flags)
             if result.ok:
                 sid = self._captured_object()
                 paths = export_mesh(result.mesh, self.out_dir / "meshes", stem=f"object_{sid}",

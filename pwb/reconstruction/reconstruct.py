@@ -45,11 +45,26 @@ def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
     backgrounds : dict of int to (H, W) float, optional
         Empty-desk frames per light (calibration); else the lit level is estimated.
     """
-    views = [shadow_view(k, img, model, background=None if backgrounds is None
-                         else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m, cfg=cfg)
-             for k, img in sorted(frames.items())]
+    views: list[ShadowPolygon] = []
+    for k, img in sorted(frames.items()):
+        views.append(shadow_view(k, img, model, background=None if backgrounds is None
+                                 else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m,
+                                 cfg=next_view_cfg(views, cfg)))
     return retrace_thin(views, frames, model, backgrounds=backgrounds, desk_z=desk_z,
                         tol_m=tol_m, cfg=cfg)
+
+
+def next_view_cfg(views, cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
+    """The settings for the next view of a capture (``views``: the views made so far, a
+    list or a dict of them): once a view was traced fine (it had thin features), the rest
+    go straight to the fine trace (``thin_feature_px=None``: no blurred trace, no check;
+    see :func:`retrace_thin`)."""
+    from dataclasses import replace
+
+    made = views.values() if isinstance(views, dict) else views
+    if cfg.thin_feature_px is not None and any(v.trace == "fine" for v in made):
+        return replace(cfg, thin_feature_px=None)
+    return cfg
 
 
 def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
@@ -119,6 +134,27 @@ def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
     return reconstruct_from_views(views, lights_world, side_frames=side_frames,
                                   side_model=side_model, desk_z=desk_z, flags=flags,
                                   polygons_ms=polygons_ms, cfg=cfg)
+
+
+def capture_views(views: dict[int, ShadowPolygon], frames: dict[int, np.ndarray],
+                  model: CameraModel, lights_world: np.ndarray, *,
+                  work_s: dict[int, float] | None = None, desk_z: float = 0.0,
+                  cfg: Reconstruction = RECONSTRUCTION, **kw
+                  ) -> tuple[HullResult, list[ShadowPolygon]]:
+    """A live capture's hull from the views made while its lights settled (``views``,
+    light index -> :class:`ShadowPolygon`, each made with :func:`next_view_cfg`): any view
+    not made yet is made now, :func:`retrace_thin` traces the blurred ones again where
+    another had thin features, then :func:`reconstruct_from_views` (``kw``: its side
+    frames, side model and flags). ``timings_ms["polygons"]`` is the work done while the
+    lights settled (``work_s``, seconds per light) plus this call's."""
+    t0 = time.perf_counter()
+    made = [views.get(k) or shadow_view(k, frames[k], model, desk_z=desk_z,
+                                        cfg=next_view_cfg(views, cfg))
+            for k in sorted(frames)]
+    made = retrace_thin(made, frames, model, desk_z=desk_z, cfg=cfg)
+    polygons_s = sum((work_s or {}).values()) + time.perf_counter() - t0
+    return reconstruct_from_views(made, lights_world, desk_z=desk_z,
+                                  polygons_ms=1e3 * polygons_s, cfg=cfg, **kw)
 
 
 def reconstruct_from_views(views: list[ShadowPolygon], lights_world: np.ndarray, *,
