@@ -110,7 +110,12 @@ class Reconstruction:
     #: farther than this (px) from the other (symmetric Hausdorff distance): a gap, hole,
     #: ear or stroke a pixel or two wide that the blur closes or erases. The border noise
     #: (0.14 px) and the blur's rounding of corners (under 0.5 px on the library's shapes)
-    #: stay below it. None: always the fine trace.
+    #: stay below it. Thin parts belong to the object, not to one view: once any view of a
+    #: capture has them, every view of it is traced fine
+    #: (:func:`~pwb.reconstruction.reconstruct.retrace_thin`); the blur moved the organic
+    #: objects' tips by 0.6-1.0 px in views the check passed, which then lay 0.1-0.15 px
+    #: inside the exact shadow and cost the hull up to 2 % of the object's volume. None:
+    #: always the fine trace.
     thin_feature_px: float | None = 1.0
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
