@@ -267,3 +267,46 @@ def test_shallow_dents_filled_with_the_area_kept():
     notched = noisy.difference(box(15, -0.5, 25, 0.5))
     kept = fill_shallow_pockets(notched, 0.5)
     assert kept.convex_hull.area - kept.area > 4.0  # the 5 x 1 notch is still there
+
+
+def test_ring_smoothing_keeps_tips_and_round_borders():
+    """``smooth_ring`` with ``keep_radius_px``: a spike a pixel wide keeps its tip where
+    smoothing at 1 px alone pulls it in; a round border (radius 20 px) keeps its radius
+    and its noise is cut as before."""
+    from pwb.reconstruction.shadow_trace import smooth_ring
+
+    spike = Polygon([(0, 0), (30, 0), (30, 10), (16, 10), (15.5, 18), (15, 10), (0, 10)])
+    ring = np.asarray(spike.exterior.segmentize(0.25).coords)[:-1]
+    tip_plain = smooth_ring(ring, 1.0)[:, 1].max()
+    tip_kept = smooth_ring(ring, 1.0, keep_radius_px=2.0)[:, 1].max()
+    assert 18.0 - tip_plain > 0.4  # what smoothing alone does to a spike
+    assert 18.0 - tip_kept < 0.15  # (resampled every 0.25 px: the apex falls between)
+    rng = np.random.default_rng(1)
+    t = np.linspace(0, 2 * np.pi, 500, endpoint=False)
+    r = 20 + rng.normal(0, 0.12, t.size)
+    noisy = np.c_[r * np.cos(t), r * np.sin(t)]
+    out = smooth_ring(noisy, 1.0, keep_radius_px=2.0)
+    radius = np.hypot(out[:, 0], out[:, 1])
+    assert np.mean(radius) == pytest.approx(20.0, abs=0.02)
+    assert np.std(radius) < 0.6 * 0.12
+
+
+def test_thin_features_in_one_view_trace_every_view_fine(rig):
+    """:func:`retrace_thin`: a capture whose one view has a lit gap a pixel wide traces its
+    other views (a plain block, blurred on its own) fine as well; a capture of plain
+    blocks keeps the blurred trace; :func:`next_view_cfg` skips the check once a view was
+    traced fine."""
+    from pwb.reconstruction.reconstruct import next_view_cfg, retrace_thin, shadow_views
+
+    model = rig.under_camera.model()
+    plain = _coverage(box(120, 90, 200, 150), H=240, W=320, ss=2)
+    gap = _coverage(shapely.union(box(120, 90, 160.5, 150), box(161.5, 90, 200, 150)),
+                    H=240, W=320, ss=2)
+    views = shadow_views({0: plain, 1: plain}, model)
+    assert [v.trace for v in views] == ["blurred", "blurred"]
+    views = shadow_views({0: plain, 1: gap, 2: plain}, model)
+    assert [v.trace for v in views] == ["fine", "fine", "fine"]
+    assert next_view_cfg(views[1:2]).thin_feature_px is None
+    assert next_view_cfg({}).thin_feature_px == RECONSTRUCTION.thin_feature_px
+    again = retrace_thin(views, {0: plain, 1: gap, 2: plain}, model)
+    assert again == views
