@@ -83,11 +83,20 @@ class Reconstruction:
     #: Polygon simplification (Douglas-Peucker, area kept ring by ring) tolerance on the
     #: desk (m); None: ``simplify_tol_px`` pixels at the image centre's footprint.
     simplify_tol_m: float | None = None
-    #: ... in pixels: about the border's noise after ``ring_smooth_px`` (0.12 px), so the
-    #: vertices follow the evidence and not the noise; at 320x240 0.75 mm on the desk (was
-    #: a fixed 1.5 mm: on exact shadows that alone missed 0.2-1 % of the organic objects'
-    #: volume).
-    simplify_tol_px: float = 0.15
+    #: ... in pixels. Douglas-Peucker picks the vertices, then each span's vertices move to
+    #: the corners of its least-squares line (``simplify_refit``): the lines average the
+    #: border's noise (0.12-0.14 px after ``ring_smooth_px``) instead of running through
+    #: noisy samples, so the span may be twice the noise. Measured on the twin's organic set
+    #: (320x240, 2 poses each, true camera and lights): 0.3 px refitted has 30 % fewer
+    #: vertices than 0.15 px plain (the hull's intersection 30 % cheaper) and no worse
+    #: accuracy (pipeline / floor max 1.36 -> 1.31, missed volume max 2.23 % -> 2.03 %);
+    #: 0.4 px misses up to 2.35 %. At 320x240 1.5 mm on the desk (was a fixed 1.5 mm
+    #: plain: on exact shadows that alone missed 0.2-1 % of the organic objects' volume).
+    simplify_tol_px: float = 0.3
+    #: Douglas-Peucker's vertices moved to the corners of the least-squares lines through
+    #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_rings`).
+    #: False: plain Douglas-Peucker.
+    simplify_refit: bool = True
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
     #: on the twin's organic set (true camera and lights): at 320x240, 0 misses 0.3-1.5 % of
@@ -120,6 +129,13 @@ class Reconstruction:
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
     smooth_simplify_tol_m: float = 1.5e-3
+    #: ``simplify_refit`` for the blurred trace. Measured (twin, 320x240, two poses each):
+    #: on, the organic objects' views that take the blurred trace keep the missed volume
+    #: at most 2.03 % (off: 2.26 %, the figure) and the cone's and pyramid's mean errors
+    #: fall by 1-5 %, for ~0.2 ms a ring (the cone's polygons ~1.5 ms more a capture on a
+    #: loaded machine). Dropping the area-keeping offset after the refit (the lines are
+    #: unbiased) saved ~1 ms but raised the pyramid's error 0.36 -> 0.38-0.39 %.
+    smooth_simplify_refit: bool = True
     smooth_min_ring_area_px: float = 2.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).

@@ -38,7 +38,6 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.arm_axis import edge_points
 from pwb.pointing.border import (
     ROI_MARGIN_PX,
     BorderAnalysis,
@@ -50,7 +49,11 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.limb import limb_edges
+from pwb.pointing.kernels import edge_points, limb_edges, side_change_into
+from pwb.pointing.line_kernels import first_crossing as _first_crossing
+from pwb.pointing.line_kernels import last_exit as _last_exit
+from pwb.pointing.line_kernels import local_tip as _local_tip
+from pwb.pointing.line_kernels import refine_tip as _refine_tip
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.types import CameraModel
@@ -109,7 +112,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
                        cv2.CMP_GT)
     rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
     change = zeros_outside(image.shape, (rows, cols), buffer)
-    change[rows, cols] = side_change(image[rows, cols], background[rows, cols], params=params)
+    if rows.stop > rows.start and cols.stop > cols.start:
+        side_change_into(change, image, background, (rows, cols), params.side_full_level)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,
@@ -236,12 +240,12 @@ def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
     -------
     tip_img : (2,) float64 or None
     """
-    idx = last_exit(change, line_img, params.side_level)
+    idx = _last_exit(change, line_img, params.side_level)
     if idx is None:
         return None
     i = min(max(math.floor(idx), 0), len(t) - 2)
     near = line_img[i] + (idx - i) * (line_img[i + 1] - line_img[i])
-    return local_tip(change, near, from_img, params.side_level,
+    return _local_tip(change, near, from_img, params.side_level,
                      radius_px=params.side_tip_radius_px)
 
 
@@ -315,14 +319,14 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     side_arm = regions.arms[0]
     origin_img = np.asarray(side_arm.origin_img, np.float64)
     crossing_t = crossing_img = None
-    idx = first_crossing(change, lines.origin_img, params.side_level)
+    idx = _first_crossing(change, lines.origin_img, params.side_level)
     if idx is not None:
         crossing_t = _at(lines.t, idx)
         crossing_img = project_points(side_model, lines.origin_point(crossing_t))[0]
     from_img = crossing_img if crossing_img is not None else origin_img
     tip_img = tip_on_line(change, lines.t, lines.tip_img, from_img, params)
     if tip_img is None:  # the region's farthest point, refined only now that it is used
-        tip_img = refine_tip(change, origin_img, np.asarray(side_arm.tip_img, np.float64),
+        tip_img = _refine_tip(change, origin_img, np.asarray(side_arm.tip_img, np.float64),
                              params.side_level, reach_px=4.0 + params.side_bridge_px)
     edges = None
     if crossing_img is not None:

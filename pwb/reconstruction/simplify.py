@@ -3,9 +3,11 @@
 Stage: reconstruction, the last step of a shadow polygon. Each ring is simplified with
 Douglas-Peucker at a tolerance in metres on the desk (GEOS's topology-preserving variant
 where plain Douglas-Peucker would break the polygon), pieces and holes under ``min_area_m2``
-(the tracer's noise rule, in metres) are dropped, and every ring is then offset by the
-uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone shrinks
-convex borders. An optional margin moves every border out by a further distance (outer
+(the tracer's noise rule, in metres) are dropped; with ``refit`` the kept vertices move to
+the corners of each span's least-squares line (:func:`_fitted_rings`: the lines average the
+border's noise, so a span may be longer for the same fidelity); every ring is then offset by
+the uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone
+shrinks convex borders. An optional margin moves every border out by a further distance (outer
 borders out, holes in): a containment margin for the hull.
 """
 
@@ -15,6 +17,99 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.reconstruction.regions import as_multipolygon
+
+
+def _kept_indices(orig: np.ndarray, simple: np.ndarray) -> np.ndarray | None:
+    """Indices into ``orig`` (N, 2) of the vertices ``simple`` (M, 2) kept from it, in ring
+    order; None unless every one is found exactly (they are the ring's own samples)."""
+    order = np.argsort(orig[:, 0], kind="stable")
+    pos = np.searchsorted(orig[order, 0], simple[:, 0])
+    pos = np.minimum(pos, len(orig) - 1)
+    idx = order[pos]
+    if len(simple) < 3 or not np.array_equal(orig[idx], simple):
+        return None
+    idx = np.sort(idx)
+    return idx if np.all(np.diff(idx) > 0) else None
+
+
+def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
+    """Douglas-Peucker's vertices moved to the corners of least-squares lines, every ring
+    at once.
+
+    Each span between consecutive kept vertices of a ring (``origs[r][idxs[r]]``) gets the
+    total-least-squares line through all its samples (both ends included: a span of two
+    samples keeps its chord); each vertex moves to where its two spans' lines meet, unless
+    that is farther than ``tol_m`` from it (nearly parallel lines), where it stays. The
+    lines run through the border's noise instead of through two noisy samples, so the
+    polygon follows the border more closely at the same vertex count.
+
+    Parameters
+    ----------
+    origs : list of (N_r, 2) float
+        Unclosed rings (m).
+    idxs : list of (M_r >= 3,) int
+        Sorted indices of each ring's kept vertices.
+
+    Returns
+    -------
+    list of (M_r, 2) float
+    """
+    pts, lo, hi, cen, first = [], [], [], [], [0]
+    off = 0
+    for o, idx in zip(origs, idxs, strict=True):
+        n = len(o)
+        pts.append(o - o[0])  # each ring about its first sample (sums of small numbers)
+        pts.append(pts[-1])  # doubled: spans wrap past the start
+        lo.append(off + idx)
+        hi.append(off + np.append(idx[1:], idx[0] + n))  # inclusive ends
+        cen.append(o[0])
+        first.append(first[-1] + len(idx))
+        off += 2 * n
+    lo, hi = (np.concatenate(lo), np.concatenate(hi)) if len(lo) > 1 else (lo[0], hi[0])
+    cs = np.zeros((off + 1, 5))
+    p = cs[1:, :2]
+    np.concatenate(pts, out=p)
+    x, y = p[:, 0], p[:, 1]
+    np.multiply(x, x, out=cs[1:, 2])
+    np.multiply(x, y, out=cs[1:, 3])
+    np.multiply(y, y, out=cs[1:, 4])
+    old = p[lo]  # before the sums overwrite p
+    np.cumsum(cs[1:], axis=0, out=cs[1:])
+    s = (cs[hi + 1] - cs[lo]) / (hi - lo + 1)[:, None]
+    mx, my = s[:, 0], s[:, 1]
+    th = 0.5 * np.arctan2(2 * (s[:, 3] - mx * my), (s[:, 2] - mx * mx) - (s[:, 4] - my * my))
+    dx, dy = np.cos(th), np.sin(th)
+    # vertex k of a ring: where the lines of spans k-1 and k meet
+    first, last = first[:-1], [b - 1 for b in first[1:]]
+    prev = np.arange(-1, len(lo) - 1)
+    prev[first] = last
+    cross = dx[prev] * dy - dy[prev] * dx
+    wx, wy = mx - mx[prev], my - my[prev]
+    t = np.divide(wx * dy - wy * dx, cross, out=np.full_like(cross, np.inf),
+                  where=cross != 0)
+    v = np.column_stack([mx[prev] + t * dx[prev], my[prev] + t * dy[prev]])
+    bad = ~np.isfinite(v).all(axis=1) | (np.hypot(*(v - old).T) > tol_m)
+    v[bad] = old[bad]
+    return [v[a:b + 1] + c for a, b, c in zip(first, last, cen, strict=True)]
+
+
+def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
+    """:func:`_fitted_rings` on every ring of a Douglas-Peucker result; the result as it
+    was where a ring's kept vertices cannot be found or the refitted polygon is invalid."""
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
+        return simple
+    pairs = [(simple.exterior, original.exterior),
+             *zip(simple.interiors, original.interiors, strict=True)]
+    rings = [(np.asarray(o.coords)[:-1], np.asarray(s_.coords)[:-1]) for s_, o in pairs]
+    idxs = [_kept_indices(o, s_) for o, s_ in rings]
+    ok = [i for i, idx in enumerate(idxs) if idx is not None]
+    fitted = [s_ for _, s_ in rings]
+    if ok:
+        for i, v in zip(ok, _fitted_rings([rings[i][0] for i in ok], [idxs[i] for i in ok],
+                                          tol_m), strict=True):
+            fitted[i] = v
+    out = Polygon(fitted[0], fitted[1:])
+    return out if out.is_valid and len(out.interiors) == len(simple.interiors) else simple
 
 
 def _offset_ring(ring_simple, area_m2: float, tol_m: float):
@@ -108,14 +203,18 @@ def fill_shallow_pockets(poly: Polygon, depth_m: float, *, keep_area: bool = Tru
 
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
-                    margin_m: float = 0.0, fill_depth_m: float = 0.0) -> MultiPolygon:
+                    margin_m: float = 0.0, fill_depth_m: float = 0.0,
+                    refit: bool = False) -> MultiPolygon:
     """Area-keeping Douglas-Peucker simplification on the desk (m), dropping pieces and holes
     under ``min_area_m2``; ``margin_m`` moves every border out by that much more (holes
     shrink by it).
 
     Every ring keeps its topology: plain Douglas-Peucker where the result is a valid
     polygon with the same holes, GEOS's topology-preserving simplifier where it is not.
-    The result is then offset to the area it had before (:func:`_keep_area`).
+    With ``refit`` the kept vertices then move to the corners of the spans' least-squares
+    lines (:func:`_fitted_rings`; each by at most ``tol_m``, the polygon kept only where
+    it stays valid with its holes). The result is then offset to the area it had before
+    (:func:`_keep_area`).
     """
     out = []
     for p in region.geoms:
@@ -130,6 +229,8 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
+            if refit:
+                simple = _refit_polygon(simple, q, tol_m)
             q = _keep_area(simple, q, tol_m, margin_m)
             if fill_depth_m > 0 and isinstance(q, Polygon):
                 q = fill_shallow_pockets(q, fill_depth_m)
