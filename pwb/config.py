@@ -55,12 +55,8 @@ class Reconstruction:
     #: renderer's four samples a pixel), falls to 0.12 px and the polygons' vertices by a
     #: third; corners round by ~0.2 px. 0: off.
     ring_smooth_px: float = 1.0
-    #: ... except where the border turns with a radius of curvature under this (px): tips,
-    #: corners and the ends of gaps keep their traced place (``smooth_ring``'s
-    #: ``keep_radius_px``). Smoothing at 1 px moves a border of radius R by well under its
-    #: 0.09 px noise for R >= 4 px, and by more than it below ~2 px, where it pulled tips in
-    #: (0.09 px on average against 0.04 px unsmoothed) and filled gap ends (0.30 against
-    #: 0.18 px). 0: smooth everywhere.
+    #: ... not where the border's radius is under this (px; ``smooth_ring``): it pulled tips
+    #: in there (0.09 px, unsmoothed 0.04) and filled gap ends (0.30, 0.18). 0: everywhere.
     ring_keep_radius_px: float = 2.0
     #: Holes under this area (px^2) take their area from the pixels' mass (the sum of the
     #: normalised image around them, :func:`~pwb.reconstruction.shadow_trace.hole_area_from_mass`):
@@ -119,12 +115,8 @@ class Reconstruction:
     #: farther than this (px) from the other (symmetric Hausdorff distance): a gap, hole,
     #: ear or stroke a pixel or two wide that the blur closes or erases. The border noise
     #: (0.14 px) and the blur's rounding of corners (under 0.5 px on the library's shapes)
-    #: stay below it. Thin parts belong to the object, not to one view: once any view of a
-    #: capture has them, every view of it is traced fine
-    #: (:func:`~pwb.reconstruction.reconstruct.retrace_thin`); the blur moved the organic
-    #: objects' tips by 0.6-1.0 px in views the check passed, which then lay 0.1-0.15 px
-    #: inside the exact shadow and cost the hull up to 2 % of the object's volume. None:
-    #: always the fine trace.
+    #: stay below it. Once any view of a capture has thin parts, every view is traced fine
+    #: (``reconstruct.retrace_thin``: the blur rounds tips below this too). None: always fine.
     thin_feature_px: float | None = 1.0
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
