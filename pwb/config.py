@@ -58,6 +58,9 @@ class Reconstruction:
     #: renderer's four samples a pixel), falls to 0.12 px and the polygons' vertices by a
     #: third; corners round by ~0.2 px. 0: off.
     ring_smooth_px: float = 1.0
+    #: ... not where the border's radius is under this (px; ``smooth_ring``): it pulled tips
+    #: in there (0.09 px, unsmoothed 0.04) and filled gap ends (0.30, 0.18). 0: everywhere.
+    ring_keep_radius_px: float = 2.0
     #: Holes under this area (px^2) take their area from the pixels' mass (the sum of the
     #: normalised image around them, :func:`~pwb.reconstruction.shadow_trace.hole_area_from_mass`):
     #: the level crossing of a hole a pixel or two across pulls in at its ends.
@@ -115,7 +118,8 @@ class Reconstruction:
     #: farther than this (px) from the other (symmetric Hausdorff distance): a gap, hole,
     #: ear or stroke a pixel or two wide that the blur closes or erases. The border noise
     #: (0.14 px) and the blur's rounding of corners (under 0.5 px on the library's shapes)
-    #: stay below it. None: always the fine trace.
+    #: stay below it. Once any view of a capture has thin parts, every view is traced fine
+    #: (``reconstruct.retrace_thin``: the blur rounds tips below this too). None: always fine.
     thin_feature_px: float | None = 1.0
     #: The blurred trace's settings (used where ``thin_feature_px`` finds nothing thin).
     smooth_contour_px: float = 1.0
