@@ -129,8 +129,12 @@ class Reconstruction:
     #: at most 2.03 % (off: 2.26 %, the figure) and the cone's and pyramid's mean errors
     #: fall by 1-5 %, for ~0.2 ms a ring (the cone's polygons ~1.5 ms more a capture on a
     #: loaded machine). Dropping the area-keeping offset after the refit (the lines are
-    #: unbiased) saved ~1 ms but raised the pyramid's error 0.36 -> 0.38-0.39 %.
-    smooth_simplify_refit: bool = True
+    #: unbiased) saved ~1 ms but raised the pyramid's error 0.36 -> 0.38-0.39 %. Off since
+    #: the per-capture thin rule sends every organic capture to the fine trace: the blurred
+    #: trace now serves captures with nothing thin (cone, pyramid), where on it cost the
+    #: cone's hull 19.4 -> 22.0 ms and 24 lights 55 -> 59.8 ms (idle full benchmark) for a
+    #: 2 % lower cone error (0.337 -> 0.330 %) and a 1 % higher pyramid's.
+    smooth_simplify_refit: bool = False
     smooth_min_ring_area_px: float = 2.0
     #: A shadow border within this many pixels of the image border is cut by the desk edge
     #: (the lit level there is extrapolated and the shadow may continue off the desk).
