@@ -95,10 +95,7 @@ def corner_spacing(corners_img: np.ndarray, inner: tuple[int, int]) -> float:
     corners_img : (N, 2) float
         Row by row, ``inner = (cols, rows)``.
     """
-    cols, rows = inner
-    g = np.asarray(corners_img, float).reshape(rows, cols, 2)
-    d = [np.linalg.norm(np.diff(g, axis=a), axis=2).min() for a in (0, 1) if g.shape[a] > 1]
-    return float(min(d))
+    return float(local_spacing(corners_img, inner).min())
 
 
 def local_spacing(corners_img: np.ndarray, inner: tuple[int, int]) -> np.ndarray:

@@ -49,6 +49,7 @@ from pwb.calibration.lens_model import (  # noqa: F401  (re-exported: the fit's 
     choose_model,
     hold_what_views_do_not_fix,
 )
+from pwb.calibration.lens_stats import PARAMETERS
 from pwb.errors import PwbError
 
 log = logging.getLogger(__name__)
@@ -288,11 +289,11 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
                        "the board 20-45 degrees towards the camera in several views")
     extra, decided = 0, False
     while True:
-        fit = choose_model(obj, [v.corners_img for v in pool], size, extra, notes)
+        pts = [v.corners_img for v in pool]
+        fit = choose_model(obj, pts, size, extra, notes)
         if not decided:
             decided = True
-            extra = hold_what_views_do_not_fix(obj, [v.corners_img for v in pool], size,
-                                               fit, notes)
+            extra = hold_what_views_do_not_fix(obj, pts, size, fit, notes)
             if extra:
                 continue
         med = float(np.median(fit.per_view))
@@ -310,8 +311,7 @@ def fit_lens(views: list[LensView], inner: tuple[int, int], square: float,
                        "board 20-45 degrees towards the camera in several views")
     for v, e in zip(pool, fit.per_view, strict=True):
         v.used, v.rms_px = True, float(e)
-    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-    std = {n: float(s) for n, s in zip(names, fit.std[:9], strict=True)}
+    std = {n: float(s) for n, s in zip(PARAMETERS, fit.std[:9], strict=True)}
     if extra & cv2.CALIB_FIX_ASPECT_RATIO:  # OpenCV reports the one focal length's sd as fy's
         std["fx"] = std["fy"] * float(fit.K[0, 0] / fit.K[1, 1])
     log.info("lens: model %s, rms %.3f px, %d of %d views", fit.model, fit.rms, len(pool),

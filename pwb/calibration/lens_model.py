@@ -26,7 +26,7 @@ one board flatness), and on OpenCV's real sample series the jackknife's deviatio
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -74,6 +74,9 @@ class Fit:
     flags: int
     rvecs: tuple = ()
     tvecs: tuple = ()
+    #: :func:`jackknife` over the views this fit was made from, once computed
+    #: (``(result,)``; empty until then).
+    jackknife_memo: tuple = field(default=(), repr=False, compare=False)
 
     def params(self) -> np.ndarray:
         """(9,) ``fx fy cx cy k1 k2 p1 p2 k3`` (:data:`pwb.calibration.lens_stats.PARAMETERS`)."""
@@ -101,7 +104,18 @@ def calibrate(obj, pts, size, flags, start: Fit | None = None) -> Fit:
 
 def jackknife(obj, pts, size, fit: Fit) -> np.ndarray | None:
     """(9, 9) jackknife covariance of :meth:`Fit.params` over views, or None where fewer
-    than :data:`JACKKNIFE_MIN_VIEWS` would be left or a leave-one-out fit fails."""
+    than :data:`JACKKNIFE_MIN_VIEWS` would be left or a leave-one-out fit fails.
+
+    ``pts`` are the views ``fit`` was made from; the result is kept on the fit
+    (``Fit.jackknife_memo``), so the model's term test and the principal point and aspect
+    tests share one set of leave-one-out refits.
+    """
+    if not fit.jackknife_memo:
+        fit.jackknife_memo = (_jackknife(obj, pts, size, fit),)
+    return fit.jackknife_memo[0]
+
+
+def _jackknife(obj, pts, size, fit: Fit) -> np.ndarray | None:
     if len(pts) - 1 < JACKKNIFE_MIN_VIEWS:
         return None
     try:
@@ -114,6 +128,8 @@ def jackknife(obj, pts, size, fit: Fit) -> np.ndarray | None:
 
 def weak_terms(obj, pts, size, fit: Fit, terms: tuple[int, ...]) -> list[str]:
     """The distortion terms a model adds that the views do not determine (module header)."""
+    if not terms:
+        return []
     names, cov = intrinsic_covariance(obj, pts, fit.K, fit.dist, fit.rvecs, fit.tvecs,
                                       fit.flags)
     groups = []

@@ -19,6 +19,21 @@ from numba import njit
 
 
 @njit(cache=True)
+def _distort(x, y, fx, fy, cx, cy, k1, k2, p1, p2, k3):
+    """Pixel ``(u, v)`` of normalised image point ``(x, y)`` (OpenCV's k1 k2 p1 p2 k3 model)."""
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    r6 = r4 * r2
+    a1 = 2 * x * y
+    a2 = r2 + 2 * x * x
+    a3 = r2 + 2 * y * y
+    cdist = 1 + k1 * r2 + k2 * r4 + k3 * r6
+    xd = x * cdist + p1 * a1 + p2 * a2
+    yd = y * cdist + p1 * a3 + p2 * a1
+    return xd * fx + cx, yd * fy + cy
+
+
+@njit(cache=True)
 def project(pts, R, t, fx, fy, cx, cy, k):
     """(N, 2) pixels of (N, 3) world points ``pts``; ``x_cam = R x + t``."""
     n = len(pts)
@@ -30,18 +45,7 @@ def project(pts, R, t, fx, fy, cx, cy, k):
         yc = R[1, 0] * X + R[1, 1] * Y + R[1, 2] * Z + t[1]
         zc = R[2, 0] * X + R[2, 1] * Y + R[2, 2] * Z + t[2]
         iz = 1.0 / zc if zc != 0.0 else 1.0
-        x, y = xc * iz, yc * iz
-        r2 = x * x + y * y
-        r4 = r2 * r2
-        r6 = r4 * r2
-        a1 = 2 * x * y
-        a2 = r2 + 2 * x * x
-        a3 = r2 + 2 * y * y
-        cdist = 1 + k1 * r2 + k2 * r4 + k3 * r6
-        xd = x * cdist + p1 * a1 + p2 * a2
-        yd = y * cdist + p1 * a3 + p2 * a1
-        out[i, 0] = xd * fx + cx
-        out[i, 1] = yd * fy + cy
+        out[i, 0], out[i, 1] = _distort(xc * iz, yc * iz, fx, fy, cx, cy, k1, k2, p1, p2, k3)
     return out
 
 
@@ -69,16 +73,7 @@ def undistort(pts, fx, fy, cx, cy, k, max_count, eps):
             dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
             x = (x0 - dx) * icdist
             y = (y0 - dy) * icdist
-            r2 = x * x + y * y
-            r4 = r2 * r2
-            r6 = r4 * r2
-            a1 = 2 * x * y
-            a2 = r2 + 2 * x * x
-            a3 = r2 + 2 * y * y
-            cdist = 1 + k1 * r2 + k2 * r4 + k3 * r6
-            xd = x * cdist + p1 * a1 + p2 * a2
-            yd = y * cdist + p1 * a3 + p2 * a1
-            xp, yp = xd * fx + cx, yd * fy + cy
+            xp, yp = _distort(x, y, fx, fy, cx, cy, k1, k2, p1, p2, k3)
             error = math.sqrt((xp - u) ** 2 + (yp - v) ** 2)
         out[i, 0], out[i, 1] = x, y
     return out

@@ -30,16 +30,22 @@ from numba import njit
 
 
 @njit(cache=True)
-def _bl(img, x, y):
-    """Bilinear sample of float32 ``img`` at ``(x, y)``, replicated border (as
-    ``cv2.remap(..., INTER_LINEAR, BORDER_REPLICATE)`` with float32 maps)."""
-    h, w = img.shape
+def _cell(x, y):
+    """``(x0, y0, fx, fy)``: the pixel cell of ``(x, y)`` rounded to float32 (as
+    ``cv2.remap``'s float32 maps are) and the fractions within it."""
     xf = np.float64(np.float32(x))
     yf = np.float64(np.float32(y))
     x0 = math.floor(xf)
     y0 = math.floor(yf)
-    fx = xf - x0
-    fy = yf - y0
+    return x0, y0, xf - x0, yf - y0
+
+
+@njit(cache=True)
+def _bl(img, x, y):
+    """Bilinear sample of float32 ``img`` at ``(x, y)``, replicated border (as
+    ``cv2.remap(..., INTER_LINEAR, BORDER_REPLICATE)`` with float32 maps)."""
+    h, w = img.shape
+    x0, y0, fx, fy = _cell(x, y)
     xa = min(max(x0, 0), w - 1)
     xb = min(max(x0 + 1, 0), w - 1)
     ya = min(max(y0, 0), h - 1)
@@ -53,12 +59,7 @@ def _bl(img, x, y):
 def _bl0(img, x, y):
     """As :func:`_bl` with a constant 0 border (``BORDER_CONSTANT``)."""
     h, w = img.shape
-    xf = np.float64(np.float32(x))
-    yf = np.float64(np.float32(y))
-    x0 = math.floor(xf)
-    y0 = math.floor(yf)
-    fx = xf - x0
-    fy = yf - y0
+    x0, y0, fx, fy = _cell(x, y)
     a = img[y0, x0] if 0 <= x0 < w and 0 <= y0 < h else 0.0
     b = img[y0, x0 + 1] if 0 <= x0 + 1 < w and 0 <= y0 < h else 0.0
     c = img[y0 + 1, x0] if 0 <= x0 < w and 0 <= y0 + 1 < h else 0.0

@@ -285,8 +285,8 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     k_max = max(k for k, _ in exits)
     k, i = min((e for e in exits if e[0] >= k_max - 2.0), key=lambda e: abs(offs[e[1]]))
     out = tip + (ks[0] + 0.25 * k) * d + offs[i] * perp
-    centre = tip + (ks[0] + 0.25 * centre_k) * d if centre_k is not None else None
-    if centre is not None and np.linalg.norm(centre - tip0) > max_shift_px:
+    centre = tip + (ks[0] + 0.25 * centre_k) * d
+    if np.linalg.norm(centre - tip0) > max_shift_px:
         centre = None  # not this hand's end
     if np.linalg.norm(out - tip0) > max_shift_px:
         out = centre

@@ -111,11 +111,6 @@ def pixel_footprint_m(model: CameraModel, desk_z: float = 0.0) -> float:
     return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
 
 
-def _ring_polygons(c) -> MultiPolygon:
-    """The traced rings of :class:`ShadowContours` as one region in pixels."""
-    return as_multipolygon(rings_to_region(c.outer_img, c.holes_img))
-
-
 def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
     """The settings of the blurred trace (round one's: ``cfg.smooth_*``) that
     :func:`shadow_polygon` uses for views without thin features."""
@@ -141,7 +136,7 @@ def _border_distance_exceeds(a, b, thin_px: float) -> bool:
         d, _ = cKDTree(q).query(p)
         far = p[d > thin_px]
         if len(far):
-            border = _ring_polygons(other).boundary
+            border = rings_to_region(other.outer_img, other.holes_img).boundary
             if np.any(shapely.distance(shapely.points(far), border) > thin_px):
                 return True
     return False
