@@ -28,6 +28,7 @@ from pwb.design.objects import OBJECT_LIFT_M, PoseSpec, diameter_m, placed_mesh
 from pwb.design.rigfile import digest, dumps, rig_from_flat
 from pwb.env import REPO_ROOT
 from pwb.errors import PwbError
+from pwb.recording import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -38,13 +39,21 @@ CAMERA_TABLES = ("desk", "under_camera", "side_camera", "side_light", "under_lig
                  "sensor", "render")
 
 
-def _scenario_copy(src: Path, rig_file: Path, dst: Path) -> Path:
-    """``src`` with its rig replaced by ``rig_file`` and relative paths made absolute."""
+def _scenario_copy(src: Path, rig_file: Path, dst: Path,
+                   rod_file: Path | None = None) -> Path:
+    """``src`` with its rig replaced by ``rig_file`` and relative paths made absolute.
+
+    ``rod_file``, when given, replaces the scenario's calibration rod mesh. Written once,
+    atomically.
+    """
     text = src.read_text()
     text = re.sub(r'(?m)^rig = ".*"$', f"rig = {json.dumps(str(rig_file))}", text)
     text = re.sub(r'"(\.\./[^"]+)"', lambda m: json.dumps(str((src.parent / m.group(1))
                                                               .resolve())), text)
-    dst.write_text(text)
+    if rod_file is not None:
+        text = re.sub(r'mesh = "[^"]*calibration_rod\.ply"',
+                      f"mesh = {json.dumps(str(rod_file))}", text)
+    atomic_write_bytes(dst, text.encode())
     return dst
 
 
@@ -135,15 +144,13 @@ def calibrate_unit(task: dict) -> dict:
         for f in cams.iterdir():  # the cameras' sections: calibration.json and its arrays
             if f.suffix in (".json", ".npz"):
                 shutil.copyfile(f, folder / f.name)
-        scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
-                             folder / "calibrate_lights.toml")
         rod = calibration_rod(rig)
+        rod_file = None
         if rod.height_m != 0.5:  # the scenario's rod mesh is the 0.5 m one: swap it
             rod_file = folder / "calibration_rod.ply"
             rod.mesh().export(rod_file)
-            text = scn.read_text()
-            scn.write_text(re.sub(r'mesh = "[^"]*calibration_rod\.ply"',
-                                  f"mesh = {json.dumps(str(rod_file))}", text))
+        scn = _scenario_copy(SCENARIOS / "calibrate_lights.toml", rig_file,
+                             folder / "calibrate_lights.toml", rod_file)
         done = calibrate_lights_session(f"twin:{scn}", folder, rod=rod)
         if done.path is None:
             raise PwbError(f"light calibration failed on rig {rig.name}: "

@@ -47,8 +47,7 @@ def exact_shadow(vertices_world: np.ndarray, faces: np.ndarray, light_world: np.
     light_world : (3,) float
     """
     from pwb.reconstruction.cones import _m3
-    from pwb.reconstruction.polygons import as_multipolygon
-    from pwb.reconstruction.projection import CLOSE_M, MIN_HOLE_M2, project_to_desk
+    from pwb.reconstruction.projection import close_shadow, project_to_desk
 
     v = np.asarray(vertices_world, float)
     f = np.asarray(faces)
@@ -91,13 +90,7 @@ def exact_shadow(vertices_world: np.ndarray, faces: np.ndarray, light_world: np.
                 break
     region = shapely.MultiPolygon([Polygon(r, hs) for (r, _), hs in
                                    zip(outers, inner, strict=True)])
-    # from here on as mesh_shadow: close round-off cracks, drop round-off holes
-    region = region.buffer(CLOSE_M, join_style="mitre").buffer(-CLOSE_M, join_style="mitre")
-    out = []
-    for p in as_multipolygon(region).geoms:
-        keep_holes = [h for h in p.interiors if Polygon(h).area >= MIN_HOLE_M2]
-        out.append(Polygon(p.exterior, keep_holes))
-    return shapely.MultiPolygon(out)
+    return close_shadow(region)  # as mesh_shadow: cracks sealed, round-off holes dropped
 
 
 #: Clipper2's working unit (m): its fixed grid is 1e-8 of it, 1e-12 m.

@@ -69,7 +69,20 @@ def mesh_shadow(vertices_world: np.ndarray, faces: np.ndarray, light_world: np.n
                      - (tri[:, 2, 0] - tri[:, 0, 0]) * (tri[:, 1, 1] - tri[:, 0, 1]))
     tri = tri[a > min_area_m2]
     polys = shapely.polygons(np.concatenate([tri, tri[:, :1]], axis=1))
-    region = shapely.union_all(polys, grid_size=None)
+    return close_shadow(shapely.union_all(polys, grid_size=None))
+
+
+def close_shadow(region) -> MultiPolygon:
+    """A union of projected triangles with round-off cracks sealed and slivers dropped.
+
+    Closes by ``CLOSE_M`` (mitre joins keep corners sharp) and drops holes under
+    ``MIN_HOLE_M2``: what remains are the shadow's real borders and holes.
+
+    Parameters
+    ----------
+    region : shapely Polygon or MultiPolygon
+        Desk metres.
+    """
     region = region.buffer(CLOSE_M, join_style="mitre").buffer(-CLOSE_M, join_style="mitre")
     out = []
     for p in as_multipolygon(region).geoms:
