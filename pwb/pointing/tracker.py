@@ -43,6 +43,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
 from pwb.pointing.continuity import nearest_to, other_hand, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
+from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import (
     LightLines,
     ShadowObservation,
@@ -57,7 +58,6 @@ from pwb.pointing.shadow_view import (
     shadow_reference,
 )
 from pwb.pointing.side_view import analyze_side, side_along
-from pwb.pointing.triangulation import light_lines
 from pwb.types import CameraModel, Frame
 
 
@@ -73,7 +73,8 @@ def shadow_lines(shadow: ShadowObservation, side_model: CameraModel, light_world
                  *, desk_z: float = 0.0, params: Pointing = POINTING
                  ) -> list[LightLines | None]:
     """The light lines of every shadow arm to triangulate (None for the others), for
-    :func:`pwb.pointing.side_view.observe_side`."""
+    :func:`pwb.pointing.side_view.observe_side` and :func:`pair_rays` (compiled:
+    :func:`pwb.pointing.light_kernels.light_lines`)."""
     return [light_lines(a.origin_desk, a.tip_desk, light_world, side_model, desk_z=desk_z,
                         params=params) if ok else None
             for a, ok in zip(shadow.arms, triangulable(shadow, params=params), strict=True)]
@@ -136,7 +137,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
               light_world: np.ndarray, *, desk_z: float = 0.0, timestamp: float = 0.0,
               params: Pointing = POINTING, ids: list[int] | None = None,
               under_model: CameraModel | None = None,
-              previous_tips: dict[int, np.ndarray] | None = None) -> list[PointingRay]:
+              previous_tips: dict[int, np.ndarray] | None = None,
+              lines: list[LightLines | None] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -161,6 +163,9 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         refused on its first side tip is tried at every exit of its light line and the
         answer nearest that tip, within ``tip_jump_m``, kept
         (:mod:`pwb.pointing.continuity`).
+    lines : list of (LightLines or None), optional
+        The :func:`shadow_lines` ``side`` was searched along, reused by those searches
+        (else computed again where needed).
 
     Returns
     -------
@@ -193,9 +198,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
             # two users: the side tip found may be the other user's hand; the one of
             # every exit of the light line nearest this arm's last tip
             # (pwb.pointing.continuity)
-            lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
-                                desk_z=desk_z, params=params)
-            cands = tip_candidates(side.regions.change, lines, side_arm, params)
+            ln = _lines_of(lines, i, arm, light_world, side_model, desk_z, params)
+            cands = tip_candidates(side.regions.change, ln, side_arm, params)
             alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
                            timestamp=timestamp, params=params, under_model=under_model)
                    for c in cands]
@@ -206,17 +210,27 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         used.append(side_arm)
     if len(rays) > 1:
         rays = _one_hand_each(rays, used, shadow, side, side_model, light_world, desk_z=desk_z,
-                              timestamp=timestamp, params=params, under_model=under_model)
+                              timestamp=timestamp, params=params, under_model=under_model,
+                              lines=lines)
         rays = _apart(rays, params, timestamp)
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
 
 
+def _lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
+              ) -> LightLines:
+    """Shadow arm ``i``'s light lines: the ones given (``lines[i]``), else computed."""
+    ln = lines[i] if lines is not None else None
+    return ln if ln is not None else light_lines(arm.origin_desk, arm.tip_desk, light_world,
+                                                 side_model, desk_z=desk_z, params=params)
+
+
 def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservation,
                    side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
                    *, desk_z: float, timestamp: float, params: Pointing,
-                   under_model: CameraModel | None) -> list[PointingRay]:
+                   under_model: CameraModel | None,
+                   lines: list[LightLines | None] | None = None) -> list[PointingRay]:
     """One hand of the side view is one arm's: where two arms' side tips (``used``, the
     side arms their rays were made from) lie within ``side_tip_radius_px`` of each other
     and only one of them has another exit on its light line, that one takes it (the last
@@ -231,7 +245,10 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
                     used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
                 continue
             alts = [other_hand(shadow.arms[k], used[k], side, side_model, light_world,
-                               desk_z=desk_z, params=params) for k in (i, j)]
+                               desk_z=desk_z, params=params,
+                               lines=_lines_of(lines, k, shadow.arms[k], light_world,
+                                               side_model, desk_z, params))
+                    for k in (i, j)]
             if (alts[0] is None) == (alts[1] is None):
                 continue
             q = 0 if alts[0] is not None else 1
@@ -355,7 +372,7 @@ class PointingTracker:
         prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
                          timestamp=t, params=p, ids=ids, under_model=self.under_model,
-                         previous_tips=prev)
+                         previous_tips=prev, lines=lines)
         self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
         self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
         self._lap("triangulation")
