@@ -99,8 +99,7 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
                                         params=params)
     # a wide hand's tip in the shadow (its far end modelled) and in the side view (its
     # extreme there) may be points of the hand up to half its width apart
-    p_arm = (replace(params, max_tip_mismatch_m=params.wide_tip_mismatch_m)
-             if arm.wide_hand else params)
+    p_arm = _wide_params(params) if arm.wide_hand else params
     ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                       desk_z=desk_z, timestamp=timestamp, params=p_arm,
                       shadow_axis=shadow_axis)
@@ -113,6 +112,22 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
     return ray
+
+
+def _wide_params(params: Pointing) -> Pointing:
+    """``params`` with ``max_tip_mismatch_m = wide_tip_mismatch_m`` (a wide hand's), made
+    once per ``params`` (``dataclasses.replace`` of the whole configuration costs more
+    than the triangulation)."""
+    entry = _WIDE.get(id(params))
+    if entry is None or entry[0] is not params:
+        entry = _WIDE[id(params)] = (params, replace(
+            params, max_tip_mismatch_m=params.wide_tip_mismatch_m))
+        if len(_WIDE) > 8:
+            _WIDE.pop(next(iter(_WIDE)))
+    return entry[1]
+
+
+_WIDE: dict = {}
 
 
 def model_arm(ray: PointingRay) -> np.ndarray:

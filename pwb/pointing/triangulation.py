@@ -239,7 +239,8 @@ def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
     L = np.asarray(light_world, np.float64)
     n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
                      np.asarray(origin_desk, np.float64) - L)
-    d = np.cross(side_normal, n_l)
+    (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
+    d = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])  # np.cross
     d /= max(np.linalg.norm(d), 1e-12)
     return d if d @ toward_world >= 0 else -d
 
