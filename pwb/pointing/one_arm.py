@@ -23,7 +23,7 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import on_side_arm
 from pwb.pointing.hand import light_ray_tip
-from pwb.pointing.limb import fist_corner, hand_width
+from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay

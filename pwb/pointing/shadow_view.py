@@ -32,8 +32,8 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
+from pwb.pointing.hand_kernels import far_end_tips
 from pwb.pointing.kernels import limb_edges, shadow_change_into
-from pwb.pointing.limb import far_end_tips
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
