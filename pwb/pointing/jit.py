@@ -20,6 +20,7 @@ import numpy as np
 def warm_up() -> float:
     """Compile (or load from the cache) every pointing kernel; returns the seconds taken."""
     from pwb.pointing import camera_kernels as ck
+    from pwb.pointing import hand_kernels as hk
     from pwb.pointing import kernels as k
     from pwb.pointing import line_kernels as lk
     from pwb.pointing import plane_kernels as pk
@@ -50,7 +51,26 @@ def warm_up() -> float:
     kk = np.zeros(5)
     ck.project(rays, np.eye(3), np.zeros(3), 100.0, 100.0, 16.0, 12.0, kk)
     ck.rays(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12)
+    tip = np.array([19.5, 12.0])
+    hk.far_end_tips(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
+                    max_shift_px=4.0, min_width_px=2.0)
+    hk.hand_width(img, tip, d, 0.5, 6.0)
+    hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
+    _light_lines_warm_up()
     return time.perf_counter() - t0
+
+
+def _light_lines_warm_up() -> None:
+    """:func:`pwb.pointing.light_kernels.light_lines` on a small camera."""
+    from pwb.pointing.light_kernels import _light_uv
+
+    tk = np.linspace(0.2, 1.0, 5)
+    tk.flags.writeable = False  # as _line_tables makes it
+    J = np.array([0, 1, 2, 3], np.int64)
+    w = np.full(4, 0.5)
+    _light_uv(np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]), np.array([0.3, 0.1, 0.0]),
+              tk, J, w, w, np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0,
+              np.zeros(5))
 
 
 if __name__ == "__main__":

@@ -10,9 +10,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pwb.pointing import arm_axis, border, kernels, limb, line_kernels, plane_kernels
+from pwb.pointing import (
+    arm_axis,
+    border,
+    hand_kernels,
+    kernels,
+    limb,
+    line_kernels,
+    one_arm,
+    plane_kernels,
+)
 from pwb.pointing import shadow_view as shv
 from pwb.pointing import side_view as sv
+from pwb.pointing import tracker as trk
 from pwb.pointing import triangulation as tri
 from pwb.pointing.tracker import PointingTracker
 from pwb.types import Frame, LightState
@@ -39,7 +49,8 @@ def calls(rig):
     patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
                (shv, "limb_edges"), (border, "_refine_tip"),
-               (tri, "axis_plane")]
+               (tri, "axis_plane"), (shv, "far_end_tips"), (one_arm, "hand_width"),
+               (one_arm, "fist_corner"), (trk, "light_lines")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -78,6 +89,10 @@ REFERENCES = {
     "side_view._refine_tip": border.refine_tip,
     "border._refine_tip": border.refine_tip,
     "triangulation.axis_plane": arm_axis.axis_plane,
+    "shadow_view.far_end_tips": limb.far_end_tips,
+    "one_arm.hand_width": limb.hand_width,
+    "one_arm.fist_corner": limb.fist_corner,
+    "tracker.light_lines": tri.light_lines,
 }
 
 
@@ -88,6 +103,8 @@ FALLBACKS = {"side_view.limb_edges", "side_view._refine_tip"}
 def _same(a, b, tol):
     if a is None or b is None:
         return a is None and b is None
+    if hasattr(a, "tip_img") and hasattr(a, "t"):  # LightLines
+        a, b = (a.t, a.origin_img, a.tip_img), (b.t, b.origin_img, b.tip_img)
     if isinstance(a, tuple):
         return len(a) == len(b) and all(_same(x, y, tol) for x, y in zip(a, b, strict=True))
     if isinstance(a, (bool, np.bool_)):
@@ -106,7 +123,8 @@ def test_twin_gives_the_reference_result(calls, name):
         ref = REFERENCES[name](*a, **kw)
         # pixels (1e-4 px) or unit normals: float rounding, near-threshold samples aside
         assert _same(out, ref, 1e-4), (name, out, ref)
-        found += out is not None and not (isinstance(out, tuple) and out[0] is None)
+        found += out is not None and not (isinstance(out, tuple) and out[0] is None
+                                          and out[1] is None)
     assert found, f"{name} never found anything on these frames"
 
 
@@ -181,3 +199,40 @@ def test_contour_scan_is_opencvs_area_and_the_border_points(rng):
                 assert (lo, hi) == (on.min(), on.max())
         d = (pts[:, 0] - 3.5) ** 2 + (pts[:, 1] - 0.0) ** 2
         assert line_kernels.farthest(pts, 3.5, 0.0) == int(np.argmax(d))
+
+
+def test_row_closing_is_opencvs(rng):
+    import cv2
+
+    rows = rng.random((200, 41)) > 0.45
+    for r in (1, 2, 4):
+        ref = cv2.morphologyEx(rows.astype(np.uint8), cv2.MORPH_CLOSE,
+                               np.ones((1, 2 * r + 1), np.uint8)).astype(bool)
+        out = np.empty(41, bool)
+        for i, row in enumerate(rows):
+            hand_kernels._close_row(row, r, out)
+            assert np.array_equal(out, ref[i]), (r, i)
+
+
+def test_hand_twins_on_a_drawn_hand():
+    import cv2
+
+    # a fist-like blob and a flat hand with fingers: the far end, its width and the corner
+    img = np.zeros((120, 160), np.float32)
+    cv2.rectangle(img, (0, 50), (90, 66), 1.0, -1)
+    for k, ln in enumerate((22, 30, 27, 20)):
+        cv2.rectangle(img, (90, 44 + 7 * k), (90 + ln, 48 + 7 * k), 1.0, -1)
+    img = cv2.GaussianBlur(img, (5, 5), 1.0)
+    kw = dict(back_px=(4.0, 20.0), half_width_px=25.0, max_shift_px=18.0, min_width_px=8.0)
+    for tip in ((119.0, 58.5), (112.0, 65.0), (100.0, 52.0)):
+        a = hand_kernels.far_end_tips(img, np.array(tip), np.array([1.0, 0.05]), 0.5, **kw)
+        b = limb.far_end_tips(img, np.array(tip), np.array([1.0, 0.05]), 0.5, **kw)
+        assert _same(a, b, 1e-6), (tip, a, b)
+    for p in ((60.0, 58.0), (100.0, 55.0)):
+        assert hand_kernels.hand_width(img, np.array(p), np.array([1.0, 0.1]), 0.5, 20.0) == (
+            limb.hand_width(img, np.array(p), np.array([1.0, 0.1]), 0.5, 20.0))
+    a = hand_kernels.fist_corner(img, np.array([115.0, 60.0]), np.array([1.0, 0.0]), 0.5,
+                                 radius_px=14.0, round_px=2.0)
+    b = limb.fist_corner(img, np.array([115.0, 60.0]), np.array([1.0, 0.0]), 0.5,
+                         radius_px=14.0, round_px=2.0)
+    assert a is not None and _same(a, b, 1e-9)
