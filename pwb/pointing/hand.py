@@ -17,12 +17,11 @@ pass within ``wide_tip_gap_m`` (half a hand's width); the plane's cut otherwise.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.observations import ShadowArm, SideArm
+from pwb.pointing.observations import ShadowArm, SideArm, evolve
 from pwb.pointing.projection import camera_center, camera_rays
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.types import CameraModel
@@ -55,5 +54,5 @@ def light_ray_tip(ray: PointingRay, arm: ShadowArm, side_arm: SideArm,
         return ray
     v = p - ray.arm_world
     v /= np.linalg.norm(v)
-    return replace(ray, fingertip_world=p, direction_world=v,
+    return evolve(ray, fingertip_world=p, direction_world=v,
                    cursor_desk=desk_cursor(p, v, desk_z), tip_mismatch_m=0.0)

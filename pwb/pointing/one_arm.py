@@ -24,7 +24,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.body import on_side_arm
 from pwb.pointing.hand import light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
-from pwb.pointing.observations import ShadowObservation, SideObservation
+from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
@@ -52,7 +52,7 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
     # hand, its middle fingertip (the shadow's tip) on that tip's light ray
     flat = _body_ray(shadow, i, arm, side_arm, side, side_model, light_world,
                      desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
-    centre = (replace(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
+    centre = (evolve(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
               else arm)
     if not flat.ok and centre is not arm:
         flat = _body_ray(shadow, i, centre, side_arm, side, side_model,

@@ -48,13 +48,12 @@ behind it (:func:`shoulder_point`), and the ray runs from there
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.line_kernels import knot_interp
-from pwb.pointing.observations import LightLines, SideArm
+from pwb.pointing.observations import LightLines, SideArm, evolve
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -489,6 +488,6 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
         shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
     direction = tip - shoulder
     direction /= np.linalg.norm(direction)
-    return replace(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
+    return evolve(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
                    cursor_desk=desk_cursor(tip, direction, desk_z),
                    arm_source="shoulder_model", elbow_world=elbow)
