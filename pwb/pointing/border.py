@@ -32,6 +32,7 @@ import numpy as np
 
 from pwb.pointing.line_kernels import contour_scan as _contour_scan
 from pwb.pointing.line_kernels import farthest as _farthest
+from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
 
 #: Borders of an image: the row or column the user's arm enters through.
@@ -226,7 +227,7 @@ def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
     Every crossing of the edge level lies next to a mask pixel, so a change image
     computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
     """
-    x, y, w, h = cv2.boundingRect(mask)
+    x, y, w, h = _mask_box(mask)  # cv2.boundingRect, compiled
     if w == 0 or h == 0:
         return slice(0, 0), slice(0, 0)
     H, W = mask.shape

@@ -40,6 +40,7 @@ def warm_up() -> float:
     lk.last_exit(img, line, 0.5)
     lk.local_tip(img, np.array([19.0, 12.0]), p, 0.5)
     lk.refine_tip(img, p, np.array([19.0, 12.0]), 0.5)
+    lk.mask_box(np.zeros((4, 16), np.uint8))
     c = np.array([[0, 0], [0, 5], [5, 5], [5, 0]], np.int32)
     lk.contour_scan(c, 1)
     lk.farthest(c, 2.5, 0.0)

@@ -12,11 +12,13 @@ samples, the same results to float rounding, checked by
 - :func:`knot_interp`, the light lines' interpolation matrix applied to the knots;
 - :func:`contour_scan` and :func:`farthest`, a traced region's area, its points on the
   border and its farthest point (:func:`pwb.pointing.border.analyze_border`).
+- :func:`mask_box`, ``cv2.boundingRect`` of a mask (:func:`pwb.pointing.border.roi_of`).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from numba import njit
@@ -250,3 +252,56 @@ def farthest(pts, ox, oy):
         if d > best:
             best, k = d, i
     return k
+
+
+@njit(cache=True)
+def _mask_box64(words):
+    """:func:`mask_box` of a mask seen as (H, W / 8) little-endian uint64 words (pixel
+    ``8 q + b`` of a row is byte ``b`` of its word ``q``)."""
+    h, nw = words.shape
+    x0, x1, y0, y1 = nw * 8, -1, h, -1
+    byte = np.uint64(255)
+    for y in range(h):
+        r = words[y]
+        acc = np.uint64(0)
+        for q in range(nw):
+            acc |= r[q]
+        if acc == 0:
+            continue
+        if y0 > y:
+            y0 = y
+        y1 = y
+        for q in range(nw):
+            v = r[q]
+            if v:
+                b = 0
+                while (v >> np.uint64(8 * b)) & byte == 0:
+                    b += 1
+                x0 = min(x0, 8 * q + b)
+                break
+        for q in range(nw - 1, -1, -1):
+            v = r[q]
+            if v:
+                b = 7
+                while (v >> np.uint64(8 * b)) & byte == 0:
+                    b -= 1
+                x1 = max(x1, 8 * q + b)
+                break
+    if x1 < 0:
+        return 0, 0, 0, 0
+    return x0, y0, x1 - x0 + 1, y1 - y0 + 1
+
+
+_LITTLE = sys.byteorder == "little"
+
+
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """``cv2.boundingRect(mask)`` of a (H, W) uint8 mask: ``(x, y, w, h)`` of its nonzero
+    pixels (all 0 when there are none), eight pixels at a time where the rows allow it
+    (C-contiguous, ``W`` a multiple of 8, a little-endian machine), else OpenCV's."""
+    if (_LITTLE and mask.dtype == np.uint8 and mask.ndim == 2 and mask.shape[1] % 8 == 0
+            and mask.flags.c_contiguous):
+        return _mask_box64(mask.view(np.uint64))
+    import cv2
+
+    return cv2.boundingRect(mask)

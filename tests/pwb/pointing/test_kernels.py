@@ -236,3 +236,15 @@ def test_hand_twins_on_a_drawn_hand():
     b = limb.fist_corner(img, np.array([115.0, 60.0]), np.array([1.0, 0.0]), 0.5,
                          radius_px=14.0, round_px=2.0)
     assert a is not None and _same(a, b, 1e-9)
+
+
+def test_mask_box_is_opencvs_bounding_rect(rng):
+    import cv2
+
+    for shape in ((240, 320), (37, 64), (30, 45)):  # the last: OpenCV's own (W % 8)
+        for _ in range(20):
+            mask = np.zeros(shape, np.uint8)
+            for _ in range(int(rng.integers(0, 4))):
+                y, x = (int(rng.integers(0, s)) for s in shape)
+                mask[y:y + int(rng.integers(1, 9)), x:x + int(rng.integers(1, 9))] = 255
+            assert line_kernels.mask_box(mask) == cv2.boundingRect(mask)
