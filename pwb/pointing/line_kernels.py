@@ -103,32 +103,30 @@ def local_tip(change: np.ndarray, near_img: np.ndarray, from_img: np.ndarray, le
 
 
 @njit(cache=True)
-def _profile(img, line, lo, hu, hv):
-    """Bilinear samples along (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
-    n = len(line)
-    prof = np.empty(n)
-    for i in range(n):
-        u, v = line[i, 0], line[i, 1]
-        if u >= lo and u <= hu and v >= lo and v <= hv:
-            prof[i] = _bl(img, u, v)
-        else:
-            prof[i] = -1.0
-    return prof
+def _on_line(img, line, i, lo, hu, hv):
+    """Bilinear sample ``i`` of (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
+    u, v = line[i, 0], line[i, 1]
+    if u >= lo and u <= hu and v >= lo and v <= hv:
+        return _bl(img, u, v)
+    return -1.0
 
 
 @njit(cache=True)
 def _last_exit(img, line, level):
+    """The profile's last sample above ``level`` and the one after it, sampled from the
+    line's end back to it only (the samples before it do not change the result)."""
     h, w = img.shape
-    prof = _profile(img, line, 0.0, w - 1.0, h - 1.0)
-    n = len(prof)
+    n = len(line)
     i = -1
+    a = b = 0.0
     for j in range(n - 1, -1, -1):
-        if prof[j] > level:
-            i = j
+        p = _on_line(img, line, j, 0.0, w - 1.0, h - 1.0)
+        if p > level:
+            i, a = j, p
             break
+        b = p  # the sample after the next one looked at
     if i < 0 or i == n - 1:
         return -1.0
-    a, b = prof[i], prof[i + 1]
     return i + (a - level) / max(a - b, 1e-9)
 
 
@@ -140,27 +138,33 @@ def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float |
 
 @njit(cache=True)
 def _first_crossing(img, line, level, margin_px):
+    """The middle of the profile's first run above ``level``, sampled from the line's start
+    to the sample after that run only (the later ones do not change the result)."""
     h, w = img.shape
-    prof = _profile(img, line, margin_px, w - 1 - margin_px, h - 1 - margin_px)
-    n = len(prof)
+    lo_b, hu, hv = margin_px, w - 1 - margin_px, h - 1 - margin_px
+    n = len(line)
     i0 = -1
+    before = first = 0.0
     for j in range(n):
-        if prof[j] > level:
-            i0 = j
+        p = _on_line(img, line, j, lo_b, hu, hv)
+        if p > level:
+            i0, first = j, p
             break
+        before = p
     if i0 < 0:
         return -1.0
     i1 = n - 1
+    last, after = first, 0.0
     for j in range(i0 + 1, n):
-        if not prof[j] > level:
-            i1 = j - 1
+        p = _on_line(img, line, j, lo_b, hu, hv)
+        if not p > level:
+            i1, after = j - 1, p
             break
-    if i0 == 0 or i1 == n - 1 or prof[i0 - 1] < 0 or prof[i1 + 1] < 0:
+        last = p
+    if i0 == 0 or i1 == n - 1 or before < 0 or after < 0:
         return -1.0
-    a, b = prof[i0 - 1], prof[i0]
-    lo = i0 - 1 + (level - a) / max(b - a, 1e-9)
-    a, b = prof[i1], prof[i1 + 1]
-    hi = i1 + (a - level) / max(a - b, 1e-9)
+    lo = i0 - 1 + (level - before) / max(first - before, 1e-9)
+    hi = i1 + (last - level) / max(last - after, 1e-9)
     return 0.5 * (lo + hi)
 
 
