@@ -34,7 +34,7 @@ def warm_up() -> float:
     box = (slice(4, 20), slice(0, 24))
     out = np.zeros_like(img)
     k.side_change_into(out, img, img * 0.5, box, 0.12)
-    k.shadow_change_into(out, img, img, img, box)
+    k.shadow_change_into(out, img, img, box)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)

@@ -306,16 +306,20 @@ def side_change_into(out: np.ndarray, image: np.ndarray, background: np.ndarray,
 
 
 @njit(cache=True)
-def _shadow_change_into(out, image, inv, usable, r0, r1, c0, c1):
+def _shadow_change_into(out, image, inv, r0, r1, c0, c1):
+    one, zero = np.float32(1.0), np.float32(0.0)
     for y in range(r0, r1):
+        o, im, iv = out[y], image[y], inv[y]
         for x in range(c0, c1):
-            out[y, x] = usable[y, x] - image[y, x] * inv[y, x]
+            o[x] = (one if iv[x] > zero else zero) - im[x] * iv[x]
 
 
 def shadow_change_into(out: np.ndarray, image: np.ndarray, inv_background: np.ndarray,
-                       usable: np.ndarray, box: tuple[slice, slice]) -> None:
+                       box: tuple[slice, slice]) -> None:
     """``out[box] = usable[box] - image[box] * inv_background[box]`` in place (float32,
-    as numpy computes it; :func:`pwb.pointing.shadow_view.analyze_shadow`)."""
+    as numpy computes it; :func:`pwb.pointing.shadow_view.analyze_shadow`), ``usable``
+    (1 where ``inv_background > 0``, else 0: :func:`pwb.pointing.shadow_view._usable`)
+    read off ``inv_background`` itself: one table fewer through the cache per frame."""
     rows, cols = box
-    _shadow_change_into(out, image, inv_background, usable, rows.start, rows.stop,
-                        cols.start, cols.stop)
+    _shadow_change_into(out, image, inv_background, rows.start, rows.stop, cols.start,
+                        cols.stop)

@@ -121,8 +121,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     rows, cols = roi_of(mask, ROI_MARGIN_PX)
     change = zeros_outside(image.shape, (rows, cols), buffer)
     if rows.stop > rows.start and cols.stop > cols.start:
-        shadow_change_into(change, image, inv_background, _usable(inv_background),
-                           (rows, cols))
+        shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           roi=(rows, cols))

@@ -161,8 +161,9 @@ def test_change_images_built_in_place_are_the_reference(rng):
     assert np.array_equal(out[box], sv.side_change(img[box], bg[box]))
     assert not out[:5].any() and not out[30:].any()
     inv = shv.shadow_reference(bg + 0.2)
+    inv[10, :7] = 0.0  # unusable pixels (inside the box): change 0 there
     us = shv._usable(inv)
-    kernels.shadow_change_into(out, img, inv, us, box)
+    kernels.shadow_change_into(out, img, inv, box)
     assert np.array_equal(out[box], us[box] - img[box] * inv[box])
 
 
