@@ -12,11 +12,13 @@ samples, the same results to float rounding, checked by
 - :func:`knot_interp`, the light lines' interpolation matrix applied to the knots;
 - :func:`contour_scan` and :func:`farthest`, a traced region's area, its points on the
   border and its farthest point (:func:`pwb.pointing.border.analyze_border`).
+- :func:`mask_box`, ``cv2.boundingRect`` of a mask (:func:`pwb.pointing.border.roi_of`).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from numba import njit
@@ -101,32 +103,30 @@ def local_tip(change: np.ndarray, near_img: np.ndarray, from_img: np.ndarray, le
 
 
 @njit(cache=True)
-def _profile(img, line, lo, hu, hv):
-    """Bilinear samples along (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
-    n = len(line)
-    prof = np.empty(n)
-    for i in range(n):
-        u, v = line[i, 0], line[i, 1]
-        if u >= lo and u <= hu and v >= lo and v <= hv:
-            prof[i] = _bl(img, u, v)
-        else:
-            prof[i] = -1.0
-    return prof
+def _on_line(img, line, i, lo, hu, hv):
+    """Bilinear sample ``i`` of (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
+    u, v = line[i, 0], line[i, 1]
+    if u >= lo and u <= hu and v >= lo and v <= hv:
+        return _bl(img, u, v)
+    return -1.0
 
 
 @njit(cache=True)
 def _last_exit(img, line, level):
+    """The profile's last sample above ``level`` and the one after it, sampled from the
+    line's end back to it only (the samples before it do not change the result)."""
     h, w = img.shape
-    prof = _profile(img, line, 0.0, w - 1.0, h - 1.0)
-    n = len(prof)
+    n = len(line)
     i = -1
+    a = b = 0.0
     for j in range(n - 1, -1, -1):
-        if prof[j] > level:
-            i = j
+        p = _on_line(img, line, j, 0.0, w - 1.0, h - 1.0)
+        if p > level:
+            i, a = j, p
             break
+        b = p  # the sample after the next one looked at
     if i < 0 or i == n - 1:
         return -1.0
-    a, b = prof[i], prof[i + 1]
     return i + (a - level) / max(a - b, 1e-9)
 
 
@@ -138,27 +138,33 @@ def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float |
 
 @njit(cache=True)
 def _first_crossing(img, line, level, margin_px):
+    """The middle of the profile's first run above ``level``, sampled from the line's start
+    to the sample after that run only (the later ones do not change the result)."""
     h, w = img.shape
-    prof = _profile(img, line, margin_px, w - 1 - margin_px, h - 1 - margin_px)
-    n = len(prof)
+    lo_b, hu, hv = margin_px, w - 1 - margin_px, h - 1 - margin_px
+    n = len(line)
     i0 = -1
+    before = first = 0.0
     for j in range(n):
-        if prof[j] > level:
-            i0 = j
+        p = _on_line(img, line, j, lo_b, hu, hv)
+        if p > level:
+            i0, first = j, p
             break
+        before = p
     if i0 < 0:
         return -1.0
     i1 = n - 1
+    last, after = first, 0.0
     for j in range(i0 + 1, n):
-        if not prof[j] > level:
-            i1 = j - 1
+        p = _on_line(img, line, j, lo_b, hu, hv)
+        if not p > level:
+            i1, after = j - 1, p
             break
-    if i0 == 0 or i1 == n - 1 or prof[i0 - 1] < 0 or prof[i1 + 1] < 0:
+        last = p
+    if i0 == 0 or i1 == n - 1 or before < 0 or after < 0:
         return -1.0
-    a, b = prof[i0 - 1], prof[i0]
-    lo = i0 - 1 + (level - a) / max(b - a, 1e-9)
-    a, b = prof[i1], prof[i1 + 1]
-    hi = i1 + (a - level) / max(a - b, 1e-9)
+    lo = i0 - 1 + (level - before) / max(first - before, 1e-9)
+    hi = i1 + (last - level) / max(last - after, 1e-9)
     return 0.5 * (lo + hi)
 
 
@@ -250,3 +256,56 @@ def farthest(pts, ox, oy):
         if d > best:
             best, k = d, i
     return k
+
+
+@njit(cache=True)
+def _mask_box64(words):
+    """:func:`mask_box` of a mask seen as (H, W / 8) little-endian uint64 words (pixel
+    ``8 q + b`` of a row is byte ``b`` of its word ``q``)."""
+    h, nw = words.shape
+    x0, x1, y0, y1 = nw * 8, -1, h, -1
+    byte = np.uint64(255)
+    for y in range(h):
+        r = words[y]
+        acc = np.uint64(0)
+        for q in range(nw):
+            acc |= r[q]
+        if acc == 0:
+            continue
+        if y0 > y:
+            y0 = y
+        y1 = y
+        for q in range(nw):
+            v = r[q]
+            if v:
+                b = 0
+                while (v >> np.uint64(8 * b)) & byte == 0:
+                    b += 1
+                x0 = min(x0, 8 * q + b)
+                break
+        for q in range(nw - 1, -1, -1):
+            v = r[q]
+            if v:
+                b = 7
+                while (v >> np.uint64(8 * b)) & byte == 0:
+                    b -= 1
+                x1 = max(x1, 8 * q + b)
+                break
+    if x1 < 0:
+        return 0, 0, 0, 0
+    return x0, y0, x1 - x0 + 1, y1 - y0 + 1
+
+
+_LITTLE = sys.byteorder == "little"
+
+
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """``cv2.boundingRect(mask)`` of a (H, W) uint8 mask: ``(x, y, w, h)`` of its nonzero
+    pixels (all 0 when there are none), eight pixels at a time where the rows allow it
+    (C-contiguous, ``W`` a multiple of 8, a little-endian machine), else OpenCV's."""
+    if (_LITTLE and mask.dtype == np.uint8 and mask.ndim == 2 and mask.shape[1] % 8 == 0
+            and mask.flags.c_contiguous):
+        return _mask_box64(mask.view(np.uint64))
+    import cv2
+
+    return cv2.boundingRect(mask)

@@ -48,13 +48,12 @@ behind it (:func:`shoulder_point`), and the ray runs from there
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.line_kernels import knot_interp
-from pwb.pointing.observations import LightLines, SideArm
+from pwb.pointing.observations import LightLines, SideArm, evolve
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -239,7 +238,8 @@ def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
     L = np.asarray(light_world, np.float64)
     n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
                      np.asarray(origin_desk, np.float64) - L)
-    d = np.cross(side_normal, n_l)
+    (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
+    d = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])  # np.cross
     d /= max(np.linalg.norm(d), 1e-12)
     return d if d @ toward_world >= 0 else -d
 
@@ -488,6 +488,6 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
         shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
     direction = tip - shoulder
     direction /= np.linalg.norm(direction)
-    return replace(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
+    return evolve(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
                    cursor_desk=desk_cursor(tip, direction, desk_z),
                    arm_source="shoulder_model", elbow_world=elbow)
