@@ -10,13 +10,14 @@ pointing toward or away from the side camera): centimetres along the arm. The li
 through the shadow's tip grazes the modelled point itself; the fingers of a flat hand (and
 a fist's front) lie at one height across the hand, so the point of that ray nearest the side
 ray is the modelled tip, at the side view's height, whatever finger the side view saw
-(:func:`light_ray_tip`). Kept where the two rays cross at ``min_line_angle`` or more and
-pass within ``wide_tip_gap_m`` (half a hand's width); the plane's cut otherwise.
+(:func:`light_ray_tip`: :func:`pwb.pointing.triangulation.tip_on_light_ray`, the point the
+triangulation takes for its own oblique cuts). Kept where the two rays cross at
+``min_line_angle`` or more and pass within ``wide_tip_gap_m`` (half a hand's width), in front
+of the side camera and above the glass; the plane's cut otherwise.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
@@ -25,6 +26,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.observations import ShadowArm, SideArm
 from pwb.pointing.projection import camera_center, camera_rays
 from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.triangulation import tip_on_light_ray
 from pwb.types import CameraModel
 
 
@@ -38,20 +40,12 @@ def light_ray_tip(ray: PointingRay, arm: ShadowArm, side_arm: SideArm,
     tip)."""
     if not ray.ok or ray.arm_source not in ("shadow_origin", "side_origin"):
         return ray
-    L = np.asarray(light_world, np.float64)
-    u = np.asarray(arm.tip_desk, np.float64) - L
-    u /= np.linalg.norm(u)
     c = camera_center(side_model)
     d = camera_rays(side_model, np.asarray(side_arm.tip_img, np.float64)[None])[0]
-    w = L - c
-    b = float(u @ d)
-    den = 1.0 - b * b
-    if den < math.sin(params.min_line_angle) ** 2:
-        return ray
-    tu = (b * float(d @ w) - float(u @ w)) / den
-    sd = (float(d @ w) - b * float(u @ w)) / den
-    p, q = L + tu * u, c + sd * d
-    if sd <= 0 or np.linalg.norm(p - q) > params.wide_tip_gap_m or p[2] < desk_z:
+    p = tip_on_light_ray(np.asarray(light_world, np.float64),
+                         np.asarray(arm.tip_desk, np.float64), c, d, params,
+                         max_gap_m=params.wide_tip_gap_m)
+    if p is None or float((p - c) @ d) <= 0 or p[2] < desk_z:
         return ray
     v = p - ray.arm_world
     v /= np.linalg.norm(v)

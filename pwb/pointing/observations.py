@@ -72,6 +72,12 @@ class ShadowArm:
     #: (``tip_desk`` is a flat hand's, its middle fingertip,
     #: :func:`pwb.pointing.limb.far_end_tips`); None for a pointing finger.
     centre_desk: np.ndarray | None = None
+    #: bool: the hand model found the hand's far end, so ``tip_desk`` is the hand modelled
+    #: (a flat hand's middle fingertip) and ``centre_desk`` its front's centre; False where
+    #: ``tip_desk`` is the region's extreme point (a pointing finger, or a wide hand whose
+    #: far end was not found). A flag, not a test of ``centre_desk is tip_desk``: a
+    #: tracker's filter rebuilds ``tip_desk`` (``dataclasses.replace``).
+    far_end: bool = False
 
     @property
     def length_px(self) -> float:

@@ -54,18 +54,20 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                      desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
     centre = (replace(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
               else arm)
+    # the shadow's tip is the hand modelled where its far end was found (a flat hand's
+    # middle fingertip); the front's centre or the extreme point otherwise
+    modelled = arm.far_end
     if not flat.ok and centre is not arm:
         flat = _body_ray(shadow, i, centre, side_arm, side, side_model,
                                  light_world, desk_z=desk_z, timestamp=timestamp,
                                  params=params, under_model=under_model)
-        arm = centre
+        arm, modelled = centre, False
     if not flat.ok:
         return flat
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params) is None:
         # on the light's ray where the shadow's tip is the hand modelled (a far end found;
         # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
-        modelled = arm.centre_desk is not None and arm.centre_desk is not arm.tip_desk
         return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
                               params=params) if modelled else flat)
     # a fist: the ray from its front's centre, as the fist model asks

@@ -198,7 +198,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
         tip_desk, centre_desk = pts[5 * i + 1], None
-        wide = False
+        wide = far_end = False
         if analysis.change is not None:
             # the hand modelled: a flat hand's middle fingertip (and where its
             # centreline leaves the shadow: a fist's front centre)
@@ -214,10 +214,12 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                 both = unproject_desk(under_model, np.stack(
                     [tip_px, centre if centre is not None else region.tip_img]), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
-            elif wide:  # no far end found: a fist's tip is its extreme point (the same
-                centre_desk = tip_desk  # array: pwb.pointing.one_arm tells it by identity)
+                far_end = True
+            elif wide:  # no far end found: a fist's tip is its extreme point
+                centre_desk = tip_desk
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
-                              ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk))
+                              ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk,
+                              far_end))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
 

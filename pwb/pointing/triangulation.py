@@ -273,10 +273,27 @@ def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndar
     return a + (s - params.upper_arm_m) * up_dir
 
 
-def _tip_on_light_ray(L, tip_desk, center, d, params):
-    """The point of the light's ray ``L -> tip_desk`` nearest the side ray ``center + s d``,
-    or None when the two cross at less than ``min_line_angle`` or miss each other by more
-    than ``max_tip_gap_m``."""
+def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
+                     max_gap_m: float | None = None) -> np.ndarray | None:
+    """The point of the light's ray ``L -> tip_desk`` nearest the side ray ``center + s d``.
+
+    Parameters
+    ----------
+    L, tip_desk, center : (3,) float
+        The light, the shadow's tip on the glass and the side camera's centre (world m).
+    d : (3,) float
+        The side ray's unit direction (world).
+    max_gap_m : float or None
+        How far apart the two rays may pass (m); ``params.max_tip_gap_m`` when None.
+
+    Returns
+    -------
+    (3,) float64 or None
+        The point (world m); None when the two cross at less than ``min_line_angle`` or
+        miss each other by more than ``max_gap_m``. Its distance along the side ray,
+        ``(p - center) @ d``, is the side ray's own parameter there (negative: behind the
+        camera).
+    """
     u = tip_desk - L
     u = u / np.linalg.norm(u)
     d = np.asarray(d, np.float64)
@@ -288,7 +305,7 @@ def _tip_on_light_ray(L, tip_desk, center, d, params):
     tu = (b * float(d @ w) - float(u @ w)) / den
     sd = (float(d @ w) - b * float(u @ w)) / den
     p, q = L + tu * u, np.asarray(center, np.float64) + sd * d
-    if np.linalg.norm(p - q) > params.max_tip_gap_m:
+    if np.linalg.norm(p - q) > (params.max_tip_gap_m if max_gap_m is None else max_gap_m):
         return None
     return p
 
@@ -384,7 +401,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         hits.append(((cx + sd * dx, cy + sd * dy, cz + sd * dz), sd, abs(nd)))
     angle = math.asin(min(max(min(h[2] for h in hits), 0.0), 1.0))
     if angle < params.min_ray_plane_angle:
-        tip_ll = (_tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
+        tip_ll = (tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
                                     dirs[-1], params) if arm_po is not None else None)
         if tip_ll is None:
             return PointingRay.failed("parallel", timestamp, ray_plane_angle=angle)
@@ -407,7 +424,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     if mismatch > params.max_tip_mismatch_m and arm_po is not None:
         # an oblique cut of the plane carried a side-tip error far along it: the light's
         # ray through the shadow's tip, where the side ray passes it, when it does
-        tip_ll = _tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
+        tip_ll = tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
                                    dirs[-1], params)
         if tip_ll is not None:
             tx, ty, tz = (float(v) for v in tip_ll)

@@ -175,3 +175,33 @@ def test_filtered_tracker_follows_a_moving_arm(scene):
     # unfiltered truth at the side frame's time is within a couple of cm of the filtered tip
     tip = np.asarray(tr["arms"][0]["keypoints"]["fingertip"])
     assert np.linalg.norm(ray.fingertip_world - tip) < 0.03
+
+
+@pytest.mark.parametrize("pose_deg", [
+    # shoulder (m); yaw, pitch, elbow, wrist pitch, wrist yaw, roll (deg): pointing hands
+    # whose shadow looks wide (the curled fingers beside the index), no far end found
+    ((-0.309, -0.754, 0.476), (30.5, -33.1, 3.0, 9.6, -1.3, -21.1)),
+    ((-0.326, -0.747, 0.49), (0.3, -30.1, 1.6, 0.6, 12.5, -9.7)),
+])
+def test_filtering_keeps_a_wide_hands_missing_far_end(scene, pose_deg):
+    """A wide hand whose far end was not found keeps the plane's cut with the filter on.
+
+    The filter rebuilds the shadow's ``tip_desk`` (its prediction); ``ShadowArm.far_end``
+    is a flag, so the rebuilt tip is not taken for the hand modelled (the light's ray tip,
+    :func:`pwb.pointing.hand.light_ray_tip`). On a first frame pair the filters predict
+    what they measured: the filtered ray is the unfiltered one.
+    """
+    from twin.arm import ArmPose
+
+    (sx, sy, sz), angles = pose_deg
+    yaw, pitch, elbow, wp, wy, roll = np.radians(angles)
+    pose = ArmPose(shoulder=(sx, sy, sz), yaw=yaw, pitch=pitch, elbow=elbow, wrist_pitch=wp,
+                   wrist_yaw=wy, roll=roll)
+    plain, filtered = _tracker(scene), _tracker(scene, filtered=True)
+    (r0,), _ = _rays(scene, plain, {"a": pose}, 400)
+    (r1,), _ = _rays(scene, filtered, {"a": pose}, 400)
+    arm = plain.shadow.arms[0]
+    assert arm.wide_hand and not arm.far_end
+    assert r0.ok and r1.ok, (r0.reason, r1.reason)
+    assert np.linalg.norm(r1.fingertip_world - r0.fingertip_world) < 1e-6
+    assert not filtered._shadow_at(1 / 60).arms[0].far_end
