@@ -296,6 +296,32 @@ def image_bend(side: SideArm) -> float:
     return math.acos(min(1.0, abs(c)))
 
 
+def local_direction(change: np.ndarray, at_img: np.ndarray, level: float,
+                    radius_px: float) -> np.ndarray | None:
+    """(2,) unit principal axis of the silhouette (``change > level``) within ``radius_px``
+    of ``at_img``: a limb's direction there, whichever way it runs (the sign is arbitrary).
+    None when fewer than 10 pixels are on it or it is round (the two moments within 20 %).
+    """
+    h, w = change.shape
+    x0, y0 = float(at_img[0]), float(at_img[1])
+    r = int(math.ceil(radius_px))
+    xa, xb = max(int(x0) - r, 0), min(int(x0) + r + 2, w)
+    ya, yb = max(int(y0) - r, 0), min(int(y0) + r + 2, h)
+    if xa >= xb or ya >= yb:
+        return None
+    ys, xs = np.nonzero(change[ya:yb, xa:xb] > level)
+    dx, dy = xs + (xa - x0), ys + (ya - y0)
+    keep = dx * dx + dy * dy <= radius_px * radius_px
+    if keep.sum() < 10:
+        return None
+    dx, dy = dx[keep], dy[keep]
+    dx, dy = dx - dx.mean(), dy - dy.mean()
+    evals, evecs = np.linalg.eigh(np.array([[dx @ dx, dx @ dy], [dx @ dy, dy @ dy]]))
+    if evals[1] < 1.2 * max(evals[0], 1e-9):
+        return None
+    return evecs[:, 1]
+
+
 def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
                params: Pointing = POINTING) -> SideArm:
     """One shadow arm in the side view: crossing, fingertip and upper-arm edges.
@@ -331,6 +357,15 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     edges = None
     if crossing_img is not None:
         edges = axis_edges(change, crossing_img, tip_img, params)
+        if edges is None:
+            # a bent arm: across the direction to the fingertip the profiles cut the
+            # upper arm lengthwise; again along the silhouette's own axis there
+            d = local_direction(change, crossing_img, params.side_level,
+                                params.side_axis_half_width_px)
+            if d is not None:
+                if d @ (tip_img - crossing_img) < 0:
+                    d = -d
+                edges = axis_edges(change, crossing_img, crossing_img + d, params)
     left, right, axis_dir = edges if edges is not None else (None, None, None)
     return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right, axis_dir)
 
