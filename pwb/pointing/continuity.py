@@ -86,15 +86,16 @@ def tip_candidates(change: np.ndarray, lines: LightLines, side: SideArm,
     return out
 
 
-def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float):
-    """The ok ray of ``rays`` whose fingertip lies nearest ``previous_tip``, when within
-    ``max_jump_m``; else None."""
+def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float) -> int | None:
+    """Index of the ok ray of ``rays`` whose fingertip lies nearest ``previous_tip``, when
+    within ``max_jump_m``; else None. An index, not the ray: rays hold arrays, so
+    ``list.index`` (which compares with ``==``) cannot find one."""
     best, best_d = None, max_jump_m
-    for r in rays:
+    for k, r in enumerate(rays):
         if r.ok:
             d = float(np.linalg.norm(r.fingertip_world - previous_tip))
             if d <= best_d:
-                best, best_d = r, d
+                best, best_d = k, d
     return best
 
 

@@ -201,7 +201,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                    for c in cands]
             best = nearest_to(alt, prev, params.tip_jump_m)
             if best is not None:
-                ray, side_arm = best, cands[alt.index(best)]
+                ray, side_arm = alt[best], cands[best]
         rays.append(ray)
         used.append(side_arm)
     if len(rays) > 1:

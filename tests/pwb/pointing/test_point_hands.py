@@ -65,3 +65,21 @@ def test_line_exits_finds_every_run_end_in_order():
     assert abs(xs[0] - 59.5) < 0.3 and abs(xs[1] - 129.5) < 0.3
     # a run cut by the line's end gives none
     assert len(line_exits(img, line[:300], 0.5)) == 1 and len(line_exits(img, line[:190], 0.5)) == 0
+
+
+def test_nearest_to_gives_the_index_of_the_nearest_ok_ray():
+    """Continuity's pick among a light line's exits: an index (the tracker took the ray's
+    place with ``list.index``, which compares rays' arrays with ``==`` and raised where the
+    pick was not the first candidate: the two-user benchmark on pose seed 555)."""
+    from pwb.pointing.continuity import nearest_to
+
+    def ray(tip):
+        tip = np.asarray(tip, np.float64)
+        return PointingRay(True, "", 0.0, tip, np.zeros(3), np.array([0.0, 1.0, 0.0]), None,
+                           0.5, 0.0, "shadow_origin")
+
+    prev = np.array([0.1, 0.0, 0.1])
+    rays = [ray([0.3, 0.0, 0.1]), PointingRay.failed("inconsistent", 0.0),
+            ray([0.12, 0.0, 0.1]), ray([0.14, 0.0, 0.1])]
+    assert nearest_to(rays, prev, 0.07) == 2
+    assert nearest_to(rays[:2], prev, 0.07) is None  # the only ok one jumped too far
