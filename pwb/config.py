@@ -275,6 +275,17 @@ class Pointing:
     #: palm to the knuckles 0.09-0.10 m, from memory of the same tables; the twin's 0.27 and
     #: 0.094): a fist's tip is the front of its curled fingers, not a fingertip.
     forearm_fist_m: float = 0.36
+    #: The elbow model (``pwb.pointing.body.elbow_ray``): a bent arm's elbow is where the
+    #: upper arm's straight stretch ends in the side view, searched this far (side px)
+    #: along it from the upper-arm point (the twin's upper arm is 40-100 px long there).
+    elbow_search_px: float = 150.0
+    #: ... and a model elbow that bends the arm by less than this (rad) is not one: the
+    #: straight stretch ended at the wrist or the hand, the arm is straight.
+    elbow_min_bend: float = 0.17
+    #: ... and the upper arm's direction runs from the upper-arm point to the elbow: at
+    #: least this far (m) apart, where an elbow 3 cm off along the side view's line of
+    #: sight (a straight stretch ended 5-20 px early) turns it by at most 15 degrees.
+    elbow_min_baseline_m: float = 0.12
     #: The hand model, fist or flat hand (``docs/pointing.md``): a wide hand's shadow is
     #: probed across itself where the points this far (m) behind the 3D tip along the ray
     #: cast it: behind a fist's front (its knuckles) that is the wrist and forearm, ~5 cm

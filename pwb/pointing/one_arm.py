@@ -21,7 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.body import on_side_arm
+from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.hand import light_ray_tip
 from pwb.pointing.limb import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation
@@ -114,6 +114,14 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
+            and not arm.wide_hand and len(shadow.arms) == 1):
+        # bent in the side view, but no shoulder model kept: the elbow model's (one user:
+        # where the side view merges two, its straight stretch may run into the other's)
+        elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,
+                          under_model, light_world, desk_z=desk_z, params=params)
+        if elbow is not None:
+            ray = elbow
     return ray
 
 
