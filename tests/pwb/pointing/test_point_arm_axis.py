@@ -53,3 +53,25 @@ def test_edge_points_reports_no_limb():
     change = np.zeros((240, 320), np.float32)
     assert edge_points(change, np.array([100.0, 100.0]), np.array([1.0, 0.0]), 0.5,
                        t_range=(0, 10)) is None
+
+
+def test_local_direction_is_the_silhouettes_axis_near_a_point():
+    """A bent arm's upper arm in the side view: its direction at the crossing from the
+    silhouette's moments (pwb.pointing.side_view.local_direction), whatever the direction
+    to the fingertip."""
+    import cv2
+
+    from pwb.pointing.side_view import local_direction
+
+    img = np.zeros((120, 160), np.float32)
+    a = np.radians(70.0)
+    d = np.array([np.cos(a), np.sin(a)])
+    p0, p1 = np.array([60.0, 10.0]), np.array([60.0, 10.0]) + 90 * d
+    cv2.line(img, tuple(int(v) for v in p0), tuple(int(v) for v in p1), 1.0, thickness=14)
+    got = local_direction(img, p0 + 40 * d, 0.5, 24.0)
+    assert got is not None and abs(abs(float(got @ d)) - 1.0) < 1e-3
+    # a round blob has no axis; an empty window none either
+    disk = np.zeros_like(img)
+    cv2.circle(disk, (80, 60), 20, 1.0, thickness=-1)
+    assert local_direction(disk, np.array([80.0, 60.0]), 0.5, 15.0) is None
+    assert local_direction(img, np.array([150.0, 110.0]), 0.5, 5.0) is None

@@ -205,3 +205,27 @@ def test_filtering_keeps_a_wide_hands_missing_far_end(scene, pose_deg):
     assert r0.ok and r1.ok, (r0.reason, r1.reason)
     assert np.linalg.norm(r1.fingertip_world - r0.fingertip_world) < 1e-6
     assert not filtered._shadow_at(1 / 60).arms[0].far_end
+
+
+@pytest.mark.parametrize("pose_deg", [
+    # bent arms whose shoulder model is not kept (the upper arm steeply down): the
+    # upper-arm point's line runs 6-9 degrees off the shoulder's
+    ((-0.336, -0.746, 0.496), (-38.7, -59.4, 44.8, -0.6, 5.2, 16.1)),
+    ((0.265, -0.708, 0.385), (-55.1, -43.9, 59.9, -8.2, 8.2, -29.6)),
+])
+def test_a_bent_arm_is_anchored_through_its_elbow(scene, pose_deg):
+    """The elbow model (:func:`pwb.pointing.body.elbow_ray`): the elbow where the side
+    view's upper arm ends, the shoulder behind it through the upper-arm point."""
+    from twin.arm import ArmPose
+
+    (sx, sy, sz), angles = pose_deg
+    yaw, pitch, elbow, wp, wy, roll = np.radians(angles)
+    pose = ArmPose(shoulder=(sx, sy, sz), yaw=yaw, pitch=pitch, elbow=elbow, wrist_pitch=wp,
+                   wrist_yaw=wy, roll=roll)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 410)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "elbow_model"
+    assert np.linalg.norm(ray.elbow_world - kp["elbow"]) < 0.05
+    tip_e, dir_e, _ = _errors(ray, kp)
+    assert tip_e < 1.5 and dir_e < 4.0
