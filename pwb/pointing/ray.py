@@ -58,15 +58,17 @@ class PointingRay:
         Where ``arm_world`` came from: ``"shadow_origin"`` (the arm point casting the
         shadow's origin, seen by the side camera) or ``"side_origin"`` (the paper's: the
         side ray through the side view's origin), ``"shoulder_model"`` (a bent arm's
-        shoulder, placed on its upper arm's 3D axis by the body model); ``""`` when not ok.
+        shoulder, placed on its upper arm's 3D axis by the body model), ``"elbow_model"``
+        (a bent arm's shoulder placed through its elbow seen in the side view,
+        :func:`pwb.pointing.body.elbow_ray`); ``""`` when not ok.
     arm_id : int
         Which arm (which user) this is: the tracker gives each shadow arm an id when it
         appears and keeps it while the arm's shadow moves on continuously (1, 2, ...);
         -1 when no tracker assigned one.
     elbow_world : (3,) float64 or None
         The body model's elbow where it placed the shoulder of a bent arm
-        (``arm_source == "shoulder_model"``), for checking the model against the side
-        view; None otherwise.
+        (``arm_source`` ``"shoulder_model"`` or ``"elbow_model"``), for checking the model
+        against the side view; None otherwise.
     """
 
     ok: bool
