@@ -275,25 +275,10 @@ def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndar
 
 def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
                      max_gap_m: float | None = None) -> np.ndarray | None:
-    """The point of the light's ray ``L -> tip_desk`` nearest the side ray ``center + s d``.
-
-    Parameters
-    ----------
-    L, tip_desk, center : (3,) float
-        The light, the shadow's tip on the glass and the side camera's centre (world m).
-    d : (3,) float
-        The side ray's unit direction (world).
-    max_gap_m : float or None
-        How far apart the two rays may pass (m); ``params.max_tip_gap_m`` when None.
-
-    Returns
-    -------
-    (3,) float64 or None
-        The point (world m); None when the two cross at less than ``min_line_angle`` or
-        miss each other by more than ``max_gap_m``. Its distance along the side ray,
-        ``(p - center) @ d``, is the side ray's own parameter there (negative: behind the
-        camera).
-    """
+    """(3,) point of the light's ray ``L -> tip_desk`` nearest the side ray ``center + s d``
+    (``d`` unit; world m), or None when they cross at less than ``min_line_angle`` or miss
+    each other by more than ``max_gap_m`` (default ``params.max_tip_gap_m``). Its side ray
+    parameter is ``(p - center) @ d`` (negative: behind the camera)."""
     u = tip_desk - L
     u = u / np.linalg.norm(u)
     d = np.asarray(d, np.float64)
