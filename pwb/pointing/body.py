@@ -27,7 +27,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import bilinear
-from pwb.pointing.limb import limb_edges
+from pwb.pointing.kernels import limb_edges
 from pwb.pointing.projection import camera_center, camera_rays, project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.triangulation import shadow_of
