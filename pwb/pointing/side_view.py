@@ -25,7 +25,9 @@ through the shadow's origin and fingertip, imaged by the side camera
 - the upper arm's two outline edges next to the crossing
   (:func:`pwb.pointing.arm_axis.edge_points`, else :func:`pwb.pointing.limb.limb_edges`
   where profiles leave the image or start on the outline), from which the geometry fits
-  the side camera's axis plane (with the shadow's, the upper arm's 3D axis of a bent arm).
+  the side camera's axis plane (with the shadow's, the upper arm's 3D axis of a bent arm);
+  where profiles across the direction to the fingertip find none (a bent arm's upper arm
+  runs elsewhere), again along the silhouette's own axis there (:func:`local_direction`).
 """
 
 from __future__ import annotations
