@@ -7,6 +7,8 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
 - :func:`~pwb.pointing.triangulation.triangulate` of the shadow's origin and tip with the
   side view, with the body model's shoulder where the side view shows a bend, kept only
   where the model's arm lies on the side view's arm (:func:`pwb.pointing.body.on_side_arm`);
+  where the side view shows a bend but no shoulder model is kept, the elbow model's
+  (:func:`pwb.pointing.body.elbow_ray`: the shoulder through the side view's elbow);
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
@@ -21,7 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.body import on_side_arm
+from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.hand import light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
@@ -54,18 +56,20 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                      desk_z=desk_z, timestamp=timestamp, params=params, under_model=under_model)
     centre = (evolve(arm, tip_desk=arm.centre_desk) if arm.centre_desk is not None
               else arm)
+    # the shadow's tip is the hand modelled where its far end was found (a flat hand's
+    # middle fingertip); the front's centre or the extreme point otherwise
+    modelled = arm.far_end
     if not flat.ok and centre is not arm:
         flat = _body_ray(shadow, i, centre, side_arm, side, side_model,
                                  light_world, desk_z=desk_z, timestamp=timestamp,
                                  params=params, under_model=under_model)
-        arm = centre
+        arm, modelled = centre, False
     if not flat.ok:
         return flat
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params) is None:
         # on the light's ray where the shadow's tip is the hand modelled (a far end found;
         # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
-        modelled = arm.centre_desk is not None and arm.centre_desk is not arm.tip_desk
         return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
                               params=params) if modelled else flat)
     # a fist: the ray from its front's centre, as the fist model asks
@@ -111,6 +115,14 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
+            and not arm.wide_hand and len(shadow.arms) == 1):
+        # bent in the side view, but no shoulder model kept: the elbow model's (one user:
+        # where the side view merges two, its straight stretch may run into the other's)
+        elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,
+                          under_model, light_world, desk_z=desk_z, params=params)
+        if elbow is not None:
+            ray = elbow
     return ray
 
 
