@@ -30,6 +30,7 @@ integers; desk points ``(x, y)`` in world metres on the plane ``z = desk_z``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -43,6 +44,7 @@ from pwb.reconstruction.shadow_trace import (
     ShadowContours,
     _signed_area,
     outside_is_lit,
+    shadow_box,
     shadow_contours,
 )
 from pwb.reconstruction.simplify import simplify_region
@@ -102,30 +104,77 @@ class ShadowPolygon:
                    for p in self.region_desk.geoms)
 
 
+_FOOTPRINTS: dict = {}
+
+
 def pixel_footprint_m(model: CameraModel, desk_z: float = 0.0) -> float:
     """Side (m) of the square on the desk that one pixel at the image centre covers: the
-    scale of the pixel-derived tolerances (simplification, noise specks, margin)."""
+    scale of the pixel-derived tolerances (simplification, noise specks, margin); cached
+    per camera model and plane (8 kept)."""
+    key = (model.K.tobytes(), np.asarray(model.dist, float).tobytes(),
+           model.T_world_cam.tobytes(), model.width, model.height, float(desk_z))
+    got = _FOOTPRINTS.get(key)
+    if got is not None:
+        return got
     cx, cy = (model.width - 1) / 2.0, (model.height - 1) / 2.0
     p = pixels_to_desk(np.array([[cx, cy], [cx + 1, cy], [cx, cy + 1]]), model, desk_z)
     a, b = p[1] - p[0], p[2] - p[0]
-    return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+    got = float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+    if len(_FOOTPRINTS) >= 8:
+        _FOOTPRINTS.pop(next(iter(_FOOTPRINTS)))
+    _FOOTPRINTS[key] = got
+    return got
 
 
+@functools.lru_cache(maxsize=8)
 def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
     """The settings of the blurred trace (round one's: ``cfg.smooth_*``) that
-    :func:`shadow_polygon` uses for views without thin features."""
+    :func:`shadow_polygon` uses for views without thin features (cached per ``cfg``)."""
     return replace(cfg, contour_smooth_px=cfg.smooth_contour_px, trace_upsample=1,
                    ring_smooth_px=0.0, min_ring_area_px=cfg.smooth_min_ring_area_px,
                    hole_mass_max_px=0.0, simplify_refit=cfg.smooth_simplify_refit)
 
 
+@functools.lru_cache(maxsize=8)
+def _detector_cfg(cfg: Reconstruction) -> Reconstruction:
+    """The thin check's detector trace: the blurred trace's settings without the blur
+    (on the pixels), with the fine trace's noise rule."""
+    return replace(blurred_trace_cfg(cfg), contour_smooth_px=0.0,
+                   min_ring_area_px=cfg.min_ring_area_px)
+
+
+def _ring_successors(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Rings one after the other, ``(M, 2)``, and each vertex's successor along its closed
+    ring, ``(M,)`` int64."""
+    pts = np.concatenate(rings)
+    nxt = np.arange(1, len(pts) + 1, dtype=np.int64)
+    ends = np.cumsum([len(r) for r in rings])
+    nxt[ends - 1] = np.concatenate([[0], ends[:-1]])
+    return pts, nxt
+
+
 def _border_distance_exceeds(a, b, thin_px: float) -> bool:
     """Is some vertex of one trace's borders farther than ``thin_px`` from the other's?
 
+    The borders' symmetric discrete Hausdorff distance test (each vertex against the other
+    trace's rings' segments, exact), compiled
+    (:func:`pwb.reconstruction.kernels.any_point_farther`: a few segments a vertex where
+    the borders run close); :func:`_border_distance_exceeds_ref` is the reference.
+    """
+    from pwb.reconstruction.kernels import any_point_farther
+
+    pa, na = _ring_successors(a.outer_img + a.holes_img)
+    pb, nb = _ring_successors(b.outer_img + b.holes_img)
+    t = float(thin_px)
+    return bool(any_point_farther(pa, pb, nb, t) or any_point_farther(pb, pa, na, t))
+
+
+def _border_distance_exceeds_ref(a, b, thin_px: float) -> bool:
+    """Reference of :func:`_border_distance_exceeds` (k-d tree and GEOS).
+
     Vertex to nearest vertex first (a k-d tree: an upper bound of the distance to the other
     border), then the exact distance to the other border's segments for the few vertices
-    that bound leaves above ``thin_px``. Equals the borders' discrete Hausdorff distance test
-    at a fraction of GEOS's all-pairs cost.
+    that bound leaves above ``thin_px``.
     """
     import shapely
     from scipy.spatial import cKDTree
@@ -205,13 +254,13 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     trace = "fine"
     if cfg.thin_feature_px is not None:
         smooth_cfg = blurred_trace_cfg(cfg)
-        c_smooth = shadow_contours(ratio, cfg=smooth_cfg)
+        box = shadow_box(ratio, cfg.shadow_level)  # the three traces share it
+        c_smooth = shadow_contours(ratio, cfg=smooth_cfg, box=box)
         # detector: the unblurred trace on the pixels (cheap); the fine trace only where
         # the blur lost something
-        c_raw = shadow_contours(ratio, cfg=replace(smooth_cfg, contour_smooth_px=0.0,
-                                                     min_ring_area_px=cfg.min_ring_area_px))
+        c_raw = shadow_contours(ratio, cfg=_detector_cfg(cfg), box=box)
         if has_thin_features(c_raw, c_smooth, cfg.thin_feature_px):
-            c = shadow_contours(ratio, cfg=cfg)
+            c = shadow_contours(ratio, cfg=cfg, box=box)
         else:
             c, cfg, trace = c_smooth, smooth_cfg, "blurred"
             if tol_m is None:

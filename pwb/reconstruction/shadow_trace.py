@@ -17,6 +17,7 @@ integers.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,17 +87,43 @@ def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: flo
     # clockwise ring has it on the left, so flip the normal instead of the ring
     sign = 1.0 if area >= 0 else -1.0
     # the median of up to _PROBES points spread evenly along the ring decides (a long
-    # border reads the same from a sample; its cost then stays flat)
-    idx = np.unique(np.linspace(0, len(ring) - 1, min(len(ring), _PROBES)).astype(np.intp))
-    tangent = ring[(idx + 1) % len(ring)] - ring[idx - 1]
-    n = np.empty((len(idx), 2))
-    n[:, 0], n[:, 1] = tangent[:, 1], -tangent[:, 0]  # right of travel = outside (CCW)
-    n *= sign * probe_px / np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
-    vals = _bilinear(ratio, ring[idx] + n)
-    return bool(np.median(vals) > level)
+    # border reads the same from a sample; its cost then stays flat). The samples are
+    # distinct: a step of at least one where the ring is longer than _PROBES, every point
+    # where it is not.
+    n_ring = len(ring)
+    idx = (np.linspace(0, n_ring - 1, _PROBES).astype(np.intp) if n_ring > _PROBES
+           else np.arange(n_ring))
+    nxt = idx + 1
+    nxt[-1] %= n_ring
+    tangent = ring[nxt] - ring[idx - 1]
+    tu, tv = tangent[:, 0], tangent[:, 1]
+    scale = (sign * probe_px) / np.maximum(np.hypot(tu, tv), 1e-12)
+    # right of travel = outside (CCW): the normal (tv, -tu)
+    vals = _bilinear(ratio, ring[idx] + np.column_stack([tv * scale, -tu * scale]))
+    return bool(_median(vals) > level)
+
+
+def _median(x: np.ndarray) -> float:
+    """``np.median`` of a short 1-D array (its partial sort, without the reduction's
+    overhead)."""
+    n = len(x)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, [k - 1, k])
+    return float(0.5 * (part[k - 1] + part[k]))
 
 
 _PROBES = 64
+
+
+@functools.lru_cache(maxsize=16)
+def _grid(ny: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only ``(x, y)`` sample coordinates of a ``(ny, nx)`` image (``np.meshgrid``)."""
+    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
 
 
 def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
@@ -104,7 +131,8 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
 
     ``contourpy``'s serial generator, constructed directly: the same algorithm and options
     as ``contourpy.contour_generator(z=z, line_type=LineType.Separate)`` (corner mask on,
-    linear interpolation, one chunk), without its argument checking (~0.1 ms a call).
+    linear interpolation, one chunk), without its argument checking (~0.1 ms a call); the
+    sample grid is cached per shape (a capture's views trace boxes of a few shapes).
     """
     import contourpy
     from contourpy import _contourpy
@@ -112,8 +140,7 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     if not np.isfinite(z).all():  # NaNs are masked: leave that to the checked path
         gen = contourpy.contour_generator(z=z, line_type=contourpy.LineType.Separate)
         return gen.lines(level)
-    ny, nx = z.shape
-    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    x, y = _grid(*z.shape)
     gen = _contourpy.SerialContourGenerator(
         x, y, z, None, corner_mask=True, line_type=contourpy.LineType.Separate,
         fill_type=contourpy.FillType.OuterOffset, quad_as_tri=False,
@@ -312,8 +339,54 @@ def _mass_corrected_hole(ratio: np.ndarray, ring: np.ndarray, area_px: float
     return np.asarray(grown.exterior.coords)[:-1]
 
 
+@dataclass(frozen=True)
+class ShadowBox:
+    """Where a normalised frame's shadow lies: the box that :func:`shadow_contours` traces.
+
+    Attributes
+    ----------
+    rows, cols : (int, int)
+        ``[start, stop)`` of the pixels below the level, with a 2 px margin (clipped to
+        the image); ``(0, 0)`` when nothing is below it.
+    top_row_px : int
+        Pixels of the image's top row below the level.
+    """
+
+    rows: tuple[int, int]
+    cols: tuple[int, int]
+    top_row_px: int
+
+    @property
+    def empty(self) -> bool:
+        return self.rows[1] <= self.rows[0]
+
+
+def shadow_box(ratio: np.ndarray, level: float) -> ShadowBox:
+    """The box around a normalised frame's pixels below ``level`` (2 px margin): computed
+    once where one frame is traced several ways (:func:`shadow_contours`'s ``box``).
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        :func:`normalise_shadow` output.
+    level : float
+        Compared in float64, whatever the image's dtype.
+    """
+    H, W = ratio.shape
+    lv = np.float64(level)
+    dark = ratio < lv
+    rows = np.flatnonzero(dark.any(axis=1))
+    top = int(np.count_nonzero(dark[0]))
+    if len(rows) == 0:
+        return ShadowBox((0, 0), (0, 0), top)
+    cols = np.flatnonzero(dark[rows[0]:rows[-1] + 1].any(axis=0))
+    return ShadowBox((int(max(rows[0] - 2, 0)), int(min(rows[-1] + 3, H))),
+                     (int(max(cols[0] - 2, 0)), int(min(cols[-1] + 3, W))), top)
+
+
 def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
-                    min_area_px: float | None = None) -> ShadowContours:
+                    min_area_px: float | None = None, box: ShadowBox | None = None
+                    ) -> ShadowContours:
     """Trace the shadow borders of a normalised frame at ``cfg.shadow_level``.
 
     The image is traced where it was measured, without smoothing (a blur of a pixel fills
@@ -334,6 +407,9 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     min_area_px : float, optional
         Rings enclosing less than this (pixels^2) are noise and dropped; default
         ``cfg.min_ring_area_px`` (see there: the rule comes from the measured noise).
+    box : ShadowBox, optional
+        :func:`shadow_box` of ``ratio`` at ``cfg.shadow_level``, where the caller has it
+        (one frame traced several ways); computed here otherwise.
     """
     ratio = np.asarray(ratio)
     if ratio.dtype not in (np.float32, np.float64):
@@ -341,18 +417,15 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     if min_area_px is None:
         min_area_px = cfg.min_ring_area_px
     H, W = ratio.shape
-    level = np.float64(cfg.shadow_level)  # compared in float64, whatever the dtype
-    dark = ratio < level
-    rows = np.flatnonzero(dark.any(axis=1))
-    cols = np.flatnonzero(dark.any(axis=0))
+    if box is None:
+        box = shadow_box(ratio, cfg.shadow_level)
     outer, holes = [], []
     touches = False
-    if len(rows) == 0:
-        return ShadowContours(outer, holes, False, 0)
+    if box.empty:
+        return ShadowContours(outer, holes, False, box.top_row_px)
     # trace only the box around the shadow (2 px margin), padded with lit pixels so that a
     # shadow reaching the image border still closes (and is flagged)
-    r0, r1 = max(rows[0] - 2, 0), min(rows[-1] + 3, H)
-    c0, c1 = max(cols[0] - 2, 0), min(cols[-1] + 3, W)
+    (r0, r1), (c0, c1) = box.rows, box.cols
     crop = ratio[r0:r1, c0:c1].astype(np.float64)  # only the crop is traced
     if cfg.contour_smooth_px > 0:
         import cv2
@@ -383,12 +456,12 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
                                    cfg.outside_probe_px * s)
         if is_outer:
             outer.append(ring)
-            if (ring[:, 0].min() < m or ring[:, 1].min() < m or ring[:, 0].max() > W - 1 - m
-                    or ring[:, 1].max() > H - 1 - m):
-                touches = True
+            if not touches:
+                lo, hi = ring.min(axis=0), ring.max(axis=0)
+                touches = bool(lo[0] < m or lo[1] < m or hi[0] > W - 1 - m
+                               or hi[1] > H - 1 - m)
         else:
             if abs(area) < cfg.hole_mass_max_px * s * s:
                 ring = _mass_corrected_hole(ratio, ring, abs(area) / (s * s))
             holes.append(ring)
-    top = int(np.count_nonzero(ratio[0] < level))
-    return ShadowContours(outer, holes, touches, top)
+    return ShadowContours(outer, holes, touches, box.top_row_px)
