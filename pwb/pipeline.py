@@ -394,9 +394,11 @@ class Workbench:
         self._lights = None  # the capture switches the lights itself
         model, desk_z = self.tracker.cal.model, self.rig.desk.z
         views: dict = {}
+        ratios: dict = {}  # the normalised frames, for retrace_thin
 
         def on_frame(k, image, _side_image):
-            views[k] = shadow_view(k, image, model, desk_z=desk_z, cfg=next_view_cfg(views))
+            views[k] = shadow_view(k, image, model, desk_z=desk_z, cfg=next_view_cfg(views),
+                                   ratios=ratios)
 
         try:
             cap = capture_shadows(self.backend, side=True, on_frame=on_frame)
@@ -418,7 +420,7 @@ class Workbench:
             log.warning("capture refused: %s", cap.reason)
         else:
             result, _views = capture_views(
-                views, cap.frames, model, self.lights_world, work_s=cap.work_s,
+                views, cap.frames, model, self.lights_world, work_s=cap.work_s, ratios=ratios,
                 side_frames=list(cap.side_frames.values()) or None, side_model=self.side_model,
                 desk_z=desk_z, flags=cap.flags)
             if result.ok:

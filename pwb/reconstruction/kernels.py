@@ -10,13 +10,18 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
 - :func:`normalise_into` of the lit-level division
   (:func:`pwb.reconstruction.shadow_ratio.normalise_shadow`: the fitted polynomial
   evaluated at every pixel, the division and the clip, and the shadow's box in the same
-  pass).
+  pass);
+- :func:`outside_median` of the outside probe of a traced border
+  (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, reference
+  :func:`~pwb.reconstruction.shadow_trace._outside_is_lit_ref`).
 
 Compiled by numba on first use and cached in ``__pycache__`` beside this module
 (``cache=True``); ``scripts/setup.sh`` compiles them ahead (:mod:`pwb.reconstruction.jit`).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -84,10 +89,11 @@ def any_point_farther(p, q, q_next, dist):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def normalise_into(img, row_terms, Ut, min_lit, level, out):
-    """``out = clip(img / max(lit, min_lit), 0, 1.5)``, ``lit[v, u] = row_terms[v] @ Ut[:, u]``
-    (the lit-level polynomial, evaluated separably), and the box of ``out < level``.
+    """``out = clip(img / max(lit, min_lit), 0, 1.5)`` with ``lit[v, u] = row_terms[v] @
+    Ut[:, u]`` (the lit-level polynomial, evaluated separably, float32), and the extent of
+    ``out < level``.
 
     Parameters
     ----------
@@ -97,7 +103,7 @@ def normalise_into(img, row_terms, Ut, min_lit, level, out):
     Ut : (T, W) float32
         Column powers.
     min_lit : float
-        Floor of the lit level (``max(cfg.min_lit_level, 1e-6)``).
+        Floor of the lit level.
     level : float
         The shadow level (compared in float64).
     out : (H, W) float32
@@ -107,41 +113,104 @@ def normalise_into(img, row_terms, Ut, min_lit, level, out):
     -------
     (r0, r1, c0, c1, top) : int
         Rows ``[r0, r1)`` and columns ``[c0, c1)`` holding every pixel below ``level``
-        (``r1 = 0`` where none is), and the count of them in row 0.
+        (``r1 = r0 = 0`` where none is), and the count of them in row 0.
+
+    Notes
+    -----
+    ``error_model="numpy"``: the division is IEEE (the floor keeps it finite), without
+    Python's zero check, so that the row loops vectorise (~25 us at 320x240).
     """
     H, W = img.shape
     T = Ut.shape[0]
-    lo32 = np.float32(min_lit)
-    hi32 = np.float32(1.5)
+    lo = np.float32(min_lit)
+    hi = np.float32(1.5)
     zero = np.float32(0.0)
     r0, r1, c0, c1, top = H, 0, W, 0, 0
+    lit = np.empty(W, np.float32)
     for v in range(H):
-        row_dark = False
+        a = row_terms[v, 0]
         for u in range(W):
-            lit = np.float32(0.0)
-            for t in range(T):
-                lit += row_terms[v, t] * Ut[t, u]
-            if lit < lo32:
-                lit = lo32
-            x = img[v, u] / lit
-            if x < zero:
-                x = zero
-            elif x > hi32:
-                x = hi32
+            lit[u] = a * Ut[0, u]
+        for t in range(1, T):
+            a = row_terms[v, t]
+            for u in range(W):
+                lit[u] += a * Ut[t, u]
+        for u in range(W):
+            den = lit[u] if lit[u] > lo else lo
+            x = img[v, u] / den
+            x = x if x > zero else zero
+            x = x if x < hi else hi
             out[v, u] = x
-            if np.float64(x) < level:
-                row_dark = True
-                if u < c0:
-                    c0 = u
-                if u + 1 > c1:
-                    c1 = u + 1
-                if v == 0:
-                    top += 1
-        if row_dark:
+        dark = 0
+        for u in range(W):
+            dark += np.float64(out[v, u]) < level
+        if dark:
+            if v == 0:
+                top = dark
             if v < r0:
                 r0 = v
             r1 = v + 1
+            u = 0
+            while not np.float64(out[v, u]) < level:
+                u += 1
+            c0 = min(c0, u)
+            u = W - 1
+            while not np.float64(out[v, u]) < level:
+                u -= 1
+            c1 = max(c1, u + 1)
     if r1 == 0:
-        r0 = 0
-        c0 = 0
+        r0, c0, c1 = 0, 0, 0
     return r0, r1, c0, c1, top
+
+
+@njit(cache=True)
+def outside_median(img, ring, signed_probe_px, n_probes):
+    """The median of ``img`` (bilinear, clamped) at up to ``n_probes`` points spread evenly
+    along a closed ring, each moved ``signed_probe_px`` to the right of travel: the
+    outside of a counter-clockwise ring for a positive distance
+    (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, whose numpy steps it takes
+    one for one: ``np.linspace``'s samples, the tangent between the neighbours,
+    :func:`~pwb.reconstruction.shadow_trace._bilinear`, ``np.median``).
+
+    Parameters
+    ----------
+    img : (H, W) float64
+    ring : (N, 2) float64
+        ``(u, v)`` pixels of ``img``, unclosed.
+    signed_probe_px : float
+    n_probes : int
+
+    Returns
+    -------
+    float
+    """
+    H, W = img.shape
+    n = len(ring)
+    m = n if n <= n_probes else n_probes
+    vals = np.empty(m)
+    step = (n - 1) / (n_probes - 1) if n > n_probes else 1.0
+    for k in range(m):
+        if n > n_probes:
+            i = int(float(k) * step + 0.0) if k < m - 1 else n - 1
+        else:
+            i = k
+        a = (i + 1) % n
+        b = i - 1 if i > 0 else n - 1
+        tu = ring[a, 0] - ring[b, 0]
+        tv = ring[a, 1] - ring[b, 1]
+        scale = signed_probe_px / max(math.hypot(tu, tv), 1e-12)
+        u = ring[i, 0] + tv * scale
+        v = ring[i, 1] + (-tu) * scale
+        u = min(max(u, 0.0), W - 1.001)
+        v = min(max(v, 0.0), H - 1.001)
+        u0 = int(math.floor(u))
+        v0 = int(math.floor(v))
+        fu = u - u0
+        fv = v - v0
+        vals[k] = ((1 - fu) * (1 - fv) * img[v0, u0] + fu * (1 - fv) * img[v0, u0 + 1]
+                   + (1 - fu) * fv * img[v0 + 1, u0] + fu * fv * img[v0 + 1, u0 + 1])
+    vals.sort()
+    h = m // 2
+    if m % 2:
+        return vals[h]
+    return 0.5 * (vals[h - 1] + vals[h])

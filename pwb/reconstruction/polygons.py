@@ -16,9 +16,10 @@ This module holds the result (:class:`ShadowPolygon`) and the one call that make
 (:func:`shadow_polygon`); the steps live in their own modules and their public names are
 re-exported here:
 
-- :mod:`pwb.reconstruction.shadow_ratio`: :func:`lit_level`, :func:`normalise_shadow`;
+- :mod:`pwb.reconstruction.shadow_ratio`: :func:`lit_level`, :func:`normalise_shadow`,
+  :func:`normalise_boxed`;
 - :mod:`pwb.reconstruction.shadow_trace`: :class:`ShadowContours`, :func:`shadow_contours`,
-  :func:`outside_is_lit`;
+  :class:`ShadowBox`, :func:`shadow_box`, :func:`outside_is_lit`;
 - :mod:`pwb.reconstruction.desk_map`: :func:`pixels_to_desk`;
 - :mod:`pwb.reconstruction.regions`: :func:`rings_to_region`, :func:`as_multipolygon`,
   :func:`region_rings`;
@@ -39,8 +40,9 @@ from shapely.geometry import MultiPolygon
 from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.desk_map import _img_to_desk, pixels_to_desk
 from pwb.reconstruction.regions import as_multipolygon, region_rings, rings_to_region
-from pwb.reconstruction.shadow_ratio import lit_level, normalise_shadow
+from pwb.reconstruction.shadow_ratio import lit_level, normalise_boxed, normalise_shadow
 from pwb.reconstruction.shadow_trace import (
+    ShadowBox,
     ShadowContours,
     _signed_area,
     outside_is_lit,
@@ -51,10 +53,12 @@ from pwb.reconstruction.simplify import simplify_region
 from pwb.types import CameraModel
 
 __all__ = [
+    "ShadowBox",
     "ShadowContours",
     "ShadowPolygon",
     "as_multipolygon",
     "lit_level",
+    "normalise_boxed",
     "normalise_shadow",
     "outside_is_lit",
     "blurred_trace_cfg",
@@ -63,6 +67,7 @@ __all__ = [
     "pixels_to_desk",
     "region_rings",
     "rings_to_region",
+    "shadow_box",
     "shadow_contours",
     "shadow_polygon",
     "simplify_region",
@@ -228,8 +233,8 @@ def has_thin_features(fine, smooth, thin_px: float) -> bool:
 
 
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
-                   tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
-                   ) -> ShadowPolygon:
+                   tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION,
+                   box: ShadowBox | None = None) -> ShadowPolygon:
     """One normalised shadow frame -> its :class:`ShadowPolygon` on the desk.
 
     Parameters
@@ -243,6 +248,10 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     tol_m : float, optional
         Simplification tolerance on the desk; default ``cfg.simplify_tol_m``, or where that
         is None ``cfg.simplify_tol_px`` times :func:`pixel_footprint_m`.
+    box : ShadowBox, optional
+        :func:`~pwb.reconstruction.shadow_trace.shadow_box` of ``ratio`` at
+        ``cfg.shadow_level`` where the caller has it (:func:`normalise_boxed` gives it);
+        computed here otherwise.
     """
     px_m = pixel_footprint_m(model, desk_z)
     if tol_m is not None:
@@ -252,9 +261,10 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     else:
         tol = cfg.simplify_tol_px * px_m
     trace = "fine"
+    if box is None:
+        box = shadow_box(ratio, cfg.shadow_level)  # every trace below shares it
     if cfg.thin_feature_px is not None:
         smooth_cfg = blurred_trace_cfg(cfg)
-        box = shadow_box(ratio, cfg.shadow_level)  # the three traces share it
         c_smooth = shadow_contours(ratio, cfg=smooth_cfg, box=box)
         # detector: the unblurred trace on the pixels (cheap); the fine trace only where
         # the blur lost something
@@ -266,7 +276,7 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
             if tol_m is None:
                 tol = cfg.smooth_simplify_tol_m
     else:
-        c = shadow_contours(ratio, cfg=cfg)
+        c = shadow_contours(ratio, cfg=cfg, box=box)
     flags = []
     if c.touches_border:
         flags.append("cut_by_desk_edge")

@@ -16,18 +16,29 @@ import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.hull import HullResult, visual_hull
-from pwb.reconstruction.polygons import ShadowPolygon, normalise_shadow, shadow_polygon
+from pwb.reconstruction.polygons import ShadowPolygon, normalise_boxed, shadow_polygon
 from pwb.types import CameraModel
 
 
 def shadow_view(light: int, image: np.ndarray, model: CameraModel, *,
                 background: np.ndarray | None = None, desk_z: float = 0.0,
-                tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
-                ) -> ShadowPolygon:
+                tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION,
+                ratios: dict | None = None) -> ShadowPolygon:
     """The :class:`ShadowPolygon` of one light's shadow frame (one view of
-    :func:`shadow_views`)."""
-    return shadow_polygon(normalise_shadow(image, background, cfg=cfg), model, light,
-                          desk_z=desk_z, tol_m=tol_m, cfg=cfg)
+    :func:`shadow_views`).
+
+    Parameters
+    ----------
+    ratios : dict, optional
+        Where given, the normalised frame and its shadow box
+        (:func:`~pwb.reconstruction.polygons.normalise_boxed`) are kept in it,
+        ``ratios[light] = (ratio, box)``, so that :func:`retrace_thin` traces the view
+        again without normalising it again.
+    """
+    ratio, box = normalise_boxed(image, background, cfg=cfg)
+    if ratios is not None:
+        ratios[light] = (ratio, box)
+    return shadow_polygon(ratio, model, light, desk_z=desk_z, tol_m=tol_m, cfg=cfg, box=box)
 
 
 def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
@@ -46,12 +57,13 @@ def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
         Empty-desk frames per light (calibration); else the lit level is estimated.
     """
     views: list[ShadowPolygon] = []
+    ratios: dict = {}
     for k, img in sorted(frames.items()):
         views.append(shadow_view(k, img, model, background=None if backgrounds is None
                                  else backgrounds.get(k), desk_z=desk_z, tol_m=tol_m,
-                                 cfg=next_view_cfg(views, cfg)))
+                                 cfg=next_view_cfg(views, cfg), ratios=ratios))
     return retrace_thin(views, frames, model, backgrounds=backgrounds, desk_z=desk_z,
-                        tol_m=tol_m, cfg=cfg)
+                        tol_m=tol_m, cfg=cfg, ratios=ratios)
 
 
 def next_view_cfg(views, cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
@@ -70,7 +82,8 @@ def next_view_cfg(views, cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction
 def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
                  model: CameraModel, *, backgrounds: dict[int, np.ndarray] | None = None,
                  desk_z: float = 0.0, tol_m: float | None = None,
-                 cfg: Reconstruction = RECONSTRUCTION) -> list[ShadowPolygon]:
+                 cfg: Reconstruction = RECONSTRUCTION, ratios: dict | None = None
+                 ) -> list[ShadowPolygon]:
     """Where any view of a capture has thin features, every view of it traced fine.
 
     Thin parts belong to the object, not to one view: a view whose blurred trace moves no
@@ -87,6 +100,9 @@ def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
         One per light, as :func:`shadow_view` made them.
     frames : dict of int to (H, W) float
         The same capture's shadow frames (light index -> image).
+    ratios : dict, optional
+        The normalised frames that :func:`shadow_view` kept (light -> ``(ratio, box)``):
+        a view found there is traced again from them; others are normalised again.
     """
     from dataclasses import replace
 
@@ -95,9 +111,18 @@ def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
     if all(v.trace == "fine" for v in views):
         return views
     fine = replace(cfg, thin_feature_px=None)
-    return [v if v.trace == "fine" else shadow_view(
-        v.light, frames[v.light], model, background=None if backgrounds is None
-        else backgrounds.get(v.light), desk_z=desk_z, tol_m=tol_m, cfg=fine) for v in views]
+    ratios = {} if ratios is None else ratios
+
+    def again(v: ShadowPolygon) -> ShadowPolygon:
+        if v.light in ratios:
+            ratio, box = ratios[v.light]
+            return shadow_polygon(ratio, model, v.light, desk_z=desk_z, tol_m=tol_m,
+                                  cfg=fine, box=box)
+        return shadow_view(v.light, frames[v.light], model, background=None
+                           if backgrounds is None else backgrounds.get(v.light),
+                           desk_z=desk_z, tol_m=tol_m, cfg=fine)
+
+    return [v if v.trace == "fine" else again(v) for v in views]
 
 
 def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
@@ -139,21 +164,28 @@ def reconstruct_from_frames(frames: dict[int, np.ndarray], model: CameraModel,
 def capture_views(views: dict[int, ShadowPolygon], frames: dict[int, np.ndarray],
                   model: CameraModel, lights_world: np.ndarray, *,
                   work_s: dict[int, float] | None = None, desk_z: float = 0.0,
-                  cfg: Reconstruction = RECONSTRUCTION, **kw
+                  cfg: Reconstruction = RECONSTRUCTION, ratios: dict | None = None, **kw
                   ) -> tuple[HullResult, list[ShadowPolygon]]:
     """A live capture's hull from the views made while its lights settled (``views``,
     light index -> :class:`ShadowPolygon`, each made with :func:`next_view_cfg`): any view
-    not made yet is made now, :func:`retrace_thin` traces the blurred ones again where
-    another had thin features, then :func:`reconstruct_from_views` (``kw``: its side
-    frames, side model and flags). ``timings_ms["polygons"]`` is the work done while the
-    lights settled (``work_s``, seconds per light) plus this call's."""
+    not made yet is made now, in light order, each with :func:`next_view_cfg` of all the
+    views made before it (so none is traced blurred after one was traced fine);
+    :func:`retrace_thin` then traces the blurred ones again where another had thin
+    features (from ``ratios``, the normalised frames :func:`shadow_view` kept, where the
+    caller passed it them), then :func:`reconstruct_from_views` (``kw``: its side frames,
+    side model and flags). ``timings_ms["polygons"]`` is the work done while the lights
+    settled (``work_s``, seconds per light) plus this call's."""
     t0 = time.perf_counter()
-    made = [views.get(k) or shadow_view(k, frames[k], model, desk_z=desk_z,
-                                        cfg=next_view_cfg(views, cfg))
-            for k in sorted(frames)]
-    made = retrace_thin(made, frames, model, desk_z=desk_z, cfg=cfg)
+    ratios = {} if ratios is None else ratios
+    made = dict(views)
+    for k in sorted(frames):
+        if made.get(k) is None:
+            made[k] = shadow_view(k, frames[k], model, desk_z=desk_z,
+                                  cfg=next_view_cfg(made, cfg), ratios=ratios)
+    out = retrace_thin([made[k] for k in sorted(frames)], frames, model, desk_z=desk_z,
+                       cfg=cfg, ratios=ratios)
     polygons_s = sum((work_s or {}).values()) + time.perf_counter() - t0
-    return reconstruct_from_views(made, lights_world, desk_z=desk_z,
+    return reconstruct_from_views(out, lights_world, desk_z=desk_z,
                                   polygons_ms=1e3 * polygons_s, cfg=cfg, **kw)
 
 

@@ -17,6 +17,7 @@ import functools
 import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.reconstruction.shadow_trace import ShadowBox, shadow_box
 
 
 @functools.lru_cache(maxsize=8)
@@ -65,28 +66,11 @@ def _poly_terms(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
                     axis=1)
 
 
-def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.ndarray:
-    """Estimate the lit level of a shadow frame robustly, without a background image.
-
-    The unshadowed desk under one point light is smooth (inverse-square fall-off, cosine,
-    vignetting), so a low-order polynomial in ``(u, v)`` fitted to block means, with blocks
-    darker than ``cfg.lit_fit_reject`` times the fit (and their neighbours, which may be
-    partly shadowed) excluded and the fit repeated, follows it while ignoring shadows. The
-    fit is evaluated on the block grid and upsampled bilinearly (it is smooth at that scale).
-
-    Parameters
-    ----------
-    image : (H, W) float
-        Shadow frame, 0..1.
-
-    Returns
-    -------
-    lit : (H, W) float32
-        The modelled lit level at every pixel (> 0).
-    """
+def _lit_coef(img: np.ndarray, cfg: Reconstruction) -> np.ndarray | None:
+    """The robust fit of :func:`lit_level`: its polynomial's coefficients (in
+    :func:`_poly_terms`' order), None where too few blocks are lit."""
     import cv2
 
-    img = np.asarray(image, np.float32)
     H, W = img.shape
     b = int(cfg.lit_fit_block_px)
     hb, wb = H // b, W // b
@@ -122,18 +106,50 @@ def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.
         if np.array_equal(new_keep, keep):
             break
         keep = new_keep
+    return coef
+
+
+def _row_terms(coef: np.ndarray, H: int, W: int, degree: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The fit's separable form: ``sum_ij c_ij u^i v^j = (V C) U^T``; returns ``(V C)``
+    (H, d+1) and ``U^T`` (d+1, W), float32."""
+    C = np.zeros((degree + 1, degree + 1))
+    t = 0
+    for i in range(degree + 1):
+        for j in range(degree + 1 - i):
+            C[j, i] = coef[t]
+            t += 1
+    V, Ut = _lit_basis(H, W, degree)
+    return V @ C.astype(np.float32), Ut
+
+
+def lit_level(image: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION) -> np.ndarray:
+    """Estimate the lit level of a shadow frame robustly, without a background image.
+
+    The unshadowed desk under one point light is smooth (inverse-square fall-off, cosine,
+    vignetting), so a low-order polynomial in ``(u, v)`` fitted to block means, with blocks
+    darker than ``cfg.lit_fit_reject`` times the fit (and their neighbours, which may be
+    partly shadowed) excluded and the fit repeated, follows it while ignoring shadows. The
+    fit is evaluated at every pixel in its separable form (``V C U^T``, float32).
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Shadow frame, 0..1.
+
+    Returns
+    -------
+    lit : (H, W) float32
+        The modelled lit level at every pixel (> 0).
+    """
+    img = np.asarray(image, np.float32)
+    H, W = img.shape
+    coef = _lit_coef(img, cfg)
     if coef is None:
         return np.full((H, W), max(float(np.percentile(img, 95)), 1e-6), np.float32)
     # separable evaluation at every pixel: sum_ij c_ij u^i v^j = V C U^T
-    d = cfg.lit_fit_degree
-    C = np.zeros((d + 1, d + 1))
-    t = 0
-    for i in range(d + 1):
-        for j in range(d + 1 - i):
-            C[j, i] = coef[t]
-            t += 1
-    V, Ut = _lit_basis(H, W, d)
-    lit = (V @ C.astype(np.float32)) @ Ut  # float32 throughout: a third of the time
+    VC, Ut = _row_terms(coef, H, W, cfg.lit_fit_degree)
+    lit = VC @ Ut  # float32 throughout: a third of the time
     return np.maximum(lit, 1e-6, out=lit)
 
 
@@ -152,11 +168,41 @@ def normalise_shadow(image: np.ndarray, background: np.ndarray | None = None, *,
     -------
     ratio : (H, W) float32, clipped to [0, 1.5]
     """
+    return normalise_boxed(image, background, cfg=cfg)[0]
+
+
+def normalise_boxed(image: np.ndarray, background: np.ndarray | None = None, *,
+                    cfg: Reconstruction = RECONSTRUCTION) -> tuple[np.ndarray, ShadowBox]:
+    """:func:`normalise_shadow` and the box of its shadow
+    (:func:`pwb.reconstruction.shadow_trace.shadow_box` at ``cfg.shadow_level``).
+
+    Without a background the lit level's polynomial is evaluated, divided into the frame,
+    clipped and the box found in one compiled pass
+    (:func:`pwb.reconstruction.kernels.normalise_into`; the same figures as
+    :func:`lit_level`'s to float32 rounding); the lit level is never stored.
+
+    Returns
+    -------
+    ratio : (H, W) float32, clipped to [0, 1.5]
+    box : ShadowBox
+    """
     img = np.asarray(image, np.float32)
     if background is None:
+        H, W = img.shape
+        coef = _lit_coef(img, cfg)
+        if coef is not None:
+            from pwb.reconstruction.kernels import normalise_into
+
+            VC, Ut = _row_terms(coef, H, W, cfg.lit_fit_degree)
+            out = np.empty((H, W), np.float32)
+            ext = normalise_into(np.ascontiguousarray(img), VC, Ut,
+                                 max(float(cfg.min_lit_level), 1e-6),
+                                 float(cfg.shadow_level), out)
+            return out, ShadowBox.from_extent(*ext, (H, W))
         den = lit_level(img, cfg=cfg)  # ours: reused in place
         np.maximum(den, cfg.min_lit_level, out=den)
     else:
         den = np.maximum(np.asarray(background, np.float32), cfg.min_lit_level)
     np.divide(img, den, out=den)
-    return np.clip(den, 0.0, 1.5, out=den)
+    ratio = np.clip(den, 0.0, 1.5, out=den)
+    return ratio, shadow_box(ratio, cfg.shadow_level)

@@ -82,7 +82,20 @@ def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.
 
 def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
                     probe_px: float) -> bool:
-    """:func:`outside_is_lit` given the ring's signed area (computed once by the caller)."""
+    """:func:`outside_is_lit` given the ring's signed area (computed once by the caller),
+    compiled (:func:`pwb.reconstruction.kernels.outside_median`; the reference is
+    :func:`_outside_is_lit_ref`)."""
+    from pwb.reconstruction.kernels import outside_median
+
+    sign = 1.0 if area >= 0 else -1.0
+    img = ratio if ratio.dtype == np.float64 else ratio.astype(np.float64)
+    return bool(outside_median(img, np.ascontiguousarray(ring, np.float64),
+                               sign * probe_px, _PROBES) > level)
+
+
+def _outside_is_lit_ref(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
+                        probe_px: float) -> bool:
+    """Reference of :func:`_outside_is_lit` (numpy)."""
     # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
     # clockwise ring has it on the left, so flip the normal instead of the ring
     sign = 1.0 if area >= 0 else -1.0
@@ -360,6 +373,17 @@ class ShadowBox:
     def empty(self) -> bool:
         return self.rows[1] <= self.rows[0]
 
+    @classmethod
+    def from_extent(cls, r0: int, r1: int, c0: int, c1: int, top: int, shape: tuple
+                    ) -> ShadowBox:
+        """The box of the pixels below the level in rows ``[r0, r1)`` and columns
+        ``[c0, c1)`` (``r1 <= r0``: none) of an image of ``shape`` (H, W), with the margin."""
+        if r1 <= r0:
+            return cls((0, 0), (0, 0), int(top))
+        H, W = shape
+        return cls((int(max(r0 - 2, 0)), int(min(r1 + 2, H))),
+                   (int(max(c0 - 2, 0)), int(min(c1 + 2, W))), int(top))
+
 
 def shadow_box(ratio: np.ndarray, level: float) -> ShadowBox:
     """The box around a normalised frame's pixels below ``level`` (2 px margin): computed
@@ -372,16 +396,14 @@ def shadow_box(ratio: np.ndarray, level: float) -> ShadowBox:
     level : float
         Compared in float64, whatever the image's dtype.
     """
-    H, W = ratio.shape
-    lv = np.float64(level)
-    dark = ratio < lv
+    dark = ratio < np.float64(level)
     rows = np.flatnonzero(dark.any(axis=1))
     top = int(np.count_nonzero(dark[0]))
     if len(rows) == 0:
         return ShadowBox((0, 0), (0, 0), top)
     cols = np.flatnonzero(dark[rows[0]:rows[-1] + 1].any(axis=0))
-    return ShadowBox((int(max(rows[0] - 2, 0)), int(min(rows[-1] + 3, H))),
-                     (int(max(cols[0] - 2, 0)), int(min(cols[-1] + 3, W))), top)
+    return ShadowBox.from_extent(rows[0], rows[-1] + 1, cols[0], cols[-1] + 1, top,
+                                 ratio.shape)
 
 
 def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
