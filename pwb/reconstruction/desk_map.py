@@ -92,8 +92,9 @@ def pixels_to_desk(pts_img: np.ndarray, model: CameraModel, desk_z: float = 0.0
                    ) -> np.ndarray:
     """Pixels of the under-desk camera -> points on the desk plane ``z = desk_z``.
 
-    Bilinear look-up in :func:`_desk_map` (built once per camera model and plane); points
-    beyond the map's rim take the exact path.
+    Bilinear look-up in :func:`_desk_map` (built once per camera model and plane;
+    compiled: :func:`pwb.reconstruction.kernels.desk_lookup`); points beyond the map's rim
+    take the exact path.
 
     Parameters
     ----------
@@ -105,6 +106,20 @@ def pixels_to_desk(pts_img: np.ndarray, model: CameraModel, desk_z: float = 0.0
     pts_desk : (N, 2) float64
         World ``(x, y)`` in metres.
     """
+    from pwb.reconstruction.kernels import desk_lookup
+
+    pts = np.ascontiguousarray(pts_img, np.float64).reshape(-1, 2)
+    m = _desk_map(model, desk_z)
+    out = np.empty_like(pts)
+    if desk_lookup(m, pts, _DESK_MAP_PAD_PX, out):
+        return out
+    return _pixels_to_desk_ref(pts, model, desk_z)
+
+
+def _pixels_to_desk_ref(pts_img: np.ndarray, model: CameraModel, desk_z: float = 0.0
+                        ) -> np.ndarray:
+    """Reference of :func:`pixels_to_desk` (numpy), and its path where some point lies
+    beyond the map."""
     pts = np.asarray(pts_img, np.float64).reshape(-1, 2)
     m = _desk_map(model, desk_z)
     p = _DESK_MAP_PAD_PX
@@ -113,7 +128,7 @@ def pixels_to_desk(pts_img: np.ndarray, model: CameraModel, desk_z: float = 0.0
     inside = ((g[:, 0] >= 0) & (g[:, 0] <= Wm - 1) & (g[:, 1] >= 0) & (g[:, 1] <= Hm - 1))
     if not inside.all():
         out = np.empty_like(pts)
-        out[inside] = pixels_to_desk(pts[inside], model, desk_z)
+        out[inside] = _pixels_to_desk_ref(pts[inside], model, desk_z)
         out[~inside] = _pixels_to_desk_exact(pts[~inside], model, desk_z)
         return out
     c0 = np.minimum(g[:, 0].astype(np.intp), Wm - 2)

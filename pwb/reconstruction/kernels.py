@@ -13,7 +13,10 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
   pass);
 - :func:`outside_median` of the outside probe of a traced border
   (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, reference
-  :func:`~pwb.reconstruction.shadow_trace._outside_is_lit_ref`).
+  :func:`~pwb.reconstruction.shadow_trace._outside_is_lit_ref`);
+- :func:`desk_lookup` of the desk map's bilinear look-up
+  (:func:`pwb.reconstruction.desk_map.pixels_to_desk`, reference
+  :func:`~pwb.reconstruction.desk_map._pixels_to_desk_ref`).
 
 Compiled by numba on first use and cached in ``__pycache__`` beside this module
 (``cache=True``); ``scripts/setup.sh`` compiles them ahead (:mod:`pwb.reconstruction.jit`).
@@ -214,3 +217,40 @@ def outside_median(img, ring, signed_probe_px, n_probes):
     if m % 2:
         return vals[h]
     return 0.5 * (vals[h - 1] + vals[h])
+
+
+@njit(cache=True)
+def desk_lookup(m, pts, pad, out):
+    """Bilinear look-up of pixels in the desk map (the numpy steps of
+    :func:`pwb.reconstruction.desk_map.pixels_to_desk`, one for one).
+
+    Parameters
+    ----------
+    m : (Hm, Wm, 2) float64
+        ``m[v + pad, u + pad]`` is the desk point of pixel ``(u, v)``.
+    pts : (N, 2) float64
+        ``(u, v)`` pixels.
+    pad : int
+    out : (N, 2) float64
+        Written where every point lies on the map.
+
+    Returns
+    -------
+    bool
+        False (``out`` unfinished) where some point lies beyond the map.
+    """
+    Hm, Wm = m.shape[0], m.shape[1]
+    for k in range(len(pts)):
+        gu = pts[k, 0] + pad
+        gv = pts[k, 1] + pad
+        if not (gu >= 0 and gu <= Wm - 1 and gv >= 0 and gv <= Hm - 1):
+            return False
+        c0 = min(int(gu), Wm - 2)
+        r0 = min(int(gv), Hm - 2)
+        fu = gu - c0
+        fv = gv - r0
+        for j in range(2):
+            top = m[r0, c0, j] + fu * (m[r0, c0 + 1, j] - m[r0, c0, j])
+            bot = m[r0 + 1, c0, j] + fu * (m[r0 + 1, c0 + 1, j] - m[r0 + 1, c0, j])
+            out[k, j] = top + fv * (bot - top)
+    return True

@@ -113,9 +113,10 @@ def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
 
 
 def _offset_ring(ring_simple, area_m2: float, tol_m: float):
-    """One simplified ring as a polygon, moved out or in by the uniform distance that gives
-    back ``area_m2``; None where that is degenerate (the ring is then left as it is)."""
-    poly = Polygon(ring_simple)
+    """One simplified ring (or a polygon without holes) as a polygon, moved out or in by
+    the uniform distance that gives back ``area_m2``; None where that is degenerate (the
+    ring is then left as it is)."""
+    poly = ring_simple if isinstance(ring_simple, Polygon) else Polygon(ring_simple)
     perim = poly.exterior.length
     if perim <= 0 or not poly.is_valid:
         return None
@@ -142,6 +143,14 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
     if simple.is_empty or len(simple.interiors) != len(original.interiors):
         return simple
     lim = tol_m + margin_m
+    if not simple.interiors:  # the common case: no holes, no rebuilt polygons
+        ext = _offset_ring(simple, original.area + margin_m * original.exterior.length, lim)
+        if ext is None:
+            return simple
+        if not ext.interiors:
+            return ext  # valid: _offset_ring checked it
+        out = Polygon(ext.exterior)
+        return out if out.is_valid else simple
     ext = _offset_ring(simple.exterior, Polygon(original.exterior).area
                        + margin_m * original.exterior.length, lim)
     ext_ring = simple.exterior if ext is None else ext.exterior
@@ -221,7 +230,7 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
         if p.area < min_area_m2:
             continue
         holes = [h for h in p.interiors if Polygon(h).area >= min_area_m2]
-        q = Polygon(p.exterior, holes)
+        q = p if len(holes) == len(p.interiors) else Polygon(p.exterior, holes)
         if tol_m > 0:
             # plain Douglas-Peucker (~10 us a ring) unless it breaks the polygon (rings
             # crossing, a ring collapsed); then GEOS's topology-preserving version (~150 us)
