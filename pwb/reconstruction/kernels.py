@@ -8,12 +8,12 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
   (:func:`pwb.reconstruction.polygons._border_distance_exceeds`, reference
   :func:`pwb.reconstruction.polygons._border_distance_exceeds_ref`);
 - :func:`normalise_into` of the lit-level division
-  (:func:`pwb.reconstruction.shadow_ratio.normalise_shadow`: the fitted polynomial
+  (:func:`pwb.reconstruction.shadow_ratio.normalise_boxed`: the fitted polynomial
   evaluated at every pixel, the division and the clip, and the shadow's box in the same
-  pass);
+  pass; reference :func:`~pwb.reconstruction.shadow_ratio._normalise_boxed_ref`);
 - :func:`outside_median` of the outside probe of a traced border
   (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, reference
-  :func:`~pwb.reconstruction.shadow_trace._outside_is_lit_ref`);
+  :func:`~pwb.reconstruction.shadow_trace._outside_median_ref`);
 - :func:`desk_lookup` of the desk map's bilinear look-up
   (:func:`pwb.reconstruction.desk_map.pixels_to_desk`, reference
   :func:`~pwb.reconstruction.desk_map._pixels_to_desk_ref`).

@@ -199,6 +199,17 @@ def normalise_boxed(image: np.ndarray, background: np.ndarray | None = None, *,
                                  max(float(cfg.min_lit_level), 1e-6),
                                  float(cfg.shadow_level), out)
             return out, ShadowBox.from_extent(*ext, (H, W))
+    return _normalise_boxed_ref(img, background, cfg=cfg)
+
+
+def _normalise_boxed_ref(image: np.ndarray, background: np.ndarray | None = None, *,
+                         cfg: Reconstruction = RECONSTRUCTION
+                         ) -> tuple[np.ndarray, ShadowBox]:
+    """:func:`normalise_boxed` in numpy (:func:`lit_level` at every pixel, then
+    :func:`~pwb.reconstruction.shadow_trace.shadow_box`): its path with a background or
+    where the fit fails, and the reference of its compiled pass."""
+    img = np.asarray(image, np.float32)
+    if background is None:
         den = lit_level(img, cfg=cfg)  # ours: reused in place
         np.maximum(den, cfg.min_lit_level, out=den)
     else:

@@ -96,6 +96,13 @@ def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: flo
 def _outside_is_lit_ref(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
                         probe_px: float) -> bool:
     """Reference of :func:`_outside_is_lit` (numpy)."""
+    return bool(_outside_median_ref(ratio, ring, area, probe_px) > level)
+
+
+def _outside_median_ref(ratio: np.ndarray, ring: np.ndarray, area: float,
+                        probe_px: float) -> float:
+    """The median that :func:`_outside_is_lit_ref` compares with the level (numpy; the
+    reference of :func:`pwb.reconstruction.kernels.outside_median`)."""
     # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
     # clockwise ring has it on the left, so flip the normal instead of the ring
     sign = 1.0 if area >= 0 else -1.0
@@ -113,7 +120,7 @@ def _outside_is_lit_ref(ratio: np.ndarray, ring: np.ndarray, area: float, level:
     scale = (sign * probe_px) / np.maximum(np.hypot(tu, tv), 1e-12)
     # right of travel = outside (CCW): the normal (tv, -tu)
     vals = _bilinear(ratio, ring[idx] + np.column_stack([tv * scale, -tu * scale]))
-    return bool(_median(vals) > level)
+    return _median(vals)
 
 
 def _median(x: np.ndarray) -> float:

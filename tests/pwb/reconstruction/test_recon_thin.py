@@ -310,3 +310,54 @@ def test_thin_features_in_one_view_trace_every_view_fine(rig):
     assert next_view_cfg({}).thin_feature_px == RECONSTRUCTION.thin_feature_px
     again = retrace_thin(views, {0: plain, 1: gap, 2: plain}, model)
     assert again == views
+
+
+def test_retrace_reuses_the_normalised_frames(rig, monkeypatch):
+    """:func:`shadow_views` normalises each frame once: a blurred view traced again fine
+    (:func:`retrace_thin`) reuses its normalised frame."""
+    from pwb.reconstruction import reconstruct
+
+    model = rig.under_camera.model()
+    plain = _coverage(box(120, 90, 200, 150), H=240, W=320, ss=2)
+    gap = _coverage(shapely.union(box(120, 90, 160.5, 150), box(161.5, 90, 200, 150)),
+                    H=240, W=320, ss=2)
+    seen = []
+    real = reconstruct.normalise_boxed
+    monkeypatch.setattr(reconstruct, "normalise_boxed",
+                        lambda *a, **kw: (seen.append(1), real(*a, **kw))[1])
+    views = reconstruct.shadow_views({0: plain, 1: gap, 2: plain}, model)
+    assert [v.trace for v in views] == ["fine", "fine", "fine"]
+    assert len(seen) == 3
+
+
+def test_capture_views_traces_no_view_blurred_after_a_fine_one(rig, monkeypatch):
+    """:func:`capture_views` makes the views the capture did not make yet in light order,
+    each with :func:`next_view_cfg` of every view made before it: once one was traced
+    fine, the next goes straight to the fine trace (no blurred trace, no check); the
+    blurred view made while the lights settled is traced again from its kept normalised
+    frame."""
+    from pwb.reconstruction import reconstruct
+
+    model = rig.under_camera.model()
+    plain = _coverage(box(120, 90, 200, 150), H=240, W=320, ss=2)
+    gap = _coverage(shapely.union(box(120, 90, 160.5, 150), box(161.5, 90, 200, 150)),
+                    H=240, W=320, ss=2)
+    frames = {0: plain, 1: gap, 2: plain}
+    ratios: dict = {}
+    views = {0: reconstruct.shadow_view(0, plain, model, ratios=ratios)}
+    assert views[0].trace == "blurred" and set(ratios) == {0}
+    traced, normalised = [], []
+    real_poly, real_norm = reconstruct.shadow_polygon, reconstruct.normalise_boxed
+
+    def poly(ratio, model_, light, **kw):
+        traced.append((light, kw["cfg"].thin_feature_px))
+        return real_poly(ratio, model_, light, **kw)
+
+    monkeypatch.setattr(reconstruct, "shadow_polygon", poly)
+    monkeypatch.setattr(reconstruct, "normalise_boxed",
+                        lambda *a, **kw: (normalised.append(1), real_norm(*a, **kw))[1])
+    _, made = reconstruct.capture_views(views, frames, model, rig.ceiling.positions,
+                                        ratios=ratios)
+    assert [v.trace for v in made] == ["fine", "fine", "fine"]
+    assert traced == [(1, RECONSTRUCTION.thin_feature_px), (2, None), (0, None)]
+    assert len(normalised) == 2  # lights 1 and 2; light 0's frame was kept

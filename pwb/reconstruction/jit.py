@@ -1,0 +1,41 @@
+"""Compile the shadow-polygon stage's kernels ahead of the first capture.
+
+Stage: reconstruction, speed (issue 15). The compiled twins in
+:mod:`pwb.reconstruction.kernels` are compiled by numba on their first call and cached in
+``__pycache__`` beside their module (``cache=True``); :func:`warm_up` pays the compilation
+from ``scripts/setup.sh`` (or ``python -m pwb.reconstruction.jit``) instead of the first
+capture. It runs every kernel once on small inputs of the types the stage passes (float32
+frames, float64 rings and desk maps, read-only bases).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def warm_up() -> float:
+    """Compile (or load from the cache) every reconstruction kernel; returns the seconds."""
+    from pwb.reconstruction import kernels as k
+
+    t0 = time.perf_counter()
+    ring = np.array([[2.0, 2.0], [6.0, 2.0], [6.0, 6.0], [2.0, 6.0]])
+    k.any_point_farther(ring, ring + 0.5, np.array([1, 2, 3, 0], np.int64), 1.0)
+    img = np.ones((12, 16), np.float32)
+    img[4:8, 4:8] = 0.1
+    Ut = np.ones((3, 16), np.float32)
+    Ut.flags.writeable = False
+    k.normalise_into(img, np.full((12, 3), 1.0 / 3.0, np.float32), Ut, 0.03, 0.5,
+                     np.empty_like(img))
+    k.outside_median(img.astype(np.float64), ring, 1.5, 64)
+    m = np.zeros((16, 20, 2))
+    m.flags.writeable = False  # as _desk_map caches it
+    k.desk_lookup(m, ring, 2, np.empty_like(ring))
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.stdout.write(f"reconstruction kernels ready in {warm_up():.1f} s\n")

@@ -1,0 +1,143 @@
+"""The shadow-polygon stage's compiled twins (pwb.reconstruction.kernels) give their
+reference functions' results.
+
+Real inputs: rendered shadow frames of the cone (the blurred trace and its thin check), the
+dog (thin legs and tail: the fine trace) and the letter A (a hole) go through :func:`shadow_views`; every call
+it makes to a twin is recorded and replayed through the reference (numpy / scipy / GEOS),
+which must agree: the same decisions, the same figures to float rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pwb.reconstruction import desk_map, polygons, shadow_ratio, shadow_trace
+from pwb.reconstruction.reconstruct import shadow_views
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def frames(rig):
+    """{name: {light: frame}} of the cone (four lights), the dog and the letter A (a hole;
+    two lights each), and the camera."""
+    from pwb.types import LightState, Pose
+    from twin.objects import ObjectLibrary
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    lib = ObjectLibrary.load("scenes/objects/organic")
+    objects = {"cone": "cone", "dog": str(lib.path("dog")),
+               "letter_a": str(lib.path("letter_a"))}
+    world = TwinWorld(Scenario.static(rig.path, objects), rig, realism=True, seed=3)
+    out = {}
+    for name, pose, lights in (("cone", Pose.from_xy_yaw(0.02, -0.01, 0.3), (0, 2, 4, 6)),
+                               ("dog", Pose.from_xy_yaw(-0.01, 0.02, 1.9), (1, 5)),
+                               ("letter_a", Pose.from_xy_yaw(0.01, 0.0, 0.6), (3, 6))):
+        st = SceneState(0.0, {n: (pose if n == name else None) for n in objects}, {}, None)
+        out[name] = {k: world.render_state("under", st, LightState(ceiling=(k,)), k)[0]
+                     for k in lights}
+    return out, world.models["under"]
+
+
+@pytest.fixture(scope="module")
+def calls(frames):
+    """{twin name: [(args, result), ...]} recorded on shadow_views of both captures."""
+    imgs, model = frames
+    rec: dict = {}
+    patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
+               (desk_map, "pixels_to_desk")]
+    mp = pytest.MonkeyPatch()
+    for mod, name in patches:
+        fn = getattr(mod, name)
+
+        def spy(*a, _fn=fn, _key=name, **kw):
+            out = _fn(*a, **kw)
+            rec.setdefault(_key, []).append((tuple(x.copy() if isinstance(x, np.ndarray)
+                                                   else x for x in a), kw, out))
+            return out
+
+        mp.setattr(mod, name, spy)
+    views = {}
+    try:
+        for name, fr in imgs.items():
+            views[name] = shadow_views(fr, model)
+    finally:
+        mp.undo()
+    return rec, views
+
+
+def test_both_traces_ran(calls):
+    _, views = calls
+    assert {v.trace for v in views["cone"]} == {"blurred"}
+    assert {v.trace for v in views["dog"]} == {"fine"}
+    assert any(p.interiors for v in views["letter_a"] for p in v.region_desk.geoms)
+
+
+def test_border_distance_matches_the_kd_tree_and_geos(calls):
+    """Recorded thin checks, and each pair again with one trace moved by 0.6-1.5 px (some
+    vertex then lies beyond ``thin_px``, or not), decide as the reference does."""
+    rec, _ = calls
+    got = rec["_border_distance_exceeds"]
+    assert got
+    seen = set()
+    for (a, b, thin), _kw, out in got:
+        assert out == polygons._border_distance_exceeds_ref(a, b, thin)
+        seen.add(out)
+        for shift in (0.6, 0.9, 1.1, 1.5):
+            moved = shadow_trace.ShadowContours([r + [shift, 0.0] for r in b.outer_img],
+                                                [r + [shift, 0.0] for r in b.holes_img],
+                                                b.touches_border, b.top_row_px)
+            want = polygons._border_distance_exceeds_ref(a, moved, thin)
+            assert polygons._border_distance_exceeds(a, moved, thin) == want
+            seen.add(want)
+    assert seen == {True, False}
+
+
+def test_outside_probe_matches_numpy(calls):
+    """The compiled probe's median equals numpy's (to 1e-12) on every recorded ring, outer
+    borders and holes, traced at 1 and 3 samples a pixel."""
+    from pwb.reconstruction.kernels import outside_median
+
+    rec, _ = calls
+    got = rec["_outside_is_lit"]
+    assert {out for *_, out in got} == {True, False}
+    for (ratio, ring, area, level, probe), _kw, out in got:
+        want = shadow_trace._outside_median_ref(ratio, ring, area, probe)
+        sign = 1.0 if area >= 0 else -1.0
+        med = outside_median(np.asarray(ratio, np.float64), np.ascontiguousarray(ring),
+                             sign * probe, shadow_trace._PROBES)
+        assert med == pytest.approx(want, abs=1e-12)
+        assert out == shadow_trace._outside_is_lit_ref(ratio, ring, area, level, probe)
+
+
+def test_desk_lookup_matches_numpy(calls, frames):
+    """Every recorded look-up, and pixels beyond the map's rim (the exact path), equal the
+    numpy reference."""
+    rec, _ = calls
+    _, model = frames
+    got = rec["pixels_to_desk"]
+    assert got
+    for (pts, *rest), _kw, out in got:
+        np.testing.assert_allclose(out, desk_map._pixels_to_desk_ref(pts, *rest), rtol=0,
+                                   atol=1e-12)
+    rim = np.array([[-5.0, 10.0], [100.0, 100.0], [model.width + 3.0, 50.0]])
+    np.testing.assert_allclose(desk_map.pixels_to_desk(rim, model),
+                               desk_map._pixels_to_desk_ref(rim, model), rtol=0, atol=1e-12)
+
+
+def test_normalise_matches_numpy(frames):
+    """The compiled division (lit level evaluated per pixel, clip, box) equals numpy's
+    :func:`lit_level` path to float32 rounding, with the same box."""
+    imgs, _ = frames
+    for fr in imgs.values():
+        for img in fr.values():
+            ratio, box = shadow_ratio.normalise_boxed(img)
+            want, want_box = shadow_ratio._normalise_boxed_ref(img)
+            np.testing.assert_allclose(ratio, want, rtol=0, atol=2e-6)
+            assert box == want_box
+            assert not box.empty
+    lit = np.ones((40, 60), np.float32)
+    ratio, box = shadow_ratio.normalise_boxed(lit)
+    assert box.empty and box.top_row_px == 0
