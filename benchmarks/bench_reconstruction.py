@@ -268,6 +268,7 @@ def main() -> int:
                   "rig": str(REF_RIG.relative_to(ROOT)), "realism": True,
                   "simplify_tol_m": RECONSTRUCTION.simplify_tol_m,
                   "simplify_tol_px": RECONSTRUCTION.simplify_tol_px,
+                  "smooth_simplify_tol_m": RECONSTRUCTION.smooth_simplify_tol_m,
                   "pinned_cpu": cpu, "load_average_at_start": load_start,
                   "timing_warmup_runs": WARMUP,
                   "headline": "true pose (the twin's exact placement); aligned figures beside",
@@ -516,8 +517,15 @@ def main() -> int:
                                           "mean_pct": r.mean_pct, "max_pct": r.max_pct}
             del wn
     frames = first_frames["cone"]
+    # the tolerance the cone's views actually use: the blurred trace's
+    # (smooth_simplify_tol_m) where nothing thin was found, the fine trace's (simplify_tol_m)
+    # otherwise; every field in use is swept
+    _, views0 = reconstruct_from_frames(frames, model, lights_cal)
+    traces = sorted({v.trace for v in views0})
+    tol_fields = ((["smooth_simplify_tol_m"] if "blurred" in traces else [])
+                  + (["simplify_tol_m"] if "fine" in traces else []))
     for tol in (0.5e-3, 1e-3, 1.5e-3, 2e-3, 3e-3):
-        cfg = dataclasses.replace(RECONSTRUCTION, simplify_tol_m=tol)
+        cfg = dataclasses.replace(RECONSTRUCTION, **{f: tol for f in tol_fields})
         ts, nv = [], 0
         for _ in range(max(3, repeats // 3)):
             res, views = reconstruct_from_frames(frames, model, lights_cal, cfg=cfg)
@@ -527,8 +535,12 @@ def main() -> int:
         scaling[f"tol_{tol * 1e3:.1f}mm"] = {"hull_ms_median": float(np.median(ts)),
                                              "polygon_vertices": nv, "mean_pct": r.mean_pct,
                                              "max_pct": r.max_pct}
+    scaling["tol_fields"] = tol_fields
+    scaling["tol_traces"] = traces
     scaling["note"] = ("lights_N: rings of N lights at the rig's nominal positions (no rod "
-                       "session for them), the calibrated under-desk camera")
+                       "session for them), the calibrated under-desk camera; tol_X: the "
+                       "cone's first capture with the Reconstruction fields in tol_fields "
+                       "(the tolerance of the traces its views took, tol_traces) set to X")
     meta["scaling"] = scaling
     figures["hull_ms_24_lights"] = scaling["lights_24"]["hull_ms_median"]
     figures["hull_cpu_ms_24_lights"] = scaling["lights_24"]["hull_cpu_ms_median"]
