@@ -29,6 +29,10 @@ def warm_up() -> float:
     k.normalise_into(img, np.full((12, 3), 1.0 / 3.0, np.float32), Ut, 0.03, 0.5,
                      np.empty_like(img))
     k.outside_median(img.astype(np.float64), ring, 1.5, 64)
+    from pwb.reconstruction.shadow_ratio import _lit_design_t, _lit_gram
+
+    At, G = _lit_design_t(48, 64, 8, 4), _lit_gram(48, 64, 8, 4)  # read-only, as cached
+    k.lit_fit(np.linspace(0.5, 1.0, 48), 6, 8, At, G, 0.95, 0.8, 4)
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))

@@ -14,6 +14,9 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
 - :func:`outside_median` of the outside probe of a traced border
   (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, reference
   :func:`~pwb.reconstruction.shadow_trace._outside_median_ref`);
+- :func:`lit_fit` of the lit level's robust fit
+  (:func:`pwb.reconstruction.shadow_ratio._lit_coef`, reference
+  :func:`~pwb.reconstruction.shadow_ratio._lit_coef_ref`);
 - :func:`desk_lookup` of the desk map's bilinear look-up
   (:func:`pwb.reconstruction.desk_map.pixels_to_desk`, reference
   :func:`~pwb.reconstruction.desk_map._pixels_to_desk_ref`).
@@ -254,3 +257,115 @@ def desk_lookup(m, pts, pad, out):
             bot = m[r0 + 1, c0, j] + fu * (m[r0 + 1, c0 + 1, j] - m[r0 + 1, c0, j])
             out[k, j] = top + fv * (bot - top)
     return True
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def lit_fit(flat, hb, wb, At, G_all, p90, reject, max_iter):
+    """The robust lit-level fit of :func:`pwb.reconstruction.shadow_ratio._lit_coef` on its
+    block means (the numpy steps one for one: the blocks above half the 90th percentile
+    as the first guess, the normal equations from the full sums less the rejected blocks', or from the kept ones
+    where fewer than half are kept, the rejection of blocks darker than ``reject`` times
+    the fit and their 3 x 3 neighbours, until the kept set stops changing).
+
+    Parameters
+    ----------
+    flat : (hb * wb,) float64
+        Block means, row-major.
+    hb, wb : int
+        Block grid.
+    At : (T, hb * wb) float64
+        The design matrix at the block centres, transposed.
+    G_all : (T, T) float64
+        ``A^T A`` plus the fit's ridge.
+    p90 : float
+        The 90th percentile of ``flat`` (numpy's, linear).
+    reject : float
+    max_iter : int
+
+    Returns
+    -------
+    coef : (T,) float64
+    ok : bool
+        False where too few blocks were kept for a fit (``coef`` then unset).
+
+    Notes
+    -----
+    The sums may be reassociated (``fastmath`` reassoc, contract: vectorised dot
+    products); the coefficients agree with numpy's to ~1e-12 relative.
+    """
+    T, n = At.shape
+    rhs_all = np.zeros(T)
+    for a in range(T):
+        acc = 0.0
+        for i in range(n):
+            acc += At[a, i] * flat[i]
+        rhs_all[a] = acc
+    keep = np.empty(n, np.bool_)
+    for i in range(n):
+        keep[i] = flat[i] > 0.5 * p90
+    coef = np.zeros(T)
+    ok = False
+    G = np.empty((T, T))
+    rhs = np.empty(T)
+    fit = np.empty(n)
+    dark = np.zeros((hb + 2, wb + 2), np.uint8)  # padded: the dilation's border
+    wide = np.zeros((hb + 2, wb), np.uint8)
+    sel = np.empty(n, np.int64)
+    for _ in range(max_iter):
+        n_keep = 0
+        for i in range(n):
+            n_keep += keep[i]
+        if n_keep < T * 2:
+            break
+        subtract = 2 * n_keep >= n  # sum the rejected blocks, else the kept ones
+        m = 0
+        for i in range(n):
+            if keep[i] != subtract:
+                sel[m] = i
+                m += 1
+        for a in range(T):
+            acc = 0.0
+            for k in range(m):
+                acc += At[a, sel[k]] * flat[sel[k]]
+            rhs[a] = acc
+            for c in range(a, T):
+                acc = 0.0
+                for k in range(m):
+                    acc += At[a, sel[k]] * At[c, sel[k]]
+                G[a, c] = acc
+        for a in range(T):
+            for c in range(a, T):
+                if subtract:
+                    G[a, c] = G_all[a, c] - G[a, c]
+                elif a == c:
+                    G[a, c] += 1e-9
+                G[c, a] = G[a, c]
+            if subtract:
+                rhs[a] = rhs_all[a] - rhs[a]
+        coef = np.linalg.solve(G, rhs)
+        ok = True
+        fit[:] = 0.0
+        for a in range(T):
+            ca = coef[a]
+            for i in range(n):
+                fit[i] += At[a, i] * ca
+        for r in range(hb):
+            for c in range(wb):
+                i = r * wb + c
+                dark[r + 1, c + 1] = flat[i] <= reject * fit[i]
+        # 3 x 3 dilation (cv2.dilate's: nothing beyond the border), rows then columns
+        for r in range(hb):
+            for c in range(wb):
+                wide[r + 1, c] = dark[r + 1, c] | dark[r + 1, c + 1] | dark[r + 1, c + 2]
+        same = True
+        for r in range(hb):
+            for c in range(wb):
+                i = r * wb + c
+                k = (wide[r, c] | wide[r + 1, c] | wide[r + 2, c]) == 0
+                same = same and k == keep[i]
+                keep[i] = k
+        if same:
+            break
+    return coef, ok
+
+

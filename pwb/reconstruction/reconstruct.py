@@ -10,6 +10,7 @@ the rig's known ``realism_distortion`` when the twin's realism is on); later the
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -71,12 +72,18 @@ def next_view_cfg(views, cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction
     list or a dict of them): once a view was traced fine (it had thin features), the rest
     go straight to the fine trace (``thin_feature_px=None``: no blurred trace, no check;
     see :func:`retrace_thin`)."""
-    from dataclasses import replace
-
     made = views.values() if isinstance(views, dict) else views
     if cfg.thin_feature_px is not None and any(v.trace == "fine" for v in made):
-        return replace(cfg, thin_feature_px=None)
+        return _fine_cfg(cfg)
     return cfg
+
+
+@functools.lru_cache(maxsize=8)
+def _fine_cfg(cfg: Reconstruction) -> Reconstruction:
+    """``cfg`` without the thin check (every view traced fine), cached per ``cfg``."""
+    from dataclasses import replace
+
+    return replace(cfg, thin_feature_px=None)
 
 
 def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
@@ -104,13 +111,11 @@ def retrace_thin(views: list[ShadowPolygon], frames: dict[int, np.ndarray],
         The normalised frames that :func:`shadow_view` kept (light -> ``(ratio, box)``):
         a view found there is traced again from them; others are normalised again.
     """
-    from dataclasses import replace
-
     if cfg.thin_feature_px is None or not any(v.trace == "fine" for v in views):
         return views
     if all(v.trace == "fine" for v in views):
         return views
-    fine = replace(cfg, thin_feature_px=None)
+    fine = _fine_cfg(cfg)
     ratios = {} if ratios is None else ratios
 
     def again(v: ShadowPolygon) -> ShadowPolygon:

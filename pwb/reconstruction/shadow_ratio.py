@@ -22,12 +22,22 @@ from pwb.reconstruction.shadow_trace import ShadowBox, shadow_box
 
 @functools.lru_cache(maxsize=8)
 def _lit_design(H: int, W: int, b: int, degree: int) -> np.ndarray:
-    """Design matrix of the lit-level fit at the block centres, (blocks, terms)."""
+    """Design matrix of the lit-level fit at the block centres, (blocks, terms), read-only."""
     hb, wb = H // b, W // b
     vc, uc = np.mgrid[0:hb, 0:wb]
     uu = ((uc.ravel() + 0.5) * b - 0.5) / (W - 1) * 2 - 1
     vv = ((vc.ravel() + 0.5) * b - 0.5) / (H - 1) * 2 - 1
-    return _poly_terms(uu, vv, degree)
+    A = np.ascontiguousarray(_poly_terms(uu, vv, degree))
+    A.flags.writeable = False
+    return A
+
+
+@functools.lru_cache(maxsize=8)
+def _lit_design_t(H: int, W: int, b: int, degree: int) -> np.ndarray:
+    """:func:`_lit_design` transposed, (terms, blocks), C-contiguous and read-only."""
+    At = np.ascontiguousarray(_lit_design(H, W, b, degree).T)
+    At.flags.writeable = False
+    return At
 
 
 @functools.lru_cache(maxsize=8)
@@ -68,7 +78,26 @@ def _poly_terms(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
 
 def _lit_coef(img: np.ndarray, cfg: Reconstruction) -> np.ndarray | None:
     """The robust fit of :func:`lit_level`: its polynomial's coefficients (in
-    :func:`_poly_terms`' order), None where too few blocks are lit."""
+    :func:`_poly_terms`' order), None where too few blocks are lit. The block means by
+    OpenCV, the fit compiled (:func:`pwb.reconstruction.kernels.lit_fit`; the reference is
+    :func:`_lit_coef_ref`)."""
+    import cv2
+
+    from pwb.reconstruction.kernels import lit_fit
+
+    H, W = img.shape
+    b = int(cfg.lit_fit_block_px)
+    hb, wb = H // b, W // b
+    blocks = cv2.resize(img[: hb * b, : wb * b], (wb, hb), interpolation=cv2.INTER_AREA)
+    flat = blocks.ravel().astype(np.float64)
+    coef, ok = lit_fit(flat, hb, wb, _lit_design_t(H, W, b, cfg.lit_fit_degree),
+                       _lit_gram(H, W, b, cfg.lit_fit_degree), _percentile_linear(flat, 90),
+                       float(cfg.lit_fit_reject), 4)
+    return coef if ok else None
+
+
+def _lit_coef_ref(img: np.ndarray, cfg: Reconstruction) -> np.ndarray | None:
+    """Reference of :func:`_lit_coef` (numpy and OpenCV)."""
     import cv2
 
     H, W = img.shape

@@ -168,15 +168,18 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     return gen.lines(level)
 
 
+@functools.lru_cache(maxsize=8)
 def _keys_weights(s: int) -> np.ndarray:
     """Cubic convolution (Keys, a = -0.5: Catmull-Rom) weights of the four samples around
-    each of ``s`` phases ``t = 0, 1/s, ..., (s-1)/s``, (s, 4)."""
+    each of ``s`` phases ``t = 0, 1/s, ..., (s-1)/s``, (s, 4), read-only (cached)."""
     t = np.arange(s) / s
     x = np.stack([t + 1, t, 1 - t, 2 - t], axis=1)
     a = -0.5
     near = (a + 2) * x ** 3 - (a + 3) * x ** 2 + 1
     far = a * x ** 3 - 5 * a * x ** 2 + 8 * a * x - 4 * a
-    return np.where(x <= 1, near, np.where(x < 2, far, 0.0))
+    w = np.where(x <= 1, near, np.where(x < 2, far, 0.0))
+    w.flags.writeable = False
+    return w
 
 
 def _upsample_axis0(z: np.ndarray, s: int) -> np.ndarray:

@@ -128,11 +128,18 @@ def test_desk_lookup_matches_numpy(calls, frames):
 
 
 def test_normalise_matches_numpy(frames):
-    """The compiled division (lit level evaluated per pixel, clip, box) equals numpy's
-    :func:`lit_level` path to float32 rounding, with the same box."""
+    """The compiled fit (its coefficients to 1e-9 relative) and division (lit level
+    evaluated per pixel, clip, box) equal numpy's :func:`lit_level` path to float32
+    rounding, with the same box; a frame too dark to fit takes the numpy path."""
+    from pwb.config import RECONSTRUCTION
+
     imgs, _ = frames
     for fr in imgs.values():
         for img in fr.values():
+            img = np.asarray(img, np.float32)
+            np.testing.assert_allclose(shadow_ratio._lit_coef(img, RECONSTRUCTION),
+                                       shadow_ratio._lit_coef_ref(img, RECONSTRUCTION),
+                                       rtol=1e-9, atol=1e-12)
             ratio, box = shadow_ratio.normalise_boxed(img)
             want, want_box = shadow_ratio._normalise_boxed_ref(img)
             np.testing.assert_allclose(ratio, want, rtol=0, atol=2e-6)
@@ -141,3 +148,11 @@ def test_normalise_matches_numpy(frames):
     lit = np.ones((40, 60), np.float32)
     ratio, box = shadow_ratio.normalise_boxed(lit)
     assert box.empty and box.top_row_px == 0
+    dark = np.zeros((40, 60), np.float32)
+    dark[:8, :8] = 0.9  # one lit corner: too few blocks for the fit
+    assert shadow_ratio._lit_coef(dark, RECONSTRUCTION) is None
+    assert shadow_ratio._lit_coef_ref(dark, RECONSTRUCTION) is None
+    ratio, box = shadow_ratio.normalise_boxed(dark)
+    want, want_box = shadow_ratio._normalise_boxed_ref(dark)
+    np.testing.assert_array_equal(ratio, want)
+    assert box == want_box
