@@ -393,8 +393,7 @@ class Workbench:
         t0 = time.perf_counter()
         self._lights = None  # the capture switches the lights itself
         model, desk_z = self.tracker.cal.model, self.rig.desk.z
-        views: dict = {}
-        ratios: dict = {}  # the normalised frames, for retrace_thin
+        views, ratios = {}, {}  # made while the lights settle; their normalised frames
 
         def on_frame(k, image, _side_image):
             views[k] = shadow_view(k, image, model, desk_z=desk_z, cfg=next_view_cfg(views),

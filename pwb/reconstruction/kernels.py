@@ -263,9 +263,10 @@ def desk_lookup(m, pts, pad, out):
 def lit_fit(flat, hb, wb, At, G_all, p90, reject, max_iter):
     """The robust lit-level fit of :func:`pwb.reconstruction.shadow_ratio._lit_coef` on its
     block means (the numpy steps one for one: the blocks above half the 90th percentile
-    as the first guess, the normal equations from the full sums less the rejected blocks', or from the kept ones
-    where fewer than half are kept, the rejection of blocks darker than ``reject`` times
-    the fit and their 3 x 3 neighbours, until the kept set stops changing).
+    as the first guess, the normal equations from the full sums less the rejected
+    blocks', or from the kept ones where fewer than half are kept, the rejection of
+    blocks darker than ``reject`` times the fit and their 3 x 3 neighbours, until the kept
+    set stops changing).
 
     Parameters
     ----------

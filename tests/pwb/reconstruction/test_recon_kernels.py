@@ -2,9 +2,10 @@
 reference functions' results.
 
 Real inputs: rendered shadow frames of the cone (the blurred trace and its thin check), the
-dog (thin legs and tail: the fine trace) and the letter A (a hole) go through :func:`shadow_views`; every call
-it makes to a twin is recorded and replayed through the reference (numpy / scipy / GEOS),
-which must agree: the same decisions, the same figures to float rounding.
+dog (thin legs and tail: the fine trace) and the letter A (a hole) go through
+:func:`shadow_views`; every call it makes to a twin is recorded and replayed through the
+reference (numpy / scipy / GEOS), which must agree: the same decisions, the same figures
+to float rounding.
 """
 
 from __future__ import annotations
