@@ -33,6 +33,9 @@ def warm_up() -> float:
 
     At, G = _lit_design_t(48, 64, 8, 4), _lit_gram(48, 64, 8, 4)  # read-only, as cached
     k.lit_fit(np.linspace(0.5, 1.0, 48), 6, 8, At, G, 0.95, 0.8, 4)
+    from pwb.reconstruction.shadow_trace import _keys_weights
+
+    k.upsample_cubic(np.ones((5, 6)), _keys_weights(3))
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))

@@ -17,6 +17,9 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
 - :func:`lit_fit` of the lit level's robust fit
   (:func:`pwb.reconstruction.shadow_ratio._lit_coef`, reference
   :func:`~pwb.reconstruction.shadow_ratio._lit_coef_ref`);
+- :func:`upsample_cubic` of the fine trace's cubic upsampling
+  (:func:`pwb.reconstruction.shadow_trace.upsample_cubic`, reference
+  :func:`~pwb.reconstruction.shadow_trace._upsample_cubic_ref`);
 - :func:`desk_lookup` of the desk map's bilinear look-up
   (:func:`pwb.reconstruction.desk_map.pixels_to_desk`, reference
   :func:`~pwb.reconstruction.desk_map._pixels_to_desk_ref`).
@@ -370,3 +373,54 @@ def lit_fit(flat, hb, wb, At, G_all, p90, reject, max_iter):
     return coef, ok
 
 
+
+
+@njit(cache=True)
+def upsample_cubic(z, w):
+    """Cubic (Catmull-Rom) interpolation of an image at steps of ``1 / s`` pixel along
+    both axes (:func:`pwb.reconstruction.shadow_trace.upsample_cubic`: the same samples,
+    edges held, and the same operations in the same order per sample: bit for bit its
+    result; reference :func:`~pwb.reconstruction.shadow_trace._upsample_cubic_ref`).
+
+    Parameters
+    ----------
+    z : (n, k) float64
+    w : (s, 4) float64
+        The phases' weights (``_keys_weights``).
+
+    Returns
+    -------
+    ((n - 1) s + 1, (k - 1) s + 1) float64
+    """
+    s = w.shape[0]
+    n, k = z.shape
+    rows = (n - 1) * s + 1
+    cols = (k - 1) * s + 1
+    mid = np.empty((rows, k))
+    for ph in range(s):
+        m = n if ph == 0 else n - 1
+        w0, w1, w2, w3 = w[ph, 0], w[ph, 1], w[ph, 2], w[ph, 3]
+        for q in range(m):
+            a, b, c, d = (min(max(q - 1, 0), n - 1), min(q, n - 1),
+                          min(q + 1, n - 1), min(q + 2, n - 1))
+            r = ph + s * q
+            for j in range(k):
+                x = z[a, j] * w0
+                x += w1 * z[b, j]
+                x += w2 * z[c, j]
+                x += w3 * z[d, j]
+                mid[r, j] = x
+    out = np.empty((rows, cols))
+    for r in range(rows):
+        for ph in range(s):
+            m = k if ph == 0 else k - 1
+            w0, w1, w2, w3 = w[ph, 0], w[ph, 1], w[ph, 2], w[ph, 3]
+            for q in range(m):
+                a, b, c, d = (min(max(q - 1, 0), k - 1), min(q, k - 1),
+                              min(q + 1, k - 1), min(q + 2, k - 1))
+                x = mid[r, a] * w0
+                x += w1 * mid[r, b]
+                x += w2 * mid[r, c]
+                x += w3 * mid[r, d]
+                out[r, ph + s * q] = x
+    return out

@@ -212,7 +212,20 @@ def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     Returns
     -------
     (H', W') float64 with ``H' = (H - 1) s + 1``, ``W' = (W - 1) s + 1``.
+
+    Compiled (:func:`pwb.reconstruction.kernels.upsample_cubic`: both axes in one call,
+    bit for bit :func:`_upsample_cubic_ref`).
     """
+    from pwb.reconstruction.kernels import upsample_cubic as compiled
+
+    z = np.asarray(z, np.float64)
+    if s <= 1:
+        return z
+    return compiled(np.ascontiguousarray(z), _keys_weights(s))
+
+
+def _upsample_cubic_ref(z: np.ndarray, s: int) -> np.ndarray:
+    """Reference of :func:`upsample_cubic` (numpy, one axis at a time)."""
     z = np.asarray(z, np.float64)
     if s <= 1:
         return z

@@ -157,3 +157,17 @@ def test_normalise_matches_numpy(frames):
     want, want_box = shadow_ratio._normalise_boxed_ref(dark)
     np.testing.assert_array_equal(ratio, want)
     assert box == want_box
+
+
+def test_upsample_matches_numpy_bit_for_bit(frames):
+    """The compiled cubic upsampling equals the numpy one exactly, on the dog's normalised
+    crops (the fine trace's input) and on odd shapes (one row, two by two)."""
+    imgs, _ = frames
+    z = [shadow_ratio.normalise_boxed(img) for img in imgs["dog"].values()]
+    crops = [r[b.rows[0]:b.rows[1], b.cols[0]:b.cols[1]].astype(np.float64) for r, b in z]
+    rng = np.random.default_rng(4)
+    crops += [rng.random((1, 7)), rng.random((2, 2)), rng.random((9, 4))]
+    for crop in crops:
+        for s in (2, 3):
+            np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s),
+                                          shadow_trace._upsample_cubic_ref(crop, s))
