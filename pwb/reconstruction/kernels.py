@@ -13,13 +13,13 @@ by ``tests/pwb/reconstruction/test_recon_kernels.py``):
   pass; reference :func:`~pwb.reconstruction.shadow_ratio._normalise_boxed_ref`);
 - :func:`outside_median` of the outside probe of a traced border
   (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, reference
-  :func:`~pwb.reconstruction.shadow_trace._outside_median_ref`);
+  :func:`~pwb.reconstruction.trace_ref._outside_median_ref`);
 - :func:`lit_fit` of the lit level's robust fit
   (:func:`pwb.reconstruction.shadow_ratio._lit_coef`, reference
   :func:`~pwb.reconstruction.shadow_ratio._lit_coef_ref`);
 - :func:`upsample_cubic` of the fine trace's cubic upsampling
   (:func:`pwb.reconstruction.shadow_trace.upsample_cubic`, reference
-  :func:`~pwb.reconstruction.shadow_trace._upsample_cubic_ref`);
+  :func:`~pwb.reconstruction.trace_ref._upsample_cubic_ref`);
 - :func:`desk_lookup` of the desk map's bilinear look-up
   (:func:`pwb.reconstruction.desk_map.pixels_to_desk`, reference
   :func:`~pwb.reconstruction.desk_map._pixels_to_desk_ref`).
@@ -179,7 +179,7 @@ def outside_median(img, ring, signed_probe_px, n_probes):
     outside of a counter-clockwise ring for a positive distance
     (:func:`pwb.reconstruction.shadow_trace._outside_is_lit`, whose numpy steps it takes
     one for one: ``np.linspace``'s samples, the tangent between the neighbours,
-    :func:`~pwb.reconstruction.shadow_trace._bilinear`, ``np.median``).
+    :func:`~pwb.reconstruction.trace_ref._bilinear`, ``np.median``).
 
     Parameters
     ----------
@@ -380,7 +380,7 @@ def upsample_cubic(z, w):
     """Cubic (Catmull-Rom) interpolation of an image at steps of ``1 / s`` pixel along
     both axes (:func:`pwb.reconstruction.shadow_trace.upsample_cubic`: the same samples,
     edges held, and the same operations in the same order per sample: bit for bit its
-    result; reference :func:`~pwb.reconstruction.shadow_trace._upsample_cubic_ref`).
+    result; reference :func:`~pwb.reconstruction.trace_ref._upsample_cubic_ref`).
 
     Parameters
     ----------

@@ -54,17 +54,6 @@ def _signed_area(ring: np.ndarray) -> float:
                        + x[-1] * y[0] - x[0] * y[-1])
 
 
-def _bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Sample ``img`` at ``(u, v)`` points (clamped to the image)."""
-    H, W = img.shape
-    u = np.clip(pts[:, 0], 0, W - 1.001)
-    v = np.clip(pts[:, 1], 0, H - 1.001)
-    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
-    fu, fv = u - u0, v - v0
-    return ((1 - fu) * (1 - fv) * img[v0, u0] + fu * (1 - fv) * img[v0, u0 + 1]
-            + (1 - fu) * fv * img[v0 + 1, u0] + fu * fv * img[v0 + 1, u0 + 1])
-
-
 def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.5,
                    probe_px: float = 1.5) -> bool:
     """Read the pixels just outside a closed border: True if they are lit (outer border).
@@ -84,54 +73,13 @@ def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: flo
                     probe_px: float) -> bool:
     """:func:`outside_is_lit` given the ring's signed area (computed once by the caller),
     compiled (:func:`pwb.reconstruction.kernels.outside_median`; the reference is
-    :func:`_outside_is_lit_ref`)."""
+    :func:`pwb.reconstruction.trace_ref._outside_is_lit_ref`)."""
     from pwb.reconstruction.kernels import outside_median
 
     sign = 1.0 if area >= 0 else -1.0
     img = ratio if ratio.dtype == np.float64 else ratio.astype(np.float64)
     return bool(outside_median(img, np.ascontiguousarray(ring, np.float64),
                                sign * probe_px, _PROBES) > level)
-
-
-def _outside_is_lit_ref(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
-                        probe_px: float) -> bool:
-    """Reference of :func:`_outside_is_lit` (numpy)."""
-    return bool(_outside_median_ref(ratio, ring, area, probe_px) > level)
-
-
-def _outside_median_ref(ratio: np.ndarray, ring: np.ndarray, area: float,
-                        probe_px: float) -> float:
-    """The median that :func:`_outside_is_lit_ref` compares with the level (numpy; the
-    reference of :func:`pwb.reconstruction.kernels.outside_median`)."""
-    # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
-    # clockwise ring has it on the left, so flip the normal instead of the ring
-    sign = 1.0 if area >= 0 else -1.0
-    # the median of up to _PROBES points spread evenly along the ring decides (a long
-    # border reads the same from a sample; its cost then stays flat). The samples are
-    # distinct: a step of at least one where the ring is longer than _PROBES, every point
-    # where it is not.
-    n_ring = len(ring)
-    idx = (np.linspace(0, n_ring - 1, _PROBES).astype(np.intp) if n_ring > _PROBES
-           else np.arange(n_ring))
-    nxt = idx + 1
-    nxt[-1] %= n_ring
-    tangent = ring[nxt] - ring[idx - 1]
-    tu, tv = tangent[:, 0], tangent[:, 1]
-    scale = (sign * probe_px) / np.maximum(np.hypot(tu, tv), 1e-12)
-    # right of travel = outside (CCW): the normal (tv, -tu)
-    vals = _bilinear(ratio, ring[idx] + np.column_stack([tv * scale, -tu * scale]))
-    return _median(vals)
-
-
-def _median(x: np.ndarray) -> float:
-    """``np.median`` of a short 1-D array (its partial sort, without the reduction's
-    overhead)."""
-    n = len(x)
-    k = n // 2
-    if n % 2:
-        return float(np.partition(x, k)[k])
-    part = np.partition(x, [k - 1, k])
-    return float(0.5 * (part[k - 1] + part[k]))
 
 
 _PROBES = 64
@@ -182,21 +130,6 @@ def _keys_weights(s: int) -> np.ndarray:
     return w
 
 
-def _upsample_axis0(z: np.ndarray, s: int) -> np.ndarray:
-    """Cubic interpolation of ``z`` along axis 0 at steps of 1/s: ((n - 1) s + 1, ...)."""
-    n = z.shape[0]
-    p = np.concatenate([z[:1], z, z[-1:], z[-1:]], axis=0)  # p[i + 1] = z[i], edges held
-    w = _keys_weights(s)
-    out = np.empty(((n - 1) * s + 1,) + z.shape[1:])
-    for ph in range(s):
-        m = n if ph == 0 else n - 1
-        o = out[ph::s]
-        np.multiply(p[0:m], w[ph, 0], out=o)
-        for j in range(1, 4):
-            o += w[ph, j] * p[j:j + m]
-    return out
-
-
 def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     """Cubic (Catmull-Rom) interpolation of an image at steps of ``1/s`` pixel.
 
@@ -214,7 +147,7 @@ def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     (H', W') float64 with ``H' = (H - 1) s + 1``, ``W' = (W - 1) s + 1``.
 
     Compiled (:func:`pwb.reconstruction.kernels.upsample_cubic`: both axes in one call,
-    bit for bit :func:`_upsample_cubic_ref`).
+    bit for bit :func:`pwb.reconstruction.trace_ref._upsample_cubic_ref`).
     """
     from pwb.reconstruction.kernels import upsample_cubic as compiled
 
@@ -222,14 +155,6 @@ def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     if s <= 1:
         return z
     return compiled(np.ascontiguousarray(z), _keys_weights(s))
-
-
-def _upsample_cubic_ref(z: np.ndarray, s: int) -> np.ndarray:
-    """Reference of :func:`upsample_cubic` (numpy, one axis at a time)."""
-    z = np.asarray(z, np.float64)
-    if s <= 1:
-        return z
-    return _upsample_axis0(_upsample_axis0(z, s).T, s).T
 
 
 def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25, *,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pwb.reconstruction import desk_map, polygons, shadow_ratio, shadow_trace
+from pwb.reconstruction import desk_map, polygons, shadow_ratio, shadow_trace, trace_ref
 from pwb.reconstruction.reconstruct import shadow_views
 
 pytestmark = pytest.mark.render
@@ -105,12 +105,12 @@ def test_outside_probe_matches_numpy(calls):
     got = rec["_outside_is_lit"]
     assert {out for *_, out in got} == {True, False}
     for (ratio, ring, area, level, probe), _kw, out in got:
-        want = shadow_trace._outside_median_ref(ratio, ring, area, probe)
+        want = trace_ref._outside_median_ref(ratio, ring, area, probe)
         sign = 1.0 if area >= 0 else -1.0
         med = outside_median(np.asarray(ratio, np.float64), np.ascontiguousarray(ring),
                              sign * probe, shadow_trace._PROBES)
         assert med == pytest.approx(want, abs=1e-12)
-        assert out == shadow_trace._outside_is_lit_ref(ratio, ring, area, level, probe)
+        assert out == trace_ref._outside_is_lit_ref(ratio, ring, area, level, probe)
 
 
 def test_desk_lookup_matches_numpy(calls, frames):
@@ -170,4 +170,4 @@ def test_upsample_matches_numpy_bit_for_bit(frames):
     for crop in crops:
         for s in (2, 3):
             np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s),
-                                          shadow_trace._upsample_cubic_ref(crop, s))
+                                          trace_ref._upsample_cubic_ref(crop, s))
