@@ -16,9 +16,10 @@ This module holds the result (:class:`ShadowPolygon`) and the one call that make
 (:func:`shadow_polygon`); the steps live in their own modules and their public names are
 re-exported here:
 
-- :mod:`pwb.reconstruction.shadow_ratio`: :func:`lit_level`, :func:`normalise_shadow`;
+- :mod:`pwb.reconstruction.shadow_ratio`: :func:`lit_level`, :func:`normalise_shadow`,
+  :func:`normalise_boxed`;
 - :mod:`pwb.reconstruction.shadow_trace`: :class:`ShadowContours`, :func:`shadow_contours`,
-  :func:`outside_is_lit`;
+  :class:`ShadowBox`, :func:`shadow_box`, :func:`outside_is_lit`;
 - :mod:`pwb.reconstruction.desk_map`: :func:`pixels_to_desk`;
 - :mod:`pwb.reconstruction.regions`: :func:`rings_to_region`, :func:`as_multipolygon`,
   :func:`region_rings`;
@@ -30,6 +31,7 @@ integers; desk points ``(x, y)`` in world metres on the plane ``z = desk_z``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -38,21 +40,25 @@ from shapely.geometry import MultiPolygon
 from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.desk_map import _img_to_desk, pixels_to_desk
 from pwb.reconstruction.regions import as_multipolygon, region_rings, rings_to_region
-from pwb.reconstruction.shadow_ratio import lit_level, normalise_shadow
+from pwb.reconstruction.shadow_ratio import lit_level, normalise_boxed, normalise_shadow
 from pwb.reconstruction.shadow_trace import (
+    ShadowBox,
     ShadowContours,
     _signed_area,
     outside_is_lit,
+    shadow_box,
     shadow_contours,
 )
 from pwb.reconstruction.simplify import simplify_region
 from pwb.types import CameraModel
 
 __all__ = [
+    "ShadowBox",
     "ShadowContours",
     "ShadowPolygon",
     "as_multipolygon",
     "lit_level",
+    "normalise_boxed",
     "normalise_shadow",
     "outside_is_lit",
     "blurred_trace_cfg",
@@ -61,6 +67,7 @@ __all__ = [
     "pixels_to_desk",
     "region_rings",
     "rings_to_region",
+    "shadow_box",
     "shadow_contours",
     "shadow_polygon",
     "simplify_region",
@@ -102,30 +109,77 @@ class ShadowPolygon:
                    for p in self.region_desk.geoms)
 
 
+_FOOTPRINTS: dict = {}
+
+
 def pixel_footprint_m(model: CameraModel, desk_z: float = 0.0) -> float:
     """Side (m) of the square on the desk that one pixel at the image centre covers: the
-    scale of the pixel-derived tolerances (simplification, noise specks, margin)."""
+    scale of the pixel-derived tolerances (simplification, noise specks, margin); cached
+    per camera model and plane (8 kept)."""
+    key = (model.K.tobytes(), np.asarray(model.dist, float).tobytes(),
+           model.T_world_cam.tobytes(), model.width, model.height, float(desk_z))
+    got = _FOOTPRINTS.get(key)
+    if got is not None:
+        return got
     cx, cy = (model.width - 1) / 2.0, (model.height - 1) / 2.0
     p = pixels_to_desk(np.array([[cx, cy], [cx + 1, cy], [cx, cy + 1]]), model, desk_z)
     a, b = p[1] - p[0], p[2] - p[0]
-    return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+    got = float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+    if len(_FOOTPRINTS) >= 8:
+        _FOOTPRINTS.pop(next(iter(_FOOTPRINTS)))
+    _FOOTPRINTS[key] = got
+    return got
 
 
+@functools.lru_cache(maxsize=8)
 def blurred_trace_cfg(cfg: Reconstruction = RECONSTRUCTION) -> Reconstruction:
     """The settings of the blurred trace (round one's: ``cfg.smooth_*``) that
-    :func:`shadow_polygon` uses for views without thin features."""
+    :func:`shadow_polygon` uses for views without thin features (cached per ``cfg``)."""
     return replace(cfg, contour_smooth_px=cfg.smooth_contour_px, trace_upsample=1,
                    ring_smooth_px=0.0, min_ring_area_px=cfg.smooth_min_ring_area_px,
                    hole_mass_max_px=0.0, simplify_refit=cfg.smooth_simplify_refit)
 
 
+@functools.lru_cache(maxsize=8)
+def _detector_cfg(cfg: Reconstruction) -> Reconstruction:
+    """The thin check's detector trace: the blurred trace's settings without the blur
+    (on the pixels), with the fine trace's noise rule."""
+    return replace(blurred_trace_cfg(cfg), contour_smooth_px=0.0,
+                   min_ring_area_px=cfg.min_ring_area_px)
+
+
+def _ring_successors(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Rings one after the other, ``(M, 2)``, and each vertex's successor along its closed
+    ring, ``(M,)`` int64."""
+    pts = np.concatenate(rings)
+    nxt = np.arange(1, len(pts) + 1, dtype=np.int64)
+    ends = np.cumsum([len(r) for r in rings])
+    nxt[ends - 1] = np.concatenate([[0], ends[:-1]])
+    return pts, nxt
+
+
 def _border_distance_exceeds(a, b, thin_px: float) -> bool:
     """Is some vertex of one trace's borders farther than ``thin_px`` from the other's?
 
+    The borders' symmetric discrete Hausdorff distance test (each vertex against the other
+    trace's rings' segments, exact), compiled
+    (:func:`pwb.reconstruction.kernels.any_point_farther`: a few segments a vertex where
+    the borders run close); :func:`_border_distance_exceeds_ref` is the reference.
+    """
+    from pwb.reconstruction.kernels import any_point_farther
+
+    pa, na = _ring_successors(a.outer_img + a.holes_img)
+    pb, nb = _ring_successors(b.outer_img + b.holes_img)
+    t = float(thin_px)
+    return bool(any_point_farther(pa, pb, nb, t) or any_point_farther(pb, pa, na, t))
+
+
+def _border_distance_exceeds_ref(a, b, thin_px: float) -> bool:
+    """Reference of :func:`_border_distance_exceeds` (k-d tree and GEOS).
+
     Vertex to nearest vertex first (a k-d tree: an upper bound of the distance to the other
     border), then the exact distance to the other border's segments for the few vertices
-    that bound leaves above ``thin_px``. Equals the borders' discrete Hausdorff distance test
-    at a fraction of GEOS's all-pairs cost.
+    that bound leaves above ``thin_px``.
     """
     import shapely
     from scipy.spatial import cKDTree
@@ -179,8 +233,8 @@ def has_thin_features(fine, smooth, thin_px: float) -> bool:
 
 
 def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z: float = 0.0,
-                   tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION
-                   ) -> ShadowPolygon:
+                   tol_m: float | None = None, cfg: Reconstruction = RECONSTRUCTION,
+                   box: ShadowBox | None = None) -> ShadowPolygon:
     """One normalised shadow frame -> its :class:`ShadowPolygon` on the desk.
 
     Parameters
@@ -194,6 +248,10 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     tol_m : float, optional
         Simplification tolerance on the desk; default ``cfg.simplify_tol_m``, or where that
         is None ``cfg.simplify_tol_px`` times :func:`pixel_footprint_m`.
+    box : ShadowBox, optional
+        :func:`~pwb.reconstruction.shadow_trace.shadow_box` of ``ratio`` at
+        ``cfg.shadow_level`` where the caller has it (:func:`normalise_boxed` gives it);
+        computed here otherwise.
     """
     px_m = pixel_footprint_m(model, desk_z)
     if tol_m is not None:
@@ -203,21 +261,22 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     else:
         tol = cfg.simplify_tol_px * px_m
     trace = "fine"
+    if box is None:
+        box = shadow_box(ratio, cfg.shadow_level)  # every trace below shares it
     if cfg.thin_feature_px is not None:
         smooth_cfg = blurred_trace_cfg(cfg)
-        c_smooth = shadow_contours(ratio, cfg=smooth_cfg)
+        c_smooth = shadow_contours(ratio, cfg=smooth_cfg, box=box)
         # detector: the unblurred trace on the pixels (cheap); the fine trace only where
         # the blur lost something
-        c_raw = shadow_contours(ratio, cfg=replace(smooth_cfg, contour_smooth_px=0.0,
-                                                     min_ring_area_px=cfg.min_ring_area_px))
+        c_raw = shadow_contours(ratio, cfg=_detector_cfg(cfg), box=box)
         if has_thin_features(c_raw, c_smooth, cfg.thin_feature_px):
-            c = shadow_contours(ratio, cfg=cfg)
+            c = shadow_contours(ratio, cfg=cfg, box=box)
         else:
             c, cfg, trace = c_smooth, smooth_cfg, "blurred"
             if tol_m is None:
                 tol = cfg.smooth_simplify_tol_m
     else:
-        c = shadow_contours(ratio, cfg=cfg)
+        c = shadow_contours(ratio, cfg=cfg, box=box)
     flags = []
     if c.touches_border:
         flags.append("cut_by_desk_edge")

@@ -17,6 +17,7 @@ integers.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,17 +54,6 @@ def _signed_area(ring: np.ndarray) -> float:
                        + x[-1] * y[0] - x[0] * y[-1])
 
 
-def _bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Sample ``img`` at ``(u, v)`` points (clamped to the image)."""
-    H, W = img.shape
-    u = np.clip(pts[:, 0], 0, W - 1.001)
-    v = np.clip(pts[:, 1], 0, H - 1.001)
-    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
-    fu, fv = u - u0, v - v0
-    return ((1 - fu) * (1 - fv) * img[v0, u0] + fu * (1 - fv) * img[v0, u0 + 1]
-            + (1 - fu) * fv * img[v0 + 1, u0] + fu * fv * img[v0 + 1, u0 + 1])
-
-
 def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.5,
                    probe_px: float = 1.5) -> bool:
     """Read the pixels just outside a closed border: True if they are lit (outer border).
@@ -81,22 +71,27 @@ def outside_is_lit(ratio: np.ndarray, ring_img: np.ndarray, *, level: float = 0.
 
 def _outside_is_lit(ratio: np.ndarray, ring: np.ndarray, area: float, level: float,
                     probe_px: float) -> bool:
-    """:func:`outside_is_lit` given the ring's signed area (computed once by the caller)."""
-    # counter-clockwise in (u, v) maths orientation puts the exterior on the right; a
-    # clockwise ring has it on the left, so flip the normal instead of the ring
+    """:func:`outside_is_lit` given the ring's signed area (computed once by the caller),
+    compiled (:func:`pwb.reconstruction.kernels.outside_median`; the reference is
+    :func:`pwb.reconstruction.trace_ref._outside_is_lit_ref`)."""
+    from pwb.reconstruction.kernels import outside_median
+
     sign = 1.0 if area >= 0 else -1.0
-    # the median of up to _PROBES points spread evenly along the ring decides (a long
-    # border reads the same from a sample; its cost then stays flat)
-    idx = np.unique(np.linspace(0, len(ring) - 1, min(len(ring), _PROBES)).astype(np.intp))
-    tangent = ring[(idx + 1) % len(ring)] - ring[idx - 1]
-    n = np.empty((len(idx), 2))
-    n[:, 0], n[:, 1] = tangent[:, 1], -tangent[:, 0]  # right of travel = outside (CCW)
-    n *= sign * probe_px / np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
-    vals = _bilinear(ratio, ring[idx] + n)
-    return bool(np.median(vals) > level)
+    img = ratio if ratio.dtype == np.float64 else ratio.astype(np.float64)
+    return bool(outside_median(img, np.ascontiguousarray(ring, np.float64),
+                               sign * probe_px, _PROBES) > level)
 
 
 _PROBES = 64
+
+
+@functools.lru_cache(maxsize=16)
+def _grid(ny: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only ``(x, y)`` sample coordinates of a ``(ny, nx)`` image (``np.meshgrid``)."""
+    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
 
 
 def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
@@ -104,7 +99,8 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
 
     ``contourpy``'s serial generator, constructed directly: the same algorithm and options
     as ``contourpy.contour_generator(z=z, line_type=LineType.Separate)`` (corner mask on,
-    linear interpolation, one chunk), without its argument checking (~0.1 ms a call).
+    linear interpolation, one chunk), without its argument checking (~0.1 ms a call); the
+    sample grid is cached per shape (a capture's views trace boxes of a few shapes).
     """
     import contourpy
     from contourpy import _contourpy
@@ -112,8 +108,7 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     if not np.isfinite(z).all():  # NaNs are masked: leave that to the checked path
         gen = contourpy.contour_generator(z=z, line_type=contourpy.LineType.Separate)
         return gen.lines(level)
-    ny, nx = z.shape
-    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    x, y = _grid(*z.shape)
     gen = _contourpy.SerialContourGenerator(
         x, y, z, None, corner_mask=True, line_type=contourpy.LineType.Separate,
         fill_type=contourpy.FillType.OuterOffset, quad_as_tri=False,
@@ -121,30 +116,18 @@ def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     return gen.lines(level)
 
 
+@functools.lru_cache(maxsize=8)
 def _keys_weights(s: int) -> np.ndarray:
     """Cubic convolution (Keys, a = -0.5: Catmull-Rom) weights of the four samples around
-    each of ``s`` phases ``t = 0, 1/s, ..., (s-1)/s``, (s, 4)."""
+    each of ``s`` phases ``t = 0, 1/s, ..., (s-1)/s``, (s, 4), read-only (cached)."""
     t = np.arange(s) / s
     x = np.stack([t + 1, t, 1 - t, 2 - t], axis=1)
     a = -0.5
     near = (a + 2) * x ** 3 - (a + 3) * x ** 2 + 1
     far = a * x ** 3 - 5 * a * x ** 2 + 8 * a * x - 4 * a
-    return np.where(x <= 1, near, np.where(x < 2, far, 0.0))
-
-
-def _upsample_axis0(z: np.ndarray, s: int) -> np.ndarray:
-    """Cubic interpolation of ``z`` along axis 0 at steps of 1/s: ((n - 1) s + 1, ...)."""
-    n = z.shape[0]
-    p = np.concatenate([z[:1], z, z[-1:], z[-1:]], axis=0)  # p[i + 1] = z[i], edges held
-    w = _keys_weights(s)
-    out = np.empty(((n - 1) * s + 1,) + z.shape[1:])
-    for ph in range(s):
-        m = n if ph == 0 else n - 1
-        o = out[ph::s]
-        np.multiply(p[0:m], w[ph, 0], out=o)
-        for j in range(1, 4):
-            o += w[ph, j] * p[j:j + m]
-    return out
+    w = np.where(x <= 1, near, np.where(x < 2, far, 0.0))
+    w.flags.writeable = False
+    return w
 
 
 def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
@@ -162,11 +145,16 @@ def upsample_cubic(z: np.ndarray, s: int) -> np.ndarray:
     Returns
     -------
     (H', W') float64 with ``H' = (H - 1) s + 1``, ``W' = (W - 1) s + 1``.
+
+    Compiled (:func:`pwb.reconstruction.kernels.upsample_cubic`: both axes in one call,
+    bit for bit :func:`pwb.reconstruction.trace_ref._upsample_cubic_ref`).
     """
+    from pwb.reconstruction.kernels import upsample_cubic as compiled
+
     z = np.asarray(z, np.float64)
     if s <= 1:
         return z
-    return _upsample_axis0(_upsample_axis0(z, s).T, s).T
+    return compiled(np.ascontiguousarray(z), _keys_weights(s))
 
 
 def smooth_ring(ring: np.ndarray, sigma_px: float, step_px: float = 0.25, *,
@@ -312,8 +300,63 @@ def _mass_corrected_hole(ratio: np.ndarray, ring: np.ndarray, area_px: float
     return np.asarray(grown.exterior.coords)[:-1]
 
 
+@dataclass(frozen=True)
+class ShadowBox:
+    """Where a normalised frame's shadow lies: the box that :func:`shadow_contours` traces.
+
+    Attributes
+    ----------
+    rows, cols : (int, int)
+        ``[start, stop)`` of the pixels below the level, with a 2 px margin (clipped to
+        the image); ``(0, 0)`` when nothing is below it.
+    top_row_px : int
+        Pixels of the image's top row below the level.
+    """
+
+    rows: tuple[int, int]
+    cols: tuple[int, int]
+    top_row_px: int
+
+    @property
+    def empty(self) -> bool:
+        return self.rows[1] <= self.rows[0]
+
+    @classmethod
+    def from_extent(cls, r0: int, r1: int, c0: int, c1: int, top: int, shape: tuple
+                    ) -> ShadowBox:
+        """The box of the pixels below the level in rows ``[r0, r1)`` and columns
+        ``[c0, c1)`` (``r1 <= r0``: none) of an image of ``shape`` (H, W), with the margin."""
+        if r1 <= r0:
+            return cls((0, 0), (0, 0), int(top))
+        H, W = shape
+        return cls((int(max(r0 - 2, 0)), int(min(r1 + 2, H))),
+                   (int(max(c0 - 2, 0)), int(min(c1 + 2, W))), int(top))
+
+
+def shadow_box(ratio: np.ndarray, level: float) -> ShadowBox:
+    """The box around a normalised frame's pixels below ``level`` (2 px margin): computed
+    once where one frame is traced several ways (:func:`shadow_contours`'s ``box``).
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        :func:`normalise_shadow` output.
+    level : float
+        Compared in float64, whatever the image's dtype.
+    """
+    dark = ratio < np.float64(level)
+    rows = np.flatnonzero(dark.any(axis=1))
+    top = int(np.count_nonzero(dark[0]))
+    if len(rows) == 0:
+        return ShadowBox((0, 0), (0, 0), top)
+    cols = np.flatnonzero(dark[rows[0]:rows[-1] + 1].any(axis=0))
+    return ShadowBox.from_extent(rows[0], rows[-1] + 1, cols[0], cols[-1] + 1, top,
+                                 ratio.shape)
+
+
 def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
-                    min_area_px: float | None = None) -> ShadowContours:
+                    min_area_px: float | None = None, box: ShadowBox | None = None
+                    ) -> ShadowContours:
     """Trace the shadow borders of a normalised frame at ``cfg.shadow_level``.
 
     The image is traced where it was measured, without smoothing (a blur of a pixel fills
@@ -334,6 +377,9 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     min_area_px : float, optional
         Rings enclosing less than this (pixels^2) are noise and dropped; default
         ``cfg.min_ring_area_px`` (see there: the rule comes from the measured noise).
+    box : ShadowBox, optional
+        :func:`shadow_box` of ``ratio`` at ``cfg.shadow_level``, where the caller has it
+        (one frame traced several ways); computed here otherwise.
     """
     ratio = np.asarray(ratio)
     if ratio.dtype not in (np.float32, np.float64):
@@ -341,18 +387,15 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     if min_area_px is None:
         min_area_px = cfg.min_ring_area_px
     H, W = ratio.shape
-    level = np.float64(cfg.shadow_level)  # compared in float64, whatever the dtype
-    dark = ratio < level
-    rows = np.flatnonzero(dark.any(axis=1))
-    cols = np.flatnonzero(dark.any(axis=0))
+    if box is None:
+        box = shadow_box(ratio, cfg.shadow_level)
     outer, holes = [], []
     touches = False
-    if len(rows) == 0:
-        return ShadowContours(outer, holes, False, 0)
+    if box.empty:
+        return ShadowContours(outer, holes, False, box.top_row_px)
     # trace only the box around the shadow (2 px margin), padded with lit pixels so that a
     # shadow reaching the image border still closes (and is flagged)
-    r0, r1 = max(rows[0] - 2, 0), min(rows[-1] + 3, H)
-    c0, c1 = max(cols[0] - 2, 0), min(cols[-1] + 3, W)
+    (r0, r1), (c0, c1) = box.rows, box.cols
     crop = ratio[r0:r1, c0:c1].astype(np.float64)  # only the crop is traced
     if cfg.contour_smooth_px > 0:
         import cv2
@@ -383,12 +426,12 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
                                    cfg.outside_probe_px * s)
         if is_outer:
             outer.append(ring)
-            if (ring[:, 0].min() < m or ring[:, 1].min() < m or ring[:, 0].max() > W - 1 - m
-                    or ring[:, 1].max() > H - 1 - m):
-                touches = True
+            if not touches:
+                lo, hi = ring.min(axis=0), ring.max(axis=0)
+                touches = bool(lo[0] < m or lo[1] < m or hi[0] > W - 1 - m
+                               or hi[1] > H - 1 - m)
         else:
             if abs(area) < cfg.hole_mass_max_px * s * s:
                 ring = _mass_corrected_hole(ratio, ring, abs(area) / (s * s))
             holes.append(ring)
-    top = int(np.count_nonzero(ratio[0] < level))
-    return ShadowContours(outer, holes, touches, top)
+    return ShadowContours(outer, holes, touches, box.top_row_px)
