@@ -84,7 +84,8 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return ray
     fist = fist_ray(ray, front, side_model,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
-                    desk_z=desk_z, params=params)
+                    desk_z=desk_z, params=params, light_world=light_world,
+                    centre_desk=centre.tip_desk)
     return fist if fist is not None else ray
 
 

@@ -150,3 +150,29 @@ def test_on_side_arm_checks_the_model_against_the_side_view(side, rig):
     assert on_side_arm(change, side, p_in[None])
     assert not on_side_arm(change, side, np.stack([p_in, p_out]))
     assert on_side_arm(None, side, p_out[None])  # no side image: nothing to check
+
+
+def test_fist_ray_takes_the_joints_depth_from_the_light_line_moved_down(side):
+    """The hand model's depth: the light's line through the front centre's shadow, moved
+    ``fist_height_m`` down square to the hand's axis, meets the corner's side ray at the
+    joint, where the shadow plane (tilted: the arm is off the light's azimuth) is off it."""
+    from pwb.config import POINTING
+    from pwb.pointing.triangulation import fist_ray
+
+    top = np.array([0.40, 0.10, 0.15])  # the knuckles' top centre
+    arm = np.array([-0.10, -0.55, 0.38])
+    axis = (top - arm) / np.linalg.norm(top - arm)
+    up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    joint = top - POINTING.fist_height_m * up / np.linalg.norm(up)
+    o, f = shadow_of(np.stack([arm, top]), LIGHT)
+    plane = shadow_plane(LIGHT, o, f)
+    n, off = plane
+    assert abs(n @ joint - off) > 0.005  # the plane misses the joint
+    ray = PointingRay(True, "", 0.0, top, arm, axis, desk_cursor(top, axis), 0.5, 0.0,
+                      "shadow_origin")
+    corner = side.project(joint[None])[0]
+    out = fist_ray(ray, corner, side, plane, light_world=LIGHT, centre_desk=f)
+    assert out is not None and np.linalg.norm(out.fingertip_world - joint) < 1e-3
+    # without the light line: the plane's cut, off the joint
+    cut = fist_ray(ray, corner, side, plane)
+    assert cut is not None and np.linalg.norm(cut.fingertip_world - joint) > 0.004
