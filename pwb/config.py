@@ -308,7 +308,7 @@ class Pointing:
     #: (m) below the top of its knuckles, square to the hand's axis: half the hand's
     #: thickness at the knuckles (adult hands 2.5-3 cm thick there) plus the middle
     #: finger's first phalanx, curled straight down (4.3-4.8 cm in adults); the twin's
-    #: 1.3 + 4.6 cm (``pwb.pointing.triangulation.fist_ray``).
+    #: 1.3 + 4.6 cm (``pwb.pointing.hand.fist_ray``).
     fist_height_m: float = 0.059
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified

@@ -13,7 +13,7 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
   (:func:`fist_front`) a fist: the ray redone from its front's centre and its pointing tip
-  at the front's lower corner (:func:`~pwb.pointing.triangulation.fist_ray`).
+  at the front's lower corner (:func:`~pwb.pointing.hand.fist_ray`).
 """
 
 from __future__ import annotations
@@ -24,14 +24,14 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
-from pwb.pointing.hand import light_ray_tip
+from pwb.pointing.hand import fist_ray, light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.pointing.side_view import image_bend
-from pwb.pointing.triangulation import fist_ray, shadow_of, shadow_plane, triangulate
+from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
 
 

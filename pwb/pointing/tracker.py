@@ -29,7 +29,7 @@ side frame -> :func:`shadow_lines` (the shadow arms' light rays in side pixels, 
 (:func:`~pwb.pointing.triangulation.triangulate` per arm, geometry only; on demand the
 shadow's upper-arm edges for a bent arm, the body model checked on the side view
 (:func:`pwb.pointing.body.on_side_arm`), and for a wide hand the fist model,
-:func:`fist_front` and :func:`~pwb.pointing.triangulation.fist_ray`) -> filters.
+:func:`fist_front` and :func:`~pwb.pointing.hand.fist_ray`) -> filters.
 """
 
 from __future__ import annotations

@@ -53,7 +53,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.line_kernels import knot_interp
-from pwb.pointing.observations import LightLines, SideArm, evolve
+from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -438,89 +438,3 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source,
                        elbow_world=elbow)
-
-
-def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
-             plane: tuple[np.ndarray, float], *, desk_z: float = 0.0,
-             params: Pointing = POINTING, light_world: np.ndarray | None = None,
-             centre_desk: np.ndarray | None = None) -> PointingRay | None:
-    """A fist's ray: its pointing tip and the ray to it from the body model's shoulder.
-
-    The views' common point of a fist is its top front (the knuckles: the light's ray
-    through the shadow's tip grazes them), ``ray.fingertip_world`` as :func:`triangulate`
-    found it; the pointing tip, the front of the curled middle finger's middle joint,
-    lies ``fist_height_m`` below it on the fist's front face. Its side image is the face's
-    lower corner (``front_img``, :func:`pwb.pointing.limb.fist_corner`), whose side ray
-    gives the tip up to its depth. The depth is the hand model's: the light's ray through
-    the shadow's front centre (``centre_desk``) grazes the fist's top centre; moved down
-    by ``fist_height_m`` along the hand's up (the world's up made square to the hand's
-    axis, which is the forearm's: from the elbow, or the shoulder of a straight arm,
-    through the knuckles; a palm-down fist) it passes through the joint, and the tip is
-    the point of the side ray nearest that line. The corner's ray is first cut by the
-    shadow ``plane`` (``(normal, offset)`` of :func:`shadow_plane`), which tells whether
-    the corner is a fist's front at all (too oblique a cut: the side camera sees the
-    face on; closer or farther from the knuckles than a fist is tall: another edge);
-    that cut is the tip where no light line is given or the two lines cross too
-    obliquely or miss each other by more than ``wide_tip_gap_m``. The plane holds the
-    fist's top centre but, unless the light lies straight behind the arm, not the point
-    6 cm below it: its cut was up to 3 cm off across the hand (``docs/pointing.md``). The tip is off the upper arm's axis by those centimetres, so the ray's anchor
-    is the shoulder itself: for a straight arm on the line from the upper-arm point
-    through the knuckles, ``upper_arm_m + forearm_fist_m`` from the knuckles; for a bent
-    arm (``ray.elbow_world`` set) the body model's, with the elbow ``forearm_fist_m``
-    from the knuckles.
-
-    Returns
-    -------
-    PointingRay or None
-        None when the corner's ray meets the plane too obliquely, behind the camera, or
-        farther than ``fist_max_shift_m`` from the knuckles, or closer than
-        ``fist_min_shift_m`` (a finger's end: not a fist).
-    """
-    top = ray.fingertip_world
-    c = camera_center(side_model)
-    d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
-    n, off = plane
-    nd = float(n @ d)
-    if abs(nd) < math.sin(params.min_ray_plane_angle):
-        return None  # the side camera sees the front face on: its corner is not the joint
-    s = (off - float(n @ c)) / nd
-    if s <= 0:
-        return None
-    tip = c + s * d
-    shift = float(np.linalg.norm(tip - top))
-    if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
-        return None  # the corner is no fist's lower front (a finger's end, another edge)
-    if light_world is not None and centre_desk is not None:
-        # the depth from the hand model: the light's line through the front's centre
-        # moved down to the joint, where the plane's cut carries the fist's height
-        # across the hand wherever the plane is not vertical
-        base = ray.elbow_world if ray.elbow_world is not None else ray.arm_world
-        axis = top - base
-        axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
-        up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
-        norm_up = float(np.linalg.norm(up))
-        if norm_up > 1e-6:
-            drop = (params.fist_height_m / norm_up) * up
-            L = np.asarray(light_world, np.float64)
-            on_line = tip_on_light_ray(L - drop, np.asarray(centre_desk, np.float64) - drop,
-                                       c, d, params, max_gap_m=params.wide_tip_gap_m)
-            if on_line is not None:
-                moved = c + max(float((on_line - c) @ d), 0.0) * d  # on the corner's ray
-                if (params.fist_min_shift_m <= float(np.linalg.norm(moved - top))
-                        <= params.fist_max_shift_m):
-                    tip = moved
-    shoulder, elbow = ray.arm_world, ray.elbow_world
-    if elbow is not None:  # a bent arm: the model's shoulder, the elbow nearer the knuckles
-        u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
-        moved = shoulder_point(shoulder, u, top, params=params, forearm_m=params.forearm_fist_m)
-        if moved is not None:
-            shoulder, elbow = moved, moved + params.upper_arm_m * u
-    else:
-        u = top - shoulder
-        u /= max(np.linalg.norm(u), 1e-12)
-        shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
-    direction = tip - shoulder
-    direction /= np.linalg.norm(direction)
-    return evolve(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
-                   cursor_desk=desk_cursor(tip, direction, desk_z),
-                   arm_source="shoulder_model", elbow_world=elbow)

@@ -104,7 +104,7 @@ def test_fast_projection_matches_the_camera_model(side, rng):
 
 def test_fist_ray_cuts_the_shadow_plane_and_anchors_on_the_shoulder(side):
     from pwb.config import POINTING
-    from pwb.pointing.triangulation import fist_ray
+    from pwb.pointing.hand import fist_ray
 
     top = np.array([0.10, 0.00, 0.20])  # the knuckles, where both views' tips meet
     arm = np.array([0.05, -0.55, 0.38])  # the upper-arm point, on the axis
@@ -157,7 +157,7 @@ def test_fist_ray_takes_the_joints_depth_from_the_light_line_moved_down(side):
     ``fist_height_m`` down square to the hand's axis, meets the corner's side ray at the
     joint, where the shadow plane (tilted: the arm is off the light's azimuth) is off it."""
     from pwb.config import POINTING
-    from pwb.pointing.triangulation import fist_ray
+    from pwb.pointing.hand import fist_ray
 
     top = np.array([0.40, 0.10, 0.15])  # the knuckles' top centre
     arm = np.array([-0.10, -0.55, 0.38])
