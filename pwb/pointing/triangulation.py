@@ -53,7 +53,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.line_kernels import knot_interp
-from pwb.pointing.observations import LightLines, SideArm, evolve
+from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -438,58 +438,3 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source,
                        elbow_world=elbow)
-
-
-def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
-             plane: tuple[np.ndarray, float], *, desk_z: float = 0.0,
-             params: Pointing = POINTING) -> PointingRay | None:
-    """A fist's ray: its pointing tip and the ray to it from the body model's shoulder.
-
-    The views' common point of a fist is its top front (the knuckles: the light's ray
-    through the shadow's tip grazes them), ``ray.fingertip_world`` as :func:`triangulate`
-    found it; the pointing tip, the front of the curled middle finger's middle joint,
-    lies 5-6 cm below it on the fist's front face. Its side image is the face's lower
-    corner (``front_img``, :func:`pwb.pointing.limb.fist_corner`); the tip is where that
-    pixel's ray cuts the shadow ``plane`` (``(normal, offset)`` of :func:`shadow_plane`; it
-    holds the fist's middle, the shadow's centreline). It is off the upper arm's axis by
-    those centimetres, so the ray's anchor is the shoulder itself: for a straight arm on
-    the line from the upper-arm point through the knuckles, ``upper_arm_m +
-    forearm_fist_m`` from the knuckles; for a bent arm (``ray.elbow_world`` set) the body
-    model's, with the elbow ``forearm_fist_m`` from the knuckles.
-
-    Returns
-    -------
-    PointingRay or None
-        None when the corner's ray meets the plane too obliquely, behind the camera, or
-        farther than ``fist_max_shift_m`` from the knuckles, or closer than
-        ``fist_min_shift_m`` (a finger's end: not a fist).
-    """
-    n, off = plane
-    top = ray.fingertip_world
-    c = camera_center(side_model)
-    d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
-    nd = float(n @ d)
-    if abs(nd) < math.sin(params.min_ray_plane_angle):
-        return None
-    s = (off - float(n @ c)) / nd
-    if s <= 0:
-        return None
-    tip = c + s * d
-    shift = float(np.linalg.norm(tip - top))
-    if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
-        return None
-    shoulder, elbow = ray.arm_world, ray.elbow_world
-    if elbow is not None:  # a bent arm: the model's shoulder, the elbow nearer the knuckles
-        u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
-        moved = shoulder_point(shoulder, u, top, params=params, forearm_m=params.forearm_fist_m)
-        if moved is not None:
-            shoulder, elbow = moved, moved + params.upper_arm_m * u
-    else:
-        u = top - shoulder
-        u /= max(np.linalg.norm(u), 1e-12)
-        shoulder = top - (params.upper_arm_m + params.forearm_fist_m) * u
-    direction = tip - shoulder
-    direction /= np.linalg.norm(direction)
-    return evolve(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
-                   cursor_desk=desk_cursor(tip, direction, desk_z),
-                   arm_source="shoulder_model", elbow_world=elbow)
