@@ -62,6 +62,7 @@ from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
 from pwb.reconstruction.pockets import hull_by_pockets, pocket_frustum
 from pwb.reconstruction.polygons import ShadowPolygon, region_rings
+from pwb.reconstruction.pvh import pvh_solid
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +91,9 @@ class HullResult:
     timings_ms : dict of str to float
     method : str
         How the cones were intersected: ``"pockets"`` (the convex polytope minus the
-        shadows' pockets, :mod:`pwb.reconstruction.pockets`) or ``"cones"`` (every cone).
+        shadows' pockets, :mod:`pwb.reconstruction.pockets`), ``"pvh"`` (the polyhedron
+        built edge by edge, :mod:`pwb.reconstruction.pvh`) or ``"cones"`` (every cone,
+        manifold3d's booleans).
     """
 
     mesh: object
@@ -238,6 +241,14 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
                                    max_pockets=cfg.max_pockets * len(usable))
         if solid is not None:
             method = "pockets"
+            if extra_cones:
+                solid = m3_intersect([solid, *extra_cones])
+    if solid is None:
+        solid = pvh_solid([v.region_desk for v in usable],
+                          [lights_world[v.light] for v in usable], desk_z=desk_z,
+                          height_m=cfg.max_height_m)
+        if solid is not None:
+            method = "pvh"
             if extra_cones:
                 solid = m3_intersect([solid, *extra_cones])
     if solid is None:

@@ -1,0 +1,139 @@
+"""The visual hull as a polyhedron built edge by edge (no general boolean).
+
+Stage: reconstruction, the hull's intersection (called by :mod:`pwb.reconstruction.hull`
+before its manifold3d booleans; issue 15). Every face of the hull lies in the desk plane or
+in a face plane of one light's cone (through the light and one edge of a shadow ring), so
+every edge of the hull lies on one of three kinds of line: a ring edge on the desk, a ray
+from a light through a ring vertex, or the meet of two faces of different lights' cones.
+Each such line is clipped to where it is an edge of the hull (inside its own faces' strips,
+above the desk, and inside every other cone: 1-D intervals from where the line crosses the
+other cones' face planes, an even-odd test at the start), the edge-based polyhedral visual
+hull of Franco and Boyer (EPVH) with the shadows on one plane. A vertex is the meet of three
+planes and is named by their ids (:func:`pwb.reconstruction.pvh_kernels.key`): the faces
+around it name it alike, so the edges chain into each face's rings without any matching of
+coordinates, and its position is computed once from its planes.
+
+The faces are triangulated (manifold3d's polygon triangulation) and the mesh handed to
+manifold3d as a Manifold: its constructor checks that the mesh is closed and 2-manifold.
+When anything is not as the kernel assumes (an edge that ends on the slab's top, a
+degenerate line, a face whose edges do not chain), :func:`pvh_solid` returns None and the
+caller intersects the cones with manifold3d's booleans instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pwb.reconstruction.cones import _m3, check_light_above
+from pwb.reconstruction.polygons import region_rings
+from pwb.reconstruction.pvh_kernels import DESK, convex_faces, hull_edges, vertex_positions
+
+
+def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
+    """The hull's candidate planes and their rings' topology (see
+    :func:`pwb.reconstruction.pvh_kernels.hull_edges` for the arrays)."""
+    pl = [np.array([0.0, 0.0, -1.0, desk_z]), np.array([0.0, 0.0, 1.0, -(desk_z + height_m)])]
+    view, prv, nxt, ea, eb, vs = [-1, -1], [0, 1], [0, 1], [np.zeros(2)] * 2, \
+        [np.zeros(2)] * 2, [2]
+    rows_a, rows_b, rows_n = [], [], []
+    n = 2
+    for h, (region, L) in enumerate(zip(regions, lights, strict=True)):
+        L = np.asarray(L, float)
+        check_light_above(L, desk_z=desk_z, height_m=height_m)
+        for ext, holes in region_rings(region):
+            for ring in (ext, *holes):
+                r = np.asarray(ring, float)
+                k = len(r)
+                a, b = r, np.roll(r, -1, axis=0)
+                idx = np.arange(n, n + k)
+                view.extend([h] * k)
+                prv.extend(np.roll(idx, 1).tolist())
+                nxt.extend(np.roll(idx, -1).tolist())
+                rows_a.append(a)
+                rows_b.append(b)
+                A = np.column_stack([a, np.full(k, desk_z)]) - L
+                B = np.column_stack([b, np.full(k, desk_z)]) - L
+                nn = np.cross(A, B)
+                nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+                rows_n.append(np.column_stack([nn, -(nn @ L)]))
+                n += k
+        vs.append(n)
+    pl = np.concatenate([np.array(pl), *rows_n])
+    ea = np.concatenate([np.zeros((2, 2)), *rows_a])
+    eb = np.concatenate([np.zeros((2, 2)), *rows_b])
+    return (np.ascontiguousarray(pl), np.asarray(lights, float), np.asarray(view, np.int64),
+            np.asarray(prv, np.int64), np.asarray(nxt, np.int64), np.ascontiguousarray(ea),
+            np.ascontiguousarray(eb), np.asarray(vs, np.int64))
+
+
+def _rings(half_edges: np.ndarray):
+    """Chain one face's half-edges (rows from key, to key) into rings of keys, or None
+    when they do not chain (a key starting two edges, or an open chain)."""
+    nxt = {}
+    for a, b in half_edges:
+        if a in nxt:
+            return None
+        nxt[a] = b
+    rings = []
+    while nxt:
+        start, cur = next(iter(nxt.items()))
+        ring = [start]
+        del nxt[start]
+        while cur != start:
+            ring.append(cur)
+            cur = nxt.pop(cur, None)
+            if cur is None:
+                return None
+        rings.append(ring)
+    return rings
+
+
+def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: float = 1.0):
+    """The exact visual hull of desk shadows from point lights, or None (see the header).
+
+    Parameters
+    ----------
+    regions : list of shapely (Multi)Polygon
+        Shadow regions on the desk (world metres), one per view.
+    lights : list of (3,) float
+        The light of each region.
+
+    Returns
+    -------
+    manifold3d.Manifold or None
+    """
+    m3 = _m3()
+    pl, L, view, prv, nxt, ea, eb, vs = face_planes(regions, lights, desk_z, height_m)
+    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z))
+    if len(he) == 0:
+        return None
+    keys, inv = np.unique(he[:, 1:], return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    pos = vertex_positions(keys, pl, L, view, nxt, ea, float(desk_z))
+    order = np.argsort(he[:, 0], kind="stable")
+    he, inv = he[order], inv[order]
+    tri, hard = convex_faces(he[:, 0], inv[:, 0].copy(), inv[:, 1].copy(), len(keys), pos, pl)
+    tris = [tri]
+    for s, e in hard:
+        f = he[s, 0]
+        rings = _rings(inv[s:e].tolist())
+        if rings is None:
+            return None
+        nrm = pl[f, :3]
+        u = np.cross(nrm, [1.0, 0.0, 0.0] if abs(nrm[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(nrm, u)
+        flat = [np.column_stack([pos[r] @ u, pos[r] @ v]) for r in rings]
+        ids = np.concatenate([np.asarray(r) for r in rings])
+        t = np.asarray(m3.triangulate(flat), np.int64)
+        if len(t) == 0:
+            return None
+        tris.append(ids[t])
+    tri = np.concatenate(tris).astype(np.uint64)
+    solid = m3.Manifold(m3.Mesh64(np.ascontiguousarray(pos), np.ascontiguousarray(tri)))
+    if solid.status() != m3.Error.NoError or solid.is_empty():
+        return None
+    return solid
+
+
+__all__ = ["pvh_solid", "face_planes", "DESK"]

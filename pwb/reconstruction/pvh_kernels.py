@@ -1,0 +1,425 @@
+"""Compiled kernels of the polyhedral visual hull (:mod:`pwb.reconstruction.pvh`).
+
+Stage: reconstruction, the hull's intersection (issue 15). Planes are rows ``(n, c)`` of
+``n . x + c = 0`` with outward normals (inside: ``n . x + c <= 0``); plane 0 is the desk,
+plane 1 the slab's top, planes 2.. the cone faces (one per shadow-ring edge, see
+:func:`pwb.reconstruction.pvh.face_planes`). A vertex of the hull is the meet of three
+planes, named by their sorted ids packed into one int64 (:func:`key`), so that the faces
+that share it name it alike and its position is computed once, the same way.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DESK = 0
+TOP = 1
+_SH = 20  # bits per plane id in a key (up to ~1e6 planes)
+
+
+@njit(cache=True)
+def key(a, b, c):
+    """Sorted plane ids ``a, b, c`` packed into one int64."""
+    if a > b:
+        a, b = b, a
+    if b > c:
+        b, c = c, b
+    if a > b:
+        a, b = b, a
+    return (a << (2 * _SH)) | (b << _SH) | c
+
+
+@njit(cache=True)
+def _clip(pl, p, sigma, X0, D, lo, hi):
+    """Keep ``sigma * (n . X(t) + c) <= 0``; returns (lo, plo, hi, phi, ok) updates."""
+    g0 = sigma * (pl[p, 0] * X0[0] + pl[p, 1] * X0[1] + pl[p, 2] * X0[2] + pl[p, 3])
+    g1 = sigma * (pl[p, 0] * D[0] + pl[p, 1] * D[1] + pl[p, 2] * D[2])
+    if abs(g1) < 1e-300:
+        return g0 <= 0.0, 0.0, 0
+    r = -g0 / g1
+    if g1 > 0:
+        return True, r, 1  # upper bound
+    return True, r, -1  # lower bound
+
+
+@njit(cache=True)
+def _side(pl, p, x, y, z):
+    v = pl[p, 0] * x + pl[p, 1] * y + pl[p, 2] * z + pl[p, 3]
+    return 1.0 if v > 0 else -1.0
+
+
+@njit(cache=True)
+def _inside_view(px, py, ea, eb, s, e):
+    """Even-odd point in polygon over the ring edges ``s:e`` of one view."""
+    inside = False
+    for q in range(s, e):
+        ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
+        if (ay > py) != (by > py):
+            xc = ax + (py - ay) * (bx - ax) / (by - ay)
+            if px < xc:
+                inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
+          own_i, own_j, wf, wi):
+    """Clip one line (planes A, B) to its hull edges and append their half-edges to
+    ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
+    ends on the slab's top or a degenerate case is met (the caller falls back)."""
+    lo, hi = -np.inf, np.inf
+    plo, phi = -1, -1
+    # convex constraints: the slab and the owners' face strips
+    ncons = 0
+    cons_p = wi[0, :6]
+    cons_s = wf[0, :6]
+    if kind != 1:  # not a desk line
+        cons_p[ncons] = DESK
+        cons_s[ncons] = 1.0
+        ncons += 1
+    cons_p[ncons] = TOP
+    cons_s[ncons] = 1.0
+    ncons += 1
+    for f in (A, B):
+        if f < 2 or kind == 2:
+            continue
+        p = prv[f]
+        cons_p[ncons] = p
+        cons_s[ncons] = -_side(pl, p, eb[f, 0], eb[f, 1], desk_z)
+        ncons += 1
+        q = nxt[f]
+        cons_p[ncons] = q
+        cons_s[ncons] = -_side(pl, q, ea[f, 0], ea[f, 1], desk_z)
+        ncons += 1
+    for c in range(ncons):
+        ok, r, how = _clip(pl, cons_p[c], cons_s[c], X0, D, lo, hi)
+        if not ok:
+            return n_out
+        if how == 1 and r < hi:
+            hi, phi = r, cons_p[c]
+        elif how == -1 and r > lo:
+            lo, plo = r, cons_p[c]
+    if not lo < hi:
+        return n_out
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return -1
+    # intervals (t0, p0, t1, p1), intersected view by view
+    cap = 64
+    iv_t = wf[1:3, :cap].T
+    iv_p = wi[1:3, :cap].T
+    iv_t[0, 0], iv_t[0, 1], iv_p[0, 0], iv_p[0, 1] = lo, hi, plo, phi
+    n_iv = 1
+    ct = wf[3, :256]
+    cp = wi[3, :256]
+    nt = wf[4:6, :cap].T
+    np_ = wi[4:6, :cap].T
+    hv_t = wf[6:8, :256].T
+    hv_p = wi[6:8, :256].T
+    for h in range(len(vs) - 1):
+        if h == own_i or h == own_j:
+            continue
+        Lh = lights[h]
+        kz = (Lh[2] - desk_z)
+        nc = 0
+        for q in range(vs[h], vs[h + 1]):
+            den = pl[q, 0] * D[0] + pl[q, 1] * D[1] + pl[q, 2] * D[2]
+            if abs(den) < 1e-300:
+                continue
+            t = -(pl[q, 0] * X0[0] + pl[q, 1] * X0[1] + pl[q, 2] * X0[2] + pl[q, 3]) / den
+            if t <= lo or t >= hi:
+                continue
+            x = X0[0] + t * D[0]
+            y = X0[1] + t * D[1]
+            z = X0[2] + t * D[2]
+            k = kz / (Lh[2] - z)
+            px = Lh[0] + (x - Lh[0]) * k
+            py = Lh[1] + (y - Lh[1]) * k
+            dx, dy = eb[q, 0] - ea[q, 0], eb[q, 1] - ea[q, 1]
+            lam = ((px - ea[q, 0]) * dx + (py - ea[q, 1]) * dy) / (dx * dx + dy * dy)
+            if lam < 0.0 or lam >= 1.0:
+                continue
+            if nc >= 256:
+                return -1
+            ct[nc] = t
+            cp[nc] = q
+            nc += 1
+        order = np.argsort(ct[:nc])
+        # inside status just after lo: midpoint to the first crossing (or hi)
+        t1 = hi if nc == 0 else ct[order[0]]
+        tm = 0.5 * (lo + t1)
+        x = X0[0] + tm * D[0]
+        y = X0[1] + tm * D[1]
+        z = X0[2] + tm * D[2]
+        k = kz / (Lh[2] - z)
+        inside = _inside_view(Lh[0] + (x - Lh[0]) * k, Lh[1] + (y - Lh[1]) * k, ea, eb,
+                              vs[h], vs[h + 1])
+        # this view's intervals
+        m = 0
+        st, sp = lo, plo
+        for r in range(nc):
+            t = ct[order[r]]
+            q = cp[order[r]]
+            if inside:
+                hv_t[m, 0], hv_t[m, 1], hv_p[m, 0], hv_p[m, 1] = st, t, sp, q
+                m += 1
+            else:
+                st, sp = t, q
+            inside = not inside
+        if inside:
+            hv_t[m, 0], hv_t[m, 1], hv_p[m, 0], hv_p[m, 1] = st, hi, sp, phi
+            m += 1
+        # intersect with the current intervals
+        nn = 0
+        a_ = 0
+        b_ = 0
+        while a_ < n_iv and b_ < m:
+            s0, s1 = iv_t[a_, 0], iv_t[a_, 1]
+            r0, r1 = hv_t[b_, 0], hv_t[b_, 1]
+            t0 = s0 if s0 >= r0 else r0
+            p0 = iv_p[a_, 0] if s0 >= r0 else hv_p[b_, 0]
+            t1_ = s1 if s1 <= r1 else r1
+            p1 = iv_p[a_, 1] if s1 <= r1 else hv_p[b_, 1]
+            if t0 < t1_:
+                if nn >= cap:
+                    return -1
+                nt[nn, 0], nt[nn, 1], np_[nn, 0], np_[nn, 1] = t0, t1_, p0, p1
+                nn += 1
+            if s1 <= r1:
+                a_ += 1
+            else:
+                b_ += 1
+        for r in range(nn):
+            iv_t[r, 0], iv_t[r, 1] = nt[r, 0], nt[r, 1]
+            iv_p[r, 0], iv_p[r, 1] = np_[r, 0], np_[r, 1]
+        n_iv = nn
+        if n_iv == 0:
+            return n_out
+    # orientation: the face A's edge runs along s * (n_A x n_B)
+    cx = pl[A, 1] * pl[B, 2] - pl[A, 2] * pl[B, 1]
+    cy = pl[A, 2] * pl[B, 0] - pl[A, 0] * pl[B, 2]
+    cz = pl[A, 0] * pl[B, 1] - pl[A, 1] * pl[B, 0]
+    s = 1.0
+    if kind == 2:  # a ray edge: reflex vertex between A = prev(B) and B
+        ax, ay = ea[A, 0], ea[A, 1]
+        vx, vy = ea[B, 0], ea[B, 1]
+        bx, by = eb[B, 0], eb[B, 1]
+        if (vx - ax) * (by - vy) - (vy - ay) * (bx - vx) < 0:
+            s = -1.0
+    fwd = s * (cx * D[0] + cy * D[1] + cz * D[2]) > 0
+    for r in range(n_iv):
+        if iv_p[r, 0] == TOP or iv_p[r, 1] == TOP or iv_p[r, 0] < 0 or iv_p[r, 1] < 0:
+            return -1
+        k0 = key(A, B, iv_p[r, 0])
+        k1 = key(A, B, iv_p[r, 1])
+        if n_out + 2 > out.shape[0]:
+            return -1
+        if fwd:
+            out[n_out, 0], out[n_out, 1], out[n_out, 2] = A, k0, k1
+            out[n_out + 1, 0], out[n_out + 1, 1], out[n_out + 1, 2] = B, k1, k0
+        else:
+            out[n_out, 0], out[n_out, 1], out[n_out, 2] = A, k1, k0
+            out[n_out + 1, 0], out[n_out + 1, 1], out[n_out + 1, 2] = B, k0, k1
+        n_out += 2
+    return n_out
+
+
+@njit(cache=True)
+def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
+    """Every half-edge of the visual hull: rows (face plane, from key, to key).
+
+    Parameters
+    ----------
+    pl : (M, 4) float
+        Planes (see the module header); rows 2.. the cone faces.
+    lights : (V, 3) float
+    view, prv, nxt : (M,) int
+        Per face plane: its view, the previous and next face of its ring.
+    ea, eb : (M, 2) float
+        Per face plane: its ring edge's start and end on the desk (m).
+    vs : (V + 1,) int
+        Face planes of view ``h`` are ``vs[h]:vs[h + 1]``.
+
+    Returns
+    -------
+    (K, 3) int64, or a (0, 3) array when the kernel meets a case it does not handle (an
+    edge on the slab's top, a degenerate line): the caller falls back.
+    """
+    M = pl.shape[0]
+    out = np.empty((64 * M + 1024, 3), np.int64)
+    n = 0
+    X0 = np.empty(3)
+    D = np.empty(3)
+    nv = len(vs) - 1
+    wf = np.empty((8, 256))
+    wi = np.empty((8, 256), np.int64)
+    for e in range(2, M):
+        i = view[e]
+        # desk line of face e
+        X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
+        D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
+        n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
+                  n, i, -1, wf, wi)
+        if n < 0:
+            return out[:0]
+        # ray edge at the start vertex of e (between prv[e] and e)
+        L = lights[i]
+        D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
+        n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
+                  n, i, -1, wf, wi)
+        if n < 0:
+            return out[:0]
+    # lines between faces of different views; face strips' boxes (desk to the top) first
+    ztop = -pl[TOP, 3]
+    box = np.empty((M, 6))
+    for e in range(2, M):
+        L = lights[view[e]]
+        s = (L[2] - ztop) / (L[2] - desk_z)
+        xs = (ea[e, 0], eb[e, 0], L[0] + (ea[e, 0] - L[0]) * s, L[0] + (eb[e, 0] - L[0]) * s)
+        ys = (ea[e, 1], eb[e, 1], L[1] + (ea[e, 1] - L[1]) * s, L[1] + (eb[e, 1] - L[1]) * s)
+        box[e, 0], box[e, 1] = min(xs), min(ys)
+        box[e, 2], box[e, 3] = max(xs), max(ys)
+    for e in range(2, M):
+        i = view[e]
+        for j in range(i + 1, nv):
+            for g in range(vs[j], vs[j + 1]):
+                if (box[e, 0] > box[g, 2] or box[g, 0] > box[e, 2] or box[e, 1] > box[g, 3]
+                        or box[g, 1] > box[e, 3]):
+                    continue
+                dx = pl[e, 1] * pl[g, 2] - pl[e, 2] * pl[g, 1]
+                dy = pl[e, 2] * pl[g, 0] - pl[e, 0] * pl[g, 2]
+                dz = pl[e, 0] * pl[g, 1] - pl[e, 1] * pl[g, 0]
+                nd = dx * dx + dy * dy + dz * dz
+                if nd < 1e-24:
+                    continue
+                # the point of both planes nearest the origin
+                D[0], D[1], D[2] = dx, dy, dz
+                # X0 = ((c_g n_e - c_e n_g) x d) / |d|^2 ... solved for n.x = -c
+                ce, cg = -pl[e, 3], -pl[g, 3]
+                ux = ce * pl[g, 0] - cg * pl[e, 0]
+                uy = ce * pl[g, 1] - cg * pl[e, 1]
+                uz = ce * pl[g, 2] - cg * pl[e, 2]
+                X0[0] = (uy * dz - uz * dy) / nd
+                X0[1] = (uz * dx - ux * dz) / nd
+                X0[2] = (ux * dy - uy * dx) / nd
+                n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
+                          out, n, i, j, wf, wi)
+                if n < 0:
+                    return out[:0]
+    return out[:n]
+
+
+@njit(cache=True)
+def vertex_positions(keys, pl, lights, view, nxt, ea, desk_z):
+    """(K, 3) positions of the vertices named by ``keys`` (see :func:`key`)."""
+    mask = (1 << _SH) - 1
+    out = np.empty((len(keys), 3))
+    A = np.empty((3, 3))
+    b = np.empty(3)
+    for r in range(len(keys)):
+        k = keys[r]
+        p = np.array([(k >> (2 * _SH)) & mask, (k >> _SH) & mask, k & mask])
+        # a vertex of a ring (two adjacent faces): its ray from the light, cut by the third
+        done = False
+        for u in range(3):
+            for w in range(3):
+                if u == w or p[u] < 2 or p[w] < 2 or nxt[p[u]] != p[w]:
+                    continue
+                third = p[3 - u - w]
+                vx, vy = ea[p[w], 0], ea[p[w], 1]
+                if third == 0:
+                    out[r, 0], out[r, 1], out[r, 2] = vx, vy, desk_z
+                else:
+                    L = lights[view[p[w]]]
+                    dx, dy, dz = vx - L[0], vy - L[1], desk_z - L[2]
+                    f0 = pl[third, 0] * L[0] + pl[third, 1] * L[1] + pl[third, 2] * L[2] \
+                        + pl[third, 3]
+                    f1 = pl[third, 0] * dx + pl[third, 1] * dy + pl[third, 2] * dz
+                    s = -f0 / f1
+                    out[r, 0], out[r, 1], out[r, 2] = L[0] + s * dx, L[1] + s * dy, \
+                        L[2] + s * dz
+                done = True
+                break
+            if done:
+                break
+        if done:
+            continue
+        for u in range(3):
+            A[u, 0], A[u, 1], A[u, 2] = pl[p[u], 0], pl[p[u], 1], pl[p[u], 2]
+            b[u] = -pl[p[u], 3]
+        out[r] = np.linalg.solve(A, b)
+    return out
+
+
+@njit(cache=True)
+def convex_faces(face, frm, to, n_vert, pos, pl):
+    """Triangulate the faces that are one convex ring (a fan); name the others.
+
+    Parameters
+    ----------
+    face, frm, to : (K,) int
+        Half-edges sorted by face: face plane, from and to vertex index.
+    n_vert : int
+    pos : (n_vert, 3) float
+    pl : (M, 4) float
+
+    Returns
+    -------
+    tris : (T, 3) int64
+    hard : (H, 2) int64
+        ``[start, end)`` ranges of the half-edges of the faces left to the caller (several
+        rings, a non-convex ring, or half-edges that do not chain into rings).
+    """
+    K = len(face)
+    nxt = np.full(n_vert, -1, np.int64)
+    tris = np.empty((K, 3), np.int64)
+    hard = np.empty((K, 2), np.int64)
+    ring = np.empty(K, np.int64)
+    nt = 0
+    nh = 0
+    s = 0
+    while s < K:
+        e = s
+        while e < K and face[e] == face[s]:
+            e += 1
+        ok = True
+        for r in range(s, e):
+            if nxt[frm[r]] != -1:
+                ok = False
+            nxt[frm[r]] = to[r]
+        m = 0
+        if ok:
+            v = frm[s]
+            while True:
+                ring[m] = v
+                m += 1
+                v = nxt[v]
+                if v == frm[s] or v == -1 or m > e - s:
+                    break
+            ok = v == frm[s] and m == e - s
+        if ok and m >= 3:
+            f = face[s]
+            nx, ny, nz = pl[f, 0], pl[f, 1], pl[f, 2]
+            for r in range(m):
+                a = pos[ring[r]]
+                b = pos[ring[(r + 1) % m]]
+                c = pos[ring[(r + 2) % m]]
+                ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+                wx, wy, wz = c[0] - b[0], c[1] - b[1], c[2] - b[2]
+                cr = nx * (uy * wz - uz * wy) + ny * (uz * wx - ux * wz) + nz * (ux * wy - uy * wx)
+                if cr <= 0:
+                    ok = False
+                    break
+        else:
+            ok = False
+        if ok:
+            for r in range(1, m - 1):
+                tris[nt, 0], tris[nt, 1], tris[nt, 2] = ring[0], ring[r], ring[r + 1]
+                nt += 1
+        else:
+            hard[nh, 0], hard[nh, 1] = s, e
+            nh += 1
+        for r in range(s, e):
+            nxt[frm[r]] = -1
+        s = e
+    return tris[:nt], hard[:nh]
