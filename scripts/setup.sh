@@ -94,6 +94,8 @@ fi
 # 3b. The pointing loop's compiled kernels (numba, cached in pwb/pointing/__pycache__):
 #     compiled here once rather than in the first frame pair; a loaded cache takes <1 s.
 say "$("$VENV/bin/python" -m pwb.pointing.jit)"
+#     and the visual hull's (pwb/reconstruction/pvh_kernels.py), likewise.
+say "$("$VENV/bin/python" -m pwb.reconstruction.pvh)"
 # 4. three.js for `pwb view`'s page, from the npm registry at a pinned version (checked
 #    against the registry's integrity hash) into a git-ignored folder beside the page, so
 #    the page works offline. Skipped when that version is there.

@@ -5,11 +5,14 @@ cone (:mod:`pwb.reconstruction.cones`); their intersection (manifold3d's exact, 
 booleans), clipped to the slab above the desk, is a watertight manifold polyhedron that
 contains the object. Optional extra cones (the side camera's silhouette) cut it further.
 
-Two exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
+Three exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
 their pockets (:mod:`pwb.reconstruction.pockets`; a Qhull half-space intersection and one
 boolean per light that has pockets), taken when the shadows have at most
-``Reconstruction.max_pockets`` pockets per view; else every light's whole cone intersected
-(one batch boolean), which costs less when the shadows are deeply non-convex.
+``Reconstruction.max_pockets`` pockets per view; else the polyhedron built edge by edge
+(:mod:`pwb.reconstruction.pvh`, compiled, no boolean); else, where that cannot close its
+mesh (degenerate shadows: several lights' cone faces through one edge, as exact shadows of
+a mesh have; a hull that reaches the slab's top), every light's whole cone intersected by
+manifold3d (one batch boolean).
 
 Cost (thread CPU on one core, organic objects' 250-300 polygon vertices): the seven-cone
 intersection takes ~30 ms, almost all inside manifold3d (~2 ms for the first pair of
@@ -41,9 +44,21 @@ pockets path for deeply non-convex shadows (dog 133 ms, hand 132, letter A 90, t
 intersection and ~130 ms subtracting the holes' frusta (their union alone ~110 ms: the
 frusta of different lights cross as the cones do); its own borders' cones built with the
 holes (extruded cross-sections) cost as much (211 ms), and so does subtracting each
-light's holes from its own pyramid first (262 ms). Reaching ~5 ms for an organic object
-needs an intersection that is not manifold3d's general boolean (an image-plane polyhedral
-visual hull with its own stitching): not attempted.
+light's holes from its own pyramid first (262 ms). Round three (issue 15; the same stored twin frames, calibrated lights, thread CPU on one
+pinned core of a shared, loaded machine): manifold3d's cost is not the slivers' boxes:
+two vertical prisms of the same 200-gon rings (side faces' boxes a few mm wide) cost as
+much as the two pyramids (16 vs 19 ms), and rotating all cones by any of four rotations
+changes the seven-cone intersection by under 10 % (dog 35-39 ms, hand 29-32): a
+projective map that turns the cones into prisms would not help. The torus knot's holes
+cost ~110-170 ms however subtracted: batch, per light composed, per hole (28
+booleans), their frusta clipped to the solid's box or to the convex polytope first
+(173-192 ms with the outer intersection). What did help is not using manifold3d's
+general boolean: the edge-based polyhedral visual hull (:mod:`pwb.reconstruction.pvh`,
+EPVH after Franco and Boyer), the same solid to 1e-14 in volume and watertight on all 16
+stored captures of the organic set, cone and pyramid: hull 54-60 -> ~21 ms (dog), 53 ->
+~18 (rabbit), 36-41 -> ~15 (hand), 35-54 -> ~16 (figure), 28-33 -> ~12 (letter A),
+185-270 -> ~77 (torus knot: 90 planes a view, 4000-5000 face pairs that meet); most of it
+is the clipping of each line against the other views (~2.7 us a line).
 
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the

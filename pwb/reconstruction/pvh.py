@@ -25,8 +25,30 @@ from __future__ import annotations
 import numpy as np
 
 from pwb.reconstruction.cones import _m3, check_light_above
+from pwb.reconstruction.pockets import _halfspaces, _hull_ring
 from pwb.reconstruction.polygons import region_rings
 from pwb.reconstruction.pvh_kernels import DESK, convex_faces, hull_edges, vertex_positions
+
+
+#: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would
+#: be one plane; the boundary moves by at most this times the edges' length).
+STRAIGHT_RAD = 1e-9
+
+
+def _no_straight_vertices(ring: np.ndarray) -> np.ndarray:
+    """The ring without repeated points and vertices where it runs straight on, (N, 2)."""
+    while len(ring) > 3:
+        d_in = ring - np.roll(ring, 1, axis=0)
+        d_out = np.roll(ring, -1, axis=0) - ring
+        cr = np.abs(d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0])
+        lens = np.linalg.norm(d_in, axis=1) * np.linalg.norm(d_out, axis=1)
+        bad = (cr <= STRAIGHT_RAD * lens) & (np.einsum("ij,ij->i", d_in, d_out) >= 0)
+        bad |= lens == 0
+        if not bad.any():
+            break
+        bad &= ~np.roll(bad, 1)  # never two neighbours at once
+        ring = ring[~bad]
+    return ring
 
 
 def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
@@ -42,7 +64,7 @@ def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
         check_light_above(L, desk_z=desk_z, height_m=height_m)
         for ext, holes in region_rings(region):
             for ring in (ext, *holes):
-                r = np.asarray(ring, float)
+                r = _no_straight_vertices(np.asarray(ring, float))
                 k = len(r)
                 a, b = r, np.roll(r, -1, axis=0)
                 idx = np.arange(n, n + k)
@@ -64,6 +86,15 @@ def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
     return (np.ascontiguousarray(pl), np.asarray(lights, float), np.asarray(view, np.int64),
             np.asarray(prv, np.int64), np.asarray(nxt, np.int64), np.ascontiguousarray(ea),
             np.ascontiguousarray(eb), np.asarray(vs, np.int64))
+
+
+def convex_planes(regions: list, lights: list, desk_z: float):
+    """Each view's convex cone as outward planes ``(hp, hs)``: rows ``hs[h]:hs[h + 1]``
+    of ``hp`` (N, 4) for view ``h`` (see :func:`pwb.reconstruction.pockets._halfspaces`)."""
+    rows = [_halfspaces(_hull_ring(r), np.asarray(L, float), desk_z)
+            for r, L in zip(regions, lights, strict=True)]
+    hs = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    return np.ascontiguousarray(np.concatenate(rows)), hs
 
 
 def _rings(half_edges: np.ndarray):
@@ -104,7 +135,8 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
     """
     m3 = _m3()
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regions, lights, desk_z, height_m)
-    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z))
+    hp, hs = convex_planes(regions, lights, desk_z)
+    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z), hp, hs)
     if len(he) == 0:
         return None
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
@@ -136,4 +168,26 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
     return solid
 
 
-__all__ = ["pvh_solid", "face_planes", "DESK"]
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the hull kernels on a small case; returns the
+    seconds taken (``scripts/setup.sh`` runs it, so that a first capture does not pay the
+    compilation)."""
+    import time
+
+    from shapely.geometry import MultiPolygon, Polygon
+
+    t0 = time.perf_counter()
+    t = np.linspace(0.0, 2 * np.pi, 7, endpoint=False)
+    ring = np.c_[0.05 * np.cos(t), 0.04 * np.sin(t)]
+    lights = [np.array([np.cos(a), np.sin(a), 2.0]) for a in (0.0, 2.1, 4.2)]
+    regs = [MultiPolygon([Polygon(ring * (1 + 0.1 * k))]) for k in range(3)]
+    pvh_solid(regs, lights)
+    return time.perf_counter() - t0
+
+
+__all__ = ["pvh_solid", "face_planes", "convex_planes", "warm_up", "DESK"]
+
+if __name__ == "__main__":
+    import sys
+
+    sys.stdout.write(f"visual hull kernels ready in {warm_up():.1f} s\n")

@@ -64,7 +64,7 @@ def _inside_view(px, py, ea, eb, s, e):
 
 @njit(cache=True)
 def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
-          own_i, own_j, wf, wi):
+          own_i, own_j, wf, wi, hp, hs):
     """Clip one line (planes A, B) to its hull edges and append their half-edges to
     ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
     ends on the slab's top or a degenerate case is met (the caller falls back)."""
@@ -104,6 +104,26 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         return n_out
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return -1
+    # quick rejection: the line must meet every other view's convex cone (a superset)
+    for h in range(len(vs) - 1):
+        if h == own_i or h == own_j:
+            continue
+        a, b = lo, hi
+        for q in range(hs[h], hs[h + 1]):
+            g0 = hp[q, 0] * X0[0] + hp[q, 1] * X0[1] + hp[q, 2] * X0[2] + hp[q, 3]
+            g1 = hp[q, 0] * D[0] + hp[q, 1] * D[1] + hp[q, 2] * D[2]
+            if g1 > 0:
+                r = -g0 / g1
+                if r < b:
+                    b = r
+            elif g1 < 0:
+                r = -g0 / g1
+                if r > a:
+                    a = r
+            elif g0 > 0:
+                return n_out
+            if not a < b:
+                return n_out
     # intervals (t0, p0, t1, p1), intersected view by view
     cap = 64
     iv_t = wf[1:3, :cap].T
@@ -144,9 +164,15 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
             ct[nc] = t
             cp[nc] = q
             nc += 1
-        order = np.argsort(ct[:nc])
+        for r in range(1, nc):  # insertion sort (a few crossings)
+            t, q = ct[r], cp[r]
+            w = r - 1
+            while w >= 0 and ct[w] > t:
+                ct[w + 1], cp[w + 1] = ct[w], cp[w]
+                w -= 1
+            ct[w + 1], cp[w + 1] = t, q
         # inside status just after lo: midpoint to the first crossing (or hi)
-        t1 = hi if nc == 0 else ct[order[0]]
+        t1 = hi if nc == 0 else ct[0]
         tm = 0.5 * (lo + t1)
         x = X0[0] + tm * D[0]
         y = X0[1] + tm * D[1]
@@ -158,8 +184,8 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         m = 0
         st, sp = lo, plo
         for r in range(nc):
-            t = ct[order[r]]
-            q = cp[order[r]]
+            t = ct[r]
+            q = cp[r]
             if inside:
                 hv_t[m, 0], hv_t[m, 1], hv_p[m, 0], hv_p[m, 1] = st, t, sp, q
                 m += 1
@@ -225,7 +251,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
 
 
 @njit(cache=True)
-def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
+def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
     """Every half-edge of the visual hull: rows (face plane, from key, to key).
 
     Parameters
@@ -239,6 +265,10 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
         Per face plane: its ring edge's start and end on the desk (m).
     vs : (V + 1,) int
         Face planes of view ``h`` are ``vs[h]:vs[h + 1]``.
+    hp : (N, 4) float
+        The planes of each view's convex cone (through the light and its shadow's convex
+        hull), rows ``hs[h]:hs[h + 1]`` for view ``h``: a quick test that a line misses
+        the hull.
 
     Returns
     -------
@@ -259,14 +289,14 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
         X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
         D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
-                  n, i, -1, wf, wi)
+                  n, i, -1, wf, wi, hp, hs)
         if n < 0:
             return out[:0]
         # ray edge at the start vertex of e (between prv[e] and e)
         L = lights[i]
         D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
-                  n, i, -1, wf, wi)
+                  n, i, -1, wf, wi, hp, hs)
         if n < 0:
             return out[:0]
     # lines between faces of different views; face strips' boxes (desk to the top) first
@@ -303,7 +333,7 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
                 X0[1] = (uz * dx - ux * dz) / nd
                 X0[2] = (ux * dy - uy * dx) / nd
                 n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
-                          out, n, i, j, wf, wi)
+                          out, n, i, j, wf, wi, hp, hs)
                 if n < 0:
                     return out[:0]
     return out[:n]
@@ -349,6 +379,59 @@ def vertex_positions(keys, pl, lights, view, nxt, ea, desk_z):
             b[u] = -pl[p[u], 3]
         out[r] = np.linalg.solve(A, b)
     return out
+
+
+@njit(cache=True)
+def _ear_clip(ring, pos, nrm, tris, nt):
+    """Triangulate one simple ring (counter-clockwise about ``nrm``) into ``tris[nt:]`` by
+    ear clipping in the face's plane; returns the new count, or -1 when no ear is found."""
+    m = len(ring)
+    ax = 0 if abs(nrm[0]) < 0.9 else 1
+    ux, uy, uz = (0.0, -nrm[2], nrm[1]) if ax == 0 else (nrm[2], 0.0, -nrm[0])
+    un = np.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / un, uy / un, uz / un
+    vx = nrm[1] * uz - nrm[2] * uy
+    vy = nrm[2] * ux - nrm[0] * uz
+    vz = nrm[0] * uy - nrm[1] * ux
+    x = np.empty(m)
+    y = np.empty(m)
+    for r in range(m):
+        p = pos[ring[r]]
+        x[r] = p[0] * ux + p[1] * uy + p[2] * uz
+        y[r] = p[0] * vx + p[1] * vy + p[2] * vz
+    idx = np.arange(m)
+    n = m
+    guard = 0
+    i = 0
+    while n > 3:
+        guard += 1
+        if guard > 4 * m * m:
+            return -1
+        a, b, c = idx[(i + n - 1) % n], idx[i % n], idx[(i + 1) % n]
+        cr = (x[b] - x[a]) * (y[c] - y[b]) - (y[b] - y[a]) * (x[c] - x[b])
+        ear = cr > 0
+        if ear:
+            for r in range(n):
+                q = idx[r]
+                if q == a or q == b or q == c:
+                    continue
+                d1 = (x[b] - x[a]) * (y[q] - y[a]) - (y[b] - y[a]) * (x[q] - x[a])
+                d2 = (x[c] - x[b]) * (y[q] - y[b]) - (y[c] - y[b]) * (x[q] - x[b])
+                d3 = (x[a] - x[c]) * (y[q] - y[c]) - (y[a] - y[c]) * (x[q] - x[c])
+                if d1 >= 0 and d2 >= 0 and d3 >= 0:
+                    ear = False
+                    break
+        if ear:
+            tris[nt, 0], tris[nt, 1], tris[nt, 2] = ring[a], ring[b], ring[c]
+            nt += 1
+            for r in range(i % n, n - 1):
+                idx[r] = idx[r + 1]
+            n -= 1
+            guard = 0
+        else:
+            i += 1
+    tris[nt, 0], tris[nt, 1], tris[nt, 2] = ring[idx[0]], ring[idx[1]], ring[idx[2]]
+    return nt + 1
 
 
 @njit(cache=True)
@@ -398,25 +481,13 @@ def convex_faces(face, frm, to, n_vert, pos, pl):
                     break
             ok = v == frm[s] and m == e - s
         if ok and m >= 3:
-            f = face[s]
-            nx, ny, nz = pl[f, 0], pl[f, 1], pl[f, 2]
-            for r in range(m):
-                a = pos[ring[r]]
-                b = pos[ring[(r + 1) % m]]
-                c = pos[ring[(r + 2) % m]]
-                ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-                wx, wy, wz = c[0] - b[0], c[1] - b[1], c[2] - b[2]
-                cr = nx * (uy * wz - uz * wy) + ny * (uz * wx - ux * wz) + nz * (ux * wy - uy * wx)
-                if cr <= 0:
-                    ok = False
-                    break
+            got = _ear_clip(ring[:m], pos, pl[face[s], :3], tris, nt)
+            ok = got >= 0
+            if ok:
+                nt = got
         else:
             ok = False
-        if ok:
-            for r in range(1, m - 1):
-                tris[nt, 0], tris[nt, 1], tris[nt, 2] = ring[0], ring[r], ring[r + 1]
-                nt += 1
-        else:
+        if not ok:
             hard[nh, 0], hard[nh, 1] = s, e
             nh += 1
         for r in range(s, e):

@@ -1,0 +1,125 @@
+"""The polyhedral visual hull built edge by edge (pwb.reconstruction.pvh): the same solid
+as manifold3d's cone intersection, watertight, and a fall-back where it cannot close.
+
+Shadows: the exact central projections of the organic test objects from the reference
+rig's lights, simplified by 0.5 mm and their vertices moved by 20 um Gaussian noise (the
+imaging pipeline's polygons are never exact: without the noise several lights' cone faces
+pass through one edge of the mesh, a degenerate case the kernel leaves to the booleans,
+tested below).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from shapely.geometry import MultiPolygon, Polygon
+
+from pwb.reconstruction import pvh_kernels as pk
+from pwb.reconstruction.hull import _view_solids, intersect_cones, visual_hull
+from pwb.reconstruction.polygons import ShadowPolygon
+from pwb.reconstruction.projection import mesh_shadow
+from pwb.reconstruction.pvh import convex_planes, face_planes, pvh_solid
+
+
+def _organic(name):
+    from twin.objects import ObjectLibrary
+
+    mesh = ObjectLibrary.load(ObjectLibrary.load().dir / "organic").mesh(name).copy()
+    mesh.apply_translation([0.01, 0.02, 5e-4])
+    return mesh
+
+
+def _noisy(region, rng, sigma=2e-5):
+    def ring(c):
+        c = np.asarray(c)[:-1]
+        return c + rng.normal(0.0, sigma, c.shape)
+
+    return MultiPolygon([Polygon(ring(g.exterior.coords), [ring(h.coords) for h in g.interiors])
+                         for g in getattr(region, "geoms", [region])])
+
+
+def _shadows(mesh, lights, rng=None):
+    regs = [mesh_shadow(mesh.vertices, mesh.faces, L) for L in lights]
+    if rng is None:
+        return regs
+    return [_noisy(r.simplify(5e-4), rng) for r in regs]
+
+
+def _reference(regs, lights):
+    views = [ShadowPolygon(r, k) for k, r in enumerate(regs)]
+    cones, holes = _view_solids(views, lights, 0.0, 1.0)
+    return intersect_cones(cones, holes=holes)
+
+
+@pytest.mark.parametrize("name", ["dog", "torus_knot", "letter_a"])
+def test_pvh_is_the_cones_intersection(rig, name):
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic(name), lights, np.random.default_rng(3))
+    assert all(r.is_valid for r in regs)
+    solid = pvh_solid(regs, list(lights))
+    ref = _reference(regs, lights)
+    assert solid is not None
+    assert solid.volume() == pytest.approx(ref.volume(), rel=1e-9)
+    assert (solid - ref).volume() < 1e-9 * ref.volume()  # the same solid, not just volume
+    assert (ref - solid).volume() < 1e-9 * ref.volume()
+    assert solid.genus() == ref.genus()
+
+
+def test_visual_hull_takes_the_pvh(rig):
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic("hand"), lights, np.random.default_rng(4))
+    res = visual_hull([ShadowPolygon(r, k) for k, r in enumerate(regs)], lights)
+    assert res.ok and res.method == "pvh" and res.mesh.is_watertight
+    assert res.mesh.volume == pytest.approx(_reference(regs, lights).volume(), rel=1e-9)
+
+
+def test_degenerate_shadows_fall_back_to_the_booleans(rig):
+    """Exact shadows of a mesh with straight edges: cone faces of several lights through
+    one edge of the object; the kernel's edges do not chain and the booleans take over."""
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic("letter_a"), lights)
+    assert pvh_solid(regs, list(lights)) is None
+    res = visual_hull([ShadowPolygon(r, k) for k, r in enumerate(regs)], lights)
+    assert res.ok and res.method == "cones" and res.mesh.is_watertight
+
+
+def test_a_hull_that_reaches_the_slab_top_falls_back(rig):
+    from pwb.config import RECONSTRUCTION
+
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic("hand"), lights, np.random.default_rng(5))
+    assert pvh_solid(regs, list(lights), height_m=0.02) is None
+    cfg = dataclasses.replace(RECONSTRUCTION, max_height_m=0.02)
+    res = visual_hull([ShadowPolygon(r, k) for k, r in enumerate(regs)], lights, cfg=cfg)
+    assert res.ok and res.method == "cones" and res.mesh.is_watertight
+    assert res.mesh.bounds[1, 2] == pytest.approx(0.02)
+
+
+def test_compiled_kernels_match_their_python(rig):
+    """The numba kernels give their own Python (``py_func``) results on a small case."""
+    rng = np.random.default_rng(6)
+    lights = rig.ceiling.positions[:3]
+    regs = []
+    for k in range(3):
+        t = np.sort(rng.uniform(0, 2 * np.pi, 9))
+        r = 0.1 * (1 + 0.3 * rng.uniform(-1, 1, 9))
+        regs.append(MultiPolygon([Polygon(np.c_[r * np.cos(t), r * np.sin(t)])]))
+    pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
+    hp, hs = convex_planes(regs, list(lights), 0.0)
+    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0, hp, hs)
+    assert len(he) > 0
+    np.testing.assert_array_equal(
+        he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0, hp, hs))
+    keys, inv = np.unique(he[:, 1:], return_inverse=True)
+    pos = pk.vertex_positions(keys, pl, L, view, nxt, ea, 0.0)
+    np.testing.assert_allclose(pos, pk.vertex_positions.py_func(keys, pl, L, view, nxt, ea,
+                                                                0.0), rtol=0, atol=1e-15)
+    inv = inv.reshape(-1, 2)
+    order = np.argsort(he[:, 0], kind="stable")
+    args = (he[order, 0], inv[order, 0].copy(), inv[order, 1].copy(), len(keys), pos, pl)
+    tri, hard = pk.convex_faces(*args)
+    tri_py, hard_py = pk.convex_faces.py_func(*args)
+    np.testing.assert_array_equal(tri, tri_py)
+    np.testing.assert_array_equal(hard, hard_py)
