@@ -27,7 +27,7 @@ import numpy as np
 from pwb.reconstruction.cones import _m3, check_light_above
 from pwb.reconstruction.pockets import _halfspaces, _hull_ring
 from pwb.reconstruction.polygons import region_rings
-from pwb.reconstruction.pvh_kernels import DESK, convex_faces, hull_edges, vertex_positions
+from pwb.reconstruction.pvh_kernels import DESK, simple_faces, hull_edges, vertex_positions
 
 
 #: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would
@@ -49,6 +49,31 @@ def _no_straight_vertices(ring: np.ndarray) -> np.ndarray:
         bad &= ~np.roll(bad, 1)  # never two neighbours at once
         ring = ring[~bad]
     return ring
+
+
+#: The slab's top plane is put this far (m) above :func:`top_bound` (when that is lower
+#: than the slab's top): no hull edge ends on it, and the faces' strips stay short.
+TOP_MARGIN_M = 0.002
+
+
+def top_bound(regions: list, lights: list, desk_z: float) -> float:
+    """A height (m) the hull cannot pass: above it the boxes of the cones' horizontal
+    sections (each shadow's box scaled about its light's foot) no longer all overlap."""
+    b = np.array([r.bounds for r in regions])  # (V, 4): x0, y0, x1, y1
+    L = np.asarray(lights, float)
+    depth = L[:, 2] - desk_z
+    zb = np.inf
+    for ax in (0, 1):
+        lo, hi = b[:, ax], b[:, ax + 2]
+        # section bound at height z: L + (bound - L) * (L_z - z) / depth, linear in z
+        lo0, lo1 = L[:, ax] + (lo - L[:, ax]) * L[:, 2] / depth, -(lo - L[:, ax]) / depth
+        hi0, hi1 = L[:, ax] + (hi - L[:, ax]) * L[:, 2] / depth, -(hi - L[:, ax]) / depth
+        a = lo0[:, None] - hi0[None, :]  # lo_h(z) - hi_g(z) <= 0 for every pair
+        s = lo1[:, None] - hi1[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lim = np.where(s > 0, -a / s, np.inf)
+        zb = min(zb, float(lim.min()))
+    return zb
 
 
 def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
@@ -81,6 +106,7 @@ def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
                 n += k
         vs.append(n)
     pl = np.concatenate([np.array(pl), *rows_n])
+    pl[1, 3] = -min(desk_z + height_m, top_bound(regions, lights, desk_z) + TOP_MARGIN_M)
     ea = np.concatenate([np.zeros((2, 2)), *rows_a])
     eb = np.concatenate([np.zeros((2, 2)), *rows_b])
     return (np.ascontiguousarray(pl), np.asarray(lights, float), np.asarray(view, np.int64),
@@ -144,7 +170,7 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
     pos = vertex_positions(keys, pl, L, view, nxt, ea, float(desk_z))
     order = np.argsort(he[:, 0], kind="stable")
     he, inv = he[order], inv[order]
-    tri, hard = convex_faces(he[:, 0], inv[:, 0].copy(), inv[:, 1].copy(), len(keys), pos, pl)
+    tri, hard = simple_faces(he[:, 0], inv[:, 0].copy(), inv[:, 1].copy(), len(keys), pos, pl)
     tris = [tri]
     for s, e in hard:
         f = he[s, 0]

@@ -63,8 +63,107 @@ def _inside_view(px, py, ea, eb, s, e):
 
 
 @njit(cache=True)
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(cache=True)
+def _crosses(ax, ay, bx, by, cx, cy, dx, dy):
+    """Whether segments ab and cd cross (general position)."""
+    if (max(cx, dx) < min(ax, bx) or min(cx, dx) > max(ax, bx) or max(cy, dy) < min(ay, by)
+            or min(cy, dy) > max(ay, by)):
+        return False
+    o1 = _orient(ax, ay, bx, by, cx, cy)
+    o2 = _orient(ax, ay, bx, by, dx, dy)
+    if (o1 > 0) == (o2 > 0):
+        return False
+    o3 = _orient(cx, cy, dx, dy, ax, ay)
+    o4 = _orient(cx, cy, dx, dy, bx, by)
+    return (o3 > 0) != (o4 > 0)
+
+
+@njit(cache=True)
+def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
+    """For each face ``e`` and view ``h``: the ring edges of ``h`` whose segment meets the
+    projection from ``h``'s light of ``e``'s strip (desk to ``ztop``; a convex quad, grown
+    by ``eps``), CSR ``(cs, cl)`` indexed ``e * V + h``; and a reference point inside
+    that quad with its inside status in ``h`` (``cref``: x, y, 1 or 0). Every crossing of
+    a line on face ``e`` with ``h``'s faces is with one of those edges."""
+    M = pl.shape[0]
+    nv = len(vs) - 1
+    cs = np.zeros(M * nv + 1, np.int64)
+    cl = np.empty(64 * M * nv + 1024, np.int64)
+    cref = np.zeros((M * nv, 3))
+    qx = np.empty(4)
+    qy = np.empty(4)
+    n = 0
+    for e in range(M):
+        for h in range(nv):
+            fh = e * nv + h
+            cs[fh] = n
+            if e < 2 or view[e] == h:
+                continue
+            Li = lights[view[e]]
+            Lh = lights[h]
+            si = (Li[2] - ztop) / (Li[2] - desk_z)
+            sh = (Lh[2] - desk_z) / (Lh[2] - ztop)
+            qx[0], qy[0] = ea[e, 0], ea[e, 1]
+            qx[1], qy[1] = eb[e, 0], eb[e, 1]
+            for r, src in ((2, 1), (3, 0)):
+                X = Li[0] + (qx[src] - Li[0]) * si
+                Y = Li[1] + (qy[src] - Li[1]) * si
+                qx[r] = Lh[0] + (X - Lh[0]) * sh
+                qy[r] = Lh[1] + (Y - Lh[1]) * sh
+            cx = 0.25 * (qx[0] + qx[1] + qx[2] + qx[3])
+            cy = 0.25 * (qy[0] + qy[1] + qy[2] + qy[3])
+            # orientation of the quad
+            ar = 0.0
+            for r in range(4):
+                ar += qx[r] * qy[(r + 1) % 4] - qx[(r + 1) % 4] * qy[r]
+            sg = 1.0 if ar > 0 else -1.0
+            x0, x1 = min(qx[0], qx[1], qx[2], qx[3]) - eps, max(qx[0], qx[1], qx[2], qx[3]) + eps
+            y0, y1 = min(qy[0], qy[1], qy[2], qy[3]) - eps, max(qy[0], qy[1], qy[2], qy[3]) + eps
+            for q in range(vs[h], vs[h + 1]):
+                ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
+                if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
+                    continue
+                sep = False
+                for r in range(4):  # the quad's edges as separating axes
+                    ux, uy = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
+                    ln = np.sqrt(ux * ux + uy * uy)
+                    if ln == 0:
+                        continue
+                    da = sg * (ux * (ay - qy[r]) - uy * (ax - qx[r])) / ln
+                    db = sg * (ux * (by - qy[r]) - uy * (bx - qx[r])) / ln
+                    if da < -eps and db < -eps:
+                        sep = True
+                        break
+                if not sep:  # the segment's line as the axis
+                    ux, uy = bx - ax, by - ay
+                    ln = np.sqrt(ux * ux + uy * uy)
+                    pos_, neg = False, False
+                    for r in range(4):
+                        d = (ux * (qy[r] - ay) - uy * (qx[r] - ax)) / ln
+                        if d > -eps:
+                            pos_ = True
+                        if d < eps:
+                            neg = True
+                    sep = not (pos_ and neg)
+                if sep:
+                    continue
+                if n >= len(cl):
+                    return cs, cl[:0], cref
+                cl[n] = q
+                n += 1
+            cref[fh, 0], cref[fh, 1] = cx, cy
+            cref[fh, 2] = 1.0 if _inside_view(cx, cy, ea, eb, vs[h], vs[h + 1]) else 0.0
+    cs[M * nv] = n
+    return cs, cl[:n], cref
+
+
+@njit(cache=True)
 def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
-          own_i, own_j, wf, wi, hp, hs):
+          own_i, own_j, wf, wi, hp, hs, F, cs, cl, cref):
     """Clip one line (planes A, B) to its hull edges and append their half-edges to
     ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
     ends on the slab's top or a degenerate case is met (the caller falls back)."""
@@ -142,7 +241,9 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         Lh = lights[h]
         kz = (Lh[2] - desk_z)
         nc = 0
-        for q in range(vs[h], vs[h + 1]):
+        fh = F * (len(vs) - 1) + h
+        for c in range(cs[fh], cs[fh + 1]):
+            q = cl[c]
             den = pl[q, 0] * D[0] + pl[q, 1] * D[1] + pl[q, 2] * D[2]
             if abs(den) < 1e-300:
                 continue
@@ -178,8 +279,13 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         y = X0[1] + tm * D[1]
         z = X0[2] + tm * D[2]
         k = kz / (Lh[2] - z)
-        inside = _inside_view(Lh[0] + (x - Lh[0]) * k, Lh[1] + (y - Lh[1]) * k, ea, eb,
-                              vs[h], vs[h + 1])
+        px, py = Lh[0] + (x - Lh[0]) * k, Lh[1] + (y - Lh[1]) * k
+        rx, ry = cref[fh, 0], cref[fh, 1]
+        inside = cref[fh, 2] > 0.5
+        for c in range(cs[fh], cs[fh + 1]):  # parity of the path from the reference point
+            q = cl[c]
+            if _crosses(rx, ry, px, py, ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]):
+                inside = not inside
         # this view's intervals
         m = 0
         st, sp = lo, plo
@@ -283,20 +389,23 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
     nv = len(vs) - 1
     wf = np.empty((8, 256))
     wi = np.empty((8, 256), np.int64)
+    cs, cl, cref = _candidates(pl, lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], 1e-7)
+    if len(cl) == 0 and cs[-1] > 0:
+        return out[:0]
     for e in range(2, M):
         i = view[e]
         # desk line of face e
         X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
         D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
-                  n, i, -1, wf, wi, hp, hs)
+                  n, i, -1, wf, wi, hp, hs, e, cs, cl, cref)
         if n < 0:
             return out[:0]
         # ray edge at the start vertex of e (between prv[e] and e)
         L = lights[i]
         D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
-                  n, i, -1, wf, wi, hp, hs)
+                  n, i, -1, wf, wi, hp, hs, e, cs, cl, cref)
         if n < 0:
             return out[:0]
     # lines between faces of different views; face strips' boxes (desk to the top) first
@@ -333,7 +442,7 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
                 X0[1] = (uz * dx - ux * dz) / nd
                 X0[2] = (ux * dy - uy * dx) / nd
                 n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
-                          out, n, i, j, wf, wi, hp, hs)
+                          out, n, i, j, wf, wi, hp, hs, e, cs, cl, cref)
                 if n < 0:
                     return out[:0]
     return out[:n]
@@ -379,6 +488,21 @@ def vertex_positions(keys, pl, lights, view, nxt, ea, desk_z):
             b[u] = -pl[p[u], 3]
         out[r] = np.linalg.solve(A, b)
     return out
+
+
+@njit(cache=True)
+def _area(ring, pos, nrm):
+    """Twice the signed area of a ring about the normal ``nrm`` (positive: CCW)."""
+    a = 0.0
+    m = len(ring)
+    p0 = pos[ring[0]]
+    for r in range(1, m - 1):
+        p1, p2 = pos[ring[r]], pos[ring[r + 1]]
+        ux, uy, uz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+        wx, wy, wz = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+        a += nrm[0] * (uy * wz - uz * wy) + nrm[1] * (uz * wx - ux * wz) \
+            + nrm[2] * (ux * wy - uy * wx)
+    return a
 
 
 @njit(cache=True)
@@ -435,8 +559,8 @@ def _ear_clip(ring, pos, nrm, tris, nt):
 
 
 @njit(cache=True)
-def convex_faces(face, frm, to, n_vert, pos, pl):
-    """Triangulate the faces that are one convex ring (a fan); name the others.
+def simple_faces(face, frm, to, n_vert, pos, pl):
+    """Triangulate the faces whose rings are all outer (ear clipping); name the others.
 
     Parameters
     ----------
@@ -450,14 +574,19 @@ def convex_faces(face, frm, to, n_vert, pos, pl):
     -------
     tris : (T, 3) int64
     hard : (H, 2) int64
-        ``[start, end)`` ranges of the half-edges of the faces left to the caller (several
-        rings, a non-convex ring, or half-edges that do not chain into rings).
+        ``[start, end)`` ranges of the half-edges of the faces left to the caller (a ring
+        that is a hole, a ring with no ear found, or half-edges that do not chain).
     """
     K = len(face)
     nxt = np.full(n_vert, -1, np.int64)
     tris = np.empty((K, 3), np.int64)
     hard = np.empty((K, 2), np.int64)
     ring = np.empty(K, np.int64)
+    starts = np.empty(K + 1, np.int64)
+    seen = np.zeros(K, np.bool_)
+    where = np.full(n_vert, -1, np.int64)
+    for r in range(K):
+        where[frm[r]] = r  # (within a face's group, overwritten group by group)
     nt = 0
     nh = 0
     s = 0
@@ -465,28 +594,55 @@ def convex_faces(face, frm, to, n_vert, pos, pl):
         e = s
         while e < K and face[e] == face[s]:
             e += 1
+        for r in range(s, e):
+            where[frm[r]] = r
         ok = True
         for r in range(s, e):
             if nxt[frm[r]] != -1:
                 ok = False
             nxt[frm[r]] = to[r]
+        # walk the rings: ring[starts[k]:starts[k + 1]]
         m = 0
+        nr = 0
         if ok:
-            v = frm[s]
-            while True:
-                ring[m] = v
-                m += 1
-                v = nxt[v]
-                if v == frm[s] or v == -1 or m > e - s:
+            for r in range(s, e):
+                seen[r - s] = False
+            for r in range(s, e):
+                if seen[r - s]:
+                    continue
+                starts[nr] = m
+                nr += 1
+                v = frm[r]
+                cnt = 0
+                while True:
+                    ring[m] = v
+                    m += 1
+                    cnt += 1
+                    v = nxt[v]
+                    if v == frm[r] or v == -1 or cnt > e - s:
+                        break
+                if v != frm[r]:
+                    ok = False
                     break
-            ok = v == frm[s] and m == e - s
-        if ok and m >= 3:
-            got = _ear_clip(ring[:m], pos, pl[face[s], :3], tris, nt)
-            ok = got >= 0
-            if ok:
+                for w in range(starts[nr - 1], m):  # mark the ring's half-edges
+                    seen[where[ring[w]] - s] = True
+            ok = ok and m == e - s
+        if ok:
+            starts[nr] = m
+            nrm = pl[face[s], :3]
+            for k in range(nr):  # a hole (clockwise ring) leaves the face to the caller
+                if _area(ring[starts[k]:starts[k + 1]], pos, nrm) <= 0:
+                    ok = False
+        if ok:
+            nt0 = nt
+            for k in range(nr):
+                got = _ear_clip(ring[starts[k]:starts[k + 1]], pos, nrm, tris, nt)
+                if got < 0:
+                    ok = False
+                    break
                 nt = got
-        else:
-            ok = False
+            if not ok:
+                nt = nt0
         if not ok:
             hard[nh, 0], hard[nh, 1] = s, e
             nh += 1
