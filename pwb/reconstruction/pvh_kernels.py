@@ -408,23 +408,14 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
                   n, i, -1, wf, wi, hp, hs, e, cs, cl, cref)
         if n < 0:
             return out[:0]
-    # lines between faces of different views; face strips' boxes (desk to the top) first
-    ztop = -pl[TOP, 3]
-    box = np.empty((M, 6))
-    for e in range(2, M):
-        L = lights[view[e]]
-        s = (L[2] - ztop) / (L[2] - desk_z)
-        xs = (ea[e, 0], eb[e, 0], L[0] + (ea[e, 0] - L[0]) * s, L[0] + (eb[e, 0] - L[0]) * s)
-        ys = (ea[e, 1], eb[e, 1], L[1] + (ea[e, 1] - L[1]) * s, L[1] + (eb[e, 1] - L[1]) * s)
-        box[e, 0], box[e, 1] = min(xs), min(ys)
-        box[e, 2], box[e, 3] = max(xs), max(ys)
+    # lines between faces of different views: the faces g of a later view j that meet
+    # the strip of e are among e's candidates for j (the strip's projection meets g's edge)
     for e in range(2, M):
         i = view[e]
         for j in range(i + 1, nv):
-            for g in range(vs[j], vs[j + 1]):
-                if (box[e, 0] > box[g, 2] or box[g, 0] > box[e, 2] or box[e, 1] > box[g, 3]
-                        or box[g, 1] > box[e, 3]):
-                    continue
+            fj = e * nv + j
+            for c in range(cs[fj], cs[fj + 1]):
+                g = cl[c]
                 dx = pl[e, 1] * pl[g, 2] - pl[e, 2] * pl[g, 1]
                 dy = pl[e, 2] * pl[g, 0] - pl[e, 0] * pl[g, 2]
                 dz = pl[e, 0] * pl[g, 1] - pl[e, 1] * pl[g, 0]
