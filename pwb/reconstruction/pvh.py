@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 from pwb.reconstruction.cones import _m3, check_light_above
-from pwb.reconstruction.pockets import _halfspaces, _hull_ring
 from pwb.reconstruction.polygons import region_rings
 from pwb.reconstruction.pvh_kernels import DESK, simple_faces, hull_edges, vertex_positions
 
@@ -114,15 +113,6 @@ def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
             np.ascontiguousarray(eb), np.asarray(vs, np.int64))
 
 
-def convex_planes(regions: list, lights: list, desk_z: float):
-    """Each view's convex cone as outward planes ``(hp, hs)``: rows ``hs[h]:hs[h + 1]``
-    of ``hp`` (N, 4) for view ``h`` (see :func:`pwb.reconstruction.pockets._halfspaces`)."""
-    rows = [_halfspaces(_hull_ring(r), np.asarray(L, float), desk_z)
-            for r, L in zip(regions, lights, strict=True)]
-    hs = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
-    return np.ascontiguousarray(np.concatenate(rows)), hs
-
-
 def _rings(half_edges: np.ndarray):
     """Chain one face's half-edges (rows from key, to key) into rings of keys, or None
     when they do not chain (a key starting two edges, or an open chain)."""
@@ -161,8 +151,7 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
     """
     m3 = _m3()
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regions, lights, desk_z, height_m)
-    hp, hs = convex_planes(regions, lights, desk_z)
-    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z), hp, hs)
+    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z))
     if len(he) == 0:
         return None
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
@@ -211,7 +200,7 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
-__all__ = ["pvh_solid", "face_planes", "convex_planes", "warm_up", "DESK"]
+__all__ = ["pvh_solid", "face_planes", "warm_up", "DESK"]
 
 if __name__ == "__main__":
     import sys

@@ -163,7 +163,7 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
 
 @njit(cache=True)
 def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
-          own_i, own_j, wf, wi, hp, hs, F, cs, cl, cref):
+          own_i, own_j, wf, wi, F, cs, cl, cref):
     """Clip one line (planes A, B) to its hull edges and append their half-edges to
     ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
     ends on the slab's top or a degenerate case is met (the caller falls back)."""
@@ -203,26 +203,6 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         return n_out
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return -1
-    # quick rejection: the line must meet every other view's convex cone (a superset)
-    for h in range(len(vs) - 1):
-        if h == own_i or h == own_j:
-            continue
-        a, b = lo, hi
-        for q in range(hs[h], hs[h + 1]):
-            g0 = hp[q, 0] * X0[0] + hp[q, 1] * X0[1] + hp[q, 2] * X0[2] + hp[q, 3]
-            g1 = hp[q, 0] * D[0] + hp[q, 1] * D[1] + hp[q, 2] * D[2]
-            if g1 > 0:
-                r = -g0 / g1
-                if r < b:
-                    b = r
-            elif g1 < 0:
-                r = -g0 / g1
-                if r > a:
-                    a = r
-            elif g0 > 0:
-                return n_out
-            if not a < b:
-                return n_out
     # intervals (t0, p0, t1, p1), intersected view by view
     cap = 64
     iv_t = wf[1:3, :cap].T
@@ -357,7 +337,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
 
 
 @njit(cache=True)
-def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
+def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
     """Every half-edge of the visual hull: rows (face plane, from key, to key).
 
     Parameters
@@ -371,11 +351,6 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
         Per face plane: its ring edge's start and end on the desk (m).
     vs : (V + 1,) int
         Face planes of view ``h`` are ``vs[h]:vs[h + 1]``.
-    hp : (N, 4) float
-        The planes of each view's convex cone (through the light and its shadow's convex
-        hull), rows ``hs[h]:hs[h + 1]`` for view ``h``: a quick test that a line misses
-        the hull.
-
     Returns
     -------
     (K, 3) int64, or a (0, 3) array when the kernel meets a case it does not handle (an
@@ -398,14 +373,14 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
         X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
         D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
-                  n, i, -1, wf, wi, hp, hs, e, cs, cl, cref)
+                  n, i, -1, wf, wi, e, cs, cl, cref)
         if n < 0:
             return out[:0]
         # ray edge at the start vertex of e (between prv[e] and e)
         L = lights[i]
         D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
-                  n, i, -1, wf, wi, hp, hs, e, cs, cl, cref)
+                  n, i, -1, wf, wi, e, cs, cl, cref)
         if n < 0:
             return out[:0]
     # lines between faces of different views: the faces g of a later view j that meet
@@ -433,7 +408,7 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, hp, hs):
                 X0[1] = (uz * dx - ux * dz) / nd
                 X0[2] = (ux * dy - uy * dx) / nd
                 n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
-                          out, n, i, j, wf, wi, hp, hs, e, cs, cl, cref)
+                          out, n, i, j, wf, wi, e, cs, cl, cref)
                 if n < 0:
                     return out[:0]
     return out[:n]

@@ -20,7 +20,7 @@ from pwb.reconstruction import pvh_kernels as pk
 from pwb.reconstruction.hull import _view_solids, intersect_cones, visual_hull
 from pwb.reconstruction.polygons import ShadowPolygon
 from pwb.reconstruction.projection import mesh_shadow
-from pwb.reconstruction.pvh import convex_planes, face_planes, pvh_solid
+from pwb.reconstruction.pvh import face_planes, pvh_solid
 
 
 def _organic(name):
@@ -107,11 +107,10 @@ def test_compiled_kernels_match_their_python(rig):
         r = 0.1 * (1 + 0.3 * rng.uniform(-1, 1, 9))
         regs.append(MultiPolygon([Polygon(np.c_[r * np.cos(t), r * np.sin(t)])]))
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
-    hp, hs = convex_planes(regs, list(lights), 0.0)
-    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0, hp, hs)
+    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0)
     assert len(he) > 0
     np.testing.assert_array_equal(
-        he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0, hp, hs))
+        he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0))
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
     pos = pk.vertex_positions(keys, pl, L, view, nxt, ea, 0.0)
     np.testing.assert_allclose(pos, pk.vertex_positions.py_func(keys, pl, L, view, nxt, ea,
