@@ -26,7 +26,8 @@ import numpy as np
 
 from pwb.reconstruction.cones import _m3, check_light_above
 from pwb.reconstruction.polygons import region_rings
-from pwb.reconstruction.pvh_kernels import DESK, simple_faces, hull_edges, vertex_positions
+from pwb.reconstruction.pvh_kernels import DESK, hull_edges
+from pwb.reconstruction.pvh_mesh_kernels import simple_faces, vertex_positions
 
 
 #: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would

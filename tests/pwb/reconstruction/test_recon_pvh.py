@@ -17,6 +17,7 @@ import pytest
 from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.reconstruction import pvh_kernels as pk
+from pwb.reconstruction import pvh_mesh_kernels as pmk
 from pwb.reconstruction.hull import _view_solids, intersect_cones, visual_hull
 from pwb.reconstruction.polygons import ShadowPolygon
 from pwb.reconstruction.projection import mesh_shadow
@@ -112,13 +113,13 @@ def test_compiled_kernels_match_their_python(rig):
     np.testing.assert_array_equal(
         he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0))
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
-    pos = pk.vertex_positions(keys, pl, L, view, nxt, ea, 0.0)
-    np.testing.assert_allclose(pos, pk.vertex_positions.py_func(keys, pl, L, view, nxt, ea,
+    pos = pmk.vertex_positions(keys, pl, L, view, nxt, ea, 0.0)
+    np.testing.assert_allclose(pos, pmk.vertex_positions.py_func(keys, pl, L, view, nxt, ea,
                                                                 0.0), rtol=0, atol=1e-15)
     inv = inv.reshape(-1, 2)
     order = np.argsort(he[:, 0], kind="stable")
     args = (he[order, 0], inv[order, 0].copy(), inv[order, 1].copy(), len(keys), pos, pl)
-    tri, hard = pk.simple_faces(*args)
-    tri_py, hard_py = pk.simple_faces.py_func(*args)
+    tri, hard = pmk.simple_faces(*args)
+    tri_py, hard_py = pmk.simple_faces.py_func(*args)
     np.testing.assert_array_equal(tri, tri_py)
     np.testing.assert_array_equal(hard, hard_py)
