@@ -35,20 +35,31 @@ from pwb.reconstruction.pvh_mesh_kernels import simple_faces, vertex_positions
 STRAIGHT_RAD = 1e-9
 
 
-def _no_straight_vertices(ring: np.ndarray) -> np.ndarray:
-    """The ring without repeated points and vertices where it runs straight on, (N, 2)."""
-    while len(ring) > 3:
-        d_in = ring - np.roll(ring, 1, axis=0)
-        d_out = np.roll(ring, -1, axis=0) - ring
+def _ring_links(sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Previous and next vertex of each vertex of rings stored one after another."""
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    end = start + np.repeat(sizes, sizes)
+    i = np.arange(int(sizes.sum()))
+    return np.where(i == start, end - 1, i - 1), np.where(i == end - 1, start, i + 1)
+
+
+def _no_straight_vertices(pts: np.ndarray, sizes: np.ndarray):
+    """Rings stored one after another ((N, 2) points, ring sizes) without repeated points
+    and vertices where a ring runs straight on."""
+    while True:
+        prv, nxt = _ring_links(sizes)
+        d_in, d_out = pts - pts[prv], pts[nxt] - pts
         cr = np.abs(d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0])
-        lens = np.linalg.norm(d_in, axis=1) * np.linalg.norm(d_out, axis=1)
+        lens = np.hypot(*d_in.T) * np.hypot(*d_out.T)
         bad = (cr <= STRAIGHT_RAD * lens) & (np.einsum("ij,ij->i", d_in, d_out) >= 0)
         bad |= lens == 0
+        bad &= ~bad[prv]  # never two neighbours at once
+        bad &= np.repeat(sizes > 3, sizes)
         if not bad.any():
-            break
-        bad &= ~np.roll(bad, 1)  # never two neighbours at once
-        ring = ring[~bad]
-    return ring
+            return pts, sizes, prv, nxt
+        ring_of = np.repeat(np.arange(len(sizes)), sizes)
+        sizes = sizes - np.bincount(ring_of[bad], minlength=len(sizes))
+        pts = pts[~bad]
 
 
 #: The slab's top plane is put this far (m) above :func:`top_bound` (when that is lower
@@ -79,39 +90,33 @@ def top_bound(regions: list, lights: list, desk_z: float) -> float:
 def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
     """The hull's candidate planes and their rings' topology (see
     :func:`pwb.reconstruction.pvh_kernels.hull_edges` for the arrays)."""
-    pl = [np.array([0.0, 0.0, -1.0, desk_z]), np.array([0.0, 0.0, 1.0, -(desk_z + height_m)])]
-    view, prv, nxt, ea, eb, vs = [-1, -1], [0, 1], [0, 1], [np.zeros(2)] * 2, \
-        [np.zeros(2)] * 2, [2]
-    rows_a, rows_b, rows_n = [], [], []
-    n = 2
+    rings, ring_view = [], []
     for h, (region, L) in enumerate(zip(regions, lights, strict=True)):
-        L = np.asarray(L, float)
-        check_light_above(L, desk_z=desk_z, height_m=height_m)
+        check_light_above(np.asarray(L, float), desk_z=desk_z, height_m=height_m)
         for ext, holes in region_rings(region):
-            for ring in (ext, *holes):
-                r = _no_straight_vertices(np.asarray(ring, float))
-                k = len(r)
-                a, b = r, np.roll(r, -1, axis=0)
-                idx = np.arange(n, n + k)
-                view.extend([h] * k)
-                prv.extend(np.roll(idx, 1).tolist())
-                nxt.extend(np.roll(idx, -1).tolist())
-                rows_a.append(a)
-                rows_b.append(b)
-                A = np.column_stack([a, np.full(k, desk_z)]) - L
-                B = np.column_stack([b, np.full(k, desk_z)]) - L
-                nn = np.cross(A, B)
-                nn /= np.linalg.norm(nn, axis=1, keepdims=True)
-                rows_n.append(np.column_stack([nn, -(nn @ L)]))
-                n += k
-        vs.append(n)
-    pl = np.concatenate([np.array(pl), *rows_n])
+            rings.extend([ext, *holes])
+            ring_view.extend([h] * (1 + len(holes)))
+    sizes = np.array([len(r) for r in rings])
+    pts, sizes, prv, nxt = _no_straight_vertices(np.concatenate(rings).astype(float), sizes)
+    view = np.repeat(np.asarray(ring_view, np.int64), sizes)
+    Lv = np.asarray(lights, float)[view]
+    a, b = pts, pts[nxt]
+    A = np.column_stack([a, np.full(len(a), desk_z)]) - Lv
+    B = np.column_stack([b, np.full(len(a), desk_z)]) - Lv
+    nn = np.cross(A, B)
+    nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+    pl = np.concatenate([[[0.0, 0.0, -1.0, desk_z], [0.0, 0.0, 1.0, 0.0]],
+                         np.column_stack([nn, -np.einsum("ij,ij->i", nn, Lv)])])
     pl[1, 3] = -min(desk_z + height_m, top_bound(regions, lights, desk_z) + TOP_MARGIN_M)
-    ea = np.concatenate([np.zeros((2, 2)), *rows_a])
-    eb = np.concatenate([np.zeros((2, 2)), *rows_b])
-    return (np.ascontiguousarray(pl), np.asarray(lights, float), np.asarray(view, np.int64),
-            np.asarray(prv, np.int64), np.asarray(nxt, np.int64), np.ascontiguousarray(ea),
-            np.ascontiguousarray(eb), np.asarray(vs, np.int64))
+    view = np.concatenate([[-1, -1], view])
+    prv = np.concatenate([[0, 1], prv + 2])
+    nxt = np.concatenate([[0, 1], nxt + 2])
+    ea = np.concatenate([np.zeros((2, 2)), a])
+    eb = np.concatenate([np.zeros((2, 2)), b])
+    vs = np.searchsorted(view[2:], np.arange(len(regions) + 1)) + 2
+    return (np.ascontiguousarray(pl), np.ascontiguousarray(lights, dtype=float),
+            view.astype(np.int64), prv.astype(np.int64), nxt.astype(np.int64),
+            np.ascontiguousarray(ea), np.ascontiguousarray(eb), vs.astype(np.int64))
 
 
 def _rings(half_edges: np.ndarray):
