@@ -1,9 +1,8 @@
 """The visual hull: view cones from the lights through their shadow polygons, intersected.
 
 Stage: reconstruction, after the shadow polygons. Each usable view gives an exact polyhedral
-cone (:mod:`pwb.reconstruction.cones`); their intersection (manifold3d's exact, robust
-booleans), clipped to the slab above the desk, is a watertight manifold polyhedron that
-contains the object. Optional extra cones (the side camera's silhouette) cut it further.
+cone (:mod:`pwb.reconstruction.cones`); their exact intersection, clipped to the slab
+above the desk, is a watertight manifold polyhedron that contains the object. Optional extra cones (the side camera's silhouette) cut it further.
 
 Three exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
 their pockets (:mod:`pwb.reconstruction.pockets`; a Qhull half-space intersection and one
@@ -44,21 +43,35 @@ pockets path for deeply non-convex shadows (dog 133 ms, hand 132, letter A 90, t
 intersection and ~130 ms subtracting the holes' frusta (their union alone ~110 ms: the
 frusta of different lights cross as the cones do); its own borders' cones built with the
 holes (extruded cross-sections) cost as much (211 ms), and so does subtracting each
-light's holes from its own pyramid first (262 ms). Round three (issue 15; the same stored twin frames, calibrated lights, thread CPU on one
-pinned core of a shared, loaded machine): manifold3d's cost is not the slivers' boxes:
-two vertical prisms of the same 200-gon rings (side faces' boxes a few mm wide) cost as
-much as the two pyramids (16 vs 19 ms), and rotating all cones by any of four rotations
-changes the seven-cone intersection by under 10 % (dog 35-39 ms, hand 29-32): a
-projective map that turns the cones into prisms would not help. The torus knot's holes
-cost ~110-170 ms however subtracted: batch, per light composed, per hole (28
-booleans), their frusta clipped to the solid's box or to the convex polytope first
-(173-192 ms with the outer intersection). What did help is not using manifold3d's
-general boolean: the edge-based polyhedral visual hull (:mod:`pwb.reconstruction.pvh`,
-EPVH after Franco and Boyer), the same solid to 1e-14 in volume and watertight on all 16
-stored captures of the organic set, cone and pyramid: hull 54-60 -> ~21 ms (dog), 53 ->
-~18 (rabbit), 36-41 -> ~15 (hand), 35-54 -> ~16 (figure), 28-33 -> ~12 (letter A),
-185-270 -> ~77 (torus knot: 90 planes a view, 4000-5000 face pairs that meet); most of it
-is the clipping of each line against the other views (~2.7 us a line).
+light's holes from its own pyramid first (262 ms).
+
+Round three (issue 15; the same stored twin frames, calibrated lights, thread CPU on one
+pinned core of a shared, loaded machine): manifold3d's cost is not the slivers' boxes: two
+vertical prisms of the same 200-gon rings (side faces' boxes a few mm wide) cost as much as
+the two pyramids (16 vs 19 ms), and rotating all cones by any of four rotations changes the
+seven-cone intersection by under 10 % (dog 35-39 ms, hand 29-32): a projective map that
+turns the cones into prisms would not help. The torus knot's holes cost ~110-170 ms however
+subtracted: batch, per light composed, per hole (28 booleans), their frusta clipped to the
+solid's box or to the convex polytope first (173-192 ms with the outer intersection). What
+did help is not using manifold3d's general boolean: the edge-based polyhedral visual hull
+(:mod:`pwb.reconstruction.pvh`, EPVH after Franco and Boyer), the same solid (volumes within
+1e-13 relative) and watertight on all 16 stored captures of the organic set, cone and
+pyramid. Its steps, each measured: lines clipped against every ring edge of the other views
+(dog 41 ms, no better than the booleans; 5,000 lines reach that stage), then only against
+the ring edges that meet the projection of the line's face strip into that view (13 ms), the
+face pairs of different views taken from those same candidates instead of a box test over
+all pairs (8 ms), a top bound from the sections' boxes that keeps the strips short, the
+faces ear-clipped in the kernel rather than by manifold3d's triangulation one call a face,
+the planes built for all rings at once. The hull, seven views to a Manifold
+(``visual_hull``, thread CPU, one pinned core, loaded machine): dog 54-60 -> 7.1 ms, rabbit
+53-55 -> 6.6-8.4, hand 36-41 -> 6.6-7.0, figure 35-54 -> 6.4-6.9, letter A 28-33 -> 5.6-6.0,
+torus knot 185-270 -> 19.4-19.8 (90 planes a view, its holes' faces like any other; 14 ms of
+it the line clipping), pyramid 5.9-12.8 -> 1.8-1.9 where it is not convex enough for the
+pockets. A per-line prefilter against each view's convex cone helped only while every line
+met every edge (13 -> 9 ms), and cost more than it saved after (4.2 vs 4.8 ms): dropped.
+Exact shadows of a mesh (the floor's) are degenerate for it (several lights' cone faces
+through one edge of the mesh): their edges do not chain, and the booleans take over
+(tests/pwb/reconstruction/test_recon_pvh.py).
 
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the

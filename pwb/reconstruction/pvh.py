@@ -18,6 +18,14 @@ manifold3d as a Manifold: its constructor checks that the mesh is closed and 2-m
 When anything is not as the kernel assumes (an edge that ends on the slab's top, a
 degenerate line, a face whose edges do not chain), :func:`pvh_solid` returns None and the
 caller intersects the cones with manifold3d's booleans instead.
+
+Cost (seven views of an organic object, 30-55 vertices a view: ~350 face planes, ~2,700
+lines that reach the clipping): ~7 ms on one core, against 35-60 ms for manifold3d's
+booleans; what makes it fast is that a line on a face is clipped only against the ring
+edges of each other view that meet the projection of that face's strip (desk to
+:func:`top_bound`) into that view, found once per face and view
+(:func:`pwb.reconstruction.pvh_kernels.hull_edges`); see the measurements in
+:mod:`pwb.reconstruction.hull`.
 """
 
 from __future__ import annotations

@@ -150,9 +150,7 @@ def simple_faces(face, frm, to, n_vert, pos, pl):
     ring = np.empty(K, np.int64)
     starts = np.empty(K + 1, np.int64)
     seen = np.zeros(K, np.bool_)
-    where = np.full(n_vert, -1, np.int64)
-    for r in range(K):
-        where[frm[r]] = r  # (within a face's group, overwritten group by group)
+    where = np.full(n_vert, -1, np.int64)  # a vertex's half-edge in the current face
     nt = 0
     nh = 0
     s = 0
