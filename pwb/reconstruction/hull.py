@@ -1,8 +1,9 @@
 """The visual hull: view cones from the lights through their shadow polygons, intersected.
 
 Stage: reconstruction, after the shadow polygons. Each usable view gives an exact polyhedral
-cone (:mod:`pwb.reconstruction.cones`); their exact intersection, clipped to the slab
-above the desk, is a watertight manifold polyhedron that contains the object. Optional extra cones (the side camera's silhouette) cut it further.
+cone (:mod:`pwb.reconstruction.cones`); their exact intersection, clipped to the slab above
+the desk, is a watertight manifold polyhedron that contains the object. Optional extra cones
+(the side camera's silhouette) cut it further.
 
 Three exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
 their pockets (:mod:`pwb.reconstruction.pockets`; a Qhull half-space intersection and one

@@ -37,7 +37,6 @@ from pwb.reconstruction.polygons import region_rings
 from pwb.reconstruction.pvh_kernels import DESK, hull_edges
 from pwb.reconstruction.pvh_mesh_kernels import simple_faces, vertex_positions
 
-
 #: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would
 #: be one plane; the boundary moves by at most this times the edges' length).
 STRAIGHT_RAD = 1e-9

@@ -103,7 +103,7 @@ def test_compiled_kernels_match_their_python(rig):
     rng = np.random.default_rng(6)
     lights = rig.ceiling.positions[:3]
     regs = []
-    for k in range(3):
+    for _ in range(3):
         t = np.sort(rng.uniform(0, 2 * np.pi, 9))
         r = 0.1 * (1 + 0.3 * rng.uniform(-1, 1, 9))
         regs.append(MultiPolygon([Polygon(np.c_[r * np.cos(t), r * np.sin(t)])]))
