@@ -13,11 +13,14 @@ planes and is named by their ids (:func:`pwb.reconstruction.pvh_kernels.key`): t
 around it name it alike, so the edges chain into each face's rings without any matching of
 coordinates, and its position is computed once from its planes.
 
-The faces are triangulated (manifold3d's polygon triangulation) and the mesh handed to
-manifold3d as a Manifold: its constructor checks that the mesh is closed and 2-manifold.
-When anything is not as the kernel assumes (an edge that ends on the slab's top, a
-degenerate line, a face whose edges do not chain), :func:`pvh_solid` returns None and the
-caller intersects the cones with manifold3d's booleans instead.
+The faces are triangulated (ear clipping in the kernel; manifold3d's triangulation for a
+face with holes) and the mesh handed to manifold3d as a Manifold: its constructor checks
+that the mesh is closed and 2-manifold. The shadows' vertices are first moved by up to
+:data:`JITTER_M` (10 nm), which breaks the degeneracies of exact shadows (the floor's, the
+rig design's): the hull is that of shadows within 10 nm of the given ones. When anything
+is still not as the kernel assumes (an edge that ends on the slab's top, a degenerate
+line, a face whose edges do not chain), :func:`pvh_solid` returns None and the caller
+intersects the cones with manifold3d's booleans instead.
 
 Cost (seven views of an organic object, 30-55 vertices a view: ~350 face planes, ~2,700
 lines that reach the clipping): ~7 ms on one core, against 35-60 ms for manifold3d's
@@ -69,6 +72,12 @@ def _no_straight_vertices(pts: np.ndarray, sizes: np.ndarray):
         pts = pts[~bad]
 
 
+#: Every ring vertex is moved by up to this much (m; uniform, seeded: the same shadows give
+#: the same hull). Exact shadows of a mesh are degenerate (several lights' cone faces pass
+#: through one edge of the mesh, four planes meet at its corners); moved apart by far more
+#: than the arithmetic's rounding and far less than a pixel (~1 mm), their edges chain.
+JITTER_M = 1e-8
+
 #: The slab's top plane is put this far (m) above :func:`top_bound` (when that is lower
 #: than the slab's top): no hull edge ends on it, and the faces' strips stay short.
 TOP_MARGIN_M = 0.002
@@ -106,6 +115,7 @@ def face_planes(regions: list, lights: list, desk_z: float, height_m: float):
     sizes = np.array([len(r) for r in rings])
     pts, sizes, prv, nxt = _no_straight_vertices(np.concatenate(rings).astype(float), sizes)
     view = np.repeat(np.asarray(ring_view, np.int64), sizes)
+    pts = pts + np.random.default_rng(0).uniform(-JITTER_M, JITTER_M, pts.shape)
     Lv = np.asarray(lights, float)[view]
     a, b = pts, pts[nxt]
     A = np.column_stack([a, np.full(len(a), desk_z)]) - Lv

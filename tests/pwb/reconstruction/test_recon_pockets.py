@@ -67,10 +67,11 @@ def test_pocket_is_grown_across_its_lid():
 
 @pytest.mark.parametrize("name, organic, method", [("cone", False, "pockets"),
                                                    ("ring", False, "pockets"),
-                                                   ("dog", True, "cones")])
+                                                   ("dog", True, "pvh")])
 def test_visual_hull_picks_the_cheaper_exact_path(rig, name, organic, method):
     """Near-convex shadows (at most ``max_pockets`` pockets a view) take the polytope minus
-    pockets, deeply non-convex ones every cone; both give a watertight hull."""
+    pockets, deeply non-convex ones the polyhedron built edge by edge
+    (:mod:`pwb.reconstruction.pvh`); both give a watertight hull."""
     from pwb.reconstruction.hull import visual_hull
 
     mesh = _lib(organic).mesh(name).copy()

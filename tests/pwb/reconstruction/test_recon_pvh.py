@@ -1,11 +1,11 @@
 """The polyhedral visual hull built edge by edge (pwb.reconstruction.pvh): the same solid
-as manifold3d's cone intersection, watertight, and a fall-back where it cannot close.
+as manifold3d's cone intersection (up to its 10 nm move of the shadows' vertices),
+watertight, and a fall-back where it cannot close.
 
 Shadows: the exact central projections of the organic test objects from the reference
-rig's lights, simplified by 0.5 mm and their vertices moved by 20 um Gaussian noise (the
-imaging pipeline's polygons are never exact: without the noise several lights' cone faces
-pass through one edge of the mesh, a degenerate case the kernel leaves to the booleans,
-tested below).
+rig's lights, simplified by 0.5 mm and their vertices moved by 20 um Gaussian noise (as the
+imaging pipeline's polygons are never exact), or exact (degenerate: several lights' cone
+faces through one edge of the mesh).
 """
 
 from __future__ import annotations
@@ -62,9 +62,14 @@ def test_pvh_is_the_cones_intersection(rig, name):
     solid = pvh_solid(regs, list(lights))
     ref = _reference(regs, lights)
     assert solid is not None
-    assert solid.volume() == pytest.approx(ref.volume(), rel=1e-9)
-    assert (solid - ref).volume() < 1e-9 * ref.volume()  # the same solid, not just volume
-    assert (ref - solid).volume() < 1e-9 * ref.volume()
+    _same(solid, ref)
+
+
+def _same(solid, ref):
+    """The same solid up to the 10 nm move of the vertices (over ~0.1 m^2 of surface)."""
+    assert solid.volume() == pytest.approx(ref.volume(), rel=1e-6)
+    assert (solid - ref).volume() < 1e-6 * ref.volume()  # the same solid, not just volume
+    assert (ref - solid).volume() < 1e-6 * ref.volume()
     assert solid.genus() == ref.genus()
 
 
@@ -73,17 +78,18 @@ def test_visual_hull_takes_the_pvh(rig):
     regs = _shadows(_organic("hand"), lights, np.random.default_rng(4))
     res = visual_hull([ShadowPolygon(r, k) for k, r in enumerate(regs)], lights)
     assert res.ok and res.method == "pvh" and res.mesh.is_watertight
-    assert res.mesh.volume == pytest.approx(_reference(regs, lights).volume(), rel=1e-9)
+    assert res.mesh.volume == pytest.approx(_reference(regs, lights).volume(), rel=1e-6)
 
 
-def test_degenerate_shadows_fall_back_to_the_booleans(rig):
-    """Exact shadows of a mesh with straight edges: cone faces of several lights through
-    one edge of the object; the kernel's edges do not chain and the booleans take over."""
+@pytest.mark.parametrize("name", ["letter_a", "hand"])
+def test_exact_shadows_of_a_mesh(rig, name):
+    """Degenerate shadows (cone faces of several lights through one edge of the mesh, four
+    planes through its corners): the vertices' 10 nm move makes their edges chain."""
     lights = rig.ceiling.positions
-    regs = _shadows(_organic("letter_a"), lights)
-    assert pvh_solid(regs, list(lights)) is None
-    res = visual_hull([ShadowPolygon(r, k) for k, r in enumerate(regs)], lights)
-    assert res.ok and res.method == "cones" and res.mesh.is_watertight
+    regs = _shadows(_organic(name), lights)
+    solid = pvh_solid(regs, list(lights))
+    assert solid is not None
+    _same(solid, _reference(regs, lights))
 
 
 def test_a_hull_that_reaches_the_slab_top_falls_back(rig):
