@@ -72,7 +72,13 @@ pockets. A per-line prefilter against each view's convex cone helped only while 
 met every edge (13 -> 9 ms), and cost more than it saved after (4.2 vs 4.8 ms): dropped.
 Exact shadows of a mesh (the floor's) are degenerate for it (several lights' cone faces
 through one edge of the mesh): their edges do not chain, and the booleans take over
-(tests/pwb/reconstruction/test_recon_pvh.py).
+(tests/pwb/reconstruction/test_recon_pvh.py). In the benchmark (``bench_reconstruction.py
+--quick --organic-only``, the same poses on this branch and on its base, run side by side on
+the two cores of the loaded machine), seven frames to a mesh in thread CPU, polygons
+included: dog 90 -> 29 ms, rabbit 90 -> 30, hand 82 -> 27, figure 80 -> 30, letter A 68 ->
+35, torus knot 308 -> 61 (``hull_cpu_ms_organic_max_per_ref`` 17.5 -> 3.0); the missed
+volumes equal to the third decimal (the same solids); the Metro means differ by no more than
+20,000 samples' noise (1-2 %, measured by reseeding), the triangulations differ.
 
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
