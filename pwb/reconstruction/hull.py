@@ -1,15 +1,18 @@
 """The visual hull: view cones from the lights through their shadow polygons, intersected.
 
 Stage: reconstruction, after the shadow polygons. Each usable view gives an exact polyhedral
-cone (:mod:`pwb.reconstruction.cones`); their intersection (manifold3d's exact, robust
-booleans), clipped to the slab above the desk, is a watertight manifold polyhedron that
-contains the object. Optional extra cones (the side camera's silhouette) cut it further.
+cone (:mod:`pwb.reconstruction.cones`); their exact intersection, clipped to the slab above
+the desk, is a watertight manifold polyhedron that contains the object. Optional extra cones
+(the side camera's silhouette) cut it further.
 
-Two exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
+Three exact ways to the same solid: the convex polytope of the shadows' convex hulls minus
 their pockets (:mod:`pwb.reconstruction.pockets`; a Qhull half-space intersection and one
 boolean per light that has pockets), taken when the shadows have at most
-``Reconstruction.max_pockets`` pockets per view; else every light's whole cone intersected
-(one batch boolean), which costs less when the shadows are deeply non-convex.
+``Reconstruction.max_pockets`` pockets per view; else the polyhedron built edge by edge
+(:mod:`pwb.reconstruction.pvh`, compiled, no boolean); else, where that cannot close its
+mesh (degenerate shadows: several lights' cone faces through one edge, as exact shadows of
+a mesh have; a hull that reaches the slab's top), every light's whole cone intersected by
+manifold3d (one batch boolean).
 
 Cost (thread CPU on one core, organic objects' 250-300 polygon vertices): the seven-cone
 intersection takes ~30 ms, almost all inside manifold3d (~2 ms for the first pair of
@@ -41,9 +44,41 @@ pockets path for deeply non-convex shadows (dog 133 ms, hand 132, letter A 90, t
 intersection and ~130 ms subtracting the holes' frusta (their union alone ~110 ms: the
 frusta of different lights cross as the cones do); its own borders' cones built with the
 holes (extruded cross-sections) cost as much (211 ms), and so does subtracting each
-light's holes from its own pyramid first (262 ms). Reaching ~5 ms for an organic object
-needs an intersection that is not manifold3d's general boolean (an image-plane polyhedral
-visual hull with its own stitching): not attempted.
+light's holes from its own pyramid first (262 ms).
+
+Round three (issue 15; the same stored twin frames, calibrated lights, thread CPU on one
+pinned core of a shared, loaded machine): manifold3d's cost is not the slivers' boxes: two
+vertical prisms of the same 200-gon rings (side faces' boxes a few mm wide) cost as much as
+the two pyramids (16 vs 19 ms), and rotating all cones by any of four rotations changes the
+seven-cone intersection by under 10 % (dog 35-39 ms, hand 29-32): a projective map that
+turns the cones into prisms would not help. The torus knot's holes cost ~110-170 ms however
+subtracted: batch, per light composed, per hole (28 booleans), their frusta clipped to the
+solid's box or to the convex polytope first (173-192 ms with the outer intersection). What
+did help is not using manifold3d's general boolean: the edge-based polyhedral visual hull
+(:mod:`pwb.reconstruction.pvh`, EPVH after Franco and Boyer), the same solid (volumes within
+1e-13 relative) and watertight on all 16 stored captures of the organic set, cone and
+pyramid. Its steps, each measured: lines clipped against every ring edge of the other views
+(dog 41 ms, no better than the booleans; 5,000 lines reach that stage), then only against
+the ring edges that meet the projection of the line's face strip into that view (13 ms), the
+face pairs of different views taken from those same candidates instead of a box test over
+all pairs (8 ms), a top bound from the sections' boxes that keeps the strips short, the
+faces ear-clipped in the kernel rather than by manifold3d's triangulation one call a face,
+the planes built for all rings at once. The hull, seven views to a Manifold
+(``visual_hull``, thread CPU, one pinned core, loaded machine): dog 54-60 -> 7.1 ms, rabbit
+53-55 -> 6.6-8.4, hand 36-41 -> 6.6-7.0, figure 35-54 -> 6.4-6.9, letter A 28-33 -> 5.6-6.0,
+torus knot 185-270 -> 19.4-19.8 (90 planes a view, its holes' faces like any other; 14 ms of
+it the line clipping), pyramid 5.9-12.8 -> 1.8-1.9 where it is not convex enough for the
+pockets. A per-line prefilter against each view's convex cone helped only while every line
+met every edge (13 -> 9 ms), and cost more than it saved after (4.2 vs 4.8 ms): dropped.
+Exact shadows of a mesh (the floor's) are degenerate for it (several lights' cone faces
+through one edge of the mesh): their edges do not chain, and the booleans take over
+(tests/pwb/reconstruction/test_recon_pvh.py). In the benchmark (``bench_reconstruction.py
+--quick --organic-only``, the same poses on this branch and on its base, run side by side on
+the two cores of the loaded machine), seven frames to a mesh in thread CPU, polygons
+included: dog 90 -> 29 ms, rabbit 90 -> 30, hand 82 -> 27, figure 80 -> 30, letter A 68 ->
+35, torus knot 308 -> 61 (``hull_cpu_ms_organic_max_per_ref`` 17.5 -> 3.0); the missed
+volumes equal to the third decimal (the same solids); the Metro means differ by no more than
+20,000 samples' noise (1-2 %, measured by reseeding), the triangulations differ.
 
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
@@ -62,6 +97,7 @@ from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
 from pwb.reconstruction.pockets import hull_by_pockets, pocket_frustum
 from pwb.reconstruction.polygons import ShadowPolygon, region_rings
+from pwb.reconstruction.pvh import pvh_solid
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +126,9 @@ class HullResult:
     timings_ms : dict of str to float
     method : str
         How the cones were intersected: ``"pockets"`` (the convex polytope minus the
-        shadows' pockets, :mod:`pwb.reconstruction.pockets`) or ``"cones"`` (every cone).
+        shadows' pockets, :mod:`pwb.reconstruction.pockets`), ``"pvh"`` (the polyhedron
+        built edge by edge, :mod:`pwb.reconstruction.pvh`) or ``"cones"`` (every cone,
+        manifold3d's booleans).
     """
 
     mesh: object
@@ -238,6 +276,14 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
                                    max_pockets=cfg.max_pockets * len(usable))
         if solid is not None:
             method = "pockets"
+            if extra_cones:
+                solid = m3_intersect([solid, *extra_cones])
+    if solid is None:
+        solid = pvh_solid([v.region_desk for v in usable],
+                          [lights_world[v.light] for v in usable], desk_z=desk_z,
+                          height_m=cfg.max_height_m)
+        if solid is not None:
+            method = "pvh"
             if extra_cones:
                 solid = m3_intersect([solid, *extra_cones])
     if solid is None:
