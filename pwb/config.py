@@ -46,6 +46,11 @@ class Reconstruction:
     #: sub-pixel phase (linear interpolation: lost where it straddles two pixels, a quarter
     #: narrower on average). 1: marching squares on the pixels.
     trace_upsample: int = 3
+    #: Each traced border point moves along its normal to the edge the pixels' mass gives
+    #: over this half-width (px; :func:`~pwb.reconstruction.border_mass.refine_ring_by_mass`):
+    #: a level crossing interpolated between pixels lands up to ~0.1 px off a box-filtered
+    #: edge depending on its phase, the mass does not. 0: off.
+    border_mass_px: float = 3.0
     #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
     #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings
     #: of 0.00-0.02 px^2 at saddle points; the smallest real holes traced were 0.4 px^2 and
@@ -153,6 +158,14 @@ class Reconstruction:
     #: convex and near-convex shadows (the cone: no boolean at all), the second for deeply
     #: non-convex ones (animals, hands: 5-7 pockets a view). 0: always the cones.
     max_pockets: int = 1
+    #: Settled frames averaged per light in a capture
+    #: (:func:`~pwb.reconstruction.capture.capture_shadows`): the border noise falls by
+    #: ``sqrt(n)``. Measured on the twin's organic set (320x240, 4 samples per pixel, two
+    #: poses each): 2 frames cut the hull's missed volume from at most 1.77 % to 1.25 % and
+    #: pipeline / floor from 1.29 to 1.24, but make a capture 3 exposures a light (with the
+    #: settle frame), 21 in all: past the 16 frame periods from button to mesh (issue 15).
+    #: 1: one frame a light.
+    frames_averaged: int = 1
     #: Extra wait after a light's ramp (s) before a frame counts as settled.
     settle_margin_s: float = 0.0
     #: Capture attempts per light while an arm is in view before the capture is refused.

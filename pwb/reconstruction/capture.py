@@ -144,12 +144,26 @@ def settle_wait_s(backend: Backend, settle_s: float | None = None, *,
     return settle_s + cfg.settle_margin_s + float(backend.frame_latency_s)
 
 
+def _averaged(image: np.ndarray, read, cam, n: int) -> np.ndarray:
+    """``image`` averaged with the camera's next ``n - 1`` frames (``read(cam)``), float32;
+    ``image`` itself for ``n <= 1``. The light is settled: the frames differ by their noise
+    only, which the mean cuts by ``sqrt(n)``."""
+    if n <= 1:
+        return image
+    acc = np.asarray(image, np.float32).copy()
+    for _ in range(n - 1):
+        acc += np.asarray(read(cam).image, np.float32)
+    acc /= np.float32(n)
+    return acc
+
+
 def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: bool = False,
                     settle_s: float | None = None, max_frames_per_light: int = 30,
                     cfg: Reconstruction = RECONSTRUCTION, checks: FrameChecks = FRAME_CHECKS,
                     on_frame: Callable[[int, np.ndarray, np.ndarray | None], None] | None = None
                     ) -> ShadowCapture:
-    """Switch each ceiling light on in turn and grab one settled, checked frame.
+    """Switch each ceiling light on in turn and grab one settled, checked frame (the mean
+    of ``cfg.frames_averaged`` consecutive settled frames).
 
     Each camera is read until it delivers a frame exposed ``settle_wait_s`` after the switch
     (the under-desk camera first, then the side camera); the next light is switched as soon
@@ -276,24 +290,25 @@ def capture_shadows(backend: Backend, *, lights: list[int] | None = None, side: 
                     return out
                 frame = f
                 break
+            image = _averaged(frame.image, read, under, cfg.frames_averaged)
             side_frame = None
             if side_cam is not None:
                 side_frame, discarded = settled_frame(side_cam, k, t_switch, discarded)
                 if side_frame is None:
                     return out
-            dark, p99 = is_dark(frame.image, checks)
+            dark, p99 = is_dark(image, checks)
             status = "dark" if dark else "ok"
             if dark:
                 log.warning("light %d gives a dark frame (p99 %.4f): burnt out?", k, p99)
                 out.flags[k] = ("dark",)
             out.reports.append(FrameReport(k, status, frame.index, frame.timestamp, p99, attempts,
                                            discarded))
-            out.frames[k] = frame.image
+            out.frames[k] = image
             if side_frame is not None:
                 out.side_frames[k] = side_frame.image
             t_last = max(frame.timestamp, side_frame.timestamp if side_frame is not None
                          else frame.timestamp)
-            pending = (k, frame.image, None if side_frame is None else side_frame.image)
+            pending = (k, image, None if side_frame is None else side_frame.image)
         run_pending()
     except StopIteration:
         out.ok, out.reason = False, ("the source ended during the capture; use a longer "

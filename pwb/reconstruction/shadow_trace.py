@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.reconstruction.border_mass import refine_ring_by_mass
 
 
 @dataclass(frozen=True)
@@ -420,6 +421,8 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
         if abs(area) < min_area_up:
             continue
         ring = ring_pad / s + shift  # (u, v) of the frame
+        if cfg.border_mass_px > 0 and cfg.contour_smooth_px <= 0:  # the fine trace
+            ring = refine_ring_by_mass(ratio, ring, half_px=cfg.border_mass_px)
         if cfg.ring_smooth_px > 0:
             ring = smooth_ring(ring, cfg.ring_smooth_px, keep_radius_px=cfg.ring_keep_radius_px)
         is_outer = _outside_is_lit(padded, ring_pad, area, cfg.shadow_level,

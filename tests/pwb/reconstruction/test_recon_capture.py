@@ -221,3 +221,39 @@ def test_clocked_capture_keeps_the_first_settled_frame_and_works_while_the_next_
     # view k's work while light k + 1 settles; the last one's before the lights go off
     assert calls == [(k, min(k + 1, 6), None) for k in range(7)]
     assert set(cap.work_s) == set(range(7)) and cap.overlap_excess_s() == 0.0
+
+
+def test_averaged_capture_keeps_the_mean_of_settled_frames_on_the_twin():
+    """``frames_averaged = 2``: each light's frame is the mean of two settled renders (the
+    render noise falls), at one more exposure a light."""
+    from dataclasses import replace
+
+    from pwb.backends import open_backend
+    from pwb.config import RECONSTRUCTION
+
+    runs = {}
+    for n in (1, 2):
+        with open_backend("twin:scenes/scenarios/reconstruct_cone.toml", realism=True,
+                          seed=0) as backend:
+            cam = backend.cameras["under"]
+            read, levels = cam.read, {}
+
+            def spy(read=read, levels=levels):
+                f, info = read()
+                levels[f.index] = info["lights"]["levels"]
+                return f, info
+
+            cam.read = spy
+            cap = capture_shadows(backend, lights=[0, 3],
+                                  cfg=replace(RECONSTRUCTION, frames_averaged=n))
+        runs[n] = (cap, levels)
+    (one, _), (two, levels) = runs[1], runs[2]
+    assert one.ok and two.ok and sorted(two.frames) == [0, 3]
+    assert two.exposures["under"] == one.exposures["under"] + 2
+    for r in two.reports:  # the kept frame and the next one: both fully lit
+        for idx in (r.index, r.index + 1):
+            assert levels[idx].get(f"ceil{r.light:02d}") == 1.0
+    # 8-bit frames averaged: half-levels appear, which no single frame has
+    img = two.frames[0]
+    assert img.dtype == np.float32
+    assert np.any(np.abs(img * 255 - np.round(img * 255)) > 0.25)

@@ -1,0 +1,121 @@
+"""Sub-pixel border localisation from the pixels' mass across the border.
+
+Stage: reconstruction, inside the shadow trace (:mod:`pwb.reconstruction.shadow_trace`).
+A box-filtered pixel holds the lit share of its area, so across a hard shadow edge the
+integral of the normalised image along the border's normal equals the lit length of the
+interval, whatever blur spread it: the edge lies at ``t_e = T - integral`` of an interval
+``[-T, T]`` dark at ``-T`` and lit at ``+T``. A level crossing interpolated between pixel
+samples does not: between a part-lit pixel and a saturated neighbour it lands up to
+~0.1 px off the edge, depending on the edge's phase in the pixel (measured on exact
+box-filtered shadows of the twin's organic set: 90 % of the border within 0.09 px, the
+hull missing 0.6-0.9 % of a hand's volume from that alone). Each traced border point is
+moved onto the edge that the partial areas of a small window of pixels across it give
+(:func:`refine_ring_by_mass`), where that window reaches full shadow and full light (an
+isolated edge); at gaps, strokes and tips a pixel or two wide it does not and the traced
+crossing stays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _bilinear_many(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``img`` at pixel ``(u, v)`` arrays of any shape (clamped)."""
+    H, W = img.shape
+    u = np.clip(u, 0.0, W - 1.001)
+    v = np.clip(v, 0.0, H - 1.001)
+    u0 = u.astype(np.intp)
+    v0 = v.astype(np.intp)
+    fu, fv = u - u0, v - v0
+    a = img[v0, u0]
+    b = img[v0, u0 + 1]
+    c = img[v0 + 1, u0]
+    d = img[v0 + 1, u0 + 1]
+    return (a + fu * (b - a)) * (1 - fv) + (c + fu * (d - c)) * fv
+
+
+def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray,
+                 m: int, saturated: float) -> tuple[np.ndarray, np.ndarray]:
+    """Partial-area edge of a mostly horizontal border in the (2m+1) x 3 window around
+    pixel ``(cu, cv)``: ``y = a + b x + c x^2`` from the three column sums, evaluated at
+    ``xv`` (the point's offset from the pixel centre along u). Returns (y offset from the
+    pixel centre, valid)."""
+    H, W = img.shape
+    rows = cv[:, None] + np.arange(-m, m + 1)[None, :]
+    cols = cu[:, None] + np.arange(-1, 2)[None, :]
+    inside = ((rows[:, 0] >= 0) & (rows[:, -1] < H) & (cols[:, 0] >= 0) & (cols[:, -1] < W))
+    rows = np.clip(rows, 0, H - 1)
+    cols = np.clip(cols, 0, W - 1)
+    win = img[rows[:, :, None], cols[:, None, :]]  # (N, 2m+1, 3)
+    top, bot = win[:, 0, :], win[:, -1, :]
+    top_lit = top.mean(axis=1) > 0.5
+    i_lo = np.where(top_lit, 1.0, 0.0)  # intensity above the edge (smaller v)
+    i_hi = 1.0 - i_lo
+    ok = inside & (np.abs(top - i_lo[:, None]).max(axis=1) < saturated) & (
+        np.abs(bot - i_hi[:, None]).max(axis=1) < saturated)
+    S = win.sum(axis=1)  # (N, 3) column sums
+    F = (S - (m + 0.5) * (i_lo + i_hi)[:, None]) / (i_lo - i_hi)[:, None]
+    c = 0.5 * (F[:, 2] + F[:, 0] - 2.0 * F[:, 1])
+    b = 0.5 * (F[:, 2] - F[:, 0])
+    a = F[:, 1] - c / 12.0
+    return a + b * xv + c * xv * xv, ok
+
+
+def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float = 3.0,
+                        saturated: float = 0.15, max_shift_px: float = 0.35) -> np.ndarray:
+    """Move each point of a traced border onto the edge its pixels' partial areas give.
+
+    At each point, in a window of ``3 x (2 half_px + 1)`` pixels across the border (the
+    window's long side along the image axis nearest the border's normal), the three
+    column sums of the normalised image give the lit area under the edge in each column,
+    and from them the parabola ``y = a + b x + c x^2`` that the edge follows (the partial
+    area effect: Trujillo-Pino et al., "Accurate subpixel edge location based on partial
+    area effect", Image and Vision Computing 31, 2013): exact for a box-filtered straight
+    or uniformly curved edge, where the level crossing interpolated between pixel samples
+    lands up to ~0.1 px off depending on the edge's phase. The point moves along that
+    axis onto the parabola. Where the window's end rows are not in full shadow and full
+    light (another border within it: a gap, a stroke, a tip a pixel or two wide) or the
+    move exceeds ``max_shift_px``, the traced crossing stays.
+
+    Parameters
+    ----------
+    ratio : (H, W) float
+        Normalised shadow image (0 in full shadow, 1 lit), as traced.
+    ring : (N, 2) float
+        Closed traced border in pixels ``(u, v)``, either orientation.
+    half_px : float
+        Half the window's long side (whole pixels): 3 holds an edge at 45 degrees.
+    saturated : float
+        How close to 0 and 1 the window's end rows must be.
+    max_shift_px : float
+        Points the partial areas would move farther than this stay.
+
+    Returns
+    -------
+    (N, 2) float64
+    """
+    ring = np.asarray(ring, np.float64)
+    m = int(round(half_px))
+    if len(ring) < 3 or m < 1:
+        return ring
+    img = np.asarray(ratio, np.float64)
+    tangent = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
+    horiz = np.abs(tangent[:, 0]) >= np.abs(tangent[:, 1])  # border along u: edge y(x)
+    out = ring.copy()
+    for sel, (iu, iv), im in ((horiz, (0, 1), img), (~horiz, (1, 0), img.T)):
+        if not sel.any():
+            continue
+        idx = np.flatnonzero(sel)
+        for mm in range(m, 0, -1):  # the largest window that holds only this edge
+            p = ring[idx]
+            cu = np.rint(p[:, iu]).astype(np.intp)
+            cv = np.rint(p[:, iv]).astype(np.intp)
+            y, ok = _pae_offsets(im, cu, cv, p[:, iu] - cu, mm, saturated)
+            new = cv + y
+            ok &= np.abs(new - p[:, iv]) <= max_shift_px
+            out[idx[ok], iv] = new[ok]
+            idx = idx[~ok]
+            if not len(idx):
+                break
+    return out
