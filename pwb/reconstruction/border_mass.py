@@ -37,29 +37,41 @@ def _bilinear_many(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray,
                  m: int, saturated: float) -> tuple[np.ndarray, np.ndarray]:
-    """Partial-area edge of a mostly horizontal border in the (2m+1) x 3 window around
-    pixel ``(cu, cv)``: ``y = a + b x + c x^2`` from the three column sums, evaluated at
-    ``xv`` (the point's offset from the pixel centre along u). Returns (y offset from the
-    pixel centre, valid)."""
+    """Partial-area edge of a mostly horizontal border around pixel ``(cu, cv)``: in the
+    largest window of ``(2 j + 1) x 3`` pixels (``j = m .. 1``) whose end rows are full
+    light and full shadow, ``y = a + b x + c x^2`` from its three column sums, evaluated
+    at ``xv`` (the point's offset from the pixel centre along u). Returns (y offset from
+    the pixel centre, valid)."""
     H, W = img.shape
     rows = cv[:, None] + np.arange(-m, m + 1)[None, :]
     cols = cu[:, None] + np.arange(-1, 2)[None, :]
     inside = ((rows[:, 0] >= 0) & (rows[:, -1] < H) & (cols[:, 0] >= 0) & (cols[:, -1] < W))
-    rows = np.clip(rows, 0, H - 1)
-    cols = np.clip(cols, 0, W - 1)
-    win = img[rows[:, :, None], cols[:, None, :]]  # (N, 2m+1, 3)
-    top, bot = win[:, 0, :], win[:, -1, :]
-    top_lit = top.mean(axis=1) > 0.5
-    i_lo = np.where(top_lit, 1.0, 0.0)  # intensity above the edge (smaller v)
-    i_hi = 1.0 - i_lo
-    ok = inside & (np.abs(top - i_lo[:, None]).max(axis=1) < saturated) & (
-        np.abs(bot - i_hi[:, None]).max(axis=1) < saturated)
-    S = win.sum(axis=1)  # (N, 3) column sums
-    F = (S - (m + 0.5) * (i_lo + i_hi)[:, None]) / (i_lo - i_hi)[:, None]
-    c = 0.5 * (F[:, 2] + F[:, 0] - 2.0 * F[:, 1])
-    b = 0.5 * (F[:, 2] - F[:, 0])
-    a = F[:, 1] - c / 12.0
-    return a + b * xv + c * xv * xv, ok
+    np.clip(rows, 0, H - 1, out=rows)
+    np.clip(cols, 0, W - 1, out=cols)
+    win = img[rows[:, :, None], cols[:, None, :]].astype(np.float64)  # (N, 2m+1, 3)
+    y = np.zeros(len(cu))
+    done = ~inside
+    ok = np.zeros(len(cu), bool)
+    csum = np.cumsum(win, axis=1)
+    for j in range(m, 0, -1):  # the largest window that holds only this edge
+        top, bot = win[:, m - j, :], win[:, m + j, :]
+        i_lo = (top.sum(axis=1) > 1.5).astype(np.float64)  # lit above the edge (smaller v)
+        i_hi = 1.0 - i_lo
+        good = ~done & (np.abs(top - i_lo[:, None]).max(axis=1) < saturated) & (
+            np.abs(bot - i_hi[:, None]).max(axis=1) < saturated)
+        if not good.any():
+            continue
+        S = csum[good, m + j, :] - (csum[good, m - j - 1, :] if j < m else 0.0)
+        lo, hi = i_lo[good, None], i_hi[good, None]
+        F = (S - (j + 0.5) * (lo + hi)) / (lo - hi)
+        c = 0.5 * (F[:, 2] + F[:, 0] - 2.0 * F[:, 1])
+        b = 0.5 * (F[:, 2] - F[:, 0])
+        a = F[:, 1] - c / 12.0
+        x = xv[good]
+        y[good] = a + b * x + c * x * x
+        ok |= good
+        done |= good
+    return y, ok
 
 
 def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float = 3.0,
@@ -99,23 +111,19 @@ def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float =
     m = int(round(half_px))
     if len(ring) < 3 or m < 1:
         return ring
-    img = np.asarray(ratio, np.float64)
+    img = np.asarray(ratio)
     tangent = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
     horiz = np.abs(tangent[:, 0]) >= np.abs(tangent[:, 1])  # border along u: edge y(x)
     out = ring.copy()
     for sel, (iu, iv), im in ((horiz, (0, 1), img), (~horiz, (1, 0), img.T)):
         if not sel.any():
             continue
-        idx = np.flatnonzero(sel)
-        for mm in range(m, 0, -1):  # the largest window that holds only this edge
-            p = ring[idx]
-            cu = np.rint(p[:, iu]).astype(np.intp)
-            cv = np.rint(p[:, iv]).astype(np.intp)
-            y, ok = _pae_offsets(im, cu, cv, p[:, iu] - cu, mm, saturated)
-            new = cv + y
-            ok &= np.abs(new - p[:, iv]) <= max_shift_px
-            out[idx[ok], iv] = new[ok]
-            idx = idx[~ok]
-            if not len(idx):
-                break
+        p = ring[sel]
+        cu = np.rint(p[:, iu]).astype(np.intp)
+        cv = np.rint(p[:, iv]).astype(np.intp)
+        y, ok = _pae_offsets(im, cu, cv, p[:, iu] - cu, m, saturated)
+        new = cv + y
+        ok &= np.abs(new - p[:, iv]) <= max_shift_px
+        idx = np.flatnonzero(sel)[ok]
+        out[idx, iv] = new[ok]
     return out
