@@ -46,10 +46,17 @@ class Reconstruction:
     #: sub-pixel phase (linear interpolation: lost where it straddles two pixels, a quarter
     #: narrower on average). 1: marching squares on the pixels.
     trace_upsample: int = 3
-    #: Each traced border point moves along its normal to the edge the pixels' mass gives
-    #: over this half-width (px; :func:`~pwb.reconstruction.border_mass.refine_ring_by_mass`):
-    #: a level crossing interpolated between pixels lands up to ~0.1 px off a box-filtered
-    #: edge depending on its phase, the mass does not. 0: off.
+    #: The fine trace's border points move onto the edge that the partial areas of a
+    #: window of ``3 x (2 n + 1)`` pixels across them give, ``n`` up to this (whole px;
+    #: :func:`~pwb.reconstruction.border_mass.refine_ring_by_mass`): the level crossing
+    #: interpolated between pixels lands up to ~0.1 px off a box-filtered edge by its
+    #: phase in the pixel, the partial areas within ~0.01 px (isolated edges; at gaps and
+    #: strokes a pixel or two wide the crossing stays). Measured on the twin's organic set
+    #: (320x240, 2 poses each, calibrated camera and lights, same frames): exact
+    #: box-filtered shadows of the hand (no noise) miss 0.63 % -> 0.23 % of its volume; at
+    #: the twin's 4 samples per pixel (border noise ~0.1 px, which dominates) missed volume
+    #: max 1.77 % -> 1.70 %, pipeline / floor max 1.29 -> 1.26; at 8 samples 1.05 % and
+    #: 1.19; the cone and pyramid (blurred trace) unchanged. 0: off.
     border_mass_px: float = 3.0
     #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
     #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings

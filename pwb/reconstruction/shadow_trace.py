@@ -4,7 +4,9 @@ Stage: reconstruction, after :mod:`pwb.reconstruction.shadow_ratio`. Borders are
 where the image was measured, without blurring it: cubic (Catmull-Rom) interpolation at
 ``1 / cfg.trace_upsample`` pixel (:func:`upsample_cubic`) and marching squares
 (``contourpy``) at ``cfg.shadow_level``, so gaps, holes and strokes a pixel wide keep their
-width; each border is then smoothed along its length (:func:`smooth_ring`), small holes take
+width; each point of an isolated edge is moved onto the edge its pixels' partial areas
+give (:mod:`pwb.reconstruction.border_mass`, the fine trace), each border is then
+smoothed along its length (:func:`smooth_ring`), small holes take
 their area from the pixels' mass (:func:`hole_area_from_mass`), and rings under
 ``cfg.min_ring_area_px`` (the noise's size, measured) are dropped. Outer borders and hole
 borders are told apart by reading the pixels just outside them (as the paper does: lit

@@ -11,7 +11,6 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from pwb.config import RECONSTRUCTION
-from pwb.reconstruction.border_mass import refine_ring_by_mass
 from pwb.reconstruction.shadow_trace import shadow_contours
 
 S = 12  # supersampling of the coverage per axis
