@@ -49,6 +49,14 @@ def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray
     np.clip(rows, 0, H - 1, out=rows)
     np.clip(cols, 0, W - 1, out=cols)
     win = img[rows[:, :, None], cols[:, None, :]].astype(np.float64)  # (N, 2m+1, 3)
+    # the levels of full shadow and full light around this border, from every saturated
+    # pixel of its windows: the mass reads them over up to 3.5 px on each side, where a
+    # level off by 1 % (the lit-level fit, the dark pixels' clipped read noise) would
+    # move the edge by 0.035 px
+    dark_px = win[win < 0.3 * saturated]
+    lit_px = win[win > 1.0 - 0.3 * saturated]
+    dark = float(dark_px.mean()) if dark_px.size else 0.0
+    lit = float(lit_px.mean()) if lit_px.size else 1.0
     y = np.zeros(len(cu))
     done = ~inside
     ok = np.zeros(len(cu), bool)
@@ -62,7 +70,8 @@ def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray
         if not good.any():
             continue
         S = csum[good, m + j, :] - (csum[good, m - j - 1, :] if j < m else 0.0)
-        lo, hi = i_lo[good, None], i_hi[good, None]
+        lo = dark + (lit - dark) * i_lo[good, None]  # the level above the edge
+        hi = dark + (lit - dark) * i_hi[good, None]
         F = (S - (j + 0.5) * (lo + hi)) / (lo - hi)
         c = 0.5 * (F[:, 2] + F[:, 0] - 2.0 * F[:, 1])
         b = 0.5 * (F[:, 2] - F[:, 0])
