@@ -169,9 +169,9 @@ class Reconstruction:
     #: (:func:`~pwb.reconstruction.capture.capture_shadows`): the border noise falls by
     #: ``sqrt(n)``. Measured on the twin's organic set (320x240, 4 samples per pixel, two
     #: poses each): 2 frames cut the hull's missed volume from at most 1.77 % to 1.25 % and
-    #: pipeline / floor from 1.29 to 1.24, but make a capture 3 exposures a light (with the
-    #: settle frame), 21 in all: past the 16 frame periods from button to mesh (issue 15).
-    #: 1: one frame a light.
+    #: pipeline / floor from 1.29 to 1.24 (one frame at 8 samples per pixel: 1.05 % and
+    #: 1.19), but a capture takes one more exposure a light: ``bench_latency --quick``'s
+    #: button to mesh 20.0 frame periods, past the 16 of issue 15. 1: one frame a light.
     frames_averaged: int = 1
     #: Extra wait after a light's ramp (s) before a frame counts as settled.
     settle_margin_s: float = 0.0
