@@ -1,38 +1,22 @@
-"""Sub-pixel border localisation from the pixels' mass across the border.
+"""Sub-pixel border localisation from the pixels' partial areas across the border.
 
-Stage: reconstruction, inside the shadow trace (:mod:`pwb.reconstruction.shadow_trace`).
-A box-filtered pixel holds the lit share of its area, so across a hard shadow edge the
-integral of the normalised image along the border's normal equals the lit length of the
-interval, whatever blur spread it: the edge lies at ``t_e = T - integral`` of an interval
-``[-T, T]`` dark at ``-T`` and lit at ``+T``. A level crossing interpolated between pixel
-samples does not: between a part-lit pixel and a saturated neighbour it lands up to
-~0.1 px off the edge, depending on the edge's phase in the pixel (measured on exact
-box-filtered shadows of the twin's organic set: 90 % of the border within 0.09 px, the
-hull missing 0.6-0.9 % of a hand's volume from that alone). Each traced border point is
-moved onto the edge that the partial areas of a small window of pixels across it give
-(:func:`refine_ring_by_mass`), where that window reaches full shadow and full light (an
-isolated edge); at gaps, strokes and tips a pixel or two wide it does not and the traced
-crossing stays.
+Stage: reconstruction, inside the fine shadow trace (:mod:`pwb.reconstruction.shadow_trace`).
+A box-filtered pixel holds the lit share of its area, so the column sums of a window of
+pixels across a hard shadow edge are the lit areas under the edge in each column, whatever
+the edge's phase in the pixel (the partial area effect, Trujillo-Pino et al. 2013). A level
+crossing interpolated between pixel samples is not: between a part-lit pixel and a
+saturated neighbour it lands up to ~0.1 px off the edge by its phase (measured on exact
+box-filtered shadows of the twin's organic set: 10 % of the hand's border more than
+0.09 px off, and the hull missing 0.63 % of the hand's volume from that alone; with the
+partial areas 0.22 %). Each traced border point is moved onto the edge that the partial
+areas of a window of pixels across it give (:func:`refine_ring_by_mass`), where that window
+reaches full shadow and full light (an isolated edge); at gaps, strokes and tips a pixel or
+two wide it does not and the traced crossing stays.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-
-def _bilinear_many(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``img`` at pixel ``(u, v)`` arrays of any shape (clamped)."""
-    H, W = img.shape
-    u = np.clip(u, 0.0, W - 1.001)
-    v = np.clip(v, 0.0, H - 1.001)
-    u0 = u.astype(np.intp)
-    v0 = v.astype(np.intp)
-    fu, fv = u - u0, v - v0
-    a = img[v0, u0]
-    b = img[v0, u0 + 1]
-    c = img[v0 + 1, u0]
-    d = img[v0 + 1, u0 + 1]
-    return (a + fu * (b - a)) * (1 - fv) + (c + fu * (d - c)) * fv
 
 
 def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray,
