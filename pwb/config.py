@@ -53,10 +53,12 @@ class Reconstruction:
     #: phase in the pixel, the partial areas within ~0.01 px (isolated edges; at gaps and
     #: strokes a pixel or two wide the crossing stays). Measured on the twin's organic set
     #: (320x240, 2 poses each, calibrated camera and lights, same frames): exact
-    #: box-filtered shadows of the hand (no noise) miss 0.63 % -> 0.23 % of its volume; at
-    #: the twin's 4 samples per pixel (border noise ~0.1 px, which dominates) missed volume
-    #: max 1.77 % -> 1.70 %, pipeline / floor max 1.29 -> 1.26; at 8 samples 1.05 % and
-    #: 1.19; the cone and pyramid (blurred trace) unchanged. 0: off.
+    #: box-filtered shadows of the hand (no noise, no simplification) miss 0.63 % -> 0.23 %
+    #: of its volume (0.93 % -> 0.64 % simplified); at the twin's 4 samples per pixel
+    #: (border noise ~0.1 px, which dominates) missed volume max 1.77 % -> 1.57 %, pipeline /
+    #: floor max 1.29 -> 1.27; at 8 samples 1.13 % -> 0.96 % (ratio 1.21 both); at 640x480
+    #: 0.51 % -> 0.49 % (ratio 1.11 both); the cone and pyramid (blurred trace) unchanged.
+    #: Costs ~0.3 ms a view. 0: off.
     border_mass_px: float = 3.0
     #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
     #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings
@@ -168,9 +170,9 @@ class Reconstruction:
     #: Settled frames averaged per light in a capture
     #: (:func:`~pwb.reconstruction.capture.capture_shadows`): the border noise falls by
     #: ``sqrt(n)``. Measured on the twin's organic set (320x240, 4 samples per pixel, two
-    #: poses each): 2 frames cut the hull's missed volume from at most 1.77 % to 1.25 % and
-    #: pipeline / floor from 1.29 to 1.24 (one frame at 8 samples per pixel: 1.05 % and
-    #: 1.19), but a capture takes one more exposure a light: ``bench_latency --quick``'s
+    #: poses each): 2 frames cut the hull's missed volume from at most 1.57 % to 1.17 % and
+    #: pipeline / floor from 1.27 to 1.25 (one frame at 8 samples per pixel: 0.96 % and
+    #: 1.21), but a capture takes one more exposure a light: ``bench_latency --quick``'s
     #: button to mesh 20.0 frame periods, past the 16 of issue 15. 1: one frame a light.
     frames_averaged: int = 1
     #: Extra wait after a light's ramp (s) before a frame counts as settled.
