@@ -58,7 +58,7 @@ class Reconstruction:
     #: (border noise ~0.1 px, which dominates) missed volume max 1.77 % -> 1.57 %, pipeline /
     #: floor max 1.29 -> 1.27; at 8 samples 1.13 % -> 0.96 % (ratio 1.21 both); at 640x480
     #: 0.51 % -> 0.49 % (ratio 1.11 both); the cone and pyramid (blurred trace) unchanged.
-    #: Costs ~0.3 ms a view. 0: off.
+    #: Costs ~1 ms a view on the shared machine (untimed idle). 0: off.
     border_mass_px: float = 3.0
     #: Traced rings enclosing less than this (pixels^2) are noise, dropped. Measured on the
     #: twin's frames (320x240 and 640x480, the organic set): the sampling noise makes rings
