@@ -4,7 +4,9 @@ Stage: reconstruction, after :mod:`pwb.reconstruction.shadow_ratio`. Borders are
 where the image was measured, without blurring it: cubic (Catmull-Rom) interpolation at
 ``1 / cfg.trace_upsample`` pixel (:func:`upsample_cubic`) and marching squares
 (``contourpy``) at ``cfg.shadow_level``, so gaps, holes and strokes a pixel wide keep their
-width; each border is then smoothed along its length (:func:`smooth_ring`), small holes take
+width; each point of an isolated edge is moved onto the edge its pixels' partial areas
+give (:mod:`pwb.reconstruction.border_mass`, the fine trace), each border is then
+smoothed along its length (:func:`smooth_ring`), small holes take
 their area from the pixels' mass (:func:`hole_area_from_mass`), and rings under
 ``cfg.min_ring_area_px`` (the noise's size, measured) are dropped. Outer borders and hole
 borders are told apart by reading the pixels just outside them (as the paper does: lit
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pwb.config import RECONSTRUCTION, Reconstruction
+from pwb.reconstruction.border_mass import refine_ring_by_mass
 
 
 @dataclass(frozen=True)
@@ -420,6 +423,8 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
         if abs(area) < min_area_up:
             continue
         ring = ring_pad / s + shift  # (u, v) of the frame
+        if cfg.border_mass_px > 0 and cfg.contour_smooth_px <= 0:  # the fine trace
+            ring = refine_ring_by_mass(ratio, ring, half_px=cfg.border_mass_px)
         if cfg.ring_smooth_px > 0:
             ring = smooth_ring(ring, cfg.ring_smooth_px, keep_radius_px=cfg.ring_keep_radius_px)
         is_outer = _outside_is_lit(padded, ring_pad, area, cfg.shadow_level,
