@@ -19,13 +19,14 @@ from __future__ import annotations
 import numpy as np
 
 
-def _pae_offsets(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray,
-                 m: int, saturated: float) -> tuple[np.ndarray, np.ndarray]:
+def _pae_offsets_ref(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.ndarray,
+                     m: int, saturated: float) -> tuple[np.ndarray, np.ndarray]:
     """Partial-area edge of a mostly horizontal border around pixel ``(cu, cv)``: in the
     largest window of ``(2 j + 1) x 3`` pixels (``j = m .. 1``) whose end rows are full
     light and full shadow, ``y = a + b x + c x^2`` from its three column sums, evaluated
     at ``xv`` (the point's offset from the pixel centre along u). Returns (y offset from
-    the pixel centre, valid)."""
+    the pixel centre, valid). The readable definition of the compiled twin the trace
+    runs, :func:`pwb.reconstruction.kernels.pae_offsets`."""
     H, W = img.shape
     rows = cv[:, None] + np.arange(-m, m + 1)[None, :]
     cols = cu[:, None] + np.arange(-1, 2)[None, :]
@@ -104,6 +105,21 @@ def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float =
     m = int(round(half_px))
     if len(ring) < 3 or m < 1:
         return ring
+    from pwb.reconstruction.kernels import refine_by_mass
+
+    return refine_by_mass(np.asarray(ratio), np.ascontiguousarray(ring), m, float(saturated),
+                          float(max_shift_px))
+
+
+def _refine_ring_by_mass_ref(ratio: np.ndarray, ring: np.ndarray, *, half_px: float = 3.0,
+                             saturated: float = 0.15, max_shift_px: float = 0.35
+                             ) -> np.ndarray:
+    """The readable definition of :func:`refine_ring_by_mass` (numpy; the trace runs its
+    compiled twin :func:`pwb.reconstruction.kernels.refine_by_mass`)."""
+    ring = np.asarray(ring, np.float64)
+    m = int(round(half_px))
+    if len(ring) < 3 or m < 1:
+        return ring
     img = np.asarray(ratio)
     tangent = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
     horiz = np.abs(tangent[:, 0]) >= np.abs(tangent[:, 1])  # border along u: edge y(x)
@@ -114,9 +130,9 @@ def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float =
         p = ring[sel]
         cu = np.rint(p[:, iu]).astype(np.intp)
         cv = np.rint(p[:, iv]).astype(np.intp)
-        y, ok = _pae_offsets(im, cu, cv, p[:, iu] - cu, m, saturated)
+        y, ok = _pae_offsets_ref(im, cu, cv, p[:, iu] - cu, m, float(saturated))
         new = cv + y
-        ok &= np.abs(new - p[:, iv]) <= max_shift_px
+        ok = ok & (np.abs(new - p[:, iv]) <= max_shift_px)
         idx = np.flatnonzero(sel)[ok]
         out[idx, iv] = new[ok]
     return out

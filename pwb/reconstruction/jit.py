@@ -39,6 +39,10 @@ def warm_up() -> float:
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))
+    from pwb.reconstruction.border_mass import refine_ring_by_mass
+
+    for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
+        refine_ring_by_mass(im, ring + 1.0)
     return time.perf_counter() - t0
 
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pwb.reconstruction import desk_map, polygons, shadow_ratio, shadow_trace, trace_ref
+from pwb.reconstruction import (border_mass, desk_map, polygons, shadow_ratio, shadow_trace,
+                                trace_ref)
 from pwb.reconstruction.reconstruct import shadow_views
 
 pytestmark = pytest.mark.render
@@ -48,7 +49,7 @@ def calls(frames):
     imgs, model = frames
     rec: dict = {}
     patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
-               (desk_map, "pixels_to_desk")]
+               (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -171,3 +172,18 @@ def test_upsample_matches_numpy_bit_for_bit(frames):
         for s in (2, 3):
             np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s),
                                           trace_ref._upsample_cubic_ref(crop, s))
+
+
+def test_partial_area_refinement_matches_numpy(calls):
+    """The fine trace's partial-area refinement (the dog's and the letter A's borders, both
+    axes): the compiled twin moves the same points as the numpy reference, to the same
+    place, and moves most of them."""
+    rec, _ = calls
+    assert len(rec["refine_ring_by_mass"]) >= 4
+    moved = total = 0
+    for (ratio, ring), kw, out in rec["refine_ring_by_mass"]:
+        ref = border_mass._refine_ring_by_mass_ref(ratio, ring, **kw)
+        np.testing.assert_allclose(out, ref, atol=1e-9)
+        moved += int((np.abs(ref - ring).max(axis=1) > 0).sum())
+        total += len(ring)
+    assert moved > 0.5 * total  # most border points have an isolated edge
