@@ -26,7 +26,7 @@ def _pae_offsets_ref(img: np.ndarray, cu: np.ndarray, cv: np.ndarray, xv: np.nda
     light and full shadow, ``y = a + b x + c x^2`` from its three column sums, evaluated
     at ``xv`` (the point's offset from the pixel centre along u). Returns (y offset from
     the pixel centre, valid). The readable definition of the compiled twin the trace
-    runs, :func:`pwb.reconstruction.kernels.pae_offsets`."""
+    runs, :func:`pwb.reconstruction.mass_kernels.pae_offsets`."""
     H, W = img.shape
     rows = cv[:, None] + np.arange(-m, m + 1)[None, :]
     cols = cu[:, None] + np.arange(-1, 2)[None, :]
@@ -105,7 +105,7 @@ def refine_ring_by_mass(ratio: np.ndarray, ring: np.ndarray, *, half_px: float =
     m = int(round(half_px))
     if len(ring) < 3 or m < 1:
         return ring
-    from pwb.reconstruction.kernels import refine_by_mass
+    from pwb.reconstruction.mass_kernels import refine_by_mass
 
     return refine_by_mass(np.asarray(ratio), np.ascontiguousarray(ring), m, float(saturated),
                           float(max_shift_px))
@@ -115,7 +115,7 @@ def _refine_ring_by_mass_ref(ratio: np.ndarray, ring: np.ndarray, *, half_px: fl
                              saturated: float = 0.15, max_shift_px: float = 0.35
                              ) -> np.ndarray:
     """The readable definition of :func:`refine_ring_by_mass` (numpy; the trace runs its
-    compiled twin :func:`pwb.reconstruction.kernels.refine_by_mass`)."""
+    compiled twin :func:`pwb.reconstruction.mass_kernels.refine_by_mass`)."""
     ring = np.asarray(ring, np.float64)
     m = int(round(half_px))
     if len(ring) < 3 or m < 1:

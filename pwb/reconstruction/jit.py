@@ -40,7 +40,11 @@ def warm_up() -> float:
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))
     from pwb.reconstruction.border_mass import refine_ring_by_mass
+    from pwb.reconstruction.shadow_trace import smooth_ring
 
+    a = np.linspace(0.0, 6.2, 40)
+    circle = 6.0 * np.stack([np.cos(a), np.sin(a)], axis=1)
+    smooth_ring(circle, 1.0, keep_radius_px=2.0)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
     return time.perf_counter() - t0

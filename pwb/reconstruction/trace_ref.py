@@ -8,7 +8,9 @@ twins to:
 - :func:`_outside_median_ref` (and :func:`_outside_is_lit_ref`): the probe just outside a
   traced border (:func:`pwb.reconstruction.kernels.outside_median`);
 - :func:`_upsample_cubic_ref`: the cubic upsampling, one axis at a time
-  (:func:`pwb.reconstruction.kernels.upsample_cubic`).
+  (:func:`pwb.reconstruction.kernels.upsample_cubic`);
+- :func:`_smooth_ring_ref` (and :func:`_sharp_turn_weight`): the border's smoothing along
+  its length (:func:`pwb.reconstruction.ring_kernels.smooth_ring`).
 
 Conventions (``pwb.types``): images ``[row, col]``, pixels ``(u, v)`` with pixel centres at
 integers.
@@ -95,3 +97,52 @@ def _upsample_cubic_ref(z: np.ndarray, s: int) -> np.ndarray:
     if s <= 1:
         return z
     return _upsample_axis0(_upsample_axis0(z, s).T, s).T
+
+
+def _smooth_ring_ref(ring: np.ndarray, sigma_px: float, step_px: float = 0.25, *,
+                     keep_radius_px: float = 0.0) -> np.ndarray:
+    """The readable definition of :func:`pwb.reconstruction.shadow_trace.smooth_ring`
+    (its docstring says what and why; the trace runs the compiled twin,
+    :func:`pwb.reconstruction.ring_kernels.smooth_ring`)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    ring = np.asarray(ring, np.float64)
+    closed = np.vstack([ring, ring[:1]])
+    seg = np.hypot(*np.diff(closed, axis=0).T)
+    length = float(seg.sum())
+    if sigma_px <= 0 or length < 8 * sigma_px:
+        return ring
+    t = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(int(np.ceil(length / step_px)), 8)
+    ts = np.arange(n) * (length / n)
+    pts = np.stack([np.interp(ts, t, closed[:, 0]), np.interp(ts, t, closed[:, 1])], axis=1)
+    sig = sigma_px * n / length
+    g = gaussian_filter1d(pts, sig, axis=0, mode="wrap")
+    gg = gaussian_filter1d(g, sig, axis=0, mode="wrap")
+    out = 2.0 * g - gg
+    if keep_radius_px <= 0:
+        return out
+    w = _sharp_turn_weight(g, keep_radius_px, sig)
+    if not w.any():
+        return out
+    return out + w[:, None] * (pts - out)
+
+
+def _sharp_turn_weight(g: np.ndarray, keep_radius_px: float, sig: float) -> np.ndarray:
+    """Per point of a resampled ring, how much of the traced border
+    :func:`smooth_ring` keeps (evenly spaced samples, ``sig``: the Gaussian's sigma in
+    samples): 1 where the ``G``-smoothed ring ``g`` turns with a radius under
+    ``keep_radius_px``, 0 beyond twice it, widened by ``2 sig`` samples along the ring."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    d1 = 0.5 * (np.roll(g, -1, axis=0) - np.roll(g, 1, axis=0))
+    d2 = np.roll(g, -1, axis=0) - 2.0 * g + np.roll(g, 1, axis=0)
+    speed = np.maximum(np.hypot(d1[:, 0], d1[:, 1]), 1e-12)
+    # samples are evenly spaced: |x' y'' - y' x''| / |x'|^3 is the curvature in 1/px
+    kappa = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed ** 3
+    w = np.clip(2.0 * kappa * keep_radius_px - 1.0, 0.0, 1.0)
+    if not w.any():
+        return w
+    half = max(int(round(2 * sig)), 1)
+    w = maximum_filter1d(w, 2 * half + 1, mode="wrap")
+    return np.clip(gaussian_filter1d(w, 0.5 * sig, mode="wrap"), 0.0, 1.0)

@@ -13,8 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pwb.reconstruction import (border_mass, desk_map, polygons, shadow_ratio, shadow_trace,
-                                trace_ref)
+from pwb.reconstruction import (
+    border_mass,
+    desk_map,
+    polygons,
+    shadow_ratio,
+    shadow_trace,
+    trace_ref,
+)
 from pwb.reconstruction.reconstruct import shadow_views
 
 pytestmark = pytest.mark.render
@@ -49,7 +55,8 @@ def calls(frames):
     imgs, model = frames
     rec: dict = {}
     patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
-               (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass")]
+               (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass"),
+               (shadow_trace, "smooth_ring")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -187,3 +194,14 @@ def test_partial_area_refinement_matches_numpy(calls):
         moved += int((np.abs(ref - ring).max(axis=1) > 0).sum())
         total += len(ring)
     assert moved > 0.5 * total  # most border points have an isolated edge
+
+
+def test_ring_smoothing_matches_scipy(calls):
+    """Every border the traces smoothed (tips kept, rings with holes): the compiled
+    resampling and Gaussians give scipy's ring, point for point."""
+    rec, _ = calls
+    assert len(rec["smooth_ring"]) >= 4
+    for (ring, sigma), kw, out in rec["smooth_ring"]:
+        ref = trace_ref._smooth_ring_ref(ring, sigma, **kw)
+        assert out.shape == ref.shape
+        np.testing.assert_allclose(out, ref, atol=1e-9)
