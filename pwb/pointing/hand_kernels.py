@@ -22,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from pwb.pointing.kernels import _arange, _bl, _bl0, _f32, _line, _median
+from pwb.pointing.kernels import _arange, _bl, _bl0, _f32, _line, _median, _run_around, _sample_row
 from pwb.pointing.limb import _BISECTOR_T, _probe
 
 
@@ -88,29 +88,11 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
         k = 0
         for i in range(nt):
             bx, by = tx + ts[i] * dx, ty + ts[i] * dy
-            for j in range(ns):
-                x, y = bx + ss[j] * px, by + ss[j] * py
-                inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
-                prof[j] = _bl(img, x, y)
-                above[j] = prof[j] > level and inside[j]
+            _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
             _close_row(above, r_close, bridged)
-            jc = -1
-            best = ns
-            for j in range(ns):
-                if bridged[j] and abs(j - mid) < best:
-                    best, jc = abs(j - mid), j
+            jc, jl, jr = _run_around(bridged, mid)
             if jc < 0:
                 continue
-            jl = -1
-            for j in range(jc - 1, -1, -1):
-                if not bridged[j]:
-                    jl = j
-                    break
-            jr = ns
-            for j in range(jc + 1, ns):
-                if not bridged[j]:
-                    jr = j
-                    break
             if jl < 0 or jr >= ns:
                 continue
             first, last = jl + 1, jr - 1

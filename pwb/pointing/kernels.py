@@ -104,6 +104,17 @@ def _line(mx, my, n):
     return cx, cy, math.cos(th), math.sin(th)
 
 
+@njit(cache=True, inline="always")
+def _onto_line(mx, my, k, p0x, p0y, dx, dy):
+    """The line fitted to the first ``k`` midpoints, turned along ``d``: ``(p0 moved onto
+    it, its unit direction)``, the next pass's start and direction."""
+    cx, cy, ux, uy = _line(mx, my, k)
+    if ux * dx + uy * dy < 0:
+        ux, uy = -ux, -uy
+    proj = (p0x - cx) * ux + (p0y - cy) * uy
+    return cx + proj * ux, cy + proj * uy, ux, uy
+
+
 @njit(cache=True)
 def _edge_points(img, p0x, p0y, dx, dy, ts, ss, level, iterations):
     h, w = img.shape
@@ -155,12 +166,7 @@ def _edge_points(img, p0x, p0y, dx, dy, ts, ss, level, iterations):
             return el[:0], er[:0], 0.0, 0.0, False
         mx = 0.5 * (el[:k, 0] + er[:k, 0])
         my = 0.5 * (el[:k, 1] + er[:k, 1])
-        mcx, mcy, cx, cy = _line(mx, my, k)
-        if cx * dx + cy * dy < 0:
-            cx, cy = -cx, -cy
-        proj = (p0x - mcx) * cx + (p0y - mcy) * cy
-        p0x, p0y = mcx + proj * cx, mcy + proj * cy
-        dx, dy = cx, cy
+        p0x, p0y, dx, dy = _onto_line(mx, my, k, p0x, p0y, dx, dy)
     return el[:k].copy(), er[:k].copy(), dx, dy, True
 
 
@@ -194,16 +200,53 @@ def edge_points(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, 
     return (el, er, np.array([ux, uy])) if ok else None
 
 
+@njit(cache=True, inline="always")
+def _sample_row(img, bx, by, px, py, ss, level, prof, inside, above):
+    """One profile across a limb: at ``b + ss[j] p`` the bilinear sample (``prof``),
+    whether it lies in the image (``inside``) and is above ``level`` there (``above``)."""
+    h, w = img.shape
+    for j in range(len(ss)):
+        x, y = bx + ss[j] * px, by + ss[j] * py
+        inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
+        prof[j] = _bl(img, x, y)
+        above[j] = prof[j] > level and inside[j]
+
+
+@njit(cache=True, inline="always")
+def _run_around(mask, mid):
+    """``(jc, jl, jr)``: ``jc`` the True sample nearest ``mid`` (first on a tie; -1 if
+    none), ``jl`` / ``jr`` the False samples just before and after its run (-1 / n where
+    the run reaches the row's end)."""
+    ns = len(mask)
+    jc = -1
+    best = ns
+    for j in range(ns):
+        if mask[j] and abs(j - mid) < best:
+            best, jc = abs(j - mid), j
+    jl = -1
+    jr = ns
+    if jc < 0:
+        return jc, jl, jr
+    for j in range(jc - 1, -1, -1):
+        if not mask[j]:
+            jl = j
+            break
+    for j in range(jc + 1, ns):
+        if not mask[j]:
+            jr = j
+            break
+    return jc, jl, jr
+
+
 @njit(cache=True)
 def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
                 iterations):
-    h, w = img.shape
     nt, ns = len(ts), len(ss)
     mid = ns // 2
     el = np.empty((nt, 2))
     er = np.empty((nt, 2))
     prof = np.empty(ns)
-    below = np.empty(ns, np.bool_)
+    above = np.empty(ns, np.bool_)
     inside = np.empty(ns, np.bool_)
     k = 0
     for _ in range(iterations):
@@ -211,29 +254,11 @@ def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
         k = 0
         for i in range(nt):
             bx, by = p0x + ts[i] * dx, p0y + ts[i] * dy
-            for j in range(ns):
-                x, y = bx + ss[j] * px, by + ss[j] * py
-                inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
-                prof[j] = _bl(img, x, y)
-                below[j] = prof[j] <= level or not inside[j]
+            _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
             # the run holding the line, else the one nearest it (first on a tie)
-            jc = -1
-            best = ns + 1
-            for j in range(ns):
-                if not below[j] and abs(j - mid) < best:
-                    best, jc = abs(j - mid), j
+            jc, jl, jr = _run_around(above, mid)
             if jc < 0:
                 continue
-            jl = -1
-            for j in range(jc - 1, -1, -1):
-                if below[j]:
-                    jl = j
-                    break
-            jr = ns
-            for j in range(jc + 1, ns):
-                if below[j]:
-                    jr = j
-                    break
             if jl < 0 or jr >= ns or not (inside[jl] and inside[jr]):
                 continue
             a, b = prof[jl], prof[jl + 1]
@@ -260,12 +285,7 @@ def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
             if m < min_profiles:
                 return el[:0], er[:0], 0.0, 0.0, False
         k = m
-        cx, cy, ux, uy = _line(mx, my, k)
-        if ux * dx + uy * dy < 0:
-            ux, uy = -ux, -uy
-        proj = (p0x - cx) * ux + (p0y - cy) * uy
-        p0x, p0y = cx + proj * ux, cy + proj * uy
-        dx, dy = ux, uy
+        p0x, p0y, dx, dy = _onto_line(mx, my, k, p0x, p0y, dx, dy)
     return el[:k].copy(), er[:k].copy(), dx, dy, True
 
 
