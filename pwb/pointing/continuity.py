@@ -99,19 +99,12 @@ def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float) -> int |
     return best
 
 
-def other_hand(arm, side_arm: SideArm, side, side_model, light_world: np.ndarray, *,
-               desk_z: float = 0.0, params: Pointing = POINTING,
-               lines: LightLines | None = None) -> SideArm | None:
-    """``side_arm`` (of shadow arm ``arm``, a :class:`~pwb.pointing.observations.ShadowArm`,
-    in the :class:`~pwb.pointing.observations.SideObservation` ``side``) with its tip at
-    the last exit of its light line that is not its present tip's hand (farther than
-    ``side_tip_radius_px`` from it), or None where the line has no other exit. ``lines``:
-    ``arm``'s light lines where the caller has them (else computed)."""
-    if lines is None:
-        from pwb.pointing.triangulation import light_lines
-
-        lines = light_lines(arm.origin_desk, arm.tip_desk, light_world, side_model,
-                            desk_z=desk_z, params=params)
+def other_hand(side_arm: SideArm, side, lines: LightLines,
+               params: Pointing = POINTING) -> SideArm | None:
+    """``side_arm`` (in the :class:`~pwb.pointing.observations.SideObservation` ``side``)
+    with its tip at the last exit of its light lines ``lines`` (its shadow arm's,
+    :func:`pwb.pointing.tracker.shadow_lines`) that is not its present tip's hand (farther
+    than ``side_tip_radius_px`` from it), or None where the line has no other exit."""
     others = [c for c in tip_candidates(side.regions.change, lines, side_arm, params)
               if np.linalg.norm(c.tip_img - side_arm.tip_img) > params.side_tip_radius_px]
     return others[-1] if others else None

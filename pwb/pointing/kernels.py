@@ -12,8 +12,8 @@ on rendered frames (to float rounding):
 - :func:`edge_points` of :func:`pwb.pointing.arm_axis.edge_points`;
 - :func:`limb_edges` of :func:`pwb.pointing.limb.limb_edges`.
 
-The hand's far end (:func:`pwb.pointing.limb.far_end_tips`, the flat hand's middle
-fingertip) runs as Python: it is called only for wide hands.
+The hand model's searches (the far end, the width, a fist's corner) are in
+:mod:`pwb.pointing.hand_kernels`, the light lines in :mod:`pwb.pointing.light_kernels`.
 
 Samples are bilinear with replicated borders, as ``cv2.remap`` (which computes them
 exactly in float32 for float maps): the coordinates are rounded to float32 as the

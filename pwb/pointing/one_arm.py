@@ -24,6 +24,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
+from pwb.pointing.border import cached_table
 from pwb.pointing.hand import fist_ray, light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
@@ -131,16 +132,8 @@ def _wide_params(params: Pointing) -> Pointing:
     """``params`` with ``max_tip_mismatch_m = wide_tip_mismatch_m`` (a wide hand's), made
     once per ``params`` (``dataclasses.replace`` of the whole configuration costs more
     than the triangulation)."""
-    entry = _WIDE.get(id(params))
-    if entry is None or entry[0] is not params:
-        entry = _WIDE[id(params)] = (params, replace(
-            params, max_tip_mismatch_m=params.wide_tip_mismatch_m))
-        if len(_WIDE) > 8:
-            _WIDE.pop(next(iter(_WIDE)))
-    return entry[1]
-
-
-_WIDE: dict = {}
+    return cached_table(params, "wide_params", lambda: replace(
+        params, max_tip_mismatch_m=params.wide_tip_mismatch_m))
 
 
 def model_arm(ray: PointingRay) -> np.ndarray:

@@ -47,7 +47,7 @@ def _fast_consts(model: CameraModel) -> tuple | None:
     K = np.asarray(model.K, np.float64)
     dist = np.asarray(model.dist, np.float64).ravel()
     if (K.shape != (3, 3) or K[0, 1] != 0 or K[1, 0] != 0 or tuple(K[2]) != (0, 0, 1)
-            or len(dist) > 5 or np.any(dist[5:]) or not np.all(np.isfinite(K))):
+            or len(dist) > 5 or not np.all(np.isfinite(K))):
         return None
     k = np.zeros(5)
     k[:len(dist)] = dist

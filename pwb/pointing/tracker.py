@@ -244,10 +244,9 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
             if not (out[i].ok and out[j].ok) or np.linalg.norm(
                     used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
                 continue
-            alts = [other_hand(shadow.arms[k], used[k], side, side_model, light_world,
-                               desk_z=desk_z, params=params,
-                               lines=_lines_of(lines, k, shadow.arms[k], light_world,
-                                               side_model, desk_z, params))
+            alts = [other_hand(used[k], side,
+                               _lines_of(lines, k, shadow.arms[k], light_world, side_model,
+                                         desk_z, params), params)
                     for k in (i, j)]
             if (alts[0] is None) == (alts[1] is None):
                 continue
