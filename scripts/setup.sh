@@ -91,13 +91,12 @@ else
     echo "$want" > "$STAMP"
     say "packages installed (stamp $STAMP)"
 fi
-# 3b. The pointing loop's and the shadow polygons' compiled kernels (numba, cached in
-#     pwb/pointing/__pycache__ and pwb/reconstruction/__pycache__):
-#     compiled here once rather than in the first frame pair; a loaded cache takes <1 s.
+# 3b. The compiled kernels (numba, cached in pwb/pointing/__pycache__ and
+#     pwb/reconstruction/__pycache__): the pointing loop's, then the reconstruction's
+#     (shadow polygons and visual hull), compiled here once rather than in the first
+#     frame pair or capture; a loaded cache takes <1 s.
 say "$("$VENV/bin/python" -m pwb.pointing.jit)"
-#     The visual hull's (pwb/reconstruction/pvh_kernels.py) likewise.
 say "$("$VENV/bin/python" -m pwb.reconstruction.jit)"
-say "$("$VENV/bin/python" -m pwb.reconstruction.pvh)"
 # 4. three.js for `pwb view`'s page, from the npm registry at a pinned version (checked
 #    against the registry's integrity hash) into a git-ignored folder beside the page, so
 #    the page works offline. Skipped when that version is there.

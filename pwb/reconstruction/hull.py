@@ -269,24 +269,19 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
                           tuple(v.light for v in usable), dropped)
     t1 = time.perf_counter()
     solid, method = None, "cones"
+    regions = [v.region_desk for v in usable]
+    lights = [lights_world[v.light] for v in usable]
     if cfg.max_pockets > 0:
-        solid, _ = hull_by_pockets([v.region_desk for v in usable],
-                                   [lights_world[v.light] for v in usable], desk_z=desk_z,
-                                   height_m=cfg.max_height_m,
+        solid, _ = hull_by_pockets(regions, lights, desk_z=desk_z, height_m=cfg.max_height_m,
                                    max_pockets=cfg.max_pockets * len(usable))
-        if solid is not None:
-            method = "pockets"
-            if extra_cones:
-                solid = m3_intersect([solid, *extra_cones])
+        method = "pockets"
     if solid is None:
-        solid = pvh_solid([v.region_desk for v in usable],
-                          [lights_world[v.light] for v in usable], desk_z=desk_z,
-                          height_m=cfg.max_height_m)
-        if solid is not None:
-            method = "pvh"
-            if extra_cones:
-                solid = m3_intersect([solid, *extra_cones])
+        solid = pvh_solid(regions, lights, desk_z=desk_z, height_m=cfg.max_height_m)
+        method = "pvh"
+    if solid is not None and extra_cones:
+        solid = m3_intersect([solid, *extra_cones])
     if solid is None:
+        method = "cones"
         cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
         solid = intersect_cones(cones + list(extra_cones or []), holes=holes, desk_z=desk_z,
                                 height_m=cfg.max_height_m)

@@ -1,4 +1,5 @@
-"""Compile the shadow-polygon stage's kernels ahead of the first capture.
+"""Compile the reconstruction's kernels (the shadow polygons', the visual hull's) ahead of
+the first capture.
 
 Stage: reconstruction, speed (issue 15). The compiled twins in
 :mod:`pwb.reconstruction.kernels` are compiled by numba on their first call and cached in
@@ -47,6 +48,9 @@ def warm_up() -> float:
     smooth_ring(circle, 1.0, keep_radius_px=2.0)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
+    from pwb.reconstruction.pvh import warm_up as pvh_warm_up
+
+    pvh_warm_up()  # the visual hull's kernels (pvh_kernels, pvh_mesh_kernels)
     return time.perf_counter() - t0
 
 

@@ -26,6 +26,7 @@ from pwb.errors import PwbError
 from pwb.reconstruction.capture import capture_shadows, is_dark, settle_wait_s
 from pwb.reconstruction.lights_calib import CalibrationRod, LightCalibration, calibrate_lights
 from pwb.reconstruction.polygons import normalise_shadow, shadow_polygon
+from pwb.reconstruction.shadow_ratio import normalise_boxed
 from pwb.types import CameraModel
 
 log = logging.getLogger(__name__)
@@ -191,8 +192,9 @@ def capture_rod_session(backend, model: CameraModel, marks: int, *,
                            "the mark and let go")
         regs, dropped = {}, {}
         for k, img in sorted(cap.frames.items()):
-            v = shadow_polygon(normalise_shadow(img, cfg=poly_cfg), model, k, desk_z=desk_z,
-                               tol_m=0.0, cfg=poly_cfg)
+            ratio, box = normalise_boxed(img, cfg=poly_cfg)
+            v = shadow_polygon(ratio, model, k, desk_z=desk_z, tol_m=0.0, cfg=poly_cfg,
+                               box=box)
             flags = tuple(v.flags) + tuple(cap.flags.get(k, ()))
             if flags:
                 dropped[k] = flags

@@ -37,7 +37,7 @@ import numpy as np
 
 from pwb.reconstruction.cones import _m3, check_light_above
 from pwb.reconstruction.polygons import region_rings
-from pwb.reconstruction.pvh_kernels import DESK, hull_edges
+from pwb.reconstruction.pvh_kernels import hull_edges
 from pwb.reconstruction.pvh_mesh_kernels import simple_faces, vertex_positions
 
 #: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would
@@ -209,7 +209,7 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
 def warm_up() -> float:
     """Compile (or load from numba's cache) the hull kernels on a small case; returns the
     seconds taken (``scripts/setup.sh`` runs it, so that a first capture does not pay the
-    compilation)."""
+    compilation, through :func:`pwb.reconstruction.jit.warm_up`)."""
     import time
 
     from shapely.geometry import MultiPolygon, Polygon
@@ -223,9 +223,4 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
-__all__ = ["pvh_solid", "face_planes", "warm_up", "DESK"]
-
-if __name__ == "__main__":
-    import sys
-
-    sys.stdout.write(f"visual hull kernels ready in {warm_up():.1f} s\n")
+__all__ = ["pvh_solid", "face_planes", "warm_up"]

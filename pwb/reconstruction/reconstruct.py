@@ -31,15 +31,16 @@ def shadow_view(light: int, image: np.ndarray, model: CameraModel, *,
     Parameters
     ----------
     ratios : dict, optional
-        Where given, the normalised frame and its shadow box
-        (:func:`~pwb.reconstruction.polygons.normalise_boxed`) are kept in it,
+        Where given and the view was traced blurred, the normalised frame and its shadow
+        box (:func:`~pwb.reconstruction.polygons.normalise_boxed`) are kept in it,
         ``ratios[light] = (ratio, box)``, so that :func:`retrace_thin` traces the view
-        again without normalising it again.
+        again without normalising it again (a view traced fine is never traced again).
     """
     ratio, box = normalise_boxed(image, background, cfg=cfg)
-    if ratios is not None:
+    view = shadow_polygon(ratio, model, light, desk_z=desk_z, tol_m=tol_m, cfg=cfg, box=box)
+    if ratios is not None and view.trace == "blurred":
         ratios[light] = (ratio, box)
-    return shadow_polygon(ratio, model, light, desk_z=desk_z, tol_m=tol_m, cfg=cfg, box=box)
+    return view
 
 
 def shadow_views(frames: dict[int, np.ndarray], model: CameraModel, *,
