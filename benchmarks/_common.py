@@ -25,7 +25,7 @@ def parse_args(name: str, description: str, extra=None) -> argparse.Namespace:
     if extra is not None:
         extra(p)
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / f"{name}.json",
-                   help="results file (default: benchmarks/results/%(default)s)")
+                   help=f"results file (default: benchmarks/results/{name}.json)")
     return p.parse_args()
 
 
