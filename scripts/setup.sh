@@ -95,8 +95,13 @@ fi
 #     pwb/reconstruction/__pycache__): the pointing loop's, then the reconstruction's
 #     (shadow polygons and visual hull), compiled here once rather than in the first
 #     frame pair or capture; a loaded cache takes <1 s.
-say "$("$VENV/bin/python" -m pwb.pointing.jit)"
-say "$("$VENV/bin/python" -m pwb.reconstruction.jit)"
+#     A failed compile stops setup (its traceback is above): nothing would run without it.
+for kernels in pwb.pointing.jit pwb.reconstruction.jit; do
+    out=$("$VENV/bin/python" -m "$kernels") \
+        || die "compiling the kernels failed ($VENV/bin/python -m $kernels, traceback above);" \
+               "if numba or llvmlite is broken, remove $VENV and run scripts/setup.sh again"
+    say "$out"
+done
 # 4. three.js for `pwb view`'s page, from the npm registry at a pinned version (checked
 #    against the registry's integrity hash) into a git-ignored folder beside the page, so
 #    the page works offline. Skipped when that version is there.
