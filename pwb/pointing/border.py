@@ -227,12 +227,7 @@ def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
     Every crossing of the edge level lies next to a mask pixel, so a change image
     computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
     """
-    x, y, w, h = _mask_box(mask)  # cv2.boundingRect, compiled
-    if w == 0 or h == 0:
-        return slice(0, 0), slice(0, 0)
-    H, W = mask.shape
-    return (slice(max(y - margin, 0), min(y + h + margin, H)),
-            slice(max(x - margin, 0), min(x + w + margin, W)))
+    return grown_box(_mask_box(mask), margin, mask.shape)  # cv2.boundingRect, compiled
 
 
 #: Margin (px) of the change image's box around the mask: the sub-pixel refinements read
@@ -250,19 +245,30 @@ class ChangeBuffer:
     (:class:`pwb.pointing.tracker.PointingTracker` keeps none).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, dtype=np.float32) -> None:
+        self.dtype = np.dtype(dtype)
         self._img: np.ndarray | None = None
         self._box: tuple[slice, slice] | None = None
+        #: a second buffer of the same stream: the mask (uint8), for :meth:`take_mask`
+        self._mask: ChangeBuffer | None = None
 
     def take(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
-        """(H, W) float32, 0 outside ``box`` (inside: stale, for the caller to overwrite)."""
+        """(H, W) ``dtype``, 0 outside ``box`` (inside: stale, for the caller to
+        overwrite)."""
         img = self._img
         if img is None or img.shape != tuple(shape):
-            img = self._img = np.zeros(shape, np.float32)
+            img = self._img = np.zeros(shape, self.dtype)
         elif self._box is not None:
-            img[self._box] = 0.0
+            img[self._box] = 0
         self._box = box
         return img
+
+    def take_mask(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
+        """(H, W) uint8, 0 outside ``box``: the mask beside this buffer's change image
+        (kept as long, overwritten as it is)."""
+        if self._mask is None:
+            self._mask = ChangeBuffer(np.uint8)
+        return self._mask.take(shape, box)
 
 
 def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
@@ -271,6 +277,26 @@ def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
     if buffer is None:
         return np.zeros(shape, np.float32)
     return buffer.take(shape, box)
+
+
+def mask_zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
+                       buffer: ChangeBuffer | None) -> np.ndarray:
+    """An (H, W) uint8 mask that is 0 outside ``box``: from ``buffer``
+    (:meth:`ChangeBuffer.take_mask`), else new."""
+    if buffer is None:
+        return np.zeros(shape, np.uint8)
+    return buffer.take_mask(shape, box)
+
+
+def grown_box(box: tuple[int, int, int, int], margin: int, shape: tuple[int, int]
+              ) -> tuple[slice, slice]:
+    """:func:`roi_of` of a mask whose bounding box is ``box`` ``(x, y, w, h)``."""
+    x, y, w, h = box
+    if w == 0 or h == 0:
+        return slice(0, 0), slice(0, 0)
+    H, W = shape
+    return (slice(max(y - margin, 0), min(y + h + margin, H)),
+            slice(max(x - margin, 0), min(x + w + margin, W)))
 
 
 def cached_table(ref: np.ndarray, what, make):

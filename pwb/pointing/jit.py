@@ -3,7 +3,7 @@
 Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernels`,
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
-:mod:`~pwb.pointing.light_kernels`) are compiled by numba on their first call and cached
+:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`) are compiled by numba on their first call and cached
 in ``__pycache__`` beside their modules (``cache=True``); later processes load them in a
 fraction of a second. A fresh checkout would pay the compilation (several seconds) in
 its first frame pair: :func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or
@@ -25,6 +25,7 @@ def warm_up() -> float:
     from pwb.pointing import kernels as k
     from pwb.pointing import line_kernels as lk
     from pwb.pointing import plane_kernels as pk
+    from pwb.pointing import region_kernels as rk
 
     t0 = time.perf_counter()
     img = np.zeros((24, 32), np.float32)
@@ -36,6 +37,11 @@ def warm_up() -> float:
     out = np.zeros_like(img)
     k.side_change_into(out, img, img * 0.5, box, 0.12)
     k.shadow_change_into(out, img, img, box)
+    mask = np.zeros(img.shape, np.uint8)
+    for above in (False, True):
+        rk.threshold_box(img, img * 0.5, above)
+    rk.shadow_fill(out, mask, img, img, img * 0.5, box)
+    rk.side_fill(out, mask, img, img * 0.5, img, box, 0.12)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)

@@ -29,12 +29,15 @@ from pwb.pointing.border import (
     ChangeBuffer,
     analyze_border,
     cached_table,
+    grown_box,
+    mask_zeros_outside,
     roi_of,
     zeros_outside,
 )
 from pwb.pointing.hand_kernels import far_end_tips
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
+from pwb.pointing.region_kernels import shadow_fill, threshold_box
 from pwb.pointing.projection import unproject_desk
 from pwb.types import CameraModel
 
@@ -81,8 +84,8 @@ def _usable(inv_background: np.ndarray) -> np.ndarray:
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
-                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None
-                   ) -> BorderAnalysis:
+                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None,
+                   compiled: bool = True) -> BorderAnalysis:
     """Arms in a shadow frame: regions of change touching the top row.
 
     The mask ``change > level`` is one comparison with a per-camera table
@@ -96,8 +99,12 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     inv_background : (H, W) float32
         From :func:`shadow_reference`.
     buffer : ChangeBuffer, optional
-        Where the change image is built (overwritten by the next call with it); else a new
-        array.
+        Where the change image and the mask are built (overwritten by the next call with
+        it); else new arrays.
+    compiled : bool
+        The mask's box, the mask and the change image by
+        :mod:`pwb.pointing.region_kernels` (False: by OpenCV over the whole frame, the
+        reference; the same arrays).
 
     Returns
     -------
@@ -117,11 +124,21 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         thr[ok] = (1.0 - level) / inv_background[ok]
         return thr
 
-    mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
-    rows, cols = roi_of(mask, ROI_MARGIN_PX)
-    change = zeros_outside(image.shape, (rows, cols), buffer)
-    if rows.stop > rows.start and cols.stop > cols.start:
-        shadow_change_into(change, image, inv_background, (rows, cols))
+    thr = cached_table(inv_background, ("thr", level), table)
+    if compiled and image.flags.c_contiguous and inv_background.flags.c_contiguous:
+        # the mask's box in one read of the frame, mask and change inside it only
+        # (pwb.pointing.region_kernels; the same arrays as below)
+        rows, cols = grown_box(threshold_box(image, thr, above=False), ROI_MARGIN_PX,
+                               image.shape)
+        change = zeros_outside(image.shape, (rows, cols), buffer)
+        mask = mask_zeros_outside(image.shape, (rows, cols), buffer)
+        shadow_fill(change, mask, image, inv_background, thr, (rows, cols))
+    else:
+        mask = cv2.compare(image, thr, cv2.CMP_LT)
+        rows, cols = roi_of(mask, ROI_MARGIN_PX)
+        change = zeros_outside(image.shape, (rows, cols), buffer)
+        if rows.stop > rows.start and cols.stop > cols.start:
+            shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           roi=(rows, cols))

@@ -47,6 +47,8 @@ from pwb.pointing.border import (
     analyze_border,
     bilinear,
     cached_table,
+    grown_box,
+    mask_zeros_outside,
     refine_tip,
     roi_of,
     zeros_outside,
@@ -58,6 +60,7 @@ from pwb.pointing.line_kernels import local_tip as _local_tip
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import project_points
+from pwb.pointing.region_kernels import side_fill, threshold_box
 from pwb.types import CameraModel
 
 
@@ -78,7 +81,7 @@ def side_change(image: np.ndarray, background: np.ndarray, *,
 
 def analyze_side(image: np.ndarray, background: np.ndarray, *,
                  params: Pointing = POINTING, refine_tips: bool = True,
-                 buffer: ChangeBuffer | None = None) -> BorderAnalysis:
+                 buffer: ChangeBuffer | None = None, compiled: bool = True) -> BorderAnalysis:
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
@@ -95,8 +98,12 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
         False: pixel-level fingertips, to be refined by the caller where needed (see
         :func:`pwb.pointing.border.analyze_border`).
     buffer : ChangeBuffer, optional
-        Where the change image is built (overwritten by the next call with it); else a new
-        array.
+        Where the change image and the mask are built (overwritten by the next call with
+        it); else new arrays.
+    compiled : bool
+        The mask's box, the mask and the change image by
+        :mod:`pwb.pointing.region_kernels` (False: by OpenCV over the whole frame, the
+        reference; the same arrays).
 
     Returns
     -------
@@ -110,12 +117,21 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
                          "record the background at the camera's resolution")
     # change > level  <=>  image > background + level * full_level: one comparison
     k = params.side_level * params.side_full_level
-    mask = cv2.compare(image, cached_table(background, ("side_thr", k), lambda: background + k),
-                       cv2.CMP_GT)
-    rows, cols = roi_of(mask, ROI_MARGIN_PX + params.side_bridge_px)
-    change = zeros_outside(image.shape, (rows, cols), buffer)
-    if rows.stop > rows.start and cols.stop > cols.start:
-        side_change_into(change, image, background, (rows, cols), params.side_full_level)
+    thr = cached_table(background, ("side_thr", k), lambda: background + k)
+    margin = ROI_MARGIN_PX + params.side_bridge_px
+    if compiled and image.flags.c_contiguous and background.flags.c_contiguous:
+        # the mask's box in one read of the frame, mask and change inside it only
+        # (pwb.pointing.region_kernels; the same arrays as below)
+        rows, cols = grown_box(threshold_box(image, thr, above=True), margin, image.shape)
+        change = zeros_outside(image.shape, (rows, cols), buffer)
+        mask = mask_zeros_outside(image.shape, (rows, cols), buffer)
+        side_fill(change, mask, image, background, thr, (rows, cols), params.side_full_level)
+    else:
+        mask = cv2.compare(image, thr, cv2.CMP_GT)
+        rows, cols = roi_of(mask, margin)
+        change = zeros_outside(image.shape, (rows, cols), buffer)
+        if rows.stop > rows.start and cols.stop > cols.start:
+            side_change_into(change, image, background, (rows, cols), params.side_full_level)
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,
