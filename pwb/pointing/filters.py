@@ -66,7 +66,6 @@ class ConstantVelocityKalman:
         dt = float(t) - self.t
         if dt < 0:
             return self.x.copy()
-        x = self.x + self.v * dt
         # P = F P F^T + Q and the gain, in closed form (2x2)
         p00, p01, p10, p11 = self._p
         q = self.q
@@ -76,12 +75,19 @@ class ConstantVelocityKalman:
         a11 = p11 + q * dt
         S = a00 + self.r
         k0, k1 = a00 / S, a10 / S
-        y = z - x
-        self.x = x + k0 * y
-        self.v = self.v + k1 * y
+        # per coordinate, as Python floats (the same IEEE operations as numpy's on the
+        # vectors, without their per-call cost on a handful of values):
+        # x = x + v dt; y = z - x; x += k0 y; v += k1 y
+        xs, vs = [], []
+        for xi, vi, zi in zip(self.x.tolist(), self.v.tolist(), z.tolist()):
+            xi = xi + vi * dt
+            yi = zi - xi
+            xs.append(xi + k0 * yi)
+            vs.append(vi + k1 * yi)
+        self.x, self.v = np.array(xs), np.array(vs)
         self._p = (a00 - k0 * a00, a01 - k0 * a01, a10 - k1 * a00, a11 - k1 * a01)
         self.t = float(t)
-        return self.x.copy()
+        return np.array(xs)
 
     def predict(self, t: float) -> np.ndarray | None:
         """State extrapolated to time ``t`` (no update); None before the first update."""

@@ -105,11 +105,14 @@ def threshold_box(image: np.ndarray, thr: np.ndarray, above: bool) -> tuple[int,
 @njit(cache=True)
 def _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1):
     one, zero = np.float32(1.0), np.float32(0.0)
-    for y in range(r0, r1):
-        o, m, im, iv, th = change[y], mask[y], image[y], inv[y], thr[y]
-        for x in range(c0, c1):
+    on, off = np.uint8(255), np.uint8(0)
+    for y in range(r0, r1):  # row slices: each loop vectorises
+        o, m, im = change[y, c0:c1], mask[y, c0:c1], image[y, c0:c1]
+        iv, th = inv[y, c0:c1], thr[y, c0:c1]
+        for x in range(c1 - c0):
             o[x] = (one if iv[x] > zero else zero) - im[x] * iv[x]
-            m[x] = 255 if im[x] < th[x] else 0
+        for x in range(c1 - c0):
+            m[x] = on if im[x] < th[x] else off
 
 
 def shadow_fill(change: np.ndarray, mask: np.ndarray, image: np.ndarray, inv: np.ndarray,
@@ -124,12 +127,14 @@ def shadow_fill(change: np.ndarray, mask: np.ndarray, image: np.ndarray, inv: np
 @njit(cache=True)
 def _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale):
     z, one = np.float32(0.0), np.float32(1.0)
-    for y in range(r0, r1):
-        o, m, im, bg, th = change[y], mask[y], image[y], background[y], thr[y]
-        for x in range(c0, c1):
-            v = (im[x] - bg[x]) * scale
-            o[x] = min(max(v, z), one)
-            m[x] = 255 if im[x] > th[x] else 0
+    on, off = np.uint8(255), np.uint8(0)
+    for y in range(r0, r1):  # row slices: each loop vectorises
+        o, m, im = change[y, c0:c1], mask[y, c0:c1], image[y, c0:c1]
+        bg, th = background[y, c0:c1], thr[y, c0:c1]
+        for x in range(c1 - c0):
+            o[x] = min(max((im[x] - bg[x]) * scale, z), one)
+        for x in range(c1 - c0):
+            m[x] = on if im[x] > th[x] else off
 
 
 def side_fill(change: np.ndarray, mask: np.ndarray, image: np.ndarray, background: np.ndarray,

@@ -201,9 +201,14 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
     regions = analysis.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
-    pts = (unproject_desk(under_model, np.vstack(
-        [np.vstack([a.origin_img, a.tip_img, a.segment_img, a.tip_img + (1.0, 0.0)])
-         for a in regions]), desk_z) if regions else np.zeros((0, 3)))
+    img = np.empty((5 * len(regions), 2))
+    for i, a in enumerate(regions):
+        img[5 * i] = a.origin_img
+        img[5 * i + 1] = a.tip_img
+        img[5 * i + 2:5 * i + 4] = a.segment_img
+        img[5 * i + 4] = a.tip_img
+        img[5 * i + 4, 0] += 1.0
+    pts = unproject_desk(under_model, img, desk_z) if regions else np.zeros((0, 3))
     arms = []
     for i, region in enumerate(regions):
         (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[5 * i:5 * i + 4].tolist()
@@ -218,7 +223,9 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         if analysis.change is not None:
             # the hand modelled: a flat hand's middle fingertip (and where its
             # centreline leaves the shadow: a fist's front centre)
-            mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
+            px, py, pz = pts[5 * i + 4].tolist()
+            mpp = max(math.sqrt((px - tx) ** 2 + (py - ty) ** 2 + (pz - tz) ** 2),
+                      1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
             tip_px, centre, wide = far_end_tips(analysis.change, region.tip_img,
                                     region.tip_img - region.origin_img,
