@@ -3,9 +3,10 @@
 Stage: pointing, the image primitives shared by the shadow view
 (:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
 imports nothing else of :mod:`pwb.pointing` but its compiled loops
-(:mod:`pwb.pointing.line_kernels`). The caller turns its frame into a
-*normalised change image* ``c`` (0 = unchanged, 1 = fully changed: fully shadowed, or as
-bright as the arm) and a change mask; this module does what the paper does with it:
+(:mod:`pwb.pointing.line_kernels`, :mod:`pwb.pointing.region_kernels`). The caller turns
+its frame into a *normalised change image* ``c`` (0 = unchanged, 1 = fully changed:
+fully shadowed, or as bright as the arm) and a change mask; this module does what the
+paper does with it:
 
 1. take the regions of change (external contours, OpenCV);
 2. keep those that touch the image border the user stands at (the under-desk camera's top
@@ -34,6 +35,7 @@ from pwb.pointing.line_kernels import contour_scan as _contour_scan
 from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
+from pwb.pointing.region_kernels import border_runs as _border_runs
 
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
@@ -249,7 +251,7 @@ class ChangeBuffer:
         self.dtype = np.dtype(dtype)
         self._img: np.ndarray | None = None
         self._box: tuple[slice, slice] | None = None
-        #: a second buffer of the same stream: the mask (uint8), for :meth:`take_mask`
+        #: a second buffer of the same stream: the mask (uint8), :meth:`mask_buffer`
         self._mask: ChangeBuffer | None = None
 
     def take(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
@@ -263,12 +265,27 @@ class ChangeBuffer:
         self._box = box
         return img
 
-    def take_mask(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
-        """(H, W) uint8, 0 outside ``box``: the mask beside this buffer's change image
-        (kept as long, overwritten as it is)."""
+    def mask_buffer(self) -> ChangeBuffer:
+        """The uint8 buffer of this stream's masks (beside its change images, kept as
+        long, overwritten as they are)."""
         if self._mask is None:
             self._mask = ChangeBuffer(np.uint8)
-        return self._mask.take(shape, box)
+        return self._mask
+
+    def swap(self, shape: tuple[int, int], box: tuple[slice, slice]
+             ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+        """As :meth:`take` but nothing zeroed: the image and the previous box
+        ``(r0, r1, c0, c1)``, 0 everywhere outside it, for a kernel that zeroes what of
+        it lies outside ``box`` and fills ``box`` (:mod:`pwb.pointing.region_kernels`)."""
+        img = self._img
+        prev = self._box
+        if img is None or img.shape != tuple(shape):
+            img = self._img = np.zeros(shape, self.dtype)
+            prev = None
+        self._box = box
+        if prev is None:
+            return img, (0, 0, 0, 0)
+        return img, (prev[0].start, prev[0].stop, prev[1].start, prev[1].stop)
 
 
 def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
@@ -277,15 +294,6 @@ def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
     if buffer is None:
         return np.zeros(shape, np.float32)
     return buffer.take(shape, box)
-
-
-def mask_zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
-                       buffer: ChangeBuffer | None) -> np.ndarray:
-    """An (H, W) uint8 mask that is 0 outside ``box``: from ``buffer``
-    (:meth:`ChangeBuffer.take_mask`), else new."""
-    if buffer is None:
-        return np.zeros(shape, np.uint8)
-    return buffer.take_mask(shape, box)
 
 
 def grown_box(box: tuple[int, int, int, int], margin: int, shape: tuple[int, int]
@@ -376,8 +384,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         line, prof = mask[0], change[0]
     else:
         line, prof = mask[:, 0], change[:, 0]
-    runs = _runs(line)
-    spans_all = [_refine_run(prof, s, e, level) for s, e in runs]
+    # the runs along the border and their sub-pixel ends (_runs and _refine_run, compiled)
+    runs, spans_all = _border_runs(line, prof, level)
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:

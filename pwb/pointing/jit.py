@@ -37,11 +37,18 @@ def warm_up() -> float:
     out = np.zeros_like(img)
     k.side_change_into(out, img, img * 0.5, box, 0.12)
     k.shadow_change_into(out, img, img, box)
-    mask = np.zeros(img.shape, np.uint8)
     for above in (False, True):
         rk.threshold_box(img, img * 0.5, above)
-    rk.shadow_fill(out, mask, img, img, img * 0.5, box)
-    rk.side_fill(out, mask, img, img * 0.5, img, box, 0.12)
+    from pwb.pointing.border import ChangeBuffer
+
+    buf = ChangeBuffer()
+    for b in (box, (slice(2, 10), slice(3, 30))):  # a second box: the last one re-zeroed
+        rk.shadow_fill(img, img, img * 0.5, b, buf)
+        rk.side_fill(img, img * 0.5, img, b, 0.12, buf)
+    rk.shadow_fill(img, img, img * 0.5, box)
+    m = (img > 0.5).astype(np.uint8) * np.uint8(255)
+    rk.border_runs(m[12], img[12], 0.5)  # a row
+    rk.border_runs(m[:, 3], img[:, 3], 0.5)  # a column (strided)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)

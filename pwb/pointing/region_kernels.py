@@ -103,7 +103,25 @@ def threshold_box(image: np.ndarray, thr: np.ndarray, above: bool) -> tuple[int,
 
 
 @njit(cache=True)
-def _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1):
+def _zero_rest(a, prev, r0, r1, c0, c1):
+    """Zero ``a`` on the box ``prev`` ``(r0, r1, c0, c1)`` outside the box given."""
+    p0, p1, q0, q1 = prev
+    for y in range(p0, p1):
+        row = a[y]
+        if r0 <= y < r1:
+            for x in range(q0, min(q1, c0)):
+                row[x] = 0
+            for x in range(max(q0, c1), q1):
+                row[x] = 0
+        else:
+            for x in range(q0, q1):
+                row[x] = 0
+
+
+@njit(cache=True)
+def _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1, prev_c, prev_m):
+    _zero_rest(change, prev_c, r0, r1, c0, c1)
+    _zero_rest(mask, prev_m, r0, r1, c0, c1)
     one, zero = np.float32(1.0), np.float32(0.0)
     on, off = np.uint8(255), np.uint8(0)
     for y in range(r0, r1):  # row slices: each loop vectorises
@@ -115,17 +133,45 @@ def _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1):
             m[x] = on if im[x] < th[x] else off
 
 
-def shadow_fill(change: np.ndarray, mask: np.ndarray, image: np.ndarray, inv: np.ndarray,
-                thr: np.ndarray, box: tuple[slice, slice]) -> None:
-    """In place inside ``box``: ``mask = 255 * (image < thr)`` (uint8) and ``change`` as
+def _buffers(shape, box, buffer):
+    """The change image and the mask to fill, each with the box it is nonzero on."""
+    if buffer is None:
+        return (np.zeros(shape, np.float32), (0, 0, 0, 0), np.zeros(shape, np.uint8),
+                (0, 0, 0, 0))
+    change, prev_c = buffer.swap(shape, box)
+    mask, prev_m = buffer.mask_buffer().swap(shape, box)
+    return change, prev_c, mask, prev_m
+
+
+def shadow_fill(image: np.ndarray, inv: np.ndarray, thr: np.ndarray,
+                box: tuple[slice, slice], buffer=None) -> tuple[np.ndarray, np.ndarray]:
+    """The shadow's change image and mask, both 0 outside ``box``: inside it
+    ``mask = 255 * (image < thr)`` (uint8) and the change as
     :func:`pwb.pointing.kernels.shadow_change_into` (float32, ``inv`` the inverse
-    background)."""
+    background).
+
+    Parameters
+    ----------
+    buffer : pwb.pointing.border.ChangeBuffer, optional
+        Where both are built (only the part of the last box outside this one re-zeroed);
+        else new arrays.
+
+    Returns
+    -------
+    change : (H, W) float32
+    mask : (H, W) uint8
+    """
     rows, cols = box
-    _shadow_fill(change, mask, image, inv, thr, rows.start, rows.stop, cols.start, cols.stop)
+    change, prev_c, mask, prev_m = _buffers(image.shape, box, buffer)
+    _shadow_fill(change, mask, image, inv, thr, rows.start, rows.stop, cols.start, cols.stop,
+                 prev_c, prev_m)
+    return change, mask
 
 
 @njit(cache=True)
-def _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale):
+def _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale, prev_c, prev_m):
+    _zero_rest(change, prev_c, r0, r1, c0, c1)
+    _zero_rest(mask, prev_m, r0, r1, c0, c1)
     z, one = np.float32(0.0), np.float32(1.0)
     on, off = np.uint8(255), np.uint8(0)
     for y in range(r0, r1):  # row slices: each loop vectorises
@@ -137,10 +183,72 @@ def _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale):
             m[x] = on if im[x] > th[x] else off
 
 
-def side_fill(change: np.ndarray, mask: np.ndarray, image: np.ndarray, background: np.ndarray,
-              thr: np.ndarray, box: tuple[slice, slice], full_level: float) -> None:
-    """In place inside ``box``: ``mask = 255 * (image > thr)`` (uint8) and ``change`` as
-    :func:`pwb.pointing.kernels.side_change_into` (float32)."""
+def side_fill(image: np.ndarray, background: np.ndarray, thr: np.ndarray,
+              box: tuple[slice, slice], full_level: float, buffer=None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The side view's change image and mask, both 0 outside ``box``: inside it
+    ``mask = 255 * (image > thr)`` (uint8) and the change as
+    :func:`pwb.pointing.kernels.side_change_into` (float32); ``buffer`` as
+    :func:`shadow_fill`."""
     rows, cols = box
+    change, prev_c, mask, prev_m = _buffers(image.shape, box, buffer)
     _side_fill(change, mask, image, background, thr, rows.start, rows.stop, cols.start,
-               cols.stop, np.float32(1.0 / full_level))
+               cols.stop, np.float32(1.0 / full_level), prev_c, prev_m)
+    return change, mask
+
+
+@njit(cache=True)
+def _border_runs(line, prof, level):
+    """(K, 2) int64 runs and (K, 2) float64 sub-pixel spans of :func:`border_runs`."""
+    n = len(line)
+    runs = np.empty((n // 2 + 1, 2), np.int64)
+    k = 0
+    x = 0
+    while x < n:
+        if line[x] != 0:
+            s = x
+            while x + 1 < n and line[x + 1] != 0:
+                x += 1
+            runs[k, 0], runs[k, 1] = s, x
+            k += 1
+        x += 1
+    spans = np.empty((k, 2))
+    lv = np.float32(level)
+    tiny = np.float32(1e-9)
+    for i in range(k):
+        s, e = runs[i, 0], runs[i, 1]
+        lo, hi = s - 0.5, e + 0.5
+        if s > 0:
+            a, b = prof[s - 1], prof[s]
+            d = b - a
+            lo = (s - 1) + np.float64((lv - a) / (tiny if tiny > d else d))
+        if e < n - 1:
+            a, b = prof[e], prof[e + 1]
+            d = a - b
+            hi = e + np.float64((a - lv) / (tiny if tiny > d else d))
+        spans[i, 0], spans[i, 1] = lo, hi
+    return runs[:k].copy(), spans
+
+
+def border_runs(line: np.ndarray, prof: np.ndarray, level: float
+                ) -> tuple[list[tuple[int, int]], list[tuple[float, float]]]:
+    """The runs of nonzero ``line`` and their sub-pixel spans along ``prof``:
+    :func:`pwb.pointing.border._runs` and :func:`~pwb.pointing.border._refine_run` of each
+    (the fraction in float32, as numpy computes it on the float32 profile).
+
+    Parameters
+    ----------
+    line : (N,) uint8
+        The mask along the border.
+    prof : (N,) float32
+        The change image along the border.
+    level : float
+
+    Returns
+    -------
+    runs : list of (int, int)
+        Inclusive ``(start, end)``, in order.
+    spans : list of (float, float)
+    """
+    runs, spans = _border_runs(line, prof, float(level))
+    return [tuple(r) for r in runs.tolist()], [tuple(sp) for sp in spans.tolist()]

@@ -30,7 +30,6 @@ from pwb.pointing.border import (
     analyze_border,
     cached_table,
     grown_box,
-    mask_zeros_outside,
     roi_of,
     zeros_outside,
 )
@@ -130,9 +129,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         # (pwb.pointing.region_kernels; the same arrays as below)
         rows, cols = grown_box(threshold_box(image, thr, above=False), ROI_MARGIN_PX,
                                image.shape)
-        change = zeros_outside(image.shape, (rows, cols), buffer)
-        mask = mask_zeros_outside(image.shape, (rows, cols), buffer)
-        shadow_fill(change, mask, image, inv_background, thr, (rows, cols))
+        change, mask = shadow_fill(image, inv_background, thr, (rows, cols), buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_LT)
         rows, cols = roi_of(mask, ROI_MARGIN_PX)

@@ -48,7 +48,6 @@ from pwb.pointing.border import (
     bilinear,
     cached_table,
     grown_box,
-    mask_zeros_outside,
     refine_tip,
     roi_of,
     zeros_outside,
@@ -123,9 +122,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
         rows, cols = grown_box(threshold_box(image, thr, above=True), margin, image.shape)
-        change = zeros_outside(image.shape, (rows, cols), buffer)
-        mask = mask_zeros_outside(image.shape, (rows, cols), buffer)
-        side_fill(change, mask, image, background, thr, (rows, cols), params.side_full_level)
+        change, mask = side_fill(image, background, thr, (rows, cols), params.side_full_level,
+                                 buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_GT)
         rows, cols = roi_of(mask, margin)
