@@ -64,7 +64,8 @@ class ArmObservation:
 
     @property
     def length_px(self) -> float:
-        return float(np.linalg.norm(self.tip_img - self.origin_img))
+        d = self.tip_img - self.origin_img
+        return math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
 
 
 @dataclass(frozen=True)

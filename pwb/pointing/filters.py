@@ -95,6 +95,15 @@ class ConstantVelocityKalman:
             return None
         return self.x + self.v * (float(t) - self.t)
 
+    def predict_list(self, t: float, scale: float = 1.0) -> list[float] | None:
+        """``predict(t) / scale`` as a list of floats (the same operations per
+        coordinate, without numpy's cost on a handful of values); None before the first
+        update."""
+        if self.x is None:
+            return None
+        dt = float(t) - self.t
+        return [(x + v * dt) / scale for x, v in zip(self.x.tolist(), self.v.tolist())]
+
 
 class OneEuroFilter:
     """The 1-euro filter (Casiez et al. 2012) on a vector: low lag when fast, smooth when slow.

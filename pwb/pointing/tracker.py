@@ -87,7 +87,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     Parameters
     ----------
     prev, new : list of (4,) float
-        Each arm's shadow origin and fingertip on the glass, ``(ox, oy, tx, ty)`` (m).
+        Each arm's shadow origin and fingertip on the glass, ``(ox, oy, tx, ty)`` (m):
+        arrays or lists.
     gate : float
         Largest summed origin and fingertip distance (m) of a continuation.
 
@@ -102,7 +103,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     if len(prev) == 1 or len(new) == 1:
         # one pairing (the common case): the cheapest, the first in row order on a tie, as
         # the search over all pairings below finds it
-        P, N = [p.tolist() for p in prev], [n.tolist() for n in new]
+        P = [p.tolist() if isinstance(p, np.ndarray) else p for p in prev]
+        N = [n.tolist() if isinstance(n, np.ndarray) else n for n in new]
         best_c, best_r, best_q = math.inf, 0, 0
         for r, (nx, ny, nu, nv) in enumerate(N):
             for q, (px, py, pu, pv) in enumerate(P):
@@ -115,6 +117,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
         return out
     from itertools import permutations
 
+    prev = [np.asarray(p, np.float64) for p in prev]
+    new = [np.asarray(n, np.float64) for n in new]
     cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
                       for p in prev] for n in new])
     # a pairing beyond the gate costs as much as leaving both unpaired
@@ -387,9 +391,9 @@ class PointingTracker:
         ppm = self.params.px_per_m
         arms = []
         for i, a in zip(self.arm_ids, shadow.arms, strict=True):
-            z = self._shadow_filters[i].predict(t) / ppm
-            arms.append(evolve(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
-                               tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
+            ox, oy, tx, ty = self._shadow_filters[i].predict_list(t, ppm)
+            arms.append(evolve(a, origin_desk=np.array([ox, oy, a.origin_desk[2]]),
+                               tip_desk=np.array([tx, ty, a.tip_desk[2]])))
         return evolve(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
@@ -415,14 +419,14 @@ class PointingTracker:
         filtering), a new one otherwise. An arm missing from a frame (its shadow merged
         with another's, or cut) keeps its id for ``max_gap_s``: continuity, not the order
         of the regions, tells the users apart; after that its filters are dropped."""
-        ppm = self.params.px_per_m
-        known = [i for i, (_, seen) in self._last_desk.items()
-                 if t - seen <= self.params.max_gap_s]
-        prev = []
-        for i in known:
-            f = self._shadow_filters.get(i)
-            prev.append(f.predict(t) / ppm if self.filtered and f is not None and f.ready
-                        else self._last_desk[i][0])
+        ppm, gap = self.params.px_per_m, self.params.max_gap_s
+        known, prev = [], []
+        for i, (desk, seen) in self._last_desk.items():
+            if t - seen <= gap:
+                known.append(i)
+                f = self._shadow_filters.get(i)
+                prev.append(f.predict_list(t, ppm) if self.filtered and f is not None
+                            and f.ready else desk)
         new = [np.array([a.origin_desk[0], a.origin_desk[1], a.tip_desk[0], a.tip_desk[1]])
                for a in arms]
         match = match_arms(prev, new, self.params.track_gate_m)
@@ -456,10 +460,10 @@ class PointingTracker:
                 out.append(r)
                 continue
             f.update(np.concatenate([r.arm_world, r.fingertip_world]) * ppm, t)
-            z = f.predict(ahead) / ppm
-            arm, tip = z[:3], z[3:]
+            z = f.predict_list(ahead, ppm)
+            arm, tip = np.array(z[:3]), np.array(z[3:])
             d = tip - arm
-            d /= np.linalg.norm(d)
+            d /= math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
             out.append(PointingRay(True, "", ahead, tip, arm, d, desk_cursor(tip, d, self.desk_z),
                                    r.ray_plane_angle, r.tip_mismatch_m, r.arm_source,
                                    r.arm_id))
