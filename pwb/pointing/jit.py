@@ -72,7 +72,26 @@ def warm_up() -> float:
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()
+    _look_warm_up(img)
     return time.perf_counter() - t0
+
+
+def _look_warm_up(img: np.ndarray) -> None:
+    """:func:`pwb.pointing.look_kernels.look` with the types
+    :func:`pwb.pointing.side_view.look_along` passes (the light lines as column slices of
+    one array, read-only sample grids)."""
+    from pwb.pointing.kernels import _arange
+    from pwb.pointing.look_kernels import look
+
+    uv = np.zeros((40, 4))
+    uv[:, 0] = uv[:, 2] = np.linspace(1.0, 30.0, 40)
+    uv[:, 1], uv[:, 3] = 12.0, 11.0
+    t = np.linspace(0.2, 1.0, 40)
+    t.flags.writeable = False
+    a = _arange(-3.0, 3.0, 0.5)
+    look(img, uv[:, 0:2], uv[:, 2:4], t, np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]),
+         np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0, np.zeros(5), 0.5, 6,
+         2.0, 12.0, 19.0, 12.0, a, a, a, a, a)
 
 
 def _light_lines_warm_up() -> None:

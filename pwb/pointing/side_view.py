@@ -52,13 +52,15 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.kernels import edge_points, limb_edges, side_change_into
+from pwb.pointing.kernels import _arange, _f32, edge_points, limb_edges, side_change_into
 from pwb.pointing.line_kernels import first_crossing as _first_crossing
 from pwb.pointing.line_kernels import last_exit as _last_exit
 from pwb.pointing.line_kernels import local_tip as _local_tip
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
+from pwb.pointing.look_kernels import EDGES
+from pwb.pointing.look_kernels import look as _look
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
-from pwb.pointing.projection import project_points
+from pwb.pointing.projection import model_consts, project_points
 from pwb.pointing.region_kernels import side_fill, threshold_box
 from pwb.types import CameraModel
 
@@ -339,7 +341,7 @@ def local_direction(change: np.ndarray, at_img: np.ndarray, level: float,
 
 
 def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraModel, *,
-               params: Pointing = POINTING) -> SideArm:
+               params: Pointing = POINTING, compiled: bool = True) -> SideArm:
     """One shadow arm in the side view: crossing, fingertip and upper-arm edges.
 
     Parameters
@@ -352,6 +354,10 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     side_model : CameraModel
         The side camera: the crossing's 3D point on the light's ray is projected with it
         (the upper-arm point's exact image, where the edges are searched from).
+    compiled : bool
+        The crossing, the fingertip and the edges in one compiled call
+        (:func:`pwb.pointing.look_kernels.look`; False: step by step, the reference; the
+        same result).
 
     Returns
     -------
@@ -360,6 +366,9 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     change = regions.change
     side_arm = regions.arms[0]
     origin_img = np.asarray(side_arm.origin_img, np.float64)
+    fast = model_consts(side_model)[8] if compiled else None
+    if fast is not None:
+        return _look_compiled(change, side_arm, origin_img, lines, fast, params)
     crossing_t = crossing_img = None
     idx = _first_crossing(change, lines.origin_img, params.side_level)
     if idx is not None:
@@ -374,16 +383,55 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     if crossing_img is not None:
         edges = axis_edges(change, crossing_img, tip_img, params)
         if edges is None:
-            # a bent arm: across the direction to the fingertip the profiles cut the
-            # upper arm lengthwise; again along the silhouette's own axis there
-            d = local_direction(change, crossing_img, params.side_level,
-                                params.side_axis_half_width_px)
-            if d is not None:
-                if d @ (tip_img - crossing_img) < 0:
-                    d = -d
-                edges = axis_edges(change, crossing_img, crossing_img + d, params)
+            edges = _along_silhouette(change, crossing_img, tip_img, params)
     left, right, axis_dir = edges if edges is not None else (None, None, None)
     return SideArm(origin_img, tip_img, crossing_t, crossing_img, left, right, axis_dir)
+
+
+def _along_silhouette(change: np.ndarray, crossing_img: np.ndarray, tip_img: np.ndarray,
+                      params: Pointing):
+    """:func:`look_along`'s edges where :func:`axis_edges` toward the fingertip finds
+    none: a bent arm, across the direction to the fingertip the profiles cut the upper
+    arm lengthwise; again along the silhouette's own axis there."""
+    d = local_direction(change, crossing_img, params.side_level,
+                        params.side_axis_half_width_px)
+    if d is None:
+        return None
+    if d @ (tip_img - crossing_img) < 0:
+        d = -d
+    return axis_edges(change, crossing_img, crossing_img + d, params)
+
+
+def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: LightLines,
+                   fast: tuple, params: Pointing) -> SideArm:
+    """:func:`look_along` by :func:`pwb.pointing.look_kernels.look` (the same steps;
+    the reference's fallbacks where it finds no edges)."""
+    fx, fy, cx, cy, k, R, tv = fast
+    hw = float(params.side_axis_half_width_px)
+    t0, t1 = params.side_axis_px
+    region_tip = side_arm.tip_img
+    crossed, ct, cu, cv, tx, ty, state, el, er, ux, uy = _look(
+        _f32(change), lines.origin_img, lines.tip_img, lines.t, lines.light_world,
+        lines.origin_desk, R, tv, fx, fy, cx, cy, k, float(params.side_level),
+        int(params.side_tip_radius_px), float(origin_img[0]), float(origin_img[1]),
+        float(region_tip[0]), float(region_tip[1]), _arange(-3.0, 3.0, 0.5),
+        _arange(-4.0, 4.0, 0.125), _arange(-4.0 - params.side_bridge_px,
+                                            4.0 + params.side_bridge_px, 0.125),
+        _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
+    tip_img = np.array([tx, ty])
+    if not crossed:
+        return SideArm(origin_img, tip_img)
+    crossing_img = np.array([cu, cv])
+    if state == EDGES:
+        edges = (el, er, np.array([ux, uy]))
+    else:  # as axis_edges goes on where edge_points finds none, then the silhouette's axis
+        edges = limb_edges(change, crossing_img, tip_img - crossing_img, params.side_level,
+                           t_range=params.side_axis_px,
+                           half_width_px=params.side_axis_half_width_px)
+        if edges is None:
+            edges = _along_silhouette(change, crossing_img, tip_img, params)
+    left, right, axis_dir = edges if edges is not None else (None, None, None)
+    return SideArm(origin_img, tip_img, ct, crossing_img, left, right, axis_dir)
 
 
 def region_labels(change: np.ndarray, params: Pointing = POINTING) -> np.ndarray:
