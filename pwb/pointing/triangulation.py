@@ -79,16 +79,24 @@ def shadow_plane(light_world: np.ndarray, origin_desk: np.ndarray, tip_desk: np.
         Unit normal ``n`` and ``n . x = offset`` for points ``x`` on the plane; None when
         the three points are (nearly) collinear.
     """
-    lx, ly, lz = (float(v) for v in light_world)
-    ax, ay, az = (float(origin_desk[0]) - lx, float(origin_desk[1]) - ly,
-                  float(origin_desk[2]) - lz)
-    bx, by, bz = float(tip_desk[0]) - lx, float(tip_desk[1]) - ly, float(tip_desk[2]) - lz
+    lx, ly, lz = _floats3(light_world)
+    ox, oy, oz = _floats3(origin_desk)
+    tx, ty, tz = _floats3(tip_desk)
+    ax, ay, az = ox - lx, oy - ly, oz - lz
+    bx, by, bz = tx - lx, ty - ly, tz - lz
     nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     norm = math.sqrt(nx * nx + ny * ny + nz * nz)
     if norm < 1e-9:
         return None
     nx, ny, nz = nx / norm, ny / norm, nz / norm
     return np.array([nx, ny, nz]), nx * lx + ny * ly + nz * lz
+
+
+def _floats3(p) -> tuple[float, float, float]:
+    """A (3,) point's coordinates as Python floats (``float`` of each)."""
+    if isinstance(p, np.ndarray) and p.dtype == np.float64 and p.shape == (3,):
+        return p.tolist()
+    return float(p[0]), float(p[1]), float(p[2])
 
 
 def intersect_rays_plane(center_world: np.ndarray, dirs_world: np.ndarray, normal: np.ndarray,
@@ -207,20 +215,23 @@ def _axis_point(arm_world, p_img, origin_desk, light_world, side_model, side, ti
     left, right = side.axis_left_img, side.axis_right_img
     c = camera_center(side_model)
     k = len(left)
-    rays = camera_rays(side_model, np.vstack([left, right, p_img[None], tip_img[None]]))
+    pts = np.empty((2 * k + 2, 2))
+    pts[:k], pts[k:2 * k], pts[2 * k], pts[2 * k + 1] = left, right, p_img, tip_img
+    rays = camera_rays(side_model, pts)
     tip_ray = rays[2 * k + 1]
     n = axis_plane(c, rays[:k], rays[k:2 * k], rays[2 * k])
-    nx, ny, nz = float(n[0]), float(n[1]), float(n[2])
-    lx, ly, lz = (float(x) for x in light_world)
-    vx, vy, vz = (float(origin_desk[0]) - lx, float(origin_desk[1]) - ly,
-                  float(origin_desk[2]) - lz)
+    nx, ny, nz = n.tolist()
+    lx, ly, lz = _floats3(light_world)
+    ox, oy, oz = _floats3(origin_desk)
+    vx, vy, vz = ox - lx, oy - ly, oz - lz
     nv = nx * vx + ny * vy + nz * vz
     if abs(nv) < 1e-9:
         return None, tip_ray, n
-    s = (nx * (float(c[0]) - lx) + ny * (float(c[1]) - ly) + nz * (float(c[2]) - lz)) / nv
+    c0, c1, c2 = c.tolist()
+    s = (nx * (c0 - lx) + ny * (c1 - ly) + nz * (c2 - lz)) / nv
     px, py, pz = lx + s * vx, ly + s * vy, lz + s * vz
-    if math.sqrt((px - float(arm_world[0])) ** 2 + (py - float(arm_world[1])) ** 2
-                 + (pz - float(arm_world[2])) ** 2) > params.axis_max_shift_m:
+    ax, ay, az = _floats3(arm_world)
+    if math.sqrt((px - ax) ** 2 + (py - ay) ** 2 + (pz - az) ** 2) > params.axis_max_shift_m:
         return None, tip_ray, n
     return np.array([px, py, pz]), tip_ray, n
 
@@ -375,16 +386,17 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         dirs = [tip_ray]
     else:
         dirs = list(camera_rays(side_model, np.stack([side.origin_img, tip_img])))
-    cx, cy, cz = (float(x) for x in camera_center(side_model))
-    nx, ny, nz = float(n[0]), float(n[1]), float(n[2])
+    cx, cy, cz = camera_center(side_model).tolist()
+    nx, ny, nz = n.tolist()
     num = off - (nx * cx + ny * cy + nz * cz)
     hits = []  # (point, s, sin_angle) per ray
     for d in dirs:
-        dx, dy, dz = float(d[0]), float(d[1]), float(d[2])
+        dx, dy, dz = d.tolist()
         nd = nx * dx + ny * dy + nz * dz
         sd = num / nd if nd != 0.0 else math.inf
         hits.append(((cx + sd * dx, cy + sd * dy, cz + sd * dz), sd, abs(nd)))
-    angle = math.asin(min(max(min(h[2] for h in hits), 0.0), 1.0))
+    sin_min = hits[0][2] if len(hits) == 1 else min(hits[0][2], hits[1][2])
+    angle = math.asin(min(max(sin_min, 0.0), 1.0))
     if angle < params.min_ray_plane_angle:
         tip_ll = (tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
                                     dirs[-1], params) if arm_po is not None else None)
@@ -394,13 +406,14 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         hits[-1] = (tuple(float(v) for v in tip_ll), s_tip, hits[-1][2])
     tx, ty, tz = hits[-1][0]
     if arm_po is not None:
-        ax, ay, az = float(arm_po[0]), float(arm_po[1]), float(arm_po[2])
+        ax, ay, az = arm_po.tolist()
         source = "shadow_origin"
     else:
         ax, ay, az = hits[0][0]
         source = "side_origin"
-    lx, ly, lz = float(L[0]), float(L[1]), float(L[2])
-    if any(h[1] <= 0 for h in hits) or tz >= lz or az >= lz or tz < desk_z - 0.01:
+    lx, ly, lz = L.tolist()
+    if (hits[0][1] <= 0 or hits[-1][1] <= 0 or tz >= lz or az >= lz
+            or tz < desk_z - 0.01):
         return PointingRay.failed("behind", timestamp, ray_plane_angle=angle)
     # the 3D fingertip's shadow (from the light onto the glass) against the observed one
     k = (desk_z - lz) / (tz - lz)
