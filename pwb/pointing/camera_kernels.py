@@ -93,3 +93,18 @@ def rays(pts, fx, fy, cx, cy, k, Rt, max_count, eps):
         s = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         out[i, 0], out[i, 1], out[i, 2] = d0 / s, d1 / s, d2 / s
     return out
+
+
+@njit(cache=True)
+def desk_points(pts, fx, fy, cx, cy, k, Rt, max_count, eps, c, desk_z):
+    """(N, 3) the rays through (N, 2) pixels (:func:`rays`) from the centre ``c`` (3,)
+    carried to the plane ``z = desk_z``: ``c + d (desk_z - c_z) / d_z``, the same
+    operations as :func:`pwb.pointing.projection.unproject_desk`'s numpy."""
+    d = rays(pts, fx, fy, cx, cy, k, Rt, max_count, eps)
+    n = len(pts)
+    out = np.empty((n, 3))
+    for i in range(n):
+        s = (desk_z - c[2]) / d[i, 2]
+        for j in range(3):
+            out[i, j] = c[j] + d[i, j] * s
+    return out

@@ -66,6 +66,8 @@ def warm_up() -> float:
     kk = np.zeros(5)
     ck.project(rays, np.eye(3), np.zeros(3), 100.0, 100.0, 16.0, 12.0, kk)
     ck.rays(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12)
+    ck.desk_points(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12, np.zeros(3),
+                   0.0)
     tip = np.array([19.5, 12.0])
     hk.far_end_tips(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
                     max_shift_px=4.0, min_width_px=2.0)

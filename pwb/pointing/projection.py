@@ -11,8 +11,10 @@ distortion coefficients and no skew (OpenCV otherwise).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
+from pwb.pointing.camera_kernels import desk_points as _desk_kernel
 from pwb.pointing.camera_kernels import project as _project_kernel
 from pwb.pointing.camera_kernels import rays as _rays_kernel
 from pwb.types import CameraModel
@@ -27,8 +29,6 @@ def model_consts(model: CameraModel) -> tuple:
     ``fast`` is ``(fx, fy, cx, cy, k (5,), R_cam_world, t_cam_world)`` for
     :mod:`pwb.pointing.camera_kernels`, or None where they do not apply.
     """
-    import cv2
-
     key = id(model)
     entry = _PROJ.get(key)
     if entry is None or entry[0] is not model:
@@ -68,8 +68,6 @@ def camera_rays(model: CameraModel, pts_img: np.ndarray) -> np.ndarray:
     The same maths (iterative undistortion, then ``R @ (x, y, 1)``), ~20x faster for the
     few points a frame needs.
     """
-    import cv2
-
     _, _, _, K, dist, has_dist, Rt, _, fast = model_consts(model)
     if fast is not None:
         fx, fy, cx, cy, k = fast[:5]
@@ -94,8 +92,6 @@ def project_points(model: CameraModel, pts_world: np.ndarray) -> np.ndarray:
     times faster for the line samples a frame projects. The model's ``rvec, tvec`` are
     kept per model (its ``T_world_cam`` is fixed for the model's life).
     """
-    import cv2
-
     consts = model_consts(model)
     fast = consts[8]
     if fast is not None:
@@ -112,7 +108,14 @@ _PROJ: dict = {}
 
 
 def unproject_desk(model: CameraModel, pts_img: np.ndarray, desk_z: float = 0.0) -> np.ndarray:
-    """(N, 3) pixels carried to the plane ``z = desk_z`` (as ``unproject_to_plane``)."""
+    """(N, 3) pixels carried to the plane ``z = desk_z`` (as ``unproject_to_plane``;
+    compiled with the rays where :func:`camera_rays` is)."""
+    consts = model_consts(model)
+    c, fast = consts[7], consts[8]
+    if fast is not None:
+        fx, fy, cx, cy, k = fast[:5]
+        return _desk_kernel(np.ascontiguousarray(pts_img, np.float64).reshape(-1, 2),
+                            fx, fy, cx, cy, k, consts[6], _UNDISTORT_CRITERIA[1],
+                            _UNDISTORT_CRITERIA[2], c, float(desk_z))
     d = camera_rays(model, pts_img)
-    c = model_consts(model)[7]
     return c + d * ((desk_z - c[2]) / d[:, 2])[:, None]
