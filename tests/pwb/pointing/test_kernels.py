@@ -63,6 +63,17 @@ def calls(rig):
             return out
 
         mp.setattr(mod, name, spy)
+    # the side view's look along the light lines in one compiled call (look_kernels),
+    # and step by step (the reference, whose compiled steps are recorded above)
+    look_along = sv.look_along
+
+    def look_spy(regions, lines, side_model, **kw):
+        out = look_along(regions, lines, side_model, **kw)
+        ref = look_along(regions, lines, side_model, **{**kw, "compiled": False})
+        rec.setdefault("look_kernels.look", []).append((out, ref))
+        return out
+
+    mp.setattr(sv, "look_along", look_spy)
     rng = np.random.default_rng(15)
     poses = ([random_arm_pose(rng) for _ in range(2)]
              + [random_arm_pose(rng, bent=True) for _ in range(2)]
@@ -72,10 +83,12 @@ def calls(rig):
             st = SceneState(0.0, {}, {"a": pose}, None)
             iu, _ = world.render_state("under", st, lu, i + 1)
             is_, _ = world.render_state("side", st, ls, i + 1)
+            rec.setdefault("frames", []).append((iu, is_))
             tracker.update(Frame(iu, i, i / 30, "under"))
             tracker.update(Frame(is_, i, i / 30 + 1 / 60, "side"))
     finally:
         mp.undo()
+    rec["backgrounds"] = (tracker.inv_under, tracker.side_background)
     return rec
 
 
@@ -131,7 +144,12 @@ def test_twin_gives_the_reference_result(calls, name):
 def test_compiled_projection_is_opencvs(rig, rng):
     import cv2
 
-    from pwb.pointing.projection import camera_rays, model_consts, project_points
+    from pwb.pointing.projection import (
+        camera_rays,
+        model_consts,
+        project_points,
+        unproject_desk,
+    )
     from twin.scenario import Scenario
     from twin.world import TwinWorld
 
@@ -148,6 +166,10 @@ def test_compiled_projection_is_opencvs(rig, rng):
         pts = c + d * rng.uniform(0.3, 3.0, (len(d), 1))
         ref, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, tvec, K, dist)
         assert np.allclose(project_points(model, pts), ref.reshape(-1, 2), rtol=0, atol=1e-9)
+        # the desk points compiled with their rays: the numpy formula's values exactly
+        r = camera_rays(model, uv)
+        assert np.array_equal(unproject_desk(model, uv, 0.01),
+                              c + r * ((0.01 - c[2]) / r[:, 2])[:, None])
 
 
 def test_change_images_built_in_place_are_the_reference(rng):
@@ -249,3 +271,100 @@ def test_mask_box_is_opencvs_bounding_rect(rng):
                 y, x = (int(rng.integers(0, s)) for s in shape)
                 mask[y:y + int(rng.integers(1, 9)), x:x + int(rng.integers(1, 9))] = 255
             assert line_kernels.mask_box(mask) == cv2.boundingRect(mask)
+
+
+def test_look_kernel_is_the_step_by_step_look(calls):
+    """look_kernels.look (one compiled call) gives look_along's SideArm exactly."""
+    assert calls.get("look_kernels.look"), "the tracker never looked along a light line"
+    edges = 0
+    for out, ref in calls["look_kernels.look"]:
+        for f in ("origin_img", "tip_img", "crossing_t", "crossing_img", "axis_left_img",
+                  "axis_right_img", "axis_dir_img"):
+            a, b = getattr(out, f), getattr(ref, f)
+            assert (a is None) == (b is None), f
+            assert a is None or np.array_equal(np.asarray(a), np.asarray(b)), (f, a, b)
+        edges += out.axis_left_img is not None
+    assert edges, "no edges found on these frames"
+
+
+def test_compiled_regions_are_opencvs(calls):
+    """The views' regions by region_kernels (one read of the frame, mask and change inside
+    the box, buffers re-zeroed only outside the new box) are OpenCV's over the whole frame,
+    frame after frame in reused buffers."""
+    inv, bg = calls["backgrounds"]
+    bufs = {c: (border.ChangeBuffer(), border.ChangeBuffer()) for c in (True, False)}
+    frames = calls["frames"]
+    for iu, is_ in frames + frames[::-1]:  # boxes growing and shrinking
+        out = {}
+        for c in (True, False):
+            u = shv.analyze_shadow(iu, inv, buffer=bufs[c][0], compiled=c)
+            s = sv.analyze_side(is_, bg, refine_tips=False, buffer=bufs[c][1], compiled=c)
+            out[c] = (u, s, u.change.copy(), s.change.copy())
+        for a, b in zip(out[True][:2], out[False][:2], strict=True):
+            assert (a.merged, a.untouched, a.reason) == (b.merged, b.untouched, b.reason)
+            assert len(a.arms) == len(b.arms)
+            for x, y in zip(a.arms, b.arms, strict=True):
+                assert np.array_equal(x.origin_img, y.origin_img)
+                assert np.array_equal(x.tip_img, y.tip_img) and x.area_px == y.area_px
+        assert np.array_equal(out[True][2], out[False][2])
+        assert np.array_equal(out[True][3], out[False][3])
+
+
+def test_threshold_box_and_fills_are_the_reference(rng):
+    import cv2
+
+    from pwb.config import POINTING
+    from pwb.pointing import region_kernels as rk
+
+    for shape in ((240, 320), (37, 64), (30, 45)):
+        for _ in range(20):
+            img = rng.random(shape).astype(np.float32)
+            thr = np.full(shape, -1.0, np.float32)
+            for _ in range(int(rng.integers(0, 4))):
+                y, x = (int(rng.integers(0, n)) for n in shape)
+                thr[y:y + int(rng.integers(1, 9)), x:x + int(rng.integers(1, 9))] = 2.0
+            for above, cmp in ((False, cv2.CMP_LT), (True, cv2.CMP_GT)):
+                t = thr if not above else 1.0 - thr
+                assert rk.threshold_box(img, t, above) == cv2.boundingRect(
+                    cv2.compare(img, t, cmp))
+    img = rng.random((40, 50)).astype(np.float32)
+    bg = (rng.random((40, 50)) * 0.3).astype(np.float32)
+    inv = shv.shadow_reference(bg + 0.2)
+    inv[10, :7] = 0.0
+    thr = (rng.random((40, 50)) * 0.8).astype(np.float32)
+    buf = border.ChangeBuffer()
+    for box in ((slice(5, 30), slice(0, 44)), (slice(0, 12), slice(20, 50)),
+                (slice(0, 0), slice(0, 0)), (slice(8, 40), slice(3, 9))):
+        for fill, ref_change, cmp in (
+                (lambda b: rk.shadow_fill(img, inv, thr, box, b),
+                 shv._usable(inv) - img * inv, cv2.CMP_LT),
+                (lambda b: rk.side_fill(img, bg, thr, box, POINTING.side_full_level, b),
+                 sv.side_change(img, bg), cv2.CMP_GT)):
+            for b in (buf, None):
+                change, mask = fill(b)
+                want_c = np.zeros_like(img)
+                want_c[box] = ref_change[box]
+                want_m = np.zeros(img.shape, np.uint8)
+                want_m[box] = cv2.compare(img, thr, cmp)[box]
+                assert np.array_equal(change, want_c) and np.array_equal(mask, want_m)
+
+
+def test_border_runs_are_the_reference(rng):
+    from pwb.pointing.region_kernels import border_runs
+
+    for _ in range(300):
+        n = int(rng.integers(1, 120))
+        line = ((rng.random(n) < rng.random()) * 255).astype(np.uint8)
+        # quantised: equal neighbours (a zero step) as well as ordinary ones
+        prof = (np.round(rng.random(n) * 8) / 8).astype(np.float32)
+        for level in (0.5, 0.35, 0.125):
+            runs = border._runs(line)
+            assert border_runs(line, prof, level) == (
+                runs, [border._refine_run(prof, s, e, level) for s, e in runs])
+    col = np.zeros((30, 5), np.uint8)  # a column of a mask (strided), as the side view's
+    col[3:9, 0] = col[20:, 0] = 255
+    prof = np.linspace(0, 1, 150, dtype=np.float32).reshape(30, 5)
+    runs = border._runs(col[:, 0])
+    assert runs == [(3, 8), (20, 29)]
+    assert border_runs(col[:, 0], prof[:, 0], 0.5) == (
+        runs, [border._refine_run(prof[:, 0], s, e, 0.5) for s, e in runs])

@@ -20,6 +20,34 @@ def test_kalman_tracks_constant_velocity_and_predicts(rng):
     np.testing.assert_allclose(f.predict(ahead), v * ahead, atol=0.6)
 
 
+def test_kalman_update_and_predict_list_are_the_vector_formulas(rng):
+    """The update per coordinate in Python floats is numpy's vector update exactly, and
+    predict_list is predict divided by the scale, as floats."""
+    f = ConstantVelocityKalman(accel=3.0, meas_sigma=0.4)
+    x = v = None
+    t_prev = 0.0
+    for t in np.cumsum(rng.uniform(0.01, 0.03, 40)):
+        z = rng.normal(0, 1.0, 4)
+        if x is None:
+            x, v = z.copy(), np.zeros(4)
+            p = (f.r, 0.0, 0.0, 1e6 * f.r)
+        else:
+            dt = float(t) - t_prev
+            p00, p01, p10, p11 = p
+            a00 = p00 + dt * p10 + dt * (p01 + dt * p11) + f.q * (dt**3 / 3)
+            a01 = p01 + dt * p11 + f.q * (dt**2 / 2)
+            a10 = p10 + dt * p11 + f.q * (dt**2 / 2)
+            a11 = p11 + f.q * dt
+            k0, k1 = a00 / (a00 + f.r), a10 / (a00 + f.r)
+            xp = x + v * dt
+            x, v = xp + k0 * (z - xp), v + k1 * (z - xp)
+            p = (a00 - k0 * a00, a01 - k0 * a01, a10 - k1 * a00, a11 - k1 * a01)
+        assert np.array_equal(f.update(z, t), x) and np.array_equal(f.v, v)
+        t_prev = float(t)
+        assert f.predict_list(t + 0.02, 7.0) == (f.predict(t + 0.02) / 7.0).tolist()
+    assert ConstantVelocityKalman(1.0, 1.0).predict_list(0.0) is None
+
+
 def test_kalman_smooths_noise(rng):
     f = ConstantVelocityKalman(accel=1.0, meas_sigma=1.0)
     out = [f.update(np.array([5.0]) + rng.normal(0, 1.0, 1), 0.033 * i)[0] for i in range(200)]
