@@ -268,5 +268,5 @@ def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: Camera
     if edges is None:
         return None, None
     k = len(edges[0])
-    e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
+    e = unproject_desk(under_model, np.concatenate(edges[:2]), desk_z)
     return e[:k], e[k:]

@@ -251,7 +251,7 @@ def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
                      np.asarray(origin_desk, np.float64) - L)
     (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
     d = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])  # np.cross
-    d /= max(np.linalg.norm(d), 1e-12)
+    d /= max(math.sqrt(d.dot(d)), 1e-12)  # np.linalg.norm's sum, without its overhead
     return d if d @ toward_world >= 0 else -d
 
 
@@ -291,7 +291,7 @@ def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
     each other by more than ``max_gap_m`` (default ``params.max_tip_gap_m``). Its side ray
     parameter is ``(p - center) @ d`` (negative: behind the camera)."""
     u = tip_desk - L
-    u = u / np.linalg.norm(u)
+    u = u / math.sqrt(u.dot(u))  # np.linalg.norm's sum, without its overhead
     d = np.asarray(d, np.float64)
     w = L - np.asarray(center, np.float64)
     b = float(u @ d)
@@ -301,7 +301,8 @@ def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
     tu = (b * float(d @ w) - float(u @ w)) / den
     sd = (float(d @ w) - b * float(u @ w)) / den
     p, q = L + tu * u, np.asarray(center, np.float64) + sd * d
-    if np.linalg.norm(p - q) > (params.max_tip_gap_m if max_gap_m is None else max_gap_m):
+    g = p - q
+    if math.sqrt(g.dot(g)) > (params.max_tip_gap_m if max_gap_m is None else max_gap_m):
         return None
     return p
 
@@ -447,7 +448,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
                 arm, source = shoulder, "shoulder_model"
                 elbow = shoulder + params.upper_arm_m * up
                 direction = tip - arm
-                direction /= np.linalg.norm(direction)
+                direction /= math.sqrt(direction.dot(direction))
     return PointingRay(True, "", timestamp, tip, arm, direction,
                        desk_cursor(tip, direction, desk_z), angle, mismatch, source,
                        elbow_world=elbow)
