@@ -410,18 +410,20 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         lo, hi = spans[0][0], spans[-1][1]
         mid = 0.5 * (lo + hi)
         if border == "top":
-            origin = np.array([mid, 0.0])
+            ox, oy = mid, 0.0
             seg = np.array([[lo, 0.0], [hi, 0.0]])
         else:
-            origin = np.array([0.0, mid])
+            ox, oy = 0.0, mid
             seg = np.array([[0.0, lo], [0.0, hi]])
+        origin = np.array([ox, oy])
         # the contour point farthest from the origin (squared distances, as floats)
-        far = pts_i[_farthest(pts_i, float(origin[0]), float(origin[1]))].astype(np.float64)
+        far = pts_i[_farthest(pts_i, ox, oy)].astype(np.float64)  # a new array
         tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
-               else far.copy())
+               else far)
         arms.append(ArmObservation(origin, tip, seg, area))
-    key = 0 if border == "top" else 1
-    arms.sort(key=lambda a: a.origin_img[key])
+    if len(arms) > 1:
+        key = 0 if border == "top" else 1
+        arms.sort(key=lambda a: a.origin_img[key])
     reason = ""
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing import line_kernels
 from pwb.pointing.camera_kernels import project
 from pwb.pointing.line_kernels import _knot_interp, knot_interp
 from pwb.pointing.observations import LightLines
@@ -65,8 +66,6 @@ def light_lines(origin_desk: np.ndarray, tip_desk: np.ndarray, light_world: np.n
 
 def _sparse(W: np.ndarray) -> tuple:
     """``knot_interp``'s per-matrix terms of ``W`` (made, and checked, once per matrix)."""
-    from pwb.pointing import line_kernels
-
     entry = line_kernels._SPARSE.get(id(W))
     if entry is None or entry[0] is not W:
         knot_interp(W, np.zeros((W.shape[1], 1)))  # builds and checks the entry
