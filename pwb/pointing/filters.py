@@ -79,7 +79,7 @@ class ConstantVelocityKalman:
         # vectors, without their per-call cost on a handful of values):
         # x = x + v dt; y = z - x; x += k0 y; v += k1 y
         xs, vs = [], []
-        for xi, vi, zi in zip(self.x.tolist(), self.v.tolist(), z.tolist()):
+        for xi, vi, zi in zip(self.x.tolist(), self.v.tolist(), z.tolist(), strict=True):
             xi = xi + vi * dt
             yi = zi - xi
             xs.append(xi + k0 * yi)
@@ -102,7 +102,8 @@ class ConstantVelocityKalman:
         if self.x is None:
             return None
         dt = float(t) - self.t
-        return [(x + v * dt) / scale for x, v in zip(self.x.tolist(), self.v.tolist())]
+        return [(x + v * dt) / scale
+                for x, v in zip(self.x.tolist(), self.v.tolist(), strict=True)]
 
 
 class OneEuroFilter:

@@ -3,8 +3,9 @@
 Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernels`,
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
-:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`) are compiled by numba on their first call and cached
-in ``__pycache__`` beside their modules (``cache=True``); later processes load them in a
+:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
+:mod:`~pwb.pointing.look_kernels`) are compiled by numba on their first call and cached in
+``__pycache__`` beside their modules (``cache=True``); later processes load them in a
 fraction of a second. A fresh checkout would pay the compilation (several seconds) in
 its first frame pair: :func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or
 ``python -m pwb.pointing.jit``). It runs every kernel once on small inputs of the types

@@ -13,7 +13,10 @@ on rendered frames (to float rounding):
 - :func:`limb_edges` of :func:`pwb.pointing.limb.limb_edges`.
 
 The hand model's searches (the far end, the width, a fist's corner) are in
-:mod:`pwb.pointing.hand_kernels`, the light lines in :mod:`pwb.pointing.light_kernels`.
+:mod:`pwb.pointing.hand_kernels`, the light lines in :mod:`pwb.pointing.light_kernels`,
+the views' thresholding (the mask's box, mask and change inside it, the border's runs) in
+:mod:`pwb.pointing.region_kernels`, the side view's look along one arm's light lines in
+:mod:`pwb.pointing.look_kernels`.
 
 Samples are bilinear with replicated borders, as ``cv2.remap`` (which computes them
 exactly in float32 for float maps): the coordinates are rounded to float32 as the

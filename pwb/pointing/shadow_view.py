@@ -36,8 +36,8 @@ from pwb.pointing.border import (
 from pwb.pointing.hand_kernels import far_end_tips
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
-from pwb.pointing.region_kernels import shadow_fill, threshold_box
 from pwb.pointing.projection import unproject_desk
+from pwb.pointing.region_kernels import shadow_fill, threshold_box
 from pwb.types import CameraModel
 
 

@@ -94,8 +94,8 @@ def shadow_plane(light_world: np.ndarray, origin_desk: np.ndarray, tip_desk: np.
 
 def _floats3(p) -> tuple[float, float, float]:
     """A (3,) point's coordinates as Python floats (``float`` of each)."""
-    if isinstance(p, np.ndarray) and p.dtype == np.float64 and p.shape == (3,):
-        return p.tolist()
+    if type(p) is np.ndarray and p.dtype.kind == "f":
+        return p.tolist()  # the same floats, in one call
     return float(p[0]), float(p[1]), float(p[2])
 
 

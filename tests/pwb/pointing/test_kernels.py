@@ -336,9 +336,10 @@ def test_threshold_box_and_fills_are_the_reference(rng):
     for box in ((slice(5, 30), slice(0, 44)), (slice(0, 12), slice(20, 50)),
                 (slice(0, 0), slice(0, 0)), (slice(8, 40), slice(3, 9))):
         for fill, ref_change, cmp in (
-                (lambda b: rk.shadow_fill(img, inv, thr, box, b),
+                (lambda b, box=box: rk.shadow_fill(img, inv, thr, box, b),
                  shv._usable(inv) - img * inv, cv2.CMP_LT),
-                (lambda b: rk.side_fill(img, bg, thr, box, POINTING.side_full_level, b),
+                (lambda b, box=box: rk.side_fill(img, bg, thr, box, POINTING.side_full_level,
+                                                b),
                  sv.side_change(img, bg), cv2.CMP_GT)):
             for b in (buf, None):
                 change, mask = fill(b)
