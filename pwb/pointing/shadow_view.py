@@ -29,6 +29,7 @@ from pwb.pointing.border import (
     ChangeBuffer,
     analyze_border,
     cached_table,
+    grown_box,
     roi_of,
     zeros_outside,
 )
@@ -36,6 +37,7 @@ from pwb.pointing.hand_kernels import far_end_tips
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
+from pwb.pointing.region_kernels import shadow_fill, threshold_box
 from pwb.types import CameraModel
 
 
@@ -81,8 +83,8 @@ def _usable(inv_background: np.ndarray) -> np.ndarray:
 
 
 def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
-                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None
-                   ) -> BorderAnalysis:
+                   params: Pointing = POINTING, buffer: ChangeBuffer | None = None,
+                   compiled: bool = True) -> BorderAnalysis:
     """Arms in a shadow frame: regions of change touching the top row.
 
     The mask ``change > level`` is one comparison with a per-camera table
@@ -96,8 +98,12 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     inv_background : (H, W) float32
         From :func:`shadow_reference`.
     buffer : ChangeBuffer, optional
-        Where the change image is built (overwritten by the next call with it); else a new
-        array.
+        Where the change image and the mask are built (overwritten by the next call with
+        it); else new arrays.
+    compiled : bool
+        The mask's box, the mask and the change image by
+        :mod:`pwb.pointing.region_kernels` (False: by OpenCV over the whole frame, the
+        reference; the same arrays).
 
     Returns
     -------
@@ -117,11 +123,19 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         thr[ok] = (1.0 - level) / inv_background[ok]
         return thr
 
-    mask = cv2.compare(image, cached_table(inv_background, ("thr", level), table), cv2.CMP_LT)
-    rows, cols = roi_of(mask, ROI_MARGIN_PX)
-    change = zeros_outside(image.shape, (rows, cols), buffer)
-    if rows.stop > rows.start and cols.stop > cols.start:
-        shadow_change_into(change, image, inv_background, (rows, cols))
+    thr = cached_table(inv_background, ("thr", level), table)
+    if compiled and image.flags.c_contiguous and inv_background.flags.c_contiguous:
+        # the mask's box in one read of the frame, mask and change inside it only
+        # (pwb.pointing.region_kernels; the same arrays as below)
+        rows, cols = grown_box(threshold_box(image, thr, above=False), ROI_MARGIN_PX,
+                               image.shape)
+        change, mask = shadow_fill(image, inv_background, thr, (rows, cols), buffer)
+    else:
+        mask = cv2.compare(image, thr, cv2.CMP_LT)
+        rows, cols = roi_of(mask, ROI_MARGIN_PX)
+        change = zeros_outside(image.shape, (rows, cols), buffer)
+        if rows.stop > rows.start and cols.stop > cols.start:
+            shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           roi=(rows, cols))
@@ -184,9 +198,14 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
     regions = analysis.arms
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
-    pts = (unproject_desk(under_model, np.vstack(
-        [np.vstack([a.origin_img, a.tip_img, a.segment_img, a.tip_img + (1.0, 0.0)])
-         for a in regions]), desk_z) if regions else np.zeros((0, 3)))
+    img = np.empty((5 * len(regions), 2))
+    for i, a in enumerate(regions):
+        img[5 * i] = a.origin_img
+        img[5 * i + 1] = a.tip_img
+        img[5 * i + 2:5 * i + 4] = a.segment_img
+        img[5 * i + 4] = a.tip_img
+        img[5 * i + 4, 0] += 1.0
+    pts = unproject_desk(under_model, img, desk_z) if regions else np.zeros((0, 3))
     arms = []
     for i, region in enumerate(regions):
         (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[5 * i:5 * i + 4].tolist()
@@ -201,7 +220,9 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         if analysis.change is not None:
             # the hand modelled: a flat hand's middle fingertip (and where its
             # centreline leaves the shadow: a fist's front centre)
-            mpp = max(float(np.linalg.norm(pts[5 * i + 4] - tip_desk)), 1e-9)  # m per px
+            px, py, pz = pts[5 * i + 4].tolist()
+            mpp = max(math.sqrt((px - tx) ** 2 + (py - ty) ** 2 + (pz - tz) ** 2),
+                      1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
             tip_px, centre, wide = far_end_tips(analysis.change, region.tip_img,
                                     region.tip_img - region.origin_img,
@@ -247,5 +268,5 @@ def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: Camera
     if edges is None:
         return None, None
     k = len(edges[0])
-    e = unproject_desk(under_model, np.vstack(edges[:2]), desk_z)
+    e = unproject_desk(under_model, np.concatenate(edges[:2]), desk_z)
     return e[:k], e[k:]
