@@ -60,7 +60,8 @@ class ConstantVelocityKalman:
         z = np.asarray(z, np.float64).ravel()
         if (self.x is None or self.x.shape != z.shape
                 or t - self.t > self.max_gap_s):
-            self.t, self.x, self.v = float(t), z.copy(), np.zeros_like(z)
+            # np.zeros of z's shape and dtype (float64): np.zeros_like's result, cheaper
+            self.t, self.x, self.v = float(t), z.copy(), np.zeros(z.shape)
             self._p = (self.r, 0.0, 0.0, 1e6 * self.r)
             return self.x.copy()
         dt = float(t) - self.t

@@ -317,8 +317,10 @@ class PointingTracker:
         self._ray_filters: dict[int, ConstantVelocityKalman] = {}
         #: the id of every arm of ``self.shadow``, in its order
         self.arm_ids: list[int] = []
-        self._last_desk: dict[int, tuple[np.ndarray, float]] = {}  # id: (desk points, seen)
+        self._last_desk: dict[int, tuple[list, float]] = {}  # id: (desk points, seen)
         self._next_id = 1
+        #: the newest shadow's arms' (ox, oy, tx, ty) desk points (m), :meth:`_assign_ids`
+        self._new_desk: list[list[float]] = []
         self.rays: list[PointingRay] = []
         #: id: (3D fingertip, time) of each arm's last answer (before filtering)
         self._last_tips: dict[int, tuple[np.ndarray, float]] = {}
@@ -407,10 +409,10 @@ class PointingTracker:
         arms = self.shadow.arms
         self.arm_ids = self._assign_ids(arms, frame.timestamp)
         ppm = self.params.px_per_m
-        for i, a in zip(self.arm_ids, arms, strict=True):
-            o, tip = a.origin_desk, a.tip_desk
-            self._shadow_filters[i].update(np.array([o[0], o[1], tip[0], tip[1]]) * ppm,
-                                           frame.timestamp)
+        for i, d in zip(self.arm_ids, self._new_desk, strict=True):
+            # each desk coordinate times ppm: the same products as the (4,) array's
+            self._shadow_filters[i].update(np.array([d[0] * ppm, d[1] * ppm, d[2] * ppm,
+                                                     d[3] * ppm]), frame.timestamp)
         self._lap("shadow_filter")
 
     def _assign_ids(self, arms, t: float) -> list[int]:
@@ -427,8 +429,10 @@ class PointingTracker:
                 f = self._shadow_filters.get(i)
                 prev.append(f.predict_list(t, ppm) if self.filtered and f is not None
                             and f.ready else desk)
-        new = [np.array([a.origin_desk[0], a.origin_desk[1], a.tip_desk[0], a.tip_desk[1]])
-               for a in arms]
+        # each arm's (ox, oy, tx, ty) as floats (match_arms takes lists; kept for the
+        # filters' update, _update_shadow)
+        new = self._new_desk = [a.origin_desk.tolist()[:2] + a.tip_desk.tolist()[:2]
+                                for a in arms]
         match = match_arms(prev, new, self.params.track_gate_m)
         ids = []
         for m in match:
