@@ -121,9 +121,17 @@ def desk_cursor(origin_world: np.ndarray, direction_world: np.ndarray, desk_z: f
     -------
     cursor_desk : (3,) float64 or None
     """
-    o = np.asarray(origin_world, np.float64)
-    d = np.asarray(direction_world, np.float64)
-    if -d[2] < min_descent or o[2] < desk_z:
+    # as Python floats: numpy's operations on the 3-vectors, one by one
+    ox, oy, oz = _floats(origin_world)
+    dx, dy, dz = _floats(direction_world)
+    if -dz < min_descent or oz < desk_z:
         return None
-    s = (desk_z - o[2]) / d[2]
-    return o + s * d
+    s = (desk_z - oz) / dz
+    return np.array([ox + s * dx, oy + s * dy, oz + s * dz])
+
+
+def _floats(p) -> list[float]:
+    """A (3,) point's coordinates as Python floats."""
+    if type(p) is np.ndarray and p.dtype == np.float64:
+        return p.tolist()
+    return [float(v) for v in np.asarray(p, np.float64).ravel()]

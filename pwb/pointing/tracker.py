@@ -394,8 +394,8 @@ class PointingTracker:
         arms = []
         for i, a in zip(self.arm_ids, shadow.arms, strict=True):
             ox, oy, tx, ty = self._shadow_filters[i].predict_list(t, ppm)
-            arms.append(evolve(a, origin_desk=np.array([ox, oy, a.origin_desk[2]]),
-                               tip_desk=np.array([tx, ty, a.tip_desk[2]])))
+            arms.append(evolve(a, origin_desk=np.array([ox, oy, a.origin_desk.item(2)]),
+                               tip_desk=np.array([tx, ty, a.tip_desk.item(2)])))
         return evolve(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
@@ -463,7 +463,9 @@ class PointingTracker:
                 f.reset()
                 out.append(r)
                 continue
-            f.update(np.concatenate([r.arm_world, r.fingertip_world]) * ppm, t)
+            # the (6,) measurement times ppm, coordinate by coordinate (the same products)
+            f.update(np.array([v * ppm for v in r.arm_world.tolist()
+                               + r.fingertip_world.tolist()]), t)
             z = f.predict_list(ahead, ppm)
             arm, tip = np.array(z[:3]), np.array(z[3:])
             d = tip - arm
