@@ -27,26 +27,52 @@ import numpy as np
 from numba import njit
 
 
+#: Stretches of rows :func:`_box_lt` and :func:`_box_gt` read side by side: a frame comes
+#: from memory (the camera's), and several streams of rows keep more of it in flight.
+_STREAMS = 4
+
+
+@njit(cache=True, inline="always")
+def _count_lt(im, th, col, w):
+    """Pixels ``im < th`` of one row; with any, each is counted in ``col`` (integer
+    sums: they vectorise)."""
+    n = 0
+    for x in range(w):
+        n += np.int32(im[x] < th[x])
+    if n:
+        for x in range(w):
+            col[x] += np.int32(im[x] < th[x])
+    return n
+
+
+@njit(cache=True, inline="always")
+def _count_gt(im, th, col, w):
+    """As :func:`_count_lt` for ``im > th``."""
+    n = 0
+    for x in range(w):
+        n += np.int32(im[x] > th[x])
+    if n:
+        for x in range(w):
+            col[x] += np.int32(im[x] > th[x])
+    return n
+
+
 @njit(cache=True)
 def _box_lt(image, thr):
     """(x, y, w, h) of the pixels ``image < thr``: a count over each row, and over the
     rows that have any a count per column; the box's columns are the first and last
-    counted (integer sums: they vectorise)."""
+    counted. The rows are read in ``_STREAMS`` stretches side by side (the box does not
+    depend on their order)."""
     h, w = image.shape
     y0, y1 = h, -1
     col = np.zeros(w, np.int32)
-    for y in range(h):
-        im, th = image[y], thr[y]
-        n = 0
-        for x in range(w):
-            n += np.int32(im[x] < th[x])
-        if n == 0:
-            continue
-        if y0 > y:
-            y0 = y
-        y1 = y
-        for x in range(w):
-            col[x] += np.int32(im[x] < th[x])
+    step = (h + _STREAMS - 1) // _STREAMS
+    for i in range(step):
+        for s in range(_STREAMS):
+            y = s * step + i
+            if y < h and _count_lt(image[y], thr[y], col, w):
+                y0 = min(y0, y)
+                y1 = max(y1, y)
     return _box_of(col, y0, y1)
 
 
@@ -56,18 +82,13 @@ def _box_gt(image, thr):
     h, w = image.shape
     y0, y1 = h, -1
     col = np.zeros(w, np.int32)
-    for y in range(h):
-        im, th = image[y], thr[y]
-        n = 0
-        for x in range(w):
-            n += np.int32(im[x] > th[x])
-        if n == 0:
-            continue
-        if y0 > y:
-            y0 = y
-        y1 = y
-        for x in range(w):
-            col[x] += np.int32(im[x] > th[x])
+    step = (h + _STREAMS - 1) // _STREAMS
+    for i in range(step):
+        for s in range(_STREAMS):
+            y = s * step + i
+            if y < h and _count_gt(image[y], thr[y], col, w):
+                y0 = min(y0, y)
+                y1 = max(y1, y)
     return _box_of(col, y0, y1)
 
 
