@@ -328,7 +328,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
                    min_area_px: int, min_segment_px: float, bridge_px: int = 0,
                    join_segments: bool = False,
                    roi: tuple[slice, slice] | None = None,
-                   refine_tips: bool = True) -> BorderAnalysis:
+                   refine_tips: bool = True,
+                   mask_box: tuple[int, int, int, int] | None = None) -> BorderAnalysis:
     """Find the arms entering an image through ``border``.
 
     Parameters
@@ -361,6 +362,10 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         False: each ``tip_img`` is the pixel-level tip (the contour point farthest from the
         origin), for a caller that refines it later only if it needs it
         (``refine_tip(change, origin_img, tip_img, level, reach_px=4.0 + bridge_px)``).
+    mask_box : (x, y, w, h) int, optional
+        With ``roi``: the mask's own bounding box (``cv2.boundingRect``); the regions are
+        then traced on it grown by ``bridge_px + 1`` only (fewer pixels for the
+        dilation and the tracing, the same contours).
 
     Returns
     -------
@@ -371,6 +376,10 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     grouped, x0, y0 = mask, 0, 0
     if roi is not None:
         rows, cols = roi
+        if mask_box is not None:
+            # every mask pixel lies in mask_box: traced with a pixel to spare beyond the
+            # dilation's reach (OpenCV's contours of a crop are the crop's offset)
+            rows, cols = grown_box(mask_box, bridge_px + 1, mask.shape)
         grouped = mask[rows, cols]
         y0, x0 = rows.start or 0, cols.start or 0
     if grouped.size == 0:

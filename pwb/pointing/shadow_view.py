@@ -124,11 +124,12 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
         return thr
 
     thr = cached_table(inv_background, ("thr", level), table)
+    box = None  # the mask's bounding box, where known
     if compiled and image.flags.c_contiguous and inv_background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        rows, cols = grown_box(threshold_box(image, thr, above=False), ROI_MARGIN_PX,
-                               image.shape)
+        box = threshold_box(image, thr, above=False)
+        rows, cols = grown_box(box, ROI_MARGIN_PX, image.shape)
         change, mask = shadow_fill(image, inv_background, thr, (rows, cols), buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_LT)
@@ -138,7 +139,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
             shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
-                          roi=(rows, cols))
+                          roi=(rows, cols), mask_box=box)
 
 
 def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,

@@ -120,10 +120,12 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     k = params.side_level * params.side_full_level
     thr = cached_table(background, ("side_thr", k), lambda: background + k)
     margin = ROI_MARGIN_PX + params.side_bridge_px
+    box = None  # the mask's bounding box, where known
     if compiled and image.flags.c_contiguous and background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        rows, cols = grown_box(threshold_box(image, thr, above=True), margin, image.shape)
+        box = threshold_box(image, thr, above=True)
+        rows, cols = grown_box(box, margin, image.shape)
         change, mask = side_fill(image, background, thr, (rows, cols), params.side_full_level,
                                  buffer)
     else:
@@ -135,7 +137,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,
-                          roi=(rows, cols), refine_tips=refine_tips)
+                          roi=(rows, cols), refine_tips=refine_tips, mask_box=box)
 
 
 def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
