@@ -204,10 +204,47 @@ def edge_points(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, 
 
 
 @njit(cache=True, inline="always")
+def _bl_in(img, x, y):
+    """:func:`_bl` of a point whose cell (rounded to float32) lies inside the image: the
+    same value, without the border's clamping."""
+    xf = np.float64(np.float32(x))
+    yf = np.float64(np.float32(y))
+    x0 = math.floor(xf)
+    y0 = math.floor(yf)
+    fx, fy = xf - x0, yf - y0
+    v = ((1.0 - fy) * ((1.0 - fx) * img[y0, x0] + fx * img[y0, x0 + 1])
+         + fy * ((1.0 - fx) * img[y0 + 1, x0] + fx * img[y0 + 1, x0 + 1]))
+    return np.float64(np.float32(v))
+
+
+@njit(cache=True, inline="always")
+def _cell_inside(x, y, w, h):
+    """Whether ``(x, y)`` and its float32 rounding lie in ``[0, w - 1) x [0, h - 1)``
+    (its bilinear cell inside the image)."""
+    xf = np.float64(np.float32(x))
+    yf = np.float64(np.float32(y))
+    return (x >= 0 and xf >= 0 and xf < w - 1 and x <= w - 1
+            and y >= 0 and yf >= 0 and yf < h - 1 and y <= h - 1)
+
+
+@njit(cache=True, inline="always")
 def _sample_row(img, bx, by, px, py, ss, level, prof, inside, above):
     """One profile across a limb: at ``b + ss[j] p`` the bilinear sample (``prof``),
-    whether it lies in the image (``inside``) and is above ``level`` there (``above``)."""
+    whether it lies in the image (``inside``) and is above ``level`` there (``above``).
+
+    ``ss`` is increasing (as :func:`_arange` makes it). Where both ends' cells lie inside
+    the image every sample's does (the points, and their float32 roundings, are monotone
+    along the row): sampled without clamping (the same values)."""
     h, w = img.shape
+    n = len(ss)
+    if n > 0 and _cell_inside(bx + ss[0] * px, by + ss[0] * py, w, h) and _cell_inside(
+            bx + ss[n - 1] * px, by + ss[n - 1] * py, w, h):
+        for j in range(n):
+            v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
+            inside[j] = True
+            prof[j] = v
+            above[j] = v > level
+        return
     for j in range(len(ss)):
         x, y = bx + ss[j] * px, by + ss[j] * py
         inside[j] = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
