@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
 #: Stretches of rows :func:`_box_lt` and :func:`_box_gt` read side by side: a frame comes
 #: from memory (the camera's), and several streams of rows keep more of it in flight.
 _STREAMS = 4
