@@ -13,7 +13,11 @@ ray (consistent with its shadow) at the wrong height.
 And the other arm can: one hand of the side view is one user's. Where two arms' rays end
 on the same side-view hand and only one of them has another exit on its light line, that
 one takes it (:func:`other_hand`); where neither has, both tips may lie on one line of
-sight, each right in its own shadow plane, and both are kept.
+sight, each right in its own shadow plane, and both are kept. Where one arm's side tip lies
+on the other's arm short of that arm's tip (the line crossed the other user's finger or
+forearm: :func:`on_arm_image`, the other ray's shoulder, elbow and tip imaged), it takes
+the last exit of its line off that arm, again where there is one (:func:`other_hand`'s
+``avoid``).
 
 Time can too: a hand moves a few centimetres between frames (2 m/s at 30 fps is 7 cm), so where
 an arm's new 3D fingertip lies farther than ``tip_jump_m`` from the one its id had in the
@@ -100,11 +104,37 @@ def nearest_to(rays: list, previous_tip: np.ndarray, max_jump_m: float) -> int |
 
 
 def other_hand(side_arm: SideArm, side, lines: LightLines,
-               params: Pointing = POINTING) -> SideArm | None:
+               params: Pointing = POINTING, avoid: np.ndarray | None = None
+               ) -> SideArm | None:
     """``side_arm`` (in the :class:`~pwb.pointing.observations.SideObservation` ``side``)
     with its tip at the last exit of its light lines ``lines`` (its shadow arm's,
     :func:`pwb.pointing.tracker.shadow_lines`) that is not its present tip's hand (farther
-    than ``side_tip_radius_px`` from it), or None where the line has no other exit."""
+    than ``side_tip_radius_px`` from it), or None where the line has no other exit.
+    ``avoid``: (K, 2) side pixels of another arm's image (:func:`on_arm_image`); exits
+    within ``side_tip_radius_px`` of it are not taken either."""
     others = [c for c in tip_candidates(side.regions.change, lines, side_arm, params)
-              if np.linalg.norm(c.tip_img - side_arm.tip_img) > params.side_tip_radius_px]
+              if np.linalg.norm(c.tip_img - side_arm.tip_img) > params.side_tip_radius_px
+              and (avoid is None or polyline_distance(c.tip_img, avoid)
+                   > params.side_tip_radius_px)]
     return others[-1] if others else None
+
+
+def polyline_distance(p: np.ndarray, poly: np.ndarray) -> float:
+    """Distance (px) of the point ``p`` (2,) from the polyline ``poly`` (K, 2)."""
+    best = math.inf
+    for a, b in zip(poly[:-1], poly[1:], strict=True):
+        ab = b - a
+        t = min(max(float((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0), 1.0)
+        best = min(best, float(np.linalg.norm(p - (a + t * ab))))
+    return best
+
+
+def on_arm_image(tip_img: np.ndarray, arm_img: np.ndarray, params: Pointing = POINTING
+                 ) -> bool:
+    """Whether a side tip lies on another arm's image short of that arm's tip: within
+    ``side_tip_radius_px`` of its polyline ``arm_img`` ((K, 2) side pixels, shoulder
+    (elbow) to tip) and farther than that from its tip (the tips coinciding is
+    :func:`other_hand`'s first case)."""
+    r = params.side_tip_radius_px
+    return (polyline_distance(tip_img, arm_img) <= r
+            and float(np.linalg.norm(tip_img - arm_img[-1])) > r)

@@ -65,7 +65,7 @@ def _close_row(above, r, out):
 
 @njit(cache=True)
 def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_width_px,
-             max_turn, band_frac):
+             max_turn, band_frac, front_frac):
     """The body of :func:`far_end_tips` after the one-finger probe: ``(status, out x, y,
     has_out, centre x, y, has_centre, wide)``; status 0 is ``(None, None, wide)``."""
     h, w = img.shape
@@ -172,10 +172,12 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
     oy = (ty + s_out * dy) + offs[qi] * py
     s_c = ks[0] + 0.25 * centre_k
     cx, cy = tx + s_c * dx, ty + s_c * dy
-    has_c = math.sqrt((cx - t0x) ** 2 + (cy - t0y) ** 2) <= max_shift_px
+    near = math.sqrt((cx - t0x) ** 2 + (cy - t0y) ** 2) <= max_shift_px
     has_out = True
     if math.sqrt((ox - t0x) ** 2 + (oy - t0y) ** 2) > max_shift_px:
-        ox, oy, has_out = cx, cy, has_c
+        ox, oy, has_out = cx, cy, near
+    across = abs((t0x - tx) * px + (t0y - ty) * py)
+    has_c = near or (abs(s_c) <= front_frac * width and across <= 0.5 * width + 1.0)
     return 1, ox, oy, has_out, cx, cy, has_c, wide
 
 
@@ -190,7 +192,8 @@ def _ks(lo: float, hi: float) -> np.ndarray:
 def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
                  *, back_px: tuple[float, float], half_width_px: float,
                  max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
-                 gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2
+                 gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2,
+                 front_frac: float = 0.2
                  ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
     """:func:`pwb.pointing.limb.far_end_tips`, compiled (same parameters and result)."""
     tip = np.asarray(tip_img, np.float64)
@@ -214,7 +217,7 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     r_close = max(1, int(round(gap_px / 0.5)))
     status, ox, oy, has_out, cx, cy, has_c, wide = _far_end(
         img, tx, ty, dx, dy, ts, ss, ks, float(level), r_close, float(max_shift_px),
-        float(min_width_px), float(max_turn), float(band_frac))
+        float(min_width_px), float(max_turn), float(band_frac), float(front_frac))
     if not status:
         return None, None, bool(wide)
     centre = np.array([cx, cy]) if has_c else None

@@ -134,7 +134,8 @@ def _line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
                    *, back_px: tuple[float, float], half_width_px: float,
                    max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
-                   gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2
+                   gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2,
+                   front_frac: float = 0.2
                    ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
     """The hand's far end as modelled: a flat hand's middle fingertip, a fist's front
     centre, sub-pixel.
@@ -176,6 +177,16 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         parallel to the centreline within this fraction of the hand's width (median over
         the profiles) of it: the middle finger's end, not the index's (a third of the
         span out) nor the little finger's. 0: the centreline's exit alone.
+    front_frac : float
+        A flat front (a fist's): its extreme point is a corner, up to half the hand's width
+        from the centreline's exit, farther than ``max_shift_px``. That exit is still the
+        front's centre where it lies within this fraction of the hand's width (median over
+        the profiles) of the extreme point along the hand's axis, and the extreme point
+        within half the width (and a pixel) across: a front turned by the wrist (up to
+        15 degrees) moves its corner by 0.13 of the width along the axis, its rounding
+        (a finger's radius) by about 0.1. On the development poses (seeds 2024, 555,
+        7117) fists gave -0.15 to 0.14 and the pointing hands whose shadow looks wide (the
+        index ahead of the curled fingers) -0.25 to -1.2, but one.
 
     Returns
     -------
@@ -285,11 +296,16 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     k_max = max(k for k, _ in exits)
     k, i = min((e for e in exits if e[0] >= k_max - 2.0), key=lambda e: abs(offs[e[1]]))
     out = tip + (ks[0] + 0.25 * k) * d + offs[i] * perp
-    centre = tip + (ks[0] + 0.25 * centre_k) * d
-    if np.linalg.norm(centre - tip0) > max_shift_px:
-        centre = None  # not this hand's end
+    s_c = ks[0] + 0.25 * centre_k
+    centre = tip + s_c * d
+    near = np.linalg.norm(centre - tip0) <= max_shift_px
     if np.linalg.norm(out - tip0) > max_shift_px:
-        out = centre
+        out = centre if near else None
+    # a flat front (a fist's): its extreme point is a corner, up to half the hand's width
+    # across from the centre, which is this hand's end where it lies as far forward
+    across = abs(float((tip0 - tip) @ np.array([-d[1], d[0]])))
+    if not (near or (abs(s_c) <= front_frac * width and across <= 0.5 * width + 1.0)):
+        centre = None  # not this hand's end
     return out, centre, wide
 
 

@@ -67,22 +67,25 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         arm, modelled = centre, False
     if not flat.ok:
         return flat
-    if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
-                                         light_world, desk_z=desk_z, params=params) is None:
-        # on the light's ray where the shadow's tip is the hand modelled (a far end found;
-        # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
+    # on the light's ray where the shadow's tip is the hand modelled (a far end found;
+    # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
+    def not_fist() -> PointingRay:
         return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
                               params=params) if modelled else flat)
+
+    if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
+                                         light_world, desk_z=desk_z, params=params) is None:
+        return not_fist()
     # a fist: the ray from its front's centre, as the fist model asks
     ray = flat if centre is arm else _body_ray(
         shadow, i, centre, side_arm, side, side_model, light_world, desk_z=desk_z,
         timestamp=timestamp, params=params, under_model=under_model)
-    if not ray.ok:
-        return ray
+    if not ray.ok:  # the front's centre's ray fails where the extreme point's did not
+        return not_fist()
     front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                        desk_z=desk_z, params=params)
-    if front is None:
-        return ray
+    if front is None:  # not a fist seen from its front's centre (a pointing finger's
+        return not_fist()  # extreme point ahead of the centre: the probes on its hand)
     fist = fist_ray(ray, front, side_model,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
                     desk_z=desk_z, params=params, light_world=light_world,

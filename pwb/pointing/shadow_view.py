@@ -214,8 +214,11 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                     [tip_px, centre if centre is not None else region.tip_img]), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
                 far_end = True
-            elif wide:  # no far end found: a fist's tip is its extreme point
-                centre_desk = tip_desk
+            elif wide:  # no far end found: a fist's tip is its extreme point, a corner
+                # of its front; its front's centre where the centreline leaves it as far
+                # forward (far_end_tips)
+                centre_desk = (tip_desk if centre is None else
+                               unproject_desk(under_model, centre[None], desk_z)[0])
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk,
                               far_end))
