@@ -23,8 +23,9 @@ Time can too: a hand moves a few centimetres between frames (2 m/s at 30 fps is 
 an arm's new 3D fingertip lies farther than ``tip_jump_m`` from the one its id had in the
 previous frame, every exit of the line (the end of each run of the arm along it) is tried
 and the one whose 3D tip lies nearest the previous one is kept, when it is within
-``tip_jump_m``. Used only when a frame has several arms and the id had an answer within
-``max_gap_s``; a single arm is left as it is.
+``tip_jump_m``; an id with no answer within ``max_gap_s`` (a sequence's first frame)
+keeps the last exit whose ray holds, as the side view's own search would. Used only when
+a frame has several arms; a single arm is left as it is.
 """
 
 from __future__ import annotations
@@ -37,7 +38,9 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import bilinear
 from pwb.pointing.observations import LightLines, SideArm
+from pwb.pointing.projection import camera_center, project_points
 from pwb.pointing.side_view import local_tip
+from pwb.types import CameraModel
 
 
 def line_exits(change: np.ndarray, line_img: np.ndarray, level: float) -> list[float]:
@@ -138,3 +141,50 @@ def on_arm_image(tip_img: np.ndarray, arm_img: np.ndarray, params: Pointing = PO
     r = params.side_tip_radius_px
     return (polyline_distance(tip_img, arm_img) <= r
             and float(np.linalg.norm(tip_img - arm_img[-1])) > r)
+
+
+def _arm_points(ray, n: int = 24) -> np.ndarray:
+    """(K, 3) world points along a ray's arm: anchor, elbow where modelled, tip."""
+    pts = [ray.arm_world] + ([ray.elbow_world] if ray.elbow_world is not None else [])
+    pts.append(ray.fingertip_world)
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    return np.vstack([a + s * (b - a) for a, b in zip(pts[:-1], pts[1:], strict=True)])
+
+
+def behind_other_arm(ray, tip_img: np.ndarray, other, side_model: CameraModel,
+                     params: Pointing = POINTING) -> bool:
+    """Whether ``ray``'s side tip ``tip_img`` lies on ``other``'s arm in the side image
+    short of its tip (:func:`on_arm_image`) and ``ray``'s 3D tip lies farther from the side
+    camera than that arm there: the other arm hides it, so the exit found was the other
+    arm's outline (``ray``, ``other``: ok :class:`~pwb.pointing.ray.PointingRay`)."""
+    pts = _arm_points(other)
+    img = project_points(side_model, pts)
+    if not on_arm_image(tip_img, img, params):
+        return False
+    c = camera_center(side_model)
+    near = pts[int(np.argmin(np.linalg.norm(img - tip_img, axis=1)))]
+    return float(np.linalg.norm(ray.fingertip_world - c)) > float(np.linalg.norm(near - c))
+
+
+def off_other_arm(rays: list, used: list, i: int, j: int, side, side_model: CameraModel,
+                  params: Pointing, lines_of, ray_of) -> None:
+    """Where exactly one of arms ``i``, ``j`` (ok rays in ``rays``, made from the side arms
+    ``used``) has its side tip on the other's arm short of that arm's tip and behind it
+    (:func:`behind_other_arm`: its light line crossed the other user's finger or forearm,
+    nearer the side camera), it takes the last exit of its line off that arm
+    (:func:`other_hand`), kept when its ray is ok; in place. ``lines_of(k)``: arm ``k``'s
+    :class:`~pwb.pointing.observations.LightLines`; ``ray_of(k, side_arm)``: its ray from
+    another side tip."""
+    on = [behind_other_arm(rays[i], used[i].tip_img, rays[j], side_model, params),
+          behind_other_arm(rays[j], used[j].tip_img, rays[i], side_model, params)]
+    if on[0] == on[1]:
+        return
+    q = 0 if on[0] else 1
+    k, o = (i, j)[q], (j, i)[q]
+    alt = other_hand(used[k], side, lines_of(k), params,
+                     avoid=project_points(side_model, _arm_points(rays[o])))
+    if alt is None:
+        return
+    ray = ray_of(k, alt)
+    if ray.ok:
+        rays[k], used[k] = ray, alt

@@ -41,7 +41,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
-from pwb.pointing.continuity import nearest_to, on_arm_image, other_hand, tip_candidates
+from pwb.pointing.continuity import nearest_to, off_other_arm, other_hand, tip_candidates
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import (
@@ -51,7 +51,6 @@ from pwb.pointing.observations import (
     evolve,
 )
 from pwb.pointing.one_arm import arm_ray
-from pwb.pointing.projection import camera_center, project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
     analyze_shadow,
@@ -160,10 +159,10 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         its ray runs from the body model's shoulder (see
         :func:`pwb.pointing.triangulation.triangulate`).
     previous_tips : dict of int to (3,) float, optional
-        Each id's last 3D fingertip (within ``max_gap_s``): with several arms, an arm
-        refused on its first side tip is tried at every exit of its light line and the
-        answer nearest that tip, within ``tip_jump_m``, kept
-        (:mod:`pwb.pointing.continuity`).
+        Each id's last 3D fingertip (within ``max_gap_s``): with several arms (and
+        ``ids``), an arm refused on its first side tip is tried at every exit of its light
+        line and the answer nearest that tip, within ``tip_jump_m``, kept; an id without
+        one keeps the last exit whose ray holds (:mod:`pwb.pointing.continuity`).
     lines : list of (LightLines or None), optional
         The :func:`shadow_lines` ``side`` was searched along, reused by those searches
         (else computed again where needed).
@@ -183,7 +182,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
     rays, used = [], []  # each ray and the side arm (its side tip) it was made from
-    several = len(shadow.arms) > 1 and ids is not None and previous_tips
+    several = len(shadow.arms) > 1 and ids is not None
+    previous_tips = previous_tips or {}
     for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
@@ -194,17 +194,22 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
         ray = arm_ray(shadow, i, side_arm, side, side_model, light_world, desk_z=desk_z,
                       timestamp=timestamp, params=params, under_model=under_model)
-        prev = previous_tips.get(ids[i]) if several else None
-        if prev is not None and not ray.ok:
-            # two users: the side tip found may be the other user's hand; the one of
-            # every exit of the light line nearest this arm's last tip
-            # (pwb.pointing.continuity)
+        if several and not ray.ok:
+            # two users: the side tip found may be the other user's hand; of every exit
+            # of the light line, the one nearest this arm's last tip (within tip_jump_m),
+            # or, for an arm with no answer in the last max_gap_s, the last one whose ray
+            # holds (pwb.pointing.continuity)
+            prev = previous_tips.get(ids[i])
             ln = _lines_of(lines, i, arm, light_world, side_model, desk_z, params)
             cands = tip_candidates(side.regions.change, ln, side_arm, params)
             alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
                            timestamp=timestamp, params=params, under_model=under_model)
                    for c in cands]
-            best = nearest_to(alt, prev, params.tip_jump_m)
+            if prev is not None:
+                best = nearest_to(alt, prev, params.tip_jump_m)
+            else:
+                ok = [k for k, r in enumerate(alt) if r.ok]
+                best = ok[-1] if ok else None
             if best is not None:
                 ray, side_arm = alt[best], cands[best]
         rays.append(ray)
@@ -217,6 +222,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
 
 
 def _lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
@@ -245,9 +252,11 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
             if not (out[i].ok and out[j].ok):
                 continue
             if np.linalg.norm(used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
-                _off_other_arm(out, used, i, j, shadow, side, side_model, light_world,
-                               desk_z=desk_z, timestamp=timestamp, params=params,
-                               under_model=under_model, lines=lines)
+                off_other_arm(out, used, i, j, side, side_model, params, lambda k: _lines_of(
+                    lines, k, shadow.arms[k], light_world, side_model, desk_z, params),
+                    lambda k, alt: arm_ray(shadow, k, alt, side, side_model, light_world,
+                                           desk_z=desk_z, timestamp=timestamp,
+                                           params=params, under_model=under_model))
                 continue
             alts = [other_hand(used[k], side,
                                _lines_of(lines, k, shadow.arms[k], light_world, side_model,
@@ -262,55 +271,6 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
             if ray.ok:
                 out[k], used[k] = ray, alts[q]
     return out
-
-
-def _arm_points(ray: PointingRay, n: int = 24) -> np.ndarray:
-    """(K, 3) world points along a ray's arm: anchor, elbow where modelled, tip."""
-    pts = [ray.arm_world] + ([ray.elbow_world] if ray.elbow_world is not None else [])
-    pts.append(ray.fingertip_world)
-    s = np.linspace(0.0, 1.0, n)[:, None]
-    return np.vstack([a + s * (b - a) for a, b in zip(pts[:-1], pts[1:], strict=True)])
-
-
-def _behind_other_arm(ray: PointingRay, tip_img: np.ndarray, other: PointingRay,
-                      side_model: CameraModel, params: Pointing) -> bool:
-    """Whether ``ray``'s side tip lies on ``other``'s arm in the side image short of its
-    tip (:func:`pwb.pointing.continuity.on_arm_image`) and ``ray``'s 3D tip lies farther
-    from the side camera than that arm there: the other arm hides it, so the exit found
-    was the other arm's outline."""
-    pts = _arm_points(other)
-    img = project_points(side_model, pts)
-    if not on_arm_image(tip_img, img, params):
-        return False
-    c = camera_center(side_model)
-    near = pts[int(np.argmin(np.linalg.norm(img - tip_img, axis=1)))]
-    return float(np.linalg.norm(ray.fingertip_world - c)) > float(np.linalg.norm(near - c))
-
-
-def _off_other_arm(out: list[PointingRay], used: list, i: int, j: int,
-                   shadow: ShadowObservation, side: SideObservation, side_model: CameraModel,
-                   light_world: np.ndarray, *, desk_z: float, timestamp: float,
-                   params: Pointing, under_model: CameraModel | None,
-                   lines: list[LightLines | None] | None) -> None:
-    """Where exactly one of arms ``i``, ``j`` has its side tip on the other's arm short of
-    that arm's tip and behind it (:func:`_behind_other_arm`: its light line crossed the
-    other user's finger or forearm, nearer the side camera), it takes the last exit of its line off that arm
-    (:func:`pwb.pointing.continuity.other_hand`), kept when its ray is ok; in place."""
-    on = [_behind_other_arm(out[i], used[i].tip_img, out[j], side_model, params),
-          _behind_other_arm(out[j], used[j].tip_img, out[i], side_model, params)]
-    if on[0] == on[1]:
-        return
-    q = 0 if on[0] else 1
-    k, o = (i, j)[q], (j, i)[q]
-    alt = other_hand(used[k], side, _lines_of(lines, k, shadow.arms[k], light_world,
-                                              side_model, desk_z, params), params,
-                     avoid=project_points(side_model, _arm_points(out[o])))
-    if alt is None:
-        return
-    ray = arm_ray(shadow, k, alt, side, side_model, light_world, desk_z=desk_z,
-                  timestamp=timestamp, params=params, under_model=under_model)
-    if ray.ok:
-        out[k], used[k] = ray, alt
 
 
 def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:
