@@ -44,17 +44,30 @@ def light_ray_tip(ray: PointingRay, arm: ShadowArm, side_arm: SideArm,
     tip)."""
     if not ray.ok or ray.arm_source not in ("shadow_origin", "side_origin"):
         return ray
+    p = light_ray_point(arm, side_arm, side_model, light_world, desk_z=desk_z, params=params)
+    if p is None:
+        return ray
+    v = p - ray.arm_world
+    v /= np.linalg.norm(v)
+    return evolve(ray, fingertip_world=p, direction_world=v,
+                   cursor_desk=desk_cursor(p, v, desk_z), tip_mismatch_m=0.0)
+
+
+def light_ray_point(arm: ShadowArm, side_arm: SideArm, side_model: CameraModel,
+                    light_world: np.ndarray, *, desk_z: float = 0.0,
+                    params: Pointing = POINTING) -> np.ndarray | None:
+    """(3,) world point of the light's ray through the shadow's tip nearest the side ray
+    through the side tip (:func:`light_ray_tip`'s tip), or None where they cross too
+    flatly, pass farther apart than ``wide_tip_gap_m``, or it lies behind the side camera
+    or below the glass."""
     c = camera_center(side_model)
     d = camera_rays(side_model, np.asarray(side_arm.tip_img, np.float64)[None])[0]
     p = tip_on_light_ray(np.asarray(light_world, np.float64),
                          np.asarray(arm.tip_desk, np.float64), c, d, params,
                          max_gap_m=params.wide_tip_gap_m)
     if p is None or float((p - c) @ d) <= 0 or p[2] < desk_z:
-        return ray
-    v = p - ray.arm_world
-    v /= np.linalg.norm(v)
-    return evolve(ray, fingertip_world=p, direction_world=v,
-                   cursor_desk=desk_cursor(p, v, desk_z), tip_mismatch_m=0.0)
+        return None
+    return p
 
 
 def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,

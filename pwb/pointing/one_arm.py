@@ -25,7 +25,7 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
-from pwb.pointing.hand import fist_ray, light_ray_tip
+from pwb.pointing.hand import fist_ray, light_ray_point, light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
@@ -73,8 +73,11 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
                               params=params) if modelled else flat)
 
+    probe = (light_ray_point(arm, side_arm, side_model, light_world, desk_z=desk_z,
+                             params=params) if modelled else None)
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
-                                         light_world, desk_z=desk_z, params=params) is None:
+                                         light_world, desk_z=desk_z, params=params,
+                                         probe_tip=probe) is None:
         return not_fist()
     # a fist: the ray from its front's centre, as the fist model asks
     ray = flat if centre is arm else _body_ray(
@@ -148,7 +151,8 @@ def model_arm(ray: PointingRay) -> np.ndarray:
 
 def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservation,
                under_model: CameraModel, side_model: CameraModel, light_world: np.ndarray,
-               *, desk_z: float = 0.0, params: Pointing = POINTING) -> np.ndarray | None:
+               *, desk_z: float = 0.0, params: Pointing = POINTING,
+               probe_tip: np.ndarray | None = None) -> np.ndarray | None:
     """A wide hand's front corner in the side image when it is a fist, else None.
 
     The hand model (``docs/pointing.md``): the shadow is probed across itself where the
@@ -157,10 +161,17 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
     a pointing hand's knuckles, are wider. The fist's lower front corner is then searched
     in the side view next to its top front (:func:`pwb.pointing.limb.fist_corner`).
     Measured on demand, for wide hands only.
+
+    ``probe_tip``: (3,) world point the probes are placed behind instead of ``ray``'s tip
+    (:func:`pwb.pointing.hand.light_ray_point`: its depth holds where the shadow plane's
+    cut slides along the arm, an arm pointing toward the side camera, whose probes then
+    fell on the hand, 5-8 cm too far forward).
     """
     if shadow.change is None or side.regions.change is None:
         return None
     tip, d = ray.fingertip_world, ray.direction_world
+    if probe_tip is not None:
+        tip = probe_tip
     on_desk = shadow_of(tip - np.outer((0.0, *params.fist_probe_m), d), light_world, desk_z)
     pts = project_points(under_model, on_desk)
     dir_img = pts[0] - pts[-1]  # the arm's shadow in the image, from the probes to the tip
@@ -171,6 +182,7 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
                               params.hand_half_width_m * px_per_m) for p in pts[1:])
     if width_px >= params.fist_max_width_m * px_per_m:
         return None  # a flat hand
+    tip = ray.fingertip_world
     top, back, up = project_points(side_model, np.stack(
         [tip, tip - 0.05 * d, tip + np.array([0.0, 0.0, params.fist_search_m])]))
     side_px_per_m = float(np.linalg.norm(up - top)) / params.fist_search_m
