@@ -24,8 +24,12 @@ an arm's new 3D fingertip lies farther than ``tip_jump_m`` from the one its id h
 previous frame, every exit of the line (the end of each run of the arm along it) is tried
 and the one whose 3D tip lies nearest the previous one is kept, when it is within
 ``tip_jump_m``; an id with no answer within ``max_gap_s`` (a sequence's first frame)
-keeps the last exit whose ray holds, as the side view's own search would. Used only when
-a frame has several arms; a single arm is left as it is.
+keeps the last exit whose ray holds, as the side view's own search would. And where no
+exit holds (the tip hidden behind the other user's hand: :func:`held_ray`), an arm whose
+side view showed its tip within ``max_gap_s`` keeps that answer's anchor and takes the
+point of its shadow tip's light ray nearest its last tip: the shadow, measured, fixes
+that ray; continuity only the depth along it. Used only when a frame has several arms; a
+single arm is left as it is.
 """
 
 from __future__ import annotations
@@ -188,3 +192,83 @@ def off_other_arm(rays: list, used: list, i: int, j: int, side, side_model: Came
     ray = ray_of(k, alt)
     if ray.ok:
         rays[k], used[k] = ray, alt
+
+
+def held_ray(arm, light_world: np.ndarray, last, last_tip: np.ndarray,
+             params: Pointing = POINTING, *, timestamp: float = 0.0, desk_z: float = 0.0):
+    """An arm's ray where the side view does not show its tip (hidden behind the other
+    user's hand) but its shadow does: the tip is the point of the light's ray through its
+    shadow tip nearest its last tip, kept where within ``tip_jump_m`` of it; the anchor
+    is the last measured answer's (the body moves little in a few frames), for an
+    upper-arm point moved onto the light's ray through the shadow's origin, which it
+    casts. The shadow fixes the tip's light ray; continuity in time only its depth along
+    it.
+
+    Parameters
+    ----------
+    arm : ShadowArm
+    light_world : (3,) float
+    last : PointingRay
+        The arm's (id's) last measured ok ray (not held), within ``max_gap_s``: holding
+        stops that long after the side view last showed the tip.
+    last_tip : (3,) float
+        The arm's last 3D tip (measured or held).
+
+    Returns
+    -------
+    PointingRay or None
+        ``arm_source`` ``"continuity"``; None where the light's ray passes farther than
+        ``tip_jump_m`` from the last tip, or below the glass there.
+    """
+    from pwb.pointing.observations import evolve
+    from pwb.pointing.ray import desk_cursor
+
+    L = np.asarray(light_world, np.float64)
+    u = np.asarray(arm.tip_desk, np.float64) - L
+    u /= np.linalg.norm(u)
+    prev = np.asarray(last_tip, np.float64)
+    tip = L + float((prev - L) @ u) * u
+    if float(np.linalg.norm(tip - prev)) > params.tip_jump_m or tip[2] < desk_z:
+        return None
+    anchor = last.arm_world
+    if last.arm_source == "shadow_origin":
+        # the upper-arm point casts the shadow's origin: on its light ray now
+        w = np.asarray(arm.origin_desk, np.float64) - L
+        w /= np.linalg.norm(w)
+        anchor = L + float((anchor - L) @ w) * w
+    v = tip - anchor
+    n = float(np.linalg.norm(v))
+    if n < 1e-6:
+        return None
+    v /= n
+    return evolve(last, timestamp=timestamp, fingertip_world=tip, arm_world=anchor,
+                  direction_world=v, cursor_desk=desk_cursor(tip, v, desk_z),
+                  arm_source="continuity", tip_mismatch_m=0.0)
+
+
+def retry_refused(ray, arm, side_arm: SideArm, change: np.ndarray, lines: LightLines,
+                  prev_tip: np.ndarray | None, prev_ray, ray_of, light_world: np.ndarray,
+                  params: Pointing = POINTING, *, timestamp: float = 0.0,
+                  desk_z: float = 0.0) -> tuple:
+    """One of several arms refused on its first side tip (``ray`` not ok): its
+    ``(ray, side_arm)`` from every exit of its light line (:func:`tip_candidates`,
+    ``ray_of(side_arm)`` each): the one nearest its last tip ``prev_tip`` within
+    ``tip_jump_m`` (:func:`nearest_to`), or with no last tip (none within ``max_gap_s``)
+    the last exit whose ray holds, as the side view's own search takes the last; where
+    none is, and the arm has a last measured answer ``prev_ray``, :func:`held_ray`; else
+    ``ray`` as it was."""
+    cands = tip_candidates(change, lines, side_arm, params)
+    alt = [ray_of(c) for c in cands]
+    if prev_tip is not None:
+        best = nearest_to(alt, prev_tip, params.tip_jump_m)
+    else:
+        ok = [k for k, r in enumerate(alt) if r.ok]
+        best = ok[-1] if ok else None
+    if best is not None:
+        return alt[best], cands[best]
+    if prev_tip is not None and prev_ray is not None:
+        held = held_ray(arm, light_world, prev_ray, prev_tip, params, timestamp=timestamp,
+                        desk_z=desk_z)
+        if held is not None:
+            return held, side_arm
+    return ray, side_arm

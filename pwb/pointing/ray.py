@@ -60,7 +60,10 @@ class PointingRay:
         side ray through the side view's origin), ``"shoulder_model"`` (a bent arm's
         shoulder, placed on its upper arm's 3D axis by the body model), ``"elbow_model"``
         (a bent arm's shoulder placed through its elbow seen in the side view,
-        :func:`pwb.pointing.body.elbow_ray`); ``""`` when not ok.
+        :func:`pwb.pointing.body.elbow_ray`), ``"continuity"`` (one of several users
+        whose tip the side view hides: its last measured anchor, its tip on its shadow
+        tip's light ray nearest its last tip, :func:`pwb.pointing.continuity.held_ray`);
+        ``""`` when not ok.
     arm_id : int
         Which arm (which user) this is: the tracker gives each shadow arm an id when it
         appears and keeps it while the arm's shadow moves on continuously (1, 2, ...);

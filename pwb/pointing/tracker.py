@@ -41,7 +41,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
-from pwb.pointing.continuity import nearest_to, off_other_arm, other_hand, tip_candidates
+from pwb.pointing.continuity import off_other_arm, other_hand, retry_refused
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import (
@@ -138,7 +138,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
               params: Pointing = POINTING, ids: list[int] | None = None,
               under_model: CameraModel | None = None,
               previous_tips: dict[int, np.ndarray] | None = None,
-              lines: list[LightLines | None] | None = None) -> list[PointingRay]:
+              lines: list[LightLines | None] | None = None,
+              previous_rays: dict[int, PointingRay] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -163,6 +164,10 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         ``ids``), an arm refused on its first side tip is tried at every exit of its light
         line and the answer nearest that tip, within ``tip_jump_m``, kept; an id without
         one keeps the last exit whose ray holds (:mod:`pwb.pointing.continuity`).
+    previous_rays : dict of int to PointingRay, optional
+        Each id's last measured answer (not held; within ``max_gap_s``): an arm of
+        several still refused keeps its anchor, its tip on its shadow tip's light ray
+        nearest its last tip (:func:`pwb.pointing.continuity.held_ray`).
     lines : list of (LightLines or None), optional
         The :func:`shadow_lines` ``side`` was searched along, reused by those searches
         (else computed again where needed).
@@ -195,23 +200,16 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         ray = arm_ray(shadow, i, side_arm, side, side_model, light_world, desk_z=desk_z,
                       timestamp=timestamp, params=params, under_model=under_model)
         if several and not ray.ok:
-            # two users: the side tip found may be the other user's hand; of every exit
-            # of the light line, the one nearest this arm's last tip (within tip_jump_m),
-            # or, for an arm with no answer in the last max_gap_s, the last one whose ray
-            # holds (pwb.pointing.continuity)
-            prev = previous_tips.get(ids[i])
-            ln = _lines_of(lines, i, arm, light_world, side_model, desk_z, params)
-            cands = tip_candidates(side.regions.change, ln, side_arm, params)
-            alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
-                           timestamp=timestamp, params=params, under_model=under_model)
-                   for c in cands]
-            if prev is not None:
-                best = nearest_to(alt, prev, params.tip_jump_m)
-            else:
-                ok = [k for k, r in enumerate(alt) if r.ok]
-                best = ok[-1] if ok else None
-            if best is not None:
-                ray, side_arm = alt[best], cands[best]
+            # two users: the side tip found may be the other user's hand, or hidden
+            # behind it (pwb.pointing.continuity.retry_refused)
+            ray, side_arm = retry_refused(
+                ray, arm, side_arm, side.regions.change,
+                _lines_of(lines, i, arm, light_world, side_model, desk_z, params),
+                previous_tips.get(ids[i]), (previous_rays or {}).get(ids[i]),
+                lambda c, k=i: arm_ray(shadow, k, c, side, side_model, light_world,
+                                       desk_z=desk_z, timestamp=timestamp, params=params,
+                                       under_model=under_model),
+                light_world, params, timestamp=timestamp, desk_z=desk_z)
         rays.append(ray)
         used.append(side_arm)
     if len(rays) > 1:
@@ -249,8 +247,9 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
     n = len(rays)
     for i in range(n):
         for j in range(i + 1, n):
-            if not (out[i].ok and out[j].ok):
-                continue
+            if not (out[i].ok and out[j].ok) or "continuity" in (out[i].arm_source,
+                                                                 out[j].arm_source):
+                continue  # a held ray's side tip is not its own (continuity.held_ray)
             if np.linalg.norm(used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
                 off_other_arm(out, used, i, j, side, side_model, params, lambda k: _lines_of(
                     lines, k, shadow.arms[k], light_world, side_model, desk_z, params),
@@ -332,6 +331,7 @@ class PointingTracker:
         self.rays: list[PointingRay] = []
         #: id: (3D fingertip, time) of each arm's last answer (before filtering)
         self._last_tips: dict[int, tuple[np.ndarray, float]] = {}
+        self._last_rays: dict[int, tuple[PointingRay, float]] = {}
         self.stage_s: dict[str, list[float]] | None = (
             {k: [] for k in self.STAGES} if profile else None)
         self._lap_t = 0.0
@@ -383,11 +383,15 @@ class PointingTracker:
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
         prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
+        prev_rays = {i: r for i, (r, seen) in self._last_rays.items() if t - seen <= p.max_gap_s}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
                          timestamp=t, params=p, ids=ids, under_model=self.under_model,
-                         previous_tips=prev, lines=lines)
+                         previous_tips=prev, lines=lines, previous_rays=prev_rays)
         self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
         self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
+        self._last_rays = {i: v for i, v in self._last_rays.items() if t - v[1] <= p.max_gap_s}
+        self._last_rays.update({r.arm_id: (r, t) for r in rays
+                                if r.ok and r.arm_source != "continuity"})
         self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         self._lap("ray_filter")
