@@ -137,3 +137,56 @@ def test_far_end_hand_is_the_middle_fingertip_beside_the_centreline():
     assert wide and tip is not None and centre is not None
     assert abs(tip[0] - 156) < 2.0 and abs(tip[1] - (130 + 30 + 3.5)) < 1.5  # middle's end
     assert abs(centre[0] - 159.5) < 1.5 and centre[1] < tip[1] - 1.0  # between fingers
+
+
+def _fist(img, turn_deg, finger=0):
+    """An arm coming down and a fist at its end, its front turned by ``turn_deg`` (the
+    wrist) so that one front corner is the extreme point; ``finger`` px of index ahead."""
+    _band(img, (160, 0), (160, 120), 12)
+    a = np.radians(turn_deg)
+    centre = np.array([160.0, 132.0])
+    half = np.array([[-21, -14], [21, -14], [21, 14], [-21, 14]], float)  # 42 px wide
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    cv2.fillConvexPoly(img, np.round(centre + half @ R.T).astype(np.int32), 1.0)
+    if finger:
+        front_left = centre + R @ np.array([-17.0, 14.0])
+        _band(img, front_left, front_left + R @ np.array([0.0, finger]), 7)
+    return cv2.GaussianBlur(img, (3, 3), 0.7)
+
+
+def test_a_fists_front_centre_is_kept_where_its_extreme_point_is_a_corner():
+    """A fist's extreme point is a corner of its flat front, half its width from the
+    front's centre, farther than max_shift_px: the centre is still its far end
+    (front_frac), in the numpy reference and its compiled twin; a pointing finger ahead
+    of the curled fingers keeps its extreme point (no centre)."""
+    from pwb.pointing.hand_kernels import far_end_tips as compiled
+    from pwb.pointing.limb import far_end_tips
+
+    for turn in (8.0, -10.0):
+        img = _fist(np.zeros((240, 320), np.float32), turn)
+        ys, xs = np.nonzero(img > 0.5)
+        extreme = np.array([xs[np.argmax(ys)], ys.max()], float)
+        kw = dict(back_px=(16.0, 28.0), half_width_px=40.0, max_shift_px=14.0,
+                  min_width_px=16.0)
+        for fn in (far_end_tips, compiled):
+            tip, centre, wide = fn(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+            assert wide and centre is not None, (fn, turn)
+            # the front's centre: on the fist's axis, at its front
+            a = np.radians(turn)
+            front = np.array([160.0, 132.0]) + 14.0 * np.array([-np.sin(a), np.cos(a)])
+            assert np.linalg.norm(centre - front) < 2.5, (fn, turn, centre, front)
+            assert np.linalg.norm(extreme - front) > kw["max_shift_px"]
+        ref = far_end_tips(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+        got = compiled(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+        for r, g in zip(ref[:2], got[:2], strict=True):
+            assert (r is None) == (g is None)
+            if r is not None:
+                np.testing.assert_allclose(g, r, atol=1e-6)
+    # an index finger 18 px ahead of the front: its tip, not the front's centre
+    img = _fist(np.zeros((240, 320), np.float32), 8.0, finger=18)
+    ys, xs = np.nonzero(img > 0.5)
+    extreme = np.array([xs[np.argmax(ys)], ys.max()], float)
+    for fn in (far_end_tips, compiled):
+        _, centre, _ = fn(img, extreme, np.array([0.0, 1.0]), 0.5, back_px=(16.0, 28.0),
+                          half_width_px=40.0, max_shift_px=14.0, min_width_px=16.0)
+        assert centre is None or np.linalg.norm(centre - extreme) <= 14.0

@@ -81,3 +81,59 @@ def test_an_arm_missing_for_a_frame_keeps_its_id(rig):
     later = 2 / 30 + tracker.params.max_gap_s + 0.1
     (c,) = tracker._assign_ids([arm(0.31, 0.11)], later)
     assert c not in (a, b)
+
+
+def _ray(anchor, tip, source="shadow_origin"):
+    from pwb.pointing.ray import PointingRay, desk_cursor
+
+    anchor, tip = np.asarray(anchor, float), np.asarray(tip, float)
+    d = (tip - anchor) / np.linalg.norm(tip - anchor)
+    return PointingRay(True, "", 0.0, tip, anchor, d, desk_cursor(tip, d, 0.0),
+                       arm_source=source, arm_id=1)
+
+
+def test_a_side_tip_on_the_nearer_arm_is_that_arms_outline(rig):
+    """A side tip lying on the other arm's image short of its tip, with its own 3D tip
+    farther from the side camera than that arm there, is hidden by it (the exit found was
+    the other arm's outline); the nearer arm's own tip over the farther arm is not."""
+    from pwb.pointing.continuity import behind_other_arm, on_arm_image, polyline_distance
+    from pwb.pointing.projection import camera_center
+
+    side = rig.side_camera.model()
+    c = camera_center(side)
+    near = _ray([0.3, -0.6, 0.4], [0.1, -0.1, 0.15])
+    # a point of the near arm's forearm, seen from the camera, and one 0.3 m behind it
+    p = 0.5 * (near.arm_world + near.fingertip_world)
+    behind = p + 0.3 * (p - c) / np.linalg.norm(p - c)
+    img = side.project(np.stack([near.arm_world, p, near.fingertip_world]))
+    assert polyline_distance(img[1], img[[0, 2]]) < 0.5
+    assert on_arm_image(img[1], img[[0, 2]]) and not on_arm_image(img[2], img[[0, 2]])
+    far = _ray([-0.3, -0.6, 0.4], behind)
+    assert behind_other_arm(far, img[1], near, side)
+    in_front = p - 0.2 * (p - c) / np.linalg.norm(p - c)
+    assert not behind_other_arm(_ray([-0.3, -0.6, 0.4], in_front), img[1], near, side)
+
+
+def test_a_hidden_tip_is_held_on_its_shadow_tips_light_ray():
+    """The held tip lies on the light's ray through the shadow tip, nearest the last tip;
+    refused where that ray passes farther than tip_jump_m from it."""
+    from pwb.config import POINTING
+    from pwb.pointing.continuity import held_ray
+    from pwb.pointing.triangulation import shadow_of
+
+    light = np.array([0.0, -1.0, 2.0])
+    last = _ray([0.2, -0.6, 0.4], [0.0, -0.1, 0.2])
+    moved = np.array([0.02, -0.08, 0.19])  # the hand 3 cm on
+    from pwb.pointing.observations import ShadowArm, evolve
+
+    arm = ShadowArm(None, shadow_of(last.arm_world[None], light)[0],
+                    shadow_of(moved[None], light)[0], 0.1)  # its region is not read
+    held = held_ray(arm, light, last, last.fingertip_world, POINTING, timestamp=1.0)
+    assert held is not None and held.ok and held.arm_source == "continuity"
+    u = (arm.tip_desk - light) / np.linalg.norm(arm.tip_desk - light)
+    off = held.fingertip_world - light
+    assert np.linalg.norm(off - (off @ u) * u) < 1e-9  # on the light's ray
+    assert np.linalg.norm(held.fingertip_world - moved) < 0.03
+    np.testing.assert_allclose(np.linalg.norm(held.direction_world), 1.0)
+    arm = evolve(arm, tip_desk=shadow_of(np.array([[0.3, -0.1, 0.2]]), light)[0])  # 30 cm off
+    assert held_ray(arm, light, last, last.fingertip_world, POINTING) is None
