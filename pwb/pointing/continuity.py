@@ -128,12 +128,10 @@ def other_hand(side_arm: SideArm, side, lines: LightLines,
 
 def polyline_distance(p: np.ndarray, poly: np.ndarray) -> float:
     """Distance (px) of the point ``p`` (2,) from the polyline ``poly`` (K, 2)."""
-    best = math.inf
-    for a, b in zip(poly[:-1], poly[1:], strict=True):
-        ab = b - a
-        t = min(max(float((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0), 1.0)
-        best = min(best, float(np.linalg.norm(p - (a + t * ab))))
-    return best
+    a, ab = poly[:-1], np.diff(poly, axis=0)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(
+        np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(p - (a + t[:, None] * ab), axis=1)))
 
 
 def on_arm_image(tip_img: np.ndarray, arm_img: np.ndarray, params: Pointing = POINTING
