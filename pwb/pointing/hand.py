@@ -44,8 +44,15 @@ def light_ray_tip(ray: PointingRay, arm: ShadowArm, side_arm: SideArm,
     tip)."""
     if not ray.ok or ray.arm_source not in ("shadow_origin", "side_origin"):
         return ray
-    p = light_ray_point(arm, side_arm, side_model, light_world, desk_z=desk_z, params=params)
-    if p is None:
+    return tip_moved(ray, light_ray_point(arm, side_arm, side_model, light_world,
+                                          desk_z=desk_z, params=params), desk_z=desk_z)
+
+
+def tip_moved(ray: PointingRay, p: np.ndarray | None, *, desk_z: float = 0.0
+              ) -> PointingRay:
+    """:func:`light_ray_tip` with its point ``p`` already found
+    (:func:`light_ray_point`; None: ``ray`` itself)."""
+    if p is None or not ray.ok or ray.arm_source not in ("shadow_origin", "side_origin"):
         return ray
     v = p - ray.arm_world
     v /= np.linalg.norm(v)

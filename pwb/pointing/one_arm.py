@@ -25,7 +25,7 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
-from pwb.pointing.hand import fist_ray, light_ray_point, light_ray_tip
+from pwb.pointing.hand import fist_ray, light_ray_point, tip_moved
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
@@ -69,12 +69,13 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return flat
     # on the light's ray where the shadow's tip is the hand modelled (a far end found;
     # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
-    def not_fist() -> PointingRay:
-        return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
-                              params=params) if modelled else flat)
-
+    # (that point also places the fist's wrist probes: fist_front)
     probe = (light_ray_point(arm, side_arm, side_model, light_world, desk_z=desk_z,
                              params=params) if modelled else None)
+
+    def not_fist() -> PointingRay:
+        return tip_moved(flat, probe, desk_z=desk_z) if modelled else flat
+
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params,
                                          probe_tip=probe) is None:
