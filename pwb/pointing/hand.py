@@ -13,7 +13,9 @@ ray is the modelled tip, at the side view's height, whatever finger the side vie
 (:func:`light_ray_tip`: :func:`pwb.pointing.triangulation.tip_on_light_ray`, the point the
 triangulation takes for its own oblique cuts). Kept where the two rays cross at
 ``min_line_angle`` or more and pass within ``wide_tip_gap_m`` (half a hand's width), in front
-of the side camera and above the glass; the plane's cut otherwise.
+of the side camera and above the glass; the plane's cut otherwise. That point
+(:func:`light_ray_point`) also places the probes that tell a fist from a flat hand
+(:func:`pwb.pointing.one_arm.fist_front`).
 
 A fist's pointing tip lies below the knuckles the views meet on (:func:`fist_ray`): the
 side view's lower front corner, at the depth of the light's ray through the front's centre

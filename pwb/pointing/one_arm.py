@@ -12,8 +12,10 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
-  (:func:`fist_front`) a fist: the ray redone from its front's centre and its pointing tip
-  at the front's lower corner (:func:`~pwb.pointing.hand.fist_ray`).
+  (:func:`fist_front`, probed behind that light-ray point) a fist: the ray redone from its
+  front's centre and its pointing tip at the front's lower corner
+  (:func:`~pwb.pointing.hand.fist_ray`); where the centre's ray fails or is no fist from
+  there, the wide hand's answer.
 """
 
 from __future__ import annotations
