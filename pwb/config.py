@@ -110,6 +110,25 @@ class Reconstruction:
     #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_rings`).
     #: False: plain Douglas-Peucker.
     simplify_refit: bool = True
+    #: The fine trace's simplified polygon holds its traced border: each span's line moved
+    #: out by the largest excursion of the parabola fitted to its samples
+    #: (:mod:`pwb.reconstruction.contain`), in place of the refit and the area-keeping
+    #: offset (``containment_margin_px`` is then added to every span's shift). False:
+    #: ``simplify_refit`` and the area kept. Off: it trades pipeline / floor for missed
+    #: volume at about the rate a uniform margin does (issue 16; twin, organic set, three
+    #: poses each, the same stored frames, worst object): at 320x240 missed volume
+    #: 1.59 % -> 0.94 %, pipeline / floor 1.22 -> 1.38 (a uniform 0.06 px margin: 0.75 %,
+    #: 1.43); at 640x480 0.47 % -> 0.26 %, 1.11 -> 1.21. At 64 samples a pixel (almost no
+    #: border noise) it takes the hand from 0.71 % to 0.29 % (1.17 -> 1.32), at a 0.05 px
+    #: tolerance to 0.22 % (1.16). See the module for the rest of the sweep.
+    simplify_contain: bool = False
+    #: ... plus this many times the parabola's own uncertainty (its residual RMS over the
+    #: square root of the span's length in ``contain_corr_px``). 0: the fit alone.
+    contain_noise_k: float = 0.0
+    #: Correlation length (px) of the border's noise along it: measured on the twin
+    #: (4 samples a pixel against 64, the same poses) the traced border's noise correlates
+    #: 0.2 at 1 px along it before ``ring_smooth_px``, 0.4 after, none beyond 2 px.
+    contain_corr_px: float = 1.0
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
     #: on the twin's organic set (true camera and lights): at 320x240, 0 misses 0.3-1.5 % of

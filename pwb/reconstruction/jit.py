@@ -48,6 +48,10 @@ def warm_up() -> float:
     smooth_ring(circle, 1.0, keep_radius_px=2.0)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
+    from pwb.reconstruction.contain import contained_rings
+
+    contained_rings([circle], [np.arange(0, 40, 5)], [1.0], k_noise=1.0, corr_m=1.0,
+                    max_move_m=0.5)
     from pwb.reconstruction.pvh import warm_up as pvh_warm_up
 
     pvh_warm_up()  # the visual hull's kernels (pvh_kernels, pvh_mesh_kernels)

@@ -286,7 +286,10 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
                              cfg.min_ring_area_px * px_m * px_m,
                              margin_m=cfg.containment_margin_px * px_m,
                              fill_depth_m=cfg.pocket_fill_px * px_m,
-                             refit=cfg.simplify_refit)
+                             refit=cfg.simplify_refit,
+                             contain=cfg.simplify_contain and trace == "fine",
+                             contain_k=cfg.contain_noise_k,
+                             corr_m=cfg.contain_corr_px * px_m)
     if region.is_empty:
         flags.append("empty")
     elif region.area < 4 * cfg.min_region_area_m2:

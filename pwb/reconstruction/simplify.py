@@ -7,7 +7,9 @@ where plain Douglas-Peucker would break the polygon), pieces and holes under ``m
 the corners of each span's least-squares line (:func:`_fitted_rings`: the lines average the
 border's noise, so a span may be longer for the same fidelity); every ring is then offset by
 the uniform distance that gives back its area (:func:`_keep_area`): Douglas-Peucker alone
-shrinks convex borders. An optional margin moves every border out by a further distance (outer
+shrinks convex borders. With ``contain`` the refit and the offset give way to the
+containing simplification (:mod:`pwb.reconstruction.contain`: each span's line moved out
+until it holds the border). An optional margin moves every border out by a further distance (outer
 borders out, holes in): a containment margin for the hull.
 """
 
@@ -165,6 +167,43 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
     return out if out.is_valid else simple
 
 
+def _ring_sign(coords: np.ndarray) -> float:
+    """+1 where the ring (N, 2), unclosed, runs counter-clockwise, else -1."""
+    x, y = coords[:, 0], coords[:, 1]
+    a = float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 1.0 if a > 0 else -1.0
+
+
+def _contain_polygon(simple: Polygon, original: Polygon, tol_m: float, *, k_noise: float,
+                     corr_m: float, margin_m: float = 0.0) -> Polygon | None:
+    """The Douglas-Peucker result ``simple`` with each span's line moved out until it holds
+    ``original``'s border there (:mod:`pwb.reconstruction.contain`); None where a ring's
+    kept vertices cannot be found or the result is not a valid polygon with the same holes
+    (the caller then keeps the area-keeping path)."""
+    from pwb.reconstruction.contain import contained_rings
+
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
+        return None
+    pairs = [(simple.exterior, original.exterior),
+             *zip(simple.interiors, original.interiors, strict=True)]
+    origs, idxs, outs = [], [], []
+    for i, (s_, o) in enumerate(pairs):
+        oc = np.asarray(o.coords)[:-1]
+        idx = _kept_indices(oc, np.asarray(s_.coords)[:-1])
+        if idx is None:
+            return None
+        sign = _ring_sign(oc)
+        origs.append(oc)
+        idxs.append(idx)
+        outs.append(sign if i == 0 else -sign)
+    rings = contained_rings(origs, idxs, outs, k_noise=k_noise, corr_m=corr_m,
+                            max_move_m=tol_m, margin_m=margin_m)
+    out = Polygon(rings[0], rings[1:])
+    if out.is_valid and len(out.interiors) == len(simple.interiors):
+        return out
+    return None
+
+
 def fill_shallow_pockets(poly: Polygon, depth_m: float, *, keep_area: bool = True) -> Polygon:
     """Fill the dents of a polygon's outer border shallower than ``depth_m``.
 
@@ -213,7 +252,8 @@ def fill_shallow_pockets(poly: Polygon, depth_m: float, *, keep_area: bool = Tru
 
 def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
                     margin_m: float = 0.0, fill_depth_m: float = 0.0,
-                    refit: bool = False) -> MultiPolygon:
+                    refit: bool = False, contain: bool = False, contain_k: float = 0.0,
+                    corr_m: float = 0.0) -> MultiPolygon:
     """Area-keeping Douglas-Peucker simplification on the desk (m), dropping pieces and holes
     under ``min_area_m2``; ``margin_m`` moves every border out by that much more (holes
     shrink by it).
@@ -223,7 +263,11 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
     With ``refit`` the kept vertices then move to the corners of the spans' least-squares
     lines (:func:`_fitted_rings`; each by at most ``tol_m``, the polygon kept only where
     it stays valid with its holes). The result is then offset to the area it had before
-    (:func:`_keep_area`).
+    (:func:`_keep_area`). With ``contain`` each span's line is instead moved out until it
+    holds the border (:func:`_contain_polygon`; ``contain_k`` and ``corr_m`` are
+    :func:`pwb.reconstruction.contain.contained_rings`' ``k_noise`` and ``corr_m``), the
+    margin added to every span's shift; where that polygon is not valid with its holes,
+    the refit and area-keeping path above.
     """
     out = []
     for p in region.geoms:
@@ -238,9 +282,14 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
             if (simple.is_empty or not simple.is_valid or not isinstance(simple, Polygon)
                     or len(simple.interiors) != len(q.interiors)):
                 simple = q.simplify(tol_m, preserve_topology=True)
-            if refit:
-                simple = _refit_polygon(simple, q, tol_m)
-            q = _keep_area(simple, q, tol_m, margin_m)
+            held = (_contain_polygon(simple, q, tol_m, k_noise=contain_k, corr_m=corr_m,
+                                     margin_m=margin_m) if contain else None)
+            if held is not None:
+                q = held
+            else:
+                if refit:
+                    simple = _refit_polygon(simple, q, tol_m)
+                q = _keep_area(simple, q, tol_m, margin_m)
             if fill_depth_m > 0 and isinstance(q, Polygon):
                 q = fill_shallow_pockets(q, fill_depth_m)
         out.extend(as_multipolygon(q).geoms)

@@ -197,3 +197,32 @@ def test_refitted_simplification_follows_the_border_not_its_noise():
         true_pts = shapely.points(r_true * np.cos(t), r_true * np.sin(t))
         err = [shapely.distance(true_pts, g).mean() for g in (got, ref)]
         assert err[0] < 0.8 * err[1]
+
+
+def test_containing_simplification_holds_the_border():
+    """``contain=True``: each span's line moved out until it holds the border (outer rings
+    out, holes in), so the polygon contains the ring it simplifies (where plain
+    Douglas-Peucker and the area-keeping offset both cut inside a round border), with the
+    same vertex count and an outward excess of a fraction of the tolerance; an ellipse
+    (varying curvature, both orientations of the hole) as well as circles."""
+    import shapely
+    from shapely.geometry import Polygon as P
+
+    from pwb.reconstruction.polygons import as_multipolygon, simplify_region
+
+    a = np.linspace(0.013, 2 * np.pi + 0.013, 600, endpoint=False)
+    tol = 1.5e-3
+    for (rx, ry), (hx, hy), hole_dir in (((0.05, 0.05), (0.02, 0.02), -1),
+                                         ((0.06, 0.035), (0.015, 0.01), 1)):
+        outer = np.column_stack([rx * np.cos(a) + 1e-4, ry * np.sin(a)])
+        hole = np.column_stack([hx * np.cos(hole_dir * a) + 3e-4, hy * np.sin(hole_dir * a)])
+        poly = P(outer, [hole])
+        kept = simplify_region(as_multipolygon(poly), tol, 1e-6, refit=True).geoms[0]
+        got = simplify_region(as_multipolygon(poly), tol, 1e-6, contain=True).geoms[0]
+        assert got.is_valid and len(got.interiors) == 1
+        assert poly.difference(kept).area > 1e-4 * poly.area  # the area-keeping cuts in
+        assert poly.difference(got).area < 1e-7 * poly.area  # the containing one does not
+        assert abs(len(got.exterior.coords) - len(kept.exterior.coords)) <= 1
+        d = shapely.distance(shapely.points(np.asarray(got.exterior.coords)), poly.exterior)
+        assert d.max() < tol
+        assert (got.area - poly.area) / poly.exterior.length < 0.5 * tol
