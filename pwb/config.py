@@ -113,15 +113,20 @@ class Reconstruction:
     #: The fine trace's simplified polygon holds its traced border: each span's line moved
     #: out by the largest excursion of the parabola fitted to its samples
     #: (:mod:`pwb.reconstruction.contain`), in place of the refit and the area-keeping
-    #: offset (``containment_margin_px`` is then added to every span's shift). False:
-    #: ``simplify_refit`` and the area kept. Off: it trades pipeline / floor for missed
-    #: volume at about the rate a uniform margin does (issue 16; twin, organic set, three
-    #: poses each, the same stored frames, worst object): at 320x240 missed volume
-    #: 1.59 % -> 0.94 %, pipeline / floor 1.22 -> 1.38 (a uniform 0.06 px margin: 0.75 %,
-    #: 1.43); at 640x480 0.47 % -> 0.26 %, 1.11 -> 1.21. At 64 samples a pixel (almost no
-    #: border noise) it takes the hand from 0.71 % to 0.29 % (1.17 -> 1.32), at a 0.05 px
-    #: tolerance to 0.22 % (1.16). See the module for the rest of the sweep.
+    #: offset (``containment_margin_px`` is then added to every span's shift), at
+    #: ``contain_tol_px``. False: ``simplify_refit`` and the area kept. Off: it trades
+    #: pipeline / floor for missed volume (issue 16; twin, organic set, three poses each,
+    #: the same stored frames, worst object; 320x240 | 640x480): today 1.22, 1.59 % |
+    #: 1.11, 0.47 %; contained at 0.2 px (the same CPU time as today) 1.30, 1.06 % |
+    #: 1.17, 0.30 %; at 0.1 px (+30 % CPU) 1.25, 1.28 % | 1.12, 0.36 %. A uniform margin
+    #: buys less: 0.03 px, 1.31, 1.06 % on the hand (contained at 0.2 px: 1.30, 1.02 %).
+    #: At 64 samples a pixel (almost no border noise) containment at 0.05 px takes the
+    #: hand to 0.22 % (1.16). See :mod:`pwb.reconstruction.contain` for the sweep.
     simplify_contain: bool = False
+    #: The fine trace's simplification tolerance (px) where ``simplify_contain`` is on
+    #: (``simplify_tol_px`` otherwise): a contained span's cost is its arc's bulge past
+    #: the chord, which falls with the span's square.
+    contain_tol_px: float = 0.2
     #: ... plus this many times the parabola's own uncertainty (its residual RMS over the
     #: square root of the span's length in ``contain_corr_px``). 0: the fit alone.
     contain_noise_k: float = 0.0

@@ -42,16 +42,25 @@ At 320x240, (pipeline / floor, missed volume) of the worst object and of the han
 - tolerance 0.2 px, area kept: (1.21, 1.54 %); hand (1.21, 1.49 %)
 - contained, 0.3 px: (1.38, 0.94 %); hand (1.38, 0.85 %); with ``k_noise`` 1: hand
   (1.45, 0.65 %)
+- contained, 0.2 px (``contain_tol_px``): (1.30, 1.06 %); hand (1.30, 1.02 %)
 - contained, 0.15 px: (1.28, 1.19 %); hand (1.28, 1.11 %); ``k_noise`` 1: (1.31, 1.01 %),
   hand (1.31, 0.95 %); ``k_noise`` 2: hand (1.36, 0.81 %)
+- contained, 0.1 px: (1.25, 1.28 %); hand (1.25, 1.22 %); area kept at 0.1 px: hand
+  (1.21, 1.45 %)
 
-At 640x480: today 1.11, 0.47 %; contained 1.21, 0.26 %; at 0.15 px 1.15, 0.31 %, with
-``k_noise`` 1 1.17, 0.27 %. Containment at 0.15 px lies ~0.1 point of missed volume below
-the uniform margins' curve at the same ratio, at 0.3 px on it; none of the settings meets
-issue 16's targets (missed 0.1 %, ratio 1.15 / 1.08) on 4-sample frames. The cone and
-pyramid (blurred trace: not contained) are unchanged. Cost (thread CPU, seven frames to a
-mesh, loaded machine, interleaved medians): the hand 22.1 -> 20.3 ms contained at 0.3 px
-(no refit, no offset buffers), 25.3 ms at 0.15 px; the torus knot 50.2 -> 45.7 / 54.2.
+At 640x480 (worst): today 1.11, 0.47 %; contained at 0.3 / 0.2 / 0.15 / 0.1 px 1.21, 0.26 %
+/ 1.17, 0.30 % / 1.15, 0.31 % / 1.12, 0.36 %; at 0.15 px with ``k_noise`` 1 1.17, 0.27 %.
+The finer the tolerance, the further containment lies below the uniform margins' curve
+(at 0.3 px on it; at 0.1 px 0.15-0.2 point of missed volume below it at the same ratio);
+none of the settings meets issue 16's targets (missed 0.1 %, ratio 1.15 / 1.08) on
+4-sample frames. The cone and pyramid (blurred trace: not contained) are unchanged. Also
+tried, all on or above the margins' curve: the border's curvature flow undone (``p -
+beta p_ss``, beta 0.1-0.2 px^2: it corrects the trace's pull of convex parts inward, -0.08
+px at tips on 64-sample frames), the hand 1.17, 1.88 % (a -0.02 px margin: 1.17, 1.95 %),
+outward only 1.23, 1.45 % (on the curve), with 1.5-2 px smoothing worse. Cost (thread CPU,
+seven frames to a mesh, loaded machine, interleaved medians; today / contained at 0.3, 0.2,
+0.1 px): the hand 23.0 / 21.5, 23.9, 30.5 ms; the figure 21.3 / 19.4, 21.9, 27.7; the
+torus knot 48.5 / 45.2, 48.0, 62.9.
 """
 
 from __future__ import annotations

@@ -259,7 +259,7 @@ def shadow_polygon(ratio: np.ndarray, model: CameraModel, light: int, *, desk_z:
     elif cfg.simplify_tol_m is not None:
         tol = cfg.simplify_tol_m
     else:
-        tol = cfg.simplify_tol_px * px_m
+        tol = (cfg.contain_tol_px if cfg.simplify_contain else cfg.simplify_tol_px) * px_m
     trace = "fine"
     if box is None:
         box = shadow_box(ratio, cfg.shadow_level)  # every trace below shares it

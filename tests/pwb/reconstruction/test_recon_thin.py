@@ -361,3 +361,30 @@ def test_capture_views_traces_no_view_blurred_after_a_fine_one(rig, monkeypatch)
     assert [v.trace for v in made] == ["fine", "fine", "fine"]
     assert traced == [(1, RECONSTRUCTION.thin_feature_px), (2, None), (0, None)]
     assert len(normalised) == 2  # lights 1 and 2; light 0's frame was kept
+
+
+def test_contained_simplification_holds_the_exact_shadow(rig):
+    """``simplify_contain``: on an exactly box-filtered ellipse with a hole (fine trace),
+    the polygon leaves out about half as much of the true shadow as the area-keeping one
+    (which cuts into every convex stretch), for a few hundredths of a pixel more excess."""
+    from pwb.reconstruction.polygons import pixel_footprint_m, pixels_to_desk
+
+    model = rig.under_camera.model()
+    px = pixel_footprint_m(model)
+    a = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    outer = np.column_stack([160.3 + 30 * np.cos(a), 120.2 + 18 * np.sin(a)])
+    hole = np.column_stack([158.1 + 9 * np.cos(a), 121.4 + 5 * np.sin(a)])
+    dark = Polygon(outer, [hole])
+    ratio = _coverage(dark, H=240, W=320, ss=8)
+    truth = Polygon(pixels_to_desk(outer, model), [pixels_to_desk(hole, model)])
+    fine = dataclasses.replace(RECONSTRUCTION, thin_feature_px=None)
+    missed, excess = [], []
+    for on in (False, True):
+        cfg = dataclasses.replace(fine, simplify_contain=on)
+        (p,) = shadow_polygon(ratio, model, 0, cfg=cfg).region_desk.geoms
+        assert len(p.interiors) == 1
+        missed.append(truth.difference(p).area / truth.boundary.length / px)
+        excess.append(p.difference(truth).area / truth.boundary.length / px)
+    # mean depth (px) of the true shadow left out: 0.026 -> 0.014 (the rest is the trace's)
+    assert missed[1] < 0.65 * missed[0]
+    assert excess[1] < 0.06  # mean outward excess (px): 0.024 -> 0.036
