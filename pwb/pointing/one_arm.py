@@ -31,7 +31,7 @@ from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.side_view import image_bend
+from pwb.pointing.side_view import finger_axis_tip, image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
 
@@ -98,17 +98,33 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
     tip possibly replaced) with the body model where the side view shows a bend, kept only
     where the model's arm lies on the side view's."""
     shadow_axis = None
+    side_arm0 = side_arm
     # measured only where the side view shows a bend (a straight arm's wrist turns
     # its hand, not its upper arm: it stays below the threshold)
     if under_model is not None and image_bend(side_arm) > params.axis_max_bend:
         shadow_axis = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z,
                                         params=params)
+        if not arm.wide_hand and side.regions.change is not None:
+            # the pointing tip is the end of the finger's axis, which a bent arm's finger
+            # turns from the direction to the upper arm (finger_axis_tip)
+            tip_img = finger_axis_tip(side.regions.change, side_arm.tip_img,
+                                      side_arm.crossing_img if side_arm.crossing_img
+                                      is not None else side_arm.origin_img, params)
+            if tip_img is not None:
+                side_arm = evolve(side_arm, tip_img=tip_img)
     # a wide hand's tip in the shadow (its far end modelled) and in the side view (its
     # extreme there) may be points of the hand up to half its width apart
     p_arm = _wide_params(params) if arm.wide_hand else params
     ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
                       desk_z=desk_z, timestamp=timestamp, params=p_arm,
                       shadow_axis=shadow_axis)
+    if not ray.ok and side_arm is not side_arm0:
+        # refused with the finger's axis tip (a cut at the plane's conditioning limit):
+        # the tip the side view found first
+        side_arm = side_arm0
+        ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model, light_world,
+                          desk_z=desk_z, timestamp=timestamp, params=p_arm,
+                          shadow_axis=shadow_axis)
     if (ray.ok and ray.elbow_world is not None
             and not on_side_arm(side.regions.change, side_model, model_arm(ray), params)):
         # the body model's shoulder is off the side view's arm: the upper arm's axis

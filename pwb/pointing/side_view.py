@@ -251,6 +251,40 @@ def tip_on_line(change: np.ndarray, t: np.ndarray, line_img: np.ndarray,
                      radius_px=params.side_tip_radius_px)
 
 
+def finger_axis_tip(change: np.ndarray, tip_img: np.ndarray, from_img: np.ndarray,
+                    params: Pointing = POINTING) -> np.ndarray | None:
+    """The side fingertip as the end of the finger's own axis, not of the arm's.
+
+    :func:`tip_on_line` takes the arm pixel farthest from the upper-arm point: on the
+    finger's rounded end that is the point facing the upper arm, off the finger's axis by
+    the finger's radius times the sine of the angle between the finger and that direction
+    (a bent arm's forearm and finger point 10-30 degrees above the shoulder-tip line:
+    2-4 mm below the truth's tip, which is the end of the finger's axis). Here the
+    finger's direction is the silhouette's principal axis within ``finger_axis_px`` of the
+    point that far behind ``tip_img`` (:func:`local_direction`), and the tip is the arm
+    pixel near ``tip_img`` farthest along it, refined to sub-pixel.
+
+    Returns
+    -------
+    tip_img : (2,) float64 or None
+        None where the finger's direction is not found (round: the finger points at the
+        camera) or turns from the upper arm's direction by more than ``finger_max_turn``.
+    """
+    tip = np.asarray(tip_img, np.float64)
+    u = tip - np.asarray(from_img, np.float64)
+    u /= max(math.hypot(float(u[0]), float(u[1])), 1e-9)
+    r = params.finger_axis_px
+    d = local_direction(change, tip - r * u, params.side_level, r)
+    if d is None:
+        return None
+    if d @ u < 0:
+        d = -d
+    if d @ u < math.cos(params.finger_max_turn):
+        return None
+    return _local_tip(change, tip, tip - 1000.0 * d, params.side_level,
+                      radius_px=params.side_tip_radius_px)
+
+
 def axis_edges(change: np.ndarray, start_img: np.ndarray, toward_img: np.ndarray,
                params: Pointing = POINTING) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The upper arm's two outline edges next to ``start_img`` (for its axis plane).
