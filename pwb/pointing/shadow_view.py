@@ -182,6 +182,12 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
     border). The observation keeps the analysis' change image (``change``): valid until
     the next shadow frame is analysed into the same buffer."""
     regions = analysis.arms
+    if len(regions) > 1 and any(r.length_px >= params.min_length_px for r in regions):
+        # a region too short to triangulate beside one that is not is a fragment of an
+        # arm's shadow that the border cuts off (a bent arm's upper arm leaving the image
+        # and its forearm coming back), not another user's arm: dropped, so that the arm
+        # is triangulated as one user's
+        regions = tuple(r for r in regions if r.length_px >= params.min_length_px)
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
     pts = (unproject_desk(under_model, np.vstack(
