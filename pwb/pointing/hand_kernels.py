@@ -159,9 +159,6 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
     if not ok_line[mid_line]:
         return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide
     centre_k = kk[mid_line]
-    # the farthest exit; of the lines within half a pixel of it the one nearest the
-    # centreline, and the middle of the run of such lines around it (the apex of that
-    # finger's rounded end, the middle of a flat front)
     k_max = -np.inf
     for q in range(len(offs)):
         if ok_line[q] and kk[q] > k_max:
@@ -170,16 +167,9 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
     for q in range(len(offs)):
         if ok_line[q] and kk[q] >= k_max - 2.0 and (qi < 0 or abs(offs[q]) < abs(offs[qi])):
             qi = q
-    qa = qi
-    while qa > 0 and ok_line[qa - 1] and kk[qa - 1] >= k_max - 2.0:
-        qa -= 1
-    qb = qi
-    while qb < len(offs) - 1 and ok_line[qb + 1] and kk[qb + 1] >= k_max - 2.0:
-        qb += 1
-    s_out = ks[0] + 0.25 * k_max
-    o = 0.5 * (offs[qa] + offs[qb])
-    ox = (tx + s_out * dx) + o * px
-    oy = (ty + s_out * dy) + o * py
+    s_out = ks[0] + 0.25 * kk[qi]
+    ox = (tx + s_out * dx) + offs[qi] * px
+    oy = (ty + s_out * dy) + offs[qi] * py
     s_c = ks[0] + 0.25 * centre_k
     cx, cy = tx + s_c * dx, ty + s_c * dy
     has_c = math.sqrt((cx - t0x) ** 2 + (cy - t0y) ** 2) <= max_shift_px

@@ -175,9 +175,7 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         the index). So the far end is the last exit along the hand's axis over lines
         parallel to the centreline within this fraction of the hand's width (median over
         the profiles) of it: the middle finger's end, not the index's (a third of the
-        span out) nor the little finger's; the apex of its rounded end (the middle of the
-        lines whose exits lie within half a pixel of the farthest). 0: the centreline's
-        exit alone.
+        span out) nor the little finger's. 0: the centreline's exit alone.
 
     Returns
     -------
@@ -281,21 +279,12 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     a_v, b_v = vals[rows, last], vals[rows, nxt]
     kk = last + (a_v - level) / np.maximum(a_v - b_v, 1e-9)
     centre_k = float(kk[mid_line])
-    # the farthest exit; of the lines within half a pixel of it, the one nearest the
-    # centreline (the middle finger's, where the ring's or the index's end lies as far
-    # out), and around it the run of such lines: the run's middle is the apex of that
-    # finger's rounded end (on its axis: half a pixel is less than the rounding a tenth of
-    # the span off it, where the line nearest the centreline lies) or the middle of a
-    # flat front (a fist's)
-    kk_ok = np.where(ok_line, kk, -np.inf)
-    k_max = float(kk_ok.max())
-    near = ok_line & (kk >= k_max - 2.0)
-    a = b = int(np.flatnonzero(near)[np.argmin(np.abs(offs[near]))])
-    while a > 0 and near[a - 1]:
-        a -= 1
-    while b < len(offs) - 1 and near[b + 1]:
-        b += 1
-    out = tip + (ks[0] + 0.25 * k_max) * d + 0.5 * (offs[a] + offs[b]) * perp
+    exits = [(float(kk[i]), int(i)) for i in np.flatnonzero(ok_line)]
+    # the farthest exit; within half a pixel of it (a flat front: a fist's), the line
+    # nearest the centreline
+    k_max = max(k for k, _ in exits)
+    k, i = min((e for e in exits if e[0] >= k_max - 2.0), key=lambda e: abs(offs[e[1]]))
+    out = tip + (ks[0] + 0.25 * k) * d + offs[i] * perp
     centre = tip + (ks[0] + 0.25 * centre_k) * d
     if np.linalg.norm(centre - tip0) > max_shift_px:
         centre = None  # not this hand's end
