@@ -252,12 +252,16 @@ class Pointing:
     #: Side view: the fingertip is searched this close (px) to where the light's ray
     #: through the shadow's fingertip last leaves the arm in the side image.
     side_tip_radius_px: int = 6
-    #: ... and on a bent arm (``pwb.pointing.side_view.finger_axis_tip``) it is the end of
-    #: the finger's own axis: the silhouette's direction within this radius (px) of the
-    #: point this far behind the tip (the twin's index finger is ~20 px long in the side
-    #: view, its distal half ~2 cm), kept where it turns from the upper arm's direction
-    #: by at most ``finger_max_turn`` (rad; a bent arm's finger turns 10-30 degrees).
-    finger_axis_px: float = 5.0
+    #: ... and on an arm the side view shows bent (``pwb.pointing.side_view.finger_axis_tip``)
+    #: it is the end of the finger's own axis: the direction of the silhouette's mass
+    #: within this radius (px) of the point this far behind the tip (the distal 1.5-2.5 cm
+    #: of a finger 3-4 px wide; wider, the disc reaches the hand behind a finger that the
+    #: side view foreshortens), kept where it turns from the direction to the upper arm by
+    #: at most ``finger_max_turn`` (rad; a bent arm's finger turns 10-30 degrees).
+    #: Measured on the development seeds (bent sets, median fingertip error): 3 px 0.44 cm,
+    #: 4 px 0.40, 5 px 0.39, none 0.52; the cursor improved on 81 poses and worsened on 41
+    #: at 3 px, 98 and 68 at 5 px. 0 turns it off.
+    finger_axis_px: float = 3.0
     finger_max_turn: float = 0.785
     #: Side view: the upper arm's two edges are sampled on profiles across it from this far
     #: behind to this far ahead (px, along the arm) of the first upper-arm point, each

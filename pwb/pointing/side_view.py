@@ -261,8 +261,10 @@ def finger_axis_tip(change: np.ndarray, tip_img: np.ndarray, from_img: np.ndarra
     (a bent arm's forearm and finger point 10-30 degrees above the shoulder-tip line:
     2-4 mm below the truth's tip, which is the end of the finger's axis). Here the
     finger's direction is the silhouette's principal axis within ``finger_axis_px`` of the
-    point that far behind ``tip_img`` (:func:`local_direction`), and the tip is the arm
-    pixel near ``tip_img`` farthest along it, refined to sub-pixel.
+    point that far behind ``tip_img``, and the tip is the arm
+    pixel near ``tip_img`` farthest along it, refined to sub-pixel. The direction is the
+    change image's mass (:func:`mass_direction`): a finger 3-4 px wide in the side view
+    leaves too few whole pixels for :func:`local_direction`'s count.
 
     Returns
     -------
@@ -270,11 +272,13 @@ def finger_axis_tip(change: np.ndarray, tip_img: np.ndarray, from_img: np.ndarra
         None where the finger's direction is not found (round: the finger points at the
         camera) or turns from the upper arm's direction by more than ``finger_max_turn``.
     """
+    r = params.finger_axis_px
+    if r <= 0:
+        return None
     tip = np.asarray(tip_img, np.float64)
     u = tip - np.asarray(from_img, np.float64)
     u /= max(math.hypot(float(u[0]), float(u[1])), 1e-9)
-    r = params.finger_axis_px
-    d = local_direction(change, tip - r * u, params.side_level, r)
+    d = mass_direction(change, tip - r * u, r)
     if d is None:
         return None
     if d @ u < 0:
@@ -456,3 +460,35 @@ def side_along(regions: BorderAnalysis, side_model: CameraModel,
     labels = (region_labels(regions.change, params)
               if sum(a is not None for a in arms) > 1 else None)
     return SideObservation(regions, arms, labels, timestamp)
+
+
+def mass_direction(change: np.ndarray, at_img: np.ndarray, radius_px: float
+                   ) -> np.ndarray | None:
+    """(2,) unit principal axis of the change image's mass within ``radius_px`` of
+    ``at_img`` (sign arbitrary): :func:`local_direction` with every pixel weighted by its
+    change (clipped to [0, 1]) and by how much of it lies inside the disc, so that the
+    silhouette's partly covered edge pixels place a finger 3-4 px wide to a fraction of a
+    pixel. None where it is round (the two moments within 20 %) or holds less than five
+    pixels' mass.
+    """
+    h, w = change.shape
+    x0, y0 = float(at_img[0]), float(at_img[1])
+    r = int(math.ceil(radius_px)) + 1
+    xa, xb = max(int(x0) - r, 0), min(int(x0) + r + 2, w)
+    ya, yb = max(int(y0) - r, 0), min(int(y0) + r + 2, h)
+    if xa >= xb or ya >= yb:
+        return None
+    m = np.clip(change[ya:yb, xa:xb].astype(np.float64), 0.0, 1.0)
+    ys, xs = np.mgrid[ya:yb, xa:xb]
+    dx, dy = xs - x0, ys - y0
+    m = m * np.clip(radius_px + 0.5 - np.sqrt(dx * dx + dy * dy), 0.0, 1.0)
+    tot = m.sum()
+    if tot < 5:
+        return None
+    mx, my = (m * dx).sum() / tot, (m * dy).sum() / tot
+    dx, dy = dx - mx, dy - my
+    sxx, syy, sxy = (m * dx * dx).sum(), (m * dy * dy).sum(), (m * dx * dy).sum()
+    evals, evecs = np.linalg.eigh(np.array([[sxx, sxy], [sxy, syy]]))
+    if evals[1] < 1.2 * max(evals[0], 1e-9):
+        return None
+    return evecs[:, 1]
