@@ -38,10 +38,11 @@ And the pointing model's (``docs/pointing.md``): the ray runs from the shoulder 
 pointing tip. For a straight arm the upper-arm point lies on that line. For a bent arm the
 upper arm's 3D axis is the intersection of the side camera's axis plane and the light's
 (fitted to the edges of the shadow's straight stretch next to the border,
-``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_direction`); where it
+``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_axis`); where it
 turns from the line to the fingertip by more than ``axis_max_bend``, the body model puts
-the elbow on that axis ``forearm_hand_m`` from the tip and the shoulder ``upper_arm_m``
-behind it (:func:`shoulder_point`), and the ray runs from there
+the elbow on that axis (through its point nearest the upper-arm point: that point's own
+cut is off the axis by 0.5-0.7 cm) ``forearm_hand_m`` from the tip and the shoulder
+``upper_arm_m`` behind it (:func:`shoulder_point`), and the ray runs from there
 (``arm_source = "shoulder_model"``).
 """
 
@@ -225,23 +226,48 @@ def _axis_point(arm_world, p_img, origin_desk, light_world, side_model, side, ti
     return np.array([px, py, pz]), tip_ray, n
 
 
-def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
-                        axis_left_desk: np.ndarray, axis_right_desk: np.ndarray,
-                        origin_desk: np.ndarray, toward_world: np.ndarray) -> np.ndarray:
-    """(3,) unit direction of the upper arm's 3D axis, toward ``toward_world``.
+def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
+                   light_world: np.ndarray, axis_left_desk: np.ndarray,
+                   axis_right_desk: np.ndarray, origin_desk: np.ndarray,
+                   toward_world: np.ndarray, near_world: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The upper arm's 3D axis: where the side camera's axis plane and the light's meet.
 
     The axis lies in the side camera's axis plane (normal ``side_normal``) and in the
     light's: the plane through the light and the shadow's straight stretch, fitted to its
     edges on the glass (:func:`pwb.pointing.arm_axis.axis_plane` with the light as the
-    centre); it runs along their intersection.
+    centre); it runs along their intersection, toward ``toward_world``. Its point given is
+    the one nearest ``near_world`` (the upper-arm point): the point of both planes nearest
+    it.
+
+    Parameters
+    ----------
+    side_normal : (3,) float
+        Unit normal of the side camera's axis plane, which holds ``side_center``.
+    near_world : (3,) float
+        World metres.
+
+    Returns
+    -------
+    (point_world, direction) : ((3,) float64, (3,) float64)
+        The point is ``near_world`` itself where the planes are (nearly) parallel.
     """
     L = np.asarray(light_world, np.float64)
     n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
                      np.asarray(origin_desk, np.float64) - L)
-    (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
-    d = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])  # np.cross
-    d /= max(np.linalg.norm(d), 1e-12)
-    return d if d @ toward_world >= 0 else -d
+    n_s = np.asarray(side_normal, np.float64)
+    d = np.cross(n_s, n_l)
+    norm = float(np.linalg.norm(d))
+    d = d / max(norm, 1e-12)
+    if d @ toward_world < 0:
+        d = -d
+    p = np.asarray(near_world, np.float64)
+    if norm < 1e-3:
+        return p, d
+    # min |x - p| with n_s . x = n_s . c and n_l . x = n_l . L
+    N = np.stack([n_s, n_l])
+    r = N @ p - np.array([n_s @ np.asarray(side_center, np.float64), n_l @ L])
+    return p - N.T @ np.linalg.solve(N @ N.T, r), d
 
 
 def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
@@ -426,10 +452,14 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     elbow = None
     if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
         # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
-        up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
-                                 np.asarray(origin_desk, np.float64), tip - arm)
+        on_axis, up = upper_arm_axis(side_normal, camera_center(side_model), L,
+                                     shadow_axis[0], shadow_axis[1],
+                                     np.asarray(origin_desk, np.float64), tip - arm, arm)
         if float(up @ direction) < math.cos(params.axis_max_bend):
-            shoulder = shoulder_point(arm, up, tip, params=params)
+            # the upper-arm point onto that axis: its cut with the side camera's axis plane
+            # is off it by the shadow origin's error across the light's plane (0.5-0.7 cm
+            # median), and the shoulder model's shoulder lies a few cm from it
+            shoulder = shoulder_point(on_axis, up, tip, params=params)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
                 elbow = shoulder + params.upper_arm_m * up
