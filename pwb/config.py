@@ -315,6 +315,12 @@ class Pointing:
     #: ... and a model elbow that bends the arm by less than this (rad) is not one: the
     #: straight stretch ended at the wrist or the hand, the arm is straight.
     elbow_min_bend: float = 0.17
+    #: The shoulder model is not built where the upper arm's measured axis turns from the
+    #: line to the tip by more than the body model does at this elbow flexion (rad; 90
+    #: degrees: 56 degrees between the upper arm and the shoulder-tip line; a pointing arm
+    #: is flexed less, the twin's by 20-60 degrees, at most 40 between the two): such an
+    #: axis was fitted to the forearm's shadow.
+    elbow_max_flexion: float = 1.5708
     #: ... and the upper arm's direction runs from the upper-arm point to the elbow: at
     #: least this far (m) apart, where an elbow 3 cm off along the side view's line of
     #: sight (a straight stretch ended 5-20 px early) turns it by at most 15 degrees.

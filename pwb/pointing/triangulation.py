@@ -270,6 +270,15 @@ def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
     return p - N.T @ np.linalg.solve(N @ N.T, r), d
 
 
+def _max_turn(params: Pointing) -> float:
+    """The largest angle (rad) between the upper arm and the shoulder-tip line that the
+    body model gives: at the elbow's largest flexion for pointing, ``elbow_max_flexion``
+    (beyond it the measured axis is not the upper arm's: the shadow's straight stretch
+    was the forearm's)."""
+    f, u, a = params.forearm_hand_m, params.upper_arm_m, params.elbow_max_flexion
+    return math.atan2(f * math.sin(a), u + f * math.cos(a))
+
+
 def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
                    params: Pointing = POINTING, forearm_m: float | None = None
                    ) -> np.ndarray | None:
@@ -459,7 +468,8 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
             # the upper-arm point onto that axis: its cut with the side camera's axis plane
             # is off it by the shadow origin's error across the light's plane (0.5-0.7 cm
             # median), and the shoulder model's shoulder lies a few cm from it
-            shoulder = shoulder_point(on_axis, up, tip, params=params)
+            shoulder = (shoulder_point(on_axis, up, tip, params=params)
+                        if float(up @ direction) > math.cos(_max_turn(params)) else None)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
                 elbow = shoulder + params.upper_arm_m * up
