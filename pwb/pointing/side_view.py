@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -468,27 +469,34 @@ def mass_direction(change: np.ndarray, at_img: np.ndarray, radius_px: float
     ``at_img`` (sign arbitrary): :func:`local_direction` with every pixel weighted by its
     change (clipped to [0, 1]) and by how much of it lies inside the disc, so that the
     silhouette's partly covered edge pixels place a finger 3-4 px wide to a fraction of a
-    pixel. None where it is round (the two moments within 20 %) or holds less than five
-    pixels' mass.
+    pixel. None where the disc leaves the image, is round (the two moments within 20 %)
+    or holds less than five pixels' mass.
     """
     h, w = change.shape
     x0, y0 = float(at_img[0]), float(at_img[1])
     r = int(math.ceil(radius_px)) + 1
-    xa, xb = max(int(x0) - r, 0), min(int(x0) + r + 2, w)
-    ya, yb = max(int(y0) - r, 0), min(int(y0) + r + 2, h)
-    if xa >= xb or ya >= yb:
+    xa, ya = int(x0) - r, int(y0) - r
+    if xa < 0 or ya < 0 or xa + 2 * r + 2 > w or ya + 2 * r + 2 > h:
         return None
-    m = np.clip(change[ya:yb, xa:xb].astype(np.float64), 0.0, 1.0)
-    ys, xs = np.mgrid[ya:yb, xa:xb]
-    dx, dy = xs - x0, ys - y0
-    m = m * np.clip(radius_px + 0.5 - np.sqrt(dx * dx + dy * dy), 0.0, 1.0)
-    tot = m.sum()
-    if tot < 5:
+    win = cv2.min(cv2.max(change[ya:ya + 2 * r + 2, xa:xa + 2 * r + 2], 0.0), 1.0)
+    gx, gy = _grid(2 * r + 2)
+    dist = cv2.magnitude(cv2.subtract(gx, x0 - xa), cv2.subtract(gy, y0 - ya))
+    inside = cv2.min(cv2.max(cv2.subtract(radius_px + 0.5, dist), 0.0), 1.0)
+    m = cv2.moments(cv2.multiply(win, inside))
+    if m["m00"] < 5.0:
         return None
-    mx, my = (m * dx).sum() / tot, (m * dy).sum() / tot
-    dx, dy = dx - mx, dy - my
-    sxx, syy, sxy = (m * dx * dx).sum(), (m * dy * dy).sum(), (m * dx * dy).sum()
-    evals, evecs = np.linalg.eigh(np.array([[sxx, sxy], [sxy, syy]]))
-    if evals[1] < 1.2 * max(evals[0], 1e-9):
+    a, b, c = m["mu20"], m["mu11"], m["mu02"]
+    half = 0.5 * math.hypot(a - c, 2.0 * b)
+    lo, hi = 0.5 * (a + c) - half, 0.5 * (a + c) + half
+    if hi < 1.2 * max(lo, 1e-9):
         return None
-    return evecs[:, 1]
+    th = 0.5 * math.atan2(2.0 * b, a - c)
+    return np.array([math.cos(th), math.sin(th)])
+
+
+@lru_cache(maxsize=8)
+def _grid(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, n) float32 column and row indices (read-only)."""
+    gy, gx = np.mgrid[0:n, 0:n].astype(np.float32)
+    gx.flags.writeable = gy.flags.writeable = False
+    return gx, gy

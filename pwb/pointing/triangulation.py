@@ -255,19 +255,26 @@ def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
     L = np.asarray(light_world, np.float64)
     n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
                      np.asarray(origin_desk, np.float64) - L)
-    n_s = np.asarray(side_normal, np.float64)
-    d = np.cross(n_s, n_l)
-    norm = float(np.linalg.norm(d))
-    d = d / max(norm, 1e-12)
+    (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
+    dx, dy, dz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # np.cross
+    sin_ab = math.sqrt(dx * dx + dy * dy + dz * dz)
+    d = np.array([dx, dy, dz]) / max(sin_ab, 1e-12)
     if d @ toward_world < 0:
         d = -d
     p = np.asarray(near_world, np.float64)
-    if norm < 1e-3:
+    if sin_ab < 1e-3:
         return p, d
-    # min |x - p| with n_s . x = n_s . c and n_l . x = n_l . L
-    N = np.stack([n_s, n_l])
-    r = N @ p - np.array([n_s @ np.asarray(side_center, np.float64), n_l @ L])
-    return p - N.T @ np.linalg.solve(N @ N.T, r), d
+    # min |x - p| with a . x = a . c and b . x = b . L (a, b unit): x = p - s a - t b
+    px, py, pz = p.tolist()
+    cx, cy, cz = (float(v) for v in side_center)
+    lx, ly, lz = L.tolist()
+    ra = a0 * (px - cx) + a1 * (py - cy) + a2 * (pz - cz)
+    rb = b0 * (px - lx) + b1 * (py - ly) + b2 * (pz - lz)
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    det = 1.0 - ab * ab
+    s_a, t_b = (ra - ab * rb) / det, (rb - ab * ra) / det
+    return np.array([px - s_a * a0 - t_b * b0, py - s_a * a1 - t_b * b1,
+                     pz - s_a * a2 - t_b * b2]), d
 
 
 def _max_turn(params: Pointing) -> float:
