@@ -252,7 +252,7 @@ class Pointing:
     #: Side view: the fingertip is searched this close (px) to where the light's ray
     #: through the shadow's fingertip last leaves the arm in the side image.
     side_tip_radius_px: int = 6
-    #: ... and on an arm the side view shows bent (``pwb.pointing.side_view.finger_axis_tip``)
+    #: ... and on an arm the side view shows bent (``pwb.pointing.finger.finger_axis_tip``)
     #: it is the end of the finger's own axis: the direction of the silhouette's mass
     #: within this radius (px) of the point this far behind the tip (the distal 1.5-2.5 cm
     #: of a finger 3-4 px wide; wider, the disc reaches the hand behind a finger that the

@@ -25,13 +25,14 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
+from pwb.pointing.finger import finger_axis_tip
 from pwb.pointing.hand import fist_ray, light_ray_tip
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.side_view import finger_axis_tip, image_bend
+from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
 
