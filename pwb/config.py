@@ -260,7 +260,9 @@ class Pointing:
     #: at most ``finger_max_turn`` (rad; a bent arm's finger turns 10-30 degrees).
     #: Measured on the development seeds (bent sets, median fingertip error): 3 px 0.44 cm,
     #: 4 px 0.40, 5 px 0.39, none 0.52; the cursor improved on 81 poses and worsened on 41
-    #: at 3 px, 98 and 68 at 5 px. 0 turns it off.
+    #: at 3 px, 100 and 68 at 5 px (where the test pose of
+    #: ``test_a_bent_arm_is_anchored_through_its_elbow`` turns 3.8 -> 4.2 degrees). 0 turns
+    #: it off.
     finger_axis_px: float = 3.0
     finger_max_turn: float = 0.785
     #: Side view: the upper arm's two edges are sampled on profiles across it from this far
