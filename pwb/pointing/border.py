@@ -3,9 +3,10 @@
 Stage: pointing, the image primitives shared by the shadow view
 (:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
 imports nothing else of :mod:`pwb.pointing` but its compiled loops
-(:mod:`pwb.pointing.line_kernels`). The caller turns its frame into a
-*normalised change image* ``c`` (0 = unchanged, 1 = fully changed: fully shadowed, or as
-bright as the arm) and a change mask; this module does what the paper does with it:
+(:mod:`pwb.pointing.line_kernels`, :mod:`pwb.pointing.region_kernels`). The caller turns
+its frame into a *normalised change image* ``c`` (0 = unchanged, 1 = fully changed:
+fully shadowed, or as bright as the arm) and a change mask; this module does what the
+paper does with it:
 
 1. take the regions of change (external contours, OpenCV);
 2. keep those that touch the image border the user stands at (the under-desk camera's top
@@ -34,6 +35,7 @@ from pwb.pointing.line_kernels import contour_scan as _contour_scan
 from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
+from pwb.pointing.region_kernels import border_runs as _border_runs
 
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
@@ -62,7 +64,8 @@ class ArmObservation:
 
     @property
     def length_px(self) -> float:
-        return float(np.linalg.norm(self.tip_img - self.origin_img))
+        d = self.tip_img - self.origin_img
+        return math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
 
 
 @dataclass(frozen=True)
@@ -227,12 +230,7 @@ def roi_of(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
     Every crossing of the edge level lies next to a mask pixel, so a change image
     computed inside this box and 0 outside gives the same sub-pixel edges as a full one.
     """
-    x, y, w, h = _mask_box(mask)  # cv2.boundingRect, compiled
-    if w == 0 or h == 0:
-        return slice(0, 0), slice(0, 0)
-    H, W = mask.shape
-    return (slice(max(y - margin, 0), min(y + h + margin, H)),
-            slice(max(x - margin, 0), min(x + w + margin, W)))
+    return grown_box(_mask_box(mask), margin, mask.shape)  # cv2.boundingRect, compiled
 
 
 #: Margin (px) of the change image's box around the mask: the sub-pixel refinements read
@@ -250,19 +248,45 @@ class ChangeBuffer:
     (:class:`pwb.pointing.tracker.PointingTracker` keeps none).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, dtype=np.float32) -> None:
+        self.dtype = np.dtype(dtype)
         self._img: np.ndarray | None = None
         self._box: tuple[slice, slice] | None = None
+        #: a second buffer of the same stream: the mask (uint8), :meth:`mask_buffer`
+        self._mask: ChangeBuffer | None = None
 
     def take(self, shape: tuple[int, int], box: tuple[slice, slice]) -> np.ndarray:
-        """(H, W) float32, 0 outside ``box`` (inside: stale, for the caller to overwrite)."""
+        """(H, W) ``dtype``, 0 outside ``box`` (inside: stale, for the caller to
+        overwrite)."""
         img = self._img
         if img is None or img.shape != tuple(shape):
-            img = self._img = np.zeros(shape, np.float32)
+            img = self._img = np.zeros(shape, self.dtype)
         elif self._box is not None:
-            img[self._box] = 0.0
+            img[self._box] = 0
         self._box = box
         return img
+
+    def mask_buffer(self) -> ChangeBuffer:
+        """The uint8 buffer of this stream's masks (beside its change images, kept as
+        long, overwritten as they are)."""
+        if self._mask is None:
+            self._mask = ChangeBuffer(np.uint8)
+        return self._mask
+
+    def swap(self, shape: tuple[int, int], box: tuple[slice, slice]
+             ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+        """As :meth:`take` but nothing zeroed: the image and the previous box
+        ``(r0, r1, c0, c1)``, 0 everywhere outside it, for a kernel that zeroes what of
+        it lies outside ``box`` and fills ``box`` (:mod:`pwb.pointing.region_kernels`)."""
+        img = self._img
+        prev = self._box
+        if img is None or img.shape != tuple(shape):
+            img = self._img = np.zeros(shape, self.dtype)
+            prev = None
+        self._box = box
+        if prev is None:
+            return img, (0, 0, 0, 0)
+        return img, (prev[0].start, prev[0].stop, prev[1].start, prev[1].stop)
 
 
 def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
@@ -271,6 +295,17 @@ def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
     if buffer is None:
         return np.zeros(shape, np.float32)
     return buffer.take(shape, box)
+
+
+def grown_box(box: tuple[int, int, int, int], margin: int, shape: tuple[int, int]
+              ) -> tuple[slice, slice]:
+    """:func:`roi_of` of a mask whose bounding box is ``box`` ``(x, y, w, h)``."""
+    x, y, w, h = box
+    if w == 0 or h == 0:
+        return slice(0, 0), slice(0, 0)
+    H, W = shape
+    return (slice(max(y - margin, 0), min(y + h + margin, H)),
+            slice(max(x - margin, 0), min(x + w + margin, W)))
 
 
 def cached_table(ref: np.ndarray, what, make):
@@ -350,8 +385,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         line, prof = mask[0], change[0]
     else:
         line, prof = mask[:, 0], change[:, 0]
-    runs = _runs(line)
-    spans_all = [_refine_run(prof, s, e, level) for s, e in runs]
+    # the runs along the border and their sub-pixel ends (_runs and _refine_run, compiled)
+    runs, spans_all = _border_runs(line, prof, level)
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:
@@ -375,18 +410,20 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         lo, hi = spans[0][0], spans[-1][1]
         mid = 0.5 * (lo + hi)
         if border == "top":
-            origin = np.array([mid, 0.0])
+            ox, oy = mid, 0.0
             seg = np.array([[lo, 0.0], [hi, 0.0]])
         else:
-            origin = np.array([0.0, mid])
+            ox, oy = 0.0, mid
             seg = np.array([[0.0, lo], [0.0, hi]])
+        origin = np.array([ox, oy])
         # the contour point farthest from the origin (squared distances, as floats)
-        far = pts_i[_farthest(pts_i, float(origin[0]), float(origin[1]))].astype(np.float64)
+        far = pts_i[_farthest(pts_i, ox, oy)].astype(np.float64)  # a new array
         tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
-               else far.copy())
+               else far)
         arms.append(ArmObservation(origin, tip, seg, area))
-    key = 0 if border == "top" else 1
-    arms.sort(key=lambda a: a.origin_img[key])
+    if len(arms) > 1:
+        key = 0 if border == "top" else 1
+        arms.sort(key=lambda a: a.origin_img[key])
     reason = ""
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"

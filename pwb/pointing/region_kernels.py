@@ -1,0 +1,254 @@
+"""Compiled twins of the views' thresholding: the mask's box in one pass over the frame,
+then the mask and the change image inside the box only.
+
+Stage: pointing, speed (issue 15); as :mod:`pwb.pointing.kernels` (the same results,
+checked by ``tests/pwb/pointing/test_kernels.py``). The reference
+(:func:`pwb.pointing.shadow_view.analyze_shadow`, :func:`pwb.pointing.side_view.analyze_side`
+with ``compiled=False``) thresholds the whole frame into a mask (``cv2.compare``), takes
+the mask's bounding box (:func:`pwb.pointing.border.roi_of`) and computes the change image
+inside it. Here:
+
+- :func:`threshold_box` reads the frame and its per-camera threshold table once, writing
+  nothing: the bounding box of ``image < table`` (or ``>``), exactly ``cv2.boundingRect``
+  of the reference's mask;
+- :func:`shadow_fill` and :func:`side_fill` write the mask (0/255, as ``cv2.compare``)
+  and the change image (as :func:`~pwb.pointing.kernels.shadow_change_into` and
+  :func:`~pwb.pointing.kernels.side_change_into`) inside the box grown by its margin, in
+  one pass; outside it both are 0, as the reference's are (no pixel of the mask lies
+  there).
+
+A frame is most of what a pair reads from memory: one read of it instead of a compare
+that also writes a full mask, and a second pass over that mask for its box.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _box_lt(image, thr):
+    """(x, y, w, h) of the pixels ``image < thr``: a count over each row, and over the
+    rows that have any a count per column; the box's columns are the first and last
+    counted (integer sums: they vectorise)."""
+    h, w = image.shape
+    y0, y1 = h, -1
+    col = np.zeros(w, np.int32)
+    for y in range(h):
+        im, th = image[y], thr[y]
+        n = 0
+        for x in range(w):
+            n += np.int32(im[x] < th[x])
+        if n == 0:
+            continue
+        if y0 > y:
+            y0 = y
+        y1 = y
+        for x in range(w):
+            col[x] += np.int32(im[x] < th[x])
+    return _box_of(col, y0, y1)
+
+
+@njit(cache=True)
+def _box_gt(image, thr):
+    """As :func:`_box_lt` for ``image > thr``."""
+    h, w = image.shape
+    y0, y1 = h, -1
+    col = np.zeros(w, np.int32)
+    for y in range(h):
+        im, th = image[y], thr[y]
+        n = 0
+        for x in range(w):
+            n += np.int32(im[x] > th[x])
+        if n == 0:
+            continue
+        if y0 > y:
+            y0 = y
+        y1 = y
+        for x in range(w):
+            col[x] += np.int32(im[x] > th[x])
+    return _box_of(col, y0, y1)
+
+
+@njit(cache=True, inline="always")
+def _box_of(col, y0, y1):
+    if y1 < 0:
+        return 0, 0, 0, 0
+    x0, x1 = 0, len(col) - 1
+    while col[x0] == 0:
+        x0 += 1
+    while col[x1] == 0:
+        x1 -= 1
+    return x0, y0, x1 - x0 + 1, y1 - y0 + 1
+
+
+def threshold_box(image: np.ndarray, thr: np.ndarray, above: bool) -> tuple[int, int, int, int]:
+    """``cv2.boundingRect(cv2.compare(image, thr, CMP_GT if above else CMP_LT))``.
+
+    Parameters
+    ----------
+    image, thr : (H, W) float32
+        The frame and its per-camera threshold table (C-contiguous).
+    above : bool
+        True: the pixels brighter than the table (the side view), False: darker (the
+        shadow view).
+
+    Returns
+    -------
+    (x, y, w, h) : int
+        All 0 when no pixel passes.
+    """
+    return _box_gt(image, thr) if above else _box_lt(image, thr)
+
+
+@njit(cache=True)
+def _zero_rest(a, prev, r0, r1, c0, c1):
+    """Zero ``a`` on the box ``prev`` ``(r0, r1, c0, c1)`` outside the box given."""
+    p0, p1, q0, q1 = prev
+    for y in range(p0, p1):
+        row = a[y]
+        if r0 <= y < r1:
+            for x in range(q0, min(q1, c0)):
+                row[x] = 0
+            for x in range(max(q0, c1), q1):
+                row[x] = 0
+        else:
+            for x in range(q0, q1):
+                row[x] = 0
+
+
+@njit(cache=True)
+def _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1, prev_c, prev_m):
+    _zero_rest(change, prev_c, r0, r1, c0, c1)
+    _zero_rest(mask, prev_m, r0, r1, c0, c1)
+    one, zero = np.float32(1.0), np.float32(0.0)
+    on, off = np.uint8(255), np.uint8(0)
+    for y in range(r0, r1):  # row slices: each loop vectorises
+        o, m, im = change[y, c0:c1], mask[y, c0:c1], image[y, c0:c1]
+        iv, th = inv[y, c0:c1], thr[y, c0:c1]
+        for x in range(c1 - c0):
+            o[x] = (one if iv[x] > zero else zero) - im[x] * iv[x]
+        for x in range(c1 - c0):
+            m[x] = on if im[x] < th[x] else off
+
+
+def _buffers(shape, box, buffer):
+    """The change image and the mask to fill, each with the box it is nonzero on."""
+    if buffer is None:
+        return (np.zeros(shape, np.float32), (0, 0, 0, 0), np.zeros(shape, np.uint8),
+                (0, 0, 0, 0))
+    change, prev_c = buffer.swap(shape, box)
+    mask, prev_m = buffer.mask_buffer().swap(shape, box)
+    return change, prev_c, mask, prev_m
+
+
+def shadow_fill(image: np.ndarray, inv: np.ndarray, thr: np.ndarray,
+                box: tuple[slice, slice], buffer=None) -> tuple[np.ndarray, np.ndarray]:
+    """The shadow's change image and mask, both 0 outside ``box``: inside it
+    ``mask = 255 * (image < thr)`` (uint8) and the change as
+    :func:`pwb.pointing.kernels.shadow_change_into` (float32, ``inv`` the inverse
+    background).
+
+    Parameters
+    ----------
+    buffer : pwb.pointing.border.ChangeBuffer, optional
+        Where both are built (only the part of the last box outside this one re-zeroed);
+        else new arrays.
+
+    Returns
+    -------
+    change : (H, W) float32
+    mask : (H, W) uint8
+    """
+    rows, cols = box
+    change, prev_c, mask, prev_m = _buffers(image.shape, box, buffer)
+    _shadow_fill(change, mask, image, inv, thr, rows.start, rows.stop, cols.start, cols.stop,
+                 prev_c, prev_m)
+    return change, mask
+
+
+@njit(cache=True)
+def _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale, prev_c, prev_m):
+    _zero_rest(change, prev_c, r0, r1, c0, c1)
+    _zero_rest(mask, prev_m, r0, r1, c0, c1)
+    z, one = np.float32(0.0), np.float32(1.0)
+    on, off = np.uint8(255), np.uint8(0)
+    for y in range(r0, r1):  # row slices: each loop vectorises
+        o, m, im = change[y, c0:c1], mask[y, c0:c1], image[y, c0:c1]
+        bg, th = background[y, c0:c1], thr[y, c0:c1]
+        for x in range(c1 - c0):
+            o[x] = min(max((im[x] - bg[x]) * scale, z), one)
+        for x in range(c1 - c0):
+            m[x] = on if im[x] > th[x] else off
+
+
+def side_fill(image: np.ndarray, background: np.ndarray, thr: np.ndarray,
+              box: tuple[slice, slice], full_level: float, buffer=None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The side view's change image and mask, both 0 outside ``box``: inside it
+    ``mask = 255 * (image > thr)`` (uint8) and the change as
+    :func:`pwb.pointing.kernels.side_change_into` (float32); ``buffer`` as
+    :func:`shadow_fill`."""
+    rows, cols = box
+    change, prev_c, mask, prev_m = _buffers(image.shape, box, buffer)
+    _side_fill(change, mask, image, background, thr, rows.start, rows.stop, cols.start,
+               cols.stop, np.float32(1.0 / full_level), prev_c, prev_m)
+    return change, mask
+
+
+@njit(cache=True)
+def _border_runs(line, prof, level):
+    """(K, 2) int64 runs and (K, 2) float64 sub-pixel spans of :func:`border_runs`."""
+    n = len(line)
+    runs = np.empty((n // 2 + 1, 2), np.int64)
+    k = 0
+    x = 0
+    while x < n:
+        if line[x] != 0:
+            s = x
+            while x + 1 < n and line[x + 1] != 0:
+                x += 1
+            runs[k, 0], runs[k, 1] = s, x
+            k += 1
+        x += 1
+    spans = np.empty((k, 2))
+    lv = np.float32(level)
+    tiny = np.float32(1e-9)
+    for i in range(k):
+        s, e = runs[i, 0], runs[i, 1]
+        lo, hi = s - 0.5, e + 0.5
+        if s > 0:
+            a, b = prof[s - 1], prof[s]
+            d = b - a
+            lo = (s - 1) + np.float64((lv - a) / (tiny if tiny > d else d))
+        if e < n - 1:
+            a, b = prof[e], prof[e + 1]
+            d = a - b
+            hi = e + np.float64((a - lv) / (tiny if tiny > d else d))
+        spans[i, 0], spans[i, 1] = lo, hi
+    return runs[:k].copy(), spans
+
+
+def border_runs(line: np.ndarray, prof: np.ndarray, level: float
+                ) -> tuple[list[tuple[int, int]], list[tuple[float, float]]]:
+    """The runs of nonzero ``line`` and their sub-pixel spans along ``prof``:
+    :func:`pwb.pointing.border._runs` and :func:`~pwb.pointing.border._refine_run` of each
+    (the fraction in float32, as numpy computes it on the float32 profile).
+
+    Parameters
+    ----------
+    line : (N,) uint8
+        The mask along the border.
+    prof : (N,) float32
+        The change image along the border.
+    level : float
+
+    Returns
+    -------
+    runs : list of (int, int)
+        Inclusive ``(start, end)``, in order.
+    spans : list of (float, float)
+    """
+    runs, spans = _border_runs(line, prof, float(level))
+    return [tuple(r) for r in runs.tolist()], [tuple(sp) for sp in spans.tolist()]
