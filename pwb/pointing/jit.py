@@ -4,12 +4,13 @@ Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernel
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
 :mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
-:mod:`~pwb.pointing.look_kernels`) are compiled by numba on their first call and cached in
-``__pycache__`` beside their modules (``cache=True``); later processes load them in a
-fraction of a second. A fresh checkout would pay the compilation (several seconds) in
-its first frame pair: :func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or
-``python -m pwb.pointing.jit``). It runs every kernel once on small inputs of the types
-the tracker passes (float32 images, float64 points, read-only sample grids).
+:mod:`~pwb.pointing.look_kernels`, :func:`pwb.pointing.finger.mass_direction`) are
+compiled by numba on their first call and cached in ``__pycache__`` beside their
+modules (``cache=True``); later processes load them in a fraction of a second. A fresh
+checkout would pay the compilation (several seconds) in its first frame pair:
+:func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or ``python -m
+pwb.pointing.jit``). It runs every kernel once on small inputs of the types the tracker
+passes (float32 images, float64 points, read-only sample grids).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 def warm_up() -> float:
     """Compile (or load from the cache) every pointing kernel; returns the seconds taken."""
     from pwb.pointing import camera_kernels as ck
+    from pwb.pointing import finger as fg
     from pwb.pointing import hand_kernels as hk
     from pwb.pointing import kernels as k
     from pwb.pointing import line_kernels as lk
@@ -33,6 +35,7 @@ def warm_up() -> float:
     img[8:16, :20] = 1.0
     p, d = np.array([2.0, 12.0]), np.array([1.0, 0.0])
     k.edge_points(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
+    fg.mass_direction(img, np.array([12.0, 12.0]), 3.0)
     k.limb_edges(img, p, d, 0.5, t_range=(0.0, 9.0), half_width_px=6.0)
     box = (slice(4, 20), slice(0, 24))
     out = np.zeros_like(img)

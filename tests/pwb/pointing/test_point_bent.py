@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from pwb.config import POINTING
-from pwb.pointing.finger import finger_axis_tip, mass_direction
+from pwb.pointing.finger import finger_axis_tip, mass_direction, mass_direction_reference
 from pwb.pointing.triangulation import upper_arm_axis
 
 SCALE = 16  # drawn at 16x and averaged down: partly covered edge pixels, as rendered
@@ -37,6 +37,19 @@ def test_mass_direction_places_a_thin_fingers_axis():
     cv2.circle(blob, (80, 60), 6, 1.0, -1)
     assert mass_direction(blob, np.array([80.0, 60.0]), 3.0) is None
     assert mass_direction(blob, np.array([1.0, 60.0]), 3.0) is None
+
+
+def test_compiled_mass_direction_is_the_reference():
+    rng = np.random.default_rng(7)
+    img = _finger((20, 30), (140, 90), 3.5)
+    img = np.clip(img + rng.normal(0.0, 0.03, img.shape), 0.0, 1.0).astype(np.float32)
+    for _ in range(300):
+        x = rng.uniform(0.0, 160.0)
+        p = np.array([x, 30 + (x - 20) * 0.5 + rng.uniform(-4, 4)])
+        a, b = mass_direction_reference(img, p, 3.0), mass_direction(img, p, 3.0)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert abs(float(a @ b)) > 1.0 - 1e-9
 
 
 def test_finger_axis_tip_is_the_end_of_the_fingers_axis():
