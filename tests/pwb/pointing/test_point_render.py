@@ -229,4 +229,3 @@ def test_a_bent_arm_is_anchored_through_its_elbow(scene, pose_deg):
     assert np.linalg.norm(ray.elbow_world - kp["elbow"]) < 0.05
     tip_e, dir_e, _ = _errors(ray, kp)
     assert tip_e < 1.5 and dir_e < 4.0
-
