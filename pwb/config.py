@@ -110,6 +110,30 @@ class Reconstruction:
     #: each span's border points (:func:`~pwb.reconstruction.simplify._fitted_rings`).
     #: False: plain Douglas-Peucker.
     simplify_refit: bool = True
+    #: The fine trace's simplified polygon holds its traced border: each span's line moved
+    #: out by the largest excursion of the parabola fitted to its samples
+    #: (:mod:`pwb.reconstruction.contain`), in place of the refit and the area-keeping
+    #: offset (``containment_margin_px`` is then added to every span's shift), at
+    #: ``contain_tol_px``. False: ``simplify_refit`` and the area kept. Off: it trades
+    #: pipeline / floor for missed volume (issue 16; twin, organic set, three poses each,
+    #: the same stored frames, worst object; 320x240 | 640x480): today 1.22, 1.59 % |
+    #: 1.11, 0.47 %; contained at 0.2 px (the same CPU time as today) 1.30, 1.06 % |
+    #: 1.17, 0.30 %; at 0.1 px (+30 % CPU) 1.25, 1.28 % | 1.12, 0.36 %. A uniform margin
+    #: buys less: 0.03 px, 1.31, 1.06 % on the hand (contained at 0.2 px: 1.30, 1.02 %).
+    #: At 64 samples a pixel (almost no border noise) containment at 0.05 px takes the
+    #: hand to 0.22 % (1.16). See :mod:`pwb.reconstruction.contain` for the sweep.
+    simplify_contain: bool = False
+    #: The fine trace's simplification tolerance (px) where ``simplify_contain`` is on
+    #: (``simplify_tol_px`` otherwise): a contained span's cost is its arc's bulge past
+    #: the chord, which falls with the span's square.
+    contain_tol_px: float = 0.2
+    #: ... plus this many times the parabola's own uncertainty (its residual RMS over the
+    #: square root of the span's length in ``contain_corr_px``). 0: the fit alone.
+    contain_noise_k: float = 0.0
+    #: Correlation length (px) of the border's noise along it: measured on the twin
+    #: (4 samples a pixel against 64, the same poses) the traced border's noise correlates
+    #: 0.2 at 1 px along it before ``ring_smooth_px``, 0.4 after, none beyond 2 px.
+    contain_corr_px: float = 1.0
     #: Every shadow border moved out by this (px) after simplification: a containment
     #: margin for the hull. 0 places the border where the evidence says (unbiased). Measured
     #: on the twin's organic set (true camera and lights): at 320x240, 0 misses 0.3-1.5 % of
@@ -252,6 +276,19 @@ class Pointing:
     #: Side view: the fingertip is searched this close (px) to where the light's ray
     #: through the shadow's fingertip last leaves the arm in the side image.
     side_tip_radius_px: int = 6
+    #: ... and on an arm the side view shows bent (``pwb.pointing.finger.finger_axis_tip``)
+    #: it is the end of the finger's own axis: the direction of the silhouette's mass
+    #: within this radius (px) of the point this far behind the tip (the distal 1.5-2.5 cm
+    #: of a finger 3-4 px wide; wider, the disc reaches the hand behind a finger that the
+    #: side view foreshortens), kept where it turns from the direction to the upper arm by
+    #: at most ``finger_max_turn`` (rad; a bent arm's finger turns 10-30 degrees).
+    #: Measured on the development seeds (bent sets, median fingertip error): 3 px 0.44 cm,
+    #: 4 px 0.40, 5 px 0.39, none 0.52; the cursor improved on 81 poses and worsened on 41
+    #: at 3 px, 100 and 68 at 5 px (where the test pose of
+    #: ``test_a_bent_arm_is_anchored_through_its_elbow`` turns 3.8 -> 4.2 degrees). 0 turns
+    #: it off.
+    finger_axis_px: float = 3.0
+    finger_max_turn: float = 0.785
     #: Side view: the upper arm's two edges are sampled on profiles across it from this far
     #: behind to this far ahead (px, along the arm) of the first upper-arm point, each
     #: profile this far (px) to either side; the axis plane they give moves that point
@@ -304,6 +341,12 @@ class Pointing:
     #: ... and a model elbow that bends the arm by less than this (rad) is not one: the
     #: straight stretch ended at the wrist or the hand, the arm is straight.
     elbow_min_bend: float = 0.17
+    #: The shoulder model is not built where the upper arm's measured axis turns from the
+    #: line to the tip by more than the body model does at this elbow flexion (rad; 90
+    #: degrees: 56 degrees between the upper arm and the shoulder-tip line; a pointing arm
+    #: is flexed less, the twin's by 20-60 degrees, at most 40 between the two): such an
+    #: axis was fitted to the forearm's shadow.
+    elbow_max_flexion: float = 1.5708
     #: ... and the upper arm's direction runs from the upper-arm point to the elbow: at
     #: least this far (m) apart, where an elbow 3 cm off along the side view's line of
     #: sight (a straight stretch ended 5-20 px early) turns it by at most 15 degrees.

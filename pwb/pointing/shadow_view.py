@@ -197,6 +197,12 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
     border). The observation keeps the analysis' change image (``change``): valid until
     the next shadow frame is analysed into the same buffer."""
     regions = analysis.arms
+    if len(regions) > 1 and any(r.length_px >= params.min_length_px for r in regions):
+        # a region too short to triangulate beside one that is not is a fragment of an
+        # arm's shadow that the border cuts off (a bent arm's upper arm leaving the image
+        # and its forearm coming back), not another user's arm: dropped, so that the arm
+        # is triangulated as one user's
+        regions = tuple(r for r in regions if r.length_px >= params.min_length_px)
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
     img = np.empty((5 * len(regions), 2))
@@ -236,8 +242,11 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                     [tip_px, centre if centre is not None else region.tip_img]), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
                 far_end = True
-            elif wide:  # no far end found: a fist's tip is its extreme point
-                centre_desk = tip_desk
+            elif wide:  # no far end found: a fist's tip is its extreme point, a corner
+                # of its front; its front's centre where the centreline leaves it as far
+                # forward (far_end_tips)
+                centre_desk = (tip_desk if centre is None else
+                               unproject_desk(under_model, centre[None], desk_z)[0])
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk,
                               far_end))

@@ -38,10 +38,11 @@ And the pointing model's (``docs/pointing.md``): the ray runs from the shoulder 
 pointing tip. For a straight arm the upper-arm point lies on that line. For a bent arm the
 upper arm's 3D axis is the intersection of the side camera's axis plane and the light's
 (fitted to the edges of the shadow's straight stretch next to the border,
-``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_direction`); where it
+``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_axis`); where it
 turns from the line to the fingertip by more than ``axis_max_bend``, the body model puts
-the elbow on that axis ``forearm_hand_m`` from the tip and the shoulder ``upper_arm_m``
-behind it (:func:`shoulder_point`), and the ray runs from there
+the elbow on that axis (through its point nearest the upper-arm point: that point's own
+cut is off the axis by 0.5-0.7 cm) ``forearm_hand_m`` from the tip and the shoulder
+``upper_arm_m`` behind it (:func:`shoulder_point`), and the ray runs from there
 (``arm_source = "shoulder_model"``).
 """
 
@@ -236,27 +237,62 @@ def _axis_point(arm_world, p_img, origin_desk, light_world, side_model, side, ti
     return np.array([px, py, pz]), tip_ray, n
 
 
-def upper_arm_direction(side_normal: np.ndarray, light_world: np.ndarray,
-                        axis_left_desk: np.ndarray, axis_right_desk: np.ndarray,
-                        origin_desk: np.ndarray, toward_world: np.ndarray) -> np.ndarray:
-    """(3,) unit direction of the upper arm's 3D axis, toward ``toward_world``.
+def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
+                   light_world: np.ndarray, axis_left_desk: np.ndarray,
+                   axis_right_desk: np.ndarray, origin_desk: np.ndarray,
+                   toward_world: np.ndarray, near_world: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The upper arm's 3D axis: where the side camera's axis plane and the light's meet.
 
     The axis lies in the side camera's axis plane (normal ``side_normal``) and in the
     light's: the plane through the light and the shadow's straight stretch, fitted to its
     edges on the glass (:func:`pwb.pointing.arm_axis.axis_plane` with the light as the
-    centre); it runs along their intersection.
+    centre); it runs along their intersection, toward ``toward_world``. Its point given is
+    the one nearest ``near_world`` (the upper-arm point): the point of both planes nearest
+    it.
+
+    Parameters
+    ----------
+    side_normal : (3,) float
+        Unit normal of the side camera's axis plane, which holds ``side_center`` (m).
+
+    Returns
+    -------
+    (point_world, direction) : ((3,) float64, (3,) float64)
+        The point is ``near_world`` itself where the planes are (nearly) parallel.
     """
     L = np.asarray(light_world, np.float64)
     n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
                      np.asarray(origin_desk, np.float64) - L)
     (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
-    d0, d1, d2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # np.cross
-    s = max(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
-    d0, d1, d2 = d0 / s, d1 / s, d2 / s
-    t0, t1, t2 = _floats3(toward_world)
-    if d0 * t0 + d1 * t1 + d2 * t2 >= 0:
-        return np.array([d0, d1, d2])
-    return np.array([-d0, -d1, -d2])
+    dx, dy, dz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # np.cross
+    sin_ab = math.sqrt(dx * dx + dy * dy + dz * dz)
+    d = np.array([dx, dy, dz]) / max(sin_ab, 1e-12)
+    if d @ toward_world < 0:
+        d = -d
+    p = np.asarray(near_world, np.float64)
+    if sin_ab < 1e-3:
+        return p, d
+    # min |x - p| with a . x = a . c and b . x = b . L (a, b unit): x = p - s a - t b
+    px, py, pz = p.tolist()
+    cx, cy, cz = (float(v) for v in side_center)
+    lx, ly, lz = L.tolist()
+    ra = a0 * (px - cx) + a1 * (py - cy) + a2 * (pz - cz)
+    rb = b0 * (px - lx) + b1 * (py - ly) + b2 * (pz - lz)
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    det = 1.0 - ab * ab
+    s_a, t_b = (ra - ab * rb) / det, (rb - ab * ra) / det
+    return np.array([px - s_a * a0 - t_b * b0, py - s_a * a1 - t_b * b1,
+                     pz - s_a * a2 - t_b * b2]), d
+
+
+def _max_turn(params: Pointing) -> float:
+    """The largest angle (rad) between the upper arm and the shoulder-tip line that the
+    body model gives: at the elbow's largest flexion for pointing, ``elbow_max_flexion``
+    (beyond it the measured axis is not the upper arm's: the shadow's straight stretch
+    was the forearm's)."""
+    f, u, a = params.forearm_hand_m, params.upper_arm_m, params.elbow_max_flexion
+    return math.atan2(f * math.sin(a), u + f * math.cos(a))
 
 
 def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndarray, *,
@@ -458,10 +494,14 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     elbow = None
     if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
         # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
-        up = upper_arm_direction(side_normal, L, shadow_axis[0], shadow_axis[1],
-                                 np.asarray(origin_desk, np.float64), tip - arm)
+        on_axis, up = upper_arm_axis(side_normal, (cx, cy, cz), L,
+                                     shadow_axis[0], shadow_axis[1],
+                                     np.asarray(origin_desk, np.float64), tip - arm, arm)
         if float(up @ direction) < math.cos(params.axis_max_bend):
-            shoulder = shoulder_point(arm, up, tip, params=params)
+            # through the axis' point nearest the upper-arm point (that one is 0.5-0.7 cm
+            # off the axis, the shoulder a few cm from it; upper_arm_axis)
+            shoulder = (shoulder_point(on_axis, up, tip, params=params)
+                        if float(up @ direction) > math.cos(_max_turn(params)) else None)
             if shoulder is not None:
                 arm, source = shoulder, "shoulder_model"
                 elbow = shoulder + params.upper_arm_m * up
