@@ -97,7 +97,8 @@ from pwb.config import RECONSTRUCTION, Reconstruction
 from pwb.reconstruction.cones import _m3, check_light_above, light_cone, light_pyramid
 from pwb.reconstruction.pockets import hull_by_pockets, pocket_frustum
 from pwb.reconstruction.polygons import ShadowPolygon, region_rings
-from pwb.reconstruction.pvh import pvh_solid
+from pwb.reconstruction.pvh import manifold_of, pvh_mesh
+from pwb.reconstruction.pvh_mesh_kernels import closed_oriented
 
 log = logging.getLogger(__name__)
 
@@ -275,24 +276,39 @@ def visual_hull(views: list[ShadowPolygon], lights_world: np.ndarray, *, desk_z:
         solid, _ = hull_by_pockets(regions, lights, desk_z=desk_z, height_m=cfg.max_height_m,
                                    max_pockets=cfg.max_pockets * len(usable))
         method = "pockets"
+    tri = None
     if solid is None:
-        solid = pvh_solid(regions, lights, desk_z=desk_z, height_m=cfg.max_height_m)
         method = "pvh"
+        got = pvh_mesh(regions, lights, desk_z=desk_z, height_m=cfg.max_height_m)
+        if got is not None and not extra_cones and closed_oriented(got[1], len(got[0])):
+            tri = got  # closed and oriented: a watertight mesh as it is (no Manifold built)
+        elif got is not None:
+            solid = manifold_of(*got)
     if solid is not None and extra_cones:
         solid = m3_intersect([solid, *extra_cones])
-    if solid is None:
+    if solid is None and tri is None:
         method = "cones"
         cones, holes = _view_solids(usable, lights_world, desk_z, cfg.max_height_m)
         solid = intersect_cones(cones + list(extra_cones or []), holes=holes, desk_z=desk_z,
                                 height_m=cfg.max_height_m)
     t2 = time.perf_counter()
-    if solid.is_empty() or solid.volume() <= 0:
+    if tri is not None:
+        import trimesh
+
+        pos, faces = tri[0], tri[1].astype(np.int64)
+        a, b, c = pos[faces[:, 0]], pos[faces[:, 1]], pos[faces[:, 2]]
+        empty = not np.einsum("ij,ij->", a, np.cross(b, c)) > 0  # six times the volume
+        mesh = trimesh.Trimesh(pos, faces, process=False)
+    else:
+        empty = solid.is_empty() or solid.volume() <= 0
+    if empty:
         return HullResult(None, False, "the view cones do not intersect: the shadows are "
                           "inconsistent (wrong light positions or a moving object); "
                           "recalibrate the lights (pwb calibrate-lights) and keep the object "
                           "still during the capture",
                           tuple(v.light for v in usable), dropped)
-    mesh = manifold_to_trimesh(solid)
+    if tri is None:
+        mesh = manifold_to_trimesh(solid)
     t3 = time.perf_counter()
     return HullResult(mesh, True, "", tuple(v.light for v in usable), dropped,
                       len(extra_cones or []),

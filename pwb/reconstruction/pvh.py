@@ -38,7 +38,7 @@ import numpy as np
 from pwb.reconstruction.cones import _m3, check_light_above
 from pwb.reconstruction.polygons import region_rings
 from pwb.reconstruction.pvh_kernels import hull_edges
-from pwb.reconstruction.pvh_mesh_kernels import simple_faces, vertex_positions
+from pwb.reconstruction.pvh_mesh_kernels import closed_oriented, simple_faces, vertex_positions
 
 #: A ring vertex whose edges turn by less than this (rad) is dropped (its two faces would
 #: be one plane; the boundary moves by at most this times the edges' length).
@@ -158,8 +158,9 @@ def _rings(half_edges: np.ndarray):
     return rings
 
 
-def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: float = 1.0):
-    """The exact visual hull of desk shadows from point lights, or None (see the header).
+def pvh_mesh(regions: list, lights: list, *, desk_z: float = 0.0, height_m: float = 1.0):
+    """The exact visual hull's triangles (see the header), or None where the kernel cannot
+    build them (the caller falls back to the booleans).
 
     Parameters
     ----------
@@ -170,11 +171,13 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
 
     Returns
     -------
-    manifold3d.Manifold or None
+    (pos, tri) or None
+        ``pos`` (K, 3) float64 world metres, ``tri`` (T, 3) uint64 outward-facing triangles
+        (not yet checked closed: :func:`pvh_solid` hands them to manifold3d, which checks,
+        :func:`pwb.reconstruction.pvh_mesh_kernels.closed_oriented` checks them alone).
     """
-    m3 = _m3()
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regions, lights, desk_z, height_m)
-    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z))
+    he = hull_edges(pl, L, view, prv, nxt, ea, eb, vs, float(desk_z), TOP_MARGIN_M)
     if len(he) == 0:
         return None
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
@@ -195,15 +198,39 @@ def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: flo
         v = np.cross(nrm, u)
         flat = [np.column_stack([pos[r] @ u, pos[r] @ v]) for r in rings]
         ids = np.concatenate([np.asarray(r) for r in rings])
-        t = np.asarray(m3.triangulate(flat), np.int64)
+        t = np.asarray(_m3().triangulate(flat), np.int64)
         if len(t) == 0:
             return None
         tris.append(ids[t])
-    tri = np.concatenate(tris).astype(np.uint64)
-    solid = m3.Manifold(m3.Mesh64(np.ascontiguousarray(pos), np.ascontiguousarray(tri)))
+    return np.ascontiguousarray(pos), np.ascontiguousarray(np.concatenate(tris).astype(np.uint64))
+
+
+def manifold_of(pos: np.ndarray, tri: np.ndarray):
+    """The triangles of :func:`pvh_mesh` as a manifold3d Manifold, or None where manifold3d
+    finds them not closed and 2-manifold (or empty)."""
+    m3 = _m3()
+    solid = m3.Manifold(m3.Mesh64(pos, tri))
     if solid.status() != m3.Error.NoError or solid.is_empty():
         return None
     return solid
+
+
+def pvh_solid(regions: list, lights: list, *, desk_z: float = 0.0, height_m: float = 1.0):
+    """The exact visual hull of desk shadows from point lights, or None (see the header).
+
+    Parameters
+    ----------
+    regions : list of shapely (Multi)Polygon
+        Shadow regions on the desk (world metres), one per view.
+    lights : list of (3,) float
+        The light of each region.
+
+    Returns
+    -------
+    manifold3d.Manifold or None
+    """
+    got = pvh_mesh(regions, lights, desk_z=desk_z, height_m=height_m)
+    return None if got is None else manifold_of(*got)
 
 
 def warm_up() -> float:
@@ -219,8 +246,10 @@ def warm_up() -> float:
     ring = np.c_[0.05 * np.cos(t), 0.04 * np.sin(t)]
     lights = [np.array([np.cos(a), np.sin(a), 2.0]) for a in (0.0, 2.1, 4.2)]
     regs = [MultiPolygon([Polygon(ring * (1 + 0.1 * k))]) for k in range(3)]
-    pvh_solid(regs, lights)
+    pos, tri = pvh_mesh(regs, lights)
+    closed_oriented(tri, len(pos))
+    manifold_of(pos, tri)
     return time.perf_counter() - t0
 
 
-__all__ = ["pvh_solid", "face_planes", "warm_up"]
+__all__ = ["pvh_solid", "pvh_mesh", "manifold_of", "face_planes", "warm_up"]

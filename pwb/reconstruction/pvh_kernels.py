@@ -82,10 +82,55 @@ def _crosses(ax, ay, bx, by, cx, cy, dx, dy):
     return (o3 > 0) != (o4 > 0)
 
 
+#: Consecutive ring edges per box in :func:`_edge_blocks`.
+_BLOCK = 8
+
+
 @njit(cache=True)
-def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
+def _edge_blocks(ea, eb, vs):
+    """Boxes of runs of ``_BLOCK`` consecutive ring edges within each view (a ring's edges
+    lie close together): block ``k`` of view ``h`` (``bs[h] <= k < bs[h + 1]``) holds the
+    edges from ``vs[h] + (k - bs[h]) * _BLOCK``; ``bb[k]`` is (x0, x1, y0, y1)."""
+    nv = len(vs) - 1
+    bs = np.zeros(nv + 1, np.int64)
+    for h in range(nv):
+        bs[h + 1] = bs[h] + (vs[h + 1] - vs[h] + _BLOCK - 1) // _BLOCK
+    bb = np.empty((bs[nv], 4))
+    for h in range(nv):
+        for k in range(bs[h], bs[h + 1]):
+            q0 = vs[h] + (k - bs[h]) * _BLOCK
+            x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
+            for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
+                x0 = min(x0, ea[q, 0], eb[q, 0])
+                x1 = max(x1, ea[q, 0], eb[q, 0])
+                y0 = min(y0, ea[q, 1], eb[q, 1])
+                y1 = max(y1, ea[q, 1], eb[q, 1])
+            bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3] = x0, x1, y0, y1
+    return bs, bb
+
+
+@njit(cache=True)
+def _inside_blocks(px, py, ea, eb, vs, h, bs, bb):
+    """:func:`_inside_view` of view ``h``, skipping the blocks (:func:`_edge_blocks`) that
+    lie wholly above or wholly at or below ``py`` (none of their edges can count)."""
+    inside = False
+    for k in range(bs[h], bs[h + 1]):
+        if bb[k, 3] <= py or bb[k, 2] > py:
+            continue
+        q0 = vs[h] + (k - bs[h]) * _BLOCK
+        for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
+            ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
+            if (ay > py) != (by > py):
+                xc = ax + (py - ay) * (bx - ax) / (by - ay)
+                if px < xc:
+                    inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
     """For each face ``e`` and view ``h``: the ring edges of ``h`` whose segment meets the
-    projection from ``h``'s light of ``e``'s strip (desk to ``ztop``; a convex quad, grown
+    projection from ``h``'s light of ``e``'s strip (desk to ``zt[e]``; a convex quad, grown
     by ``eps``), CSR ``(cs, cl)`` indexed ``e * V + h``; and a reference point inside
     that quad with its inside status in ``h`` (``cref``: x, y, 1 or 0). Every crossing of
     a line on face ``e`` with ``h``'s faces is with one of those edges."""
@@ -96,6 +141,14 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
     cref = np.zeros((M * nv, 3))
     qx = np.empty(4)
     qy = np.empty(4)
+    qux = np.empty(4)
+    quy = np.empty(4)
+    qln = np.empty(4)
+    seg = np.empty(M)  # each ring edge's length
+    for q in range(M):
+        ux, uy = eb[q, 0] - ea[q, 0], eb[q, 1] - ea[q, 1]
+        seg[q] = np.sqrt(ux * ux + uy * uy)
+    bs, bb = _edge_blocks(ea, eb, vs)
     n = 0
     for e in range(M):
         for h in range(nv):
@@ -105,6 +158,7 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
                 continue
             Li = lights[view[e]]
             Lh = lights[h]
+            ztop = zt[e]
             si = (Li[2] - ztop) / (Li[2] - desk_z)
             sh = (Lh[2] - desk_z) / (Lh[2] - ztop)
             qx[0], qy[0] = ea[e, 0], ea[e, 1]
@@ -123,30 +177,39 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
             sg = 1.0 if ar > 0 else -1.0
             x0, x1 = min(qx[0], qx[1], qx[2], qx[3]) - eps, max(qx[0], qx[1], qx[2], qx[3]) + eps
             y0, y1 = min(qy[0], qy[1], qy[2], qy[3]) - eps, max(qy[0], qy[1], qy[2], qy[3]) + eps
-            for q in range(vs[h], vs[h + 1]):
+            for r in range(4):  # the quad's edges (the same for every ring edge)
+                qux[r], quy[r] = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
+                qln[r] = np.sqrt(qux[r] * qux[r] + quy[r] * quy[r])
+            for k in range(bs[h], bs[h + 1]):
+              if bb[k, 1] < x0 or bb[k, 0] > x1 or bb[k, 3] < y0 or bb[k, 2] > y1:
+                continue  # no edge of the block can meet the box
+              for q in range(vs[h] + (k - bs[h]) * _BLOCK,
+                             min(vs[h] + (k - bs[h] + 1) * _BLOCK, vs[h + 1])):
                 ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
                 if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
                     continue
                 sep = False
                 for r in range(4):  # the quad's edges as separating axes
-                    ux, uy = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
-                    ln = np.sqrt(ux * ux + uy * uy)
+                    ux, uy, ln = qux[r], quy[r], qln[r]
                     if ln == 0:
                         continue
-                    da = sg * (ux * (ay - qy[r]) - uy * (ax - qx[r])) / ln
-                    db = sg * (ux * (by - qy[r]) - uy * (bx - qx[r])) / ln
-                    if da < -eps and db < -eps:
+                    # distances times ln (no division): both beyond eps outside
+                    lim = -eps * ln
+                    da = sg * (ux * (ay - qy[r]) - uy * (ax - qx[r]))
+                    db = sg * (ux * (by - qy[r]) - uy * (bx - qx[r]))
+                    if da < lim and db < lim:
                         sep = True
                         break
                 if not sep:  # the segment's line as the axis
                     ux, uy = bx - ax, by - ay
-                    ln = np.sqrt(ux * ux + uy * uy)
+                    ln = seg[q]
                     pos_, neg = False, False
+                    lim = eps * ln
                     for r in range(4):
-                        d = (ux * (qy[r] - ay) - uy * (qx[r] - ax)) / ln
-                        if d > -eps:
+                        d = ux * (qy[r] - ay) - uy * (qx[r] - ax)
+                        if d > -lim:
                             pos_ = True
-                        if d < eps:
+                        if d < lim:
                             neg = True
                     sep = not (pos_ and neg)
                 if sep:
@@ -156,14 +219,79 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, ztop, eps):
                 cl[n] = q
                 n += 1
             cref[fh, 0], cref[fh, 1] = cx, cy
-            cref[fh, 2] = 1.0 if _inside_view(cx, cy, ea, eb, vs[h], vs[h + 1]) else 0.0
+            cref[fh, 2] = 1.0 if _inside_blocks(cx, cy, ea, eb, vs, h, bs, bb) else 0.0
     cs[M * nv] = n
     return cs, cl[:n], cref
 
 
 @njit(cache=True)
+def _below(f0a, f1a, f0b, f1b, H):
+    """The lowest ``u`` in ``[0, H]`` from which both ``f0a + f1a u`` and ``f0b + f1b u``
+    stay negative up to ``H``; ``H`` where there is none."""
+    lo, hi = 0.0, np.inf
+    for f0, f1 in ((f0a, f1a), (f0b, f1b)):
+        if f1 == 0.0:
+            if f0 >= 0.0:
+                return H
+        elif f1 < 0.0:
+            lo = max(lo, -f0 / f1)
+        else:
+            hi = min(hi, -f0 / f1)
+    if hi < H or lo >= H:
+        return H
+    return lo
+
+
+@njit(cache=True)
+def face_tops(lights, view, ea, eb, vs, desk_z, ztop, margin):
+    """Per face plane, a height (m) its part of the hull stays below: ``ztop``, or lower
+    where the face's strip leaves, above some height, the box of another view's cone's
+    horizontal section (each shadow's box scaled about its light's foot), plus ``margin``.
+
+    A face's strip at height ``z`` is its ring edge's segment scaled about its own light's
+    foot; both it and a section's box bounds are linear in ``z``: the height above which
+    the segment lies wholly on the far side of one of the box's four sides is where two
+    linear functions turn negative (:func:`_below`). Rows 0 and 1 (desk, top) keep ``ztop``.
+    """
+    M = len(view)
+    nv = len(vs) - 1
+    box = np.empty((nv, 4))
+    for h in range(nv):
+        box[h, 0], box[h, 1] = np.inf, np.inf
+        box[h, 2], box[h, 3] = -np.inf, -np.inf
+        for q in range(vs[h], vs[h + 1]):
+            box[h, 0] = min(box[h, 0], ea[q, 0])
+            box[h, 1] = min(box[h, 1], ea[q, 1])
+            box[h, 2] = max(box[h, 2], ea[q, 0])
+            box[h, 3] = max(box[h, 3], ea[q, 1])
+    H = ztop - desk_z
+    zt = np.full(M, ztop)
+    for e in range(2, M):
+        i = view[e]
+        Li = lights[i]
+        ki = 1.0 / (Li[2] - desk_z)
+        best = H
+        for h in range(nv):
+            if h == i or vs[h + 1] <= vs[h]:
+                continue
+            Lh = lights[h]
+            kh = 1.0 / (Lh[2] - desk_z)
+            for ax in range(2):
+                pa, pb = ea[e, ax], eb[e, ax]
+                sa, sb = (Li[ax] - pa) * ki, (Li[ax] - pb) * ki  # strip ends' slopes
+                lo, hi = box[h, ax], box[h, ax + 2]
+                slo, shi = (Lh[ax] - lo) * kh, (Lh[ax] - hi) * kh
+                # both ends below the box's low side: p + s u - (lo + slo u) < 0
+                best = min(best, _below(pa - lo, sa - slo, pb - lo, sb - slo, H))
+                # both ends above its high side: (hi + shi u) - (p + s u) < 0
+                best = min(best, _below(hi - pa, shi - sa, hi - pb, shi - sb, H))
+        zt[e] = min(ztop, desk_z + best + margin)
+    return zt
+
+
+@njit(cache=True)
 def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
-          own_i, own_j, wf, wi, F, cs, cl, cref):
+          own_i, own_j, wf, wi, F, G, ztl, cs, cl, cref, first):
     """Clip one line (planes A, B) to its hull edges and append their half-edges to
     ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
     ends on the slab's top or a degenerate case is met (the caller falls back)."""
@@ -177,9 +305,15 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
         cons_p[ncons] = DESK
         cons_s[ncons] = 1.0
         ncons += 1
-    cons_p[ncons] = TOP
-    cons_s[ncons] = 1.0
-    ncons += 1
+    # the slab's top, lowered to this line's faces' tops (``ztl``, :func:`face_tops`)
+    g1 = D[2]
+    if abs(g1) < 1e-300:
+        if X0[2] > ztl:
+            return n_out
+    elif g1 > 0:
+        hi, phi = (ztl - X0[2]) / g1, TOP
+    else:
+        lo, plo = (ztl - X0[2]) / g1, TOP
     for f in (A, B):
         if f < 2 or kind == 2:
             continue
@@ -215,13 +349,17 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
     np_ = wi[4:6, :cap].T
     hv_t = wf[6:8, :256].T
     hv_p = wi[6:8, :256].T
-    for h in range(len(vs) - 1):
+    nv = len(vs) - 1
+    for hh in range(nv):
+        h = (first[0] + hh) % nv  # the view that emptied the last line first
         if h == own_i or h == own_j:
             continue
         Lh = lights[h]
         kz = (Lh[2] - desk_z)
         nc = 0
-        fh = F * (len(vs) - 1) + h
+        fh = F * nv + h
+        if G >= 0 and cs[G * nv + h + 1] - cs[G * nv + h] < cs[fh + 1] - cs[fh]:
+            fh = G * nv + h  # the line lies in both strips: the shorter list will do
         for c in range(cs[fh], cs[fh + 1]):
             q = cl[c]
             den = pl[q, 0] * D[0] + pl[q, 1] * D[1] + pl[q, 2] * D[2]
@@ -306,6 +444,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
             iv_p[r, 0], iv_p[r, 1] = np_[r, 0], np_[r, 1]
         n_iv = nn
         if n_iv == 0:
+            first[0] = h
             return n_out
     # orientation: the face A's edge runs along s * (n_A x n_B)
     cx = pl[A, 1] * pl[B, 2] - pl[A, 2] * pl[B, 1]
@@ -337,7 +476,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
 
 
 @njit(cache=True)
-def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
+def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
     """Every half-edge of the visual hull: rows (face plane, from key, to key).
 
     Parameters
@@ -364,7 +503,9 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
     nv = len(vs) - 1
     wf = np.empty((8, 256))
     wi = np.empty((8, 256), np.int64)
-    cs, cl, cref = _candidates(pl, lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], 1e-7)
+    zt = face_tops(lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], top_margin)
+    cs, cl, cref = _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, 1e-7)
+    first = np.zeros(1, np.int64)
     if len(cl) == 0 and cs[-1] > 0:
         return out[:0]
     for e in range(2, M):
@@ -373,14 +514,15 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
         X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
         D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
-                  n, i, -1, wf, wi, e, cs, cl, cref)
+                  n, i, -1, wf, wi, e, -1, zt[e], cs, cl, cref, first)
         if n < 0:
             return out[:0]
         # ray edge at the start vertex of e (between prv[e] and e)
         L = lights[i]
         D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
-                  n, i, -1, wf, wi, e, cs, cl, cref)
+                  n, i, -1, wf, wi, e, prv[e], min(zt[e], zt[prv[e]]), cs, cl, cref,
+                  first)
         if n < 0:
             return out[:0]
     # lines between faces of different views: the faces g of a later view j that meet
@@ -408,7 +550,8 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z):
                 X0[1] = (uz * dx - ux * dz) / nd
                 X0[2] = (ux * dy - uy * dx) / nd
                 n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
-                          out, n, i, j, wf, wi, e, cs, cl, cref)
+                          out, n, i, j, wf, wi, e, g, min(zt[e], zt[g]), cs, cl, cref,
+                          first)
                 if n < 0:
                     return out[:0]
     return out[:n]

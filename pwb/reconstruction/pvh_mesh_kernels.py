@@ -214,3 +214,51 @@ def simple_faces(face, frm, to, n_vert, pos, pl):
             nxt[frm[r]] = -1
         s = e
     return tris[:nt], hard[:nh]
+
+
+@njit(cache=True)
+def closed_oriented(tri, n_vert):
+    """Whether a triangle mesh is closed and consistently oriented: every directed edge
+    ``a -> b`` of its triangles appears once, and ``b -> a`` once (each edge between
+    exactly two triangles that run it opposite ways), all indices in ``[0, n_vert)``.
+
+    Parameters
+    ----------
+    tri : (T, 3) int
+    n_vert : int
+    """
+    T = tri.shape[0]
+    if T == 0:
+        return False
+    start = np.zeros(n_vert + 1, np.int64)
+    for t in range(T):
+        for c in range(3):
+            a = tri[t, c]
+            if a < 0 or a >= n_vert:
+                return False
+            start[a + 1] += 1
+    for v in range(n_vert):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    dst = np.empty(3 * T, np.int64)
+    for t in range(T):
+        for c in range(3):
+            a, b = tri[t, c], tri[t, (c + 1) % 3]
+            dst[fill[a]] = b
+            fill[a] += 1
+    for a in range(n_vert):
+        for r in range(start[a], start[a + 1]):
+            b = dst[r]
+            if b == a:
+                return False
+            same = 0
+            for w in range(start[a], start[a + 1]):
+                if dst[w] == b:
+                    same += 1
+            back = 0
+            for w in range(start[b], start[b + 1]):
+                if dst[w] == a:
+                    back += 1
+            if same != 1 or back != 1:
+                return False
+    return True

@@ -114,10 +114,10 @@ def test_compiled_kernels_match_their_python(rig):
         r = 0.1 * (1 + 0.3 * rng.uniform(-1, 1, 9))
         regs.append(MultiPolygon([Polygon(np.c_[r * np.cos(t), r * np.sin(t)])]))
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
-    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0)
+    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0, 0.002)
     assert len(he) > 0
     np.testing.assert_array_equal(
-        he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0))
+        he, pk.hull_edges.py_func(pl, L, view, prv, nxt, ea, eb, vs, 0.0, 0.002))
     keys, inv = np.unique(he[:, 1:], return_inverse=True)
     pos = pmk.vertex_positions(keys, pl, L, view, nxt, ea, 0.0)
     np.testing.assert_allclose(pos, pmk.vertex_positions.py_func(keys, pl, L, view, nxt, ea,
@@ -129,3 +129,36 @@ def test_compiled_kernels_match_their_python(rig):
     tri_py, hard_py = pmk.simple_faces.py_func(*args)
     np.testing.assert_array_equal(tri, tri_py)
     np.testing.assert_array_equal(hard, hard_py)
+
+
+@pytest.mark.parametrize("name", ["torus_knot", "hand"])
+def test_face_tops_change_no_edge(rig, name):
+    """Each face's lines and candidates end at its own top (:func:`pk.face_tops`) instead
+    of the slab's top: the same half-edges, in the same order, as with every face reaching
+    the slab's top (a margin that puts every face top above it)."""
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic(name), lights, np.random.default_rng(7))
+    pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
+    zt = pk.face_tops(L, view, ea, eb, vs, 0.0, -pl[pk.TOP, 3], 0.002)
+    assert np.all(zt <= -pl[pk.TOP, 3]) and np.median(zt[2:]) < -pl[pk.TOP, 3]
+    he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0, 0.002)
+    np.testing.assert_array_equal(he, pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0,
+                                                    10.0))
+
+
+def test_closed_oriented():
+    """The closedness check the hull takes instead of building a Manifold: a closed,
+    consistently oriented mesh passes; a missing, flipped or doubled triangle fails."""
+    import trimesh
+
+    box = trimesh.creation.box()
+    tri = np.asarray(box.faces, np.int64)
+    n = len(box.vertices)
+    for f in (pmk.closed_oriented, pmk.closed_oriented.py_func):
+        assert f(tri, n)
+        assert not f(tri[1:], n)
+        flipped = tri.copy()
+        flipped[0] = flipped[0, ::-1]
+        assert not f(flipped, n)
+        assert not f(np.concatenate([tri, tri[:1]]), n)
+        assert not f(tri, n - 1)  # an index out of range
