@@ -38,11 +38,32 @@ def _gauss_wrap(x, sigma):
     r = (w.shape[0] - 1) // 2
     n, c = x.shape
     out = np.zeros((n, c))
-    for i in range(n):
-        for k in range(-r, r + 1):
-            j = (i + k) % n
-            for q in range(c):
-                out[i, q] += w[k + r] * x[j, q]
+    if r >= n:  # a kernel longer than the ring: indices wrap more than once
+        for i in range(n):
+            for k in range(-r, r + 1):
+                j = (i + k) % n
+                for q in range(c):
+                    out[i, q] += w[k + r] * x[j, q]
+        return out
+    # the same sums in the same order (taps -r..r), over a wrapped copy of each column:
+    # the loop over the samples is innermost and runs without a division or a branch
+    xp = np.empty(n + 2 * r)
+    acc = np.empty(n)
+    for q in range(c):
+        for i in range(n + 2 * r):
+            j = i - r
+            if j < 0:
+                j += n
+            elif j >= n:
+                j -= n
+            xp[i] = x[j, q]
+        acc[:] = 0.0
+        for k in range(2 * r + 1):
+            wk = w[k]
+            for i in range(n):
+                acc[i] += wk * xp[i + k]
+        for i in range(n):
+            out[i, q] = acc[i]
     return out
 
 
@@ -67,7 +88,10 @@ def _sharp_turn_weight(g, keep_radius_px, sig):
     for i in range(n):  # maximum_filter1d(w, 2 half + 1, mode="wrap")
         v = w[i, 0]
         for k in range(-half, half + 1):
-            v = max(v, w[(i + k) % n, 0])
+            j = i + k
+            if j < 0 or j >= n:
+                j %= n
+            v = max(v, w[j, 0])
         m[i, 0] = v
     out = _gauss_wrap(m, 0.5 * sig)[:, 0]
     for i in range(n):
