@@ -167,12 +167,19 @@ def pockets(region: MultiPolygon, min_depth_m: float = 0.0
     pocket_rings : list of (M, 2) float
         Counter-clockwise, unclosed; holes of the shadow included (not grown).
     """
+    hull_ring, hull_poly, kept = _pocket_pieces(region, min_depth_m)
+    return hull_ring, _grown_pockets(kept, hull_poly)
+
+
+def _pocket_pieces(region: MultiPolygon, min_depth_m: float):
+    """:func:`pockets` before growing them: the hull ring, the hull polygon and the
+    pockets (shapely Polygons, as cut from the hull)."""
     hull_ring = _hull_ring(region)
     hull_poly = Polygon(hull_ring)
     if hull_poly.area - region.area < MIN_POCKET_M2:
-        return hull_ring, []  # convex: every pocket would be round-off (below MIN_POCKET_M2)
+        return hull_ring, hull_poly, []  # convex: every pocket would be round-off
     rest = hull_poly.difference(region)
-    out = []
+    kept = []
     for p in getattr(rest, "geoms", [rest]):
         if not isinstance(p, Polygon) or p.is_empty or p.area < MIN_POCKET_M2:
             continue
@@ -180,16 +187,25 @@ def pockets(region: MultiPolygon, min_depth_m: float = 0.0
                 shapely.hausdorff_distance(p.exterior, hull_poly.exterior.intersection(
                     p.buffer(ON_HULL_M))) <= min_depth_m):
             continue  # a shallow pocket (its lid within min_depth_m of all of it)
+        kept.append(p)
+    return hull_ring, hull_poly, kept
+
+
+def _grown_pockets(kept: list, hull_poly: Polygon) -> list[np.ndarray]:
+    """The pockets of :func:`_pocket_pieces` grown across their lids, as rings."""
+    out = []
+    for p in kept:
         g = _grown_pocket(p, hull_poly)
         g = shapely.orient_polygons(g, exterior_cw=False)
         out.append(np.asarray(g.exterior.coords)[:-1])
         if len(g.interiors):  # a shadow island inside a pocket: rare, the cones' path
             raise _IslandInPocket
-    return hull_ring, out
+    return out
 
 
 class _IslandInPocket(Exception):
     """A pocket that holds a shadow island (cannot be one pyramid)."""
+
 
 
 def hull_by_pockets(regions: list[MultiPolygon], lights: list[np.ndarray], *,
@@ -211,17 +227,27 @@ def hull_by_pockets(regions: list[MultiPolygon], lights: list[np.ndarray], *,
         ``max_pockets`` pockets (then the general cone intersection is faster: each
         light's pockets cost one boolean against a polytope whose faces all graze theirs).
     n_pockets : int
+        When None for too many: the pockets counted before it stopped (at least
+        ``max_pockets + 1``).
     """
     m3 = _m3()
     rings, cut = [], []
+    if max_pockets is not None:  # every hole is a pocket: too many of them, before any work
+        holes = sum(1 for r in regions for p in r.geoms for h in p.interiors
+                    if Polygon(h).area >= MIN_POCKET_M2)
+        if holes > max_pockets:
+            return None, holes
+    polys = []
+    for region, L in zip(regions, lights, strict=True):
+        check_light_above(L, desk_z=desk_z, height_m=height_m)
+        h, hull_poly, kept = _pocket_pieces(region, min_depth_m)
+        rings.append(h)
+        polys.append(hull_poly)
+        cut.append(kept)
+        if max_pockets is not None and sum(len(c) for c in cut) > max_pockets:
+            return None, sum(len(c) for c in cut)  # counted before growing any of them
     try:
-        for region, L in zip(regions, lights, strict=True):
-            check_light_above(L, desk_z=desk_z, height_m=height_m)
-            h, ps = pockets(region, min_depth_m)
-            rings.append(h)
-            cut.append(ps)
-            if max_pockets is not None and sum(len(c) for c in cut) > max_pockets:
-                return None, sum(len(c) for c in cut)
+        cut = [_grown_pockets(kept, hp) for kept, hp in zip(cut, polys, strict=True)]
     except _IslandInPocket:
         return None, 0
     lights = [np.asarray(L, float) for L in lights]
