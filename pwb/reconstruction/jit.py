@@ -48,6 +48,10 @@ def warm_up() -> float:
     smooth_ring(circle, 1.0, keep_radius_px=2.0)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
+    from pwb.reconstruction.simplify_kernels import refit_rings
+
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0], [0.0, 2.0]])
+    refit_rings(sq, np.array([0, 6]), sq[[0, 2, 4, 5]], np.array([0, 4]), 0.1)
     from pwb.reconstruction.pvh import warm_up as pvh_warm_up
 
     pvh_warm_up()  # the visual hull's kernels (pvh_kernels, pvh_mesh_kernels)

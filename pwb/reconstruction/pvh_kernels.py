@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pwb.reconstruction.pvh_prune_kernels import _BLOCK, _edge_blocks, _inside_blocks, face_tops
+
 DESK = 0
 TOP = 1
 _SH = 20  # bits per plane id in a key (up to ~1e6 planes)
@@ -50,19 +52,6 @@ def _side(pl, p, x, y, z):
 
 
 @njit(cache=True)
-def _inside_view(px, py, ea, eb, s, e):
-    """Even-odd point in polygon over the ring edges ``s:e`` of one view."""
-    inside = False
-    for q in range(s, e):
-        ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
-        if (ay > py) != (by > py):
-            xc = ax + (py - ay) * (bx - ax) / (by - ay)
-            if px < xc:
-                inside = not inside
-    return inside
-
-
-@njit(cache=True)
 def _orient(ax, ay, bx, by, cx, cy):
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
@@ -80,51 +69,6 @@ def _crosses(ax, ay, bx, by, cx, cy, dx, dy):
     o3 = _orient(cx, cy, dx, dy, ax, ay)
     o4 = _orient(cx, cy, dx, dy, bx, by)
     return (o3 > 0) != (o4 > 0)
-
-
-#: Consecutive ring edges per box in :func:`_edge_blocks`.
-_BLOCK = 8
-
-
-@njit(cache=True)
-def _edge_blocks(ea, eb, vs):
-    """Boxes of runs of ``_BLOCK`` consecutive ring edges within each view (a ring's edges
-    lie close together): block ``k`` of view ``h`` (``bs[h] <= k < bs[h + 1]``) holds the
-    edges from ``vs[h] + (k - bs[h]) * _BLOCK``; ``bb[k]`` is (x0, x1, y0, y1)."""
-    nv = len(vs) - 1
-    bs = np.zeros(nv + 1, np.int64)
-    for h in range(nv):
-        bs[h + 1] = bs[h] + (vs[h + 1] - vs[h] + _BLOCK - 1) // _BLOCK
-    bb = np.empty((bs[nv], 4))
-    for h in range(nv):
-        for k in range(bs[h], bs[h + 1]):
-            q0 = vs[h] + (k - bs[h]) * _BLOCK
-            x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
-            for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
-                x0 = min(x0, ea[q, 0], eb[q, 0])
-                x1 = max(x1, ea[q, 0], eb[q, 0])
-                y0 = min(y0, ea[q, 1], eb[q, 1])
-                y1 = max(y1, ea[q, 1], eb[q, 1])
-            bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3] = x0, x1, y0, y1
-    return bs, bb
-
-
-@njit(cache=True)
-def _inside_blocks(px, py, ea, eb, vs, h, bs, bb):
-    """:func:`_inside_view` of view ``h``, skipping the blocks (:func:`_edge_blocks`) that
-    lie wholly above or wholly at or below ``py`` (none of their edges can count)."""
-    inside = False
-    for k in range(bs[h], bs[h + 1]):
-        if bb[k, 3] <= py or bb[k, 2] > py:
-            continue
-        q0 = vs[h] + (k - bs[h]) * _BLOCK
-        for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
-            ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
-            if (ay > py) != (by > py):
-                xc = ax + (py - ay) * (bx - ax) / (by - ay)
-                if px < xc:
-                    inside = not inside
-    return inside
 
 
 @njit(cache=True)
@@ -181,112 +125,48 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
                 qux[r], quy[r] = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
                 qln[r] = np.sqrt(qux[r] * qux[r] + quy[r] * quy[r])
             for k in range(bs[h], bs[h + 1]):
-              if bb[k, 1] < x0 or bb[k, 0] > x1 or bb[k, 3] < y0 or bb[k, 2] > y1:
-                continue  # no edge of the block can meet the box
-              for q in range(vs[h] + (k - bs[h]) * _BLOCK,
-                             min(vs[h] + (k - bs[h] + 1) * _BLOCK, vs[h + 1])):
-                ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
-                if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
-                    continue
-                sep = False
-                for r in range(4):  # the quad's edges as separating axes
-                    ux, uy, ln = qux[r], quy[r], qln[r]
-                    if ln == 0:
+                if bb[k, 1] < x0 or bb[k, 0] > x1 or bb[k, 3] < y0 or bb[k, 2] > y1:
+                    continue  # no edge of the block can meet the box
+                q0 = vs[h] + (k - bs[h]) * _BLOCK
+                for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
+                    ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
+                    if (max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0
+                            or min(ay, by) > y1):
                         continue
-                    # distances times ln (no division): both beyond eps outside
-                    lim = -eps * ln
-                    da = sg * (ux * (ay - qy[r]) - uy * (ax - qx[r]))
-                    db = sg * (ux * (by - qy[r]) - uy * (bx - qx[r]))
-                    if da < lim and db < lim:
-                        sep = True
-                        break
-                if not sep:  # the segment's line as the axis
-                    ux, uy = bx - ax, by - ay
-                    ln = seg[q]
-                    pos_, neg = False, False
-                    lim = eps * ln
-                    for r in range(4):
-                        d = ux * (qy[r] - ay) - uy * (qx[r] - ax)
-                        if d > -lim:
-                            pos_ = True
-                        if d < lim:
-                            neg = True
-                    sep = not (pos_ and neg)
-                if sep:
-                    continue
-                if n >= len(cl):
-                    return cs, cl[:0], cref
-                cl[n] = q
-                n += 1
+                    sep = False
+                    for r in range(4):  # the quad's edges as separating axes
+                        ux, uy, ln = qux[r], quy[r], qln[r]
+                        if ln == 0:
+                            continue
+                        # distances times ln (no division): both beyond eps outside
+                        lim = -eps * ln
+                        da = sg * (ux * (ay - qy[r]) - uy * (ax - qx[r]))
+                        db = sg * (ux * (by - qy[r]) - uy * (bx - qx[r]))
+                        if da < lim and db < lim:
+                            sep = True
+                            break
+                    if not sep:  # the segment's line as the axis
+                        ux, uy = bx - ax, by - ay
+                        ln = seg[q]
+                        pos_, neg = False, False
+                        lim = eps * ln
+                        for r in range(4):
+                            d = ux * (qy[r] - ay) - uy * (qx[r] - ax)
+                            if d > -lim:
+                                pos_ = True
+                            if d < lim:
+                                neg = True
+                        sep = not (pos_ and neg)
+                    if sep:
+                        continue
+                    if n >= len(cl):
+                        return cs, cl[:0], cref
+                    cl[n] = q
+                    n += 1
             cref[fh, 0], cref[fh, 1] = cx, cy
             cref[fh, 2] = 1.0 if _inside_blocks(cx, cy, ea, eb, vs, h, bs, bb) else 0.0
     cs[M * nv] = n
     return cs, cl[:n], cref
-
-
-@njit(cache=True)
-def _below(f0a, f1a, f0b, f1b, H):
-    """The lowest ``u`` in ``[0, H]`` from which both ``f0a + f1a u`` and ``f0b + f1b u``
-    stay negative up to ``H``; ``H`` where there is none."""
-    lo, hi = 0.0, np.inf
-    for f0, f1 in ((f0a, f1a), (f0b, f1b)):
-        if f1 == 0.0:
-            if f0 >= 0.0:
-                return H
-        elif f1 < 0.0:
-            lo = max(lo, -f0 / f1)
-        else:
-            hi = min(hi, -f0 / f1)
-    if hi < H or lo >= H:
-        return H
-    return lo
-
-
-@njit(cache=True)
-def face_tops(lights, view, ea, eb, vs, desk_z, ztop, margin):
-    """Per face plane, a height (m) its part of the hull stays below: ``ztop``, or lower
-    where the face's strip leaves, above some height, the box of another view's cone's
-    horizontal section (each shadow's box scaled about its light's foot), plus ``margin``.
-
-    A face's strip at height ``z`` is its ring edge's segment scaled about its own light's
-    foot; both it and a section's box bounds are linear in ``z``: the height above which
-    the segment lies wholly on the far side of one of the box's four sides is where two
-    linear functions turn negative (:func:`_below`). Rows 0 and 1 (desk, top) keep ``ztop``.
-    """
-    M = len(view)
-    nv = len(vs) - 1
-    box = np.empty((nv, 4))
-    for h in range(nv):
-        box[h, 0], box[h, 1] = np.inf, np.inf
-        box[h, 2], box[h, 3] = -np.inf, -np.inf
-        for q in range(vs[h], vs[h + 1]):
-            box[h, 0] = min(box[h, 0], ea[q, 0])
-            box[h, 1] = min(box[h, 1], ea[q, 1])
-            box[h, 2] = max(box[h, 2], ea[q, 0])
-            box[h, 3] = max(box[h, 3], ea[q, 1])
-    H = ztop - desk_z
-    zt = np.full(M, ztop)
-    for e in range(2, M):
-        i = view[e]
-        Li = lights[i]
-        ki = 1.0 / (Li[2] - desk_z)
-        best = H
-        for h in range(nv):
-            if h == i or vs[h + 1] <= vs[h]:
-                continue
-            Lh = lights[h]
-            kh = 1.0 / (Lh[2] - desk_z)
-            for ax in range(2):
-                pa, pb = ea[e, ax], eb[e, ax]
-                sa, sb = (Li[ax] - pa) * ki, (Li[ax] - pb) * ki  # strip ends' slopes
-                lo, hi = box[h, ax], box[h, ax + 2]
-                slo, shi = (Lh[ax] - lo) * kh, (Lh[ax] - hi) * kh
-                # both ends below the box's low side: p + s u - (lo + slo u) < 0
-                best = min(best, _below(pa - lo, sa - slo, pb - lo, sb - slo, H))
-                # both ends above its high side: (hi + shi u) - (p + s u) < 0
-                best = min(best, _below(hi - pa, shi - sa, hi - pb, shi - sb, H))
-        zt[e] = min(ztop, desk_z + best + margin)
-    return zt
 
 
 @njit(cache=True)

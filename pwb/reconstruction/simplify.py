@@ -95,7 +95,28 @@ def _fitted_rings(origs: list, idxs: list, tol_m: float) -> list:
 
 def _refit_polygon(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
     """:func:`_fitted_rings` on every ring of a Douglas-Peucker result; the result as it
-    was where a ring's kept vertices cannot be found or the refitted polygon is invalid."""
+    was where a ring's kept vertices cannot be found or the refitted polygon is invalid.
+
+    Compiled (:func:`pwb.reconstruction.simplify_kernels.refit_rings`: every ring in one
+    call); :func:`_refit_polygon_ref` is the reference."""
+    from pwb.reconstruction.simplify_kernels import refit_rings
+
+    if simple.is_empty or len(simple.interiors) != len(original.interiors):
+        return simple
+    pairs = [(simple.exterior, original.exterior),
+             *zip(simple.interiors, original.interiors, strict=True)]
+    rings = [(np.asarray(o.coords)[:-1], np.asarray(s_.coords)[:-1]) for s_, o in pairs]
+    o_start = np.cumsum([0] + [len(o) for o, _ in rings])
+    s_start = np.cumsum([0] + [len(s_) for _, s_ in rings])
+    v = refit_rings(np.concatenate([o for o, _ in rings]), o_start,
+                    np.concatenate([s_ for _, s_ in rings]), s_start, float(tol_m))
+    out = Polygon(v[s_start[0]:s_start[1]], [v[a:b] for a, b in zip(s_start[1:-1], s_start[2:],
+                                                                    strict=True)])
+    return out if out.is_valid and len(out.interiors) == len(simple.interiors) else simple
+
+
+def _refit_polygon_ref(simple: Polygon, original: Polygon, tol_m: float) -> Polygon:
+    """Reference of :func:`_refit_polygon` (numpy, ring by ring)."""
     if simple.is_empty or len(simple.interiors) != len(original.interiors):
         return simple
     pairs = [(simple.exterior, original.exterior),

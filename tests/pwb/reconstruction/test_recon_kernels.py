@@ -19,6 +19,7 @@ from pwb.reconstruction import (
     polygons,
     shadow_ratio,
     shadow_trace,
+    simplify,
     trace_ref,
 )
 from pwb.reconstruction.reconstruct import shadow_views
@@ -56,7 +57,7 @@ def calls(frames):
     rec: dict = {}
     patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
                (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass"),
-               (shadow_trace, "smooth_ring")]
+               (shadow_trace, "smooth_ring"), (simplify, "_refit_polygon")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -205,3 +206,19 @@ def test_ring_smoothing_matches_scipy(calls):
         ref = trace_ref._smooth_ring_ref(ring, sigma, **kw)
         assert out.shape == ref.shape
         np.testing.assert_allclose(out, ref, atol=1e-9)
+
+
+def test_refit_matches_numpy(calls):
+    """Every polygon the simplification refitted (the letter A's hole among them): the
+    compiled refit (:mod:`pwb.reconstruction.simplify_kernels`) gives the numpy
+    reference's vertices, the same fall-backs, to float rounding."""
+    import shapely
+
+    rec, _ = calls
+    assert len(rec["_refit_polygon"]) >= 4
+    assert any(len(a[0].interiors) for a, _, _ in rec["_refit_polygon"])
+    for args, kw, out in rec["_refit_polygon"]:
+        ref = simplify._refit_polygon_ref(*args, **kw)
+        assert (out is args[0]) == (ref is args[0])
+        np.testing.assert_allclose(shapely.get_coordinates(out), shapely.get_coordinates(ref),
+                                   rtol=0, atol=1e-12)

@@ -18,6 +18,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.reconstruction import pvh_kernels as pk
 from pwb.reconstruction import pvh_mesh_kernels as pmk
+from pwb.reconstruction import pvh_prune_kernels as ppk
 from pwb.reconstruction.hull import _view_solids, intersect_cones, visual_hull
 from pwb.reconstruction.polygons import ShadowPolygon
 from pwb.reconstruction.projection import mesh_shadow
@@ -139,7 +140,7 @@ def test_face_tops_change_no_edge(rig, name):
     lights = rig.ceiling.positions
     regs = _shadows(_organic(name), lights, np.random.default_rng(7))
     pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
-    zt = pk.face_tops(L, view, ea, eb, vs, 0.0, -pl[pk.TOP, 3], 0.002)
+    zt = ppk.face_tops(L, view, ea, eb, vs, 0.0, -pl[pk.TOP, 3], 0.002)
     assert np.all(zt <= -pl[pk.TOP, 3]) and np.median(zt[2:]) < -pl[pk.TOP, 3]
     he = pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0, 0.002)
     np.testing.assert_array_equal(he, pk.hull_edges(pl, L, view, prv, nxt, ea, eb, vs, 0.0,
