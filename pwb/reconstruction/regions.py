@@ -22,6 +22,13 @@ def rings_to_region(outer: list[np.ndarray], holes: list[np.ndarray]) -> MultiPo
     Each hole goes to the smallest outer ring containing it; an outer ring inside a hole
     (an island of shadow in a lit hole) becomes its own polygon.
     """
+    if len(outer) == 1 and holes:
+        # one shadow with holes: where its rings make a valid polygon as they are, every
+        # ring is valid and every hole lies inside the border, so the assembly below would
+        # keep them all, in this order (one validity check instead of one a ring)
+        whole = Polygon(outer[0], holes)
+        if whole.is_valid:
+            return as_multipolygon(shapely.union_all([whole]))
     outers = [Polygon(r) for r in outer]
     outers = [p if p.is_valid else p.buffer(0) for p in outers]
     if len(outers) == 1 and not holes:  # the common case: one shadow, no hole
