@@ -169,9 +169,9 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
     return cs, cl[:n], cref
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out, n_out,
-          own_i, own_j, wf, wi, F, G, ztl, cs, cl, cref, first):
+          own_i, own_j, wk, F, G, ztl, cs, cl, cref, first):
     """Clip one line (planes A, B) to its hull edges and append their half-edges to
     ``out`` (rows: face, from key, to key). Returns the new count, or -1 when an edge
     ends on the slab's top or a degenerate case is met (the caller falls back)."""
@@ -179,8 +179,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
     plo, phi = -1, -1
     # convex constraints: the slab and the owners' face strips
     ncons = 0
-    cons_p = wi[0, :6]
-    cons_s = wf[0, :6]
+    cons_p, cons_s, iv_t, iv_p, ct, cp, nt, np_, hv_t, hv_p = wk
     if kind != 1:  # not a desk line
         cons_p[ncons] = DESK
         cons_s[ncons] = 1.0
@@ -218,17 +217,9 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return -1
     # intervals (t0, p0, t1, p1), intersected view by view
-    cap = 64
-    iv_t = wf[1:3, :cap].T
-    iv_p = wi[1:3, :cap].T
+    cap = iv_t.shape[0]
     iv_t[0, 0], iv_t[0, 1], iv_p[0, 0], iv_p[0, 1] = lo, hi, plo, phi
     n_iv = 1
-    ct = wf[3, :256]
-    cp = wi[3, :256]
-    nt = wf[4:6, :cap].T
-    np_ = wi[4:6, :cap].T
-    hv_t = wf[6:8, :256].T
-    hv_p = wi[6:8, :256].T
     nv = len(vs) - 1
     for hh in range(nv):
         h = (first[0] + hh) % nv  # the view that emptied the last line first
@@ -381,8 +372,11 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
     X0 = np.empty(3)
     D = np.empty(3)
     nv = len(vs) - 1
-    wf = np.empty((8, 256))
-    wi = np.empty((8, 256), np.int64)
+    # working arrays of _line: constraints (planes, sides), intervals (parameters, planes),
+    # crossings, the next intervals, one view's intervals
+    wk = (np.empty(6, np.int64), np.empty(6), np.empty((64, 2)), np.empty((64, 2), np.int64),
+          np.empty(256), np.empty(256, np.int64), np.empty((64, 2)),
+          np.empty((64, 2), np.int64), np.empty((256, 2)), np.empty((256, 2), np.int64))
     zt = face_tops(lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], top_margin)
     cs, cl, cref = _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, 1e-7)
     first = np.zeros(1, np.int64)
@@ -394,14 +388,14 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
         X0[0], X0[1], X0[2] = ea[e, 0], ea[e, 1], desk_z
         D[0], D[1], D[2] = eb[e, 0] - ea[e, 0], eb[e, 1] - ea[e, 1], 0.0
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, DESK, e, 1, X0, D, out,
-                  n, i, -1, wf, wi, e, -1, zt[e], cs, cl, cref, first)
+                  n, i, -1, wk, e, -1, zt[e], cs, cl, cref, first)
         if n < 0:
             return out[:0]
         # ray edge at the start vertex of e (between prv[e] and e)
         L = lights[i]
         D[0], D[1], D[2] = L[0] - ea[e, 0], L[1] - ea[e, 1], L[2] - desk_z
         n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, prv[e], e, 2, X0, D, out,
-                  n, i, -1, wf, wi, e, prv[e], min(zt[e], zt[prv[e]]), cs, cl, cref,
+                  n, i, -1, wk, e, prv[e], min(zt[e], zt[prv[e]]), cs, cl, cref,
                   first)
         if n < 0:
             return out[:0]
@@ -430,7 +424,7 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
                 X0[1] = (uz * dx - ux * dz) / nd
                 X0[2] = (ux * dy - uy * dx) / nd
                 n = _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, e, g, 3, X0, D,
-                          out, n, i, j, wf, wi, e, g, min(zt[e], zt[g]), cs, cl, cref,
+                          out, n, i, j, wk, e, g, min(zt[e], zt[g]), cs, cl, cref,
                           first)
                 if n < 0:
                     return out[:0]
