@@ -37,6 +37,7 @@ def warm_up() -> float:
     from pwb.reconstruction.shadow_trace import _keys_weights
 
     k.upsample_cubic(np.ones((5, 6)), _keys_weights(3))
+    k.upsample_cubic_padded(np.ones((5, 6)), _keys_weights(3))
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))

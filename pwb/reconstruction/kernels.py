@@ -396,8 +396,34 @@ def upsample_cubic(z, w):
     """
     s = w.shape[0]
     n, k = z.shape
+    out = np.empty(((n - 1) * s + 1, (k - 1) * s + 1))
+    _upsample_into(z, w, out, 0)
+    return out
+
+
+@njit(cache=True)
+def upsample_cubic_padded(z, w):
+    """:func:`upsample_cubic` framed by one sample of 1.0 on every side (what
+    :func:`pwb.reconstruction.shadow_trace.shadow_contours` traces): the same samples
+    inside, written in place.
+
+    Returns
+    -------
+    ((n - 1) s + 3, (k - 1) s + 3) float64
+    """
+    s = w.shape[0]
+    n, k = z.shape
+    out = np.ones(((n - 1) * s + 3, (k - 1) * s + 3))
+    _upsample_into(z, w, out, 1)
+    return out
+
+
+@njit(cache=True)
+def _upsample_into(z, w, out, off):
+    """The samples of :func:`upsample_cubic` into ``out[off:, off:]``."""
+    s = w.shape[0]
+    n, k = z.shape
     rows = (n - 1) * s + 1
-    cols = (k - 1) * s + 1
     mid = np.empty((rows, k))
     for ph in range(s):
         m = n if ph == 0 else n - 1
@@ -412,7 +438,6 @@ def upsample_cubic(z, w):
                 x += w2 * z[c, j]
                 x += w3 * z[d, j]
                 mid[r, j] = x
-    out = np.empty((rows, cols))
     for r in range(rows):
         for ph in range(s):
             m = k if ph == 0 else k - 1
@@ -424,5 +449,4 @@ def upsample_cubic(z, w):
                 x += w1 * mid[r, b]
                 x += w2 * mid[r, c]
                 x += w3 * mid[r, d]
-                out[r, ph + s * q] = x
-    return out
+                out[off + r, off + ph + s * q] = x

@@ -370,9 +370,13 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
         crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
                                 borderType=cv2.BORDER_REPLICATE)
     s = max(int(cfg.trace_upsample), 1)
-    up = upsample_cubic(crop, s)
-    padded = np.ones((up.shape[0] + 2, up.shape[1] + 2))
-    padded[1:-1, 1:-1] = up
+    if s > 1:  # upsampled straight into the padded frame (compiled, the same samples)
+        from pwb.reconstruction.kernels import upsample_cubic_padded
+
+        padded = upsample_cubic_padded(np.ascontiguousarray(crop), _keys_weights(s))
+    else:
+        padded = np.ones((crop.shape[0] + 2, crop.shape[1] + 2))
+        padded[1:-1, 1:-1] = crop
     lines = _contour_lines(padded, cfg.shadow_level)
     m = cfg.border_margin_px
     shift = np.array([c0 - 1.0 / s, r0 - 1.0 / s])

@@ -176,10 +176,16 @@ def test_upsample_matches_numpy_bit_for_bit(frames):
     crops = [r[b.rows[0]:b.rows[1], b.cols[0]:b.cols[1]].astype(np.float64) for r, b in z]
     rng = np.random.default_rng(4)
     crops += [rng.random((1, 7)), rng.random((2, 2)), rng.random((9, 4))]
+    from pwb.reconstruction.kernels import upsample_cubic_padded
+
     for crop in crops:
         for s in (2, 3):
-            np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s),
-                                          trace_ref._upsample_cubic_ref(crop, s))
+            ref = trace_ref._upsample_cubic_ref(crop, s)
+            np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s), ref)
+            framed = np.ones((ref.shape[0] + 2, ref.shape[1] + 2))  # as the trace pads it
+            framed[1:-1, 1:-1] = ref
+            np.testing.assert_array_equal(
+                upsample_cubic_padded(crop, shadow_trace._keys_weights(s)), framed)
 
 
 def test_partial_area_refinement_matches_numpy(calls):
