@@ -47,6 +47,9 @@ def warm_up() -> float:
     a = np.linspace(0.0, 6.2, 40)
     circle = 6.0 * np.stack([np.cos(a), np.sin(a)], axis=1)
     smooth_ring(circle, 1.0, keep_radius_px=2.0)
+    from pwb.reconstruction.ring_kernels import ring_prep
+
+    ring_prep(np.vstack([circle, circle[:1]]), 3, 0.5, 0.5)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
     from pwb.reconstruction.simplify_kernels import refit_rings

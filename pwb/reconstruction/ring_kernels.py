@@ -133,3 +133,44 @@ def smooth_ring(ring, sigma_px, step_px, keep_radius_px):
             out[i, 0] += w[i] * (pts[i, 0] - out[i, 0])
             out[i, 1] += w[i] * (pts[i, 1] - out[i, 1])
     return out
+
+
+@njit(cache=True)
+def ring_prep(line, s, sx, sy):
+    """One marching-squares line of :func:`pwb.reconstruction.shadow_trace.shadow_contours`
+    made ready: its closing point dropped (where the last point repeats the first within
+    1e-9), its signed area (:func:`~pwb.reconstruction.shadow_trace._signed_area`'s
+    shoelace, summed in order) and its points in the frame's pixels (``/ s + (sx, sy)``).
+
+    Parameters
+    ----------
+    line : (N, 2) float64
+        In the padded, upsampled trace's samples.
+    s : int
+        Samples per pixel.
+
+    Returns
+    -------
+    ring_pad : (n, 2) float64
+        The line without its closing point (``n < 3``: too short, the rest is unset).
+    area : float
+    ring : (n, 2) float64
+    """
+    n = line.shape[0]
+    if n > 1 and max(abs(line[0, 0] - line[n - 1, 0]), abs(line[0, 1] - line[n - 1, 1])) < 1e-9:
+        n -= 1
+    ring_pad = line[:n].copy()
+    ring = np.empty((n, 2))
+    if n < 3:
+        return ring_pad, 0.0, ring
+    a = 0.0
+    b = 0.0
+    for i in range(n - 1):
+        a += ring_pad[i, 0] * ring_pad[i + 1, 1]
+        b += ring_pad[i + 1, 0] * ring_pad[i, 1]
+    area = 0.5 * (a - b + ring_pad[n - 1, 0] * ring_pad[0, 1]
+                  - ring_pad[0, 0] * ring_pad[n - 1, 1])
+    for i in range(n):
+        ring[i, 0] = ring_pad[i, 0] / s + sx
+        ring[i, 1] = ring_pad[i, 1] / s + sy
+    return ring_pad, area, ring

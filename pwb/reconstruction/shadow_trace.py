@@ -381,16 +381,14 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
     m = cfg.border_margin_px
     shift = np.array([c0 - 1.0 / s, r0 - 1.0 / s])
     min_area_up = min_area_px * s * s
+    from pwb.reconstruction.ring_kernels import ring_prep
+
     for line in lines:
-        ring_pad = np.asarray(line, float)
-        if len(ring_pad) > 1 and abs(ring_pad[0] - ring_pad[-1]).max() < 1e-9:
-            ring_pad = ring_pad[:-1]
-        if len(ring_pad) < 3:
+        # closing point dropped, signed area, (u, v) of the frame: one compiled call
+        ring_pad, area, ring = ring_prep(np.ascontiguousarray(line, np.float64), s,
+                                         float(shift[0]), float(shift[1]))
+        if len(ring_pad) < 3 or abs(area) < min_area_up:
             continue
-        area = _signed_area(ring_pad)
-        if abs(area) < min_area_up:
-            continue
-        ring = ring_pad / s + shift  # (u, v) of the frame
         if cfg.border_mass_px > 0 and cfg.contour_smooth_px <= 0:  # the fine trace
             ring = refine_ring_by_mass(ratio, ring, half_px=cfg.border_mass_px)
         if cfg.ring_smooth_px > 0:
