@@ -80,6 +80,28 @@ included: dog 90 -> 29 ms, rabbit 90 -> 30, hand 82 -> 27, figure 80 -> 30, lett
 volumes equal to the third decimal (the same solids); the Metro means differ by no more than
 20,000 samples' noise (1-2 %, measured by reseeding), the triangulations differ.
 
+Round four (issue 15, the torus knot: 28 holes, ~620 face planes; the same stored twin
+frames, thread CPU on one pinned core of a shared, loaded machine, old and new run in
+alternation): the same half-edges, in the same order, for less work. Each face's lines and
+candidate edges end at the face's own top
+(:func:`~pwb.reconstruction.pvh_prune_kernels.face_tops`: where its strip leaves another
+view's section box) instead of the slab's (candidates -19 %); a line is clipped against the view that emptied the previous line
+first, and a line of two faces against the shorter of their two candidate lists; the
+candidates' scan skips runs of eight ring edges by their box and tests the quad's sides
+without a division; the line clipper is inlined (no call with thirty array arguments):
+``hull_edges`` 13.1 -> 9.5 ms. The mesh is checked closed and oriented in a kernel
+(:func:`pwb.reconstruction.pvh_mesh_kernels.closed_oriented`) and handed over as it is,
+float64, instead of through a Manifold (whose constructor took 3.7 ms for 3,700
+triangles; still built where side cones are added or the check fails). The pockets are
+counted for every view (holes first) before any is grown, so a shadow with too many
+starts the edge-based hull at once (2.0 -> 0.15 ms). The hull stage 20.6 -> ~12 ms.
+What did not help: a sorted-by-coordinate scan of the candidates (slower than the plain
+scan), ``error_model="numpy"``, inlining the small helpers (LLVM does already). Seven
+frames to a mesh in thread CPU (polygons included, the polygon stage's own speed-ups in
+its modules): dog 21.4 -> 15.4 ms, rabbit 22.6 -> 15.0, hand 19.5 -> 12.8, figure 20.5 ->
+13.9, letter A 23.3 -> 18.0, torus knot 43.4 -> 27.9; the meshes' volumes equal to 2e-8
+(the old float32 vertices), the polygons to 2e-13 m.
+
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the
 reconstruction with the reason (a result, not an exception: a fit that can fail).

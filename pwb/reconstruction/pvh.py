@@ -27,8 +27,10 @@ lines that reach the clipping): ~7 ms on one core, against 35-60 ms for manifold
 booleans; what makes it fast is that a line on a face is clipped only against the ring
 edges of each other view that meet the projection of that face's strip (desk to
 :func:`top_bound`) into that view, found once per face and view
-(:func:`pwb.reconstruction.pvh_kernels.hull_edges`); see the measurements in
-:mod:`pwb.reconstruction.hull`.
+(:func:`pwb.reconstruction.pvh_kernels.hull_edges`), and each face only up to its own top
+(:func:`pwb.reconstruction.pvh_prune_kernels.face_tops`); see the measurements in
+:mod:`pwb.reconstruction.hull`. :func:`pvh_mesh` gives the triangles; the hull checks them
+closed and oriented itself, :func:`pvh_solid` hands them to manifold3d.
 """
 
 from __future__ import annotations
