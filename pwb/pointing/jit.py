@@ -3,8 +3,9 @@
 Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernels`,
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
-:mod:`~pwb.pointing.light_kernels`) are compiled by numba on their first call and cached
-in ``__pycache__`` beside their modules (``cache=True``); later processes load them in a
+:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
+:mod:`~pwb.pointing.look_kernels`) are compiled by numba on their first call and cached in
+``__pycache__`` beside their modules (``cache=True``); later processes load them in a
 fraction of a second. A fresh checkout would pay the compilation (several seconds) in
 its first frame pair: :func:`warm_up` pays it instead, from ``scripts/setup.sh`` (or
 ``python -m pwb.pointing.jit``). It runs every kernel once on small inputs of the types
@@ -25,6 +26,7 @@ def warm_up() -> float:
     from pwb.pointing import kernels as k
     from pwb.pointing import line_kernels as lk
     from pwb.pointing import plane_kernels as pk
+    from pwb.pointing import region_kernels as rk
 
     t0 = time.perf_counter()
     img = np.zeros((24, 32), np.float32)
@@ -36,6 +38,18 @@ def warm_up() -> float:
     out = np.zeros_like(img)
     k.side_change_into(out, img, img * 0.5, box, 0.12)
     k.shadow_change_into(out, img, img, box)
+    for above in (False, True):
+        rk.threshold_box(img, img * 0.5, above)
+    from pwb.pointing.border import ChangeBuffer
+
+    buf = ChangeBuffer()
+    for b in (box, (slice(2, 10), slice(3, 30))):  # a second box: the last one re-zeroed
+        rk.shadow_fill(img, img, img * 0.5, b, buf)
+        rk.side_fill(img, img * 0.5, img, b, 0.12, buf)
+    rk.shadow_fill(img, img, img * 0.5, box)
+    m = (img > 0.5).astype(np.uint8) * np.uint8(255)
+    rk.border_runs(m[12], img[12], 0.5)  # a row
+    rk.border_runs(m[:, 3], img[:, 3], 0.5)  # a column (strided)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)
@@ -53,13 +67,34 @@ def warm_up() -> float:
     kk = np.zeros(5)
     ck.project(rays, np.eye(3), np.zeros(3), 100.0, 100.0, 16.0, 12.0, kk)
     ck.rays(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12)
+    ck.desk_points(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12, np.zeros(3),
+                   0.0)
     tip = np.array([19.5, 12.0])
     hk.far_end_tips(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
                     max_shift_px=4.0, min_width_px=2.0)
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()
+    _look_warm_up(img)
     return time.perf_counter() - t0
+
+
+def _look_warm_up(img: np.ndarray) -> None:
+    """:func:`pwb.pointing.look_kernels.look` with the types
+    :func:`pwb.pointing.side_view.look_along` passes (the light lines as column slices of
+    one array, read-only sample grids)."""
+    from pwb.pointing.kernels import _arange
+    from pwb.pointing.look_kernels import look
+
+    uv = np.zeros((40, 4))
+    uv[:, 0] = uv[:, 2] = np.linspace(1.0, 30.0, 40)
+    uv[:, 1], uv[:, 3] = 12.0, 11.0
+    t = np.linspace(0.2, 1.0, 40)
+    t.flags.writeable = False
+    a = _arange(-3.0, 3.0, 0.5)
+    look(img, uv[:, 0:2], uv[:, 2:4], t, np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]),
+         np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0, np.zeros(5), 0.5, 6,
+         2.0, 12.0, 19.0, 12.0, a, a, a, a, a)
 
 
 def _light_lines_warm_up() -> None:

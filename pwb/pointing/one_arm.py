@@ -12,8 +12,10 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
-  (:func:`fist_front`) a fist: the ray redone from its front's centre and its pointing tip
-  at the front's lower corner (:func:`~pwb.pointing.hand.fist_ray`).
+  (:func:`fist_front`, probed behind that light-ray point) a fist: the ray redone from its
+  front's centre and its pointing tip at the front's lower corner
+  (:func:`~pwb.pointing.hand.fist_ray`); where the centre's ray fails or is no fist from
+  there, the wide hand's answer.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
-from pwb.pointing.hand import fist_ray, light_ray_tip
+from pwb.pointing.hand import fist_ray, light_ray_point, tip_moved
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
@@ -67,22 +69,29 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         arm, modelled = centre, False
     if not flat.ok:
         return flat
+    # on the light's ray where the shadow's tip is the hand modelled (a far end found;
+    # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
+    # (that point also places the fist's wrist probes: fist_front)
+    probe = (light_ray_point(arm, side_arm, side_model, light_world, desk_z=desk_z,
+                             params=params) if modelled else None)
+
+    def not_fist() -> PointingRay:
+        return tip_moved(flat, probe, desk_z=desk_z) if modelled else flat
+
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
-                                         light_world, desk_z=desk_z, params=params) is None:
-        # on the light's ray where the shadow's tip is the hand modelled (a far end found;
-        # where it is the extreme point, a pointing finger's tip, the plane's cut stays)
-        return (light_ray_tip(flat, arm, side_arm, side_model, light_world, desk_z=desk_z,
-                              params=params) if modelled else flat)
+                                         light_world, desk_z=desk_z, params=params,
+                                         probe_tip=probe) is None:
+        return not_fist()
     # a fist: the ray from its front's centre, as the fist model asks
     ray = flat if centre is arm else _body_ray(
         shadow, i, centre, side_arm, side, side_model, light_world, desk_z=desk_z,
         timestamp=timestamp, params=params, under_model=under_model)
-    if not ray.ok:
-        return ray
+    if not ray.ok:  # the front's centre's ray fails where the extreme point's did not
+        return not_fist()
     front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                        desk_z=desk_z, params=params)
-    if front is None:
-        return ray
+    if front is None:  # not a fist seen from its front's centre (a pointing finger's
+        return not_fist()  # extreme point ahead of the centre: the probes on its hand)
     fist = fist_ray(ray, front, side_model,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
                     desk_z=desk_z, params=params, light_world=light_world,
@@ -145,7 +154,8 @@ def model_arm(ray: PointingRay) -> np.ndarray:
 
 def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservation,
                under_model: CameraModel, side_model: CameraModel, light_world: np.ndarray,
-               *, desk_z: float = 0.0, params: Pointing = POINTING) -> np.ndarray | None:
+               *, desk_z: float = 0.0, params: Pointing = POINTING,
+               probe_tip: np.ndarray | None = None) -> np.ndarray | None:
     """A wide hand's front corner in the side image when it is a fist, else None.
 
     The hand model (``docs/pointing.md``): the shadow is probed across itself where the
@@ -154,10 +164,17 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
     a pointing hand's knuckles, are wider. The fist's lower front corner is then searched
     in the side view next to its top front (:func:`pwb.pointing.limb.fist_corner`).
     Measured on demand, for wide hands only.
+
+    ``probe_tip``: (3,) world point the probes are placed behind instead of ``ray``'s tip
+    (:func:`pwb.pointing.hand.light_ray_point`: its depth holds where the shadow plane's
+    cut slides along the arm, an arm pointing toward the side camera, whose probes then
+    fell on the hand, 5-8 cm too far forward).
     """
     if shadow.change is None or side.regions.change is None:
         return None
     tip, d = ray.fingertip_world, ray.direction_world
+    if probe_tip is not None:
+        tip = probe_tip
     on_desk = shadow_of(tip - np.outer((0.0, *params.fist_probe_m), d), light_world, desk_z)
     pts = project_points(under_model, on_desk)
     dir_img = pts[0] - pts[-1]  # the arm's shadow in the image, from the probes to the tip
@@ -168,6 +185,7 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
                               params.hand_half_width_m * px_per_m) for p in pts[1:])
     if width_px >= params.fist_max_width_m * px_per_m:
         return None  # a flat hand
+    tip = ray.fingertip_world
     top, back, up = project_points(side_model, np.stack(
         [tip, tip - 0.05 * d, tip + np.array([0.0, 0.0, params.fist_search_m])]))
     side_px_per_m = float(np.linalg.norm(up - top)) / params.fist_search_m

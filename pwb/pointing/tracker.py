@@ -41,7 +41,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
-from pwb.pointing.continuity import nearest_to, other_hand, tip_candidates
+from pwb.pointing.continuity import off_other_arm, other_hand, retry_refused
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import (
@@ -87,7 +87,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     Parameters
     ----------
     prev, new : list of (4,) float
-        Each arm's shadow origin and fingertip on the glass, ``(ox, oy, tx, ty)`` (m).
+        Each arm's shadow origin and fingertip on the glass, ``(ox, oy, tx, ty)`` (m):
+        arrays or lists.
     gate : float
         Largest summed origin and fingertip distance (m) of a continuation.
 
@@ -102,7 +103,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
     if len(prev) == 1 or len(new) == 1:
         # one pairing (the common case): the cheapest, the first in row order on a tie, as
         # the search over all pairings below finds it
-        P, N = [p.tolist() for p in prev], [n.tolist() for n in new]
+        P = [p.tolist() if isinstance(p, np.ndarray) else p for p in prev]
+        N = [n.tolist() if isinstance(n, np.ndarray) else n for n in new]
         best_c, best_r, best_q = math.inf, 0, 0
         for r, (nx, ny, nu, nv) in enumerate(N):
             for q, (px, py, pu, pv) in enumerate(P):
@@ -115,6 +117,8 @@ def match_arms(prev: list[np.ndarray], new: list[np.ndarray], gate: float
         return out
     from itertools import permutations
 
+    prev = [np.asarray(p, np.float64) for p in prev]
+    new = [np.asarray(n, np.float64) for n in new]
     cost = np.array([[np.linalg.norm(n[:2] - p[:2]) + np.linalg.norm(n[2:] - p[2:])
                       for p in prev] for n in new])
     # a pairing beyond the gate costs as much as leaving both unpaired
@@ -138,7 +142,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
               params: Pointing = POINTING, ids: list[int] | None = None,
               under_model: CameraModel | None = None,
               previous_tips: dict[int, np.ndarray] | None = None,
-              lines: list[LightLines | None] | None = None) -> list[PointingRay]:
+              lines: list[LightLines | None] | None = None,
+              previous_rays: dict[int, PointingRay] | None = None) -> list[PointingRay]:
     """Rays of every arm from one shadow observation and one side observation.
 
     Parameters
@@ -159,10 +164,14 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         its ray runs from the body model's shoulder (see
         :func:`pwb.pointing.triangulation.triangulate`).
     previous_tips : dict of int to (3,) float, optional
-        Each id's last 3D fingertip (within ``max_gap_s``): with several arms, an arm
-        refused on its first side tip is tried at every exit of its light line and the
-        answer nearest that tip, within ``tip_jump_m``, kept
-        (:mod:`pwb.pointing.continuity`).
+        Each id's last 3D fingertip (within ``max_gap_s``): with several arms (and
+        ``ids``), an arm refused on its first side tip is tried at every exit of its light
+        line and the answer nearest that tip, within ``tip_jump_m``, kept; an id without
+        one keeps the last exit whose ray holds (:mod:`pwb.pointing.continuity`).
+    previous_rays : dict of int to PointingRay, optional
+        Each id's last measured answer (not held; within ``max_gap_s``): an arm of
+        several still refused keeps its anchor, its tip on its shadow tip's light ray
+        nearest its last tip (:func:`pwb.pointing.continuity.held_ray`).
     lines : list of (LightLines or None), optional
         The :func:`shadow_lines` ``side`` was searched along, reused by those searches
         (else computed again where needed).
@@ -182,7 +191,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
     rays, used = [], []  # each ray and the side arm (its side tip) it was made from
-    several = len(shadow.arms) > 1 and ids is not None and previous_tips
+    several = len(shadow.arms) > 1 and ids is not None
+    previous_tips = previous_tips or {}
     for i, (arm, side_arm) in enumerate(zip(shadow.arms, side.arms, strict=True)):
         if arm.length_px < params.min_length_px:
             rays.append(PointingRay.failed("too_short", timestamp))
@@ -193,19 +203,17 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
                              "light lines; pass shadow_lines(shadow, ...) to observe_side")
         ray = arm_ray(shadow, i, side_arm, side, side_model, light_world, desk_z=desk_z,
                       timestamp=timestamp, params=params, under_model=under_model)
-        prev = previous_tips.get(ids[i]) if several else None
-        if prev is not None and not ray.ok:
-            # two users: the side tip found may be the other user's hand; the one of
-            # every exit of the light line nearest this arm's last tip
-            # (pwb.pointing.continuity)
-            ln = _lines_of(lines, i, arm, light_world, side_model, desk_z, params)
-            cands = tip_candidates(side.regions.change, ln, side_arm, params)
-            alt = [arm_ray(shadow, i, c, side, side_model, light_world, desk_z=desk_z,
-                           timestamp=timestamp, params=params, under_model=under_model)
-                   for c in cands]
-            best = nearest_to(alt, prev, params.tip_jump_m)
-            if best is not None:
-                ray, side_arm = alt[best], cands[best]
+        if several and not ray.ok:
+            # two users: the side tip found may be the other user's hand, or hidden
+            # behind it (pwb.pointing.continuity.retry_refused)
+            ray, side_arm = retry_refused(
+                ray, arm, side_arm, side.regions.change,
+                _lines_of(lines, i, arm, light_world, side_model, desk_z, params),
+                previous_tips.get(ids[i]), (previous_rays or {}).get(ids[i]),
+                lambda c, k=i: arm_ray(shadow, k, c, side, side_model, light_world,
+                                       desk_z=desk_z, timestamp=timestamp, params=params,
+                                       under_model=under_model),
+                light_world, params, timestamp=timestamp, desk_z=desk_z)
         rays.append(ray)
         used.append(side_arm)
     if len(rays) > 1:
@@ -216,6 +224,8 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
+
+
 
 
 def _lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
@@ -241,8 +251,15 @@ def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservatio
     n = len(rays)
     for i in range(n):
         for j in range(i + 1, n):
-            if not (out[i].ok and out[j].ok) or np.linalg.norm(
-                    used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
+            if not (out[i].ok and out[j].ok) or "continuity" in (out[i].arm_source,
+                                                                 out[j].arm_source):
+                continue  # a held ray's side tip is not its own (continuity.held_ray)
+            if np.linalg.norm(used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
+                off_other_arm(out, used, i, j, side, side_model, params, lambda k: _lines_of(
+                    lines, k, shadow.arms[k], light_world, side_model, desk_z, params),
+                    lambda k, alt: arm_ray(shadow, k, alt, side, side_model, light_world,
+                                           desk_z=desk_z, timestamp=timestamp,
+                                           params=params, under_model=under_model))
                 continue
             alts = [other_hand(used[k], side,
                                _lines_of(lines, k, shadow.arms[k], light_world, side_model,
@@ -318,6 +335,7 @@ class PointingTracker:
         self.rays: list[PointingRay] = []
         #: id: (3D fingertip, time) of each arm's last answer (before filtering)
         self._last_tips: dict[int, tuple[np.ndarray, float]] = {}
+        self._last_rays: dict[int, tuple[PointingRay, float]] = {}
         self.stage_s: dict[str, list[float]] | None = (
             {k: [] for k in self.STAGES} if profile else None)
         self._lap_t = 0.0
@@ -369,11 +387,15 @@ class PointingTracker:
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
         prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
+        prev_rays = {i: r for i, (r, seen) in self._last_rays.items() if t - seen <= p.max_gap_s}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
                          timestamp=t, params=p, ids=ids, under_model=self.under_model,
-                         previous_tips=prev, lines=lines)
+                         previous_tips=prev, lines=lines, previous_rays=prev_rays)
         self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
         self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
+        self._last_rays = {i: v for i, v in self._last_rays.items() if t - v[1] <= p.max_gap_s}
+        self._last_rays.update({r.arm_id: (r, t) for r in rays
+                                if r.ok and r.arm_source != "continuity"})
         self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         self._lap("ray_filter")
@@ -387,9 +409,9 @@ class PointingTracker:
         ppm = self.params.px_per_m
         arms = []
         for i, a in zip(self.arm_ids, shadow.arms, strict=True):
-            z = self._shadow_filters[i].predict(t) / ppm
-            arms.append(evolve(a, origin_desk=np.array([z[0], z[1], a.origin_desk[2]]),
-                               tip_desk=np.array([z[2], z[3], a.tip_desk[2]])))
+            ox, oy, tx, ty = self._shadow_filters[i].predict_list(t, ppm)
+            arms.append(evolve(a, origin_desk=np.array([ox, oy, a.origin_desk[2]]),
+                               tip_desk=np.array([tx, ty, a.tip_desk[2]])))
         return evolve(shadow, arms=tuple(arms))
 
     def _update_shadow(self, frame: Frame) -> None:
@@ -415,14 +437,14 @@ class PointingTracker:
         filtering), a new one otherwise. An arm missing from a frame (its shadow merged
         with another's, or cut) keeps its id for ``max_gap_s``: continuity, not the order
         of the regions, tells the users apart; after that its filters are dropped."""
-        ppm = self.params.px_per_m
-        known = [i for i, (_, seen) in self._last_desk.items()
-                 if t - seen <= self.params.max_gap_s]
-        prev = []
-        for i in known:
-            f = self._shadow_filters.get(i)
-            prev.append(f.predict(t) / ppm if self.filtered and f is not None and f.ready
-                        else self._last_desk[i][0])
+        ppm, gap = self.params.px_per_m, self.params.max_gap_s
+        known, prev = [], []
+        for i, (desk, seen) in self._last_desk.items():
+            if t - seen <= gap:
+                known.append(i)
+                f = self._shadow_filters.get(i)
+                prev.append(f.predict_list(t, ppm) if self.filtered and f is not None
+                            and f.ready else desk)
         new = [np.array([a.origin_desk[0], a.origin_desk[1], a.tip_desk[0], a.tip_desk[1]])
                for a in arms]
         match = match_arms(prev, new, self.params.track_gate_m)
@@ -456,10 +478,10 @@ class PointingTracker:
                 out.append(r)
                 continue
             f.update(np.concatenate([r.arm_world, r.fingertip_world]) * ppm, t)
-            z = f.predict(ahead) / ppm
-            arm, tip = z[:3], z[3:]
+            z = f.predict_list(ahead, ppm)
+            arm, tip = np.array(z[:3]), np.array(z[3:])
             d = tip - arm
-            d /= np.linalg.norm(d)
+            d /= math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
             out.append(PointingRay(True, "", ahead, tip, arm, d, desk_cursor(tip, d, self.desk_z),
                                    r.ray_plane_angle, r.tip_mismatch_m, r.arm_source,
                                    r.arm_id))

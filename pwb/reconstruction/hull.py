@@ -85,8 +85,9 @@ frames, thread CPU on one pinned core of a shared, loaded machine, old and new r
 alternation): the same half-edges, in the same order, for less work. Each face's lines and
 candidate edges end at the face's own top
 (:func:`~pwb.reconstruction.pvh_prune_kernels.face_tops`: where its strip leaves another
-view's section box) instead of the slab's (candidates -19 %); a line is clipped against the view that emptied the previous line
-first, and a line of two faces against the shorter of their two candidate lists; the
+view's section box) instead of the slab's (candidates -19 %); a line is clipped against
+the view that emptied the previous line first, and a line of two faces against the shorter
+of their two candidate lists; the
 candidates' scan skips runs of eight ring edges by their box and tests the quad's sides
 without a division; the line clipper is inlined (no call with thirty array arguments):
 ``hull_edges`` 13.1 -> 9.5 ms. The mesh is checked closed and oriented in a kernel

@@ -56,6 +56,10 @@ def warm_up() -> float:
 
     sq = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0], [0.0, 2.0]])
     refit_rings(sq, np.array([0, 6]), sq[[0, 2, 4, 5]], np.array([0, 4]), 0.1)
+    from pwb.reconstruction.contain import contained_rings
+
+    contained_rings([circle], [np.arange(0, 40, 5)], [1.0], k_noise=1.0, corr_m=1.0,
+                    max_move_m=0.5)
     from pwb.reconstruction.pvh import warm_up as pvh_warm_up
 
     pvh_warm_up()  # the visual hull's kernels (pvh_kernels, pvh_mesh_kernels)
