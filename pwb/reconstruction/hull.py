@@ -87,10 +87,10 @@ candidate edges end at the face's own top
 (:func:`~pwb.reconstruction.pvh_prune_kernels.face_tops`: where its strip leaves another
 view's section box) instead of the slab's (candidates -19 %); a line is clipped against
 the view that emptied the previous line first, and a line of two faces against the shorter
-of their two candidate lists; the
-candidates' scan skips runs of eight ring edges by their box and tests the quad's sides
-without a division; the line clipper is inlined (no call with thirty array arguments):
-``hull_edges`` 13.1 -> 9.5 ms. The mesh is checked closed and oriented in a kernel
+of their two candidate lists; the candidates' scan skips runs of eight ring edges by
+their box and tests the quad's sides without a division; the line clipper is inlined (no
+call with thirty array arguments): ``hull_edges`` 13.1 -> 9.5 ms. The mesh is checked
+closed and oriented in a kernel
 (:func:`pwb.reconstruction.pvh_mesh_kernels.closed_oriented`) and handed over as it is,
 float64, instead of through a Manifold (whose constructor took 3.7 ms for 3,700
 triangles; still built where side cones are added or the check fails). The pockets are
