@@ -370,23 +370,25 @@ def shadow_contours(ratio: np.ndarray, *, cfg: Reconstruction = RECONSTRUCTION,
         crop = cv2.GaussianBlur(crop, (0, 0), cfg.contour_smooth_px,
                                 borderType=cv2.BORDER_REPLICATE)
     s = max(int(cfg.trace_upsample), 1)
-    up = upsample_cubic(crop, s)
-    padded = np.ones((up.shape[0] + 2, up.shape[1] + 2))
-    padded[1:-1, 1:-1] = up
+    if s > 1:  # upsampled straight into the padded frame (compiled, the same samples)
+        from pwb.reconstruction.kernels import upsample_cubic_padded
+
+        padded = upsample_cubic_padded(np.ascontiguousarray(crop), _keys_weights(s))
+    else:
+        padded = np.ones((crop.shape[0] + 2, crop.shape[1] + 2))
+        padded[1:-1, 1:-1] = crop
     lines = _contour_lines(padded, cfg.shadow_level)
     m = cfg.border_margin_px
     shift = np.array([c0 - 1.0 / s, r0 - 1.0 / s])
     min_area_up = min_area_px * s * s
+    from pwb.reconstruction.ring_kernels import ring_prep
+
     for line in lines:
-        ring_pad = np.asarray(line, float)
-        if len(ring_pad) > 1 and abs(ring_pad[0] - ring_pad[-1]).max() < 1e-9:
-            ring_pad = ring_pad[:-1]
-        if len(ring_pad) < 3:
+        # closing point dropped, signed area, (u, v) of the frame: one compiled call
+        ring_pad, area, ring = ring_prep(np.ascontiguousarray(line, np.float64), s,
+                                         float(shift[0]), float(shift[1]))
+        if len(ring_pad) < 3 or abs(area) < min_area_up:
             continue
-        area = _signed_area(ring_pad)
-        if abs(area) < min_area_up:
-            continue
-        ring = ring_pad / s + shift  # (u, v) of the frame
         if cfg.border_mass_px > 0 and cfg.contour_smooth_px <= 0:  # the fine trace
             ring = refine_ring_by_mass(ratio, ring, half_px=cfg.border_mass_px)
         if cfg.ring_smooth_px > 0:

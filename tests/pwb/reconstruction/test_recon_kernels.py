@@ -19,6 +19,7 @@ from pwb.reconstruction import (
     polygons,
     shadow_ratio,
     shadow_trace,
+    simplify,
     trace_ref,
 )
 from pwb.reconstruction.reconstruct import shadow_views
@@ -56,7 +57,7 @@ def calls(frames):
     rec: dict = {}
     patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
                (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass"),
-               (shadow_trace, "smooth_ring")]
+               (shadow_trace, "smooth_ring"), (simplify, "_refit_polygon")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -175,10 +176,16 @@ def test_upsample_matches_numpy_bit_for_bit(frames):
     crops = [r[b.rows[0]:b.rows[1], b.cols[0]:b.cols[1]].astype(np.float64) for r, b in z]
     rng = np.random.default_rng(4)
     crops += [rng.random((1, 7)), rng.random((2, 2)), rng.random((9, 4))]
+    from pwb.reconstruction.kernels import upsample_cubic_padded
+
     for crop in crops:
         for s in (2, 3):
-            np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s),
-                                          trace_ref._upsample_cubic_ref(crop, s))
+            ref = trace_ref._upsample_cubic_ref(crop, s)
+            np.testing.assert_array_equal(shadow_trace.upsample_cubic(crop, s), ref)
+            framed = np.ones((ref.shape[0] + 2, ref.shape[1] + 2))  # as the trace pads it
+            framed[1:-1, 1:-1] = ref
+            np.testing.assert_array_equal(
+                upsample_cubic_padded(crop, shadow_trace._keys_weights(s)), framed)
 
 
 def test_partial_area_refinement_matches_numpy(calls):
@@ -205,3 +212,19 @@ def test_ring_smoothing_matches_scipy(calls):
         ref = trace_ref._smooth_ring_ref(ring, sigma, **kw)
         assert out.shape == ref.shape
         np.testing.assert_allclose(out, ref, atol=1e-9)
+
+
+def test_refit_matches_numpy(calls):
+    """Every polygon the simplification refitted (the letter A's hole among them): the
+    compiled refit (:mod:`pwb.reconstruction.simplify_kernels`) gives the numpy
+    reference's vertices, the same fall-backs, to float rounding."""
+    import shapely
+
+    rec, _ = calls
+    assert len(rec["_refit_polygon"]) >= 4
+    assert any(len(a[0].interiors) for a, _, _ in rec["_refit_polygon"])
+    for args, kw, out in rec["_refit_polygon"]:
+        ref = simplify._refit_polygon_ref(*args, **kw)
+        assert (out is args[0]) == (ref is args[0])
+        np.testing.assert_allclose(shapely.get_coordinates(out), shapely.get_coordinates(ref),
+                                   rtol=0, atol=1e-12)
