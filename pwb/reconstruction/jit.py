@@ -37,6 +37,7 @@ def warm_up() -> float:
     from pwb.reconstruction.shadow_trace import _keys_weights
 
     k.upsample_cubic(np.ones((5, 6)), _keys_weights(3))
+    k.upsample_cubic_padded(np.ones((5, 6)), _keys_weights(3))
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))
@@ -46,8 +47,15 @@ def warm_up() -> float:
     a = np.linspace(0.0, 6.2, 40)
     circle = 6.0 * np.stack([np.cos(a), np.sin(a)], axis=1)
     smooth_ring(circle, 1.0, keep_radius_px=2.0)
+    from pwb.reconstruction.ring_kernels import ring_prep
+
+    ring_prep(np.vstack([circle, circle[:1]]), 3, 0.5, 0.5)
     for im in (img, img.astype(np.float64)):  # both axes' layouts (the image and its .T)
         refine_ring_by_mass(im, ring + 1.0)
+    from pwb.reconstruction.simplify_kernels import refit_rings
+
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0], [0.0, 2.0]])
+    refit_rings(sq, np.array([0, 6]), sq[[0, 2, 4, 5]], np.array([0, 4]), 0.1)
     from pwb.reconstruction.contain import contained_rings
 
     contained_rings([circle], [np.arange(0, 40, 5)], [1.0], k_noise=1.0, corr_m=1.0,

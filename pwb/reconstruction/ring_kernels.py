@@ -38,11 +38,32 @@ def _gauss_wrap(x, sigma):
     r = (w.shape[0] - 1) // 2
     n, c = x.shape
     out = np.zeros((n, c))
-    for i in range(n):
-        for k in range(-r, r + 1):
-            j = (i + k) % n
-            for q in range(c):
-                out[i, q] += w[k + r] * x[j, q]
+    if r >= n:  # a kernel longer than the ring: indices wrap more than once
+        for i in range(n):
+            for k in range(-r, r + 1):
+                j = (i + k) % n
+                for q in range(c):
+                    out[i, q] += w[k + r] * x[j, q]
+        return out
+    # the same sums in the same order (taps -r..r), over a wrapped copy of each column:
+    # the loop over the samples is innermost and runs without a division or a branch
+    xp = np.empty(n + 2 * r)
+    acc = np.empty(n)
+    for q in range(c):
+        for i in range(n + 2 * r):
+            j = i - r
+            if j < 0:
+                j += n
+            elif j >= n:
+                j -= n
+            xp[i] = x[j, q]
+        acc[:] = 0.0
+        for k in range(2 * r + 1):
+            wk = w[k]
+            for i in range(n):
+                acc[i] += wk * xp[i + k]
+        for i in range(n):
+            out[i, q] = acc[i]
     return out
 
 
@@ -67,7 +88,10 @@ def _sharp_turn_weight(g, keep_radius_px, sig):
     for i in range(n):  # maximum_filter1d(w, 2 half + 1, mode="wrap")
         v = w[i, 0]
         for k in range(-half, half + 1):
-            v = max(v, w[(i + k) % n, 0])
+            j = i + k
+            if j < 0 or j >= n:
+                j %= n
+            v = max(v, w[j, 0])
         m[i, 0] = v
     out = _gauss_wrap(m, 0.5 * sig)[:, 0]
     for i in range(n):
@@ -109,3 +133,44 @@ def smooth_ring(ring, sigma_px, step_px, keep_radius_px):
             out[i, 0] += w[i] * (pts[i, 0] - out[i, 0])
             out[i, 1] += w[i] * (pts[i, 1] - out[i, 1])
     return out
+
+
+@njit(cache=True)
+def ring_prep(line, s, sx, sy):
+    """One marching-squares line of :func:`pwb.reconstruction.shadow_trace.shadow_contours`
+    made ready: its closing point dropped (where the last point repeats the first within
+    1e-9), its signed area (:func:`~pwb.reconstruction.shadow_trace._signed_area`'s
+    shoelace, summed in order) and its points in the frame's pixels (``/ s + (sx, sy)``).
+
+    Parameters
+    ----------
+    line : (N, 2) float64
+        In the padded, upsampled trace's samples.
+    s : int
+        Samples per pixel.
+
+    Returns
+    -------
+    ring_pad : (n, 2) float64
+        The line without its closing point (``n < 3``: too short, the rest is unset).
+    area : float
+    ring : (n, 2) float64
+    """
+    n = line.shape[0]
+    if n > 1 and max(abs(line[0, 0] - line[n - 1, 0]), abs(line[0, 1] - line[n - 1, 1])) < 1e-9:
+        n -= 1
+    ring_pad = line[:n].copy()
+    ring = np.empty((n, 2))
+    if n < 3:
+        return ring_pad, 0.0, ring
+    a = 0.0
+    b = 0.0
+    for i in range(n - 1):
+        a += ring_pad[i, 0] * ring_pad[i + 1, 1]
+        b += ring_pad[i + 1, 0] * ring_pad[i, 1]
+    area = 0.5 * (a - b + ring_pad[n - 1, 0] * ring_pad[0, 1]
+                  - ring_pad[0, 0] * ring_pad[n - 1, 1])
+    for i in range(n):
+        ring[i, 0] = ring_pad[i, 0] / s + sx
+        ring[i, 1] = ring_pad[i, 1] / s + sy
+    return ring_pad, area, ring
