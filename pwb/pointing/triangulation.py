@@ -311,10 +311,8 @@ def shoulder_point(arm_world: np.ndarray, up_dir: np.ndarray, tip_world: np.ndar
         None when ``A`` lies beyond the elbow (``s <= 0``: the point is on the forearm) or
         no elbow fits (the tip is farther from the axis than ``forearm_hand_m``).
     """
-    # as Python floats: numpy's operations on the 3-vectors, one by one
-    ax, ay, az = _floats3(arm_world)
-    tx, ty, tz = _floats3(tip_world)
-    ux, uy, uz = _floats3(up_dir)
+    (ax, ay, az), (tx, ty, tz), (ux, uy, uz) = (_floats3(arm_world), _floats3(tip_world),
+                                                _floats3(up_dir))
     wx, wy, wz = tx - ax, ty - ay, tz - az
     b = ux * wx + uy * wy + uz * wz
     reach = params.forearm_hand_m if forearm_m is None else forearm_m
@@ -334,28 +332,21 @@ def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
     (``d`` unit; world m), or None when they cross at less than ``min_line_angle`` or miss
     each other by more than ``max_gap_m`` (default ``params.max_tip_gap_m``). Its side ray
     parameter is ``(p - center) @ d`` (negative: behind the camera)."""
-    # as Python floats: numpy's operations on the 3-vectors, one by one
-    lx, ly, lz = _floats3(L)
-    fx, fy, fz = _floats3(tip_desk)
-    dx, dy, dz = _floats3(d)
-    cx, cy, cz = _floats3(center)
-    ux, uy, uz = fx - lx, fy - ly, fz - lz
-    n = math.sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux / n, uy / n, uz / n
-    wx, wy, wz = lx - cx, ly - cy, lz - cz
-    b = ux * dx + uy * dy + uz * dz
+    u = tip_desk - L
+    u = u / math.sqrt(u.dot(u))  # np.linalg.norm's sum, without its overhead
+    d = np.asarray(d, np.float64)
+    w = L - np.asarray(center, np.float64)
+    b = float(u @ d)
     den = 1.0 - b * b  # both unit: sin^2 of their angle
     if den < math.sin(params.min_line_angle) ** 2:
         return None
-    dw, uw = dx * wx + dy * wy + dz * wz, ux * wx + uy * wy + uz * wz
-    tu = (b * dw - uw) / den
-    sd = (dw - b * uw) / den
-    px, py, pz = lx + tu * ux, ly + tu * uy, lz + tu * uz
-    gx, gy, gz = px - (cx + sd * dx), py - (cy + sd * dy), pz - (cz + sd * dz)
-    if math.sqrt(gx * gx + gy * gy + gz * gz) > (params.max_tip_gap_m if max_gap_m is None
-                                                  else max_gap_m):
+    tu = (b * float(d @ w) - float(u @ w)) / den
+    sd = (float(d @ w) - b * float(u @ w)) / den
+    p, q = L + tu * u, np.asarray(center, np.float64) + sd * d
+    g = p - q
+    if math.sqrt(g.dot(g)) > (params.max_tip_gap_m if max_gap_m is None else max_gap_m):
         return None
-    return np.array([px, py, pz])
+    return p
 
 
 def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_img: np.ndarray,
@@ -425,10 +416,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     tip_ray = None
     if side.crossing_t is not None:
         O = np.asarray(origin_desk, np.float64)
-        ct = float(side.crossing_t)
-        (lx, ly, lz), (ox, oy, oz) = L.tolist(), O.tolist()
-        # L + ct (O - L), coordinate by coordinate (numpy's operations, one by one)
-        arm_po = np.array([lx + ct * (ox - lx), ly + ct * (oy - ly), lz + ct * (oz - lz)])
+        arm_po = L + side.crossing_t * (O - L)
         if side.axis_left_img is not None:
             on_axis, tip_ray, side_normal = _axis_point(arm_po, side.crossing_img, O, L,
                                                         side_model, side, tip_img, params)
