@@ -332,21 +332,21 @@ def tip_on_light_ray(L, tip_desk, center, d, params: Pointing = POINTING, *,
     (``d`` unit; world m), or None when they cross at less than ``min_line_angle`` or miss
     each other by more than ``max_gap_m`` (default ``params.max_tip_gap_m``). Its side ray
     parameter is ``(p - center) @ d`` (negative: behind the camera)."""
-    u = tip_desk - L
-    u = u / math.sqrt(u.dot(u))  # np.linalg.norm's sum, without its overhead
-    d = np.asarray(d, np.float64)
-    w = L - np.asarray(center, np.float64)
-    b = float(u @ d)
+    (lx, ly, lz), (fx, fy, fz) = _floats3(L), _floats3(tip_desk)  # numpy's ops on floats
+    (dx, dy, dz), (cx, cy, cz) = _floats3(d), _floats3(center)
+    ux, uy, uz = fx - lx, fy - ly, fz - lz
+    n = math.sqrt(ux * ux + uy * uy + uz * uz)  # np.linalg.norm's sum
+    ux, uy, uz, wx, wy, wz = ux / n, uy / n, uz / n, lx - cx, ly - cy, lz - cz
+    b = ux * dx + uy * dy + uz * dz
     den = 1.0 - b * b  # both unit: sin^2 of their angle
     if den < math.sin(params.min_line_angle) ** 2:
         return None
-    tu = (b * float(d @ w) - float(u @ w)) / den
-    sd = (float(d @ w) - b * float(u @ w)) / den
-    p, q = L + tu * u, np.asarray(center, np.float64) + sd * d
-    g = p - q
-    if math.sqrt(g.dot(g)) > (params.max_tip_gap_m if max_gap_m is None else max_gap_m):
-        return None
-    return p
+    dw, uw = dx * wx + dy * wy + dz * wz, ux * wx + uy * wy + uz * wz
+    tu, sd = (b * dw - uw) / den, (dw - b * uw) / den
+    px, py, pz = lx + tu * ux, ly + tu * uy, lz + tu * uz
+    gx, gy, gz = px - (cx + sd * dx), py - (cy + sd * dy), pz - (cz + sd * dz)
+    gap = params.max_tip_gap_m if max_gap_m is None else max_gap_m
+    return None if math.sqrt(gx * gx + gy * gy + gz * gz) > gap else np.array([px, py, pz])
 
 
 def triangulate_arm(origin_desk: np.ndarray, tip_desk: np.ndarray, side_origin_img: np.ndarray,
