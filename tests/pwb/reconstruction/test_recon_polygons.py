@@ -168,6 +168,31 @@ def test_simplification_keeps_each_rings_area():
             assert len(ring_got.coords) <= len(ring_plain.coords)
 
 
+def test_offsets_of_every_ring_at_once_match_ring_by_ring():
+    """Several holes: the vectorised offset (one shapely call a step) gives the rings the
+    ring-by-ring reference gives, to the bit, with and without a margin."""
+    from shapely.geometry import Point
+    from shapely.geometry import Polygon as P
+
+    from pwb.reconstruction.simplify import _offset_rings_all, _offset_rings_each
+
+    rng = np.random.default_rng(3)
+    base = Point(0, 0).buffer(0.08, 128)
+    for k, (x, y, r) in enumerate(((-0.04, 0, 0.015), (0.03, 0.02, 0.012), (0.02, -0.04, 0.01),
+                                   (0.045, -0.01, 0.0004))):  # the last: no offset (tiny)
+        base = base.difference(Point(x, y).buffer(r, 64))
+    noisy = P(base.exterior.coords[:-1] + rng.normal(0, 2e-4, (len(base.exterior.coords) - 1, 2)),
+              list(base.interiors))
+    assert noisy.is_valid and len(noisy.interiors) == 4
+    simple = noisy.simplify(1.5e-3, preserve_topology=True)
+    for margin in (0.0, 5e-4):
+        e_ref, h_ref = _offset_rings_each(simple, noisy, 1.5e-3 + margin, margin)
+        e_all, h_all = _offset_rings_all(simple, noisy, 1.5e-3 + margin, margin)
+        assert e_all.wkb == e_ref.wkb
+        assert [h.wkb for h in h_all] == [h.wkb for h in h_ref]
+        assert e_all.wkb != simple.exterior.wkb  # the outer border did move
+
+
 def test_refitted_simplification_follows_the_border_not_its_noise():
     """A noisy round border: with Douglas-Peucker's vertices moved to the corners of the
     spans' least-squares lines the polygon lies closer to the true circle than through the
