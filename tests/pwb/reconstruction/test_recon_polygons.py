@@ -178,8 +178,8 @@ def test_offsets_of_every_ring_at_once_match_ring_by_ring():
 
     rng = np.random.default_rng(3)
     base = Point(0, 0).buffer(0.08, 128)
-    for k, (x, y, r) in enumerate(((-0.04, 0, 0.015), (0.03, 0.02, 0.012), (0.02, -0.04, 0.01),
-                                   (0.045, -0.01, 0.0004))):  # the last: no offset (tiny)
+    for x, y, r in ((-0.04, 0, 0.015), (0.03, 0.02, 0.012), (0.02, -0.04, 0.01),
+                    (0.045, -0.01, 0.0004)):  # the last: too small to offset
         base = base.difference(Point(x, y).buffer(r, 64))
     noisy = P(base.exterior.coords[:-1] + rng.normal(0, 2e-4, (len(base.exterior.coords) - 1, 2)),
               list(base.interiors))
