@@ -23,20 +23,34 @@ from numba import njit
 @njit(cache=True)
 def _kept(orig, simple, out):
     """Twin of :func:`pwb.reconstruction.simplify._kept_indices`: writes the sorted indices
-    into ``out[:len(simple)]`` and returns True, or returns False where it gives None."""
+    into ``out[:len(simple)]`` and returns True, or returns False where it gives None.
+
+    The reference's stable sort of the ring's x finds, for each kept vertex, the first
+    sample of the ring with its x; here one pass over the ring against the kept vertices'
+    x (few: sorted, searched) finds the same sample without sorting the ring."""
     n, m = orig.shape[0], simple.shape[0]
     if m < 3:
         return False
-    order = np.argsort(orig[:, 0], kind="mergesort")
-    xs = np.empty(n)
-    for r in range(n):
-        xs[r] = orig[order[r], 0]
+    so = np.argsort(simple[:, 0], kind="mergesort")
+    sx = np.empty(m)
     for r in range(m):
-        pos = min(np.searchsorted(xs, simple[r, 0]), n - 1)
-        k = order[pos]
-        if orig[k, 0] != simple[r, 0] or orig[k, 1] != simple[r, 1]:
+        sx[r] = simple[so[r], 0]
+    first = np.full(m, -1, np.int64)  # per sorted kept vertex: the first sample with its x
+    for k in range(n):
+        x = orig[k, 0]
+        if x < sx[0] or x > sx[m - 1]:
+            continue
+        p = np.searchsorted(sx, x)
+        while p < m and sx[p] == x:
+            if first[p] < 0:
+                first[p] = k
+            p += 1
+    for r in range(m):
+        k = first[r]
+        q = so[r]
+        if k < 0 or orig[k, 1] != simple[q, 1]:
             return False
-        out[r] = k
+        out[q] = k
     idx = np.sort(out[:m])
     for r in range(1, m):
         if idx[r] <= idx[r - 1]:

@@ -228,3 +228,33 @@ def test_refit_matches_numpy(calls):
         assert (out is args[0]) == (ref is args[0])
         np.testing.assert_allclose(shapely.get_coordinates(out), shapely.get_coordinates(ref),
                                    rtol=0, atol=1e-12)
+
+
+def test_kept_vertices_match_numpy():
+    """The compiled search for Douglas-Peucker's kept vertices gives the numpy reference's
+    indices and failures: on a ring, with a sample sharing a kept vertex's x (earlier and
+    later in the ring), a vertex off the ring, a vertex kept twice, too few vertices."""
+    from pwb.reconstruction.simplify_kernels import _kept
+
+    rng = np.random.default_rng(5)
+    t = np.sort(rng.uniform(0, 2 * np.pi, 400))
+    ring = np.column_stack([np.cos(t), np.sin(t)]) * 0.05
+    idx = np.sort(rng.choice(400, 30, replace=False))
+    cases = [(ring, ring[idx])]
+    for j in (0, 399):  # another sample with a kept vertex's x, before or after it
+        r2 = ring.copy()
+        r2[j, 0] = ring[idx[5], 0]
+        cases.append((r2, ring[idx]))
+    off = ring[idx].copy()
+    off[3, 1] += 1e-9
+    twice = ring[idx].copy()
+    twice[4] = twice[3]
+    cases += [(ring, off), (ring, twice), (ring, ring[idx[:2]])]
+    for orig, simple in cases:
+        ref = simplify._kept_indices(orig, simple)
+        out = np.empty(len(simple), np.int64)
+        ok = _kept(orig, simple, out)
+        assert ok == (ref is not None)
+        if ok:
+            np.testing.assert_array_equal(out, ref)
+    assert simplify._kept_indices(*cases[0]) is not None
