@@ -101,7 +101,12 @@ scan), ``error_model="numpy"``, inlining the small helpers (LLVM does already). 
 frames to a mesh in thread CPU (polygons included, the polygon stage's own speed-ups in
 its modules): dog 21.4 -> 15.4 ms, rabbit 22.6 -> 15.0, hand 19.5 -> 12.8, figure 20.5 ->
 13.9, letter A 23.3 -> 18.0, torus knot 43.4 -> 27.9; the meshes' volumes equal to 2e-8
-(the old float32 vertices), the polygons to 2e-13 m.
+(the old float32 vertices), the polygons to 2e-13 m. Round five (the knot's lines: 10,000
+reach the views, 7,400 of them end empty after 1.9 views on average, 2,600 need all five
+or six) tried, and dropped as no faster at the same half-edges: a first pass over the
+views for one whose strip meets none of its edges and lies outside its shadow; trying the
+two views that emptied the last lines first; the candidates' inside test remembered per
+grid cell that no edge's box meets (13 % of the tests land in such a cell at 16 x 16).
 
 Views that cannot be trusted (cut by the desk's edge, empty, degenerate, dark) are dropped
 and named in the result; fewer than ``Reconstruction.min_views`` usable views refuse the

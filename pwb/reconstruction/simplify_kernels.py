@@ -4,9 +4,10 @@ Stage: reconstruction, the last step of a shadow polygon (issue 15: a shadow wit
 holes refits tens of rings a capture, and numpy's per-call cost dominated).
 :func:`refit_rings` does, for every ring of a polygon in one call, what
 :func:`pwb.reconstruction.simplify._kept_indices` and
-:func:`pwb.reconstruction.simplify._fitted_rings` do (their reference): the same stable
-sort and search for the kept vertices, the same running sums in the same order, the same
-line fits and corners, to float rounding; checked by
+:func:`pwb.reconstruction.simplify._fitted_rings` do (their reference): the same kept
+vertices (each the first sample with its x, found by one pass over the ring instead of the
+reference's sort of it), the same running sums in the same order, the same line fits and
+corners, to float rounding; checked by
 ``tests/pwb/reconstruction/test_recon_kernels.py``. Compiled by numba on first use and
 cached in ``__pycache__``; ``scripts/setup.sh`` compiles it ahead
 (:mod:`pwb.reconstruction.jit`).
