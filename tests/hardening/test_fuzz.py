@@ -294,7 +294,11 @@ def test_segmentation_of_random_frames(h, w, seed, kind):
     elif kind == "constant":
         img[:] = 0.9
     check_frame(img, (h, w))  # never raises; says whether to segment
-    for b in find_blobs(img, min_area_px=4):
+    # a frame check_frame refuses is segmented here anyway: inf - inf at its borders is
+    # expected (the outlines are then only checked for shape), not worth a warning
+    with np.errstate(invalid="ignore"):
+        blobs = find_blobs(img, min_area_px=4)
+    for b in blobs:
         assert b.outer_img.ndim == 2 and b.outer_img.shape[1] == 2
         if np.all(np.isfinite(img)):
             assert np.all(np.isfinite(b.outer_img))
