@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: Stretches of rows :func:`_box_lt` and :func:`_box_gt` read side by side: a frame comes
+#: Stretches of rows :func:`_box_lt` reads side by side: a frame comes
 #: from memory (the camera's), and several streams of rows keep more of it in flight.
 _STREAMS = 4
 
@@ -44,21 +44,10 @@ def _count_lt(im, th, col, w):
     return n
 
 
-@njit(cache=True, inline="always")
-def _count_gt(im, th, col, w):
-    """As :func:`_count_lt` for ``im > th``."""
-    n = 0
-    for x in range(w):
-        n += np.int32(im[x] > th[x])
-    if n:
-        for x in range(w):
-            col[x] += np.int32(im[x] > th[x])
-    return n
-
-
 @njit(cache=True)
 def _box_lt(image, thr):
-    """(x, y, w, h) of the pixels ``image < thr``: a count over each row, and over the
+    """(x, y, w, h) of the pixels ``image < thr`` (``thr < image`` with the two swapped,
+    the side view's ``>``): a count over each row, and over the
     rows that have any a count per column; the box's columns are the first and last
     counted. The rows are read in ``_STREAMS`` stretches side by side (the box does not
     depend on their order)."""
@@ -70,22 +59,6 @@ def _box_lt(image, thr):
         for s in range(_STREAMS):
             y = s * step + i
             if y < h and _count_lt(image[y], thr[y], col, w):
-                y0 = min(y0, y)
-                y1 = max(y1, y)
-    return _box_of(col, y0, y1)
-
-
-@njit(cache=True)
-def _box_gt(image, thr):
-    """As :func:`_box_lt` for ``image > thr``."""
-    h, w = image.shape
-    y0, y1 = h, -1
-    col = np.zeros(w, np.int32)
-    step = (h + _STREAMS - 1) // _STREAMS
-    for i in range(step):
-        for s in range(_STREAMS):
-            y = s * step + i
-            if y < h and _count_gt(image[y], thr[y], col, w):
                 y0 = min(y0, y)
                 y1 = max(y1, y)
     return _box_of(col, y0, y1)
@@ -119,7 +92,7 @@ def threshold_box(image: np.ndarray, thr: np.ndarray, above: bool) -> tuple[int,
     (x, y, w, h) : int
         All 0 when no pixel passes.
     """
-    return _box_gt(image, thr) if above else _box_lt(image, thr)
+    return _box_lt(thr, image) if above else _box_lt(image, thr)
 
 
 @njit(cache=True)

@@ -226,8 +226,6 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
     return rays
 
 
-
-
 def _lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
               ) -> LightLines:
     """Shadow arm ``i``'s light lines: the ones given (``lines[i]``), else computed."""

@@ -375,8 +375,6 @@ def lit_fit(flat, hb, wb, At, G_all, p90, reject, max_iter):
     return coef, ok
 
 
-
-
 @njit(cache=True)
 def upsample_cubic(z, w):
     """Cubic (Catmull-Rom) interpolation of an image at steps of ``1 / s`` pixel along

@@ -232,13 +232,6 @@ def _keep_area(simple: Polygon, original: Polygon, tol_m: float, margin_m: float
     return out if out.is_valid else simple
 
 
-def _ring_sign(coords: np.ndarray) -> float:
-    """+1 where the ring (N, 2), unclosed, runs counter-clockwise, else -1."""
-    x, y = coords[:, 0], coords[:, 1]
-    a = float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-    return 1.0 if a > 0 else -1.0
-
-
 def _contain_polygon(simple: Polygon, original: Polygon, tol_m: float, *, k_noise: float,
                      corr_m: float, margin_m: float = 0.0) -> Polygon | None:
     """The Douglas-Peucker result ``simple`` with each span's line moved out until it holds
@@ -257,7 +250,7 @@ def _contain_polygon(simple: Polygon, original: Polygon, tol_m: float, *, k_nois
         idx = _kept_indices(oc, np.asarray(s_.coords)[:-1])
         if idx is None:
             return None
-        sign = _ring_sign(oc)
+        sign = 1.0 if o.is_ccw else -1.0  # the ring's turn (GEOS)
         origs.append(oc)
         idxs.append(idx)
         outs.append(sign if i == 0 else -sign)
