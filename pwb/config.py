@@ -351,6 +351,21 @@ class Pointing:
     #: least this far (m) apart, where an elbow 3 cm off along the side view's line of
     #: sight (a straight stretch ended 5-20 px early) turns it by at most 15 degrees.
     elbow_min_baseline_m: float = 0.12
+    #: A forearm-only shadow (``pwb.pointing.shoulder``): an anchor nearer the tip than
+    #: ``forearm_hand_m`` plus this (m) lies on the forearm (a point of an upper arm bent
+    #: by at most 90 degrees is at least ``forearm_hand_m`` from the tip); the side view's
+    #: upper arm is searched this far (side px) from the forearm's end (the twin's is
+    #: 40-100 px long), its stretch started this far (px) past the bend, and its
+    #: apparent width is that of this radius (m) at its middle's depth (adult upper arms
+    #: 27-32 cm round at mid length: radius 4.3-5.1 cm, from memory of anthropometric
+    #: tables; the twin's tapers 4.5 -> 4.0).
+    shoulder_anchor_margin_m: float = 0.05
+    shoulder_search_px: float = 160.0
+    shoulder_skip_px: float = 8.0
+    shoulder_fore_start: float = 0.35
+    shoulder_trunk_skip_px: float = 15.0
+    upper_arm_radius_m: float = 0.0425
+    shoulder_width_tol: float = 0.25
     #: The hand model, fist or flat hand (``docs/pointing.md``): a wide hand's shadow is
     #: probed across itself where the points this far (m) behind the 3D tip along the ray
     #: cast it: behind a fist's front (its knuckles) that is the wrist and forearm, ~5 cm

@@ -34,6 +34,7 @@ from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
+from pwb.pointing.shoulder import forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
@@ -143,6 +144,14 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
+            and len(shadow.arms) == 1 and forearm_only(ray, params)):
+        # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
+        # from the side view's upper arm (pwb.pointing.shoulder)
+        shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                     desk_z=desk_z, params=params)
+        if shoulder is not None:
+            return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
             and not arm.wide_hand and len(shadow.arms) == 1):
         # bent in the side view, but no shoulder model kept: the elbow model's (one user:

@@ -1,0 +1,232 @@
+"""A bent arm whose shadow is the forearm's alone: its shoulder from the side view.
+
+Stage: pointing, 3D with look-ups in the side view's change image (issue 16, point 3).
+Where the upper arm hangs steeply down with the elbow near the desk's front edge, its
+shadow falls off the desk (or out of the light's view) and the shadow on the glass is the
+forearm's: the "upper-arm point" that casts the shadow's origin lies on the forearm, and
+the ray from it to the tip is the forearm line, 10-25 degrees off the pointing model's
+shoulder-tip line (``docs/pointing.md``). Such an anchor is told by its distance to the
+tip: no point of an upper arm bent by at most 90 degrees lies nearer the tip than the
+elbow, ``forearm_hand_m``.
+
+The side camera still sees the upper arm and the shoulder. :func:`side_shoulder`
+measures, in the side view's change image:
+
+- the forearm's straight stretch back from the crossing (:func:`limb_edges` away from the
+  tip) and, where it ends, the silhouette's longest straight run turning off it: the
+  upper arm's direction; the upper arm's own straight stretch along it ends where the
+  trunk widens the outline: the shoulder's image;
+- the elbow's image where the two stretches' midlines meet, and the elbow in 3D where its
+  side ray passes the forearm's 3D line (the anchor on the forearm through the tip).
+
+The shoulder lies on its side ray ``upper_arm_m`` from the elbow: two points, one nearer
+the side camera than the other (the upper arm turned toward it or away). The upper arm's
+apparent width tells them apart: it is ``2 upper_arm_radius_m`` seen at the depth of its
+middle, so the root whose predicted width is nearer the measured one is kept
+(``arm_source == "side_shoulder"``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.kernels import limb_edges
+from pwb.pointing.projection import camera_center, camera_rays, project_points
+from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.types import CameraModel
+
+__all__ = ["forearm_only", "run_length", "side_shoulder", "side_shoulder_ray", "turn_direction"]
+
+
+def forearm_only(ray: PointingRay, params: Pointing = POINTING) -> bool:
+    """Whether an ok ray's anchor lies on the forearm: nearer the tip than
+    ``forearm_hand_m + shoulder_anchor_margin_m`` (a point of the upper arm is at least
+    ``forearm_hand_m`` from it)."""
+    if not ray.ok or ray.arm_world is None:
+        return False
+    d = ray.fingertip_world - ray.arm_world
+    return math.sqrt(float(d @ d)) < params.forearm_hand_m + params.shoulder_anchor_margin_m
+
+
+def run_length(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
+               max_px: float) -> float:
+    """How far (px, whole steps) from ``start_img`` along the unit ``dir_img`` the change
+    image stays above ``level`` (nearest pixel), up to ``max_px``."""
+    h, w = change.shape
+    x0, y0 = float(start_img[0]), float(start_img[1])
+    dx, dy = float(dir_img[0]), float(dir_img[1])
+    t = 0.0
+    while t < max_px:
+        x, y = int(round(x0 + (t + 1.0) * dx)), int(round(y0 + (t + 1.0) * dy))
+        if not (0 <= x < w and 0 <= y < h) or change[y, x] <= level:
+            break
+        t += 1.0
+    return t
+
+
+def turn_direction(change: np.ndarray, at_img: np.ndarray, back_img: np.ndarray,
+                   level: float, *, min_turn: float, max_px: float,
+                   step: float = math.radians(2.0)) -> np.ndarray | None:
+    """(2,) unit direction of the longest straight run of the silhouette from ``at_img``
+    that turns from ``back_img`` (unit; the direction it came along) by at least
+    ``min_turn`` (rad) and at most 150 degrees; None where that run is not longer than
+    the one straight on."""
+    b = math.atan2(float(back_img[1]), float(back_img[0]))
+    best, best_len = None, -1.0
+    k = int(round(math.radians(150.0) / step))
+    for i in range(-k, k + 1):
+        a = i * step
+        if abs(a) < min_turn:
+            continue
+        d = np.array([math.cos(b + a), math.sin(b + a)])
+        n = run_length(change, at_img, d, level, max_px)
+        if n > best_len:
+            best, best_len = d, n
+    if best is None or best_len <= run_length(change, at_img, back_img, level, max_px):
+        return None
+    return best
+
+
+def _midline(edges) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A stretch's midline: (mean point, unit direction, last midpoint, median width px)."""
+    left, right, d = edges
+    mids = 0.5 * (left + right)
+    width = float(np.median(np.sqrt(((left - right) ** 2).sum(axis=1))))
+    return mids.mean(axis=0), np.asarray(d, np.float64), mids[-1], width
+
+
+def _meet(p, u, q, v) -> np.ndarray | None:
+    """Where the 2D lines ``p + s u`` and ``q + t v`` meet (None: nearly parallel)."""
+    den = u[0] * v[1] - u[1] * v[0]
+    if abs(den) < 1e-6:
+        return None
+    w = q - p
+    s = (w[0] * v[1] - w[1] * v[0]) / den
+    return p + s * u
+
+
+def _nearest_on_ray(c, r, a, e) -> np.ndarray:
+    """The point of the ray ``c + s r`` (r unit) nearest the line ``a + t e`` (e unit)."""
+    w = c - a
+    b = float(r @ e)
+    den = 1.0 - b * b
+    if den < 1e-9:
+        return c + float((a - c) @ r) * r
+    s = (b * float(e @ w) - float(r @ w)) / den
+    return c + s * r
+
+
+def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: CameraModel,
+                  params: Pointing = POINTING) -> dict | None:
+    """The shoulder of a forearm-only arm (module header), with what it was made from.
+
+    Returns
+    -------
+    dict or None
+        ``shoulder``, ``elbow`` (3,) world m, ``elbow_img``, ``shoulder_img`` (2,) px,
+        ``width_px`` (measured) and ``widths_px`` (predicted per root); None where a stretch
+        or the turn is not found, the lines do not meet near the forearm's end, or the
+        side ray through the shoulder's image misses the sphere around the elbow.
+    """
+    if change is None:
+        return None
+    level = params.side_level
+    tip_img = np.asarray(side_arm.tip_img, np.float64)
+    x = (np.asarray(side_arm.crossing_img, np.float64) if side_arm.crossing_img is not None
+         else project_points(side_model, ray.arm_world[None])[0])
+    d = x - tip_img
+    n = math.hypot(float(d[0]), float(d[1]))
+    if n < 1e-9:
+        return None
+    d /= n
+    # the forearm's stretch, from its middle back: the crossing may lie at the elbow
+    start = x - params.shoulder_fore_start * n * d
+    fe = limb_edges(change, start, d, level,
+                    t_range=(0.0, params.shoulder_fore_start * n + params.elbow_search_px),
+                    half_width_px=20.0)
+    if fe is None:
+        return None
+    fp, fd, f_end, _ = _midline(fe)
+    if fd @ d < 0:
+        fd = -fd
+    u = turn_direction(change, f_end, fd, level, min_turn=params.elbow_min_bend,
+                       max_px=params.shoulder_search_px)
+    if u is None:
+        return None
+    ue = limb_edges(change, f_end + params.shoulder_skip_px * u, u, level,
+                    t_range=(0.0, params.shoulder_search_px), half_width_px=25.0)
+    if ue is None:
+        return None
+    up, ud, s_end, width = _midline(ue)
+    if ud @ u < 0:
+        ud = -ud
+    # the trunk: the run turning off the upper arm where its stretch ends; seen from the
+    # side, the shoulder joint lies on the trunk's midline, where the upper arm's meets it
+    t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
+                       max_px=params.shoulder_search_px)
+    if t is None:
+        return None
+    te = limb_edges(change, s_end + params.shoulder_trunk_skip_px * t, t, level,
+                    t_range=(0.0, params.shoulder_search_px), half_width_px=40.0)
+    if te is None:
+        return None
+    tp, td, _, _ = _midline(te)
+    s_img = _meet(up, ud, tp, td)
+    if s_img is None or float(np.linalg.norm(s_img - s_end)) > params.shoulder_search_px / 4:
+        return None
+    e_img = _meet(fp, fd, up, ud)
+    if e_img is None or float(np.linalg.norm(e_img - f_end)) > params.shoulder_skip_px * 3:
+        return None
+    c = camera_center(side_model)
+    r_e, r_s = camera_rays(side_model, np.stack([e_img, s_img]))
+    a, tip = ray.arm_world, ray.fingertip_world
+    fl = tip - a
+    fl = fl / math.sqrt(float(fl @ fl))
+    elbow = _nearest_on_ray(c, r_e, a, fl)
+    w = elbow - c
+    b = float(r_s @ w)
+    disc = b * b - float(w @ w) + params.upper_arm_m ** 2
+    if disc < 0:
+        return None
+    roots = [c + (b + sg * math.sqrt(disc)) * r_s for sg in (-1.0, 1.0)]
+    widths = []
+    for s in roots:
+        m = 0.5 * (s + elbow)
+        along = s - elbow
+        side = np.cross(m - c, along)
+        side *= params.upper_arm_radius_m / max(float(np.linalg.norm(side)), 1e-12)
+        p, q = project_points(side_model, np.stack([m - side, m + side]))
+        widths.append(float(np.linalg.norm(p - q)))
+    if not (1.0 - params.shoulder_width_tol) * min(widths) <= width <= (
+            1.0 + params.shoulder_width_tol) * max(widths):
+        return None  # not an upper arm's width: the stretch was another part's
+    k = int(abs(widths[1] - width) < abs(widths[0] - width))
+    return {"shoulder": roots[k], "elbow": elbow, "elbow_img": e_img, "shoulder_img": s_img,
+            "width_px": width, "widths_px": widths, "roots": roots}
+
+
+def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
+                      side_model: CameraModel, *, desk_z: float = 0.0,
+                      params: Pointing = POINTING) -> PointingRay | None:
+    """An ok ray re-anchored on :func:`side_shoulder`'s shoulder where its anchor lies on
+    the forearm (:func:`forearm_only`); None where it does not or no shoulder is found, or
+    the model's arm bends by less than ``elbow_min_bend``."""
+    if not forearm_only(ray, params):
+        return None
+    found = side_shoulder(ray, side_arm, change, side_model, params)
+    if found is None:
+        return None
+    shoulder, elbow, tip = found["shoulder"], found["elbow"], ray.fingertip_world
+    up, fore = elbow - shoulder, tip - elbow
+    cos_bend = float(up @ fore) / max(float(np.linalg.norm(up) * np.linalg.norm(fore)), 1e-12)
+    if cos_bend > math.cos(params.elbow_min_bend):
+        return None
+    v = tip - shoulder
+    v = v / math.sqrt(float(v @ v))
+    return replace(ray, arm_world=shoulder, direction_world=v,
+                   cursor_desk=desk_cursor(tip, v, desk_z), arm_source="side_shoulder",
+                   elbow_world=elbow)
