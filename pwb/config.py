@@ -362,10 +362,11 @@ class Pointing:
     shoulder_anchor_margin_m: float = 0.05
     shoulder_search_px: float = 160.0
     shoulder_skip_px: float = 8.0
-    shoulder_fore_start: float = 0.35
+    shoulder_fore_start: tuple[float, ...] = (0.35, 0.2, 0.5)
     shoulder_trunk_skip_px: float = 15.0
     upper_arm_radius_m: float = 0.0425
     shoulder_width_tol: float = 0.25
+    shoulder_elbow_tol_m: float = 0.08
     #: The hand model, fist or flat hand (``docs/pointing.md``): a wide hand's shadow is
     #: probed across itself where the points this far (m) behind the 3D tip along the ray
     #: cast it: behind a fist's front (its knuckles) that is the wrist and forearm, ~5 cm

@@ -4,7 +4,8 @@ Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernel
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
 :mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
-:mod:`~pwb.pointing.look_kernels`, :func:`pwb.pointing.finger.mass_direction`) are
+:mod:`~pwb.pointing.look_kernels`, :func:`pwb.pointing.finger.mass_direction`,
+:func:`pwb.pointing.shoulder.turn_direction`) are
 compiled by numba on their first call and cached in ``__pycache__`` beside their
 modules (``cache=True``); later processes load them in a fraction of a second. A fresh
 checkout would pay the compilation (several seconds) in its first frame pair:
@@ -77,6 +78,9 @@ def warm_up() -> float:
                     max_shift_px=4.0, min_width_px=2.0)
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
+    from pwb.pointing.shoulder import turn_direction
+
+    turn_direction(img, np.array([10.0, 12.0]), d, 0.5, min_turn=0.17, max_px=20.0)
     _light_lines_warm_up()
     _look_warm_up(img)
     return time.perf_counter() - t0

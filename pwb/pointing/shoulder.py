@@ -32,9 +32,10 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from numba import njit
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.kernels import limb_edges
+from pwb.pointing.kernels import _f32, limb_edges
 from pwb.pointing.projection import camera_center, camera_rays, project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.types import CameraModel
@@ -70,14 +71,21 @@ def run_length(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, l
 
 def turn_direction(change: np.ndarray, at_img: np.ndarray, back_img: np.ndarray,
                    level: float, *, min_turn: float, max_px: float,
-                   step: float = math.radians(2.0)) -> np.ndarray | None:
+                   step: float = math.radians(2.0), compiled: bool = True
+                   ) -> np.ndarray | None:
     """(2,) unit direction of the longest straight run of the silhouette from ``at_img``
     that turns from ``back_img`` (unit; the direction it came along) by at least
-    ``min_turn`` (rad) and at most 150 degrees; None where that run is not longer than
-    the one straight on."""
+    ``min_turn`` (rad) and at most 150 degrees (the first of equal runs, turning from -150
+    degrees up); None where that run is not longer than the one straight on.
+    ``compiled``: the numba twin (:func:`_turn`, the same result); else this reference,
+    over :func:`run_length`."""
     b = math.atan2(float(back_img[1]), float(back_img[0]))
-    best, best_len = None, -1.0
     k = int(round(math.radians(150.0) / step))
+    if compiled:
+        a = _turn(_f32(change), float(at_img[0]), float(at_img[1]), b, float(level),
+                  float(min_turn), float(max_px), float(step), k)
+        return None if math.isnan(a) else np.array([math.cos(b + a), math.sin(b + a)])
+    best, best_len = None, -1.0
     for i in range(-k, k + 1):
         a = i * step
         if abs(a) < min_turn:
@@ -88,6 +96,35 @@ def turn_direction(change: np.ndarray, at_img: np.ndarray, back_img: np.ndarray,
             best, best_len = d, n
     if best is None or best_len <= run_length(change, at_img, back_img, level, max_px):
         return None
+    return best
+
+
+@njit(cache=True)
+def _run(change, x0, y0, dx, dy, level, max_px):
+    h, w = change.shape
+    t = 0.0
+    while t < max_px:
+        x, y = int(round(x0 + (t + 1.0) * dx)), int(round(y0 + (t + 1.0) * dy))
+        if not (0 <= x < w and 0 <= y < h) or change[y, x] <= level:
+            break
+        t += 1.0
+    return t
+
+
+@njit(cache=True)
+def _turn(change, x0, y0, b, level, min_turn, max_px, step, k):
+    """:func:`turn_direction`'s search: the turn (rad) of the longest run, NaN for None."""
+    best, best_len = math.nan, -1.0
+    for i in range(-k, k + 1):
+        a = i * step
+        if abs(a) < min_turn:
+            continue
+        n = _run(change, x0, y0, math.cos(b + a), math.sin(b + a), level, max_px)
+        if n > best_len:
+            best, best_len = a, n
+    if math.isnan(best) or best_len <= _run(change, x0, y0, math.cos(b), math.sin(b), level,
+                                            max_px):
+        return math.nan
     return best
 
 
@@ -143,12 +180,13 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: Ca
     if n < 1e-9:
         return None
     d /= n
-    # the forearm's stretch, from its middle back: the crossing may lie at the elbow
-    start = x - params.shoulder_fore_start * n * d
-    fe = limb_edges(change, start, d, level,
-                    t_range=(0.0, params.shoulder_fore_start * n + params.elbow_search_px),
-                    half_width_px=20.0)
-    if fe is None:
+    # the forearm's stretch, from along it back: the crossing may lie at the elbow
+    for frac in params.shoulder_fore_start:
+        fe = limb_edges(change, x - frac * n * d, d, level,
+                        t_range=(0.0, frac * n + params.elbow_search_px), half_width_px=20.0)
+        if fe is not None:
+            break
+    else:
         return None
     fp, fd, f_end, _ = _midline(fe)
     if fd @ d < 0:
@@ -187,6 +225,9 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: Ca
     fl = tip - a
     fl = fl / math.sqrt(float(fl @ fl))
     elbow = _nearest_on_ray(c, r_e, a, fl)
+    if abs(float(np.linalg.norm(tip - elbow)) - params.forearm_hand_m) > (
+            params.shoulder_elbow_tol_m):
+        return None  # not the elbow of the body model's forearm (a straight arm's trunk)
     w = elbow - c
     b = float(r_s @ w)
     disc = b * b - float(w @ w) + params.upper_arm_m ** 2
