@@ -229,3 +229,21 @@ def test_a_bent_arm_is_anchored_through_its_elbow(scene, pose_deg):
     assert np.linalg.norm(ray.elbow_world - kp["elbow"]) < 0.05
     tip_e, dir_e, _ = _errors(ray, kp)
     assert tip_e < 1.5 and dir_e < 4.0
+
+
+def test_a_forearm_only_shadow_is_anchored_on_the_side_views_shoulder(scene):
+    """The upper arm steeply down, its shadow off the desk: the shadow is the forearm's,
+    and the shoulder is found in the side view (:mod:`pwb.pointing.shoulder`); the
+    forearm's line ran 15-17 degrees off the shoulder's on this pose."""
+    from twin.arm import ArmPose
+
+    yaw, pitch, elbow, wp, wy, roll = np.radians((47.3, -53.9, 32.9, 14.9, 1.7, -1.7))
+    pose = ArmPose(shoulder=(-0.106, -0.792, 0.458), yaw=yaw, pitch=pitch, elbow=elbow,
+                   wrist_pitch=wp, wrist_yaw=wy, roll=roll)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 420)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "side_shoulder"
+    assert np.linalg.norm(ray.elbow_world - kp["elbow"]) < 0.05
+    tip_e, dir_e, _ = _errors(ray, kp)
+    assert tip_e < 1.5 and dir_e < 4.0
