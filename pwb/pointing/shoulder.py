@@ -38,9 +38,11 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.kernels import _f32, limb_edges
 from pwb.pointing.projection import camera_center, camera_rays, project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.side_view import local_direction
 from pwb.types import CameraModel
 
-__all__ = ["forearm_only", "run_length", "side_shoulder", "side_shoulder_ray", "turn_direction"]
+__all__ = ["forearm_only", "run_length", "shoulder_image", "side_shoulder", "side_shoulder_ray",
+           "turn_direction"]
 
 
 def forearm_only(ray: PointingRay, params: Pointing = POINTING) -> bool:
@@ -157,17 +159,16 @@ def _nearest_on_ray(c, r, a, e) -> np.ndarray:
     return c + s * r
 
 
-def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: CameraModel,
-                  params: Pointing = POINTING) -> dict | None:
-    """The shoulder of a forearm-only arm (module header), with what it was made from.
+def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
+                   side_model: CameraModel, params: Pointing = POINTING) -> dict | None:
+    """The elbow's and the shoulder's images in the side view (module header).
 
     Returns
     -------
     dict or None
-        ``shoulder``, ``elbow`` (3,) world m, ``elbow_img``, ``shoulder_img`` (2,) px,
-        ``width_px`` (measured) and ``widths_px`` (predicted per root); None where a stretch
-        or the turn is not found, the lines do not meet near the forearm's end, or the
-        side ray through the shoulder's image misses the sphere around the elbow.
+        ``elbow_img``, ``shoulder_img`` (2,) px, ``width_px`` (the upper arm's median
+        width); None where a stretch or a turn is not found or the midlines do not meet
+        near the stretches' ends.
     """
     if change is None:
         return None
@@ -181,12 +182,20 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: Ca
         return None
     d /= n
     # the forearm's stretch, from along it back: the crossing may lie at the elbow
+    # (along the silhouette's own axis there: the hand turns the line to the tip)
+    fe = None
     for frac in params.shoulder_fore_start:
-        fe = limb_edges(change, x - frac * n * d, d, level,
-                        t_range=(0.0, frac * n + params.elbow_search_px), half_width_px=20.0)
+        start = x - frac * n * d
+        local = local_direction(change, start, level, params.shoulder_local_px)
+        for g in ((d,) if local is None else (local if local @ d > 0 else -local, d)):
+            fe = limb_edges(change, start, g, level,
+                            t_range=(0.0, frac * n + params.elbow_search_px),
+                            half_width_px=20.0)
+            if fe is not None:
+                break
         if fe is not None:
             break
-    else:
+    if fe is None:
         return None
     fp, fd, f_end, _ = _midline(fe)
     if fd @ d < 0:
@@ -219,6 +228,26 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: Ca
     e_img = _meet(fp, fd, up, ud)
     if e_img is None or float(np.linalg.norm(e_img - f_end)) > params.shoulder_skip_px * 3:
         return None
+    return {"elbow_img": e_img, "shoulder_img": s_img, "width_px": width}
+
+
+def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
+                  side_model: CameraModel, params: Pointing = POINTING) -> dict | None:
+    """The shoulder of a forearm-only arm (module header), with what it was made from.
+
+    Returns
+    -------
+    dict or None
+        :func:`shoulder_image`'s and ``shoulder``, ``elbow`` (3,) world m, ``roots`` (the
+        two shoulders on the side ray), ``widths_px`` (the upper arm's predicted width per
+        root); None where :func:`shoulder_image` finds none, the elbow is not
+        ``forearm_hand_m`` from the tip (within ``shoulder_elbow_tol_m``), the side ray
+        misses the sphere around the elbow, or the width is no upper arm's.
+    """
+    found = shoulder_image(ray, side_arm, change, side_model, params)
+    if found is None:
+        return None
+    e_img, s_img, width = found["elbow_img"], found["shoulder_img"], found["width_px"]
     c = camera_center(side_model)
     r_e, r_s = camera_rays(side_model, np.stack([e_img, s_img]))
     a, tip = ray.arm_world, ray.fingertip_world
@@ -246,8 +275,8 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray, side_model: Ca
             1.0 + params.shoulder_width_tol) * max(widths):
         return None  # not an upper arm's width: the stretch was another part's
     k = int(abs(widths[1] - width) < abs(widths[0] - width))
-    return {"shoulder": roots[k], "elbow": elbow, "elbow_img": e_img, "shoulder_img": s_img,
-            "width_px": width, "widths_px": widths, "roots": roots}
+    return {**found, "shoulder": roots[k], "elbow": elbow, "widths_px": widths,
+            "roots": roots}
 
 
 def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
