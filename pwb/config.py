@@ -365,6 +365,7 @@ class Pointing:
     shoulder_fore_start: tuple[float, ...] = (0.35, 0.2, 0.5)
     shoulder_trunk_skip_px: float = 15.0
     shoulder_local_px: float = 12.0
+    shoulder_trunk_straight_px: tuple[float, ...] = (1.0, 2.0)
     upper_arm_radius_m: float = 0.0425
     shoulder_width_tol: float = 0.25
     shoulder_elbow_tol_m: float = 0.08

@@ -217,9 +217,13 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
                        max_px=params.shoulder_search_px)
     if t is None:
         return None
-    te = limb_edges(change, s_end + params.shoulder_trunk_skip_px * t, t, level,
-                    t_range=(0.0, params.shoulder_search_px), half_width_px=40.0)
-    if te is None:
+    for straight in params.shoulder_trunk_straight_px:  # its lower outline shaded
+        te = limb_edges(change, s_end + params.shoulder_trunk_skip_px * t, t, level,
+                        t_range=(0.0, params.shoulder_search_px), half_width_px=40.0,
+                        straight_px=straight)
+        if te is not None:
+            break
+    else:
         return None
     tp, td, _, _ = _midline(te)
     s_img = _meet(up, ud, tp, td)
