@@ -207,7 +207,13 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
     ue = limb_edges(change, f_end + params.shoulder_skip_px * u, u, level,
                     t_range=(0.0, params.shoulder_search_px), half_width_px=25.0)
     if ue is None:
-        return None
+        # a forearm seen end-on (pointing at the side camera): the stretch was the upper
+        # arm's and the turn at its end the trunk's; the elbow is then placed in 3D
+        # (side_shoulder: where the forearm's 3D line meets the upper arm's plane)
+        s_img = _trunk_meet(change, fp, fd, f_end, u, level, params)
+        _, _, _, width = _midline(fe)
+        return None if s_img is None else {"elbow_img": None, "shoulder_img": s_img,
+                                           "width_px": width, "upper_img": (fp, fd)}
     up, ud, s_end, width = _midline(ue)
     if ud @ u < 0:
         ud = -ud
@@ -217,6 +223,20 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
                        max_px=params.shoulder_search_px)
     if t is None:
         return None
+    s_img = _trunk_meet(change, up, ud, s_end, t, level, params)
+    if s_img is None:
+        return None
+    e_img = _meet(fp, fd, up, ud)
+    if e_img is None or float(np.linalg.norm(e_img - f_end)) > params.shoulder_skip_px * 3:
+        return None
+    return {"elbow_img": e_img, "shoulder_img": s_img, "width_px": width,
+            "upper_img": (up, ud)}
+
+
+def _trunk_meet(change, up, ud, s_end, t, level, params) -> np.ndarray | None:
+    """Where the upper arm's midline (``up + s ud``) meets the trunk's, whose stretch
+    starts past ``s_end`` along ``t``; None where it is not found or lies far from
+    ``s_end``."""
     for straight in params.shoulder_trunk_straight_px:  # its lower outline shaded
         te = limb_edges(change, s_end + params.shoulder_trunk_skip_px * t, t, level,
                         t_range=(0.0, params.shoulder_search_px), half_width_px=40.0,
@@ -229,10 +249,7 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
     s_img = _meet(up, ud, tp, td)
     if s_img is None or float(np.linalg.norm(s_img - s_end)) > params.shoulder_search_px / 4:
         return None
-    e_img = _meet(fp, fd, up, ud)
-    if e_img is None or float(np.linalg.norm(e_img - f_end)) > params.shoulder_skip_px * 3:
-        return None
-    return {"elbow_img": e_img, "shoulder_img": s_img, "width_px": width}
+    return s_img
 
 
 def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
@@ -253,11 +270,20 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
         return None
     e_img, s_img, width = found["elbow_img"], found["shoulder_img"], found["width_px"]
     c = camera_center(side_model)
-    r_e, r_s = camera_rays(side_model, np.stack([e_img, s_img]))
     a, tip = ray.arm_world, ray.fingertip_world
     fl = tip - a
     fl = fl / math.sqrt(float(fl @ fl))
-    elbow = _nearest_on_ray(c, r_e, a, fl)
+    if e_img is not None:
+        r_e, r_s = camera_rays(side_model, np.stack([e_img, s_img]))
+        elbow = _nearest_on_ray(c, r_e, a, fl)
+    else:  # the forearm's 3D line cut by the plane of the upper arm's image midline
+        up, ud = found["upper_img"]
+        r_a, r_b, r_s = camera_rays(side_model, np.stack([up, up + 20.0 * ud, s_img]))
+        nrm = np.cross(r_a, r_b)
+        den = float(nrm @ fl)
+        if abs(den) < 1e-6 * float(np.linalg.norm(nrm)):
+            return None
+        elbow = a + (float(nrm @ (c - a)) / den) * fl
     if abs(float(np.linalg.norm(tip - elbow)) - params.forearm_hand_m) > (
             params.shoulder_elbow_tol_m):
         return None  # not the elbow of the body model's forearm (a straight arm's trunk)
