@@ -369,6 +369,10 @@ class Pointing:
     upper_arm_radius_m: float = 0.0425
     shoulder_width_tol: float = 0.25
     shoulder_elbow_tol_m: float = 0.08
+    #: ... and the arm it models must bend by at least this (rad, 15 degrees): a straight
+    #: arm's forearm seen end-on fakes a bend of 10-12 degrees where the trunk's midline
+    #: puts the shoulder's image a few px off, and its upper-arm point's ray is right.
+    shoulder_min_bend: float = 0.26
     #: The hand model, fist or flat hand (``docs/pointing.md``): a wide hand's shadow is
     #: probed across itself where the points this far (m) behind the 3D tip along the ray
     #: cast it: behind a fist's front (its knuckles) that is the wrist and forearm, ~5 cm
@@ -397,6 +401,11 @@ class Pointing:
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).
     max_border_width_m: float = 0.20
+    #: ... measured across the shadow's straight stretch next to the border where the
+    #: line to the tip is oblique to it (a bent arm: ``pwb.pointing.shadow_view``), its
+    #: edges searched this far (px) either side of its middle (an arm's shadow is 20-25
+    #: px wide at 320x240; two side by side are wider than the window).
+    border_stretch_half_width_px: float = 30.0
     #: 3D origin-to-fingertip distance outside this range (m) is not an arm.
     arm_length_m: tuple[float, float] = (0.10, 1.20)
     #: Kalman filter (constant velocity, per image coordinate): white-acceleration

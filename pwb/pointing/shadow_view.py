@@ -247,11 +247,34 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                 # forward (far_end_tips)
                 centre_desk = (tip_desk if centre is None else
                                unproject_desk(under_model, centre[None], desk_z)[0])
-        arms.append(ShadowArm(region, pts[5 * i], tip_desk,
-                              ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk,
+        width = ne * math.sqrt(max(0.0, 1 - c * c))
+        if width > params.max_border_width_m and analysis.change is not None:
+            width = min(width, _stretch_width(analysis.change, region, pts[5 * i + 2],
+                                              pts[5 * i + 3], under_model, desk_z, params))
+        arms.append(ShadowArm(region, pts[5 * i], tip_desk, width, wide, centre_desk,
                               far_end))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
+
+
+def _stretch_width(change: np.ndarray, region, seg_a: np.ndarray, seg_b: np.ndarray,
+                   under_model: CameraModel, desk_z: float, params: Pointing) -> float:
+    """The width (m) across a shadow's straight stretch next to the border of its
+    touching segment ``seg_a``-``seg_b`` (desk points): a bent arm's forearm or upper arm
+    crosses the border along its own direction, not along the line to the tip. Infinite
+    where the stretch is not found (two arms side by side: no two edges within
+    ``border_stretch_half_width_px`` of its middle)."""
+    edges = limb_edges(change, region.origin_img, region.tip_img - region.origin_img,
+                       1.0 - params.shadow_level, t_range=params.shadow_axis_px, step_px=2.0,
+                       half_width_px=params.border_stretch_half_width_px)
+    if edges is None:
+        return math.inf
+    o = np.asarray(region.origin_img, np.float64)
+    a, b = unproject_desk(under_model, np.stack([o, o + 10.0 * edges[2]]), desk_z)
+    d, e = b - a, np.asarray(seg_b, np.float64) - np.asarray(seg_a, np.float64)
+    nd, ne = math.sqrt(float(d @ d)), math.sqrt(float(e @ e))
+    c = float(d @ e) / max(nd * ne, 1e-12)
+    return ne * math.sqrt(max(0.0, 1 - c * c))
 
 
 def shadow_axis_edges(shadow: ShadowObservation, index: int, under_model: CameraModel, *,

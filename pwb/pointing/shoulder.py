@@ -284,6 +284,10 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
         if abs(den) < 1e-6 * float(np.linalg.norm(nrm)):
             return None
         elbow = a + (float(nrm @ (c - a)) / den) * fl
+        e_im, t_im = project_points(side_model, np.stack([elbow, tip]))
+        v = t_im - e_im
+        if abs(float(v @ ud)) > math.cos(params.elbow_min_bend) * math.hypot(*v):
+            return None  # the tip on the upper arm's image line: a straight arm
     if abs(float(np.linalg.norm(tip - elbow)) - params.forearm_hand_m) > (
             params.shoulder_elbow_tol_m):
         return None  # not the elbow of the body model's forearm (a straight arm's trunk)
@@ -314,7 +318,7 @@ def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                       params: Pointing = POINTING) -> PointingRay | None:
     """An ok ray re-anchored on :func:`side_shoulder`'s shoulder where its anchor lies on
     the forearm (:func:`forearm_only`); None where it does not or no shoulder is found, or
-    the model's arm bends by less than ``elbow_min_bend``."""
+    the model's arm bends by less than ``shoulder_min_bend``."""
     if not forearm_only(ray, params):
         return None
     found = side_shoulder(ray, side_arm, change, side_model, params)
@@ -323,7 +327,7 @@ def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
     shoulder, elbow, tip = found["shoulder"], found["elbow"], ray.fingertip_world
     up, fore = elbow - shoulder, tip - elbow
     cos_bend = float(up @ fore) / max(float(np.linalg.norm(up) * np.linalg.norm(fore)), 1e-12)
-    if cos_bend > math.cos(params.elbow_min_bend):
+    if cos_bend > math.cos(params.shoulder_min_bend):
         return None
     v = tip - shoulder
     v = v / math.sqrt(float(v @ v))
