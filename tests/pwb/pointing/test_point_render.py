@@ -247,3 +247,22 @@ def test_a_forearm_only_shadow_is_anchored_on_the_side_views_shoulder(scene):
     assert np.linalg.norm(ray.elbow_world - kp["elbow"]) < 0.05
     tip_e, dir_e, _ = _errors(ray, kp)
     assert tip_e < 1.5 and dir_e < 4.0
+
+
+def test_a_bent_arm_crossing_the_edge_obliquely_is_one_arm(scene):
+    """A bent arm's shadow crosses the desk's front edge along its upper arm, 50 degrees
+    off the line to its tip: across that line the border run is wider than two arms
+    (``max_border_width_m``), across the stretch itself it is one arm's
+    (:func:`pwb.pointing.shadow_view.shadow_on_desk`); answered, not ``ambiguous``."""
+    from twin.arm import ArmPose
+
+    yaw, pitch, elbow, wp, wy, roll = np.radians((50.7, -47.5, 40.2, -17.5, -10.5, 18.3))
+    pose = ArmPose(shoulder=(0.391, -0.73, 0.492), yaw=yaw, pitch=pitch, elbow=elbow,
+                   wrist_pitch=wp, wrist_yaw=wy, roll=roll)
+    tracker = _tracker(scene)
+    (ray,), tr = _rays(scene, tracker, {"a": pose}, 430)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert tracker.shadow.arms[0].width_m < 0.2
+    tip_e, dir_e, _ = _errors(ray, kp)
+    assert tip_e < 1.5 and dir_e < 5.0
