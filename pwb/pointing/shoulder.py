@@ -206,14 +206,17 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
         return None
     ue = limb_edges(change, f_end + params.shoulder_skip_px * u, u, level,
                     t_range=(0.0, params.shoulder_search_px), half_width_px=25.0)
-    if ue is None:
+    def end_on() -> dict | None:
         # a forearm seen end-on (pointing at the side camera): the stretch was the upper
         # arm's and the turn at its end the trunk's; the elbow is then placed in 3D
         # (side_shoulder: where the forearm's 3D line meets the upper arm's plane)
         s_img = _trunk_meet(change, fp, fd, f_end, u, level, params)
-        _, _, _, width = _midline(fe)
         return None if s_img is None else {"elbow_img": None, "shoulder_img": s_img,
-                                           "width_px": width, "upper_img": (fp, fd)}
+                                           "width_px": _midline(fe)[3],
+                                           "upper_img": (fp, fd)}
+
+    if ue is None:
+        return end_on()
     up, ud, s_end, width = _midline(ue)
     if ud @ u < 0:
         ud = -ud
@@ -221,11 +224,9 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
     # side, the shoulder joint lies on the trunk's midline, where the upper arm's meets it
     t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
                        max_px=params.shoulder_search_px)
-    if t is None:
-        return None
-    s_img = _trunk_meet(change, up, ud, s_end, t, level, params)
-    if s_img is None:
-        return None
+    s_img = None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params)
+    if s_img is None:  # no trunk past the second stretch: it was the trunk itself
+        return end_on()
     e_img = _meet(fp, fd, up, ud)
     if e_img is None or float(np.linalg.norm(e_img - f_end)) > params.shoulder_skip_px * 3:
         return None
