@@ -9,6 +9,9 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   where the model's arm lies on the side view's arm (:func:`pwb.pointing.body.on_side_arm`);
   where the side view shows a bend but no shoulder model is kept, the elbow model's
   (:func:`pwb.pointing.body.elbow_ray`: the shoulder through the side view's elbow);
+  where the anchor lies on the forearm (the upper arm's shadow off the desk), before
+  that, the shoulder measured in the side view
+  (:func:`pwb.pointing.shoulder.side_shoulder_ray`);
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist

@@ -60,7 +60,9 @@ class PointingRay:
         side ray through the side view's origin), ``"shoulder_model"`` (a bent arm's
         shoulder, placed on its upper arm's 3D axis by the body model), ``"elbow_model"``
         (a bent arm's shoulder placed through its elbow seen in the side view,
-        :func:`pwb.pointing.body.elbow_ray`), ``"continuity"`` (one of several users
+        :func:`pwb.pointing.body.elbow_ray`), ``"side_shoulder"`` (a bent arm whose
+        shadow is the forearm's alone: its shoulder measured in the side view,
+        :func:`pwb.pointing.shoulder.side_shoulder_ray`), ``"continuity"`` (one of several users
         whose tip the side view hides: its last measured anchor, its tip on its shadow
         tip's light ray nearest its last tip, :func:`pwb.pointing.continuity.held_ray`);
         ``""`` when not ok.
@@ -71,7 +73,8 @@ class PointingRay:
     elbow_world : (3,) float64 or None
         The body model's elbow where it placed the shoulder of a bent arm
         (``arm_source`` ``"shoulder_model"`` or ``"elbow_model"``), for checking the model
-        against the side view; None otherwise.
+        against the side view, or the side view's elbow (``"side_shoulder"``); None
+        otherwise.
     """
 
     ok: bool

@@ -17,13 +17,19 @@ measures, in the side view's change image:
   upper arm's direction; the upper arm's own straight stretch along it ends where the
   trunk widens the outline: the shoulder's image;
 - the elbow's image where the two stretches' midlines meet, and the elbow in 3D where its
-  side ray passes the forearm's 3D line (the anchor on the forearm through the tip).
+  side ray passes the forearm's 3D line (the anchor on the forearm through the tip);
+- where the forearm is seen end-on (it points at the side camera) the first stretch is
+  already the upper arm's and the turn at its end the trunk's (told by no second stretch,
+  or no trunk past it): the elbow is then where the forearm's 3D line meets the plane of
+  the upper arm's image midline, where the tip does not lie on that midline's image.
 
 The shoulder lies on its side ray ``upper_arm_m`` from the elbow: two points, one nearer
 the side camera than the other (the upper arm turned toward it or away). The upper arm's
 apparent width tells them apart: it is ``2 upper_arm_radius_m`` seen at the depth of its
 middle, so the root whose predicted width is nearer the measured one is kept
-(``arm_source == "side_shoulder"``).
+(``arm_source == "side_shoulder"``). The elbow must lie ``forearm_hand_m`` from the tip
+(within ``shoulder_elbow_tol_m``) and the model's arm bend by ``shoulder_min_bend`` at
+least; see ``docs/pointing.md`` for what it was measured on.
 """
 
 from __future__ import annotations
