@@ -297,6 +297,13 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
+    #: Two users (``pwb.pointing.overlap``): an upper arm's side edges farther apart or
+    #: closer together than the width its shadow's radius gives, by more than this
+    #: fraction of it, hold the other arm's outline (or its spotlight shadow): the edge on
+    #: that arm's side is mended. The radius is trusted within ``overlap_radius_m`` (m;
+    #: adult upper arms 3-7 cm).
+    overlap_width_frac: float = 0.2
+    overlap_radius_m: tuple[float, float] = (0.025, 0.08)
     #: An upper arm whose 3D axis turns from the line to the fingertip by more than this
     #: (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the arm, an elbow
     #: bent 20 deg or more far beyond) is a bent arm: its shoulder->fingertip line does not

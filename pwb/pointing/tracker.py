@@ -51,6 +51,7 @@ from pwb.pointing.observations import (
     evolve,
 )
 from pwb.pointing.one_arm import arm_ray
+from pwb.pointing.overlap import mend_side
 from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shadow_view import (
     analyze_shadow,
@@ -190,6 +191,13 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         return [PointingRay.failed("no_side_arm", timestamp)]
     if max(a.width_m for a in shadow.arms) > params.max_border_width_m:
         return [PointingRay.failed("ambiguous", timestamp) for _ in shadow.arms]
+    if len(shadow.arms) > 1:
+        # two users: an upper arm's side edge may be the other arm's (pwb.pointing.overlap)
+        side = mend_side(shadow, side, [
+            None if sa is None or a.length_px < params.min_length_px else
+            _lines_of(lines, k, a, light_world, side_model, desk_z, params)
+            for k, (a, sa) in enumerate(zip(shadow.arms, side.arms, strict=True))],
+            side_model, under_model, light_world, desk_z=desk_z, params=params)
     rays, used = [], []  # each ray and the side arm (its side tip) it was made from
     several = len(shadow.arms) > 1 and ids is not None
     previous_tips = previous_tips or {}

@@ -1,0 +1,215 @@
+"""Two users in one side view: an upper arm's outline that is the other arm's, mended.
+
+Stage: pointing, 3D with look-ups in the shadow's change image (issue 16, point 4). The
+side camera sees the two users' arms one behind the other: the farther arm's upper arm
+is crossed, in the image, by the nearer one, and the side spotlight (beside the camera,
+below it) casts the nearer arm's shadow onto the farther arm just above the nearer arm's
+outline. Then one of the two outline edges that
+:func:`pwb.pointing.side_view.look_along` finds next to the crossing is not that arm's:
+its profiles run on into the other arm's silhouette (the run too wide) or stop at the
+shadow's dark band (too narrow), and the crossing (the middle of the light line's first
+run) and the axis plane (the bisector of the two edges' tangent planes) move by 2-8 cm
+along the light's ray. On the development seeds' two-user frames the upper-arm point of
+the arm farther from the side camera was 1.9 cm (median) from the upper arm's axis,
+the nearer arm's 0.8 cm.
+
+The shadow measures what the side view lost: each user's shadow is a region of its own,
+and its upper arm's two edges on the glass (:func:`pwb.pointing.shadow_view.shadow_axis_edges`)
+give the light's two tangent planes of the upper arm; the distance from the upper-arm
+point to them is the arm's radius ``r``. The side camera's tangent planes lie
+``asin(r / d)`` from its axis plane (``d`` the camera's distance from the axis), so the
+image width the upper arm must have there is known. Where the two side edges are farther
+apart or closer together than that (by more than ``overlap_width_frac``), the edge on
+the other arm's side (nearer, in the image, to that arm's crossing, edges and tip) is
+replaced by the other edge moved across the arm by that width (:func:`mend_side_arm`),
+and the crossing by the light line's cut with the midline between them. The rest of the
+triangulation is unchanged (:func:`pwb.pointing.triangulation.triangulate`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.arm_axis import plane_through
+from pwb.pointing.observations import (
+    LightLines,
+    ShadowObservation,
+    SideArm,
+    SideObservation,
+    evolve,
+)
+from pwb.pointing.projection import camera_center, project_points
+from pwb.pointing.shadow_view import shadow_axis_edges
+from pwb.types import CameraModel
+
+
+def arm_radius(light_world: np.ndarray, left_desk: np.ndarray, right_desk: np.ndarray,
+               point_world: np.ndarray) -> float | None:
+    """A limb's radius (m) at ``point_world`` from the edges of its shadow.
+
+    Parameters
+    ----------
+    light_world : (3,) float
+        The light that cast the shadow (world m).
+    left_desk, right_desk : (K, 3) float
+        The shadow's two edges on the glass (:func:`pwb.pointing.shadow_view.shadow_axis_edges`).
+    point_world : (3,) float
+        A point on the limb's axis (or near it, in the light's plane through the axis).
+
+    Returns
+    -------
+    radius : float or None
+        The mean distance of ``point_world`` from the light's two tangent planes (each
+        through the light and one edge); None with fewer than 3 points an edge.
+    """
+    if len(left_desk) < 3 or len(right_desk) < 3:
+        return None
+    L = np.asarray(light_world, np.float64)
+    p = np.asarray(point_world, np.float64) - L
+    n1 = plane_through(L, np.asarray(left_desk, np.float64) - L)
+    n2 = plane_through(L, np.asarray(right_desk, np.float64) - L)
+    return 0.5 * (abs(float(n1 @ p)) + abs(float(n2 @ p)))
+
+
+def image_half_width(side_model: CameraModel, point_world: np.ndarray, radius_m: float
+                     ) -> float:
+    """Half the image width (px) of a cylinder of ``radius_m`` whose axis passes through
+    ``point_world``: ``d tan(asin(r / d))`` (``d`` the camera's distance), across the line
+    of sight, in pixels at that point (mean of two directions across it)."""
+    c = camera_center(side_model)
+    p = np.asarray(point_world, np.float64)
+    v = p - c
+    d = float(np.linalg.norm(v))
+    v = v / d
+    e1 = np.cross(v, (0.0, 0.0, 1.0))
+    e1 = e1 / max(float(np.linalg.norm(e1)), 1e-12)
+    e2 = np.cross(v, e1)
+    s = d * math.tan(math.asin(min(radius_m / d, 0.99)))
+    uv = project_points(side_model, np.stack([p, p + s * e1, p + s * e2]))
+    return 0.5 * (float(np.linalg.norm(uv[1] - uv[0])) + float(np.linalg.norm(uv[2] - uv[0])))
+
+
+def _others_points(side: SideObservation, i: int) -> np.ndarray | None:
+    """(M, 2) image points of every other side arm: crossing, edges, tip."""
+    pts = []
+    for k, sa in enumerate(side.arms):
+        if k == i or sa is None:
+            continue
+        pts.append(np.asarray(sa.tip_img, np.float64)[None])
+        if sa.crossing_img is not None:
+            pts.append(np.asarray(sa.crossing_img, np.float64)[None])
+            if sa.axis_left_img is not None:
+                pts += [sa.axis_left_img, sa.axis_right_img]
+            # the stretch between crossing and tip (the arm's image, roughly)
+            s = np.linspace(0.0, 1.0, 9)[:, None]
+            pts.append(sa.crossing_img + s * (sa.tip_img - sa.crossing_img))
+    return np.concatenate(pts) if pts else None
+
+
+def _min_dist(a: np.ndarray, b: np.ndarray) -> float:
+    """Median over ``a``'s points of the distance to the nearest of ``b``."""
+    d = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)).min(1)
+    return float(np.median(d))
+
+
+def _line_cut(line_img: np.ndarray, p0: np.ndarray, d: np.ndarray) -> float | None:
+    """Fractional sample index where the polyline ``line_img`` crosses the image line
+    through ``p0`` along unit ``d`` (its first crossing), or None."""
+    nrm = np.array([-d[1], d[0]])
+    s = (line_img - p0) @ nrm
+    sign = np.flatnonzero(np.diff(np.sign(s)) != 0)
+    if len(sign) == 0:
+        return None
+    k = int(sign[0])
+    a, b = s[k], s[k + 1]
+    return k + float(a / (a - b)) if a != b else float(k)
+
+
+def mend_side_arm(sa: SideArm, i: int, shadow: ShadowObservation, side: SideObservation,
+                  lines: LightLines, side_model: CameraModel, under_model: CameraModel,
+                  light_world: np.ndarray, *, desk_z: float = 0.0,
+                  params: Pointing = POINTING) -> SideArm:
+    """Shadow arm ``i``'s side view with an upper-arm edge that is another arm's replaced.
+
+    Parameters
+    ----------
+    sa : SideArm
+        Its side view (:func:`pwb.pointing.side_view.look_along`), with crossing and edges.
+    i : int
+        Its index in ``shadow.arms`` and ``side.arms``.
+    shadow, side : ShadowObservation, SideObservation
+        The frame's views (several arms).
+    lines : LightLines
+        Its light lines (the crossing's is re-cut).
+    side_model, under_model : CameraModel
+    light_world : (3,) float
+
+    Returns
+    -------
+    SideArm
+        ``sa`` itself where nothing is mended: no crossing or edges, no other arm, the
+        shadow's edges not found, or the side edges as far apart as the radius says
+        (within ``overlap_width_frac``). Else its edge nearer the other arms replaced by
+        the farther one moved across by the expected width, the midline's direction that
+        edge's, and the crossing where the light line cuts the new midline (kept as it was
+        where the cut is not found).
+    """
+    if (sa is None or sa.crossing_t is None or sa.axis_left_img is None
+            or len(sa.axis_left_img) < 3):
+        return sa
+    others = _others_points(side, i)
+    if others is None:
+        return sa
+    left_d, right_d = shadow_axis_edges(shadow, i, under_model, desk_z=desk_z, params=params)
+    if left_d is None:
+        return sa
+    p_world = lines.origin_point(sa.crossing_t)
+    r = arm_radius(light_world, left_d, right_d, p_world)
+    if r is None or not params.overlap_radius_m[0] <= r <= params.overlap_radius_m[1]:
+        return sa
+    half = image_half_width(side_model, p_world, r)
+    el, er = np.asarray(sa.axis_left_img), np.asarray(sa.axis_right_img)
+    width = float(np.median(np.linalg.norm(el - er, axis=1)))
+    if abs(width - 2.0 * half) <= params.overlap_width_frac * 2.0 * half:
+        return sa
+    # the edge on the other arms' side is theirs (or their shadow's): keep the other
+    keep_left = _min_dist(el, others) >= _min_dist(er, others)
+    clean, bad = (el, er) if keep_left else (er, el)
+    # the clean edge's line: its points' principal direction
+    c0 = clean.mean(0)
+    u, sv, vt = np.linalg.svd(clean - c0)
+    d = vt[0] / np.linalg.norm(vt[0])
+    nrm = np.array([-d[1], d[0]])
+    if float((bad.mean(0) - c0) @ nrm) < 0:  # across the arm: toward the other edge
+        nrm = -nrm
+    # each point's partner across the arm (paired by profile, as the edges were)
+    moved = clean + 2.0 * half * nrm
+    left, right = (clean, moved) if keep_left else (moved, clean)
+    axis_dir = d if float(d @ np.asarray(sa.axis_dir_img)) >= 0 else -d
+    idx = _line_cut(lines.origin_img, c0 + half * nrm, d)
+    if idx is None:
+        return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir)
+    t = float(np.interp(idx, np.arange(len(lines.t)), lines.t))
+    crossing_img = project_points(side_model, lines.origin_point(t))[0]
+    return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir,
+                  crossing_t=t, crossing_img=crossing_img)
+
+
+def mend_side(shadow: ShadowObservation, side: SideObservation,
+              lines: list[LightLines | None], side_model: CameraModel,
+              under_model: CameraModel | None, light_world: np.ndarray, *,
+              desk_z: float = 0.0, params: Pointing = POINTING) -> SideObservation:
+    """``side`` with every arm's side view mended (:func:`mend_side_arm`) where several
+    arms were searched for; ``side`` itself with one arm or without ``under_model``."""
+    if under_model is None or sum(a is not None for a in side.arms) < 2:
+        return side
+    arms = tuple(sa if sa is None or lines[k] is None else
+                 mend_side_arm(sa, k, shadow, side, lines[k], side_model, under_model,
+                               light_world, desk_z=desk_z, params=params)
+                 for k, sa in enumerate(side.arms))
+    if all(a is b for a, b in zip(arms, side.arms, strict=True)):
+        return side
+    return evolve(side, arms=arms)
