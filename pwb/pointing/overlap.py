@@ -170,26 +170,51 @@ def mend_side_arm(sa: SideArm, i: int, shadow: ShadowObservation, side: SideObse
     r = arm_radius(light_world, left_d, right_d, p_world)
     if r is None or not params.overlap_radius_m[0] <= r <= params.overlap_radius_m[1]:
         return sa
-    half = image_half_width(side_model, p_world, r)
+    return mend_edges(sa, others, image_half_width(side_model, p_world, r), lines,
+                      side_model, params=params)
+
+
+def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: LightLines,
+               side_model: CameraModel, *, params: Pointing = POINTING) -> SideArm:
+    """``sa`` with the upper-arm edge nearer ``others_img`` replaced, where the edges' width
+    is not ``2 half_px`` (within ``overlap_width_frac``).
+
+    Parameters
+    ----------
+    sa : SideArm
+        With crossing and edges (``axis_left_img``, ``axis_right_img`` paired by profile).
+    others_img : (M, 2) float
+        Image points of the other arms (:func:`mend_side_arm`: their crossings, edges and
+        tips).
+    half_px : float
+        Half the width the upper arm must have in the image there (:func:`image_half_width`).
+    lines : LightLines
+        Its light lines: the crossing is re-cut on ``origin_img``.
+    side_model : CameraModel
+
+    Returns
+    -------
+    SideArm
+        ``sa`` itself where the width holds; else the edge on the other arms' side (the
+        one whose points lie nearer them, median distance) replaced by the other edge
+        moved across the arm by ``2 half_px``, the midline's direction that edge's, and
+        the crossing where the light line cuts the midline (kept where it does not).
+    """
     el, er = np.asarray(sa.axis_left_img), np.asarray(sa.axis_right_img)
     width = float(np.median(np.linalg.norm(el - er, axis=1)))
-    if abs(width - 2.0 * half) <= params.overlap_width_frac * 2.0 * half:
+    if abs(width - 2.0 * half_px) <= params.overlap_width_frac * 2.0 * half_px:
         return sa
-    # the edge on the other arms' side is theirs (or their shadow's): keep the other
-    keep_left = _min_dist(el, others) >= _min_dist(er, others)
+    keep_left = _min_dist(el, others_img) >= _min_dist(er, others_img)
     clean, bad = (el, er) if keep_left else (er, el)
-    # the clean edge's line: its points' principal direction
     c0 = clean.mean(0)
-    u, sv, vt = np.linalg.svd(clean - c0)
-    d = vt[0] / np.linalg.norm(vt[0])
+    d = np.linalg.svd(clean - c0)[2][0]  # the clean edge's direction
     nrm = np.array([-d[1], d[0]])
     if float((bad.mean(0) - c0) @ nrm) < 0:  # across the arm: toward the other edge
         nrm = -nrm
-    # each point's partner across the arm (paired by profile, as the edges were)
-    moved = clean + 2.0 * half * nrm
+    moved = clean + 2.0 * half_px * nrm  # each point's partner across the arm
     left, right = (clean, moved) if keep_left else (moved, clean)
     axis_dir = d if float(d @ np.asarray(sa.axis_dir_img)) >= 0 else -d
-    idx = _line_cut(lines.origin_img, c0 + half * nrm, d)
+    idx = _line_cut(lines.origin_img, c0 + half_px * nrm, d)
     if idx is None:
         return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir)
     t = float(np.interp(idx, np.arange(len(lines.t)), lines.t))

@@ -1,0 +1,129 @@
+"""Two users in one side view: an upper arm's edge that is the other arm's, mended
+(pwb.pointing.overlap). Synthetic cylinders drawn through the calibrated side camera's
+model (no render: geometry only, milliseconds)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pwb.pointing.arm_axis import edge_points
+from pwb.pointing.observations import SideArm
+from pwb.pointing.overlap import arm_radius, image_half_width, mend_edges
+from pwb.pointing.side_view import first_crossing
+from pwb.pointing.triangulation import light_lines, shadow_of
+from tests.pwb.pointing.test_point_arm_axis import _cylinder_change
+
+
+def _tangent_edges(L, p, u, r, n=12):
+    """The two lines where the light's tangent planes of the cylinder (axis ``p + s u``,
+    radius ``r``) cut the glass z = 0: (n, 3) points each."""
+    u = u / np.linalg.norm(u)
+    w = p - L
+    foot = L + w - (w @ u) * u  # the axis' point nearest the light
+    e = foot - L
+    D = np.linalg.norm(e)
+    e /= D
+    m = np.cross(u, e)
+    a = np.arcsin(r / D)
+    out = []
+    for sgn in (1.0, -1.0):
+        g = np.cos(a) * e + sgn * np.sin(a) * m  # in the tangent plane, with u
+        pts = []
+        for s in np.linspace(-0.1, 0.1, n):
+            q = L + s * u
+            b = -q[2] / g[2]
+            pts.append(q + b * g)
+        out.append(np.array(pts))
+    return out
+
+
+def test_arm_radius_is_the_axis_distance_to_the_lights_tangent_planes():
+    L = np.array([0.0, -1.0, 2.0])
+    p, u = np.array([0.1, -0.6, 0.42]), np.array([0.2, 1.0, -0.3])
+    left, right = _tangent_edges(L, p, u, 0.045)
+    assert np.allclose(left[:, 2], 0) and np.allclose(right[:, 2], 0)
+    for s in (-0.1, 0.0, 0.15):  # any point of the axis
+        assert abs(arm_radius(L, left, right, p + s * u / np.linalg.norm(u)) - 0.045) < 1e-6
+    assert arm_radius(L, left[:2], right, p) is None
+
+
+def test_image_half_width_is_half_a_cylinders_outline_width(rig):
+    side = rig.side_camera.model()
+    a, b = np.array([-0.25, -0.75, 0.42]), np.array([-0.2, -0.45, 0.36])
+    change = _cylinder_change(side, a, b, 0.045)
+    mid = side.project(np.stack([0.6 * a + 0.4 * b, 0.4 * a + 0.6 * b]))
+    left, right, _ = edge_points(change, mid[0], mid[1] - mid[0], 0.5, t_range=(-5, 5))
+    width = float(np.median(np.linalg.norm(left - right, axis=1)))
+    half = image_half_width(side, 0.5 * (a + b), 0.045)
+    assert abs(2 * half - width) < 0.05 * width
+
+
+def _side_arm(side, light, a, b, radius):
+    """A cylinder's SideArm as look_along finds it: the crossing of the light's ray
+    through the shadow of its axis' middle, and its edges there."""
+    change = _cylinder_change(side, a, b, radius)
+    mid = 0.5 * (a + b)
+    origin = shadow_of(mid[None], light)[0]
+    tip = shadow_of(b[None], light)[0]
+    lines = light_lines(origin, tip, light, side)
+    idx = first_crossing(change, lines.origin_img, 0.5)
+    t = float(np.interp(idx, np.arange(len(lines.t)), lines.t))
+    crossing_img = side.project(lines.origin_point(t)[None])[0]
+    tip_img = side.project(b[None])[0]
+    left, right, d = edge_points(change, crossing_img, tip_img - crossing_img, 0.5,
+                                 t_range=(-3, 25))
+    sa = SideArm(crossing_img, tip_img, t, crossing_img, left, right, d)
+    return sa, lines, mid
+
+
+def test_an_edge_on_the_other_arms_side_is_moved_back_across_the_arm(rig):
+    side = rig.side_camera.model()
+    light = rig.ceiling.positions[rig.ceiling.gesture_light]
+    a, b = np.array([-0.25, -0.75, 0.42]), np.array([-0.2, -0.35, 0.34])
+    sa, lines, mid = _side_arm(side, light, a, b, 0.045)
+    half = image_half_width(side, mid, 0.045)
+    # consistent edges: left as they are
+    others = sa.axis_right_img + 30.0 * (sa.axis_right_img - sa.axis_left_img) / (
+        2 * half)
+    assert mend_edges(sa, others, half, lines, side, params=rig_params()) is sa
+    # the right edge ran on into the other arm (6 px beyond the outline): mended
+    nrm = (sa.axis_right_img - sa.axis_left_img) / np.linalg.norm(
+        sa.axis_right_img - sa.axis_left_img, axis=1)[:, None]
+    wrong = SideArm(sa.origin_img, sa.tip_img, sa.crossing_t + 0.03,
+                    sa.crossing_img + 3.0 * nrm[0], sa.axis_left_img,
+                    sa.axis_right_img + 6.0 * nrm, sa.axis_dir_img)
+    fixed = mend_edges(wrong, others, half, lines, side, params=rig_params())
+    assert fixed is not wrong
+    assert np.allclose(fixed.axis_left_img, sa.axis_left_img)
+    assert _line_dist(fixed.axis_right_img, sa.axis_right_img) < 1.2  # px (the mended edge is parallel, the outline converges)
+    # the crossing is back on the axis (within 3 mm along the light's ray)
+    p = lines.origin_point(fixed.crossing_t)
+    true = lines.origin_point(sa.crossing_t)
+    assert np.linalg.norm(p - true) < 0.003 or _axis_dist(p, a, b) < 0.003
+    # the other arm on the left: the left edge is replaced instead (and a cut-short
+    # run: the edges too close together)
+    short = SideArm(sa.origin_img, sa.tip_img, sa.crossing_t, sa.crossing_img,
+                    sa.axis_left_img + 5.0 * nrm, sa.axis_right_img, sa.axis_dir_img)
+    left_others = sa.axis_left_img - 30.0 * nrm
+    fixed = mend_edges(short, left_others, half, lines, side, params=rig_params())
+    assert np.allclose(fixed.axis_right_img, sa.axis_right_img)
+    assert _line_dist(fixed.axis_left_img, sa.axis_left_img) < 1.2
+
+
+def _line_dist(pts, line_pts):
+    """Median distance (px) of ``pts`` from the line fitted through ``line_pts``."""
+    c = line_pts.mean(0)
+    d = np.linalg.svd(line_pts - c)[2][0]
+    return float(np.median(np.abs((pts - c) @ np.array([-d[1], d[0]]))))
+
+
+def _axis_dist(p, a, b):
+    u = (b - a) / np.linalg.norm(b - a)
+    w = p - a
+    return float(np.linalg.norm(w - (w @ u) * u))
+
+
+def rig_params():
+    from pwb.config import POINTING
+
+    return POINTING
