@@ -304,6 +304,9 @@ class Pointing:
     #: adult upper arms 3-7 cm).
     overlap_width_frac: float = 0.2
     overlap_radius_m: tuple[float, float] = (0.025, 0.08)
+    #: ... and the crossing moved to where the light line cuts the mended midline only
+    #: where it cuts it at this angle (rad) or steeper.
+    overlap_min_cut: float = 0.35
     #: An upper arm whose 3D axis turns from the line to the fingertip by more than this
     #: (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the arm, an elbow
     #: bent 20 deg or more far beyond) is a bent arm: its shoulder->fingertip line does not

@@ -198,10 +198,15 @@ def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: Light
         ``sa`` itself where the width holds; else the edge on the other arms' side (the
         one whose points lie nearer them, median distance) replaced by the other edge
         moved across the arm by ``2 half_px``, the midline's direction that edge's, and
-        the crossing where the light line cuts the midline (kept where it does not).
+        the crossing where the light line cuts the midline. ``sa`` itself also where that
+        cut is not found or is shallower than ``overlap_min_cut`` (the light line runs
+        along the arm).
     """
     el, er = np.asarray(sa.axis_left_img), np.asarray(sa.axis_right_img)
-    width = float(np.median(np.linalg.norm(el - er, axis=1)))
+    # across the midline (the profiles run across the direction to the fingertip, which
+    # a bent arm's upper arm crosses obliquely)
+    ux, uy = (float(v) for v in sa.axis_dir_img)
+    width = float(np.median(np.abs((el - er) @ np.array([-uy, ux]))))
     if abs(width - 2.0 * half_px) <= params.overlap_width_frac * 2.0 * half_px:
         return sa
     keep_left = _min_dist(el, others_img) >= _min_dist(er, others_img)
@@ -216,7 +221,11 @@ def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: Light
     axis_dir = d if float(d @ np.asarray(sa.axis_dir_img)) >= 0 else -d
     idx = _line_cut(lines.origin_img, c0 + half_px * nrm, d)
     if idx is None:
-        return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir)
+        return sa
+    k = min(int(idx), len(lines.t) - 2)
+    g = lines.origin_img[k + 1] - lines.origin_img[k]
+    if abs(float(g @ nrm)) < math.sin(params.overlap_min_cut) * float(np.linalg.norm(g)):
+        return sa  # the light line runs along the arm: its cut with the midline is not kept
     t = float(np.interp(idx, np.arange(len(lines.t)), lines.t))
     crossing_img = project_points(side_model, lines.origin_point(t))[0]
     return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir,
