@@ -297,14 +297,18 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
-    #: Two users (``pwb.pointing.overlap``): an upper arm's side edges farther apart or
-    #: closer together than the width its shadow's radius gives, by more than this
-    #: fraction of it, hold the other arm's outline (or its spotlight shadow): the edge on
-    #: that arm's side is mended. The radius is trusted within ``overlap_radius_m`` (m;
-    #: adult upper arms 3-7 cm).
-    overlap_width_frac: float = 0.2
+    #: Two users (``pwb.pointing.overlap``): where some profile's upper-arm side edges are
+    #: farther apart or closer together than the width its shadow's radius gives, by more
+    #: than this fraction of it (the other arm's outline, or its spotlight shadow, took an
+    #: edge over), the midline is refitted to the edges that agree within
+    #: ``overlap_fit_tol_px`` (px). Development seeds (two-user sets, median direction /
+    #: cursor): 0.05 0.87 deg / 3.2 cm, 0.1 0.81 / 3.1, 0.2 0.87 / 3.3, 0.3 1.00 / 3.6
+    #: (before the edges on the other arm's side were down-weighted). The radius is
+    #: trusted within ``overlap_radius_m`` (m; adult upper arms 3-7 cm).
+    overlap_width_frac: float = 0.1
+    overlap_fit_tol_px: float = 1.0
     overlap_radius_m: tuple[float, float] = (0.025, 0.08)
-    #: ... and the crossing moved to where the light line cuts the mended midline only
+    #: ... and the crossing moved to where the light line cuts the refitted midline only
     #: where it cuts it at this angle (rad) or steeper.
     overlap_min_cut: float = 0.35
     #: An upper arm whose 3D axis turns from the line to the fingertip by more than this

@@ -18,12 +18,15 @@ and its upper arm's two edges on the glass (:func:`pwb.pointing.shadow_view.shad
 give the light's two tangent planes of the upper arm; the distance from the upper-arm
 point to them is the arm's radius ``r``. The side camera's tangent planes lie
 ``asin(r / d)`` from its axis plane (``d`` the camera's distance from the axis), so the
-image width the upper arm must have there is known. Where the two side edges are farther
-apart or closer together than that (by more than ``overlap_width_frac``), the edge on
-the other arm's side (nearer, in the image, to that arm's crossing, edges and tip) is
-replaced by the other edge moved across the arm by that width (:func:`mend_side_arm`),
-and the crossing by the light line's cut with the midline between them. The rest of the
-triangulation is unchanged (:func:`pwb.pointing.triangulation.triangulate`).
+image width the upper arm must have there is known. Where some profile's two side
+edges are farther apart or closer together than that (by more than
+``overlap_width_frac``), the upper arm's midline is refitted to the edge points that
+agree on one (:func:`mend_edges`: a consensus line, the edge on the other arm's side
+losing ties), the edges off it rebuilt from it, and the crossing moved to the light
+line's cut with it. The rest of the triangulation is unchanged
+(:func:`pwb.pointing.triangulation.triangulate`). On those seeds' two-user sets the
+median direction error went 1.25-1.60 -> 0.68-0.81 degrees, the cursor's 3.7-6.2 ->
+2.4-3.3 cm (``docs/pointing.md``, "Measured").
 """
 
 from __future__ import annotations
@@ -176,8 +179,20 @@ def mend_side_arm(sa: SideArm, i: int, shadow: ShadowObservation, side: SideObse
 
 def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: LightLines,
                side_model: CameraModel, *, params: Pointing = POINTING) -> SideArm:
-    """``sa`` with the upper-arm edge nearer ``others_img`` replaced, where the edges' width
-    is not ``2 half_px`` (within ``overlap_width_frac``).
+    """``sa`` with its upper-arm edges refitted where some are not that arm's outline.
+
+    Each profile's edges should lie ``half_px`` either side of the upper arm's midline
+    (a straight line in the image). Where every profile's width (across the midline) is
+    ``2 half_px`` within ``overlap_width_frac``, ``sa`` is returned as it is. Otherwise
+    the midline is the line that most candidates agree on (within ``overlap_fit_tol_px``,
+    tried through every pair of candidates, then fitted to those that agree): the middles
+    of the profiles whose width holds (weight 2: both edges vouch for them) and every
+    edge point moved ``half_px`` inward (weight 1; 0.5 for the edge on the other arms'
+    side, nearer, in the image, to ``others_img``: it is the one their outline or their
+    spotlight shadow takes over, so it loses a tie). An edge point that lies its half
+    width from that midline is kept; the others are replaced by the midline's point of
+    their profile moved ``half_px`` outward. The crossing is moved to where the light line
+    cuts the midline.
 
     Parameters
     ----------
@@ -195,41 +210,82 @@ def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: Light
     Returns
     -------
     SideArm
-        ``sa`` itself where the width holds; else the edge on the other arms' side (the
-        one whose points lie nearer them, median distance) replaced by the other edge
-        moved across the arm by ``2 half_px``, the midline's direction that edge's, and
-        the crossing where the light line cuts the midline. ``sa`` itself also where that
-        cut is not found or is shallower than ``overlap_min_cut`` (the light line runs
-        along the arm).
+        ``sa`` itself also where fewer than a quarter of the candidates' weight agrees,
+        or the light line does not cut the midline, or cuts it at less than
+        ``overlap_min_cut`` (the light line runs along the arm: the cut is ill-posed).
     """
-    el, er = np.asarray(sa.axis_left_img), np.asarray(sa.axis_right_img)
+    el = np.asarray(sa.axis_left_img, np.float64)
+    er = np.asarray(sa.axis_right_img, np.float64)
+    h = float(half_px)
+    d0 = np.asarray(sa.axis_dir_img, np.float64)
+    n0 = np.array([-d0[1], d0[0]])
+    if float(np.median((er - el) @ n0)) < 0:
+        n0 = -n0  # from the left edge to the right one
     # across the midline (the profiles run across the direction to the fingertip, which
     # a bent arm's upper arm crosses obliquely)
-    ux, uy = (float(v) for v in sa.axis_dir_img)
-    width = float(np.median(np.abs((el - er) @ np.array([-uy, ux]))))
-    if abs(width - 2.0 * half_px) <= params.overlap_width_frac * 2.0 * half_px:
+    off = np.abs((er - el) @ n0 - 2.0 * h) > params.overlap_width_frac * 2.0 * h
+    if not off.any():
         return sa
-    keep_left = _min_dist(el, others_img) >= _min_dist(er, others_img)
-    clean, bad = (el, er) if keep_left else (er, el)
-    c0 = clean.mean(0)
-    d = np.linalg.svd(clean - c0)[2][0]  # the clean edge's direction
+    mids = 0.5 * (el + er)
+    left_near = _min_dist(el, others_img) < _min_dist(er, others_img)
+    w_l, w_r = (0.5, 1.0) if left_near else (1.0, 0.5)
+    cand = np.concatenate([mids[~off], el + h * n0, er - h * n0])
+    wt = np.concatenate([np.full(int((~off).sum()), 2.0), np.full(len(el), w_l),
+                         np.full(len(er), w_r)])
+    line = _consensus_line(cand, wt, params.overlap_fit_tol_px)
+    if line is None:
+        return sa
+    c0, d = line
+    if float(d @ d0) < 0:
+        d = -d
     nrm = np.array([-d[1], d[0]])
-    if float((bad.mean(0) - c0) @ nrm) < 0:  # across the arm: toward the other edge
+    if float(nrm @ n0) < 0:
         nrm = -nrm
-    moved = clean + 2.0 * half_px * nrm  # each point's partner across the arm
-    left, right = (clean, moved) if keep_left else (moved, clean)
-    axis_dir = d if float(d @ np.asarray(sa.axis_dir_img)) >= 0 else -d
-    idx = _line_cut(lines.origin_img, c0 + half_px * nrm, d)
+    foot = c0 + ((mids - c0) @ d)[:, None] * d  # each profile's point of the midline
+    tol = params.overlap_fit_tol_px
+    left = np.where((np.abs((el - foot) @ nrm + h) <= tol)[:, None], el, foot - h * nrm)
+    right = np.where((np.abs((er - foot) @ nrm - h) <= tol)[:, None], er, foot + h * nrm)
+    idx = _line_cut(lines.origin_img, c0, d)
     if idx is None:
         return sa
     k = min(int(idx), len(lines.t) - 2)
     g = lines.origin_img[k + 1] - lines.origin_img[k]
     if abs(float(g @ nrm)) < math.sin(params.overlap_min_cut) * float(np.linalg.norm(g)):
-        return sa  # the light line runs along the arm: its cut with the midline is not kept
+        return sa  # the light line runs along the arm: its cut with the midline is ill-posed
     t = float(np.interp(idx, np.arange(len(lines.t)), lines.t))
     crossing_img = project_points(side_model, lines.origin_point(t))[0]
-    return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=axis_dir,
+    return evolve(sa, axis_left_img=left, axis_right_img=right, axis_dir_img=d,
                   crossing_t=t, crossing_img=crossing_img)
+
+
+def _consensus_line(pts: np.ndarray, weights: np.ndarray, tol: float
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The image line most of the weighted (N, 2) points lie within ``tol`` of.
+
+    Every pair of points at least 3 px apart proposes a line; the one with the most
+    weight within ``tol`` wins, and is refitted (weighted total least squares) to those
+    points. Returns ``(point, unit direction)``, or None where fewer than 4 points or a
+    quarter of the weight agree."""
+    m = len(pts)
+    i, j = np.triu_indices(m, 1)
+    dv = pts[j] - pts[i]
+    ln = np.sqrt((dv * dv).sum(1))
+    keep = ln > 3.0
+    if not keep.any():
+        return None
+    i, dv, ln = i[keep], dv[keep], ln[keep]
+    nn = np.stack([-dv[:, 1], dv[:, 0]], 1) / ln[:, None]
+    # distance of every point from every proposed line: (pairs, m)
+    dist = np.abs(pts @ nn.T - (pts[i] * nn).sum(1)).T
+    score = (dist <= tol) @ weights
+    b = int(np.argmax(score))
+    inl = dist[b] <= tol
+    if inl.sum() < 4 or score[b] < 0.25 * weights.sum():
+        return None
+    p, w = pts[inl], weights[inl]
+    c0 = (p * w[:, None]).sum(0) / w.sum()
+    d = np.linalg.svd((p - c0) * np.sqrt(w)[:, None])[2][0]
+    return c0, d
 
 
 def mend_side(shadow: ShadowObservation, side: SideObservation,
@@ -247,3 +303,4 @@ def mend_side(shadow: ShadowObservation, side: SideObservation,
     if all(a is b for a, b in zip(arms, side.arms, strict=True)):
         return side
     return evolve(side, arms=arms)
+

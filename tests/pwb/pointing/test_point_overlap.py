@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pwb.config import POINTING
 from pwb.pointing.arm_axis import edge_points
 from pwb.pointing.observations import SideArm
 from pwb.pointing.overlap import arm_radius, image_half_width, mend_edges
@@ -76,38 +77,45 @@ def _side_arm(side, light, a, b, radius):
     return sa, lines, mid
 
 
-def test_an_edge_on_the_other_arms_side_is_moved_back_across_the_arm(rig):
+def test_edges_taken_over_by_the_other_arm_are_refitted(rig):
     side = rig.side_camera.model()
     light = rig.ceiling.positions[rig.ceiling.gesture_light]
     a, b = np.array([-0.25, -0.75, 0.42]), np.array([-0.2, -0.35, 0.34])
     sa, lines, mid = _side_arm(side, light, a, b, 0.045)
     half = image_half_width(side, mid, 0.045)
-    # consistent edges: left as they are
-    others = sa.axis_right_img + 30.0 * (sa.axis_right_img - sa.axis_left_img) / (
-        2 * half)
-    assert mend_edges(sa, others, half, lines, side, params=rig_params()) is sa
-    # the right edge ran on into the other arm (6 px beyond the outline): mended
     nrm = (sa.axis_right_img - sa.axis_left_img) / np.linalg.norm(
         sa.axis_right_img - sa.axis_left_img, axis=1)[:, None]
+    others = sa.axis_right_img + 30.0 * nrm  # the other arm lies beyond the right edge
+    # consistent edges: left as they are
+    assert mend_edges(sa, others, half, lines, side, params=POINTING) is sa
+    k = len(sa.axis_left_img)
+    # the right edge ran on into the other arm on the first third of the profiles
+    # (8 px beyond the outline) and stopped at its spotlight shadow on the last third
+    # (5 px short): the midline is refitted, the crossing moved back onto the axis
+    right = sa.axis_right_img.copy()
+    right[: k // 3] += 8.0 * nrm[: k // 3]
+    right[-(k // 3):] -= 5.0 * nrm[-(k // 3):]
     wrong = SideArm(sa.origin_img, sa.tip_img, sa.crossing_t + 0.03,
-                    sa.crossing_img + 3.0 * nrm[0], sa.axis_left_img,
-                    sa.axis_right_img + 6.0 * nrm, sa.axis_dir_img)
-    fixed = mend_edges(wrong, others, half, lines, side, params=rig_params())
+                    sa.crossing_img + 3.0 * nrm[0], sa.axis_left_img, right,
+                    sa.axis_dir_img)
+    fixed = mend_edges(wrong, others, half, lines, side, params=POINTING)
     assert fixed is not wrong
-    assert np.allclose(fixed.axis_left_img, sa.axis_left_img)
-    assert _line_dist(fixed.axis_right_img, sa.axis_right_img) < 1.2  # px (the mended edge is parallel, the outline converges)
-    # the crossing is back on the axis (within 3 mm along the light's ray)
-    p = lines.origin_point(fixed.crossing_t)
-    true = lines.origin_point(sa.crossing_t)
-    assert np.linalg.norm(p - true) < 0.003 or _axis_dist(p, a, b) < 0.003
-    # the other arm on the left: the left edge is replaced instead (and a cut-short
-    # run: the edges too close together)
+    assert np.allclose(fixed.axis_left_img, sa.axis_left_img)  # on the outline: kept
+    assert _line_dist(fixed.axis_right_img, sa.axis_right_img) < 0.5
+    angle = np.degrees(np.arccos(min(1.0, abs(float(fixed.axis_dir_img @ sa.axis_dir_img)))))
+    assert angle < 1.0
+    # the crossing within 5 mm of the clean edges' one along the light's ray (the
+    # clean midline is the edges' own: a few tenths of a pixel from the refitted one)
+    assert np.linalg.norm(lines.origin_point(fixed.crossing_t)
+                          - lines.origin_point(sa.crossing_t)) < 0.005
+    # the other arm on the left, the left edge cut short everywhere (its shadow): the
+    # right edge's candidates win, the left edge is rebuilt from them
     short = SideArm(sa.origin_img, sa.tip_img, sa.crossing_t, sa.crossing_img,
-                    sa.axis_left_img + 5.0 * nrm, sa.axis_right_img, sa.axis_dir_img)
-    left_others = sa.axis_left_img - 30.0 * nrm
-    fixed = mend_edges(short, left_others, half, lines, side, params=rig_params())
+                    sa.axis_left_img + 4.0 * nrm, sa.axis_right_img, sa.axis_dir_img)
+    fixed = mend_edges(short, sa.axis_left_img - 30.0 * nrm, half, lines, side,
+                       params=POINTING)
     assert np.allclose(fixed.axis_right_img, sa.axis_right_img)
-    assert _line_dist(fixed.axis_left_img, sa.axis_left_img) < 1.2
+    assert _line_dist(fixed.axis_left_img, sa.axis_left_img) < 1.0
 
 
 def _line_dist(pts, line_pts):
@@ -115,15 +123,3 @@ def _line_dist(pts, line_pts):
     c = line_pts.mean(0)
     d = np.linalg.svd(line_pts - c)[2][0]
     return float(np.median(np.abs((pts - c) @ np.array([-d[1], d[0]]))))
-
-
-def _axis_dist(p, a, b):
-    u = (b - a) / np.linalg.norm(b - a)
-    w = p - a
-    return float(np.linalg.norm(w - (w @ u) * u))
-
-
-def rig_params():
-    from pwb.config import POINTING
-
-    return POINTING
