@@ -4,7 +4,8 @@ Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernel
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
 :mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
-:mod:`~pwb.pointing.look_kernels`, :func:`pwb.pointing.finger.mass_direction`) are
+:mod:`~pwb.pointing.look_kernels`, :mod:`~pwb.pointing.overlap_kernels`,
+:func:`pwb.pointing.finger.mass_direction`) are
 compiled by numba on their first call and cached in ``__pycache__`` beside their
 modules (``cache=True``); later processes load them in a fraction of a second. A fresh
 checkout would pay the compilation (several seconds) in its first frame pair:
@@ -79,6 +80,11 @@ def warm_up() -> float:
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()
     _look_warm_up(img)
+    from pwb.pointing import overlap_kernels as ok
+
+    pts = np.column_stack([np.arange(6.0) * 2.0, np.zeros(6)])
+    ok.consensus_line(pts, np.ones(6), 1.0)
+    ok.median_nearest(pts, pts[:2])
     return time.perf_counter() - t0
 
 

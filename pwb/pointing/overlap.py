@@ -44,6 +44,7 @@ from pwb.pointing.observations import (
     SideObservation,
     evolve,
 )
+from pwb.pointing.overlap_kernels import consensus_line, median_nearest
 from pwb.pointing.projection import camera_center, project_points
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.types import CameraModel
@@ -113,7 +114,8 @@ def _others_points(side: SideObservation, i: int) -> np.ndarray | None:
 
 
 def _min_dist(a: np.ndarray, b: np.ndarray) -> float:
-    """Median over ``a``'s points of the distance to the nearest of ``b``."""
+    """Median over ``a``'s points of the distance to the nearest of ``b`` (the reference
+    of :func:`pwb.pointing.overlap_kernels.median_nearest`)."""
     d = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)).min(1)
     return float(np.median(d))
 
@@ -227,12 +229,12 @@ def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: Light
     if not off.any():
         return sa
     mids = 0.5 * (el + er)
-    left_near = _min_dist(el, others_img) < _min_dist(er, others_img)
+    left_near = median_nearest(el, others_img) < median_nearest(er, others_img)
     w_l, w_r = (0.5, 1.0) if left_near else (1.0, 0.5)
     cand = np.concatenate([mids[~off], el + h * n0, er - h * n0])
     wt = np.concatenate([np.full(int((~off).sum()), 2.0), np.full(len(el), w_l),
                          np.full(len(er), w_r)])
-    line = _consensus_line(cand, wt, params.overlap_fit_tol_px)
+    line = consensus_line(cand, wt, params.overlap_fit_tol_px)
     if line is None:
         return sa
     c0, d = line
@@ -258,19 +260,22 @@ def mend_edges(sa: SideArm, others_img: np.ndarray, half_px: float, lines: Light
                   crossing_t=t, crossing_img=crossing_img)
 
 
-def _consensus_line(pts: np.ndarray, weights: np.ndarray, tol: float
-                    ) -> tuple[np.ndarray, np.ndarray] | None:
+def consensus_line_reference(pts: np.ndarray, weights: np.ndarray, tol: float,
+                             min_sep: float = 3.0
+                             ) -> tuple[np.ndarray, np.ndarray] | None:
     """The image line most of the weighted (N, 2) points lie within ``tol`` of.
 
-    Every pair of points at least 3 px apart proposes a line; the one with the most
-    weight within ``tol`` wins, and is refitted (weighted total least squares) to those
-    points. Returns ``(point, unit direction)``, or None where fewer than 4 points or a
-    quarter of the weight agree."""
+    Every pair of points more than ``min_sep`` apart proposes a line; the one with the
+    most weight within ``tol`` wins (the first in pair order on a tie), and is refitted
+    (weighted total least squares) to those points. Returns ``(point, unit direction)``,
+    or None where fewer than 4 points or a quarter of the weight agree. The readable
+    definition of :func:`pwb.pointing.overlap_kernels.consensus_line`, which
+    :func:`mend_edges` calls."""
     m = len(pts)
     i, j = np.triu_indices(m, 1)
     dv = pts[j] - pts[i]
     ln = np.sqrt((dv * dv).sum(1))
-    keep = ln > 3.0
+    keep = ln > min_sep
     if not keep.any():
         return None
     i, dv, ln = i[keep], dv[keep], ln[keep]

@@ -123,3 +123,31 @@ def _line_dist(pts, line_pts):
     c = line_pts.mean(0)
     d = np.linalg.svd(line_pts - c)[2][0]
     return float(np.median(np.abs((pts - c) @ np.array([-d[1], d[0]]))))
+
+
+def test_the_compiled_consensus_line_is_the_references(rng):
+    from pwb.pointing.overlap import _min_dist, consensus_line_reference
+    from pwb.pointing.overlap_kernels import consensus_line, median_nearest
+
+    for trial in range(20):
+        # points on a line, a parallel stray set, and scattered outliers
+        t = rng.uniform(0, 30, 20)
+        d = np.array([np.cos(0.3 * trial), np.sin(0.3 * trial)])
+        n = np.array([-d[1], d[0]])
+        on = 50 + t[:, None] * d + rng.normal(0, 0.2, 20)[:, None] * n
+        stray = 50 + t[:8, None] * d + 6.0 * n
+        junk = rng.uniform(30, 90, (5, 2))
+        pts = np.concatenate([on, stray, junk])
+        w = rng.choice([0.5, 1.0, 2.0], len(pts))
+        ref = consensus_line_reference(pts, w, 1.0)
+        out = consensus_line(pts, w, 1.0)
+        assert ref is not None and out is not None
+        assert np.allclose(out[0], ref[0], atol=1e-9)
+        assert abs(abs(float(out[1] @ ref[1])) - 1.0) < 1e-9
+        assert abs(float(out[1] @ d)) > 0.995  # the line of the 20 points (a few degrees)
+        assert median_nearest(on, junk) == _min_dist(on, junk)
+    # too few points agree: none
+    assert consensus_line(np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 9.0]]), np.ones(3),
+                          1.0) is None
+    assert consensus_line_reference(np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 9.0]]),
+                                    np.ones(3), 1.0) is None
