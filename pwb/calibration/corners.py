@@ -39,14 +39,28 @@ found in a fresh process and missed after the under-desk calibration tests). Eac
 search therefore starts from OpenCV's start-up state (:data:`SB_RNG_SEED`): a frame gives
 the same corners in any order, in any thread. Side effect: the calling thread's OpenCV
 generator is left re-seeded (``cv2.setRNGSeed``); nothing in pwb relies on it.
+
+Memo: a calibration searches the same frame more than once (the side calibration's
+session keeps the frames that show a board, then fits from them; the lens fit measures
+their sharpness), so the last :data:`MEMO_FRAMES` results are kept, keyed by the frame's
+content (a BLAKE2 digest of its 8-bit image, well under a millisecond against the
+detector's tens), and a repeated search returns a copy of the first one's corners.
 """
 
 from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
 
 import cv2
 import numpy as np
 
 _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+#: Searches remembered (module header, "Memo").
+MEMO_FRAMES = 64
+_memo: OrderedDict = OrderedDict()
+_memo_lock = threading.Lock()
 #: Half-width of the sub-pixel window as a fraction of the smallest corner spacing.
 WINDOW_FRACTION = 1.0 / 3.0
 WINDOW_MIN, WINDOW_MAX = 2, 11
@@ -163,6 +177,30 @@ def find_chessboard(image: np.ndarray, inner: tuple[int, int], *,
     u8 = to_u8(image)
     if int(u8.max()) - int(u8.min()) < 16:
         return None  # blank frame: nothing to find
+    key = (hashlib.blake2b(np.ascontiguousarray(u8).data, digest_size=16).digest(),
+           u8.shape, tuple(inner), bool(fast))
+    with _memo_lock:
+        if key in _memo:
+            _memo.move_to_end(key)
+            c = _memo[key]
+            return None if c is None else c.copy()
+    c = _search(u8, inner, fast)
+    with _memo_lock:
+        _memo[key] = None if c is None else c.copy()
+        while len(_memo) > MEMO_FRAMES:
+            _memo.popitem(last=False)
+    return c
+
+
+def forget_searches() -> None:
+    """Empty the memo of searches (module header, "Memo"): the next search of any frame
+    runs the detectors again."""
+    with _memo_lock:
+        _memo.clear()
+
+
+def _search(u8: np.ndarray, inner: tuple[int, int], fast: bool) -> np.ndarray | None:
+    """The detectors in turn on an 8-bit frame (module header, steps 1-2)."""
     small = max(u8.shape) < SMALL_FRAME_PX
     if small:  # tiny squares: the sector detector at 2x places their corners best
         c = _find_small(u8, inner)

@@ -77,6 +77,8 @@ class Fit:
     #: :func:`jackknife` over the views this fit was made from, once computed
     #: (``(result,)``; empty until then).
     jackknife_memo: tuple = field(default=(), repr=False, compare=False)
+    #: :func:`covariance` of this fit, once computed (``((names, cov),)``; empty until then).
+    covariance_memo: tuple = field(default=(), repr=False, compare=False)
 
     def params(self) -> np.ndarray:
         """(9,) ``fx fy cx cy k1 k2 p1 p2 k3`` (:data:`pwb.calibration.lens_stats.PARAMETERS`)."""
@@ -115,6 +117,17 @@ def jackknife(obj, pts, size, fit: Fit) -> np.ndarray | None:
     return fit.jackknife_memo[0]
 
 
+def covariance(obj, pts, fit: Fit) -> tuple[list[str], np.ndarray]:
+    """The fit's free intrinsics and their Gauss-Newton covariance
+    (:func:`~pwb.calibration.lens_stats.intrinsic_covariance`), kept on the fit
+    (``Fit.covariance_memo``) so the term test and the principal point and aspect tests
+    of the chosen model share one computation."""
+    if not fit.covariance_memo:
+        fit.covariance_memo = (intrinsic_covariance(obj, pts, fit.K, fit.dist, fit.rvecs,
+                                                    fit.tvecs, fit.flags),)
+    return fit.covariance_memo[0]
+
+
 def _jackknife(obj, pts, size, fit: Fit) -> np.ndarray | None:
     if len(pts) - 1 < JACKKNIFE_MIN_VIEWS:
         return None
@@ -130,8 +143,7 @@ def weak_terms(obj, pts, size, fit: Fit, terms: tuple[int, ...]) -> list[str]:
     """The distortion terms a model adds that the views do not determine (module header)."""
     if not terms:
         return []
-    names, cov = intrinsic_covariance(obj, pts, fit.K, fit.dist, fit.rvecs, fit.tvecs,
-                                      fit.flags)
+    names, cov = covariance(obj, pts, fit)
     groups = []
     if 4 in terms:
         groups.append(("k3", [names.index("k3")], [8], fit.dist[4:5]))
@@ -182,8 +194,7 @@ def hold_what_views_do_not_fix(obj, pts, size: tuple[int, int], fit: Fit,
                                notes: list[str]) -> int:
     """OpenCV flags holding the principal point at the centre and the pixels square where
     the views do not find them significantly otherwise (the module header)."""
-    names, cov = intrinsic_covariance(obj, pts, fit.K, fit.dist, fit.rvecs, fit.tvecs,
-                                      fit.flags)
+    names, cov = covariance(obj, pts, fit)
     jk = jackknife(obj, pts, size, fit)
     jk_var = np.diag(jk) if jk is not None else np.zeros(len(PARAMETERS))
     extra = 0

@@ -81,7 +81,7 @@ def test_board_detection_does_not_depend_on_earlier_opencv_work(rig):
     the same whatever state earlier OpenCV calls left the generator in."""
     import cv2
 
-    from pwb.calibration.corners import find_chessboard
+    from pwb.calibration.corners import find_chessboard, forget_searches
     from twin.scenario import Scenario, SceneState, load_scenario
     from twin.world import TwinWorld
 
@@ -95,7 +95,10 @@ def test_board_detection_does_not_depend_on_earlier_opencv_work(rig):
     fresh = find_chessboard(img, inner)
     assert fresh is not None
     for seed in (9, 13):  # states earlier OpenCV work may leave, under which it was missed
+        forget_searches()  # the detector itself, not the memo of the first search
         cv2.setRNGSeed(seed)
         again = find_chessboard(img, inner)
         assert again is not None, f"board missed after cv2.setRNGSeed({seed})"
         np.testing.assert_array_equal(again, fresh)
+    again[0] += 5.0  # the memo hands out copies: a caller's edit does not reach the next
+    np.testing.assert_array_equal(find_chessboard(img, inner), fresh)
