@@ -322,6 +322,14 @@ class Pointing:
     #: A hand whose shadow there is narrower than this (m) is a pointing finger (~2 cm
     #: wide in the shadow; a flat hand or a fist 8-10 cm): its extreme point is its tip.
     hand_min_width_m: float = 0.04
+    #: A flat hand's middle finger (``pwb.pointing.flat_hand``): its axis lies this
+    #: fraction of the fingers' span from the span's centre toward the thumb (the twin's
+    #: hand: 0.9 cm of 7.8; adults: the third metacarpal, on the index side of the hand's
+    #: middle), and the thumb is looked for beside the hand this far (m on the glass)
+    #: behind the far end (a flat thumb's shadow lies 8-20 cm behind the middle
+    #: fingertip, 2-6 cm off the palm's edge). 0: the band's far end alone.
+    hand_index_frac: float = 0.11
+    hand_thumb_back_m: tuple[float, float] = (0.06, 0.20)
     #: The body model of a bent arm (docs/pointing.md): the shoulder lies on the upper
     #: arm's axis this far (m) from the elbow, and the elbow this far from the pointing tip.
     #: Adult anthropometry, not measured per user: shoulder-elbow about 0.30-0.37 m,

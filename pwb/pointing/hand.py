@@ -50,11 +50,14 @@ def light_ray_tip(ray: PointingRay, arm: ShadowArm, side_arm: SideArm,
                                           desk_z=desk_z, params=params), desk_z=desk_z)
 
 
-def tip_moved(ray: PointingRay, p: np.ndarray | None, *, desk_z: float = 0.0
-              ) -> PointingRay:
+def tip_moved(ray: PointingRay, p: np.ndarray | None, *, desk_z: float = 0.0,
+              anchors: tuple[str, ...] = ("shadow_origin", "side_origin")) -> PointingRay:
     """:func:`light_ray_tip` with its point ``p`` already found
-    (:func:`light_ray_point`; None: ``ray`` itself)."""
-    if p is None or not ray.ok or ray.arm_source not in ("shadow_origin", "side_origin"):
+    (:func:`light_ray_point`; None: ``ray`` itself); only for rays whose ``arm_source``
+    is one of ``anchors`` (a body model's shoulder was placed from the old tip: a
+    centimetre or two moves it by less than the model's own error, so a flat hand's
+    middle finger moves it too, :func:`pwb.pointing.one_arm.arm_ray`)."""
+    if p is None or not ray.ok or ray.arm_source not in anchors:
         return ray
     v = p - ray.arm_world
     v /= np.linalg.norm(v)

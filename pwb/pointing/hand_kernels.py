@@ -64,10 +64,90 @@ def _close_row(above, r, out):
 
 
 @njit(cache=True)
+def _thumb_side(img, tx, ty, dx, dy, ts, ss, level, r_close, gap_px, reach, min_samples):
+    """:func:`pwb.pointing.flat_hand.thumb_side` on its profiles ``ts`` (negative, px
+    along ``d`` from ``t``) of samples ``ss``: +1, -1 or 0."""
+    ns = len(ss)
+    mid = ns // 2
+    px, py = -dy, dx
+    prof = np.empty(ns)
+    inside = np.empty(ns, np.bool_)
+    above = np.empty(ns, np.bool_)
+    bridged = np.empty(ns, np.bool_)
+    left = 0
+    right = 0
+    for i in range(len(ts)):
+        bx, by = tx + ts[i] * dx, ty + ts[i] * dy
+        _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
+        _close_row(above, r_close, bridged)
+        jc, jl, jr = _run_around(bridged, mid)
+        if jc < 0:
+            continue
+        s_l, s_r = ss[jl + 1], ss[jr - 1]
+        for j in range(ns):
+            if above[j]:
+                if s_l - reach <= ss[j] < s_l - gap_px:
+                    left += 1
+                elif s_r + gap_px < ss[j] <= s_r + reach:
+                    right += 1
+    if right >= min_samples and left <= 0.25 * right:
+        return 1
+    if left >= min_samples and right <= 0.25 * left:
+        return -1
+    return 0
+
+
+@njit(cache=True)
+def _line_exit(img, tx, ty, dx, dy, ks, level, offset_px, half_band_px):
+    """:func:`pwb.pointing.flat_hand.line_exit`: ``(found, k, offset)``."""
+    h, w = img.shape
+    lo = -half_band_px
+    step = (lo + 0.5) - lo  # as np.arange steps
+    n_off = max(int(math.ceil((half_band_px + 1e-9 - lo) / 0.5)), 1)
+    px, py = -dy, dx
+    n_k = len(ks)
+    vals = np.empty(n_k)
+    offs = np.empty(n_off)
+    kk = np.empty(n_off)
+    ok = np.zeros(n_off, np.bool_)
+    for q in range(n_off):
+        offs[q] = offset_px + (lo + q * step)
+        for j in range(n_k):
+            x = (tx + ks[j] * dx) + offs[q] * px
+            y = (ty + ks[j] * dy) + offs[q] * py
+            if x < 0 or x > w - 1 or y < 0 or y > h - 1:
+                vals[j] = -1.0
+            else:
+                vals[j] = _bl(img, x, y)
+        last = n_k - 1
+        for j in range(n_k - 1, -1, -1):
+            if vals[j] > level:
+                last = j
+                break
+        nxt = min(last + 1, n_k - 1)
+        ok[q] = vals[0] > level and last + 1 < n_k and vals[nxt] >= 0
+        a_v, b_v = vals[last], vals[nxt]
+        kk[q] = last + (a_v - level) / max(a_v - b_v, 1e-9)
+    k_max = -np.inf
+    for q in range(n_off):
+        if ok[q] and kk[q] > k_max:
+            k_max = kk[q]
+    qi = -1
+    for q in range(n_off):
+        if ok[q] and kk[q] >= k_max - 2.0 and (
+                qi < 0 or abs(offs[q] - offset_px) < abs(offs[qi] - offset_px)):
+            qi = q
+    if qi < 0:
+        return False, 0.0, 0.0
+    return True, ks[0] + 0.25 * kk[qi], offs[qi]
+
+
+@njit(cache=True)
 def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_width_px,
-             max_turn, band_frac, front_frac):
-    """The body of :func:`far_end_tips` after the one-finger probe: ``(status, out x, y,
-    has_out, centre x, y, has_centre, wide)``; status 0 is ``(None, None, wide)``."""
+             max_turn, band_frac, front_frac, index_frac, thumb_ts, gap_px, finger_band_frac):
+    """The body of :func:`far_end_fingers` after the one-finger probe: ``(status, out x,
+    y, has_out, centre x, y, has_centre, wide, middle x, y, has_middle)``; status 0 is
+    ``(None, None, wide, None)``."""
     h, w = img.shape
     nt, ns = len(ts), len(ss)
     mid = ns // 2
@@ -107,10 +187,10 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
             my[k] = by + m * py
             k += 1
         if k < 3:
-            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide
+            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
         width = _median(sr[:k] - sl[:k], k)
         if width < min_width_px:
-            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide
+            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
         wide = True
         cx, cy, ux, uy = _line(mx, my, k)
         if ux * dx + uy * dy < 0:
@@ -120,6 +200,11 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
         dx, dy = ux, uy
         proj = (tx - cx) * ux + (ty - cy) * uy
         tx, ty = cx + proj * ux, cy + proj * uy
+    # a flat hand whose thumb is seen: its middle finger's line
+    side = 0
+    if index_frac > 0 and len(thumb_ts) > 0:
+        side = _thumb_side(img, tx, ty, dx, dy, thumb_ts, ss, level, r_close, gap_px,
+                           0.8 * width, 8)
     # the last exit along the hand's axis over lines parallel to the centreline
     band = band_frac * width
     if band >= 0.5:
@@ -146,7 +231,7 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
             else:
                 vals[j] = _bl(img, x, y)
         if q == mid_line and vals[0] <= level:
-            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide
+            return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
         last = n_k - 1
         for j in range(n_k - 1, -1, -1):
             if vals[j] > level:
@@ -157,7 +242,7 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
         a_v, b_v = vals[last], vals[nxt]
         kk[q] = last + (a_v - level) / max(a_v - b_v, 1e-9)
     if not ok_line[mid_line]:
-        return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide
+        return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
     centre_k = kk[mid_line]
     k_max = -np.inf
     for q in range(len(offs)):
@@ -170,15 +255,29 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
     s_out = ks[0] + 0.25 * kk[qi]
     ox = (tx + s_out * dx) + offs[qi] * px
     oy = (ty + s_out * dy) + offs[qi] * py
+    mdx, mdy, has_mid = 0.0, 0.0, False
+    if side != 0:
+        got, k_m, o_m = _line_exit(img, tx, ty, dx, dy, ks, level, side * index_frac * width,
+                                   finger_band_frac * width)
+        if got:
+            mx_, my_ = (tx + k_m * dx) + o_m * px, (ty + k_m * dy) + o_m * py
+            if math.sqrt((mx_ - t0x) ** 2 + (my_ - t0y) ** 2) <= max_shift_px:
+                mdx, mdy, has_mid = mx_, my_, True
     s_c = ks[0] + 0.25 * centre_k
     cx, cy = tx + s_c * dx, ty + s_c * dy
     near = math.sqrt((cx - t0x) ** 2 + (cy - t0y) ** 2) <= max_shift_px
     has_out = True
     if math.sqrt((ox - t0x) ** 2 + (oy - t0y) ** 2) > max_shift_px:
         ox, oy, has_out = cx, cy, near
+        has_mid = False
     across = abs((t0x - tx) * px + (t0y - ty) * py)
     has_c = near or (abs(s_c) <= front_frac * width and across <= 0.5 * width + 1.0)
-    return 1, ox, oy, has_out, cx, cy, has_c, wide
+    return 1, ox, oy, has_out, cx, cy, has_c, wide, mdx, mdy, has_mid and has_out
+
+
+#: No thumb profiles (a float64 array numba can type).
+_NO_T = np.zeros(0)
+_NO_T.flags.writeable = False
 
 
 @lru_cache(maxsize=32)
@@ -190,17 +289,26 @@ def _ks(lo: float, hi: float) -> np.ndarray:
 
 
 def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
-                 *, back_px: tuple[float, float], half_width_px: float,
-                 max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
-                 gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2,
-                 front_frac: float = 0.2
-                 ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+                 **kwargs) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
     """:func:`pwb.pointing.limb.far_end_tips`, compiled (same parameters and result)."""
+    return far_end_fingers(change, tip_img, dir_img, level, **kwargs)[:3]
+
+
+def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
+                    level: float, *, back_px: tuple[float, float], half_width_px: float,
+                    max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
+                    gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2,
+                    front_frac: float = 0.2, index_frac: float = 0.0,
+                    thumb_back_px: tuple[float, float] | None = None,
+                    finger_band_frac: float = 0.06
+                    ) -> tuple[np.ndarray | None, np.ndarray | None, bool, np.ndarray | None]:
+    """:func:`pwb.pointing.limb.far_end_fingers`, compiled (same parameters and
+    result)."""
     tip = np.asarray(tip_img, np.float64)
     d = np.asarray(dir_img, np.float64)
     n = math.hypot(float(d[0]), float(d[1]))
     if n < 1e-9:
-        return None, None, False
+        return None, None, False, None
     dx, dy = float(d[0]) / n, float(d[1]) / n
     tx, ty = float(tip[0]), float(tip[1])
     img = _f32(change)
@@ -210,19 +318,22 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         s = _probe(round(float(half_width_px), 1))
         if _width_at(img, tx - c * dx, ty - c * dy, dx, dy, s,
                      float(np.float32(level))) < min_width_px:
-            return None, None, False
+            return None, None, False, None
     ts = _arange(b0, b1, float(step_px), True)
     ss = _arange(-float(half_width_px), float(half_width_px), 0.5)
     ks = _ks(-0.5 * (b0 + b1), float(max_shift_px))
     r_close = max(1, int(round(gap_px / 0.5)))
-    status, ox, oy, has_out, cx, cy, has_c, wide = _far_end(
+    thumb_ts = (_arange(float(thumb_back_px[0]), float(thumb_back_px[1]), float(step_px), True)
+                if index_frac > 0 and thumb_back_px is not None else _NO_T)
+    status, ox, oy, has_out, cx, cy, has_c, wide, bx, by, has_b = _far_end(
         img, tx, ty, dx, dy, ts, ss, ks, float(level), r_close, float(max_shift_px),
-        float(min_width_px), float(max_turn), float(band_frac), float(front_frac))
+        float(min_width_px), float(max_turn), float(band_frac), float(front_frac),
+        float(index_frac), thumb_ts, float(gap_px), float(finger_band_frac))
     if not status:
-        return None, None, bool(wide)
+        return None, None, bool(wide), None
     centre = np.array([cx, cy]) if has_c else None
     out = np.array([ox, oy]) if has_out else None
-    return out, centre, bool(wide)
+    return out, centre, bool(wide), (np.array([bx, by]) if has_b else None)
 
 
 def hand_width(change: np.ndarray, point_img: np.ndarray, dir_img: np.ndarray, level: float,

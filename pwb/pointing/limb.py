@@ -28,6 +28,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from pwb.pointing.flat_hand import line_exit, middle_offset, thumb_side
+
 
 def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
                *, t_range: tuple[float, float], step_px: float = 1.0,
@@ -131,14 +133,16 @@ def _line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c, np.array([math.cos(th), math.sin(th)])
 
 
-def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
-                   *, back_px: tuple[float, float], half_width_px: float,
+def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray,
+                   level: float, *, back_px: tuple[float, float], half_width_px: float,
                    max_shift_px: float, min_width_px: float = 0.0, step_px: float = 1.0,
                    gap_px: float = 2.0, max_turn: float = 0.45, band_frac: float = 0.2,
-                   front_frac: float = 0.2
-                   ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+                   front_frac: float = 0.2, index_frac: float = 0.0,
+                   thumb_back_px: tuple[float, float] | None = None,
+                   finger_band_frac: float = 0.06
+                   ) -> tuple[np.ndarray | None, np.ndarray | None, bool, np.ndarray | None]:
     """The hand's far end as modelled: a flat hand's middle fingertip, a fist's front
-    centre, sub-pixel.
+    centre, sub-pixel; and a flat hand's middle fingertip on its finger's line.
 
     Profiles across the limb from ``back_px[0]`` to ``back_px[1]`` behind its extreme
     point ``tip_img`` (along ``-dir``) find the hand's whole width (the run of ``change >
@@ -187,6 +191,13 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         (a finger's radius) by about 0.1. On the development poses (seeds 2024, 555,
         7117) fists gave -0.15 to 0.14 and the pointing hands whose shadow looks wide (the
         index ahead of the curled fingers) -0.25 to -1.2, but one.
+    index_frac : float
+        A flat hand whose thumb is seen (:func:`pwb.pointing.flat_hand.thumb_side` on
+        profiles ``thumb_back_px`` behind the far end): ``middle_img`` is the far end of
+        its middle finger's line, this fraction of the hand's width from the centreline
+        toward the thumb (:mod:`pwb.pointing.flat_hand`), the farthest exit within
+        ``finger_band_frac`` of the width of that line. 0 (or ``thumb_back_px`` None):
+        no ``middle_img``.
 
     Returns
     -------
@@ -199,6 +210,10 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     wide : bool
         The profiles found a hand at least ``min_width_px`` wide (a flat hand or a fist),
         whether or not its far end's centre was found.
+    middle_img : (2,) float64 or None
+        A flat hand whose thumb is seen: the far end of its middle finger's line
+        (``index_frac``), within ``max_shift_px`` of the extreme point; None otherwise or
+        where ``point_img`` is None.
     """
     wide = False
     h, w = change.shape
@@ -206,13 +221,13 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     d = np.asarray(dir_img, np.float64)
     n = math.hypot(float(d[0]), float(d[1]))
     if n < 1e-9:
-        return None, None, wide
+        return None, None, wide, None
     d = d / n
     d0, tip0 = d, tip
     img = change if change.dtype == np.float32 else change.astype(np.float32)
     if min_width_px > 0 and _width_at(img, tip - 0.5 * (back_px[0] + back_px[1]) * d, d,
                                       level, half_width_px) < min_width_px:
-        return None, None, wide  # one finger (one profile says so): its extreme point is its tip
+        return None, None, wide, None  # one finger (one profile says so): its extreme point is its tip
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
@@ -243,14 +258,14 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         r = np.flatnonzero(found & (jl >= 0) & (jr < ns))
         r = r[inside[r, jl[r]] & inside[r, jr[r]] & above[r, first[r]] & above[r, last[r]]]
         if len(r) < 3:
-            return None, None, wide
+            return None, None, wide, None
         a, b = prof[r, first[r] - 1], prof[r, first[r]]
         sl = ss[first[r] - 1] + 0.5 * (level - a) / np.maximum(b - a, 1e-9)
         a, b = prof[r, last[r]], prof[r, last[r] + 1]
         sr = ss[last[r]] + 0.5 * (a - level) / np.maximum(a - b, 1e-9)
         width = float(np.median(sr - sl))
         if width < min_width_px:  # one finger: its extreme point is its tip
-            return None, None, wide
+            return None, None, wide, None
         wide = True
         mids = tip + ts[r, None] * d + (0.5 * (sl + sr))[:, None] * perp
         c, u = _line(mids)
@@ -260,6 +275,11 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
             u = d0
         d = u
         tip = c + ((tip - c) @ u) * u  # the extreme point's foot on the centreline
+    # a flat hand whose thumb is seen: its middle finger's line (pwb.pointing.flat_hand)
+    side = 0
+    if index_frac > 0 and thumb_back_px is not None:
+        side = thumb_side(img, tip, d, level, back_px=thumb_back_px,
+                          half_width_px=half_width_px, width_px=width, gap_px=gap_px)
     # the last exit along the hand's axis, on lines parallel to the centreline within
     # band_frac of the hand's width of it (band_frac 0: the centreline alone), from the
     # measured stretch's middle forward, at most max_shift_px past the extreme point
@@ -275,7 +295,7 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
         vals[(X < 0) | (X > w - 1) | (Y < 0) | (Y > h - 1)] = -1.0
     mid_line = len(offs) // 2
     if vals[mid_line, 0] <= level:
-        return None, None, wide
+        return None, None, wide, None
     # per line the last exit: a gap between two fingers is crossed, not taken for the end;
     # a line that does not start on the hand, or whose exit the image border or the
     # sampled stretch cuts, has none
@@ -286,7 +306,7 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     nxt = np.minimum(last + 1, n_k - 1)
     ok_line = above[:, 0] & (last + 1 < n_k) & (vals[rows, nxt] >= 0)
     if not ok_line[mid_line]:
-        return None, None, wide
+        return None, None, wide, None
     a_v, b_v = vals[rows, last], vals[rows, nxt]
     kk = last + (a_v - level) / np.maximum(a_v - b_v, 1e-9)
     centre_k = float(kk[mid_line])
@@ -296,17 +316,33 @@ def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, l
     k_max = max(k for k, _ in exits)
     k, i = min((e for e in exits if e[0] >= k_max - 2.0), key=lambda e: abs(offs[e[1]]))
     out = tip + (ks[0] + 0.25 * k) * d + offs[i] * perp
+    middle = None
+    if side:
+        got = line_exit(img, tip, d, level, offset_px=middle_offset(side, width, index_frac),
+                        half_band_px=finger_band_frac * width, ks=ks)
+        if got is not None:
+            middle = tip + got[0] * d + got[1] * perp
+            if np.linalg.norm(middle - tip0) > max_shift_px:
+                middle = None
     s_c = ks[0] + 0.25 * centre_k
     centre = tip + s_c * d
     near = np.linalg.norm(centre - tip0) <= max_shift_px
     if np.linalg.norm(out - tip0) > max_shift_px:
         out = centre if near else None
+        middle = None
     # a flat front (a fist's): its extreme point is a corner, up to half the hand's width
     # across from the centre, which is this hand's end where it lies as far forward
     across = abs(float((tip0 - tip) @ np.array([-d[1], d[0]])))
     if not (near or (abs(s_c) <= front_frac * width and across <= 0.5 * width + 1.0)):
         centre = None  # not this hand's end
-    return out, centre, wide
+    return out, centre, wide, (middle if out is not None else None)
+
+
+def far_end_tips(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,
+                 **kwargs) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+    """:func:`far_end_fingers` without the middle finger's line: ``(point_img,
+    centre_img, wide)``."""
+    return far_end_fingers(change, tip_img, dir_img, level, **kwargs)[:3]
 
 
 def far_end_hand(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray, level: float,

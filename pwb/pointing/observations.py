@@ -78,6 +78,13 @@ class ShadowArm:
     #: far end was not found). A flag, not a test of ``centre_desk is tip_desk``: a
     #: tracker's filter rebuilds ``tip_desk`` (``dataclasses.replace``).
     far_end: bool = False
+    #: (3,) float64 or None: a flat hand whose thumb the shadow shows: its middle
+    #: fingertip on its middle finger's line (:mod:`pwb.pointing.flat_hand`) less
+    #: ``tip_desk`` (an offset, so that it follows a tracker's filtered ``tip_desk``).
+    #: ``tip_desk`` (the band's far end) still places the side view's search and the
+    #: triangulation; the 3D tip is taken on the light's ray through this one
+    #: (:func:`pwb.pointing.one_arm.arm_ray`). None otherwise.
+    middle_offset_desk: np.ndarray | None = None
 
     @property
     def length_px(self) -> float:

@@ -77,7 +77,17 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                              params=params) if modelled else None)
 
     def not_fist() -> PointingRay:
-        return tip_moved(flat, probe, desk_z=desk_z) if modelled else flat
+        if not modelled:
+            return flat
+        # a flat hand whose thumb is seen: its tip on the light's ray through its middle
+        # finger's end (pwb.pointing.flat_hand), at the side view's depth
+        off = arm.middle_offset_desk
+        tip = (light_ray_point(evolve(arm, tip_desk=arm.tip_desk + off), side_arm,
+                               side_model, light_world, desk_z=desk_z, params=params)
+               if off is not None else None)
+        if tip is None:
+            return tip_moved(flat, probe, desk_z=desk_z)
+        return tip_moved(flat, tip, desk_z=desk_z, anchors=_MIDDLE_ANCHORS)
 
     if under_model is None or fist_front(flat, shadow, side, under_model, side_model,
                                          light_world, desk_z=desk_z, params=params,
@@ -98,6 +108,10 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                     desk_z=desk_z, params=params, light_world=light_world,
                     centre_desk=centre.tip_desk)
     return fist if fist is not None else ray
+
+
+#: Rays whose tip a flat hand's middle finger moves: a body model's shoulder too.
+_MIDDLE_ANCHORS = ("shadow_origin", "side_origin", "shoulder_model", "elbow_model")
 
 
 def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObservation,

@@ -33,7 +33,7 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.hand_kernels import far_end_tips
+from pwb.pointing.hand_kernels import far_end_fingers
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
@@ -222,7 +222,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-        tip_desk, centre_desk = pts[5 * i + 1], None
+        tip_desk, centre_desk, middle_off = pts[5 * i + 1], None, None
         wide = far_end = False
         if analysis.change is not None:
             # the hand modelled: a flat hand's middle fingertip (and where its
@@ -231,16 +231,21 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
             mpp = max(math.sqrt((px - tx) ** 2 + (py - ty) ** 2 + (pz - tz) ** 2),
                       1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
-            tip_px, centre, wide = far_end_tips(analysis.change, region.tip_img,
-                                    region.tip_img - region.origin_img,
-                                    1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
-                                    half_width_px=params.hand_half_width_m / mpp,
-                                    max_shift_px=params.hand_max_shift_m / mpp,
-                                    min_width_px=params.hand_min_width_m / mpp)
+            t0, t1 = params.hand_thumb_back_m
+            tip_px, centre, wide, middle_px = far_end_fingers(
+                analysis.change, region.tip_img, region.tip_img - region.origin_img,
+                1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
+                half_width_px=params.hand_half_width_m / mpp,
+                max_shift_px=params.hand_max_shift_m / mpp,
+                min_width_px=params.hand_min_width_m / mpp,
+                index_frac=params.hand_index_frac, thumb_back_px=(t0 / mpp, t1 / mpp))
             if tip_px is not None:
-                both = unproject_desk(under_model, np.stack(
-                    [tip_px, centre if centre is not None else region.tip_img]), desk_z)
+                pts_px = [tip_px, centre if centre is not None else region.tip_img]
+                if middle_px is not None:
+                    pts_px.append(middle_px)
+                both = unproject_desk(under_model, np.stack(pts_px), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
+                middle_off = both[2] - both[0] if middle_px is not None else None
                 far_end = True
             elif wide:  # no far end found: a fist's tip is its extreme point, a corner
                 # of its front; its front's centre where the centreline leaves it as far
@@ -249,7 +254,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
                                unproject_desk(under_model, centre[None], desk_z)[0])
         arms.append(ShadowArm(region, pts[5 * i], tip_desk,
                               ne * math.sqrt(max(0.0, 1 - c * c)), wide, centre_desk,
-                              far_end))
+                              far_end, middle_off))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
 
