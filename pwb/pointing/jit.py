@@ -73,8 +73,9 @@ def warm_up() -> float:
     ck.desk_points(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12, np.zeros(3),
                    0.0)
     tip = np.array([19.5, 12.0])
-    hk.far_end_tips(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
-                    max_shift_px=4.0, min_width_px=2.0)
+    hk.far_end_fingers(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
+                       max_shift_px=4.0, min_width_px=2.0, index_frac=0.11,
+                       thumb_back_px=(3.0, 8.0))
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()

@@ -49,7 +49,7 @@ def calls(rig):
     patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
                (shv, "limb_edges"), (border, "_refine_tip"),
-               (tri, "axis_plane"), (shv, "far_end_tips"), (one_arm, "hand_width"),
+               (tri, "axis_plane"), (shv, "far_end_fingers"), (one_arm, "hand_width"),
                (one_arm, "fist_corner"), (trk, "light_lines")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
@@ -102,7 +102,7 @@ REFERENCES = {
     "side_view._refine_tip": border.refine_tip,
     "border._refine_tip": border.refine_tip,
     "triangulation.axis_plane": arm_axis.axis_plane,
-    "shadow_view.far_end_tips": limb.far_end_tips,
+    "shadow_view.far_end_fingers": limb.far_end_fingers,
     "one_arm.hand_width": limb.hand_width,
     "one_arm.fist_corner": limb.fist_corner,
     "tracker.light_lines": tri.light_lines,

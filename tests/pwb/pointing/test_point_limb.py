@@ -190,3 +190,65 @@ def test_a_fists_front_centre_is_kept_where_its_extreme_point_is_a_corner():
         _, centre, _ = fn(img, extreme, np.array([0.0, 1.0]), 0.5, back_px=(16.0, 28.0),
                           half_width_px=40.0, max_shift_px=14.0, min_width_px=16.0)
         assert centre is None or np.linalg.norm(centre - extreme) <= 14.0
+
+
+def _flat_hand(mirror: bool = False, thumb: bool = True):
+    """A flat hand's shadow coming down: palm, four fingers whose ring finger's end lies
+    farthest (a rolled hand's higher finger casts farther), a thumb out beside the palm
+    on the index's side; ``mirror``: the other hand (index on the right)."""
+    img = np.zeros((240, 320), np.float32)
+    _band(img, (160, 0), (160, 100), 22)
+    cv2.rectangle(img, (143, 95), (177, 133), 1.0, thickness=-1)
+    # index, middle, ring (farthest here), little: touching, 7 px wide
+    for x, length in ((148, 24), (155, 28), (162, 31), (169, 18)):
+        _band(img, (x, 130), (x, 130 + length), 7)
+    if thumb:
+        _band(img, (143, 96), (120, 122), 7)
+    if mirror:
+        img = img[:, ::-1].copy()
+    return cv2.GaussianBlur(img, (3, 3), 0.7)
+
+
+def test_a_flat_hands_middle_finger_is_found_from_its_thumbs_side():
+    """Where another finger's end lies farthest, the middle fingertip is the far end of
+    the middle finger's line (index_frac of the span from its centre toward the thumb),
+    in the reference and its compiled twin, for either hand; no thumb, no middle line."""
+    from pwb.pointing.flat_hand import line_exit, thumb_side
+    from pwb.pointing.hand_kernels import far_end_fingers as compiled
+    from pwb.pointing.limb import far_end_fingers
+
+    kw = dict(back_px=(18.0, 28.0), half_width_px=40.0, max_shift_px=16.0,
+              min_width_px=12.0, index_frac=0.11, thumb_back_px=(30.0, 64.0))
+    for mirror in (False, True):
+        img = _flat_hand(mirror)
+        ys, xs = np.nonzero(img > 0.5)
+        extreme = np.array([xs[np.argmax(ys)], ys.max()], float)
+        middle_x = 319 - 155 if mirror else 155
+        assert abs(extreme[0] - (319 - 162 if mirror else 162)) < 2.0  # the ring's end
+        for fn in (far_end_fingers, compiled):
+            tip, centre, wide, middle = fn(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+            assert wide and tip is not None and middle is not None, (fn, mirror)
+            assert abs(middle[0] - middle_x) < 2.0, (fn, mirror, middle)
+            assert abs(middle[1] - (130 + 28 + 3.0)) < 1.5, (fn, mirror, middle)
+        ref = far_end_fingers(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+        got = compiled(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)
+        for r, g in zip(ref, got, strict=True):
+            if isinstance(r, bool):
+                assert r == g
+            else:
+                assert (r is None) == (g is None)
+                if r is not None:
+                    np.testing.assert_allclose(g, r, atol=1e-6)
+        # the thumb's side, in the image's terms: +1 along (-d[1], d[0]) = -x here
+        d = np.array([0.0, 1.0])
+        side = thumb_side(img, np.array([160.0, 161.0]), d, 0.5, back_px=(26.0, 60.0),
+                          half_width_px=40.0, width_px=30.0)
+        assert side == (-1 if mirror else 1)
+        got = line_exit(img, np.array([160.0, 161.0]), d, 0.5, offset_px=0.0,
+                        half_band_px=1.0, ks=np.arange(-20.0, 10.0, 0.25))
+        assert got is not None and abs(got[1]) <= 1.0
+    img = _flat_hand(thumb=False)
+    ys, xs = np.nonzero(img > 0.5)
+    extreme = np.array([xs[np.argmax(ys)], ys.max()], float)
+    for fn in (far_end_fingers, compiled):
+        assert fn(img, extreme, np.array([0.0, 1.0]), 0.5, **kw)[3] is None
