@@ -13,7 +13,8 @@ the middle and the ring finger; the middle finger's axis lies ``index_frac`` of 
 from that centre toward the index, the thumb's side. The thumb of a flat hand stands out
 beside the palm, 2-6 cm off its edge, behind the fingers: :func:`thumb_side` finds which
 side it is on (handedness and the palm's side are not assumed). The tip is then the far
-end of that line's finger (:func:`pwb.pointing.limb.far_end_tips`' ``index_frac``).
+end of that line's finger (:func:`line_exit`, called by
+:func:`pwb.pointing.limb.far_end_fingers` with its ``index_frac``).
 
 The twin's hand (``twin.arm.FINGERS``): fingers' axes at 0, 2.0, 3.9 and 5.6 cm across
 (the little and ring fingers splayed a little outward), radii 0.75-0.88 cm, so 4-7 cm
