@@ -36,6 +36,7 @@ from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
 from pwb.pointing.region_kernels import border_runs as _border_runs
+from pwb.pointing.region_kernels import border_runs_in as _border_runs_in
 
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
@@ -278,15 +279,26 @@ class ChangeBuffer:
         """As :meth:`take` but nothing zeroed: the image and the previous box
         ``(r0, r1, c0, c1)``, 0 everywhere outside it, for a kernel that zeroes what of
         it lies outside ``box`` and fills ``box`` (:mod:`pwb.pointing.region_kernels`)."""
+        img, prev = self.current(shape)
+        self._box = box
+        return img, prev
+
+    def current(self, shape: tuple[int, int]
+                ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+        """:meth:`swap` before the box is known: the image and the previous box, the box
+        then told by :meth:`filled`."""
         img = self._img
         prev = self._box
         if img is None or img.shape != tuple(shape):
             img = self._img = np.zeros(shape, self.dtype)
-            prev = None
-        self._box = box
+            prev = self._box = None
         if prev is None:
             return img, (0, 0, 0, 0)
         return img, (prev[0].start, prev[0].stop, prev[1].start, prev[1].stop)
+
+    def filled(self, box: tuple[slice, slice]) -> None:
+        """The box the image from :meth:`current` was filled on (0 outside it)."""
+        self._box = box
 
 
 def zeros_outside(shape: tuple[int, int], box: tuple[slice, slice],
@@ -395,7 +407,17 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     else:
         line, prof = mask[:, 0], change[:, 0]
     # the runs along the border and their sub-pixel ends (_runs and _refine_run, compiled)
-    runs, spans_all = _border_runs(line, prof, level)
+    if roi is None:
+        runs, spans_all = _border_runs(line, prof, level)
+    elif ((roi[0] if border == "top" else roi[1]).start or 0) > 0:
+        runs, spans_all = [], []  # no mask pixel on the border
+    else:
+        # every mask pixel lies in roi: the line there and a pixel beyond (the runs'
+        # refinement reads one beside each end); a column is a cache line a pixel
+        along = roi[1] if border == "top" else roi[0]
+        n = len(line)
+        runs, spans_all = _border_runs_in(line, prof, level, max((along.start or 0) - 1, 0),
+                                          min(n if along.stop is None else along.stop + 1, n))
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:

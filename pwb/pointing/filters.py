@@ -37,6 +37,8 @@ class ConstantVelocityKalman:
         self.t: float | None = None
         self.x: np.ndarray | None = None
         self.v: np.ndarray | None = None
+        self._xl: list[float] | None = None  # x and v as lists of floats (the same values)
+        self._vl: list[float] | None = None
         self._p = (0.0, 0.0, 0.0, 0.0)  # the shared 2x2 covariance, row-major
 
     @property
@@ -45,7 +47,7 @@ class ConstantVelocityKalman:
         return np.array(self._p).reshape(2, 2)
 
     def reset(self) -> None:
-        self.t = self.x = self.v = None
+        self.t = self.x = self.v = self._xl = self._vl = None
 
     @property
     def ready(self) -> bool:
@@ -57,16 +59,20 @@ class ConstantVelocityKalman:
         Measurements must come in time order; one older than the state is ignored (the
         state is returned unchanged).
         """
-        z = np.asarray(z, np.float64).ravel()
-        if (self.x is None or self.x.shape != z.shape
+        self.update_list(np.asarray(z, np.float64).ravel().tolist(), t)
+        return self.x.copy()
+
+    def update_list(self, z: list[float], t: float) -> None:
+        """:meth:`update` with ``z`` a list of floats, returning nothing (the same state)."""
+        if (self._xl is None or len(self._xl) != len(z)
                 or t - self.t > self.max_gap_s):
-            # np.zeros of z's shape and dtype (float64): np.zeros_like's result, cheaper
-            self.t, self.x, self.v = float(t), z.copy(), np.zeros(z.shape)
+            self.t, self._xl, self._vl = float(t), list(z), [0.0] * len(z)
+            self.x, self.v = np.array(self._xl, np.float64), np.zeros(len(z))
             self._p = (self.r, 0.0, 0.0, 1e6 * self.r)
-            return self.x.copy()
+            return
         dt = float(t) - self.t
         if dt < 0:
-            return self.x.copy()
+            return
         # P = F P F^T + Q and the gain, in closed form (2x2)
         p00, p01, p10, p11 = self._p
         q = self.q
@@ -80,15 +86,15 @@ class ConstantVelocityKalman:
         # vectors, without their per-call cost on a handful of values):
         # x = x + v dt; y = z - x; x += k0 y; v += k1 y
         xs, vs = [], []
-        for xi, vi, zi in zip(self.x.tolist(), self.v.tolist(), z.tolist(), strict=True):
+        for xi, vi, zi in zip(self._xl, self._vl, z, strict=True):
             xi = xi + vi * dt
             yi = zi - xi
             xs.append(xi + k0 * yi)
             vs.append(vi + k1 * yi)
+        self._xl, self._vl = xs, vs
         self.x, self.v = np.array(xs), np.array(vs)
         self._p = (a00 - k0 * a00, a01 - k0 * a01, a10 - k1 * a00, a11 - k1 * a01)
         self.t = float(t)
-        return np.array(xs)
 
     def predict(self, t: float) -> np.ndarray | None:
         """State extrapolated to time ``t`` (no update); None before the first update."""
@@ -100,11 +106,10 @@ class ConstantVelocityKalman:
         """``predict(t) / scale`` as a list of floats (the same operations per
         coordinate, without numpy's cost on a handful of values); None before the first
         update."""
-        if self.x is None:
+        if self._xl is None:
             return None
         dt = float(t) - self.t
-        return [(x + v * dt) / scale
-                for x, v in zip(self.x.tolist(), self.v.tolist(), strict=True)]
+        return [(x + v * dt) / scale for x, v in zip(self._xl, self._vl, strict=True)]
 
 
 class OneEuroFilter:

@@ -50,9 +50,13 @@ def warm_up() -> float:
         rk.shadow_fill(img, img, img * 0.5, b, buf)
         rk.side_fill(img, img * 0.5, img, b, 0.12, buf)
     rk.shadow_fill(img, img, img * 0.5, box)
+    for b in (buf, None):  # the views' one call: box, grown box and fill
+        rk.shadow_regions(img, img, img * 0.5, 6, b)
+        rk.side_regions(img, img * 0.5, img, 8, 0.12, b)
     m = (img > 0.5).astype(np.uint8) * np.uint8(255)
     rk.border_runs(m[12], img[12], 0.5)  # a row
     rk.border_runs(m[:, 3], img[:, 3], 0.5)  # a column (strided)
+    rk.border_runs_in(m[:, 3], img[:, 3], 0.5, 2, 20)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)

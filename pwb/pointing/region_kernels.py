@@ -191,32 +191,110 @@ def side_fill(image: np.ndarray, background: np.ndarray, thr: np.ndarray,
 
 
 @njit(cache=True)
-def _border_runs(line, prof, level):
-    """(K, 2) int64 runs and (K, 2) float64 sub-pixel spans of :func:`border_runs`."""
-    n = len(line)
-    runs = np.empty((n // 2 + 1, 2), np.int64)
+def _grown(x, y, w, h, margin, H, W):
+    """:func:`pwb.pointing.border.grown_box` as ``(r0, r1, c0, c1)``."""
+    if w == 0 or h == 0:
+        return 0, 0, 0, 0
+    return max(y - margin, 0), min(y + h + margin, H), max(x - margin, 0), min(x + w + margin, W)
+
+
+@njit(cache=True)
+def _shadow_regions(change, mask, image, inv, thr, margin, prev_c, prev_m):
+    x, y, w, h = _box_lt(image, thr)
+    r0, r1, c0, c1 = _grown(x, y, w, h, margin, image.shape[0], image.shape[1])
+    _shadow_fill(change, mask, image, inv, thr, r0, r1, c0, c1, prev_c, prev_m)
+    return x, y, w, h, r0, r1, c0, c1
+
+
+@njit(cache=True)
+def _side_regions(change, mask, image, background, thr, margin, scale, prev_c, prev_m):
+    x, y, w, h = _box_lt(thr, image)
+    r0, r1, c0, c1 = _grown(x, y, w, h, margin, image.shape[0], image.shape[1])
+    _side_fill(change, mask, image, background, thr, r0, r1, c0, c1, scale, prev_c, prev_m)
+    return x, y, w, h, r0, r1, c0, c1
+
+
+def _current(shape, buffer):
+    """The change image and the mask to fill, each with the box it is nonzero on (the
+    box filled told to ``buffer`` after, :func:`_filled`)."""
+    if buffer is None:
+        return (np.zeros(shape, np.float32), (0, 0, 0, 0), np.zeros(shape, np.uint8),
+                (0, 0, 0, 0))
+    change, prev_c = buffer.current(shape)
+    mask, prev_m = buffer.mask_buffer().current(shape)
+    return change, prev_c, mask, prev_m
+
+
+def _filled(out, buffer):
+    x, y, w, h, r0, r1, c0, c1 = out
+    roi = (slice(r0, r1), slice(c0, c1))
+    if buffer is not None:
+        buffer.filled(roi)
+        buffer.mask_buffer().filled(roi)
+    return (x, y, w, h), roi
+
+
+def shadow_regions(image: np.ndarray, inv: np.ndarray, thr: np.ndarray, margin: int,
+                   buffer=None) -> tuple[tuple[int, int, int, int], tuple[slice, slice],
+                                         np.ndarray, np.ndarray]:
+    """:func:`threshold_box` (below ``thr``), its box grown by ``margin``
+    (:func:`pwb.pointing.border.grown_box`) and :func:`shadow_fill` there, in one call.
+
+    Returns
+    -------
+    box : (x, y, w, h) int
+    roi : (rows, cols) slices
+    change : (H, W) float32
+    mask : (H, W) uint8
+    """
+    change, prev_c, mask, prev_m = _current(image.shape, buffer)
+    box, roi = _filled(_shadow_regions(change, mask, image, inv, thr, int(margin), prev_c,
+                                       prev_m), buffer)
+    return box, roi, change, mask
+
+
+def side_regions(image: np.ndarray, background: np.ndarray, thr: np.ndarray, margin: int,
+                 full_level: float, buffer=None
+                 ) -> tuple[tuple[int, int, int, int], tuple[slice, slice], np.ndarray,
+                            np.ndarray]:
+    """:func:`threshold_box` (above ``thr``), its box grown by ``margin`` and
+    :func:`side_fill` there, in one call; returns as :func:`shadow_regions`."""
+    change, prev_c, mask, prev_m = _current(image.shape, buffer)
+    box, roi = _filled(_side_regions(change, mask, image, background, thr, int(margin),
+                                     np.float32(1.0 / full_level), prev_c, prev_m), buffer)
+    return box, roi, change, mask
+
+
+@njit(cache=True)
+def _border_runs(line, prof, level, off, n):
+    """(K, 2) int64 runs and (K, 2) float64 sub-pixel spans of :func:`border_runs`, of
+    ``line`` and ``prof`` the stretch from ``off`` of lines ``n`` long that are 0 beyond it
+    (indices and ends as the whole lines'; the whole lines: 0 and their length)."""
+    m = len(line)
+    runs = np.empty((m // 2 + 1, 2), np.int64)
     k = 0
     x = 0
-    while x < n:
+    while x < m:
         if line[x] != 0:
             s = x
-            while x + 1 < n and line[x + 1] != 0:
+            while x + 1 < m and line[x + 1] != 0:
                 x += 1
-            runs[k, 0], runs[k, 1] = s, x
+            runs[k, 0], runs[k, 1] = s + off, x + off
             k += 1
         x += 1
     spans = np.empty((k, 2))
     lv = np.float32(level)
     tiny = np.float32(1e-9)
+    z = np.float32(0.0)
     for i in range(k):
         s, e = runs[i, 0], runs[i, 1]
         lo, hi = s - 0.5, e + 0.5
         if s > 0:
-            a, b = prof[s - 1], prof[s]
+            a, b = prof[s - 1 - off] if s > off else z, prof[s - off]
             d = b - a
             lo = (s - 1) + np.float64((lv - a) / (tiny if tiny > d else d))
         if e < n - 1:
-            a, b = prof[e], prof[e + 1]
+            a, b = prof[e - off], prof[e + 1 - off] if e + 1 - off < m else z
             d = a - b
             hi = e + np.float64((a - lv) / (tiny if tiny > d else d))
         spans[i, 0], spans[i, 1] = lo, hi
@@ -243,5 +321,16 @@ def border_runs(line: np.ndarray, prof: np.ndarray, level: float
         Inclusive ``(start, end)``, in order.
     spans : list of (float, float)
     """
-    runs, spans = _border_runs(line, prof, float(level))
+    runs, spans = _border_runs(line, prof, float(level), 0, len(line))
     return [tuple(r) for r in runs.tolist()], [tuple(sp) for sp in spans.tolist()]
+
+
+def border_runs_in(line: np.ndarray, prof: np.ndarray, level: float, lo: int, hi: int
+                   ) -> tuple[list[list[int]], list[list[float]]]:
+    """:func:`border_runs` of lines that are 0 (both) outside ``[lo, hi)``, reading only
+    that stretch (a column of a frame is a cache line a pixel: the side view's border),
+    each run and span a list.
+
+    The same indices and spans as :func:`border_runs` of the whole lines."""
+    runs, spans = _border_runs(line[lo:hi], prof[lo:hi], float(level), lo, len(line))
+    return runs.tolist(), spans.tolist()

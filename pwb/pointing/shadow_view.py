@@ -29,7 +29,6 @@ from pwb.pointing.border import (
     ChangeBuffer,
     analyze_border,
     cached_table,
-    grown_box,
     roi_of,
     zeros_outside,
 )
@@ -37,7 +36,7 @@ from pwb.pointing.hand_kernels import far_end_tips
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
-from pwb.pointing.region_kernels import shadow_fill, threshold_box
+from pwb.pointing.region_kernels import shadow_regions
 from pwb.types import CameraModel
 
 
@@ -128,9 +127,8 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     if compiled and image.flags.c_contiguous and inv_background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        box = threshold_box(image, thr, above=False)
-        rows, cols = grown_box(box, ROI_MARGIN_PX, image.shape)
-        change, mask = shadow_fill(image, inv_background, thr, (rows, cols), buffer)
+        box, (rows, cols), change, mask = shadow_regions(image, inv_background, thr,
+                                                         ROI_MARGIN_PX, buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_LT)
         rows, cols = roi_of(mask, ROI_MARGIN_PX)

@@ -47,7 +47,6 @@ from pwb.pointing.border import (
     analyze_border,
     bilinear,
     cached_table,
-    grown_box,
     refine_tip,
     roi_of,
     zeros_outside,
@@ -61,7 +60,7 @@ from pwb.pointing.look_kernels import EDGES
 from pwb.pointing.look_kernels import look as _look
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import model_consts, project_points
-from pwb.pointing.region_kernels import side_fill, threshold_box
+from pwb.pointing.region_kernels import side_regions
 from pwb.types import CameraModel
 
 
@@ -124,10 +123,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     if compiled and image.flags.c_contiguous and background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        box = threshold_box(image, thr, above=True)
-        rows, cols = grown_box(box, margin, image.shape)
-        change, mask = side_fill(image, background, thr, (rows, cols), params.side_full_level,
-                                 buffer)
+        box, (rows, cols), change, mask = side_regions(image, background, thr, margin,
+                                                       params.side_full_level, buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_GT)
         rows, cols = roi_of(mask, margin)
@@ -404,22 +401,28 @@ def _along_silhouette(change: np.ndarray, crossing_img: np.ndarray, tip_img: np.
     return axis_edges(change, crossing_img, crossing_img + d, params)
 
 
+def _look_steps(params: Pointing) -> tuple:
+    """:func:`_look_compiled`'s five sample offsets (read-only arrays), made once per
+    ``params``."""
+    hw = float(params.side_axis_half_width_px)
+    t0, t1 = params.side_axis_px
+    return (_arange(-3.0, 3.0, 0.5), _arange(-4.0, 4.0, 0.125),
+            _arange(-4.0 - params.side_bridge_px, 4.0 + params.side_bridge_px, 0.125),
+            _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
+
+
 def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: LightLines,
                    fast: tuple, params: Pointing) -> SideArm:
     """:func:`look_along` by :func:`pwb.pointing.look_kernels.look` (the same steps;
     the reference's fallbacks where it finds no edges)."""
     fx, fy, cx, cy, k, R, tv = fast
-    hw = float(params.side_axis_half_width_px)
-    t0, t1 = params.side_axis_px
     region_tip = side_arm.tip_img
     crossed, ct, cu, cv, tx, ty, state, el, er, ux, uy = _look(
         _f32(change), lines.origin_img, lines.tip_img, lines.t, lines.light_world,
         lines.origin_desk, R, tv, fx, fy, cx, cy, k, float(params.side_level),
         int(params.side_tip_radius_px), float(origin_img[0]), float(origin_img[1]),
-        float(region_tip[0]), float(region_tip[1]), _arange(-3.0, 3.0, 0.5),
-        _arange(-4.0, 4.0, 0.125), _arange(-4.0 - params.side_bridge_px,
-                                            4.0 + params.side_bridge_px, 0.125),
-        _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
+        float(region_tip[0]), float(region_tip[1]),
+        *cached_table(params, "look_steps", lambda: _look_steps(params)))
     tip_img = np.array([tx, ty])
     if not crossed:
         return SideArm(origin_img, tip_img)

@@ -427,8 +427,8 @@ class PointingTracker:
         ppm = self.params.px_per_m
         for i, d in zip(self.arm_ids, self._new_desk, strict=True):
             # each desk coordinate times ppm: the same products as the (4,) array's
-            self._shadow_filters[i].update(np.array([d[0] * ppm, d[1] * ppm, d[2] * ppm,
-                                                     d[3] * ppm]), frame.timestamp)
+            self._shadow_filters[i].update_list([d[0] * ppm, d[1] * ppm, d[2] * ppm,
+                                                 d[3] * ppm], frame.timestamp)
         self._lap("shadow_filter")
 
     def _assign_ids(self, arms, t: float) -> list[int]:
@@ -480,8 +480,8 @@ class PointingTracker:
                 out.append(r)
                 continue
             # the (6,) measurement times ppm, coordinate by coordinate (the same products)
-            f.update(np.array([v * ppm for v in r.arm_world.tolist()
-                               + r.fingertip_world.tolist()]), t)
+            f.update_list([v * ppm for v in r.arm_world.tolist()
+                           + r.fingertip_world.tolist()], t)
             z = f.predict_list(ahead, ppm)
             arm, tip = np.array(z[:3]), np.array(z[3:])
             d = tip - arm
