@@ -93,6 +93,8 @@ class BorderAnalysis:
     reason: str = ""
     #: (H, W) float32 the normalised change image the analysis ran on (for later sampling).
     change: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: (rows, cols) slices outside which ``change`` is 0, where known (else None).
+    change_box: tuple[slice, slice] | None = field(default=None, repr=False, compare=False)
 
 
 def bilinear(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -341,7 +343,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
                    join_segments: bool = False,
                    roi: tuple[slice, slice] | None = None,
                    refine_tips: bool = True,
-                   mask_box: tuple[int, int, int, int] | None = None) -> BorderAnalysis:
+                   mask_box: tuple[int, int, int, int] | None = None,
+                   change_box: tuple[slice, slice] | None = None) -> BorderAnalysis:
     """Find the arms entering an image through ``border``.
 
     Parameters
@@ -378,6 +381,9 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         With ``roi``: the mask's own bounding box (``cv2.boundingRect``); the regions are
         then traced on it grown by ``bridge_px + 1`` only (fewer pixels for the
         dilation and the tracing, the same contours).
+    change_box : (rows, cols) slices, optional
+        A box outside which ``change`` is 0, kept in the result (``change_box``) for the
+        searches that sample it.
 
     Returns
     -------
@@ -458,4 +464,4 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     reason = ""
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"
-    return BorderAnalysis(tuple(arms), merged, untouched, reason, change)
+    return BorderAnalysis(tuple(arms), merged, untouched, reason, change, change_box)

@@ -101,7 +101,7 @@ def _look_warm_up(img: np.ndarray) -> None:
     a = _arange(-3.0, 3.0, 0.5)
     look(img, uv[:, 0:2], uv[:, 2:4], t, np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]),
          np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0, np.zeros(5), 0.5, 6,
-         2.0, 12.0, 19.0, 12.0, a, a, a, a, a)
+         2.0, 12.0, 19.0, 12.0, a, a, a, a, a, 0, img.shape[0], 0, img.shape[1])
 
 
 def _light_lines_warm_up() -> None:

@@ -103,24 +103,37 @@ def local_tip(change: np.ndarray, near_img: np.ndarray, from_img: np.ndarray, le
 
 
 @njit(cache=True)
-def _on_line(img, line, i, lo, hu, hv):
-    """Bilinear sample ``i`` of (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``."""
+def _on_line(img, line, i, lo, hu, hv, r0, r1, c0, c1):
+    """Bilinear sample ``i`` of (N, 2) ``line``; -1 outside ``[lo, hu] x [lo, hv]``; 0
+    where its cell lies wholly outside rows ``[r0, r1)`` and columns ``[c0, c1)``, beyond
+    which ``img`` is 0 (a bilinear sample of 0 pixels; not computed)."""
     u, v = line[i, 0], line[i, 1]
     if u >= lo and u <= hu and v >= lo and v <= hv:
+        # the cell's pixels are floor(float32(u)) and the next: float32 moves u by far
+        # less than 0.01 px here
+        if u + 1.01 < c0 or u - 0.01 >= c1 or v + 1.01 < r0 or v - 0.01 >= r1:
+            return 0.0
         return _bl(img, u, v)
     return -1.0
 
 
 @njit(cache=True)
 def _last_exit(img, line, level):
+    h, w = img.shape
+    return _last_exit_in(img, line, level, 0, h, 0, w)
+
+
+@njit(cache=True)
+def _last_exit_in(img, line, level, r0, r1, c0, c1):
     """The profile's last sample above ``level`` and the one after it, sampled from the
-    line's end back to it only (the samples before it do not change the result)."""
+    line's end back to it only (the samples before it do not change the result);
+    ``img`` is 0 outside rows ``[r0, r1)`` and columns ``[c0, c1)`` (:func:`_on_line`)."""
     h, w = img.shape
     n = len(line)
     i = -1
     a = b = 0.0
     for j in range(n - 1, -1, -1):
-        p = _on_line(img, line, j, 0.0, w - 1.0, h - 1.0)
+        p = _on_line(img, line, j, 0.0, w - 1.0, h - 1.0, r0, r1, c0, c1)
         if p > level:
             i, a = j, p
             break
@@ -138,15 +151,22 @@ def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float |
 
 @njit(cache=True)
 def _first_crossing(img, line, level, margin_px):
+    h, w = img.shape
+    return _first_crossing_in(img, line, level, margin_px, 0, h, 0, w)
+
+
+@njit(cache=True)
+def _first_crossing_in(img, line, level, margin_px, r0, r1, c0, c1):
     """The middle of the profile's first run above ``level``, sampled from the line's start
-    to the sample after that run only (the later ones do not change the result)."""
+    to the sample after that run only (the later ones do not change the result); ``img``
+    is 0 outside rows ``[r0, r1)`` and columns ``[c0, c1)`` (:func:`_on_line`)."""
     h, w = img.shape
     lo_b, hu, hv = margin_px, w - 1 - margin_px, h - 1 - margin_px
     n = len(line)
     i0 = -1
     before = first = 0.0
     for j in range(n):
-        p = _on_line(img, line, j, lo_b, hu, hv)
+        p = _on_line(img, line, j, lo_b, hu, hv, r0, r1, c0, c1)
         if p > level:
             i0, first = j, p
             break
@@ -156,7 +176,7 @@ def _first_crossing(img, line, level, margin_px):
     i1 = n - 1
     last, after = first, 0.0
     for j in range(i0 + 1, n):
-        p = _on_line(img, line, j, lo_b, hu, hv)
+        p = _on_line(img, line, j, lo_b, hu, hv, r0, r1, c0, c1)
         if not p > level:
             i1, after = j - 1, p
             break

@@ -29,7 +29,7 @@ from numba import njit
 
 from pwb.pointing.camera_kernels import project
 from pwb.pointing.kernels import _edge_points
-from pwb.pointing.line_kernels import _first_crossing, _last_exit, _local_tip, _refine_tip
+from pwb.pointing.line_kernels import _first_crossing_in, _last_exit_in, _local_tip, _refine_tip
 
 #: ``edge_state`` of :func:`look`: no crossing (no edges searched), edges found, none found
 NO_CROSSING, EDGES, NO_EDGES = 0, 1, 2
@@ -37,7 +37,7 @@ NO_CROSSING, EDGES, NO_EDGES = 0, 1, 2
 
 @njit(cache=True)
 def look(img, line_o, line_f, t, L, O, R, tv, fx, fy, cx, cy, k, level, radius_px,
-         ox, oy, rx, ry, offs, ts_tip, ts_region, ts_edge, ss_edge):
+         ox, oy, rx, ry, offs, ts_tip, ts_region, ts_edge, ss_edge, r0, r1, c0, c1):
     """One shadow arm's side view (see the module header).
 
     Parameters
@@ -63,6 +63,9 @@ def look(img, line_o, line_f, t, L, O, R, tv, fx, fy, cx, cy, k, level, radius_p
         along for the line's tip (reach 4 px) and for the region's (``4 + side_bridge_px``).
     ts_edge, ss_edge : (M,) float64
         :func:`~pwb.pointing.kernels.edge_points`' steps along and across.
+    r0, r1, c0, c1 : int
+        Rows ``[r0, r1)`` and columns ``[c0, c1)`` outside which ``img`` is 0: the lines'
+        samples there are not computed (:func:`pwb.pointing.line_kernels._on_line`).
 
     Returns
     -------
@@ -73,7 +76,7 @@ def look(img, line_o, line_f, t, L, O, R, tv, fx, fy, cx, cy, k, level, radius_p
     n = len(t)
     crossed = False
     ct = cu = cv = 0.0
-    idx = _first_crossing(img, line_o, level, 1.0)
+    idx = _first_crossing_in(img, line_o, level, 1.0, r0, r1, c0, c1)
     if idx >= 0:
         i = min(max(math.floor(idx), 0), n - 2)
         ct = t[i] + (idx - i) * (t[i + 1] - t[i])
@@ -86,7 +89,7 @@ def look(img, line_o, line_f, t, L, O, R, tv, fx, fy, cx, cy, k, level, radius_p
     fu, fv = (cu, cv) if crossed else (ox, oy)
     found = False
     tx = ty = 0.0
-    e = _last_exit(img, line_f, level)
+    e = _last_exit_in(img, line_f, level, r0, r1, c0, c1)
     if e >= 0:
         i = min(max(math.floor(e), 0), n - 2)
         nu = line_f[i, 0] + (e - i) * (line_f[i + 1, 0] - line_f[i, 0])

@@ -137,7 +137,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
             shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
-                          roi=(rows, cols), mask_box=box)
+                          roi=(rows, cols), mask_box=box, change_box=(rows, cols))
 
 
 def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,

@@ -134,7 +134,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,
-                          roi=(rows, cols), refine_tips=refine_tips, mask_box=box)
+                          roi=(rows, cols), refine_tips=refine_tips, mask_box=box,
+                          change_box=(rows, cols))
 
 
 def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
@@ -367,7 +368,8 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     origin_img = np.asarray(side_arm.origin_img, np.float64)
     fast = model_consts(side_model)[8] if compiled else None
     if fast is not None:
-        return _look_compiled(change, side_arm, origin_img, lines, fast, params)
+        return _look_compiled(change, side_arm, origin_img, lines, fast, params,
+                              regions.change_box)
     crossing_t = crossing_img = None
     idx = _first_crossing(change, lines.origin_img, params.side_level)
     if idx is not None:
@@ -411,8 +413,18 @@ def _look_steps(params: Pointing) -> tuple:
             _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
 
 
+def _nonzero_box(change: np.ndarray, box: tuple[slice, slice] | None
+                 ) -> tuple[int, int, int, int]:
+    """``(r0, r1, c0, c1)`` of ``box`` (the whole image where None)."""
+    if box is None:
+        return 0, change.shape[0], 0, change.shape[1]
+    rows, cols = box
+    return rows.start, rows.stop, cols.start, cols.stop
+
+
 def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: LightLines,
-                   fast: tuple, params: Pointing) -> SideArm:
+                   fast: tuple, params: Pointing, box: tuple[slice, slice] | None = None
+                   ) -> SideArm:
     """:func:`look_along` by :func:`pwb.pointing.look_kernels.look` (the same steps;
     the reference's fallbacks where it finds no edges)."""
     fx, fy, cx, cy, k, R, tv = fast
@@ -422,7 +434,8 @@ def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: 
         lines.origin_desk, R, tv, fx, fy, cx, cy, k, float(params.side_level),
         int(params.side_tip_radius_px), float(origin_img[0]), float(origin_img[1]),
         float(region_tip[0]), float(region_tip[1]),
-        *cached_table(params, "look_steps", lambda: _look_steps(params)))
+        *cached_table(params, "look_steps", lambda: _look_steps(params)),
+        *_nonzero_box(change, box))
     tip_img = np.array([tx, ty])
     if not crossed:
         return SideArm(origin_img, tip_img)
