@@ -369,3 +369,80 @@ def test_border_runs_are_the_reference(rng):
     assert runs == [(3, 8), (20, 29)]
     assert border_runs(col[:, 0], prof[:, 0], 0.5) == (
         runs, [border._refine_run(prof[:, 0], s, e, 0.5) for s, e in runs])
+
+
+def test_border_runs_in_a_stretch_are_the_whole_lines(rng):
+    """border_runs_in reads only [lo, hi) of lines 0 outside it: the whole lines' runs and
+    spans (the sub-pixel ends read a pixel beyond each run: at the stretch's ends, 0)."""
+    from pwb.pointing.region_kernels import border_runs, border_runs_in
+
+    for _ in range(300):
+        n = int(rng.integers(1, 120))
+        lo = int(rng.integers(0, n))
+        hi = int(rng.integers(lo, n + 1))
+        line = np.zeros(n, np.uint8)
+        prof = np.zeros(n, np.float32)
+        line[lo:hi] = (rng.random(hi - lo) < rng.random()) * 255
+        prof[lo:hi] = np.round(rng.random(hi - lo) * 8) / 8
+        for level in (0.5, 0.125):
+            runs, spans = border_runs(line, prof, level)
+            assert border_runs_in(line, prof, level, lo, hi) == (
+                [list(r) for r in runs], [list(s) for s in spans])
+
+
+def test_regions_in_one_call_are_box_then_fill(rng):
+    """shadow_regions / side_regions (box, grown box and fill in one compiled call) are
+    threshold_box, grown_box and shadow_fill / side_fill one after another, in reused
+    buffers too."""
+    from pwb.config import POINTING
+    from pwb.pointing import region_kernels as rk
+
+    bufs = [border.ChangeBuffer() for _ in range(4)]
+    for shape in ((60, 80), (37, 64)):
+        bg = (rng.random(shape) * 0.3).astype(np.float32)
+        inv = shv.shadow_reference(bg + 0.2)
+        for _ in range(15):
+            img = rng.random(shape).astype(np.float32)
+            thr = np.full(shape, -1.0, np.float32)
+            for _ in range(int(rng.integers(0, 4))):
+                y, x = (int(rng.integers(0, n)) for n in shape)
+                thr[y:y + int(rng.integers(1, 9)), x:x + int(rng.integers(1, 9))] = 2.0
+            m = int(rng.integers(0, 9))
+            for above in (False, True):
+                t = thr if not above else 1.0 - thr
+                box = rk.threshold_box(img, t, above)
+                roi = border.grown_box(box, m, shape)
+                b_one, b_two = (bufs[:2] if above else bufs[2:])
+                if above:
+                    got = rk.side_regions(img, bg, t, m, POINTING.side_full_level, b_one)
+                    want = rk.side_fill(img, bg, t, roi, POINTING.side_full_level, b_two)
+                else:
+                    got = rk.shadow_regions(img, inv, t, m, b_one)
+                    want = rk.shadow_fill(img, inv, t, roi, b_two)
+                assert got[0] == box and got[1] == roi
+                assert np.array_equal(got[2], want[0]) and np.array_equal(got[3], want[1])
+
+
+def test_line_searches_in_a_box_are_the_whole_images(rng):
+    """The first crossing and last exit along a line of an image 0 outside a box, the
+    samples off the box not computed, are those of the whole image."""
+    from pwb.pointing.line_kernels import (
+        _first_crossing,
+        _first_crossing_in,
+        _last_exit,
+        _last_exit_in,
+    )
+
+    for _ in range(200):
+        img = np.zeros((40, 60), np.float32)
+        r0, c0 = int(rng.integers(0, 35)), int(rng.integers(0, 55))
+        r1, c1 = int(rng.integers(r0, 41)), int(rng.integers(c0, 61))
+        img[r0:r1, c0:c1] = np.round(rng.random((r1 - r0, c1 - c0)) * 4) / 4
+        a, b = rng.uniform(-5, 65, 2), rng.uniform(-5, 65, 2)
+        a[1], b[1] = rng.uniform(-5, 45, 2)
+        line = np.linspace(a, b, int(rng.integers(2, 300)))
+        for level in (0.5, 0.2):
+            assert _first_crossing_in(img, line, level, 1.0, r0, r1, c0, c1) == (
+                _first_crossing(img, line, level, 1.0))
+            assert _last_exit_in(img, line, level, r0, r1, c0, c1) == _last_exit(
+                img, line, level)
