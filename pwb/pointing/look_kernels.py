@@ -27,8 +27,9 @@ import math
 import numpy as np
 from numba import njit
 
+from pwb.pointing.border import cached_table
 from pwb.pointing.camera_kernels import project
-from pwb.pointing.kernels import _edge_points
+from pwb.pointing.kernels import _arange, _edge_points
 from pwb.pointing.line_kernels import _first_crossing_in, _last_exit_in, _local_tip, _refine_tip
 
 #: ``edge_state`` of :func:`look`: no crossing (no edges searched), edges found, none found
@@ -115,3 +116,26 @@ def look(img, line_o, line_f, t, L, O, R, tv, fx, fy, cx, cy, k, level, radius_p
             if ok:
                 state, left, right, ux, uy = EDGES, el, er, ax, ay
     return crossed, ct, cu, cv, tx, ty, state, left, right, ux, uy
+
+
+def look_steps(params) -> tuple:
+    """:func:`look`'s five sample grids for ``params`` (a :class:`pwb.config.Pointing`):
+    ``offs, ts_tip, ts_region, ts_edge, ss_edge`` (read-only), made once per ``params``."""
+    return cached_table(params, "look_steps", lambda: _look_steps(params))
+
+
+def _look_steps(params) -> tuple:
+    hw = float(params.side_axis_half_width_px)
+    t0, t1 = params.side_axis_px
+    return (_arange(-3.0, 3.0, 0.5), _arange(-4.0, 4.0, 0.125),
+            _arange(-4.0 - params.side_bridge_px, 4.0 + params.side_bridge_px, 0.125),
+            _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
+
+
+def box_bounds(img: np.ndarray, box: tuple[slice, slice] | None) -> tuple[int, int, int, int]:
+    """:func:`look`'s ``r0, r1, c0, c1`` of a (rows, cols) ``box`` outside which ``img`` is
+    0 (the whole image where None)."""
+    if box is None:
+        return 0, img.shape[0], 0, img.shape[1]
+    rows, cols = box
+    return rows.start, rows.stop, cols.start, cols.stop

@@ -51,12 +51,12 @@ from pwb.pointing.border import (
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.kernels import _arange, _f32, edge_points, limb_edges, side_change_into
+from pwb.pointing.kernels import _f32, edge_points, limb_edges, side_change_into
 from pwb.pointing.line_kernels import first_crossing as _first_crossing
 from pwb.pointing.line_kernels import last_exit as _last_exit
 from pwb.pointing.line_kernels import local_tip as _local_tip
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
-from pwb.pointing.look_kernels import EDGES
+from pwb.pointing.look_kernels import EDGES, box_bounds, look_steps
 from pwb.pointing.look_kernels import look as _look
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import model_consts, project_points
@@ -403,25 +403,6 @@ def _along_silhouette(change: np.ndarray, crossing_img: np.ndarray, tip_img: np.
     return axis_edges(change, crossing_img, crossing_img + d, params)
 
 
-def _look_steps(params: Pointing) -> tuple:
-    """:func:`_look_compiled`'s five sample offsets (read-only arrays), made once per
-    ``params``."""
-    hw = float(params.side_axis_half_width_px)
-    t0, t1 = params.side_axis_px
-    return (_arange(-3.0, 3.0, 0.5), _arange(-4.0, 4.0, 0.125),
-            _arange(-4.0 - params.side_bridge_px, 4.0 + params.side_bridge_px, 0.125),
-            _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
-
-
-def _nonzero_box(change: np.ndarray, box: tuple[slice, slice] | None
-                 ) -> tuple[int, int, int, int]:
-    """``(r0, r1, c0, c1)`` of ``box`` (the whole image where None)."""
-    if box is None:
-        return 0, change.shape[0], 0, change.shape[1]
-    rows, cols = box
-    return rows.start, rows.stop, cols.start, cols.stop
-
-
 def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: LightLines,
                    fast: tuple, params: Pointing, box: tuple[slice, slice] | None = None
                    ) -> SideArm:
@@ -434,8 +415,7 @@ def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: 
         lines.origin_desk, R, tv, fx, fy, cx, cy, k, float(params.side_level),
         int(params.side_tip_radius_px), float(origin_img[0]), float(origin_img[1]),
         float(region_tip[0]), float(region_tip[1]),
-        *cached_table(params, "look_steps", lambda: _look_steps(params)),
-        *_nonzero_box(change, box))
+        *look_steps(params), *box_bounds(change, box))
     tip_img = np.array([tx, ty])
     if not crossed:
         return SideArm(origin_img, tip_img)
