@@ -50,9 +50,13 @@ def warm_up() -> float:
         rk.shadow_fill(img, img, img * 0.5, b, buf)
         rk.side_fill(img, img * 0.5, img, b, 0.12, buf)
     rk.shadow_fill(img, img, img * 0.5, box)
+    for b in (buf, None):  # the views' one call: box, grown box and fill
+        rk.shadow_regions(img, img, img * 0.5, 6, b)
+        rk.side_regions(img, img * 0.5, img, 8, 0.12, b)
     m = (img > 0.5).astype(np.uint8) * np.uint8(255)
     rk.border_runs(m[12], img[12], 0.5)  # a row
     rk.border_runs(m[:, 3], img[:, 3], 0.5)  # a column (strided)
+    rk.border_runs_in(m[:, 3], img[:, 3], 0.5, 2, 20)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)
@@ -98,7 +102,7 @@ def _look_warm_up(img: np.ndarray) -> None:
     a = _arange(-3.0, 3.0, 0.5)
     look(img, uv[:, 0:2], uv[:, 2:4], t, np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]),
          np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0, np.zeros(5), 0.5, 6,
-         2.0, 12.0, 19.0, 12.0, a, a, a, a, a)
+         2.0, 12.0, 19.0, 12.0, a, a, a, a, a, 0, img.shape[0], 0, img.shape[1])
 
 
 def _light_lines_warm_up() -> None:
