@@ -47,21 +47,20 @@ from pwb.pointing.border import (
     analyze_border,
     bilinear,
     cached_table,
-    grown_box,
     refine_tip,
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.kernels import _arange, _f32, edge_points, limb_edges, side_change_into
+from pwb.pointing.kernels import _f32, edge_points, limb_edges, side_change_into
 from pwb.pointing.line_kernels import first_crossing as _first_crossing
 from pwb.pointing.line_kernels import last_exit as _last_exit
 from pwb.pointing.line_kernels import local_tip as _local_tip
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
-from pwb.pointing.look_kernels import EDGES
+from pwb.pointing.look_kernels import EDGES, box_bounds, look_steps
 from pwb.pointing.look_kernels import look as _look
 from pwb.pointing.observations import LightLines, SideArm, SideObservation
 from pwb.pointing.projection import model_consts, project_points
-from pwb.pointing.region_kernels import side_fill, threshold_box
+from pwb.pointing.region_kernels import side_regions
 from pwb.types import CameraModel
 
 
@@ -124,10 +123,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     if compiled and image.flags.c_contiguous and background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        box = threshold_box(image, thr, above=True)
-        rows, cols = grown_box(box, margin, image.shape)
-        change, mask = side_fill(image, background, thr, (rows, cols), params.side_full_level,
-                                 buffer)
+        box, (rows, cols), change, mask = side_regions(image, background, thr, margin,
+                                                       params.side_full_level, buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_GT)
         rows, cols = roi_of(mask, margin)
@@ -137,7 +134,8 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     return analyze_border(change, mask, "left", level=params.side_level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
                           bridge_px=params.side_bridge_px, join_segments=True,
-                          roi=(rows, cols), refine_tips=refine_tips, mask_box=box)
+                          roi=(rows, cols), refine_tips=refine_tips, mask_box=box,
+                          change_box=(rows, cols))
 
 
 def last_exit(change: np.ndarray, line_img: np.ndarray, level: float) -> float | None:
@@ -370,7 +368,8 @@ def look_along(regions: BorderAnalysis, lines: LightLines, side_model: CameraMod
     origin_img = np.asarray(side_arm.origin_img, np.float64)
     fast = model_consts(side_model)[8] if compiled else None
     if fast is not None:
-        return _look_compiled(change, side_arm, origin_img, lines, fast, params)
+        return _look_compiled(change, side_arm, origin_img, lines, fast, params,
+                              regions.change_box)
     crossing_t = crossing_img = None
     idx = _first_crossing(change, lines.origin_img, params.side_level)
     if idx is not None:
@@ -405,21 +404,18 @@ def _along_silhouette(change: np.ndarray, crossing_img: np.ndarray, tip_img: np.
 
 
 def _look_compiled(change: np.ndarray, side_arm, origin_img: np.ndarray, lines: LightLines,
-                   fast: tuple, params: Pointing) -> SideArm:
+                   fast: tuple, params: Pointing, box: tuple[slice, slice] | None = None
+                   ) -> SideArm:
     """:func:`look_along` by :func:`pwb.pointing.look_kernels.look` (the same steps;
     the reference's fallbacks where it finds no edges)."""
     fx, fy, cx, cy, k, R, tv = fast
-    hw = float(params.side_axis_half_width_px)
-    t0, t1 = params.side_axis_px
     region_tip = side_arm.tip_img
     crossed, ct, cu, cv, tx, ty, state, el, er, ux, uy = _look(
         _f32(change), lines.origin_img, lines.tip_img, lines.t, lines.light_world,
         lines.origin_desk, R, tv, fx, fy, cx, cy, k, float(params.side_level),
         int(params.side_tip_radius_px), float(origin_img[0]), float(origin_img[1]),
-        float(region_tip[0]), float(region_tip[1]), _arange(-3.0, 3.0, 0.5),
-        _arange(-4.0, 4.0, 0.125), _arange(-4.0 - params.side_bridge_px,
-                                            4.0 + params.side_bridge_px, 0.125),
-        _arange(float(t0), float(t1), 1.5), _arange(-hw, hw, 0.5))
+        float(region_tip[0]), float(region_tip[1]),
+        *look_steps(params), *box_bounds(change, box))
     tip_img = np.array([tx, ty])
     if not crossed:
         return SideArm(origin_img, tip_img)
