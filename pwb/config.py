@@ -297,6 +297,20 @@ class Pointing:
     side_axis_px: tuple[float, float] = (-3.0, 25.0)
     side_axis_half_width_px: float = 24.0
     axis_max_shift_m: float = 0.05
+    #: Two users (``pwb.pointing.overlap``): where some profile's upper-arm side edges are
+    #: farther apart or closer together than the width its shadow's radius gives, by more
+    #: than this fraction of it (the other arm's outline, or its spotlight shadow, took an
+    #: edge over), the midline is refitted to the edges that agree within
+    #: ``overlap_fit_tol_px`` (px). Development seeds (two-user sets, median direction /
+    #: cursor): 0.05 0.87 deg / 3.2 cm, 0.1 0.81 / 3.1, 0.2 0.87 / 3.3, 0.3 1.00 / 3.6
+    #: (before the edges on the other arm's side were down-weighted). The radius is
+    #: trusted within ``overlap_radius_m`` (m; adult upper arms 3-7 cm).
+    overlap_width_frac: float = 0.1
+    overlap_fit_tol_px: float = 1.0
+    overlap_radius_m: tuple[float, float] = (0.025, 0.08)
+    #: ... and the crossing moved to where the light line cuts the refitted midline only
+    #: where it cuts it at this angle (rad) or steeper.
+    overlap_min_cut: float = 0.35
     #: An upper arm whose 3D axis turns from the line to the fingertip by more than this
     #: (rad, ~4.6 deg; a wrist turned 20 deg moves the tip ~3 deg off the arm, an elbow
     #: bent 20 deg or more far beyond) is a bent arm: its shoulder->fingertip line does not
@@ -322,6 +336,14 @@ class Pointing:
     #: A hand whose shadow there is narrower than this (m) is a pointing finger (~2 cm
     #: wide in the shadow; a flat hand or a fist 8-10 cm): its extreme point is its tip.
     hand_min_width_m: float = 0.04
+    #: A flat hand's middle finger (``pwb.pointing.flat_hand``): its axis lies this
+    #: fraction of the fingers' span from the span's centre toward the thumb (the twin's
+    #: hand: 0.9 cm of 7.8; adults: the third metacarpal, on the index side of the hand's
+    #: middle), and the thumb is looked for beside the hand this far (m on the glass)
+    #: behind the far end (a flat thumb's shadow lies 8-20 cm behind the middle
+    #: fingertip, 2-6 cm off the palm's edge). 0: the band's far end alone.
+    hand_index_frac: float = 0.11
+    hand_thumb_back_m: tuple[float, float] = (0.06, 0.20)
     #: The body model of a bent arm (docs/pointing.md): the shoulder lies on the upper
     #: arm's axis this far (m) from the elbow, and the elbow this far from the pointing tip.
     #: Adult anthropometry, not measured per user: shoulder-elbow about 0.30-0.37 m,

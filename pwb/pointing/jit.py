@@ -4,8 +4,8 @@ Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernel
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
 :mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
-:mod:`~pwb.pointing.look_kernels`, :func:`pwb.pointing.finger.mass_direction`,
-:func:`pwb.pointing.shoulder.turn_direction`) are
+:mod:`~pwb.pointing.look_kernels`, :mod:`~pwb.pointing.overlap_kernels`,
+:func:`pwb.pointing.finger.mass_direction`, :func:`pwb.pointing.shoulder.turn_direction`) are
 compiled by numba on their first call and cached in ``__pycache__`` beside their
 modules (``cache=True``); later processes load them in a fraction of a second. A fresh
 checkout would pay the compilation (several seconds) in its first frame pair:
@@ -51,9 +51,13 @@ def warm_up() -> float:
         rk.shadow_fill(img, img, img * 0.5, b, buf)
         rk.side_fill(img, img * 0.5, img, b, 0.12, buf)
     rk.shadow_fill(img, img, img * 0.5, box)
+    for b in (buf, None):  # the views' one call: box, grown box and fill
+        rk.shadow_regions(img, img, img * 0.5, 6, b)
+        rk.side_regions(img, img * 0.5, img, 8, 0.12, b)
     m = (img > 0.5).astype(np.uint8) * np.uint8(255)
     rk.border_runs(m[12], img[12], 0.5)  # a row
     rk.border_runs(m[:, 3], img[:, 3], 0.5)  # a column (strided)
+    rk.border_runs_in(m[:, 3], img[:, 3], 0.5, 2, 20)
     line = np.column_stack([np.linspace(1.0, 30.0, 40), np.full(40, 12.0)])
     lk.first_crossing(img, line, 0.5)
     lk.last_exit(img, line, 0.5)
@@ -74,8 +78,9 @@ def warm_up() -> float:
     ck.desk_points(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12, np.zeros(3),
                    0.0)
     tip = np.array([19.5, 12.0])
-    hk.far_end_tips(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
-                    max_shift_px=4.0, min_width_px=2.0)
+    hk.far_end_fingers(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
+                       max_shift_px=4.0, min_width_px=2.0, index_frac=0.11,
+                       thumb_back_px=(3.0, 8.0))
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     from pwb.pointing.shoulder import turn_direction
@@ -83,6 +88,11 @@ def warm_up() -> float:
     turn_direction(img, np.array([10.0, 12.0]), d, 0.5, min_turn=0.17, max_px=20.0)
     _light_lines_warm_up()
     _look_warm_up(img)
+    from pwb.pointing import overlap_kernels as ok
+
+    pts = np.column_stack([np.arange(6.0) * 2.0, np.zeros(6)])
+    ok.consensus_line(pts, np.ones(6), 1.0)
+    ok.median_nearest(pts, pts[:2])
     return time.perf_counter() - t0
 
 
@@ -101,7 +111,7 @@ def _look_warm_up(img: np.ndarray) -> None:
     a = _arange(-3.0, 3.0, 0.5)
     look(img, uv[:, 0:2], uv[:, 2:4], t, np.array([0.0, 0.0, 2.0]), np.array([0.1, 0.0, 0.0]),
          np.eye(3), np.array([0.0, 0.0, 3.0]), 100.0, 100.0, 16.0, 12.0, np.zeros(5), 0.5, 6,
-         2.0, 12.0, 19.0, 12.0, a, a, a, a, a)
+         2.0, 12.0, 19.0, 12.0, a, a, a, a, a, 0, img.shape[0], 0, img.shape[1])
 
 
 def _light_lines_warm_up() -> None:

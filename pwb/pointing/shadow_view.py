@@ -29,15 +29,14 @@ from pwb.pointing.border import (
     ChangeBuffer,
     analyze_border,
     cached_table,
-    grown_box,
     roi_of,
     zeros_outside,
 )
-from pwb.pointing.hand_kernels import far_end_tips
+from pwb.pointing.hand_kernels import far_end_fingers
 from pwb.pointing.kernels import limb_edges, shadow_change_into
 from pwb.pointing.observations import ShadowArm, ShadowObservation
 from pwb.pointing.projection import unproject_desk
-from pwb.pointing.region_kernels import shadow_fill, threshold_box
+from pwb.pointing.region_kernels import shadow_regions
 from pwb.types import CameraModel
 
 
@@ -128,9 +127,8 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
     if compiled and image.flags.c_contiguous and inv_background.flags.c_contiguous:
         # the mask's box in one read of the frame, mask and change inside it only
         # (pwb.pointing.region_kernels; the same arrays as below)
-        box = threshold_box(image, thr, above=False)
-        rows, cols = grown_box(box, ROI_MARGIN_PX, image.shape)
-        change, mask = shadow_fill(image, inv_background, thr, (rows, cols), buffer)
+        box, (rows, cols), change, mask = shadow_regions(image, inv_background, thr,
+                                                         ROI_MARGIN_PX, buffer)
     else:
         mask = cv2.compare(image, thr, cv2.CMP_LT)
         rows, cols = roi_of(mask, ROI_MARGIN_PX)
@@ -139,7 +137,7 @@ def analyze_shadow(image: np.ndarray, inv_background: np.ndarray, *,
             shadow_change_into(change, image, inv_background, (rows, cols))
     return analyze_border(change, mask, "top", level=level,
                           min_area_px=params.min_area_px, min_segment_px=params.min_segment_px,
-                          roi=(rows, cols), mask_box=box)
+                          roi=(rows, cols), mask_box=box, change_box=(rows, cols))
 
 
 def shadow_points_desk(arm: ArmObservation, under_model: CameraModel,
@@ -222,7 +220,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         ne = math.sqrt(ex * ex + ey * ey + ez * ez)
         # the shadow's width across itself: the border cuts an oblique arm long
         c = (ex * dx + ey * dy + ez * dz) / (max(ne, 1e-9) * nd)
-        tip_desk, centre_desk = pts[5 * i + 1], None
+        tip_desk, centre_desk, middle_off = pts[5 * i + 1], None, None
         wide = far_end = False
         if analysis.change is not None:
             # the hand modelled: a flat hand's middle fingertip (and where its
@@ -231,16 +229,21 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
             mpp = max(math.sqrt((px - tx) ** 2 + (py - ty) ** 2 + (pz - tz) ** 2),
                       1e-9)  # m per px
             b0, b1 = params.hand_centre_back_m
-            tip_px, centre, wide = far_end_tips(analysis.change, region.tip_img,
-                                    region.tip_img - region.origin_img,
-                                    1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
-                                    half_width_px=params.hand_half_width_m / mpp,
-                                    max_shift_px=params.hand_max_shift_m / mpp,
-                                    min_width_px=params.hand_min_width_m / mpp)
+            t0, t1 = params.hand_thumb_back_m
+            tip_px, centre, wide, middle_px = far_end_fingers(
+                analysis.change, region.tip_img, region.tip_img - region.origin_img,
+                1.0 - params.shadow_level, back_px=(b0 / mpp, b1 / mpp),
+                half_width_px=params.hand_half_width_m / mpp,
+                max_shift_px=params.hand_max_shift_m / mpp,
+                min_width_px=params.hand_min_width_m / mpp,
+                index_frac=params.hand_index_frac, thumb_back_px=(t0 / mpp, t1 / mpp))
             if tip_px is not None:
-                both = unproject_desk(under_model, np.stack(
-                    [tip_px, centre if centre is not None else region.tip_img]), desk_z)
+                pts_px = [tip_px, centre if centre is not None else region.tip_img]
+                if middle_px is not None:
+                    pts_px.append(middle_px)
+                both = unproject_desk(under_model, np.stack(pts_px), desk_z)
                 tip_desk, centre_desk = both[0], both[1]
+                middle_off = both[2] - both[0] if middle_px is not None else None
                 far_end = True
             elif wide:  # no far end found: a fist's tip is its extreme point, a corner
                 # of its front; its front's centre where the centreline leaves it as far
@@ -252,7 +255,7 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
             width = min(width, _stretch_width(analysis.change, region, pts[5 * i + 2],
                                               pts[5 * i + 3], under_model, desk_z, params))
         arms.append(ShadowArm(region, pts[5 * i], tip_desk, width, wide, centre_desk,
-                              far_end))
+                              far_end, middle_off))
     return ShadowObservation(tuple(arms), analysis.merged, analysis.untouched, analysis.reason,
                              timestamp, analysis.change)
 
