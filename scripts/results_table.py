@@ -24,7 +24,8 @@ TARGETS = {
     "frame_ms_640x480_5obj_median": (3.0, "<="),
     "fingertip_err_cm_median": (1.0, "<="), "fingertip_err_cm_p95": (2.5, "<="),
     "direction_err_deg_median": (2.0, "<="), "direction_err_deg_p95": (5.0, "<="),
-    "cursor_err_cm_median": (2.0, "<="), "frame_pair_ms_median": (0.5, "<="),  # issue 15 point 4 (was 1.0)
+    # frame_pair_ms_median: issue 15 point 4's margin (was 1.0)
+    "cursor_err_cm_median": (2.0, "<="), "frame_pair_ms_median": (0.5, "<="),
     "cone_mean_pct": (0.6, "<="), "cone_rms_pct": (0.9, "<="), "cone_max_pct": (3.5, "<="),
     "pyramid_mean_pct": (0.6, "<="), "pyramid_rms_pct": (0.9, "<="),
     "pyramid_max_pct": (3.5, "<="), "cylinder_side_mean_pct": (3.0, "<"),

@@ -227,7 +227,8 @@ def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray
     img = change if change.dtype == np.float32 else change.astype(np.float32)
     if min_width_px > 0 and _width_at(img, tip - 0.5 * (back_px[0] + back_px[1]) * d, d,
                                       level, half_width_px) < min_width_px:
-        return None, None, wide, None  # one finger (one profile says so): its extreme point is its tip
+        # one finger (one profile says so): its extreme point is its tip
+        return None, None, wide, None
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
