@@ -84,6 +84,13 @@ def warm_up() -> float:
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()
     _look_warm_up(img)
+    from pwb.pointing.tri_kernels import axis_point, light_axis_plane
+
+    edges = line[:5].copy()
+    axis_point(edges, edges + 1.0, 2.0, 12.0, 19.0, 12.0, 100.0, 100.0, 16.0, 12.0, kk,
+               np.eye(3), 20, 1e-12, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.1, 0.0,
+               0.5, 0.05)
+    light_axis_plane(rays, rays[::-1].copy(), 0.0, 0.0, 2.0, 0.1, 0.0, 0.0)
     return time.perf_counter() - t0
 
 

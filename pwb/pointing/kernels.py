@@ -278,11 +278,62 @@ def _run_around(mask, mid):
     return jc, jl, jr
 
 
+@njit(cache=True, inline="always")
+def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
+    """:func:`_sample_row` then :func:`_run_around` of its ``above`` (middle
+    ``len(ss) // 2``): the same ``(jc, jl, jr)`` and samples at ``jl, jl + 1, jr - 1, jr``
+    in ``prof`` and ``inside``. Where both ends' cells lie inside the image (every
+    sample's then does, :func:`_sample_row`) only the samples read are taken: outward from
+    the middle to the nearest one above ``level``, then out to its run's ends."""
+    h, w = img.shape
+    ns = len(ss)
+    if not (ns > 0 and _cell_inside(bx + ss[0] * px, by + ss[0] * py, w, h)
+            and _cell_inside(bx + ss[ns - 1] * px, by + ss[ns - 1] * py, w, h)):
+        _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
+        return _run_around(above, ns // 2)
+    mid = ns // 2
+    jc = -1
+    for d in range(mid + 1):  # mid - d and mid + d cover the row (ns - 1 <= 2 mid)
+        j = mid - d
+        v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
+        prof[j] = v
+        if v > level:
+            jc = j
+            break
+        j = mid + d
+        if d > 0 and j < ns:
+            v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
+            prof[j] = v
+            if v > level:
+                jc = j
+                break
+    jl = -1
+    jr = ns
+    if jc < 0:
+        return jc, jl, jr
+    for j in range(jc - 1, -1, -1):
+        v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
+        prof[j] = v
+        if not v > level:
+            jl = j
+            break
+    for j in range(jc + 1, ns):
+        v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
+        prof[j] = v
+        if not v > level:
+            jr = j
+            break
+    if jl >= 0:
+        inside[jl] = True
+    if jr < ns:
+        inside[jr] = True
+    return jc, jl, jr
+
+
 @njit(cache=True)
 def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
                 iterations):
     nt, ns = len(ts), len(ss)
-    mid = ns // 2
     el = np.empty((nt, 2))
     er = np.empty((nt, 2))
     prof = np.empty(ns)
@@ -294,9 +345,9 @@ def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
         k = 0
         for i in range(nt):
             bx, by = p0x + ts[i] * dx, p0y + ts[i] * dy
-            _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
-            # the run holding the line, else the one nearest it (first on a tie)
-            jc, jl, jr = _run_around(above, mid)
+            # the run holding the line, else the one nearest it (first on a tie), only
+            # its samples taken (as _sample_row then _run_around)
+            jc, jl, jr = _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above)
             if jc < 0:
                 continue
             if jl < 0 or jr >= ns or not (inside[jl] and inside[jr]):

@@ -58,6 +58,9 @@ from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.tri_kernels import _f64, _floats3
+from pwb.pointing.tri_kernels import axis_point_of as _axis_point
+from pwb.pointing.tri_kernels import light_axis_plane as _light_axis_plane
 from pwb.types import CameraModel
 
 __all__ = ["LINE_KNOTS", "camera_rays", "intersect_rays_plane", "light_lines",
@@ -91,13 +94,6 @@ def shadow_plane(light_world: np.ndarray, origin_desk: np.ndarray, tip_desk: np.
         return None
     nx, ny, nz = nx / norm, ny / norm, nz / norm
     return np.array([nx, ny, nz]), nx * lx + ny * ly + nz * lz
-
-
-def _floats3(p) -> tuple[float, float, float]:
-    """A (3,) point's coordinates as Python floats (``float`` of each)."""
-    if type(p) is np.ndarray and p.dtype.kind == "f":
-        return p.tolist()  # the same floats, in one call
-    return float(p[0]), float(p[1]), float(p[2])
 
 
 def intersect_rays_plane(center_world: np.ndarray, dirs_world: np.ndarray, normal: np.ndarray,
@@ -202,41 +198,6 @@ def light_lines(origin_desk: np.ndarray, tip_desk: np.ndarray, light_world: np.n
     return LightLines(L, O, F, t, uv[:, 0:2], uv[:, 2:4])
 
 
-def _axis_point(arm_world, p_img, origin_desk, light_world, side_model, side, tip_img,
-                params):
-    """The upper-arm point on the arm's axis: the light's ray through the shadow's origin
-    cut by the side camera's axis plane, fitted to the side view's edge points.
-
-    ``arm_world`` is the crossing's point (``p_img`` its image). The fingertip's ray is
-    computed in the same call as the edges': returns ``(point or None, tip ray (3,))``;
-    the point is None when the plane is parallel to the light's ray or the result strays
-    from ``arm_world`` by more than ``axis_max_shift_m`` (the edges belonged to something
-    else).
-    """
-    left, right = side.axis_left_img, side.axis_right_img
-    c = camera_center(side_model)
-    k = len(left)
-    pts = np.empty((2 * k + 2, 2))
-    pts[:k], pts[k:2 * k], pts[2 * k], pts[2 * k + 1] = left, right, p_img, tip_img
-    rays = camera_rays(side_model, pts)
-    tip_ray = rays[2 * k + 1]
-    n = axis_plane(c, rays[:k], rays[k:2 * k], rays[2 * k])
-    nx, ny, nz = n.tolist()
-    lx, ly, lz = _floats3(light_world)
-    ox, oy, oz = _floats3(origin_desk)
-    vx, vy, vz = ox - lx, oy - ly, oz - lz
-    nv = nx * vx + ny * vy + nz * vz
-    if abs(nv) < 1e-9:
-        return None, tip_ray, n
-    c0, c1, c2 = c.tolist()
-    s = (nx * (c0 - lx) + ny * (c1 - ly) + nz * (c2 - lz)) / nv
-    px, py, pz = lx + s * vx, ly + s * vy, lz + s * vz
-    ax, ay, az = _floats3(arm_world)
-    if math.sqrt((px - ax) ** 2 + (py - ay) ** 2 + (pz - az) ** 2) > params.axis_max_shift_m:
-        return None, tip_ray, n
-    return np.array([px, py, pz]), tip_ray, n
-
-
 def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
                    light_world: np.ndarray, axis_left_desk: np.ndarray,
                    axis_right_desk: np.ndarray, origin_desk: np.ndarray,
@@ -262,9 +223,14 @@ def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
         The point is ``near_world`` itself where the planes are (nearly) parallel.
     """
     L = np.asarray(light_world, np.float64)
-    n_l = axis_plane(L, np.asarray(axis_left_desk) - L, np.asarray(axis_right_desk) - L,
-                     np.asarray(origin_desk, np.float64) - L)
-    (a0, a1, a2), (b0, b1, b2) = side_normal.tolist(), n_l.tolist()
+    lx, ly, lz = L.tolist()
+    b0, b1, b2, ok = _light_axis_plane(_f64(axis_left_desk), _f64(axis_right_desk), lx, ly,
+                                       lz, *_floats3(origin_desk))
+    if not ok:  # the reference fit
+        b0, b1, b2 = axis_plane(L, np.asarray(axis_left_desk) - L,
+                                np.asarray(axis_right_desk) - L,
+                                np.asarray(origin_desk, np.float64) - L).tolist()
+    a0, a1, a2 = _floats3(side_normal)
     dx, dy, dz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0  # np.cross
     sin_ab = math.sqrt(dx * dx + dy * dy + dz * dz)
     d = np.array([dx, dy, dz]) / max(sin_ab, 1e-12)
@@ -276,7 +242,6 @@ def upper_arm_axis(side_normal: np.ndarray, side_center: np.ndarray,
     # min |x - p| with a . x = a . c and b . x = b . L (a, b unit): x = p - s a - t b
     px, py, pz = p.tolist()
     cx, cy, cz = (float(v) for v in side_center)
-    lx, ly, lz = L.tolist()
     ra = a0 * (px - cx) + a1 * (py - cy) + a2 * (pz - cz)
     rb = b0 * (px - lx) + b1 * (py - ly) + b2 * (pz - lz)
     ab = a0 * b0 + a1 * b1 + a2 * b2
