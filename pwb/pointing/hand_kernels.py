@@ -44,23 +44,28 @@ def _width_at(img, px, py, dx, dy, s, level32):
 @njit(cache=True)
 def _close_row(above, r, out):
     """A morphological closing of a boolean row by a ``2 r + 1`` wide window (pixels
-    beyond the row ignored, as ``cv2.morphologyEx`` does): dilation, then erosion."""
+    beyond the row ignored, as ``cv2.morphologyEx`` does): dilation, then erosion (each a
+    running count over the window: any set, all set)."""
     ns = len(above)
     dil = np.empty(ns, np.bool_)
+    n = 0
+    for q in range(min(r + 1, ns)):
+        n += above[q]
     for j in range(ns):
-        v = False
-        for q in range(max(j - r, 0), min(j + r + 1, ns)):
-            if above[q]:
-                v = True
-                break
-        dil[j] = v
+        dil[j] = n > 0
+        if j + r + 1 < ns:
+            n += above[j + r + 1]
+        if j - r >= 0:
+            n -= above[j - r]
+    n = 0  # the unset ones of dil in the window
+    for q in range(min(r + 1, ns)):
+        n += not dil[q]
     for j in range(ns):
-        v = True
-        for q in range(max(j - r, 0), min(j + r + 1, ns)):
-            if not dil[q]:
-                v = False
-                break
-        out[j] = v
+        out[j] = n == 0
+        if j + r + 1 < ns:
+            n += not dil[j + r + 1]
+        if j - r >= 0:
+            n -= not dil[j - r]
 
 
 @njit(cache=True)
