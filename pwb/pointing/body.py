@@ -42,10 +42,11 @@ def on_side_arm(change: np.ndarray | None, side_model: CameraModel, pts_world: n
         return True
     uv = project_points(side_model, np.asarray(pts_world, np.float64).reshape(-1, 3))
     h, w = change.shape
-    if not np.all((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0)
-                  & (uv[:, 1] <= h - 1)):
+    # (the few points as Python floats: the same comparisons as numpy's on the array)
+    if not all(0 <= u <= w - 1 and 0 <= v <= h - 1 for u, v in uv.tolist()):
         return False
-    return bool(np.all(bilinear(change, uv) > params.side_level))
+    level = params.side_level
+    return all(x > level for x in bilinear(change, uv).tolist())
 
 
 def on_shadow(change: np.ndarray | None, under_model: CameraModel, light_world: np.ndarray,

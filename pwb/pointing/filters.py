@@ -35,9 +35,7 @@ class ConstantVelocityKalman:
         self.r = float(meas_sigma) ** 2
         self.max_gap_s = float(max_gap_s)
         self.t: float | None = None
-        self.x: np.ndarray | None = None
-        self.v: np.ndarray | None = None
-        self._xl: list[float] | None = None  # x and v as lists of floats (the same values)
+        self._xl: list[float] | None = None  # x and v as lists of floats
         self._vl: list[float] | None = None
         self._p = (0.0, 0.0, 0.0, 0.0)  # the shared 2x2 covariance, row-major
 
@@ -46,12 +44,22 @@ class ConstantVelocityKalman:
         """(2, 2) the covariance of ``(x, v)``, shared by all coordinates."""
         return np.array(self._p).reshape(2, 2)
 
+    @property
+    def x(self) -> np.ndarray | None:
+        """(D,) the filtered state (a new array), None before the first update."""
+        return None if self._xl is None else np.array(self._xl, np.float64)
+
+    @property
+    def v(self) -> np.ndarray | None:
+        """(D,) its velocity (a new array), None before the first update."""
+        return None if self._vl is None else np.array(self._vl, np.float64)
+
     def reset(self) -> None:
-        self.t = self.x = self.v = self._xl = self._vl = None
+        self.t = self._xl = self._vl = None
 
     @property
     def ready(self) -> bool:
-        return self.x is not None
+        return self._xl is not None
 
     def update(self, z: np.ndarray, t: float) -> np.ndarray:
         """Fuse measurement ``z`` (D,) taken at time ``t`` (s); returns the filtered (D,).
@@ -60,14 +68,13 @@ class ConstantVelocityKalman:
         state is returned unchanged).
         """
         self.update_list(np.asarray(z, np.float64).ravel().tolist(), t)
-        return self.x.copy()
+        return self.x
 
     def update_list(self, z: list[float], t: float) -> None:
         """:meth:`update` with ``z`` a list of floats, returning nothing (the same state)."""
         if (self._xl is None or len(self._xl) != len(z)
                 or t - self.t > self.max_gap_s):
             self.t, self._xl, self._vl = float(t), list(z), [0.0] * len(z)
-            self.x, self.v = np.array(self._xl, np.float64), np.zeros(len(z))
             self._p = (self.r, 0.0, 0.0, 1e6 * self.r)
             return
         dt = float(t) - self.t
@@ -91,14 +98,13 @@ class ConstantVelocityKalman:
             yi = zi - xi
             xs.append(xi + k0 * yi)
             vs.append(vi + k1 * yi)
-        self._xl, self._vl = xs, vs
-        self.x, self.v = np.array(xs), np.array(vs)
+        self._xl, self._vl = xs, vs  # (the arrays x and v made only when asked for)
         self._p = (a00 - k0 * a00, a01 - k0 * a01, a10 - k1 * a00, a11 - k1 * a01)
         self.t = float(t)
 
     def predict(self, t: float) -> np.ndarray | None:
         """State extrapolated to time ``t`` (no update); None before the first update."""
-        if self.x is None:
+        if self._xl is None:
             return None
         return self.x + self.v * (float(t) - self.t)
 
