@@ -49,7 +49,7 @@ def calls(rig):
     patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
                (shv, "limb_edges"), (border, "_refine_tip"),
-               (tri, "axis_plane"), (shv, "far_end_fingers"), (one_arm, "hand_width"),
+               (tri, "_axis_point"), (shv, "far_end_fingers"), (one_arm, "hand_width"),
                (one_arm, "fist_corner"), (trk, "light_lines")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
@@ -101,12 +101,26 @@ REFERENCES = {
     "side_view._local_tip": sv.local_tip,
     "side_view._refine_tip": border.refine_tip,
     "border._refine_tip": border.refine_tip,
-    "triangulation.axis_plane": arm_axis.axis_plane,
+    "triangulation._axis_point": lambda *a: _axis_point_reference(*a),
     "shadow_view.far_end_fingers": limb.far_end_fingers,
     "one_arm.hand_width": limb.hand_width,
     "one_arm.fist_corner": limb.fist_corner,
     "tracker.light_lines": tri.light_lines,
 }
+
+
+def _axis_point_reference(*args):
+    """The triangulation's upper-arm point on the axis plane step by step (numpy rays,
+    the reference plane fit :func:`pwb.pointing.arm_axis.axis_plane`), against its one
+    compiled call (:func:`pwb.pointing.tri_kernels.axis_point_of`)."""
+    from pwb.pointing import tri_kernels
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(tri_kernels, "axis_plane", arm_axis.axis_plane)
+    try:
+        return tri_kernels._axis_point_numpy(*args)
+    finally:
+        mp.undo()
 
 
 #: Called only where the first search fails (the side view's edges, its fingertip).
@@ -446,3 +460,16 @@ def test_line_searches_in_a_box_are_the_whole_images(rng):
                 _first_crossing(img, line, level, 1.0))
             assert _last_exit_in(img, line, level, r0, r1, c0, c1) == _last_exit(
                 img, line, level)
+
+
+def test_row_closing_is_dilation_then_erosion(rng):
+    from pwb.pointing.hand_kernels import _close_row
+
+    for _ in range(300):
+        ns, r = int(rng.integers(0, 50)), int(rng.integers(0, 7))
+        above = rng.random(ns) < rng.random()
+        out = np.zeros(ns, np.bool_)
+        _close_row(above, r, out)
+        win = [range(max(j - r, 0), min(j + r + 1, ns)) for j in range(ns)]
+        dil = [any(above[q] for q in w) for w in win]
+        assert out.tolist() == [all(dil[q] for q in w) for w in win]
