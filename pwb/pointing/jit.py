@@ -29,6 +29,7 @@ def warm_up() -> float:
     from pwb.pointing import line_kernels as lk
     from pwb.pointing import plane_kernels as pk
     from pwb.pointing import region_kernels as rk
+    from pwb.pointing import tri_kernels as tk
 
     t0 = time.perf_counter()
     img = np.zeros((24, 32), np.float32)
@@ -76,6 +77,11 @@ def warm_up() -> float:
     ck.rays(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12)
     ck.desk_points(line, 100.0, 100.0, 16.0, 12.0, kk, np.eye(3), 20, 1e-12, np.zeros(3),
                    0.0)
+    edges = line[:5].copy()
+    tk.axis_point(edges, edges + 1.0, 2.0, 12.0, 19.0, 12.0, 100.0, 100.0, 16.0, 12.0, kk,
+                  np.eye(3), 20, 1e-12, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.1, 0.0,
+                  0.5, 0.05)
+    tk.light_axis_plane(rays, rays[::-1].copy(), 0.0, 0.0, 2.0, 0.1, 0.0, 0.0)
     tip = np.array([19.5, 12.0])
     hk.far_end_fingers(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
                        max_shift_px=4.0, min_width_px=2.0, index_frac=0.11,
@@ -84,13 +90,6 @@ def warm_up() -> float:
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
     _light_lines_warm_up()
     _look_warm_up(img)
-    from pwb.pointing.tri_kernels import axis_point, light_axis_plane
-
-    edges = line[:5].copy()
-    axis_point(edges, edges + 1.0, 2.0, 12.0, 19.0, 12.0, 100.0, 100.0, 16.0, 12.0, kk,
-               np.eye(3), 20, 1e-12, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.1, 0.0,
-               0.5, 0.05)
-    light_axis_plane(rays, rays[::-1].copy(), 0.0, 0.0, 2.0, 0.1, 0.0, 0.0)
     return time.perf_counter() - t0
 
 
