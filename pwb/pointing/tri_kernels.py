@@ -9,7 +9,10 @@ shadow's origin) and :func:`light_axis_plane` the axis plane of
 :func:`pwb.pointing.triangulation.upper_arm_axis` (edges on the glass seen from the
 light): the same operations in the same order as the numpy and Python-float code they
 replace, so the same results bit for bit, without the dozen small arrays and calls a
-frame's Python paid for them.
+frame's Python paid for them. :func:`axis_point_of` is the triangulation's call (its
+numpy and Python-float twin, :func:`_axis_point_numpy`, answers for camera models the
+compiled maths does not cover and where the compiled plane fit falls back to the
+reference's).
 """
 
 from __future__ import annotations
