@@ -38,6 +38,12 @@ def warm_up() -> float:
 
     k.upsample_cubic(np.ones((5, 6)), _keys_weights(3))
     k.upsample_cubic_padded(np.ones((5, 6)), _keys_weights(3))
+    from pwb.reconstruction.contour_kernels import closed_lines, framed_above
+
+    framed = np.ones((6, 7))
+    framed[2:4, 2:5] = 0.2
+    framed_above(framed, 0.5)
+    closed_lines(framed, 0.5)
     m = np.zeros((16, 20, 2))
     m.flags.writeable = False  # as _desk_map caches it
     k.desk_lookup(m, ring, 2, np.empty_like(ring))

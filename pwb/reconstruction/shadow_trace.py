@@ -2,8 +2,9 @@
 
 Stage: reconstruction, after :mod:`pwb.reconstruction.shadow_ratio`. Borders are traced
 where the image was measured, without blurring it: cubic (Catmull-Rom) interpolation at
-``1 / cfg.trace_upsample`` pixel (:func:`upsample_cubic`) and marching squares
-(``contourpy``) at ``cfg.shadow_level``, so gaps, holes and strokes a pixel wide keep their
+``1 / cfg.trace_upsample`` pixel (:func:`upsample_cubic`) and marching squares at
+``cfg.shadow_level`` (compiled, :mod:`pwb.reconstruction.contour_kernels`: ``contourpy``'s
+lines), so gaps, holes and strokes a pixel wide keep their
 width; each point of an isolated edge is moved onto the edge its pixels' partial areas
 give (:mod:`pwb.reconstruction.border_mass`, the fine trace), each border is then
 smoothed along its length (:func:`smooth_ring`), small holes take
@@ -99,6 +100,26 @@ def _grid(ny: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _contour_lines(z: np.ndarray, level: float) -> list[np.ndarray]:
     """Marching-squares lines of ``z`` (float64) at ``level``, as ``(u, v)`` points.
+
+    Where every border sample of ``z`` lies above the level (the trace's padded crops), the
+    compiled tracer (:func:`pwb.reconstruction.contour_kernels.closed_lines`: the lines of
+    ``contourpy.contour_generator(z=z, line_type=LineType.Separate)``, bit for bit, without
+    its ~0.1 ms set-up); otherwise :func:`_contour_lines_ref`.
+    """
+    from pwb.reconstruction.contour_kernels import closed_lines, framed_above
+
+    z = np.ascontiguousarray(z, np.float64)
+    if z.shape[0] < 2 or z.shape[1] < 2 or not framed_above(z, float(level)):
+        return _contour_lines_ref(z, level)
+    pts, starts, finite = closed_lines(z, float(level))
+    if not finite:
+        return _contour_lines_ref(z, level)
+    return [pts[a:b] for a, b in zip(starts[:-1].tolist(), starts[1:].tolist(), strict=True)]
+
+
+def _contour_lines_ref(z: np.ndarray, level: float) -> list[np.ndarray]:
+    """:func:`_contour_lines` by ``contourpy``: its path for grids not framed above the
+    level, and the reference of the compiled tracer.
 
     ``contourpy``'s serial generator, constructed directly: the same algorithm and options
     as ``contourpy.contour_generator(z=z, line_type=LineType.Separate)`` (corner mask on,

@@ -57,7 +57,8 @@ def calls(frames):
     rec: dict = {}
     patches = [(polygons, "_border_distance_exceeds"), (shadow_trace, "_outside_is_lit"),
                (desk_map, "pixels_to_desk"), (shadow_trace, "refine_ring_by_mass"),
-               (shadow_trace, "smooth_ring"), (simplify, "_refit_polygon")]
+               (shadow_trace, "smooth_ring"), (simplify, "_refit_polygon"),
+               (shadow_trace, "_contour_lines")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -186,6 +187,19 @@ def test_upsample_matches_numpy_bit_for_bit(frames):
             framed[1:-1, 1:-1] = ref
             np.testing.assert_array_equal(
                 upsample_cubic_padded(crop, shadow_trace._keys_weights(s)), framed)
+
+
+def test_contour_lines_match_contourpy_bit_for_bit(calls):
+    """Every grid the traces marched (blurred, detector and fine; outer borders and holes)
+    gives contourpy's lines exactly: the same lines, order, first points and direction."""
+    rec, _ = calls
+    got = rec["_contour_lines"]
+    assert len(got) >= 8
+    for (z, level), _kw, out in got:
+        ref = shadow_trace._contour_lines_ref(z, level)
+        assert len(out) == len(ref)
+        for a, b in zip(out, ref, strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_partial_area_refinement_matches_numpy(calls):
