@@ -13,7 +13,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pwb.reconstruction.pvh_prune_kernels import _BLOCK, _edge_blocks, _inside_blocks, face_tops
+from pwb.reconstruction.pvh_prune_kernels import (
+    _BLOCK,
+    _band,
+    _bands,
+    _edge_blocks,
+    _inside_blocks,
+    face_tops,
+)
 
 DESK = 0
 TOP = 1
@@ -72,12 +79,18 @@ def _crosses(ax, ay, bx, by, cx, cy, dx, dy):
 
 
 @njit(cache=True)
-def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
+def _candidates(pl, lights, view, prv, ea, eb, vs, desk_z, zt, eps):
     """For each face ``e`` and view ``h``: the ring edges of ``h`` whose segment meets the
     projection from ``h``'s light of ``e``'s strip (desk to ``zt[e]``; a convex quad, grown
-    by ``eps``), CSR ``(cs, cl)`` indexed ``e * V + h``; and a reference point inside
-    that quad with its inside status in ``h`` (``cref``: x, y, 1 or 0). Every crossing of
-    a line on face ``e`` with ``h``'s faces is with one of those edges."""
+    by ``eps``), CSR ``(cs, cl)`` indexed ``e * V + h``, in ring order; and a reference
+    point of that quad with its inside status in ``h`` (``cref``: x, y, 1 or 0): the
+    strip's start on the desk, ``ea[e]`` (the quad's first corner). Every crossing of a
+    line on face ``e`` with ``h``'s faces is with one of those edges. Only the edges whose
+    extent across the strips of ``e``'s view seen from ``h`` meets the quad's
+    (:func:`~pwb.reconstruction.pvh_prune_kernels._band`, grown by ``2 eps``) are tested;
+    the status of ``ea[e]`` is carried from the previous face of the ring's (the edges that
+    cross that face's ring edge are among its candidates), and tested afresh
+    (:func:`~pwb.reconstruction.pvh_prune_kernels._inside_blocks`) at each ring's first."""
     M = pl.shape[0]
     nv = len(vs) - 1
     cs = np.zeros(M * nv + 1, np.int64)
@@ -93,6 +106,7 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
         ux, uy = eb[q, 0] - ea[q, 0], eb[q, 1] - ea[q, 1]
         seg[q] = np.sqrt(ux * ux + uy * uy)
     bs, bb = _edge_blocks(ea, eb, vs)
+    axis, bok, elo, ehi, blo, bhi = _bands(lights, ea, eb, vs, bs)
     n = 0
     for e in range(M):
         for h in range(nv):
@@ -112,8 +126,6 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
                 Y = Li[1] + (qy[src] - Li[1]) * si
                 qx[r] = Lh[0] + (X - Lh[0]) * sh
                 qy[r] = Lh[1] + (Y - Lh[1]) * sh
-            cx = 0.25 * (qx[0] + qx[1] + qx[2] + qx[3])
-            cy = 0.25 * (qy[0] + qy[1] + qy[2] + qy[3])
             # orientation of the quad
             ar = 0.0
             for r in range(4):
@@ -124,11 +136,19 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
             for r in range(4):  # the quad's edges (the same for every ring edge)
                 qux[r], quy[r] = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
                 qln[r] = np.sqrt(qux[r] * qux[r] + quy[r] * quy[r])
+            i = view[e]
+            n0, n1 = -np.inf, np.inf
+            if bok[i, h]:
+                n0, n1 = _band(qx, qy, sg, 2.0 * eps, axis[i, h, 0], axis[i, h, 1])
             for k in range(bs[h], bs[h + 1]):
                 if bb[k, 1] < x0 or bb[k, 0] > x1 or bb[k, 3] < y0 or bb[k, 2] > y1:
                     continue  # no edge of the block can meet the box
+                if bhi[i, k] < n0 or blo[i, k] > n1:
+                    continue  # nor the band
                 q0 = vs[h] + (k - bs[h]) * _BLOCK
                 for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
+                    if ehi[i, q] < n0 or elo[i, q] > n1:
+                        continue
                     ax, ay, bx, by = ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]
                     if (max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0
                             or min(ay, by) > y1):
@@ -163,8 +183,20 @@ def _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, eps):
                         return cs, cl[:0], cref
                     cl[n] = q
                     n += 1
-            cref[fh, 0], cref[fh, 1] = cx, cy
-            cref[fh, 2] = 1.0 if _inside_blocks(cx, cy, ea, eb, vs, h, bs, bb) else 0.0
+            ax, ay = ea[e, 0], ea[e, 1]
+            cref[fh, 0], cref[fh, 1] = ax, ay
+            p = prv[e]
+            if p < e:  # carried along the ring across the previous face's ring edge
+                fp = p * nv + h
+                inside = cref[fp, 2] > 0.5
+                px, py = ea[p, 0], ea[p, 1]
+                for c in range(cs[fp], cs[fp + 1]):
+                    q = cl[c]
+                    if _crosses(px, py, ax, ay, ea[q, 0], ea[q, 1], eb[q, 0], eb[q, 1]):
+                        inside = not inside
+                cref[fh, 2] = 1.0 if inside else 0.0
+            else:
+                cref[fh, 2] = 1.0 if _inside_blocks(ax, ay, ea, eb, vs, h, bs, bb) else 0.0
     cs[M * nv] = n
     return cs, cl[:n], cref
 
@@ -378,7 +410,7 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
           np.empty(256), np.empty(256, np.int64), np.empty((64, 2)),
           np.empty((64, 2), np.int64), np.empty((256, 2)), np.empty((256, 2), np.int64))
     zt = face_tops(lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], top_margin)
-    cs, cl, cref = _candidates(pl, lights, view, ea, eb, vs, desk_z, zt, 1e-7)
+    cs, cl, cref = _candidates(pl, lights, view, prv, ea, eb, vs, desk_z, zt, 1e-7)
     first = np.zeros(1, np.int64)
     if len(cl) == 0 and cs[-1] > 0:
         return out[:0]

@@ -1,11 +1,14 @@
 """Compiled pruning for the polyhedral visual hull's kernels
 (:mod:`pwb.reconstruction.pvh_kernels`).
 
-Stage: reconstruction, the hull's intersection (issue 15). Two ways to look at fewer ring
+Stage: reconstruction, the hull's intersection (issue 15). Three ways to look at fewer ring
 edges without changing what is found: each face plane's own top (:func:`face_tops`, where
 its strip leaves another view's cone's box: the strip's lines and candidate edges end
-there), and boxes of runs of consecutive ring edges (:func:`_edge_blocks`), tested before
-their edges.
+there), boxes of runs of consecutive ring edges (:func:`_edge_blocks`), tested before
+their edges, and bands across the strips (:func:`_bands`, :func:`_band`): the strips of
+view ``i`` seen from the light of view ``h`` run along ``L_i - L_h`` (exactly where the
+two lights hang at one height), so their extent across that direction is a few
+millimetres, against the whole shadow's for a box.
 """
 
 from __future__ import annotations
@@ -121,3 +124,74 @@ def face_tops(lights, view, ea, eb, vs, desk_z, ztop, margin):
                 best = min(best, _below(hi - pa, shi - sa, hi - pb, shi - sb, H))
         zt[e] = min(ztop, desk_z + best + margin)
     return zt
+
+
+@njit(cache=True)
+def _bands(lights, ea, eb, vs, bs):
+    """Per pair of views ``(i, h)``, the unit normal ``n`` of ``(L_i - L_h)`` on the desk
+    (``ok[i, h]`` False where the lights are one above the other) and the extent along it
+    of each ring edge of ``h`` (``elo[i, q]``, ``ehi[i, q]``) and of each block of them
+    (:func:`_edge_blocks`; ``blo[i, k]``, ``bhi[i, k]``)."""
+    nv = len(vs) - 1
+    M = ea.shape[0]
+    nb = bs[nv]
+    axis = np.zeros((nv, nv, 2))
+    ok = np.zeros((nv, nv), np.bool_)
+    elo = np.empty((nv, M))
+    ehi = np.empty((nv, M))
+    blo = np.empty((nv, nb))
+    bhi = np.empty((nv, nb))
+    for i in range(nv):
+        for h in range(nv):
+            if h == i:
+                continue
+            dx, dy = lights[i, 0] - lights[h, 0], lights[i, 1] - lights[h, 1]
+            ln = np.sqrt(dx * dx + dy * dy)
+            if not ln > 1e-9:
+                continue
+            ux, uy = -dy / ln, dx / ln
+            ok[i, h] = True
+            axis[i, h, 0], axis[i, h, 1] = ux, uy
+            for k in range(bs[h], bs[h + 1]):
+                lo, hi = np.inf, -np.inf
+                q0 = vs[h] + (k - bs[h]) * _BLOCK
+                for q in range(q0, min(q0 + _BLOCK, vs[h + 1])):
+                    a = ux * ea[q, 0] + uy * ea[q, 1]
+                    b = ux * eb[q, 0] + uy * eb[q, 1]
+                    elo[i, q], ehi[i, q] = min(a, b), max(a, b)
+                    lo, hi = min(lo, a, b), max(hi, a, b)
+                blo[i, k], bhi[i, k] = lo, hi
+    return axis, ok, elo, ehi, blo, bhi
+
+
+@njit(cache=True)
+def _band(qx, qy, sg, grow, ux, uy):
+    """The extent along ``(ux, uy)`` of a convex quad (corners ``qx, qy``, turning ``sg``)
+    with every side moved out by ``grow`` (its mitred offset), widened by 1e-10 m for
+    rounding; ``(-inf, inf)`` where the quad is not strictly convex or a corner is sharper
+    than ~5 degrees (its mitre runs far).
+
+    A segment that meets no point of the offset quad is separated from it by one of the
+    quad's sides or by the segment's own line, and then, since every point of the quad lies
+    ``grow`` inside the offset quad, is rejected by :func:`~pwb.reconstruction.pvh_kernels.
+    _candidates`' separating-axis test with a tolerance of ``grow / 2``: an edge whose
+    extent misses this band is never a candidate.
+    """
+    lo, hi = np.inf, -np.inf
+    for r in range(4):
+        p = (r + 3) % 4
+        ax, ay = qx[r] - qx[p], qy[r] - qy[p]
+        bx, by = qx[(r + 1) % 4] - qx[r], qy[(r + 1) % 4] - qy[r]
+        la = np.sqrt(ax * ax + ay * ay)
+        lb = np.sqrt(bx * bx + by * by)
+        if not (la > 0.0 and lb > 0.0) or not sg * (ax * by - ay * bx) > 0.0:
+            return -np.inf, np.inf
+        n1x, n1y = sg * ay / la, -sg * ax / la  # outward normals of the two sides
+        n2x, n2y = sg * by / lb, -sg * bx / lb
+        den = 1.0 + n1x * n2x + n1y * n2y
+        if not den > 1e-3:
+            return -np.inf, np.inf
+        v = (ux * (qx[r] + grow * (n1x + n2x) / den)
+             + uy * (qy[r] + grow * (n1y + n2y) / den))
+        lo, hi = min(lo, v), max(hi, v)
+    return lo - 1e-10, hi + 1e-10

@@ -147,6 +147,36 @@ def test_face_tops_change_no_edge(rig, name):
                                                     10.0))
 
 
+@pytest.mark.parametrize("name", ["letter_a", "hand"])
+def test_bands_and_carried_statuses_change_no_candidate(rig, name, monkeypatch):
+    """The candidates found through the bands across the strips (:func:`ppk._band`) are
+    those found without them (every block and edge tested), in the same order; each
+    reference point's status carried along its ring is its even-odd test's."""
+    lights = rig.ceiling.positions
+    regs = _shadows(_organic(name), lights, np.random.default_rng(8))
+    pl, L, view, prv, nxt, ea, eb, vs = face_planes(regs, list(lights), 0.0, 1.0)
+    zt = ppk.face_tops(L, view, ea, eb, vs, 0.0, -pl[pk.TOP, 3], 0.002)
+    cs, cl, cref = pk._candidates(pl, L, view, prv, ea, eb, vs, 0.0, zt, 1e-7)
+
+    def no_bands(*a):
+        axis, ok, *rest = ppk._bands(*a)
+        return (axis, np.zeros_like(ok), *rest)
+
+    monkeypatch.setattr(pk, "_bands", no_bands)
+    cs0, cl0, _ = pk._candidates.py_func(pl, L, view, prv, ea, eb, vs, 0.0, zt, 1e-7)
+    np.testing.assert_array_equal(cs, cs0)
+    np.testing.assert_array_equal(cl, cl0)
+    bs, bb = ppk._edge_blocks(ea, eb, vs)
+    nv = len(vs) - 1
+    for e in range(2, len(pl)):
+        for h in range(nv):
+            if h != view[e]:
+                fh = e * nv + h
+                assert tuple(cref[fh, :2]) == (ea[e, 0], ea[e, 1])
+                assert (cref[fh, 2] > 0.5) == ppk._inside_blocks(ea[e, 0], ea[e, 1], ea, eb,
+                                                                 vs, h, bs, bb)
+
+
 def test_closed_oriented():
     """The closedness check the hull takes instead of building a Manifold: a closed,
     consistently oriented mesh passes; a missing, flipped or doubled triangle fails."""
