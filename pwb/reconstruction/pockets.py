@@ -233,8 +233,9 @@ def hull_by_pockets(regions: list[MultiPolygon], lights: list[np.ndarray], *,
     m3 = _m3()
     rings, cut = [], []
     if max_pockets is not None:  # every hole is a pocket: too many of them, before any work
-        holes = sum(1 for r in regions for p in r.geoms for h in p.interiors
-                    if Polygon(h).area >= MIN_POCKET_M2)
+        rings_h = [h for r in regions for p in r.geoms for h in p.interiors]
+        holes = (int(np.count_nonzero(shapely.area(shapely.polygons(rings_h)) >= MIN_POCKET_M2))
+                 if rings_h else 0)  # the holes' areas in one vectorised call
         if holes > max_pockets:
             return None, holes
     polys = []

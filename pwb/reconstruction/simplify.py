@@ -16,6 +16,7 @@ borders out, holes in): a containment margin for the hull.
 from __future__ import annotations
 
 import numpy as np
+import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from pwb.reconstruction.regions import as_multipolygon
@@ -331,7 +332,9 @@ def simplify_region(region: MultiPolygon, tol_m: float, min_area_m2: float, *,
     for p in region.geoms:
         if p.area < min_area_m2:
             continue
-        holes = [h for h in p.interiors if Polygon(h).area >= min_area_m2]
+        inner = list(p.interiors)  # their areas in one vectorised call
+        holes = ([h for h, a in zip(inner, shapely.area(shapely.polygons(inner)), strict=True)
+                  if a >= min_area_m2] if inner else [])
         q = p if len(holes) == len(p.interiors) else Polygon(p.exterior, holes)
         if tol_m > 0:
             # plain Douglas-Peucker (~10 us a ring) unless it breaks the polygon (rings
