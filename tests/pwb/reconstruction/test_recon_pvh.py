@@ -177,6 +177,25 @@ def test_bands_and_carried_statuses_change_no_candidate(rig, name, monkeypatch):
                                                                  vs, h, bs, bb)
 
 
+def test_convex_hull_matches_qhull():
+    """face_tops' hulls: Qhull's vertices, counter-clockwise, none collinear."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(9)
+    for n in (3, 4, 9, 40, 120):
+        for _ in range(20):
+            p = rng.normal(size=(n, 2))
+            out = np.empty((n, 2))
+            k = ppk._convex_hull(p, out)
+            ref = p[ConvexHull(p).vertices]
+            assert k == len(ref)
+            assert set(map(tuple, out[:k])) == set(map(tuple, ref))
+            x, y = out[:k, 0], out[:k, 1]
+            assert np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) > 0
+    line = np.c_[np.linspace(0, 1, 5), np.linspace(0, 2, 5)]
+    assert ppk._convex_hull(line, np.empty((5, 2))) < 3
+
+
 def test_closed_oriented():
     """The closedness check the hull takes instead of building a Manifold: a closed,
     consistently oriented mesh passes; a missing, flipped or doubled triangle fails."""
