@@ -4,9 +4,10 @@ Stage: reconstruction, after capture. A shadow frame is divided by the lit level
 light (a background image captured on the empty desk, or a smooth model fitted robustly to
 the frame's lit pixels), so that one level (half the lit level) marks every shadow border
 on the desk. Borders are traced with sub-pixel precision without blurring the image (cubic
-interpolation, marching squares, ``contourpy``; smoothed along their length), told apart
-into outer borders and hole borders by reading the pixels just outside them (as the paper
-does: lit outside -> outer border of a shadow, dark outside -> border of a hole),
+interpolation, marching squares (compiled, ``contourpy``'s lines), smoothed along their
+length), told apart into outer borders and hole borders by reading the pixels just
+outside them (as the paper does: lit outside -> outer border of a shadow, dark outside ->
+border of a hole),
 mapped through the under-desk camera model onto the glass plane and simplified with a
 tolerance set in pixels (``cfg.simplify_tol_px``, about twice the border's noise: the
 vertices are refitted to least-squares lines, ``cfg.simplify_refit``) and carried to metres

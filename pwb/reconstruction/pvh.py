@@ -27,10 +27,15 @@ lines that reach the clipping): ~7 ms on one core, against 35-60 ms for manifold
 booleans; what makes it fast is that a line on a face is clipped only against the ring
 edges of each other view that meet the projection of that face's strip (desk to
 :func:`top_bound`) into that view, found once per face and view
-(:func:`pwb.reconstruction.pvh_kernels.hull_edges`), and each face only up to its own top
-(:func:`pwb.reconstruction.pvh_prune_kernels.face_tops`); see the measurements in
-:mod:`pwb.reconstruction.hull`. :func:`pvh_mesh` gives the triangles; the hull checks them
-closed and oriented itself, :func:`pvh_solid` hands them to manifold3d.
+(:func:`pwb.reconstruction.pvh_kernels.hull_edges`; only the edges within a band across
+the lights' baseline are tested, and the strips' reference statuses are carried along the
+rings), and each face only up to its own top
+(:func:`pwb.reconstruction.pvh_prune_kernels.face_tops`: where its strip leaves another
+view's section's box or convex hull). The torus knot (~620 face planes, ~9,500 lines):
+~10 ms before the bands, the carried statuses and the hulls' tops, ~8.6 ms with them
+(one core, the same half-edges); see the measurements in :mod:`pwb.reconstruction.hull`.
+:func:`pvh_mesh` gives the triangles; the hull checks them closed and oriented itself,
+:func:`pvh_solid` hands them to manifold3d.
 """
 
 from __future__ import annotations
