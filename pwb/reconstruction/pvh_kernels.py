@@ -211,7 +211,7 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
     plo, phi = -1, -1
     # convex constraints: the slab and the owners' face strips
     ncons = 0
-    cons_p, cons_s, iv_t, iv_p, ct, cp, nt, np_, hv_t, hv_p = wk
+    cons_p, cons_s, iv_t, iv_p, ct, cp, nt, np_, hv_t, hv_p, s_prv, s_nxt = wk
     if kind != 1:  # not a desk line
         cons_p[ncons] = DESK
         cons_s[ncons] = 1.0
@@ -230,11 +230,11 @@ def _line(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, A, B, kind, X0, D, out
             continue
         p = prv[f]
         cons_p[ncons] = p
-        cons_s[ncons] = -_side(pl, p, eb[f, 0], eb[f, 1], desk_z)
+        cons_s[ncons] = s_prv[f]
         ncons += 1
         q = nxt[f]
         cons_p[ncons] = q
-        cons_s[ncons] = -_side(pl, q, ea[f, 0], ea[f, 1], desk_z)
+        cons_s[ncons] = s_nxt[f]
         ncons += 1
     for c in range(ncons):
         ok, r, how = _clip(pl, cons_p[c], cons_s[c], X0, D, lo, hi)
@@ -404,11 +404,19 @@ def hull_edges(pl, lights, view, prv, nxt, ea, eb, vs, desk_z, top_margin):
     X0 = np.empty(3)
     D = np.empty(3)
     nv = len(vs) - 1
+    # per face, the sides of its strip's neighbour planes it keeps (computed once, not a
+    # line): the previous face's plane at its edge's end, the next one's at its start
+    s_prv = np.zeros(M)
+    s_nxt = np.zeros(M)
+    for f in range(2, M):
+        s_prv[f] = -_side(pl, prv[f], eb[f, 0], eb[f, 1], desk_z)
+        s_nxt[f] = -_side(pl, nxt[f], ea[f, 0], ea[f, 1], desk_z)
     # working arrays of _line: constraints (planes, sides), intervals (parameters, planes),
-    # crossings, the next intervals, one view's intervals
+    # crossings, the next intervals, one view's intervals, the faces' sides above
     wk = (np.empty(6, np.int64), np.empty(6), np.empty((64, 2)), np.empty((64, 2), np.int64),
           np.empty(256), np.empty(256, np.int64), np.empty((64, 2)),
-          np.empty((64, 2), np.int64), np.empty((256, 2)), np.empty((256, 2), np.int64))
+          np.empty((64, 2), np.int64), np.empty((256, 2)), np.empty((256, 2), np.int64),
+          s_prv, s_nxt)
     zt = face_tops(lights, view, ea, eb, vs, desk_z, -pl[TOP, 3], top_margin)
     cs, cl, cref = _candidates(pl, lights, view, prv, ea, eb, vs, desk_z, zt, 1e-7)
     first = np.zeros(1, np.int64)
