@@ -32,6 +32,37 @@ import cv2
 import numpy as np
 
 
+def hand_profiles(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float,
+                  ts: np.ndarray, ss: np.ndarray, gap_px: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Profiles across a hand: samples at ``tip + t d + s perp`` (``perp = (-d[1], d[0])``)
+    for every ``t`` in ``ts`` (rows) and ``s`` in ``ss`` (columns, 0.5 px apart), bilinear.
+
+    Returns
+    -------
+    inside : (len(ts), len(ss)) bool
+        The sample lies in the image.
+    prof : (len(ts), len(ss)) float64
+        The samples (outside the image: the nearest border pixel's).
+    above : (len(ts), len(ss)) bool
+        Inside and above ``level``.
+    bridged : (len(ts), len(ss)) bool
+        ``above`` closed along each profile over gaps of up to ``gap_px`` (a flat hand's
+        fingers), not beyond: another part of the arm may lie beside.
+    """
+    h, w = img.shape
+    X = tip[0] + ts[:, None] * d[0] + ss[None] * -d[1]
+    Y = tip[1] + ts[:, None] * d[1] + ss[None] * d[0]
+    inside = (X >= 0) & (X <= w - 1) & (Y >= 0) & (Y <= h - 1)
+    prof = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    above = (prof > level) & inside
+    k = 2 * max(1, int(round(gap_px / 0.5))) + 1
+    bridged = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_CLOSE,
+                               np.ones((1, k), np.uint8)).astype(bool)
+    return inside, prof, above, bridged
+
+
 def thumb_side(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
                back_px: tuple[float, float], half_width_px: float, width_px: float,
                gap_px: float = 2.0, reach_frac: float = 0.8, min_samples: int = 8,
@@ -61,20 +92,10 @@ def thumb_side(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
     -------
     side : int
     """
-    h, w = img.shape
     ts = -np.arange(back_px[0], back_px[1] + 1e-9, step_px)
     ss = np.arange(-half_width_px, half_width_px + 1e-9, 0.5)
     ns = len(ss)
-    perp = np.array([-d[1], d[0]])
-    X = tip[0] + ts[:, None] * d[0] + ss[None] * perp[0]
-    Y = tip[1] + ts[:, None] * d[1] + ss[None] * perp[1]
-    inside = (X >= 0) & (X <= w - 1) & (Y >= 0) & (Y <= h - 1)
-    prof = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    above = (prof > level) & inside
-    k = 2 * max(1, int(round(gap_px / 0.5))) + 1
-    bridged = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_CLOSE,
-                               np.ones((1, k), np.uint8)).astype(bool)
+    _, _, above, bridged = hand_profiles(img, tip, d, level, ts, ss, gap_px)
     idx = np.arange(ns)
     mid = ns // 2
     reach = reach_frac * width_px

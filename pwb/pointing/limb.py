@@ -28,7 +28,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from pwb.pointing.flat_hand import line_exit, middle_offset, thumb_side
+from pwb.pointing.flat_hand import hand_profiles, line_exit, middle_offset, thumb_side
 
 
 def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
@@ -234,18 +234,8 @@ def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray
     ns = len(ss)
     for _ in range(2):
         perp = np.array([-d[1], d[0]])
-        X = tip[0] + ts[:, None] * d[0] + ss[None] * perp[0]
-        Y = tip[1] + ts[:, None] * d[1] + ss[None] * perp[1]
-        inside = (X >= 0) & (X <= w - 1) & (Y >= 0) & (Y <= h - 1)
-        prof = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-        above = (prof > level) & inside
-        # per profile the run nearest its middle, widened over gaps of up to gap_px (the
-        # fingers of a flat hand: a closing along the profile), not beyond: another part
-        # of the arm may lie beside
-        k = 2 * max(1, int(round(gap_px / 0.5))) + 1
-        bridged = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_CLOSE,
-                                   np.ones((1, k), np.uint8)).astype(bool)
+        # per profile the run nearest its middle, widened over gaps of up to gap_px
+        inside, prof, above, bridged = hand_profiles(img, tip, d, level, ts, ss, gap_px)
         idx = np.arange(ns)
         mid = ns // 2
         dist = np.where(bridged, np.abs(idx - mid)[None, :], ns)
