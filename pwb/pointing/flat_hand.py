@@ -122,19 +122,25 @@ def thumb_side(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
     return 0
 
 
-def line_exit(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
-              offset_px: float, half_band_px: float, ks: np.ndarray
-              ) -> tuple[float, float] | None:
-    """The farthest exit along ``d`` over lines parallel to the centreline within
-    ``half_band_px`` of ``offset_px`` across it: ``(k, offset)`` (px along ``d`` from
-    ``tip``, px across along ``(-d[1], d[0])``), the line nearest ``offset_px`` among those
-    within half a pixel of the farthest; None where no line starts on the hand and leaves
-    it inside the image and the sampled stretch ``ks`` (px along ``d``, 0.25 px apart)."""
+def line_exits(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float,
+               offs: np.ndarray, ks: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each line ``tip + k d + off (-d[1], d[0])`` (``off`` in ``offs``, px; ``k`` in
+    ``ks``, px, 0.25 px apart) sampled bilinearly, and its last exit: a gap between two
+    fingers is crossed, not taken for the end.
+
+    Returns
+    -------
+    vals : (len(offs), len(ks)) float64
+        The samples, -1 outside the image.
+    kk : (len(offs),) float64
+        The last exit, in samples along ``ks`` (interpolated to the level).
+    ok : (len(offs),) bool
+        The line starts on the hand and its exit lies inside the image and ``ks``.
+    """
     h, w = img.shape
-    offs = offset_px + np.arange(-half_band_px, half_band_px + 1e-9, 0.5)
-    perp = np.array([-d[1], d[0]])
-    X = (tip[0] + ks * d[0])[None, :] + (offs * perp[0])[:, None]
-    Y = (tip[1] + ks * d[1])[None, :] + (offs * perp[1])[:, None]
+    X = (tip[0] + ks * d[0])[None, :] + (offs * -d[1])[:, None]  # (lines, samples)
+    Y = (tip[1] + ks * d[1])[None, :] + (offs * d[0])[:, None]
     vals = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     vals[(X < 0) | (X > w - 1) | (Y < 0) | (Y > h - 1)] = -1.0
@@ -144,10 +150,22 @@ def line_exit(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
     rows = np.arange(len(offs))
     nxt = np.minimum(last + 1, n_k - 1)
     ok = above[:, 0] & (last + 1 < n_k) & (vals[rows, nxt] >= 0)
+    a_v, b_v = vals[rows, last], vals[rows, nxt]
+    return vals, last + (a_v - level) / np.maximum(a_v - b_v, 1e-9), ok
+
+
+def line_exit(img: np.ndarray, tip: np.ndarray, d: np.ndarray, level: float, *,
+              offset_px: float, half_band_px: float, ks: np.ndarray
+              ) -> tuple[float, float] | None:
+    """The farthest exit along ``d`` over lines parallel to the centreline within
+    ``half_band_px`` of ``offset_px`` across it: ``(k, offset)`` (px along ``d`` from
+    ``tip``, px across along ``(-d[1], d[0])``), the line nearest ``offset_px`` among those
+    within half a pixel of the farthest; None where no line starts on the hand and leaves
+    it inside the image and the sampled stretch ``ks`` (px along ``d``, 0.25 px apart)."""
+    offs = offset_px + np.arange(-half_band_px, half_band_px + 1e-9, 0.5)
+    _, kk, ok = line_exits(img, tip, d, level, offs, ks)
     if not ok.any():
         return None
-    a_v, b_v = vals[rows, last], vals[rows, nxt]
-    kk = last + (a_v - level) / np.maximum(a_v - b_v, 1e-9)
     k_max = float(kk[ok].max())
     cand = np.flatnonzero(ok & (kk >= k_max - 2.0))
     i = int(cand[np.argmin(np.abs(offs[cand] - offset_px))])

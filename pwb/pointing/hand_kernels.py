@@ -103,9 +103,34 @@ def _thumb_side(img, tx, ty, dx, dy, ts, ss, level, r_close, gap_px, reach, min_
 
 
 @njit(cache=True)
+def _last_exit(img, tx, ty, dx, dy, ks, off, px, py, level, vals):
+    """One line ``(tx, ty) + ks (dx, dy) + off (px, py)`` sampled into ``vals`` (-1 outside
+    the image): ``(k, ok)``, its last exit (samples along ``ks``, interpolated to the
+    level) and whether it starts on the hand and that exit lies inside image and stretch
+    (the per-line step of :func:`pwb.pointing.flat_hand.line_exits`)."""
+    h, w = img.shape
+    n_k = len(ks)
+    for j in range(n_k):
+        x = (tx + ks[j] * dx) + off * px
+        y = (ty + ks[j] * dy) + off * py
+        if x < 0 or x > w - 1 or y < 0 or y > h - 1:
+            vals[j] = -1.0
+        else:
+            vals[j] = _bl(img, x, y)
+    last = n_k - 1
+    for j in range(n_k - 1, -1, -1):
+        if vals[j] > level:
+            last = j
+            break
+    nxt = min(last + 1, n_k - 1)
+    ok = vals[0] > level and last + 1 < n_k and vals[nxt] >= 0
+    a_v, b_v = vals[last], vals[nxt]
+    return last + (a_v - level) / max(a_v - b_v, 1e-9), ok
+
+
+@njit(cache=True)
 def _line_exit(img, tx, ty, dx, dy, ks, level, offset_px, half_band_px):
     """:func:`pwb.pointing.flat_hand.line_exit`: ``(found, k, offset)``."""
-    h, w = img.shape
     lo = -half_band_px
     step = (lo + 0.5) - lo  # as np.arange steps
     n_off = max(int(math.ceil((half_band_px + 1e-9 - lo) / 0.5)), 1)
@@ -117,22 +142,7 @@ def _line_exit(img, tx, ty, dx, dy, ks, level, offset_px, half_band_px):
     ok = np.zeros(n_off, np.bool_)
     for q in range(n_off):
         offs[q] = offset_px + (lo + q * step)
-        for j in range(n_k):
-            x = (tx + ks[j] * dx) + offs[q] * px
-            y = (ty + ks[j] * dy) + offs[q] * py
-            if x < 0 or x > w - 1 or y < 0 or y > h - 1:
-                vals[j] = -1.0
-            else:
-                vals[j] = _bl(img, x, y)
-        last = n_k - 1
-        for j in range(n_k - 1, -1, -1):
-            if vals[j] > level:
-                last = j
-                break
-        nxt = min(last + 1, n_k - 1)
-        ok[q] = vals[0] > level and last + 1 < n_k and vals[nxt] >= 0
-        a_v, b_v = vals[last], vals[nxt]
-        kk[q] = last + (a_v - level) / max(a_v - b_v, 1e-9)
+        kk[q], ok[q] = _last_exit(img, tx, ty, dx, dy, ks, offs[q], px, py, level, vals)
     k_max = -np.inf
     for q in range(n_off):
         if ok[q] and kk[q] > k_max:
@@ -228,24 +238,9 @@ def _far_end(img, tx, ty, dx, dy, ts, ss, ks, level, r_close, max_shift_px, min_
     kk = np.empty(len(offs))
     ok_line = np.zeros(len(offs), np.bool_)
     for q in range(len(offs)):
-        for j in range(n_k):
-            x = (tx + ks[j] * dx) + offs[q] * px
-            y = (ty + ks[j] * dy) + offs[q] * py
-            if x < 0 or x > w - 1 or y < 0 or y > h - 1:
-                vals[j] = -1.0
-            else:
-                vals[j] = _bl(img, x, y)
+        kk[q], ok_line[q] = _last_exit(img, tx, ty, dx, dy, ks, offs[q], px, py, level, vals)
         if q == mid_line and vals[0] <= level:
             return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
-        last = n_k - 1
-        for j in range(n_k - 1, -1, -1):
-            if vals[j] > level:
-                last = j
-                break
-        nxt = min(last + 1, n_k - 1)
-        ok_line[q] = vals[0] > level and last + 1 < n_k and vals[nxt] >= 0
-        a_v, b_v = vals[last], vals[nxt]
-        kk[q] = last + (a_v - level) / max(a_v - b_v, 1e-9)
     if not ok_line[mid_line]:
         return 0, 0.0, 0.0, False, 0.0, 0.0, False, wide, 0.0, 0.0, False
     centre_k = kk[mid_line]

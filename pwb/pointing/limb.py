@@ -28,7 +28,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from pwb.pointing.flat_hand import hand_profiles, line_exit, middle_offset, thumb_side
+from pwb.pointing.flat_hand import hand_profiles, line_exit, line_exits, middle_offset, thumb_side
 
 
 def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
@@ -216,7 +216,6 @@ def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray
         where ``point_img`` is None.
     """
     wide = False
-    h, w = change.shape
     tip = np.asarray(tip_img, np.float64)
     d = np.asarray(dir_img, np.float64)
     n = math.hypot(float(d[0]), float(d[1]))
@@ -278,28 +277,12 @@ def far_end_fingers(change: np.ndarray, tip_img: np.ndarray, dir_img: np.ndarray
     band = band_frac * width
     offs = np.arange(-band, band + 1e-9, 0.5) if band >= 0.5 else np.zeros(1)
     perp = np.array([-d[1], d[0]])
-    X = (tip[0] + ks * d[0])[None, :] + (offs * perp[0])[:, None]  # (lines, samples)
-    Y = (tip[1] + ks * d[1])[None, :] + (offs * perp[1])[:, None]
-    vals = cv2.remap(img, X.astype(np.float32), Y.astype(np.float32), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    if X.min() < 0 or X.max() > w - 1 or Y.min() < 0 or Y.max() > h - 1:
-        vals[(X < 0) | (X > w - 1) | (Y < 0) | (Y > h - 1)] = -1.0
+    # per line the last exit (flat_hand.line_exits): a line that does not start on the
+    # hand, or whose exit the image border or the sampled stretch cuts, has none
+    vals, kk, ok_line = line_exits(img, tip, d, level, offs, ks)
     mid_line = len(offs) // 2
-    if vals[mid_line, 0] <= level:
+    if vals[mid_line, 0] <= level or not ok_line[mid_line]:
         return None, None, wide, None
-    # per line the last exit: a gap between two fingers is crossed, not taken for the end;
-    # a line that does not start on the hand, or whose exit the image border or the
-    # sampled stretch cuts, has none
-    above = vals > level
-    n_k = vals.shape[1]
-    last = n_k - 1 - np.argmax(above[:, ::-1], axis=1)
-    rows = np.arange(len(offs))
-    nxt = np.minimum(last + 1, n_k - 1)
-    ok_line = above[:, 0] & (last + 1 < n_k) & (vals[rows, nxt] >= 0)
-    if not ok_line[mid_line]:
-        return None, None, wide, None
-    a_v, b_v = vals[rows, last], vals[rows, nxt]
-    kk = last + (a_v - level) / np.maximum(a_v - b_v, 1e-9)
     centre_k = float(kk[mid_line])
     exits = [(float(kk[i]), int(i)) for i in np.flatnonzero(ok_line)]
     # the farthest exit; within half a pixel of it (a flat front: a fist's), the line

@@ -64,17 +64,10 @@ def forearm_only(ray: PointingRay, params: Pointing = POINTING) -> bool:
 def run_length(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
                max_px: float) -> float:
     """How far (px, whole steps) from ``start_img`` along the unit ``dir_img`` the change
-    image stays above ``level`` (nearest pixel), up to ``max_px``."""
-    h, w = change.shape
-    x0, y0 = float(start_img[0]), float(start_img[1])
-    dx, dy = float(dir_img[0]), float(dir_img[1])
-    t = 0.0
-    while t < max_px:
-        x, y = int(round(x0 + (t + 1.0) * dx)), int(round(y0 + (t + 1.0) * dy))
-        if not (0 <= x < w and 0 <= y < h) or change[y, x] <= level:
-            break
-        t += 1.0
-    return t
+    image stays above ``level`` (nearest pixel), up to ``max_px`` (the compiled step
+    :func:`_run`, which the turn search's twin calls too)."""
+    return float(_run(change, float(start_img[0]), float(start_img[1]), float(dir_img[0]),
+                      float(dir_img[1]), float(level), float(max_px)))
 
 
 def turn_direction(change: np.ndarray, at_img: np.ndarray, back_img: np.ndarray,
