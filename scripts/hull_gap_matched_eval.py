@@ -17,7 +17,9 @@ CameraModel}, "lights": (L, 3), "true_lights": (L, 3), "caps": [{"name", "res",
 - **hull**: pipeline / floor and missed volume (``bench_reconstruction``'s scoring) for
   the pipeline, the prototype at each ``--k``, *gaps exact* (the filled-gap zones cut out
   exactly) and *gaps exact, SNR >= k* (only the zones whose lit mass a matched filter of
-  their exact shape finds at ``k`` sigma: the bound of any detector of these gaps).
+  their exact shape finds at ``k`` sigma: the bound of any detector of these gaps), both
+  cut before the polygon is simplified and (``post``) from the final polygons, the hull
+  then made by ``visual_hull`` (``post pipeline``: the same, nothing cut).
 
 Diagnostics, not a benchmark: nothing is written.
 """
@@ -25,6 +27,7 @@ Diagnostics, not a benchmark: nothing is written.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import pickle
 import sys
 from pathlib import Path
@@ -67,6 +70,16 @@ def _crop(ratio, rings, margin=6):
     return (img - dark) / (lit - dark), cov, u0, v0
 
 
+def _mp(g):
+    from shapely.geometry import MultiPolygon
+
+    if g.geom_type == "Polygon":
+        return MultiPolygon([g])
+    return MultiPolygon(
+        [p for p in getattr(g, "geoms", []) if p.geom_type == "Polygon" and p.area > 0]
+    )
+
+
 def _rebuild(reg, c):
     from pwb.reconstruction.shadow_trace import ShadowContours
 
@@ -96,11 +109,14 @@ def main() -> int:
     configure_llvm()
     import bench_reconstruction as B
     import hull_gap_matched as G
+    from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
     import pwb.reconstruction.polygons as PG
     from pwb.config import RECONSTRUCTION as R
+    from pwb.reconstruction.desk_map import pixels_to_desk
     from pwb.reconstruction.evaluation import horizontal_diameter, metro
+    from pwb.reconstruction.hull import visual_hull
     from pwb.reconstruction.projection import mesh_shadow
     from pwb.reconstruction.reconstruct import reconstruct_from_frames
     from pwb.reconstruction.shadow_ratio import normalise_boxed
@@ -225,12 +241,13 @@ def main() -> int:
         if not (cfg.contour_smooth_px <= 0 and cfg.ring_smooth_px > 0 and cfg.border_mass_px > 0):
             return c
         T = G._region(c)
-        E = max(state["exact"], key=lambda e: e.intersection(T).area / max(e.union(T).area, 1e-9))
+        iou = [e.intersection(T).area / max(e.union(T).area, 1e-9) for e in state["exact"]]
+        E = state["exact"][int(np.argmax(iou))]
         Z = E.buffer(1.0, 16).buffer(-1.0, 16).difference(E).intersection(T)
         mode = state["mode"]
-        if mode == "pipeline":
+        if mode in ("pipeline", "post pipeline"):
             return c
-        if mode.startswith("gaps exact"):
+        if mode.startswith(("gaps exact", "post")):
             keep = [g for g in getattr(Z, "geoms", [Z]) if g.geom_type == "Polygon"]
             if "SNR" in mode:
                 rings = list(c.outer_img) + list(c.holes_img)
@@ -245,6 +262,9 @@ def main() -> int:
                     if saa > 0 and float((a * res_).sum()) / (sig * np.sqrt(saa)) >= kk:
                         sel.append(g)
                 keep = sel
+            if mode.startswith("post"):  # cut from the final (simplified) polygon instead
+                state["cuts"][int(np.argmax(iou))] = keep
+                return c
             return _rebuild(T.difference(unary_union(keep)), c) if keep else c
         G.P.update(k=state["k"], carved=[])
         out = G.correct(np.asarray(ratio, np.float64), c)
@@ -260,6 +280,8 @@ def main() -> int:
         + [f"prototype k={k:g}" for k in ks]
         + ["gaps exact"]
         + [f"gaps exact, SNR >= {k:g}" for k in ks]
+        + ["post pipeline", "post gaps exact"]
+        + [f"post gaps exact, SNR >= {k:g}" for k in ks]
     )
     for name, res, frames, truth, model, lights, xl, diam in caps:
         v, f = np.asarray(truth.vertices), truth.faces
@@ -274,10 +296,27 @@ def main() -> int:
         for mode in modes:
             state["mode"] = mode
             state["k"] = float(mode.split("=")[-1]) if "=" in mode else 0.0
-            r, _ = reconstruct_from_frames(frames, model, lights, cfg=R)
-            m = metro(r.mesh, truth, diameter_m=diam, samples=args.samples).mean_pct
+            state["cuts"] = {}
+            r, views = reconstruct_from_frames(frames, model, lights, cfg=R)
+            mesh = r.mesh
+            if mode.startswith("post"):
+                keys = sorted(frames)
+                vs = []
+                for vw in views:
+                    cut = [
+                        Polygon(
+                            pixels_to_desk(np.asarray(g.exterior.coords), model, 0.0)[:, :2]
+                        ).buffer(0)
+                        for idx, gs in state["cuts"].items()
+                        if keys[idx] == vw.light
+                        for g in gs
+                    ]
+                    reg = vw.region_desk.difference(unary_union(cut)).buffer(0) if cut else None
+                    vs.append(dataclasses.replace(vw, region_desk=_mp(reg)) if cut else vw)
+                mesh = visual_hull(vs, lights).mesh
+            m = metro(mesh, truth, diameter_m=diam, samples=args.samples).mean_pct
             score.setdefault((name, res, mode), []).append(
-                (m, fm, B._containment(r.mesh, truth)["truth_outside_hull_pct"])
+                (m, fm, B._containment(mesh, truth)["truth_outside_hull_pct"])
             )
     for (name, res, mode), a in score.items():
         a = np.array(a)
