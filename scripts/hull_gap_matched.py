@@ -27,7 +27,8 @@ through the box).
 Outcome (docs/hull_accuracy.md, "Session nine"): a negative result. No variant moves
 pipeline / floor beyond the poses' spread; the bound of any detector of these gaps
 (their exact shapes, kept where a matched filter of that exact shape finds their mass at
-3-4 sigma) is hand 1.19-1.21 at 320x240 against the 1.15 target.
+3-4 sigma) is hand 1.20-1.21 at 320x240 against the 1.15 target (cut from the final
+polygons; 1.10 at 64 samples a pixel).
 Measured with ``scripts/hull_gap_matched_eval.py``.
 """
 
