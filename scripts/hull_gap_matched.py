@@ -24,17 +24,16 @@ tip's own lit excess, which otherwise wins every scan at the shortest length); `
 meet (``geo2``: accepted by the chi-square gain of that polygon against the trace, both
 through the box).
 
-Outcome (docs/hull_accuracy.md, "Session nine"): a negative result. No variant moves
+Outcome (docs/hull_accuracy.md, "Tried in session nine, second route"): a negative result. No variant moves
 pipeline / floor beyond the poses' spread; the bound of any detector of these gaps
 (their exact shapes, kept where a matched filter of that exact shape finds their mass at
-3-4 sigma) is hand 1.20-1.21 at 320x240 against the 1.15 target (cut from the final
-polygons; 1.10 at 64 samples a pixel).
+3-4 sigma) is hand 1.21 at 320x240 against the 1.15 target (cut from the final
+polygons; 1.12 at 64 samples a pixel).
 Measured with ``scripts/hull_gap_matched_eval.py``.
 """
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
@@ -69,15 +68,22 @@ _orig = PG.shadow_contours
 
 def coverage(rings, u0, v0, w, h, S=8):
     """(h, w) fraction of each pixel (crop origin u0, v0; pixel centres on integers) inside
-    the rings (even-odd), by an S x S supersampled fill."""
-    img = np.zeros((h * S, w * S), np.uint8)
-    pts = [
-        np.round(((np.asarray(r) - [u0 - 0.5, v0 - 0.5]) * S - 0.5) * 16).astype(np.int32)
-        for r in rings
-        if len(r) >= 3
-    ]
-    cv2.fillPoly(img, pts, 1, lineType=cv2.LINE_8, shift=4)
-    return img.reshape(h, S, w, S).mean(axis=(1, 3))
+    the rings (even-odd), from S x S sub-pixel centres tested against the rings exactly.
+
+    (``cv2.fillPoly`` on a fine grid, session eight's way, also fills every sub-pixel an
+    edge touches: each shadow grows by half a sub-pixel, 2.5 % on a 10 px square and 70 %
+    on a 0.3 px wedge 7 px long.)"""
+    from matplotlib.path import Path
+
+    xs = u0 - 0.5 + (np.arange(w * S) + 0.5) / S
+    ys = v0 - 0.5 + (np.arange(h * S) + 0.5) / S
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    inside = np.zeros(len(pts), bool)
+    for r in rings:
+        if len(r) >= 3:
+            inside ^= Path(np.asarray(r)).contains_points(pts)
+    return inside.reshape(h, S, w, S).mean(axis=(1, 3))
 
 
 def psf_from_edges(img_n, rings, cov, u0, v0, run_px=6.0, reach=4.0):
