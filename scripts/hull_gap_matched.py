@@ -24,11 +24,12 @@ tip's own lit excess, which otherwise wins every scan at the shortest length); `
 meet (``geo2``: accepted by the chi-square gain of that polygon against the trace, both
 through the box).
 
-Outcome (docs/hull_accuracy.md, "Tried in session nine, second route"): a negative result. No variant moves
-pipeline / floor beyond the poses' spread; the bound of any detector of these gaps
-(their exact shapes, kept where a matched filter of that exact shape finds their mass at
-3-4 sigma) is hand 1.21 at 320x240 against the 1.15 target (cut from the final
-polygons; 1.12 at 64 samples a pixel).
+Outcome (docs/hull_accuracy.md, "Tried in session nine, second route"): a negative
+result. At the benchmark's 4 samples a pixel no variant moves pipeline / floor beyond the
+poses' spread (at 64 samples it takes 0.01-0.02 off the hand's and the figure's); the
+bound of any detector of these gaps (their exact shapes, kept where a matched filter of
+that exact shape finds their mass at 3-4 sigma) is hand 1.21 at 320x240 against the 1.15
+target (cut from the final polygons; 1.12 at 64 samples a pixel).
 Measured with ``scripts/hull_gap_matched_eval.py``.
 """
 
