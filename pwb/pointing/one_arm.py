@@ -166,11 +166,15 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
         # from the side view's upper arm (pwb.pointing.shoulder)
         shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                     desk_z=desk_z, params=params)
+                                     desk_z=desk_z, params=params, light_world=light_world)
         if shoulder is not None:
             return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
-            and not arm.wide_hand and len(shadow.arms) == 1):
+            and not arm.wide_hand and len(shadow.arms) == 1
+            and not forearm_only(ray, params)):
+        # (not where the anchor lies on the forearm: the elbow model's upper arm runs from
+        # the upper-arm point to the elbow, and a forearm's point gives it the forearm's
+        # direction; development seeds: 3.5 -> 15.5, 4.4 -> 22.8, 6.1 -> 16.5 degrees)
         # bent in the side view, but no shoulder model kept: the elbow model's (one user:
         # where the side view merges two, its straight stretch may run into the other's)
         elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,

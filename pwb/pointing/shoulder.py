@@ -47,7 +47,7 @@ from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.side_view import local_direction
 from pwb.types import CameraModel
 
-__all__ = ["forearm_only", "run_length", "shoulder_image", "side_shoulder", "side_shoulder_ray",
+__all__ = ["end_on_elbow", "forearm_only", "run_length", "shoulder_image", "side_shoulder", "side_shoulder_ray",
            "turn_direction"]
 
 
@@ -253,7 +253,8 @@ def _trunk_meet(change, up, ud, s_end, t, level, params) -> np.ndarray | None:
 
 
 def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
-                  side_model: CameraModel, params: Pointing = POINTING) -> dict | None:
+                  side_model: CameraModel, params: Pointing = POINTING,
+                  light_world: np.ndarray | None = None) -> dict | None:
     """The shoulder of a forearm-only arm (module header), with what it was made from.
 
     Returns
@@ -284,6 +285,13 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
         if abs(den) < 1e-6 * float(np.linalg.norm(nrm)):
             return None
         elbow = a + (float(nrm @ (c - a)) / den) * fl
+        if light_world is not None and abs(float(np.linalg.norm(tip - elbow))
+                                           - params.forearm_hand_m) > params.shoulder_elbow_tol_m:
+            # the line from the anchor is not the forearm's (the anchor lies off its
+            # axis): the elbow on the light's plane of the forearm's shadow instead
+            found_e = end_on_elbow(tip, a, light_world, c, nrm, params)
+            if found_e is not None:
+                elbow = found_e
         e_im, t_im = project_points(side_model, np.stack([elbow, tip]))
         v = t_im - e_im
         if abs(float(v @ ud)) > math.cos(params.elbow_min_bend) * math.hypot(*v):
@@ -308,20 +316,72 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
     if not (1.0 - params.shoulder_width_tol) * min(widths) <= width <= (
             1.0 + params.shoulder_width_tol) * max(widths):
         return None  # not an upper arm's width: the stretch was another part's
-    k = int(abs(widths[1] - width) < abs(widths[0] - width))
+    # a root whose arm flexes beyond elbow_max_flexion is no pointing arm's (the other
+    # root's upper arm turned back toward the forearm): the width chooses among the rest
+    flex = [_flexion(s, elbow, tip) for s in roots]
+    fits = [f <= params.elbow_max_flexion for f in flex]
+    if not any(fits):
+        return None
+    if all(fits):
+        k = int(abs(widths[1] - width) < abs(widths[0] - width))
+    else:
+        k = fits.index(True)
     return {**found, "shoulder": roots[k], "elbow": elbow, "widths_px": widths,
             "roots": roots}
 
 
+def _flexion(shoulder, elbow, tip) -> float:
+    """The elbow's flexion (rad): the angle between the upper arm and the forearm."""
+    up, fore = elbow - shoulder, tip - elbow
+    c = float(up @ fore) / max(float(np.linalg.norm(up) * np.linalg.norm(fore)), 1e-12)
+    return math.acos(min(1.0, max(-1.0, c)))
+
+
+def end_on_elbow(tip_world: np.ndarray, anchor_world: np.ndarray, light_world: np.ndarray,
+                 center_world: np.ndarray, normal: np.ndarray, params: Pointing = POINTING
+                 ) -> np.ndarray | None:
+    """(3,) elbow of a forearm seen end-on (pointing at the side camera), or None.
+
+    The forearm lies in the light's plane through its shadow (the plane of the light, the
+    anchor ``anchor_world`` and the tip ``tip_world``, both on that plane) and in the plane
+    of the side camera's upper-arm midline (through ``center_world``, ``normal``: the
+    elbow's image lies on that midline); the elbow is where their line meets the sphere of
+    ``forearm_hand_m`` around the tip, the point farther from the side camera (the forearm
+    points at it). None where the planes cross at less than ``shoulder_plane_min_angle``
+    or the line misses the sphere."""
+    L = np.asarray(light_world, np.float64)
+    n_l = np.cross(np.asarray(anchor_world, np.float64) - L, np.asarray(tip_world) - L)
+    n_p = np.asarray(normal, np.float64)
+    nl, npn = float(np.linalg.norm(n_l)), float(np.linalg.norm(n_p))
+    if nl < 1e-12 or npn < 1e-12:
+        return None
+    n_l, n_p = n_l / nl, n_p / npn
+    d = np.cross(n_l, n_p)
+    sin_a = float(np.linalg.norm(d))
+    if sin_a < math.sin(params.shoulder_plane_min_angle):
+        return None
+    d /= sin_a
+    c = np.asarray(center_world, np.float64)
+    tip = np.asarray(tip_world, np.float64)
+    p0 = np.linalg.solve(np.stack([n_l, n_p, d]), np.array([n_l @ L, n_p @ c, d @ tip]))
+    w = p0 - tip  # p0 is the line's point nearest the tip (d . (p0 - tip) = 0)
+    disc = params.forearm_hand_m ** 2 - float(w @ w)
+    if disc < 0:
+        return None
+    roots = [p0 + sg * math.sqrt(disc) * d for sg in (-1.0, 1.0)]
+    return max(roots, key=lambda e: float(np.linalg.norm(e - c)))
+
+
 def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                       side_model: CameraModel, *, desk_z: float = 0.0,
-                      params: Pointing = POINTING) -> PointingRay | None:
+                      params: Pointing = POINTING,
+                      light_world: np.ndarray | None = None) -> PointingRay | None:
     """An ok ray re-anchored on :func:`side_shoulder`'s shoulder where its anchor lies on
     the forearm (:func:`forearm_only`); None where it does not or no shoulder is found, or
     the model's arm bends by less than ``shoulder_min_bend``."""
     if not forearm_only(ray, params):
         return None
-    found = side_shoulder(ray, side_arm, change, side_model, params)
+    found = side_shoulder(ray, side_arm, change, side_model, params, light_world)
     if found is None:
         return None
     shoulder, elbow, tip = found["shoulder"], found["elbow"], ray.fingertip_world
