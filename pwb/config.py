@@ -392,6 +392,8 @@ class Pointing:
     shoulder_width_tol: float = 0.25
     shoulder_elbow_tol_m: float = 0.08
     shoulder_plane_min_angle: float = 0.0
+    shoulder_upper_px: float = 80.0
+    shoulder_snap_px: float = 18.0
     #: ... and the arm it models must bend by at least this (rad, 15 degrees): a straight
     #: arm's forearm seen end-on fakes a bend of 10-12 degrees where the trunk's midline
     #: puts the shoulder's image a few px off, and its upper-arm point's ray is right.

@@ -37,7 +37,7 @@ from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.shoulder import forearm_only, side_shoulder_ray
+from pwb.pointing.shoulder import forearm_only, side_shoulder_ray, snapped_shoulder_ray
 from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
@@ -161,6 +161,12 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shoulder_model" and not arm.wide_hand
+            and len(shadow.arms) == 1):
+        # the body model's shoulder across the side camera's line of sight: where the
+        # side view shows it (pwb.pointing.shoulder.snapped_shoulder_ray)
+        return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                    desk_z=desk_z, params=params)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
             and len(shadow.arms) == 1 and forearm_only(ray, params)):
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
@@ -180,7 +186,9 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,
                           under_model, light_world, desk_z=desk_z, params=params)
         if elbow is not None:
-            ray = elbow
+            # its shoulder, too, where the side view shows it
+            ray = snapped_shoulder_ray(elbow, side_arm, side.regions.change, side_model,
+                                       desk_z=desk_z, params=params)
     return ray
 
 
