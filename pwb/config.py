@@ -391,7 +391,12 @@ class Pointing:
     upper_arm_radius_m: float = 0.0425
     shoulder_width_tol: float = 0.25
     shoulder_elbow_tol_m: float = 0.08
-    shoulder_plane_min_angle: float = 0.0
+    #: A body model's shoulder moved onto the side view's shoulder image
+    #: (``pwb.pointing.shoulder.snapped_shoulder_ray``): the upper arm's stretch is
+    #: followed this far (side px) from the crossing before the turn into the trunk is
+    #: searched, and an image farther than this (px) from the model shoulder's is another
+    #: part's outline (on the development seeds' bent arms the model shoulder's image is
+    #: 1.5 px from the true shoulder's (median), the side view's shoulder image 1.8 px).
     shoulder_upper_px: float = 80.0
     shoulder_snap_px: float = 18.0
     #: ... and the arm it models must bend by at least this (rad, 15 degrees): a straight

@@ -29,7 +29,17 @@ apparent width tells them apart: it is ``2 upper_arm_radius_m`` seen at the dept
 middle, so the root whose predicted width is nearer the measured one is kept
 (``arm_source == "side_shoulder"``). The elbow must lie ``forearm_hand_m`` from the tip
 (within ``shoulder_elbow_tol_m``) and the model's arm bend by ``shoulder_min_bend`` at
-least; see ``docs/pointing.md`` for what it was measured on.
+least; see ``docs/pointing.md`` for what it was measured on. Where the anchor's line to the
+tip misses the elbow of an end-on forearm (the anchor off the forearm's axis), the elbow
+is placed on the light's plane of the forearm's shadow instead (:func:`end_on_elbow`), and
+a root whose elbow would flex beyond ``elbow_max_flexion`` is not the arm's
+(:func:`pick_root`).
+
+The same shoulder image also corrects the body models' shoulders (``"shoulder_model"``,
+``"elbow_model"``, placed from the upper arm's measured axis, a few degrees off carried
+0.3 m and more): :func:`snapped_shoulder_ray` moves such a shoulder across the side
+camera's line of sight onto the side ray through the shoulder's image, keeping its depth,
+where the model's arm is bent (a straight arm's model is near its line already).
 """
 
 from __future__ import annotations
@@ -47,8 +57,9 @@ from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.side_view import local_direction
 from pwb.types import CameraModel
 
-__all__ = ["end_on_elbow", "forearm_only", "run_length", "shoulder_image", "side_shoulder", "side_shoulder_ray",
-           "snapped_shoulder_ray", "turn_direction", "upper_arm_shoulder_image"]
+__all__ = ["end_on_elbow", "forearm_only", "pick_root", "run_length", "shoulder_image",
+           "side_shoulder", "side_shoulder_ray", "snapped_shoulder_ray", "turn_direction",
+           "upper_arm_shoulder_image"]
 
 
 def forearm_only(ray: PointingRay, params: Pointing = POINTING) -> bool:
@@ -378,18 +389,27 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
     if not (1.0 - params.shoulder_width_tol) * min(widths) <= width <= (
             1.0 + params.shoulder_width_tol) * max(widths):
         return None  # not an upper arm's width: the stretch was another part's
-    # a root whose arm flexes beyond elbow_max_flexion is no pointing arm's (the other
-    # root's upper arm turned back toward the forearm): the width chooses among the rest
-    flex = [_flexion(s, elbow, tip) for s in roots]
-    fits = [f <= params.elbow_max_flexion for f in flex]
-    if not any(fits):
+    k = pick_root(roots, widths, width, elbow, tip, params)
+    if k is None:
         return None
-    if all(fits):
-        k = int(abs(widths[1] - width) < abs(widths[0] - width))
-    else:
-        k = fits.index(True)
     return {**found, "shoulder": roots[k], "elbow": elbow, "widths_px": widths,
             "roots": roots}
+
+
+def pick_root(roots, widths_px, width_px: float, elbow_world: np.ndarray,
+              tip_world: np.ndarray, params: Pointing = POINTING) -> int | None:
+    """Which of the two shoulders on the side ray (``roots``, (3,) world m each) is the
+    arm's: not one whose elbow flexes beyond ``elbow_max_flexion`` (its upper arm turned
+    back along the forearm: no pointing arm's); of two that fit, the one whose predicted
+    upper-arm width (``widths_px``) is nearer the measured ``width_px``. None where
+    neither fits."""
+    fits = [_flexion(np.asarray(s), elbow_world, tip_world) <= params.elbow_max_flexion
+            for s in roots]
+    if not any(fits):
+        return None
+    if not all(fits):
+        return fits.index(True)
+    return int(abs(widths_px[1] - width_px) < abs(widths_px[0] - width_px))
 
 
 def _flexion(shoulder, elbow, tip) -> float:
@@ -409,8 +429,7 @@ def end_on_elbow(tip_world: np.ndarray, anchor_world: np.ndarray, light_world: n
     of the side camera's upper-arm midline (through ``center_world``, ``normal``: the
     elbow's image lies on that midline); the elbow is where their line meets the sphere of
     ``forearm_hand_m`` around the tip, the point farther from the side camera (the forearm
-    points at it). None where the planes cross at less than ``shoulder_plane_min_angle``
-    or the line misses the sphere."""
+    points at it). None where the planes are parallel or the line misses the sphere."""
     L = np.asarray(light_world, np.float64)
     n_l = np.cross(np.asarray(anchor_world, np.float64) - L, np.asarray(tip_world) - L)
     n_p = np.asarray(normal, np.float64)
@@ -420,7 +439,7 @@ def end_on_elbow(tip_world: np.ndarray, anchor_world: np.ndarray, light_world: n
     n_l, n_p = n_l / nl, n_p / npn
     d = np.cross(n_l, n_p)
     sin_a = float(np.linalg.norm(d))
-    if sin_a < math.sin(params.shoulder_plane_min_angle):
+    if sin_a < 1e-6:
         return None
     d /= sin_a
     c = np.asarray(center_world, np.float64)

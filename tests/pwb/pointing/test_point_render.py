@@ -249,6 +249,25 @@ def test_a_forearm_only_shadow_is_anchored_on_the_side_views_shoulder(scene):
     assert tip_e < 1.5 and dir_e < 4.0
 
 
+def test_a_body_models_shoulder_is_moved_onto_the_side_views_shoulder(scene):
+    """A bent arm (elbow 55 degrees) whose shoulder model's upper-arm axis is a few degrees
+    off: the shoulder moved across the side camera's line of sight onto the side view's
+    shoulder image (:func:`pwb.pointing.shoulder.snapped_shoulder_ray`); without it this
+    pose's ray was 7.0 degrees off here (development seed 3131, pose 48: 7.5)."""
+    from twin.arm import ArmPose
+
+    yaw, pitch, elbow, wp, wy, roll = np.radians((-41.4, -57.0, 55.4, 15.4, -0.6, 16.5))
+    pose = ArmPose(shoulder=(-0.107, -0.749, 0.384), yaw=yaw, pitch=pitch, elbow=elbow,
+                   wrist_pitch=wp, wrist_yaw=wy, roll=roll)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 440)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "shoulder_model"
+    tip_e, dir_e, _ = _errors(ray, kp)
+    # (its tip is 4 cm off on this pose, before this change too: not this test's)
+    assert tip_e < 5.0 and dir_e < 3.0
+
+
 def test_a_bent_arm_crossing_the_edge_obliquely_is_one_arm(scene):
     """A bent arm's shadow crosses the desk's front edge along its upper arm, 50 degrees
     off the line to its tip: across that line the border run is wider than two arms

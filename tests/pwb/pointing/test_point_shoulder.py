@@ -78,3 +78,50 @@ def test_forearm_only_is_told_by_the_anchors_distance_to_the_tip():
     assert not forearm_only(ray(POINTING.forearm_hand_m + POINTING.shoulder_anchor_margin_m
                                 + 0.01))
     assert not forearm_only(PointingRay.failed("parallel", 0.0))
+
+
+def test_end_on_elbow_is_on_both_planes_and_the_forearms_sphere():
+    """A forearm pointing at the side camera: the elbow where the light's plane of its
+    shadow and the side view's upper-arm plane meet, ``forearm_hand_m`` from the tip, the
+    point farther from the camera."""
+    from pwb.pointing.shoulder import end_on_elbow
+
+    light = np.array([0.0, -1.2, 2.0])
+    cam = np.array([1.3, 0.0, 0.4])
+    tip = np.array([0.3, 0.05, 0.2])
+    d = np.array([-0.85, -0.3, 0.25])
+    elbow = tip + POINTING.forearm_hand_m * d / np.linalg.norm(d)
+    anchor = tip + 0.8 * (elbow - tip) + 0.3 * (light - tip)  # on the light's plane
+    shoulder = elbow + np.array([0.05, -0.1, 0.28])
+    normal = np.cross(elbow - cam, shoulder - cam)  # the upper arm's plane through cam
+    got = end_on_elbow(tip, anchor, light, cam, normal)
+    assert got is not None and np.linalg.norm(got - elbow) < 1e-9
+    # the planes parallel: none
+    n_light = np.cross(anchor - light, tip - light)
+    assert end_on_elbow(tip, anchor, light, cam, n_light) is None
+
+
+def test_pick_root_drops_a_shoulder_beyond_the_largest_flexion():
+    from pwb.pointing.shoulder import pick_root
+
+    tip = np.array([0.0, 0.45, 0.0])
+    elbow = np.zeros(3)
+    ahead = np.array([0.0, 0.28, -0.1])  # upper arm turned back along the forearm
+    behind = np.array([0.0, -0.25, -0.16])  # flexed ~33 degrees
+    # the width alone would choose the first (nearer its prediction)
+    assert pick_root([ahead, behind], [20.0, 16.0], 19.5, elbow, tip) == 1
+    assert pick_root([behind, behind], [20.0, 16.0], 19.5, elbow, tip) == 0
+    assert pick_root([ahead, ahead], [20.0, 16.0], 19.5, elbow, tip) is None
+
+
+def test_a_straight_models_shoulder_is_not_moved():
+    """A body model whose arm bends by less than ``shoulder_min_bend`` keeps its shoulder
+    (no image is looked at: the change image here is None)."""
+    from pwb.pointing.shoulder import snapped_shoulder_ray
+
+    tip = np.array([0.0, 0.3, 0.2])
+    shoulder = np.array([0.0, -0.45, 0.45])
+    elbow = shoulder + 0.3 * (tip - shoulder) / np.linalg.norm(tip - shoulder)
+    ray = PointingRay(True, "", 0.0, tip, shoulder, np.array([0.0, 1.0, 0.0]), None, 0.5,
+                      0.0, "shoulder_model", elbow_world=elbow + np.array([0.0, 0.0, 0.02]))
+    assert snapped_shoulder_ray(ray, None, None, None) is ray
