@@ -37,7 +37,8 @@ from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.shoulder import forearm_only, side_shoulder_ray, snapped_shoulder_ray
+from pwb.pointing.shoulder import (forearm_only, side_line_shoulder_ray, side_shoulder_ray,
+                                  snapped_shoulder_ray)
 from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
@@ -189,6 +190,13 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
             # its shoulder, too, where the side view shows it
             ray = snapped_shoulder_ray(elbow, side_arm, side.regions.change, side_model,
                                        desk_z=desk_z, params=params)
+        else:
+            # no body model fits: the shoulder on the side view's shoulder ray, where it
+            # passes the line from the tip through the upper-arm point
+            line = side_line_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                          desk_z=desk_z, params=params)
+            if line is not None:
+                ray = line
     return ray
 
 

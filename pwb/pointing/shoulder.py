@@ -58,7 +58,8 @@ from pwb.pointing.side_view import local_direction
 from pwb.types import CameraModel
 
 __all__ = ["end_on_elbow", "forearm_only", "pick_root", "run_length", "shoulder_image",
-           "side_shoulder", "side_shoulder_ray", "snapped_shoulder_ray", "turn_direction",
+           "side_line_shoulder_ray", "side_shoulder", "side_shoulder_ray",
+           "snapped_shoulder_ray", "turn_direction",
            "upper_arm_shoulder_image"]
 
 
@@ -323,6 +324,33 @@ def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
     return replace(ray, arm_world=shoulder, direction_world=v,
                    cursor_desk=desk_cursor(tip, v, desk_z),
                    elbow_world=ray.elbow_world + (shoulder - ray.arm_world))
+
+
+def side_line_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
+                           side_model: CameraModel, *, desk_z: float = 0.0,
+                           params: Pointing = POINTING) -> PointingRay | None:
+    """An ok ray anchored on the upper-arm point re-anchored on the side view's shoulder:
+    the point of the side ray through the shoulder's image
+    (:func:`upper_arm_shoulder_image`) nearest the line from the tip through the anchor,
+    carried on (``arm_source == "side_shoulder"``). For an arm the side view shows bent but
+    no body model fits: the anchor lies on the upper arm, 5-25 cm from the shoulder, and
+    the ray from it runs 5-15 degrees off (``docs/pointing.md``, session 9). None where the
+    image is not found or that point lies more than ``upper_arm_m`` from the anchor."""
+    s_img = upper_arm_shoulder_image(side_arm, change, params)
+    if s_img is None or side_model is None:
+        return None
+    c = camera_center(side_model)
+    r_s = camera_rays(side_model, s_img[None])[0]
+    a, tip = ray.arm_world, ray.fingertip_world
+    u = a - tip
+    u = u / math.sqrt(float(u @ u))
+    shoulder = _nearest_on_ray(c, r_s, a, u)
+    if float(np.linalg.norm(shoulder - a)) > params.upper_arm_m:
+        return None
+    v = tip - shoulder
+    v = v / math.sqrt(float(v @ v))
+    return replace(ray, arm_world=shoulder, direction_world=v,
+                   cursor_desk=desk_cursor(tip, v, desk_z), arm_source="side_shoulder")
 
 
 def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
