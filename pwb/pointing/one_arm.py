@@ -37,8 +37,12 @@ from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.shoulder import (forearm_only, side_line_shoulder_ray, side_shoulder_ray,
-                                  snapped_shoulder_ray)
+from pwb.pointing.shoulder import (
+    forearm_only,
+    side_line_shoulder_ray,
+    side_shoulder_ray,
+    snapped_shoulder_ray,
+)
 from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
