@@ -268,6 +268,42 @@ def test_a_body_models_shoulder_is_moved_onto_the_side_views_shoulder(scene):
     assert tip_e < 5.0 and dir_e < 3.0
 
 
+def test_a_bent_arm_without_a_body_model_is_anchored_on_the_side_views_shoulder(scene):
+    """Bent 58 degrees, the side view bent but neither body model fits: the shoulder on
+    the side ray through the side view's shoulder image, where it passes the line from the
+    tip through the upper-arm point (:func:`pwb.pointing.shoulder.side_line_shoulder_ray`);
+    from the upper-arm point this ray was 7.5 degrees off (development seed 3131, pose
+    74)."""
+    from twin.arm import ArmPose
+
+    yaw, pitch, elbow, wp, wy, roll = np.radians((-9.1, -61.5, 58.2, 14.7, -2.2, -28.4))
+    pose = ArmPose(shoulder=(-0.048, -0.719, 0.423), yaw=yaw, pitch=pitch, elbow=elbow,
+                   wrist_pitch=wp, wrist_yaw=wy, roll=roll)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 450)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "side_shoulder"
+    tip_e, dir_e, _ = _errors(ray, kp)
+    assert tip_e < 1.5 and dir_e < 2.0
+
+
+def test_a_forearm_anchor_gets_no_elbow_model(scene):
+    """A forearm-only shadow (the anchor on the forearm) whose side-view shoulder is not
+    found: the elbow model would run its upper arm from that forearm point (15.3 degrees
+    off on this pose, development seed 3131, pose 46); the forearm's line is kept (3.6)."""
+    from twin.arm import ArmPose
+
+    yaw, pitch, elbow, wp, wy, roll = np.radians((-51.3, -63.1, 53.4, -1.4, 1.0, 10.8))
+    pose = ArmPose(shoulder=(-0.213, -0.772, 0.425), yaw=yaw, pitch=pitch, elbow=elbow,
+                   wrist_pitch=wp, wrist_yaw=wy, roll=roll)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 460)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "shadow_origin"
+    _, dir_e, _ = _errors(ray, kp)
+    assert dir_e < 6.0
+
+
 def test_a_bent_arm_crossing_the_edge_obliquely_is_one_arm(scene):
     """A bent arm's shadow crosses the desk's front edge along its upper arm, 50 degrees
     off the line to its tip: across that line the border run is wider than two arms
