@@ -392,7 +392,7 @@ class Pointing:
     shoulder_width_tol: float = 0.25
     shoulder_elbow_tol_m: float = 0.08
     #: A body model's shoulder moved onto the side view's shoulder image
-    #: (``pwb.pointing.shoulder.snapped_shoulder_ray``): the upper arm's stretch is
+    #: (``pwb.pointing.seen_shoulder.snapped_shoulder_ray``): the upper arm's stretch is
     #: followed this far (side px) from the crossing before the turn into the trunk is
     #: searched, and an image farther than this (px) from the model shoulder's is another
     #: part's outline (on the development seeds' bent arms the model shoulder's image is

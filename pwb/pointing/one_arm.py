@@ -36,13 +36,9 @@ from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
+from pwb.pointing.seen_shoulder import side_line_shoulder_ray, snapped_shoulder_ray
 from pwb.pointing.shadow_view import shadow_axis_edges
-from pwb.pointing.shoulder import (
-    forearm_only,
-    side_line_shoulder_ray,
-    side_shoulder_ray,
-    snapped_shoulder_ray,
-)
+from pwb.pointing.shoulder import forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend
 from pwb.pointing.triangulation import shadow_of, shadow_plane, triangulate
 from pwb.types import CameraModel
@@ -169,7 +165,7 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
     if (ray.ok and ray.arm_source == "shoulder_model" and not arm.wide_hand
             and len(shadow.arms) == 1):
         # the body model's shoulder across the side camera's line of sight: where the
-        # side view shows it (pwb.pointing.shoulder.snapped_shoulder_ray)
+        # side view shows it (pwb.pointing.seen_shoulder.snapped_shoulder_ray)
         return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
                                     desk_z=desk_z, params=params)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand

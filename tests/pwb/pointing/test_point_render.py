@@ -252,7 +252,7 @@ def test_a_forearm_only_shadow_is_anchored_on_the_side_views_shoulder(scene):
 def test_a_body_models_shoulder_is_moved_onto_the_side_views_shoulder(scene):
     """A bent arm (elbow 55 degrees) whose shoulder model's upper-arm axis is a few degrees
     off: the shoulder moved across the side camera's line of sight onto the side view's
-    shoulder image (:func:`pwb.pointing.shoulder.snapped_shoulder_ray`); without it this
+    shoulder image (:func:`pwb.pointing.seen_shoulder.snapped_shoulder_ray`); without it this
     pose's ray was 7.0 degrees off here (development seed 3131, pose 48: 7.5)."""
     from twin.arm import ArmPose
 
@@ -271,7 +271,7 @@ def test_a_body_models_shoulder_is_moved_onto_the_side_views_shoulder(scene):
 def test_a_bent_arm_without_a_body_model_is_anchored_on_the_side_views_shoulder(scene):
     """Bent 58 degrees, the side view bent but neither body model fits: the shoulder on
     the side ray through the side view's shoulder image, where it passes the line from the
-    tip through the upper-arm point (:func:`pwb.pointing.shoulder.side_line_shoulder_ray`);
+    tip through the upper-arm point (:func:`pwb.pointing.seen_shoulder.side_line_shoulder_ray`);
     from the upper-arm point this ray was 7.5 degrees off (development seed 3131, pose
     74)."""
     from twin.arm import ArmPose

@@ -117,7 +117,7 @@ def test_pick_root_drops_a_shoulder_beyond_the_largest_flexion():
 def test_a_straight_models_shoulder_is_not_moved():
     """A body model whose arm bends by less than ``shoulder_min_bend`` keeps its shoulder
     (no image is looked at: the change image here is None)."""
-    from pwb.pointing.shoulder import snapped_shoulder_ray
+    from pwb.pointing.seen_shoulder import snapped_shoulder_ray
 
     tip = np.array([0.0, 0.3, 0.2])
     shoulder = np.array([0.0, -0.45, 0.45])

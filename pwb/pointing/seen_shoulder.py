@@ -1,0 +1,121 @@
+"""The body models' shoulders where the side view sees the shoulder.
+
+Stage: pointing, 3D with look-ups in the side view's change image (issue 16, point 3;
+``docs/pointing.md``, session 9). The side camera sees the shoulder: from the upper arm's
+edges at the crossing, its straight stretch away from the tip, the turn into the trunk
+and the trunk's midline meeting the upper arm's give the shoulder's image
+(:func:`upper_arm_shoulder_image`, as :func:`pwb.pointing.shoulder.shoulder_image` finds
+it past a forearm). The body models' shoulders (``"shoulder_model"``, ``"elbow_model"``)
+come from the upper arm's axis measured at the crossing, a few degrees off carried 0.3 m
+and more back: :func:`snapped_shoulder_ray` moves such a shoulder across the side
+camera's line of sight onto the side ray through the shoulder's image, keeping its depth,
+where the model's arm is bent (a straight arm's model is near its line already). Where
+the side view shows a bend but no body model fits, :func:`side_line_shoulder_ray` anchors
+the ray on that side ray where it passes the line from the tip through the upper-arm
+point. Both run only on pointing hands the side view shows bent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from pwb.config import POINTING, Pointing
+from pwb.pointing.kernels import limb_edges
+from pwb.pointing.projection import camera_center, camera_rays, project_points
+from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.shoulder import _flexion, _midline, _nearest_on_ray, _trunk_meet, turn_direction
+from pwb.types import CameraModel
+
+__all__ = ["side_line_shoulder_ray", "snapped_shoulder_ray", "upper_arm_shoulder_image"]
+
+
+def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
+                             params: Pointing = POINTING) -> np.ndarray | None:
+    """(2,) px: the shoulder's image found from the side view's upper arm at the crossing.
+
+    The upper arm's edges at the crossing (``axis_left_img``, ``axis_right_img``,
+    ``axis_dir_img``) give its midline; its straight stretch away from the tip ends where
+    the silhouette turns into the trunk (:func:`turn_direction`), whose midline meets the
+    upper arm's at the shoulder (as in :func:`shoulder_image`). None where the crossing's
+    edges are not measured or the turn or the trunk is not found."""
+    if (change is None or side_arm.crossing_img is None or side_arm.axis_dir_img is None
+            or side_arm.axis_left_img is None or side_arm.axis_right_img is None):
+        return None
+    level = params.side_level
+    x = np.asarray(side_arm.crossing_img, np.float64)
+    ud = np.asarray(side_arm.axis_dir_img, np.float64)
+    if ud @ (x - np.asarray(side_arm.tip_img, np.float64)) < 0:
+        ud = -ud
+    up = (0.5 * (np.asarray(side_arm.axis_left_img) + np.asarray(side_arm.axis_right_img))
+          ).mean(axis=0)
+    ue = limb_edges(change, x, ud, level, t_range=(0.0, params.shoulder_upper_px),
+                    half_width_px=25.0)
+    s_end = x if ue is None else _midline(ue)[2]
+    t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
+                       max_px=params.shoulder_search_px)
+    return None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params)
+
+
+def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
+                         side_model: CameraModel, *, desk_z: float = 0.0,
+                         params: Pointing = POINTING) -> PointingRay:
+    """A body model's ray (``"shoulder_model"``, ``"elbow_model"``) whose shoulder is moved
+    across the side camera's line of sight onto the side ray through the side view's
+    shoulder image (:func:`upper_arm_shoulder_image`), at the model's depth (the point of
+    that ray nearest the model's shoulder); ``ray`` itself where the model's arm bends by
+    less than ``shoulder_min_bend`` (a straight arm whose side view looks bent: its
+    shoulder model is near its line already), the image is not found, or it lies farther
+    than ``shoulder_snap_px`` from the model shoulder's image (another part's outline).
+
+    The side camera sees the shoulder, to a few px; the model places it from the upper
+    arm's axis measured at the crossing, carried ``upper_arm_m`` and more back, whose
+    error of a few degrees puts it 5-15 cm off (``docs/pointing.md``, session 9)."""
+    if ray.elbow_world is None or _flexion(ray.arm_world, ray.elbow_world,
+                                           ray.fingertip_world) < params.shoulder_min_bend:
+        return ray
+    s_img = upper_arm_shoulder_image(side_arm, change, params)
+    if s_img is None:
+        return ray
+    model_img = project_points(side_model, ray.arm_world[None])[0]
+    off = model_img - s_img
+    if math.hypot(float(off[0]), float(off[1])) > params.shoulder_snap_px:
+        return ray
+    c = camera_center(side_model)
+    r_s = camera_rays(side_model, s_img[None])[0]
+    shoulder = c + float((ray.arm_world - c) @ r_s) * r_s
+    tip = ray.fingertip_world
+    v = tip - shoulder
+    v = v / math.sqrt(float(v @ v))
+    return replace(ray, arm_world=shoulder, direction_world=v,
+                   cursor_desk=desk_cursor(tip, v, desk_z),
+                   elbow_world=ray.elbow_world + (shoulder - ray.arm_world))
+
+
+def side_line_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
+                           side_model: CameraModel, *, desk_z: float = 0.0,
+                           params: Pointing = POINTING) -> PointingRay | None:
+    """An ok ray anchored on the upper-arm point re-anchored on the side view's shoulder:
+    the point of the side ray through the shoulder's image
+    (:func:`upper_arm_shoulder_image`) nearest the line from the tip through the anchor,
+    carried on (``arm_source == "side_shoulder"``). For an arm the side view shows bent but
+    no body model fits: the anchor lies on the upper arm, 5-25 cm from the shoulder, and
+    the ray from it runs 5-15 degrees off (``docs/pointing.md``, session 9). None where the
+    image is not found or that point lies more than ``upper_arm_m`` from the anchor."""
+    s_img = upper_arm_shoulder_image(side_arm, change, params)
+    if s_img is None or side_model is None:
+        return None
+    c = camera_center(side_model)
+    r_s = camera_rays(side_model, s_img[None])[0]
+    a, tip = ray.arm_world, ray.fingertip_world
+    u = a - tip
+    u = u / math.sqrt(float(u @ u))
+    shoulder = _nearest_on_ray(c, r_s, a, u)
+    if float(np.linalg.norm(shoulder - a)) > params.upper_arm_m:
+        return None
+    v = tip - shoulder
+    v = v / math.sqrt(float(v @ v))
+    return replace(ray, arm_world=shoulder, direction_world=v,
+                   cursor_desk=desk_cursor(tip, v, desk_z), arm_source="side_shoulder")
