@@ -11,7 +11,10 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`pwb.pointing.body.elbow_ray`: the shoulder through the side view's elbow);
   where the anchor lies on the forearm (the upper arm's shadow off the desk), before
   that, the shoulder measured in the side view
-  (:func:`pwb.pointing.shoulder.side_shoulder_ray`);
+  (:func:`pwb.pointing.shoulder.side_shoulder_ray`; no elbow model on such an anchor);
+  a body model's shoulder moved onto the side view's shoulder image, and where neither
+  body model fits, the shoulder on that image's side ray
+  (:mod:`pwb.pointing.seen_shoulder`);
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
