@@ -169,27 +169,36 @@ def behind_other_arm(ray, tip_img: np.ndarray, other, side_model: CameraModel,
 
 
 def off_other_arm(rays: list, used: list, i: int, j: int, side, side_model: CameraModel,
-                  params: Pointing, lines_of, ray_of) -> None:
+                  params: Pointing, lines_of, ray_of, hold_of=None) -> None:
     """Where exactly one of arms ``i``, ``j`` (ok rays in ``rays``, made from the side arms
-    ``used``) has its side tip on the other's arm short of that arm's tip and behind it
-    (:func:`behind_other_arm`: its light line crossed the other user's finger or forearm,
-    nearer the side camera), it takes the last exit of its line off that arm
-    (:func:`other_hand`), kept when its ray is ok; in place. ``lines_of(k)``: arm ``k``'s
+    ``used``) has its side tip on the other's arm short of that arm's tip
+    (:func:`on_arm_image`: its light line crossed the other user's finger or forearm), it
+    takes the last exit of its line off that arm (:func:`other_hand`), kept when its ray
+    is ok; in place. Where its line has no such exit and its tip lies nearer the side
+    camera than the other arm there (not :func:`behind_other_arm`: the nearer user's
+    light line ran on past its own tip, hidden in the merged silhouette or missed by the
+    line, onto the farther user's arm), it is held instead (``hold_of(k)``, arm ``k``'s
+    :func:`held_ray`, when not None). ``lines_of(k)``: arm ``k``'s
     :class:`~pwb.pointing.observations.LightLines`; ``ray_of(k, side_arm)``: its ray from
     another side tip."""
-    on = [behind_other_arm(rays[i], used[i].tip_img, rays[j], side_model, params),
-          behind_other_arm(rays[j], used[j].tip_img, rays[i], side_model, params)]
+    imgs = [project_points(side_model, _arm_points(rays[k])) for k in (i, j)]
+    on = [on_arm_image(used[i].tip_img, imgs[1], params),
+          on_arm_image(used[j].tip_img, imgs[0], params)]
     if on[0] == on[1]:
         return
     q = 0 if on[0] else 1
     k, o = (i, j)[q], (j, i)[q]
-    alt = other_hand(used[k], side, lines_of(k), params,
-                     avoid=project_points(side_model, _arm_points(rays[o])))
-    if alt is None:
+    alt = other_hand(used[k], side, lines_of(k), params, avoid=imgs[1 - q])
+    if alt is not None:
+        ray = ray_of(k, alt)
+        if ray.ok:
+            rays[k], used[k] = ray, alt
         return
-    ray = ray_of(k, alt)
-    if ray.ok:
-        rays[k], used[k] = ray, alt
+    if hold_of is not None and not behind_other_arm(rays[k], used[k].tip_img, rays[o],
+                                                    side_model, params):
+        held = hold_of(k)
+        if held is not None:
+            rays[k] = held
 
 
 def held_ray(arm, light_world: np.ndarray, last, last_tip: np.ndarray,

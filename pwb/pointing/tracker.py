@@ -41,7 +41,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.border import ChangeBuffer
-from pwb.pointing.continuity import off_other_arm, other_hand, retry_refused
+from pwb.pointing.continuity import held_ray, retry_refused
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import (
@@ -53,6 +53,7 @@ from pwb.pointing.observations import (
 from pwb.pointing.one_arm import arm_ray
 from pwb.pointing.overlap import mend_side
 from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.several import apart, lines_of, one_hand_each
 from pwb.pointing.shadow_view import (
     analyze_shadow,
     shadow_on_desk,
@@ -195,7 +196,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         # two users: an upper arm's side edge may be the other arm's (pwb.pointing.overlap)
         side = mend_side(shadow, side, [
             None if sa is None or a.length_px < params.min_length_px else
-            _lines_of(lines, k, a, light_world, side_model, desk_z, params)
+            lines_of(lines, k, a, light_world, side_model, desk_z, params)
             for k, (a, sa) in enumerate(zip(shadow.arms, side.arms, strict=True))],
             side_model, under_model, light_world, desk_z=desk_z, params=params)
     rays, used = [], []  # each ray and the side arm (its side tip) it was made from
@@ -216,7 +217,7 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
             # behind it (pwb.pointing.continuity.retry_refused)
             ray, side_arm = retry_refused(
                 ray, arm, side_arm, side.regions.change,
-                _lines_of(lines, i, arm, light_world, side_model, desk_z, params),
+                lines_of(lines, i, arm, light_world, side_model, desk_z, params),
                 previous_tips.get(ids[i]), (previous_rays or {}).get(ids[i]),
                 lambda c, k=i: arm_ray(shadow, k, c, side, side_model, light_world,
                                        desk_z=desk_z, timestamp=timestamp, params=params,
@@ -225,75 +226,20 @@ def pair_rays(shadow: ShadowObservation, side: SideObservation, side_model: Came
         rays.append(ray)
         used.append(side_arm)
     if len(rays) > 1:
-        rays = _one_hand_each(rays, used, shadow, side, side_model, light_world, desk_z=desk_z,
-                              timestamp=timestamp, params=params, under_model=under_model,
-                              lines=lines)
-        rays = _apart(rays, params, timestamp)
+        def hold(k: int) -> PointingRay | None:
+            # arm k's tip held on its shadow tip's light ray (continuity.held_ray)
+            tip = previous_tips.get(ids[k]) if several else None
+            last = (previous_rays or {}).get(ids[k]) if several else None
+            return None if tip is None or last is None else held_ray(
+                shadow.arms[k], light_world, last, tip, params, timestamp=timestamp,
+                desk_z=desk_z)
+        rays = one_hand_each(rays, used, shadow, side, side_model, light_world, desk_z=desk_z,
+                             timestamp=timestamp, params=params, under_model=under_model,
+                             lines=lines, hold_of=hold)
+        rays = apart(rays, params, timestamp)
     if ids is not None:
         rays = [evolve(r, arm_id=int(i)) for r, i in zip(rays, ids, strict=True)]
     return rays
-
-
-def _lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
-              ) -> LightLines:
-    """Shadow arm ``i``'s light lines: the ones given (``lines[i]``), else computed."""
-    ln = lines[i] if lines is not None else None
-    return ln if ln is not None else light_lines(arm.origin_desk, arm.tip_desk, light_world,
-                                                 side_model, desk_z=desk_z, params=params)
-
-
-def _one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservation,
-                   side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
-                   *, desk_z: float, timestamp: float, params: Pointing,
-                   under_model: CameraModel | None,
-                   lines: list[LightLines | None] | None = None) -> list[PointingRay]:
-    """One hand of the side view is one arm's: where two arms' side tips (``used``, the
-    side arms their rays were made from) lie within ``side_tip_radius_px`` of each other
-    and only one of them has another exit on its light line, that one takes it (the last
-    of its others, :func:`pwb.pointing.continuity.other_hand`), kept when its ray is ok.
-    Where neither has (two tips on one line of sight: each right in its own shadow plane)
-    or both have, both stay."""
-    out = list(rays)
-    n = len(rays)
-    for i in range(n):
-        for j in range(i + 1, n):
-            if not (out[i].ok and out[j].ok) or "continuity" in (out[i].arm_source,
-                                                                 out[j].arm_source):
-                continue  # a held ray's side tip is not its own (continuity.held_ray)
-            if np.linalg.norm(used[i].tip_img - used[j].tip_img) > params.side_tip_radius_px:
-                off_other_arm(out, used, i, j, side, side_model, params, lambda k: _lines_of(
-                    lines, k, shadow.arms[k], light_world, side_model, desk_z, params),
-                    lambda k, alt: arm_ray(shadow, k, alt, side, side_model, light_world,
-                                           desk_z=desk_z, timestamp=timestamp,
-                                           params=params, under_model=under_model))
-                continue
-            alts = [other_hand(used[k], side,
-                               _lines_of(lines, k, shadow.arms[k], light_world, side_model,
-                                         desk_z, params), params)
-                    for k in (i, j)]
-            if (alts[0] is None) == (alts[1] is None):
-                continue
-            q = 0 if alts[0] is not None else 1
-            k = (i, j)[q]
-            ray = arm_ray(shadow, k, alts[q], side, side_model, light_world, desk_z=desk_z,
-                          timestamp=timestamp, params=params, under_model=under_model)
-            if ray.ok:
-                out[k], used[k] = ray, alts[q]
-    return out
-
-
-def _apart(rays: list[PointingRay], params: Pointing, timestamp: float) -> list[PointingRay]:
-    """Rays of several arms, each failed ``ambiguous`` where it and another were both
-    found on one arm (their 3D fingertips coincide). Each ray already passed its own
-    consistency check: its fingertip's shadow lands on its own shadow's fingertip."""
-    out = list(rays)
-    for i in range(len(rays)):
-        for j in range(i + 1, len(rays)):
-            a, b = rays[i], rays[j]
-            if a.ok and b.ok and np.linalg.norm(a.fingertip_world - b.fingertip_world) < (
-                    params.min_tip_separation_m):
-                out[i] = out[j] = PointingRay.failed("ambiguous", timestamp)
-    return out
 
 
 class PointingTracker:
