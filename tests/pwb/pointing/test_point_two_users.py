@@ -137,3 +137,51 @@ def test_a_hidden_tip_is_held_on_its_shadow_tips_light_ray():
     np.testing.assert_allclose(np.linalg.norm(held.direction_world), 1.0)
     arm = evolve(arm, tip_desk=shadow_of(np.array([[0.3, -0.1, 0.2]]), light)[0])  # 30 cm off
     assert held_ray(arm, light, last, last.fingertip_world, POINTING) is None
+
+
+def test_the_nearer_arms_tip_on_the_farther_arms_outline_is_held(rig):
+    """The nearer user's side tip found on the farther user's arm (its light line ran on
+    past its own tip), with no other exit on its line, is held on its shadow tip's light
+    ray (``hold_of``); the farther arm's tip on the nearer arm, hidden behind it, is not
+    held (there the last exit off the nearer arm is taken where there is one)."""
+    from types import SimpleNamespace
+
+    from pwb.config import POINTING
+    from pwb.pointing.continuity import behind_other_arm, off_other_arm
+
+    side = rig.side_camera.model()
+    near = _ray([0.3, -0.6, 0.4], [0.1, -0.1, 0.15])   # the user nearer the side camera
+    far = _ray([-0.3, -0.6, 0.4], [-0.25, -0.1, 0.2])
+    far_mid = side.project(0.5 * (far.arm_world + far.fingertip_world)[None])[0]
+    # a change image with no arm in it: the light line has no other exit
+    view = SimpleNamespace(regions=SimpleNamespace(change=np.zeros((side.height, side.width),
+                                                                   np.float32)))
+    line = SimpleNamespace(tip_img=np.array([[0.0, 0.0], [1.0, 1.0]]), t=np.array([0.0, 1.0]))
+    held = _ray([0.3, -0.6, 0.4], [0.12, -0.1, 0.16], source="continuity")
+    calls = []
+
+    def hold_of(k):
+        calls.append(k)
+        return held
+
+    def ray_of(k, alt):  # no other exit: never asked
+        raise AssertionError("no other exit to triangulate")
+
+    far_tip = side.project(far.fingertip_world[None])[0]
+    used = [SimpleNamespace(tip_img=far_mid, crossing_img=None, origin_img=far_mid),
+            SimpleNamespace(tip_img=far_tip, crossing_img=None, origin_img=far_tip)]
+    assert not behind_other_arm(near, far_mid, far, side)  # the nearer tip is in front
+    rays = [near, far]
+    off_other_arm(rays, used, 0, 1, view, side, POINTING, lambda k: line, ray_of, hold_of)
+    assert rays[0] is held and rays[1] is far and calls == [0]
+    # the farther arm's tip on the nearer arm's forearm, its 3D tip behind it: not held
+    near_mid = side.project(0.5 * (near.arm_world + near.fingertip_world)[None])[0]
+    c = np.asarray(side.T_world_cam)[:3, 3]  # the side camera's centre
+    p = 0.5 * (near.arm_world + near.fingertip_world)
+    hidden = _ray([-0.3, -0.6, 0.4], p + 0.3 * (p - c) / np.linalg.norm(p - c))
+    near_tip = side.project(near.fingertip_world[None])[0]
+    used = [SimpleNamespace(tip_img=near_tip, crossing_img=None, origin_img=near_tip),
+            SimpleNamespace(tip_img=near_mid, crossing_img=None, origin_img=near_mid)]
+    rays, calls[:] = [near, hidden], []
+    off_other_arm(rays, used, 0, 1, view, side, POINTING, lambda k: line, ray_of, hold_of)
+    assert rays[0] is near and rays[1] is hidden and calls == []
