@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pwb.config import POINTING, Pointing
+from pwb.config import Pointing
 from pwb.pointing.continuity import off_other_arm, other_hand
 from pwb.pointing.light_kernels import light_lines
 from pwb.pointing.observations import LightLines, ShadowObservation, SideObservation
@@ -21,7 +21,7 @@ from pwb.types import CameraModel
 
 
 def lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params: Pointing
-              ) -> LightLines:
+             ) -> LightLines:
     """Shadow arm ``i``'s light lines: the ones given (``lines[i]``), else computed."""
     ln = lines[i] if lines is not None else None
     return ln if ln is not None else light_lines(arm.origin_desk, arm.tip_desk, light_world,
@@ -29,11 +29,11 @@ def lines_of(lines, i: int, arm, light_world, side_model, desk_z: float, params:
 
 
 def one_hand_each(rays: list[PointingRay], used: list, shadow: ShadowObservation,
-                   side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
-                   *, desk_z: float, timestamp: float, params: Pointing,
-                   under_model: CameraModel | None,
-                   lines: list[LightLines | None] | None = None,
-                   hold_of=None) -> list[PointingRay]:
+                  side: SideObservation, side_model: CameraModel, light_world: np.ndarray,
+                  *, desk_z: float, timestamp: float, params: Pointing,
+                  under_model: CameraModel | None,
+                  lines: list[LightLines | None] | None = None,
+                  hold_of=None) -> list[PointingRay]:
     """One hand of the side view is one arm's: where two arms' side tips (``used``, the
     side arms their rays were made from) lie within ``side_tip_radius_px`` of each other
     and only one of them has another exit on its light line, that one takes it (the last

@@ -18,7 +18,8 @@ own shadow's fingertip. Continuity keeps them apart in time: each shadow arm get
 (``PointingRay.arm_id``) that it keeps while its shadow moves on continuously (matched to
 the previous frame's arms, :func:`match_arms`), and the filters are kept per id. Two arms
 are ``ambiguous`` only when both were found on the same side-view arm (their fingertips
-coincide there).
+coincide there). The steps that compare several arms' rays (one side-view hand per arm, a
+tip on the other user's arm, rays found apart) are :mod:`pwb.pointing.several`'s.
 
 One frame's way through (a one-way flow, each view analysed once):
 shadow frame -> :func:`~pwb.pointing.shadow_view.observe_shadow` ->
