@@ -23,6 +23,10 @@ Run: ``python benchmarks/bench_pointing.py [--quick] [--out FILE]``. Writes
    arm-frame is answered when its ray is ok, has an id no other ray of that frame has, and
    lies within ``TWO_ARM_MATCH_M`` of it. ``two_arm_id_swaps`` counts arms whose id changed
    within a sequence; ``two_arm_ambiguous_fraction`` the arm-frames refused as ambiguous.
+   With ``--two-alone`` every arm of every two-user frame is also rendered alone (a one-arm
+   world) and tracked on its own: ``meta.two_arm_alone`` holds what the same arm-frames
+   give without the other user, and the p95 with every arm-frame that is worse in the
+   two-user frame (by more than 0.5 degrees) given its alone error.
 5. Speed: the filtered tracker on one core (the whole run is pinned to one CPU before drjit
    starts its threads), both frames of a pair to a filtered ray; median over all single-arm
    pairs and repeats. The same run times each stage of the tracker
@@ -103,6 +107,11 @@ def two_arm_set(args, rig, under_model, side_model, light, bg_u, bg_s, lu, ls, f
     from twin.world import TwinWorld
 
     world = TwinWorld(Scenario.static(rig.path, arms=["a", "b"]), rig, realism=True, seed=12)
+    # --two-alone: every arm of every frame also rendered alone (a one-arm world) and
+    # tracked by a tracker of its own: what the same arm gives without the other user
+    alone_world = (TwinWorld(Scenario.static(rig.path, arms=["a"]), rig, realism=True, seed=11)
+                   if getattr(args, "two_alone", False) else None)
+    alone: dict = {"two": [], "alone": [], "cur_two": [], "cur_alone": [], "answered": 0}
     rng = np.random.default_rng(POSE_SEED + 1)
     n_seq = TWO_ARM_SEQUENCES[1] if args.quick else TWO_ARM_SEQUENCES[0]
     period = 1.0 / rig.render.fps
@@ -113,6 +122,8 @@ def two_arm_set(args, rig, under_model, side_model, light, bg_u, bg_s, lu, ls, f
     for _ in range(n_seq):
         seq = random_two_arm_sequence(rng, TWO_ARM_FRAMES, light)
         tracker = PointingTracker(under_model, side_model, light, bg_u, bg_s, filtered=False)
+        alone_trackers = {a: PointingTracker(under_model, side_model, light, bg_u, bg_s,
+                                             filtered=False) for a in "ab"}
         ids: dict = {"a": [], "b": []}
         for j, (pa, pb) in enumerate(seq):
             st = SceneState(0.0, {}, {"a": pa, "b": pb}, None)
@@ -129,8 +140,18 @@ def two_arm_set(args, rig, under_model, side_model, light, bg_u, bg_s, lu, ls, f
                 if not r.ok:
                     reasons[r.reason] = reasons.get(r.reason, 0) + 1
             frame_ids = [getattr(r, "arm_id", None) for r in ok]
+            solo = {}
+            if alone_world is not None:
+                for aid, pose in (("a", pa), ("b", pb)):
+                    st1 = SceneState(0.0, {}, {"a": pose}, None)
+                    alone_trackers[aid].update(Frame(alone_world.render_state(
+                        "under", st1, lu, 300_000 + index)[0], j, t, "under"))
+                    solo[aid] = alone_trackers[aid].update(Frame(alone_world.render_state(
+                        "side", st1, ls, 300_000 + index)[0], j, t + period / 2, "side"))[0]
             for aid, kp in kps.items():
                 total += 1
+                if aid in solo and solo[aid].ok:
+                    alone["answered"] += 1
                 if not ok:
                     ambiguous += any(r.reason == "ambiguous" for r in rays)
                     continue
@@ -147,6 +168,13 @@ def two_arm_set(args, rig, under_model, side_model, light, bg_u, bg_s, lu, ls, f
                 dir_e.append(d)
                 if cur is not None:
                     cur_e.append(cur)
+                if aid in solo and solo[aid].ok:
+                    _, d1, cur1 = score(solo[aid], kp, rig.desk.z)
+                    alone["two"].append(d)
+                    alone["alone"].append(d1)
+                    if cur is not None and cur1 is not None:
+                        alone["cur_two"].append(cur)
+                        alone["cur_alone"].append(cur1)
         swaps += sum(len(set(v)) > 1 for v in ids.values())
     summarise(figures, "two_arm_", tip_e, dir_e, cur_e, answered / max(total, 1))
     figures["two_arm_id_swaps"] = int(swaps)
@@ -155,10 +183,26 @@ def two_arm_set(args, rig, under_model, side_model, light, bg_u, bg_s, lu, ls, f
     meta["two_arm_frames"] = TWO_ARM_FRAMES
     meta["two_arm_arm_frames"] = total
     meta["two_arm_refused"] = reasons
+    if alone_world is not None and alone["two"]:
+        two, one = np.array(alone["two"]), np.array(alone["alone"])
+        # the other user's part removed: each arm-frame worse than alone takes its alone error
+        mixed = np.where(two - one > 0.5, one, two)
+        meta["two_arm_alone"] = {
+            "valid_fraction": alone["answered"] / max(total, 1),
+            "arm_frames_scored_both": len(two),
+            "direction_err_deg_median": float(np.median(one)),
+            "direction_err_deg_p95": float(np.percentile(one, 95)),
+            "cursor_err_cm_median": float(np.median(alone["cur_alone"]))
+            if alone["cur_alone"] else None,
+            "two_direction_err_deg_p95": float(np.percentile(two, 95)),
+            "other_user_removed_direction_err_deg_p95": float(np.percentile(mixed, 95))}
 
 
 def main() -> None:
-    args = parse_args("pointing", __doc__.splitlines()[0])
+    args = parse_args("pointing", __doc__.splitlines()[0], extra=lambda p: p.add_argument(
+        "--two-alone", action="store_true",
+        help="also render every two-user arm alone and report what it gives without the "
+             "other user (meta.two_arm_alone; docs/pointing.md, session 9)"))
     cpu = pin_one_core()
     import cv2
 
