@@ -3,7 +3,8 @@
 Stage: pointing, the image primitives shared by the shadow view
 (:mod:`pwb.pointing.shadow_view`) and the side view (:mod:`pwb.pointing.side_view`); it
 imports nothing else of :mod:`pwb.pointing` but its compiled loops
-(:mod:`pwb.pointing.line_kernels`, :mod:`pwb.pointing.region_kernels`). The caller turns
+(:mod:`pwb.pointing.line_kernels`, :mod:`pwb.pointing.region_kernels`) and
+:func:`pwb.pointing.frozen.fast_init`. The caller turns
 its frame into a *normalised change image* ``c`` (0 = unchanged, 1 = fully changed:
 fully shadowed, or as bright as the arm) and a change mask; this module does what the
 paper does with it:
@@ -31,6 +32,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from pwb.pointing.frozen import fast_init
 from pwb.pointing.line_kernels import contour_scan as _contour_scan
 from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import mask_box as _mask_box
@@ -42,6 +44,7 @@ from pwb.pointing.region_kernels import border_runs_in as _border_runs_in
 BORDERS = ("top", "left")
 
 
+@fast_init
 @dataclass(frozen=True)
 class ArmObservation:
     """One arm found in one camera image (pixels, ``(u, v)`` as in :mod:`pwb.types`).
@@ -69,6 +72,7 @@ class ArmObservation:
         return math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
 
 
+@fast_init
 @dataclass(frozen=True)
 class BorderAnalysis:
     """Every border-touching region of one image.

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pwb.pointing.border import ArmObservation, BorderAnalysis
+from pwb.pointing.frozen import fast_init
 
 
 def evolve(obj, **changes):
@@ -40,6 +41,7 @@ def evolve(obj, **changes):
     return new
 
 
+@fast_init
 @dataclass(frozen=True, eq=False)
 class ShadowArm:
     """One arm's shadow.
@@ -92,6 +94,7 @@ class ShadowArm:
         return self.region.length_px
 
 
+@fast_init
 @dataclass(frozen=True, eq=False)
 class ShadowObservation:
     """Every arm of one shadow frame.
@@ -118,6 +121,7 @@ class ShadowObservation:
     change: np.ndarray | None = field(default=None, repr=False)
 
 
+@fast_init
 @dataclass(frozen=True, eq=False)
 class LightLines:
     """The gesture light's rays through one shadow arm's origin and fingertip, sampled and
@@ -147,6 +151,7 @@ class LightLines:
         return L + t * (self.origin_desk - L)
 
 
+@fast_init
 @dataclass(frozen=True, eq=False)
 class SideArm:
     """The side view of one shadow arm (side-camera pixels).
@@ -181,6 +186,7 @@ class SideArm:
     axis_dir_img: np.ndarray | None = field(default=None, repr=False)
 
 
+@fast_init
 @dataclass(frozen=True, eq=False)
 class SideObservation:
     """One side frame, seen for the shadow arms it was searched for.

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pwb.pointing.frozen import fast_init
+
 #: Why no ray was produced. Each maps to a sentence for logs and the CLI.
 REASONS = {
     "no_arm": "no region of change in the image",
@@ -28,6 +30,7 @@ REASONS = {
 }
 
 
+@fast_init
 @dataclass(frozen=True)
 class PointingRay:
     """One arm's 3D pointing ray at one time (world metres, see :mod:`pwb.types`).
