@@ -203,14 +203,12 @@ def shadow_on_desk(analysis: BorderAnalysis, under_model: CameraModel, *, desk_z
         regions = tuple(r for r in regions if r.length_px >= params.min_length_px)
     # origin, tip and the touching segment's two ends of every arm, in one call
     # (and a pixel beside the tip: the scale there)
-    img = np.empty((5 * len(regions), 2))
-    for i, a in enumerate(regions):
-        img[5 * i] = a.origin_img
-        img[5 * i + 1] = a.tip_img
-        img[5 * i + 2:5 * i + 4] = a.segment_img
-        img[5 * i + 4] = a.tip_img
-        img[5 * i + 4, 0] += 1.0
-    pts = unproject_desk(under_model, img, desk_z) if regions else np.zeros((0, 3))
+    img = []
+    for a in regions:
+        (tx, ty), (sa, sb) = a.tip_img.tolist(), a.segment_img.tolist()
+        img += [a.origin_img.tolist(), [tx, ty], sa, sb, [tx + 1.0, ty]]
+    pts = (unproject_desk(under_model, np.array(img, np.float64), desk_z) if regions
+           else np.zeros((0, 3)))
     arms = []
     for i, region in enumerate(regions):
         (ox, oy, oz), (tx, ty, tz), (ax, ay, az), (bx, by, bz) = pts[5 * i:5 * i + 4].tolist()

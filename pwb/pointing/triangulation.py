@@ -380,11 +380,14 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     tip_img = np.asarray(side.tip_img, np.float64)
     tip_ray = None
     if side.crossing_t is not None:
-        O = np.asarray(origin_desk, np.float64)
-        arm_po = L + side.crossing_t * (O - L)
+        # L + t (O - L), coordinate by coordinate (numpy's operations, as floats)
+        t_c = float(side.crossing_t)
+        (lx, ly, lz), (ox, oy, oz) = L.tolist(), _floats3(origin_desk)
+        arm_po = np.array([lx + t_c * (ox - lx), ly + t_c * (oy - ly), lz + t_c * (oz - lz)])
         if side.axis_left_img is not None:
-            on_axis, tip_ray, side_normal = _axis_point(arm_po, side.crossing_img, O, L,
-                                                        side_model, side, tip_img, params)
+            on_axis, tip_ray, side_normal = _axis_point(arm_po, side.crossing_img,
+                                                        origin_desk, L, side_model, side,
+                                                        tip_img, params)
             if on_axis is not None:
                 arm_po = on_axis
     # the paper's upper-arm point (side origin's ray) only when the shadow-origin one is missing
