@@ -33,12 +33,14 @@ import cv2
 import numpy as np
 
 from pwb.pointing.frozen import fast_init
-from pwb.pointing.line_kernels import contour_scan as _contour_scan
-from pwb.pointing.line_kernels import farthest as _farthest
 from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
-from pwb.pointing.region_kernels import border_runs as _border_runs
-from pwb.pointing.region_kernels import border_runs_in as _border_runs_in
+from pwb.pointing.region_kernels import ARM as _ARM
+from pwb.pointing.region_kernels import MERGED as _MERGED
+from pwb.pointing.region_kernels import SMALL as _SMALL
+from pwb.pointing.region_kernels import UNTOUCHED as _UNTOUCHED
+from pwb.pointing.region_kernels import border_run_arrays as _run_arrays
+from pwb.pointing.region_kernels import contour_arm as _contour_arm
 
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
@@ -417,38 +419,33 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     else:
         line, prof = mask[:, 0], change[:, 0]
     # the runs along the border and their sub-pixel ends (_runs and _refine_run, compiled)
+    n = len(line)
     if roi is None:
-        runs, spans_all = _border_runs(line, prof, level)
+        runs, spans_all = _run_arrays(line, prof, level, 0, n)
     elif ((roi[0] if border == "top" else roi[1]).start or 0) > 0:
-        runs, spans_all = [], []  # no mask pixel on the border
+        runs, spans_all = _NO_RUNS  # no mask pixel on the border
     else:
         # every mask pixel lies in roi: the line there and a pixel beyond (the runs'
         # refinement reads one beside each end); a column is a cache line a pixel
         along = roi[1] if border == "top" else roi[0]
-        n = len(line)
-        runs, spans_all = _border_runs_in(line, prof, level, max((along.start or 0) - 1, 0),
-                                          min(n if along.stop is None else along.stop + 1, n))
+        runs, spans_all = _run_arrays(line, prof, level, max((along.start or 0) - 1, 0),
+                                      min(n if along.stop is None else along.stop + 1, n))
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:
         pts_i = c.reshape(-1, 2)
-        # pixel count of a traced region: its polygon area plus half its boundary
-        # (contour_scan: cv2.contourArea and the points on the border, compiled)
-        poly_area, n_on, lo_b, hi_b = _contour_scan(pts_i, axis)
-        area = int(poly_area + 0.5 * len(pts_i) + 1)
-        if area < min_area_px:
+        # its pixel count, the border's runs it touches and its farthest point, in one
+        # compiled call (contour_arm_reference: the same steps in Python)
+        state, area, lo, hi, k = _contour_arm(pts_i, axis, runs, spans_all, min_area_px,
+                                              min_segment_px, join_segments)
+        if state == _SMALL:
             continue
-        spans = []
-        if n_on:
-            spans = [sp for (s_, e_), sp in zip(runs, spans_all, strict=True)
-                     if s_ <= hi_b and e_ >= lo_b and sp[1] - sp[0] >= min_segment_px]
-        if not spans:
+        if state == _UNTOUCHED:
             untouched += 1
             continue
-        if len(spans) > 1 and not join_segments:
+        if state == _MERGED:
             merged += 1
             continue
-        lo, hi = spans[0][0], spans[-1][1]
         mid = 0.5 * (lo + hi)
         if border == "top":
             ox, oy = mid, 0.0
@@ -458,7 +455,7 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
             seg = np.array([[0.0, lo], [0.0, hi]])
         origin = np.array([ox, oy])
         # the contour point farthest from the origin (squared distances, as floats)
-        far = pts_i[_farthest(pts_i, ox, oy)].astype(np.float64)  # a new array
+        far = pts_i[k].astype(np.float64)  # a new array
         tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
                else far)
         arms.append(ArmObservation(origin, tip, seg, area))
@@ -469,3 +466,35 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"
     return BorderAnalysis(tuple(arms), merged, untouched, reason, change, change_box)
+
+
+#: No runs along the border: (0, 2) int64 runs and (0, 2) float64 spans (never written;
+#: writeable, as the compiled call's other arrays, for one compiled signature).
+_NO_RUNS = (np.zeros((0, 2), np.int64), np.zeros((0, 2)))
+
+
+def contour_arm_reference(pts_i: np.ndarray, axis: int, runs, spans_all, min_area_px: int,
+                          min_segment_px: float, join_segments: bool) -> tuple:
+    """:func:`pwb.pointing.region_kernels.contour_arm` step by step: one contour's pixel
+    count (its polygon area plus half its boundary), the border runs it touches and its
+    point farthest from their middle. ``runs``, ``spans_all``: inclusive ``(start, end)``
+    and sub-pixel ``(lo, hi)`` per run along the border (:func:`_runs`, :func:`_refine_run`).
+    """
+    area = int(abs(cv2.contourArea(pts_i.reshape(-1, 1, 2))) + 0.5 * len(pts_i) + 1)
+    if area < min_area_px:
+        return _SMALL, area, 0.0, 0.0, 0
+    on = pts_i[pts_i[:, axis] == 0, 1 - axis]
+    spans = []
+    if len(on):
+        lo_b, hi_b = int(on.min()), int(on.max())
+        spans = [(float(sp[0]), float(sp[1])) for (s_, e_), sp in zip(runs, spans_all, strict=True)
+                 if s_ <= hi_b and e_ >= lo_b and sp[1] - sp[0] >= min_segment_px]
+    if not spans:
+        return _UNTOUCHED, area, 0.0, 0.0, 0
+    if len(spans) > 1 and not join_segments:
+        return _MERGED, area, 0.0, 0.0, 0
+    lo, hi = spans[0][0], spans[-1][1]
+    mid = 0.5 * (lo + hi)
+    o = np.array([mid, 0.0] if axis == 1 else [0.0, mid])
+    d2 = ((pts_i - o) ** 2).sum(axis=1)
+    return _ARM, area, lo, hi, int(np.argmax(d2))

@@ -68,6 +68,12 @@ def warm_up() -> float:
     c = np.array([[0, 0], [0, 5], [5, 5], [5, 0]], np.int32)
     lk.contour_scan(c, 1)
     lk.farthest(c, 2.5, 0.0)
+    from pwb.config import POINTING
+
+    runs, spans = rk.border_run_arrays(m[:, 3], img[:, 3], 0.5, 2, 20)
+    for axis in (0, 1):
+        rk.contour_arm(c, axis, runs, spans, POINTING.min_area_px, POINTING.min_segment_px,
+                       axis == 0)
     W = np.eye(4)[[0, 1, 1, 2, 3]] * 1.0
     W.flags.writeable = False
     lk.knot_interp(W, np.ones((4, 4)))

@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pwb.pointing.line_kernels import contour_scan, farthest
+
 #: Stretches of rows :func:`_box_lt` reads side by side: a frame comes
 #: from memory (the camera's), and several streams of rows keep more of it in flight.
 _STREAMS = 4
@@ -334,3 +336,57 @@ def border_runs_in(line: np.ndarray, prof: np.ndarray, level: float, lo: int, hi
     The same indices and spans as :func:`border_runs` of the whole lines."""
     runs, spans = _border_runs(line[lo:hi], prof[lo:hi], float(level), lo, len(line))
     return runs.tolist(), spans.tolist()
+
+
+#: :func:`contour_arm` states: a region too small, touching no usable stretch of the
+#: border, touching it in several (two arms merged), one arm.
+SMALL, UNTOUCHED, MERGED, ARM = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def contour_arm(pts, axis, runs, spans, min_area_px, min_segment_px, join_segments):
+    """One traced contour of :func:`pwb.pointing.border.analyze_border` in one call: its
+    pixel count (:func:`pwb.pointing.line_kernels.contour_scan`'s area plus half its
+    boundary), the border's runs it touches (``runs``, ``spans`` of
+    :func:`border_runs_in`, as arrays) that are at least ``min_segment_px`` long, and the
+    contour point farthest from the middle of their extent
+    (:func:`pwb.pointing.line_kernels.farthest`).
+
+    Returns
+    -------
+    (state, area, lo, hi, k)
+        ``state`` one of ``SMALL, UNTOUCHED, MERGED, ARM``; ``lo, hi`` the sub-pixel
+        extent along the border (the first touched span's start, the last's end) and
+        ``k`` the farthest point's index (ARM only).
+    """
+    poly_area, n_on, lo_b, hi_b = contour_scan(pts, axis)
+    area = int(poly_area + 0.5 * len(pts) + 1)
+    if area < min_area_px:
+        return SMALL, area, 0.0, 0.0, 0
+    first, last, count = -1, -1, 0
+    if n_on:
+        for j in range(len(runs)):
+            if (runs[j, 0] <= hi_b and runs[j, 1] >= lo_b
+                    and spans[j, 1] - spans[j, 0] >= min_segment_px):
+                if first < 0:
+                    first = j
+                last = j
+                count += 1
+    if count == 0:
+        return UNTOUCHED, area, 0.0, 0.0, 0
+    if count > 1 and not join_segments:
+        return MERGED, area, 0.0, 0.0, 0
+    lo, hi = spans[first, 0], spans[last, 1]
+    mid = 0.5 * (lo + hi)
+    if axis == 1:
+        k = farthest(pts, mid, 0.0)
+    else:
+        k = farthest(pts, 0.0, mid)
+    return ARM, area, lo, hi, k
+
+
+def border_run_arrays(line: np.ndarray, prof: np.ndarray, level: float, lo: int, hi: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`border_runs_in` as its (K, 2) int64 runs and (K, 2) float64 spans, for
+    :func:`contour_arm`."""
+    return _border_runs(line[lo:hi], prof[lo:hi], float(level), lo, len(line))

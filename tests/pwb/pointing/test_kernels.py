@@ -473,3 +473,38 @@ def test_row_closing_is_dilation_then_erosion(rng):
         win = [range(max(j - r, 0), min(j + r + 1, ns)) for j in range(ns)]
         dil = [any(above[q] for q in w) for w in win]
         assert out.tolist() == [all(dil[q] for q in w) for w in win]
+
+
+def test_contour_arm_is_the_step_by_step_reference(rng):
+    """region_kernels.contour_arm (one call per traced contour: pixel count, the border
+    runs it touches, its farthest point) gives border.contour_arm_reference's answer on
+    random masks touching the top row or the left column, small and merged regions too."""
+    import cv2
+
+    from pwb.pointing.region_kernels import border_run_arrays, contour_arm
+
+    states = set()
+    for _ in range(150):
+        h, w = (int(v) for v in rng.integers(8, 40, 2))
+        mask = np.zeros((h, w), np.uint8)
+        for _ in range(int(rng.integers(1, 5))):
+            x, y = int(rng.integers(0, w)), int(rng.integers(0, h // 2))
+            cv2.ellipse(mask, (x, y), (int(rng.integers(1, 9)), int(rng.integers(1, 12))),
+                        float(rng.uniform(0, 180)), 0, 360, 255, -1)
+        change = np.where(mask > 0, 0.9, 0.1).astype(np.float32)
+        change += rng.uniform(-0.05, 0.05, change.shape).astype(np.float32)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        for axis, line, prof in ((1, mask[0], change[0]), (0, mask[:, 0], change[:, 0])):
+            runs, spans = border_run_arrays(line, prof, 0.5, 0, len(line))
+            for c in contours:
+                pts = c.reshape(-1, 2)
+                for min_area, min_seg, join in ((int(rng.integers(1, 60)),
+                                                 float(rng.uniform(0, 6)), bool(j))
+                                                for j in (False, True)):
+                    got = contour_arm(pts, axis, runs, spans, min_area, min_seg, join)
+                    ref = border.contour_arm_reference(pts, axis, runs.tolist(),
+                                                       spans.tolist(), min_area, min_seg,
+                                                       join)
+                    assert tuple(got) == tuple(ref)
+                    states.add(got[0])
+    assert states == {0, 1, 2, 3}, "every state met"
