@@ -112,10 +112,17 @@ class ConstantVelocityKalman:
         """``predict(t) / scale`` as a list of floats (the same operations per
         coordinate, without numpy's cost on a handful of values); None before the first
         update."""
-        if self._xl is None:
+        xl = self._xl
+        if xl is None:
             return None
         dt = float(t) - self.t
-        return [(x + v * dt) / scale for x, v in zip(self._xl, self._vl, strict=True)]
+        vl = self._vl
+        if len(xl) == 4:  # a shadow's desk points (the tracker predicts several a frame)
+            x0, x1, x2, x3 = xl
+            v0, v1, v2, v3 = vl
+            return [(x0 + v0 * dt) / scale, (x1 + v1 * dt) / scale, (x2 + v2 * dt) / scale,
+                    (x3 + v3 * dt) / scale]
+        return [(x + v * dt) / scale for x, v in zip(xl, vl, strict=True)]
 
 
 class OneEuroFilter:
