@@ -39,7 +39,6 @@ from pwb.pointing.region_kernels import ARM as _ARM
 from pwb.pointing.region_kernels import MERGED as _MERGED
 from pwb.pointing.region_kernels import SMALL as _SMALL
 from pwb.pointing.region_kernels import UNTOUCHED as _UNTOUCHED
-from pwb.pointing.region_kernels import border_run_arrays as _run_arrays
 from pwb.pointing.region_kernels import contour_arm as _contour_arm
 
 #: Borders of an image: the row or column the user's arm enters through.
@@ -418,26 +417,26 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         line, prof = mask[0], change[0]
     else:
         line, prof = mask[:, 0], change[:, 0]
-    # the runs along the border and their sub-pixel ends (_runs and _refine_run, compiled)
+    # the stretch of the border the runs are looked for in (their sub-pixel ends read a
+    # pixel beside each: _runs and _refine_run, compiled in contour_arm)
     n = len(line)
-    if roi is None:
-        runs, spans_all = _run_arrays(line, prof, level, 0, n)
-    elif ((roi[0] if border == "top" else roi[1]).start or 0) > 0:
-        runs, spans_all = _NO_RUNS  # no mask pixel on the border
-    else:
-        # every mask pixel lies in roi: the line there and a pixel beyond (the runs'
-        # refinement reads one beside each end); a column is a cache line a pixel
-        along = roi[1] if border == "top" else roi[0]
-        runs, spans_all = _run_arrays(line, prof, level, max((along.start or 0) - 1, 0),
-                                      min(n if along.stop is None else along.stop + 1, n))
+    lo_r, hi_r = 0, n
+    if roi is not None:
+        if ((roi[0] if border == "top" else roi[1]).start or 0) > 0:
+            hi_r = 0  # no mask pixel on the border
+        else:  # every mask pixel lies in roi; a column is a cache line a pixel
+            along = roi[1] if border == "top" else roi[0]
+            lo_r = max((along.start or 0) - 1, 0)
+            hi_r = min(n if along.stop is None else along.stop + 1, n)
+    level_f = float(level)
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:
         pts_i = c.reshape(-1, 2)
         # its pixel count, the border's runs it touches and its farthest point, in one
         # compiled call (contour_arm_reference: the same steps in Python)
-        state, area, lo, hi, k = _contour_arm(pts_i, axis, runs, spans_all, min_area_px,
-                                              min_segment_px, join_segments)
+        state, area, lo, hi, k = _contour_arm(pts_i, axis, line, prof, level_f, lo_r, hi_r,
+                                              min_area_px, min_segment_px, join_segments)
         if state == _SMALL:
             continue
         if state == _UNTOUCHED:
@@ -466,11 +465,6 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"
     return BorderAnalysis(tuple(arms), merged, untouched, reason, change, change_box)
-
-
-#: No runs along the border: (0, 2) int64 runs and (0, 2) float64 spans (never written;
-#: writeable, as the compiled call's other arrays, for one compiled signature).
-_NO_RUNS = (np.zeros((0, 2), np.int64), np.zeros((0, 2)))
 
 
 def contour_arm_reference(pts_i: np.ndarray, axis: int, runs, spans_all, min_area_px: int,

@@ -70,10 +70,9 @@ def warm_up() -> float:
     lk.farthest(c, 2.5, 0.0)
     from pwb.config import POINTING
 
-    runs, spans = rk.border_run_arrays(m[:, 3], img[:, 3], 0.5, 2, 20)
-    for axis in (0, 1):
-        rk.contour_arm(c, axis, runs, spans, POINTING.min_area_px, POINTING.min_segment_px,
-                       axis == 0)
+    for axis, on, prof in ((1, m[12], img[12]), (0, m[:, 3], img[:, 3])):  # row, column
+        rk.contour_arm(c, axis, on, prof, 0.5, 2, 20, POINTING.min_area_px,
+                       POINTING.min_segment_px, axis == 0)
     W = np.eye(4)[[0, 1, 1, 2, 3]] * 1.0
     W.flags.writeable = False
     lk.knot_interp(W, np.ones((4, 4)))

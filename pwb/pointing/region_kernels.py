@@ -344,11 +344,12 @@ SMALL, UNTOUCHED, MERGED, ARM = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def contour_arm(pts, axis, runs, spans, min_area_px, min_segment_px, join_segments):
+def contour_arm(pts, axis, line, prof, level, lo, hi, min_area_px, min_segment_px,
+                join_segments):
     """One traced contour of :func:`pwb.pointing.border.analyze_border` in one call: its
     pixel count (:func:`pwb.pointing.line_kernels.contour_scan`'s area plus half its
-    boundary), the border's runs it touches (``runs``, ``spans`` of
-    :func:`border_runs_in`, as arrays) that are at least ``min_segment_px`` long, and the
+    boundary), the border's runs it touches (:func:`border_runs_in` of ``line``, ``prof``
+    at ``level`` in ``[lo, hi)``) that are at least ``min_segment_px`` long, and the
     contour point farthest from the middle of their extent
     (:func:`pwb.pointing.line_kernels.farthest`).
 
@@ -365,6 +366,7 @@ def contour_arm(pts, axis, runs, spans, min_area_px, min_segment_px, join_segmen
         return SMALL, area, 0.0, 0.0, 0
     first, last, count = -1, -1, 0
     if n_on:
+        runs, spans = _border_runs(line[lo:hi], prof[lo:hi], level, lo, len(line))
         for j in range(len(runs)):
             if (runs[j, 0] <= hi_b and runs[j, 1] >= lo_b
                     and spans[j, 1] - spans[j, 0] >= min_segment_px):
@@ -376,17 +378,10 @@ def contour_arm(pts, axis, runs, spans, min_area_px, min_segment_px, join_segmen
         return UNTOUCHED, area, 0.0, 0.0, 0
     if count > 1 and not join_segments:
         return MERGED, area, 0.0, 0.0, 0
-    lo, hi = spans[first, 0], spans[last, 1]
-    mid = 0.5 * (lo + hi)
+    s0, s1 = spans[first, 0], spans[last, 1]
+    mid = 0.5 * (s0 + s1)
     if axis == 1:
         k = farthest(pts, mid, 0.0)
     else:
         k = farthest(pts, 0.0, mid)
-    return ARM, area, lo, hi, k
-
-
-def border_run_arrays(line: np.ndarray, prof: np.ndarray, level: float, lo: int, hi: int
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`border_runs_in` as its (K, 2) int64 runs and (K, 2) float64 spans, for
-    :func:`contour_arm`."""
-    return _border_runs(line[lo:hi], prof[lo:hi], float(level), lo, len(line))
+    return ARM, area, s0, s1, k

@@ -481,7 +481,7 @@ def test_contour_arm_is_the_step_by_step_reference(rng):
     random masks touching the top row or the left column, small and merged regions too."""
     import cv2
 
-    from pwb.pointing.region_kernels import border_run_arrays, contour_arm
+    from pwb.pointing.region_kernels import border_runs_in, contour_arm
 
     states = set()
     for _ in range(150):
@@ -495,16 +495,23 @@ def test_contour_arm_is_the_step_by_step_reference(rng):
         change += rng.uniform(-0.05, 0.05, change.shape).astype(np.float32)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         for axis, line, prof in ((1, mask[0], change[0]), (0, mask[:, 0], change[:, 0])):
-            runs, spans = border_run_arrays(line, prof, 0.5, 0, len(line))
+            n = len(line)
+            lo, hi = sorted(int(v) for v in rng.integers(0, n + 1, 2))
+            if rng.random() < 0.5:
+                lo, hi = 0, n
+            # the runs of the stretch [lo, hi) (lines that are 0 outside it, as the views')
+            line, prof = line.copy(), prof.copy()
+            line[:lo], line[hi:], prof[:lo], prof[hi:] = 0, 0, 0, 0
+            runs, spans = border_runs_in(line, prof, 0.5, lo, hi)
             for c in contours:
                 pts = c.reshape(-1, 2)
                 for min_area, min_seg, join in ((int(rng.integers(1, 60)),
                                                  float(rng.uniform(0, 6)), bool(j))
                                                 for j in (False, True)):
-                    got = contour_arm(pts, axis, runs, spans, min_area, min_seg, join)
-                    ref = border.contour_arm_reference(pts, axis, runs.tolist(),
-                                                       spans.tolist(), min_area, min_seg,
-                                                       join)
+                    got = contour_arm(pts, axis, line, prof, 0.5, lo, hi, min_area, min_seg,
+                                      join)
+                    ref = border.contour_arm_reference(pts, axis, runs, spans, min_area,
+                                                       min_seg, join)
                     assert tuple(got) == tuple(ref)
                     states.add(got[0])
     assert states == {0, 1, 2, 3}, "every state met"
