@@ -37,9 +37,10 @@ def fast_init(cls: type) -> type:
     names = [f.name for f in fields]
     params = [f.name if f.default is dataclasses.MISSING else f"{f.name}=__d_{f.name}"
               for f in fields]
-    body = "".join(f"    d[{n!r}] = {n}\n" for n in names)
-    src = (f"def __init__(self, {', '.join(params)}):\n"
-           f"    d = self.__dict__\n{body}")
+    # the instance and its dict under names no field can shadow (dataclasses' own trick)
+    body = "".join(f"    __fast_init_dict__[{n!r}] = {n}\n" for n in names)
+    src = (f"def __init__(__fast_init_self__, {', '.join(params)}):\n"
+           f"    __fast_init_dict__ = __fast_init_self__.__dict__\n{body}")
     ns = {f"__d_{f.name}": f.default for f in fields if f.default is not dataclasses.MISSING}
     exec(src, ns)  # noqa: S102 (generated from the field names, as dataclasses does)
     init = ns["__init__"]

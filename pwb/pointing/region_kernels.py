@@ -19,6 +19,10 @@ inside it. Here:
 
 A frame is most of what a pair reads from memory: one read of it instead of a compare
 that also writes a full mask, and a second pass over that mask for its box.
+
+:func:`contour_arm` is the body of :func:`pwb.pointing.border.analyze_border`'s loop over
+the traced contours (its step-by-step twin :func:`pwb.pointing.border.contour_arm_reference`):
+pixel count, the border's runs touched, the farthest point, in one call per contour.
 """
 
 from __future__ import annotations
