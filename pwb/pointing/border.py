@@ -428,7 +428,8 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
             along = roi[1] if border == "top" else roi[0]
             lo_r = max((along.start or 0) - 1, 0)
             hi_r = min(n if along.stop is None else along.stop + 1, n)
-    level_f = float(level)
+    # one compiled signature whatever number types the caller's parameters hold
+    level_f, min_area, min_seg = float(level), int(min_area_px), float(min_segment_px)
     arms: list[ArmObservation] = []
     merged = untouched = 0
     for c in contours:
@@ -436,7 +437,7 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         # its pixel count, the border's runs it touches and its farthest point, in one
         # compiled call (contour_arm_reference: the same steps in Python)
         state, area, lo, hi, k = _contour_arm(pts_i, axis, line, prof, level_f, lo_r, hi_r,
-                                              min_area_px, min_segment_px, join_segments)
+                                              min_area, min_seg, bool(join_segments))
         if state == _SMALL:
             continue
         if state == _UNTOUCHED:
