@@ -419,6 +419,14 @@ class Pointing:
     #: finger's first phalanx, curled straight down (4.3-4.8 cm in adults); the twin's
     #: 1.3 + 4.6 cm (``pwb.pointing.hand.fist_ray``).
     fist_height_m: float = 0.059
+    #: A fist rolled about its axis swings its joint across the hand about the centre of its
+    #: cross-section (whose shadow the shadow's centreline runs through): the joint lies
+    #: this far (m) below that centre, the fist's thickness (the twin's 6.8 cm, knuckles'
+    #: top to the curled fingers' underside) halved, less the joint's 0.9 cm above its
+    #: underside (``pwb.pointing.fist``, ``pwb.pointing.hand.fist_ray``).
+    fist_roll_pivot_m: float = 0.025
+    #: A fist's roll measured from its shadow's front is kept within this (rad, 45 deg).
+    fist_roll_max: float = 0.785
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).

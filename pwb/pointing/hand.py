@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing.fist import hand_frame
 from pwb.pointing.observations import ShadowArm, SideArm, evolve
 from pwb.pointing.projection import camera_center, camera_rays
 from pwb.pointing.ray import PointingRay, desk_cursor
@@ -85,7 +86,8 @@ def light_ray_point(arm: ShadowArm, side_arm: SideArm, side_model: CameraModel,
 def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
              plane: tuple[np.ndarray, float], *, desk_z: float = 0.0,
              params: Pointing = POINTING, light_world: np.ndarray | None = None,
-             centre_desk: np.ndarray | None = None) -> PointingRay | None:
+             centre_desk: np.ndarray | None = None, roll: float = 0.0
+             ) -> PointingRay | None:
     """A fist's ray: its pointing tip and the ray to it from the body model's shoulder.
 
     The views' common point of a fist is its top front (the knuckles: the light's ray
@@ -100,7 +102,10 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
     the hand's up (the world's up made square to the hand's axis, the forearm's: from the
     elbow, or the shoulder of a straight arm, through the knuckles; a palm-down fist) it
     passes through the joint, and the tip is the point of the corner's side ray nearest
-    that line. The corner's ray is first cut by the shadow ``plane`` (``(normal,
+    that line. A fist rolled by ``roll`` about its axis (:func:`pwb.pointing.fist.fist_roll`,
+    from its shadow's front) has its joint swung across the hand about its cross-section's
+    centre, ``fist_roll_pivot_m`` above the joint: the drop is turned by the roll over that
+    last stretch. The corner's ray is first cut by the shadow ``plane`` (``(normal,
     offset)`` of :func:`pwb.pointing.triangulation.shadow_plane`), which tells whether the
     corner is a fist's front at all (too oblique a cut: the side camera sees the face on;
     nearer or farther from the knuckles than a fist is tall: another edge); that cut is
@@ -119,6 +124,9 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
     ----------
     light_world, centre_desk : (3,) float or None
         The gesture light and the shadow's front centre (world m); None: the plane's cut.
+    roll : float
+        The fist's roll about its axis (rad, > 0: its up turned toward its right); 0: a
+        palm-down fist.
 
     Returns
     -------
@@ -146,12 +154,13 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
         # moved down to the joint, where the plane's cut carries the fist's height
         # across the hand wherever the plane is not vertical
         base = ray.elbow_world if ray.elbow_world is not None else ray.arm_world
-        axis = top - base
-        axis = axis / max(float(np.linalg.norm(axis)), 1e-12)
-        up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
-        norm_up = float(np.linalg.norm(up))
-        if norm_up > 1e-6:
-            drop = (params.fist_height_m / norm_up) * up
+        frame = hand_frame(top, base)
+        if frame is not None:
+            _, up, right = frame
+            # rolled by ``roll`` the joint swings about the cross-section's centre,
+            # fist_roll_pivot_m above it (the top's grazing point stays over that centre)
+            rolled = math.cos(roll) * up + math.sin(roll) * right
+            drop = params.fist_height_m * up + params.fist_roll_pivot_m * (rolled - up)
             L = np.asarray(light_world, np.float64)
             on_line = tip_on_light_ray(L - drop, np.asarray(centre_desk, np.float64) - drop,
                                        c, d, params, max_gap_m=params.wide_tip_gap_m)

@@ -17,8 +17,9 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
   (:func:`fist_front`, probed behind that light-ray point) a fist: the ray redone from its
   front's centre and its pointing tip at the front's lower corner
-  (:func:`~pwb.pointing.hand.fist_ray`); where the centre's ray fails or is no fist from
-  there, the wide hand's answer.
+  (:func:`~pwb.pointing.hand.fist_ray`, the joint swung by the fist's roll that its
+  shadow's front shows, :func:`pwb.pointing.fist.fist_roll`); where the centre's ray
+  fails or is no fist from there, the wide hand's answer.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
 from pwb.pointing.finger import finger_axis_tip
+from pwb.pointing.fist import fist_roll
 from pwb.pointing.hand import fist_ray, light_ray_point, tip_moved
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
@@ -107,10 +109,14 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                        desk_z=desk_z, params=params)
     if front is None:  # not a fist seen from its front's centre (a pointing finger's
         return not_fist()  # extreme point ahead of the centre: the probes on its hand)
+    # its roll about its axis from the slant of its shadow's front (pwb.pointing.fist)
+    roll = fist_roll(shadow.change, under_model, ray.fingertip_world,
+                     ray.elbow_world if ray.elbow_world is not None else ray.arm_world,
+                     centre.tip_desk, light_world, desk_z=desk_z, params=params)
     fist = fist_ray(ray, front, side_model,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
                     desk_z=desk_z, params=params, light_world=light_world,
-                    centre_desk=centre.tip_desk)
+                    centre_desk=centre.tip_desk, roll=roll)
     return fist if fist is not None else ray
 
 

@@ -1,0 +1,74 @@
+"""A fist's roll from its shadow's front, and its joint swung by it (pwb.pointing.fist)."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from pwb.config import POINTING
+from pwb.pointing.fist import fist_roll, hand_frame
+from pwb.pointing.projection import project_points
+from pwb.pointing.ray import PointingRay, desk_cursor
+from pwb.pointing.triangulation import shadow_of, shadow_plane
+
+LIGHT = np.array([0.0, -1.0, 2.0])  # the reference rig's gesture light
+TOP = np.array([0.10, 0.05, 0.15])  # the knuckles' top centre
+ARM = np.array([-0.05, -0.55, 0.38])  # the upper-arm point, on the forearm's axis
+
+
+def _fist_shadow(under, roll: float) -> tuple[np.ndarray, np.ndarray]:
+    """A fist's shadow as the under camera sees it: its front the shadow of the knuckles'
+    line rolled by ``roll`` (8 cm long), its sides running back along the hand's axis;
+    the change image (1 in the shadow, edges blurred) and the front centre on the glass."""
+    axis, up, right = hand_frame(TOP, ARM)
+    edge = math.cos(roll) * right - math.sin(roll) * up
+    corners = np.stack([TOP + 0.04 * edge, TOP - 0.04 * edge,
+                        TOP - 0.04 * edge - 0.25 * axis, TOP + 0.04 * edge - 0.25 * axis])
+    img_pts = project_points(under, shadow_of(corners, LIGHT))
+    h, w = under.height, under.width
+    change = np.zeros((h, w), np.float32)
+    cv2.fillPoly(change, [np.round(img_pts * 16).astype(np.int32)], 1.0, cv2.LINE_AA, shift=4)
+    return cv2.GaussianBlur(change, (3, 3), 0.7), shadow_of(TOP[None], LIGHT)[0]
+
+
+@pytest.mark.parametrize("roll_deg", [-25.0, -10.0, 0.0, 15.0, 28.0])
+def test_fist_roll_reads_the_slant_of_the_shadows_front(rig, roll_deg):
+    under = rig.under_camera.model()
+    change, centre = _fist_shadow(under, math.radians(roll_deg))
+    got = fist_roll(change, under, TOP, ARM, centre, LIGHT)
+    assert abs(math.degrees(got) - roll_deg) <= 4.0
+
+
+def test_fist_roll_is_zero_without_a_front(rig):
+    under = rig.under_camera.model()
+    empty = np.zeros((under.height, under.width), np.float32)
+    assert fist_roll(empty, under, TOP, ARM, shadow_of(TOP[None], LIGHT)[0], LIGHT) == 0.0
+    assert fist_roll(empty, under, TOP, TOP, TOP, LIGHT) == 0.0  # no axis
+
+
+def test_fist_ray_swings_the_joint_about_the_cross_sections_centre(rig):
+    """Rolled by r, the joint lies ``fist_roll_pivot_m`` below the cross-section's centre
+    along the rolled up, the centre ``fist_height_m - fist_roll_pivot_m`` below the top
+    along the palm-down up: the light's line moved so meets the corner's side ray there."""
+    from pwb.pointing.hand import fist_ray
+
+    side = rig.side_camera.model(dist=np.array([-0.05, 0.01, 0, 0, 0]))
+    top = np.array([0.40, 0.10, 0.15])
+    axis, up, right = hand_frame(top, ARM)
+    r = math.radians(25.0)
+    rolled = math.cos(r) * up + math.sin(r) * right
+    piv = POINTING.fist_roll_pivot_m
+    joint = top - (POINTING.fist_height_m - piv) * up - piv * rolled
+    o, f = shadow_of(np.stack([ARM, top]), LIGHT)
+    plane = shadow_plane(LIGHT, o, f)
+    ray = PointingRay(True, "", 0.0, top, ARM, axis, desk_cursor(top, axis), 0.5, 0.0,
+                      "shadow_origin")
+    corner = side.project(joint[None])[0]
+    out = fist_ray(ray, corner, side, plane, light_world=LIGHT, centre_desk=f, roll=r)
+    assert out is not None and np.linalg.norm(out.fingertip_world - joint) < 1e-3
+    # the palm-down model misses it by the swing across the hand
+    flat = fist_ray(ray, corner, side, plane, light_world=LIGHT, centre_desk=f)
+    assert flat is not None and np.linalg.norm(flat.fingertip_world - joint) > 0.003
