@@ -110,7 +110,12 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
     corner is a fist's front at all (too oblique a cut: the side camera sees the face on;
     nearer or farther from the knuckles than a fist is tall: another edge); that cut is
     the tip where no light line is given, or the lines cross at less than
-    ``min_line_angle`` or miss each other by more than ``wide_tip_gap_m``. The plane holds
+    ``min_line_angle`` or miss each other by more than ``wide_tip_gap_m``. Where the cut
+    is refused as too oblique (an arm pointing toward the side camera, which sees the
+    front face on), behind the camera or farther than a fist is tall, the light's line
+    still holds the joint: the tip is that line's point nearest the corner's ray (the two
+    cross nearly square there), kept when it lies within the fist's reach of the
+    knuckles (``fist_min_shift_m`` to ``fist_max_shift_m``). The plane holds
     the fist's top centre but, unless the light lies straight behind the arm, not the
     point 6 cm below it: its cut was up to 3 cm off across the hand (``docs/pointing.md``).
 
@@ -131,44 +136,43 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
     Returns
     -------
     PointingRay or None
-        None when the corner's ray meets the plane too obliquely, behind the camera, or
-        farther than ``fist_max_shift_m`` from the knuckles, or closer than
-        ``fist_min_shift_m`` (a finger's end: not a fist).
+        None when the corner's cut lies closer than ``fist_min_shift_m`` to the knuckles
+        (a finger's end: not a fist), or the cut is refused (too oblique, behind the
+        camera, farther than ``fist_max_shift_m``) and the light's line gives no joint
+        either.
     """
     top = ray.fingertip_world
     c = camera_center(side_model)
     d = camera_rays(side_model, np.asarray(front_img, np.float64)[None])[0]
     n, off = plane
     nd = float(n @ d)
-    if abs(nd) < math.sin(params.min_ray_plane_angle):
-        return None  # the side camera sees the front face on: its corner is not the joint
-    s = (off - float(n @ c)) / nd
-    if s <= 0:
-        return None
-    tip = c + s * d
-    shift = float(np.linalg.norm(tip - top))
-    if not params.fist_min_shift_m <= shift <= params.fist_max_shift_m:
-        return None  # the corner is no fist's lower front (a finger's end, another edge)
-    if light_world is not None and centre_desk is not None:
-        # the depth from the hand model: the light's line through the front's centre
-        # moved down to the joint, where the plane's cut carries the fist's height
+    tip = None
+    shift = 0.0
+    if abs(nd) >= math.sin(params.min_ray_plane_angle):
+        s = (off - float(n @ c)) / nd
+        if s > 0:
+            tip = c + s * d
+            shift = float(np.linalg.norm(tip - top))
+    if tip is not None and shift < params.fist_min_shift_m:
+        return None  # the corner is no fist's lower front (a finger's end)
+    if tip is not None and shift > params.fist_max_shift_m:
+        tip = None  # another edge, or a cut that slid along the arm
+    on_line = _joint_on_light_line(ray, top, c, d, light_world, centre_desk, roll, params)
+    if tip is None:
+        # the side camera sees the front face on (its ray nearly in the plane) or the cut
+        # slid off: the joint is the moved light line's point nearest the corner's ray
+        if on_line is None or float((on_line - c) @ d) <= 0 or not (
+                params.fist_min_shift_m <= float(np.linalg.norm(on_line - top))
+                <= params.fist_max_shift_m):
+            return None
+        tip = on_line
+    elif on_line is not None:
+        # the depth from the hand model, where the plane's cut carries the fist's height
         # across the hand wherever the plane is not vertical
-        base = ray.elbow_world if ray.elbow_world is not None else ray.arm_world
-        frame = hand_frame(top, base)
-        if frame is not None:
-            _, up, right = frame
-            # rolled by ``roll`` the joint swings about the cross-section's centre,
-            # fist_roll_pivot_m above it (the top's grazing point stays over that centre)
-            rolled = math.cos(roll) * up + math.sin(roll) * right
-            drop = params.fist_height_m * up + params.fist_roll_pivot_m * (rolled - up)
-            L = np.asarray(light_world, np.float64)
-            on_line = tip_on_light_ray(L - drop, np.asarray(centre_desk, np.float64) - drop,
-                                       c, d, params, max_gap_m=params.wide_tip_gap_m)
-            if on_line is not None:
-                moved = c + max(float((on_line - c) @ d), 0.0) * d  # on the corner's ray
-                if (params.fist_min_shift_m <= float(np.linalg.norm(moved - top))
-                        <= params.fist_max_shift_m):
-                    tip = moved
+        moved = c + max(float((on_line - c) @ d), 0.0) * d  # on the corner's ray
+        if (params.fist_min_shift_m <= float(np.linalg.norm(moved - top))
+                <= params.fist_max_shift_m):
+            tip = moved
     shoulder, elbow = ray.arm_world, ray.elbow_world
     if elbow is not None:  # a bent arm: the model's shoulder, the elbow nearer the knuckles
         u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
@@ -184,3 +188,26 @@ def fist_ray(ray: PointingRay, front_img: np.ndarray, side_model: CameraModel,
     return evolve(ray, fingertip_world=tip, arm_world=shoulder, direction_world=direction,
                    cursor_desk=desk_cursor(tip, direction, desk_z),
                    arm_source="shoulder_model", elbow_world=elbow)
+
+
+def _joint_on_light_line(ray: PointingRay, top: np.ndarray, c: np.ndarray, d: np.ndarray,
+                         light_world, centre_desk, roll: float, params: Pointing
+                         ) -> np.ndarray | None:
+    """The point of the light's line through the shadow's front centre, moved from the
+    knuckles' top down to the joint (:func:`fist_ray`), nearest the corner's side ray
+    ``c + s d``; None without a light line, or where the lines cross too flatly or miss
+    each other by more than ``wide_tip_gap_m``."""
+    if light_world is None or centre_desk is None:
+        return None
+    base = ray.elbow_world if ray.elbow_world is not None else ray.arm_world
+    frame = hand_frame(top, base)
+    if frame is None:
+        return None
+    _, up, right = frame
+    # rolled by ``roll`` the joint swings about the cross-section's centre,
+    # fist_roll_pivot_m above it (the top's grazing point stays over that centre)
+    rolled = math.cos(roll) * up + math.sin(roll) * right
+    drop = params.fist_height_m * up + params.fist_roll_pivot_m * (rolled - up)
+    L = np.asarray(light_world, np.float64)
+    return tip_on_light_ray(L - drop, np.asarray(centre_desk, np.float64) - drop, c, d,
+                            params, max_gap_m=params.wide_tip_gap_m)
