@@ -118,7 +118,11 @@ def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
         perp = np.array([-d[1], d[0]])
         mids = c + ts[rows, None] * d + (0.5 * (lo + hi))[:, None] * perp
         m0 = mids.mean(axis=0)
-        u = np.linalg.svd(mids - m0, full_matrices=False)[2][0]
+        q = mids - m0
+        sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(
+            q[:, 0] @ q[:, 1])
+        a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)  # the midpoints' principal axis
+        u = np.array([math.cos(a), math.sin(a)])
         if u @ d < 0:
             u = -u
         d = u
@@ -128,8 +132,9 @@ def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
     _, kk, ok = line_exits(img, c, d, level, offs, ks)
     if int(ok.sum()) < 5:
         return None
-    A = np.stack([offs[ok], np.ones(int(ok.sum()))], axis=1)
-    slope = float(np.linalg.lstsq(A, ks[0] + 0.25 * kk[ok], rcond=None)[0][0])
+    x, y = offs[ok], kk[ok]  # the exits' least-squares slope (0.25 px per sample)
+    x = x - x.mean()
+    slope = 0.25 * float(x @ (y - y.mean())) / max(float(x @ x), 1e-12)
     return slope, d
 
 

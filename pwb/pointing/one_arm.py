@@ -107,6 +107,18 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return not_fist()
     front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                        desk_z=desk_z, params=params)
+    retried = False
+    if front is None and centre is not arm:
+        # probed behind the centre's ray's tip, the probes may have fallen on the hand
+        # where that tip slid along the arm (the shadow plane's cut of an arm pointing
+        # toward the side camera): probed again behind the centre's light-ray point
+        # (light_ray_point), and then kept only where the fist model holds
+        p2 = light_ray_point(centre, side_arm, side_model, light_world, desk_z=desk_z,
+                             params=params)
+        if p2 is not None:
+            front = fist_front(ray, shadow, side, under_model, side_model, light_world,
+                               desk_z=desk_z, params=params, probe_tip=p2)
+            retried = True
     if front is None:  # not a fist seen from its front's centre (a pointing finger's
         return not_fist()  # extreme point ahead of the centre: the probes on its hand)
     # its roll about its axis from the slant of its shadow's front (pwb.pointing.fist)
@@ -117,7 +129,9 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
                     desk_z=desk_z, params=params, light_world=light_world,
                     centre_desk=centre.tip_desk, roll=roll)
-    return fist if fist is not None else ray
+    if fist is None:
+        return not_fist() if retried else ray
+    return fist
 
 
 #: Rays whose tip a flat hand's middle finger moves: a body model's shoulder too.
