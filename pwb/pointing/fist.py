@@ -13,11 +13,12 @@ are known from the hand's axis and the light, so the edge's shadow direction is 
 for every roll and the roll is the one whose prediction matches the measured front
 (:func:`fist_roll`).
 
-The front's slant is measured in the under camera's change image (:func:`front_slope`):
-the shadow's centreline refitted to the midpoints of profiles across the fist 2-6 cm behind
-its front's centre, and the last exit along lines parallel to it across the middle 60 % of
-the fist's width; the exits' slope across is the front's slant. Fist-shaped hands only
-(:func:`pwb.pointing.one_arm.arm_ray`); the cost is two small bilinear samplings.
+The front's slant is measured in the under camera's change image (:func:`front_slope`;
+its compiled twin :func:`pwb.pointing.fist_kernels.front_slope` runs in the tracker): the
+shadow's centreline refitted to the midpoints of profiles across the fist 2-6 cm behind its
+front's centre, and the last exit along lines parallel to it across the middle 60 % of the
+fist's width; the exits' slope across is the front's slant. Fist-shaped hands only
+(:func:`pwb.pointing.one_arm.arm_ray`).
 
 On the development seeds (2024, 555, 7117, 3131: 156 fists that take the fist model) the
 roll so measured follows the twin's (correlation 0.71-0.83, median error 7 degrees, the
@@ -33,16 +34,13 @@ import math
 import numpy as np
 
 from pwb.config import POINTING, Pointing
+from pwb.pointing.fist_kernels import FRONT_FRACS, GAP_PX, grids
+from pwb.pointing.fist_kernels import front_slope as compiled_front_slope
 from pwb.pointing.flat_hand import hand_profiles, line_exits
 from pwb.pointing.projection import project_points
 from pwb.pointing.triangulation import shadow_of
 from pwb.types import CameraModel
 
-#: Profiles across the fist, this far (m) behind its front's centre (its body, not the
-#: forearm), and the lines of the front's exits across this fraction of its width either
-#: side of the centreline (its corners' rounding left out).
-_BACK_M = (0.02, 0.06)
-_FRONT_FRAC = 0.3
 #: Rolls tried (rad), 1 degree apart.
 _ROLLS = np.radians(np.arange(-45.0, 45.0 + 1e-9, 1.0))
 
@@ -100,13 +98,12 @@ def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
         return None
     d = d / n
     c = np.asarray(centre_img, np.float64)
-    ts = -np.arange(_BACK_M[0] / m_per_px, _BACK_M[1] / m_per_px, 0.5)
-    ss = np.arange(-0.07 / m_per_px, 0.07 / m_per_px + 1e-9, 0.5)
+    ts, ss, ks = grids(float(m_per_px))
     ns, mid = len(ss), len(ss) // 2
     idx = np.arange(ns)
     width = 0.0
     for _ in range(2):  # the centreline refitted to the profiles' midpoints, twice
-        _, _, _, run = hand_profiles(img, c, d, level, ts, ss, 1.0)
+        _, _, _, run = hand_profiles(img, c, d, level, ts, ss, GAP_PX)
         gap = ~run
         left = np.where(gap & (idx[None] < mid), idx[None], -1).max(axis=1)
         right = np.where(gap & (idx[None] > mid), idx[None], ns).min(axis=1)
@@ -127,8 +124,7 @@ def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
             u = -u
         d = u
         c = m0 + ((c - m0) @ u) * u
-    offs = np.linspace(-_FRONT_FRAC, _FRONT_FRAC, 13) * width
-    ks = np.arange(-0.03 / m_per_px, 0.05 / m_per_px, 0.25)
+    offs = FRONT_FRACS * width
     _, kk, ok = line_exits(img, c, d, level, offs, ks)
     if int(ok.sum()) < 5:
         return None
@@ -170,7 +166,8 @@ def fist_roll(change: np.ndarray, under_model: CameraModel, top_world: np.ndarra
         return 0.0
     m_per_px = float(np.linalg.norm(pts[0] - pts[1])) / px
     centre_img = project_points(under_model, np.asarray(centre_desk, np.float64)[None])[0]
-    got = front_slope(change, centre_img, dir_img, 1.0 - params.shadow_level, m_per_px)
+    got = compiled_front_slope(change, centre_img, dir_img, 1.0 - params.shadow_level,
+                               m_per_px)
     if got is None:
         return 0.0
     slope, d = got

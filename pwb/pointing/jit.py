@@ -3,8 +3,9 @@
 Stage: pointing, speed (issue 15). The compiled twins (:mod:`pwb.pointing.kernels`,
 :mod:`~pwb.pointing.line_kernels`, :mod:`~pwb.pointing.plane_kernels`,
 :mod:`~pwb.pointing.camera_kernels`, :mod:`~pwb.pointing.hand_kernels`,
-:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.region_kernels`,
-:mod:`~pwb.pointing.look_kernels`, :mod:`~pwb.pointing.overlap_kernels`,
+:mod:`~pwb.pointing.light_kernels`, :mod:`~pwb.pointing.fist_kernels`,
+:mod:`~pwb.pointing.region_kernels`, :mod:`~pwb.pointing.look_kernels`,
+:mod:`~pwb.pointing.overlap_kernels`,
 :func:`pwb.pointing.finger.mass_direction`, :func:`pwb.pointing.shoulder.turn_direction`) are
 compiled by numba on their first call and cached in ``__pycache__`` beside their
 modules (``cache=True``); later processes load them in a fraction of a second. A fresh
@@ -25,6 +26,7 @@ def warm_up() -> float:
     """Compile (or load from the cache) every pointing kernel; returns the seconds taken."""
     from pwb.pointing import camera_kernels as ck
     from pwb.pointing import finger as fg
+    from pwb.pointing import fist_kernels as fk
     from pwb.pointing import hand_kernels as hk
     from pwb.pointing import kernels as k
     from pwb.pointing import line_kernels as lk
@@ -89,6 +91,7 @@ def warm_up() -> float:
                        thumb_back_px=(3.0, 8.0))
     hk.hand_width(img, tip, d, 0.5, 6.0)
     hk.fist_corner(img, tip, d, 0.5, radius_px=4.0, round_px=1.0)
+    fk.front_slope(img, tip, d, 0.5, 0.01)
     from pwb.pointing.shoulder import turn_direction
 
     turn_direction(img, np.array([10.0, 12.0]), d, 0.5, min_turn=0.17, max_px=20.0)

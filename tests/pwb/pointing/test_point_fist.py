@@ -72,3 +72,37 @@ def test_fist_ray_swings_the_joint_about_the_cross_sections_centre(rig):
     # the palm-down model misses it by the swing across the hand
     flat = fist_ray(ray, corner, side, plane, light_world=LIGHT, centre_desk=f)
     assert flat is not None and np.linalg.norm(flat.fingertip_world - joint) > 0.003
+
+
+def test_front_slope_compiled_twin_agrees_with_the_reference(rig):
+    """:func:`pwb.pointing.fist_kernels.front_slope` gives the reference's slope and
+    centreline (float rounding) on fists' shadows, noisy and clean, and its None."""
+    from pwb.pointing import fist, fist_kernels
+
+    under = rig.under_camera.model()
+    axis = hand_frame(TOP, ARM)[0]
+    ends = shadow_of(np.stack([TOP, TOP - 0.1 * axis]), LIGHT)
+    im = project_points(under, ends)
+    d0 = im[0] - im[1]
+    mpp = float(np.linalg.norm(ends[0] - ends[1]) / np.linalg.norm(d0))
+    rng = np.random.default_rng(3)
+    found = 0
+    for roll_deg in (-28.0, -5.0, 12.0, 25.0):
+        change, centre = _fist_shadow(under, math.radians(roll_deg))
+        noisy = np.clip(change + rng.normal(0, 0.08, change.shape).astype(np.float32), 0, 1)
+        c_img = project_points(under, centre[None])[0]
+        for img in (change, noisy):
+            for turn in (-0.1, 0.0, 0.1):  # the rough direction a few degrees off
+                c, s_ = math.cos(turn), math.sin(turn)
+                d = np.array([c * d0[0] - s_ * d0[1], s_ * d0[0] + c * d0[1]])
+                ref = fist.front_slope(img, c_img, d, 0.5, mpp)
+                got = fist_kernels.front_slope(img, c_img, d, 0.5, mpp)
+                assert (ref is None) == (got is None)
+                if ref is not None:
+                    found += 1
+                    assert abs(ref[0] - got[0]) < 1e-6
+                    np.testing.assert_allclose(ref[1], got[1], atol=1e-9)
+    assert found >= 20
+    empty = np.zeros((under.height, under.width), np.float32)
+    assert fist_kernels.front_slope(empty, np.array([100.0, 100.0]), np.array([1.0, 0.0]),
+                                    0.5, 0.005) is None
