@@ -19,7 +19,9 @@ of the side camera and above the glass; the plane's cut otherwise. That point
 
 A fist's pointing tip lies below the knuckles the views meet on (:func:`fist_ray`): the
 side view's lower front corner, at the depth of the light's ray through the front's centre
-moved down by the fist's height.
+moved down by the fist's height, the last stretch of it turned by the fist's roll
+(:mod:`pwb.pointing.fist`); where the corner's cut by the shadow plane is refused, that
+moved line's point nearest the corner's ray.
 """
 
 from __future__ import annotations

@@ -19,7 +19,8 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   front's centre and its pointing tip at the front's lower corner
   (:func:`~pwb.pointing.hand.fist_ray`, the joint swung by the fist's roll that its
   shadow's front shows, :func:`pwb.pointing.fist.fist_roll`); where the centre's ray
-  fails or is no fist from there, the wide hand's answer.
+  fails or is no fist from there (probed behind its tip, and again behind its light-ray
+  point), the wide hand's answer.
 """
 
 from __future__ import annotations
