@@ -106,3 +106,47 @@ def test_front_slope_compiled_twin_agrees_with_the_reference(rig):
     empty = np.zeros((under.height, under.width), np.float32)
     assert fist_kernels.front_slope(empty, np.array([100.0, 100.0]), np.array([1.0, 0.0]),
                                     0.5, 0.005) is None
+
+
+@pytest.mark.render
+def test_the_roll_of_rendered_fists_is_read_from_their_shadows(rig):
+    """Rendered fists (the twin, realism on) through the tracker: the roll ``fist_roll``
+    reads from each shadow's front follows the twin's roll about the arm's axis."""
+    from pwb.pointing import one_arm
+    from pwb.pointing.tracker import PointingTracker
+    from pwb.types import Frame, LightState
+    from twin.arm import random_arm_pose
+    from twin.scenario import Scenario, SceneState
+    from twin.world import TwinWorld
+
+    world = TwinWorld(Scenario.static(rig.path, arms=["a"]), rig, realism=True, seed=9)
+    k = rig.ceiling.gesture_light
+    lu, ls = LightState(ceiling=(k,)), LightState(ceiling=(k,), side=True)
+    empty = SceneState(0.0, {}, {}, None)
+    bg_u, _ = world.render_state("under", empty, lu, 0)
+    bg_s, _ = world.render_state("side", empty, ls, 0)
+    tracker = PointingTracker(world.models["under"], world.models["side"],
+                              rig.ceiling.positions[k], bg_u, bg_s, filtered=False)
+    got: list = []
+    real = one_arm.fist_roll
+    mp = pytest.MonkeyPatch()
+    mp.setattr(one_arm, "fist_roll", lambda *a, **kw: got.append(real(*a, **kw)) or got[-1])
+    rng = np.random.default_rng(4)
+    pairs = []
+    try:
+        for i in range(10):
+            pose = random_arm_pose(rng, hand="fist")
+            st = SceneState(0.0, {}, {"a": pose}, None)
+            iu, _ = world.render_state("under", st, lu, i + 1)
+            is_, _ = world.render_state("side", st, ls, i + 1)
+            n = len(got)
+            tracker.update(Frame(iu, i, i / 30, "under"))
+            tracker.update(Frame(is_, i, i / 30 + 1 / 60, "side"))
+            if len(got) > n:
+                pairs.append((got[-1], pose.roll))
+    finally:
+        mp.undo()
+    est, true = np.degrees(np.array(pairs)).T
+    assert len(pairs) >= 6
+    assert np.corrcoef(est, true)[0, 1] > 0.6
+    assert np.median(np.abs(est - true)) < 12.0
