@@ -11,7 +11,10 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`pwb.pointing.body.elbow_ray`: the shoulder through the side view's elbow);
   where the anchor lies on the forearm (the upper arm's shadow off the desk), before
   that, the shoulder measured in the side view
-  (:func:`pwb.pointing.shoulder.side_shoulder_ray`);
+  (:func:`pwb.pointing.shoulder.side_shoulder_ray`; no elbow model on such an anchor);
+  a body model's shoulder moved onto the side view's shoulder image, and where neither
+  body model fits, the shoulder on that image's side ray
+  (:mod:`pwb.pointing.seen_shoulder`);
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
@@ -39,6 +42,7 @@ from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
+from pwb.pointing.seen_shoulder import side_line_shoulder_ray, snapped_shoulder_ray
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.pointing.shoulder import forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend
@@ -182,22 +186,41 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shoulder_model" and not arm.wide_hand
+            and len(shadow.arms) == 1):
+        # the body model's shoulder across the side camera's line of sight: where the
+        # side view shows it (pwb.pointing.seen_shoulder.snapped_shoulder_ray)
+        return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                    desk_z=desk_z, params=params)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
             and len(shadow.arms) == 1 and forearm_only(ray, params)):
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
         # from the side view's upper arm (pwb.pointing.shoulder)
         shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                     desk_z=desk_z, params=params)
+                                     desk_z=desk_z, params=params, light_world=light_world)
         if shoulder is not None:
             return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
-            and not arm.wide_hand and len(shadow.arms) == 1):
+            and not arm.wide_hand and len(shadow.arms) == 1
+            and not forearm_only(ray, params)):
+        # (not where the anchor lies on the forearm: the elbow model's upper arm runs from
+        # the upper-arm point to the elbow, and a forearm's point gives it the forearm's
+        # direction; development seeds: 3.5 -> 15.5, 4.4 -> 22.8, 6.1 -> 16.5 degrees)
         # bent in the side view, but no shoulder model kept: the elbow model's (one user:
         # where the side view merges two, its straight stretch may run into the other's)
         elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,
                           under_model, light_world, desk_z=desk_z, params=params)
         if elbow is not None:
-            ray = elbow
+            # its shoulder, too, where the side view shows it
+            ray = snapped_shoulder_ray(elbow, side_arm, side.regions.change, side_model,
+                                       desk_z=desk_z, params=params)
+        else:
+            # no body model fits: the shoulder on the side view's shoulder ray, where it
+            # passes the line from the tip through the upper-arm point
+            line = side_line_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                          desk_z=desk_z, params=params)
+            if line is not None:
+                ray = line
     return ray
 
 
