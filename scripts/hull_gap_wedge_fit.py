@@ -174,12 +174,14 @@ def tips(r, cov, u0, v0):
     return [(r[i], ax[i]) for i in idx]
 
 
-def correct(ratio, c):
-    """The free wedge (``--model free``): ``c`` (ShadowContours of the normalised frame
-    ``ratio``) with the wedges that pass the test cut out."""
+def local_model(ratio, c, S):
+    """The image model near ``c``'s borders (shared by both models): the traced
+    rings' coverage through the frame's fitted Gaussian PSF, the residual lit excess and
+    the per-pixel noise model; ``None`` where the window has too few full or empty
+    pixels."""
     rings = list(c.outer_img) + list(c.holes_img)
     if not rings:
-        return c
+        return None
     allp = np.concatenate(rings)
     H, W = ratio.shape
     m = 5
@@ -189,10 +191,10 @@ def correct(ratio, c):
     v1 = min(int(np.ceil(allp[:, 1].max())) + m + 1, H)
     w, h = u1 - u0, v1 - v0
     img = np.asarray(ratio[v0:v1, u0:u1], np.float64)
-    cov0 = cover_rings(rings, u0, v0, w, h, P['S'])
+    cov0 = cover_rings(rings, u0, v0, w, h, S)
     full, empty = cov0 > 0.999, cov0 < 0.001
     if full.sum() < 10 or empty.sum() < 10:
-        return c
+        return None
     dark, lit = float(np.median(img[full])), float(np.median(img[empty]))
     n = (lit - img) / (lit - dark)          # shadow fraction observed
     band = cv2.dilate(((~full) & (~empty)).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
@@ -218,6 +220,18 @@ def correct(ratio, c):
     var = var * P.get('varscale', 1.0)
     if P['sig'] is not None:
         P['sig'].append((sig, a_, b_, float(res[band].sum())))
+    return (rings, allp, H, W, m, u0, v0, u1, v1, w, h, img, cov0, full, empty, dark, lit, n,
+            band, lap, s2, sig, pred, res, q, var)
+
+
+def correct(ratio, c):
+    """The free wedge (``--model free``): ``c`` (ShadowContours of the normalised frame
+    ``ratio``) with the wedges that pass the test cut out."""
+    model = local_model(ratio, c, P['S'])
+    if model is None:
+        return c
+    (rings, allp, H, W, m, u0, v0, u1, v1, w, h, img, cov0, full, empty, dark, lit, n,
+     band, lap, s2, sig, pred, res, q, var) = model
     angs = np.deg2rad(np.asarray(P['angles'], float))
     ds = 0.1
     s_ax = np.arange(0.0, P['lmax'] + 1e-9, ds) + 0.5 * ds
@@ -315,47 +329,11 @@ def correct_v(ratio, c):
     points ``arcs[base]`` px back to where the widths' line reaches zero (times each
     ``beta``); the wedge's lit coverage of the traced shadow goes through the PSF and the
     best ``beta``'s chi^2 drop against ``T_v``."""
-    rings = list(c.outer_img) + list(c.holes_img)
-    if not rings:
+    model = local_model(ratio, c, 8)
+    if model is None:
         return c
-    allp = np.concatenate(rings)
-    H, W = ratio.shape
-    m = 5
-    u0 = max(int(np.floor(allp[:, 0].min())) - m, 0)
-    v0 = max(int(np.floor(allp[:, 1].min())) - m, 0)
-    u1 = min(int(np.ceil(allp[:, 0].max())) + m + 1, W)
-    v1 = min(int(np.ceil(allp[:, 1].max())) + m + 1, H)
-    w, h = u1 - u0, v1 - v0
-    img = np.asarray(ratio[v0:v1, u0:u1], np.float64)
-    cov0 = cover_rings(rings, u0, v0, w, h, 8)
-    full, empty = cov0 > 0.999, cov0 < 0.001
-    if full.sum() < 10 or empty.sum() < 10:
-        return c
-    dark, lit = float(np.median(img[full])), float(np.median(img[empty]))
-    n = (lit - img) / (lit - dark)          # shadow fraction observed
-    band = cv2.dilate(((~full) & (~empty)).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    lap = cv2.Laplacian(cov0, cv2.CV_64F, ksize=1, borderType=cv2.BORDER_REPLICATE)
-    if P['fixsig'] is not None:
-        s2 = P['fixsig'] ** 2
-    else:
-        s2 = 2.0 * float(((n - cov0) * lap)[band].sum() / max((lap * lap)[band].sum(), 1e-12))
-        s2 = float(np.clip(s2, 0.0, 0.5))
-    sig = float(np.sqrt(s2))
-    pred = cov0 + 0.5 * s2 * lap
-    res = pred - n                          # lit excess (positive: more light than predicted)
-    q = np.clip(cov0, 0, 1) * (1 - np.clip(cov0, 0, 1))
-    X = np.column_stack([np.ones(band.sum()), q[band]])
-    y = res[band] ** 2
-    keep = y < np.quantile(y, 0.98)
-    coef, *_ = np.linalg.lstsq(X[keep], y[keep], rcond=None)
-    a_, b_ = max(coef[0], 1e-5), max(coef[1], 0.0)
-    var = a_ + b_ * q
-    if P.get('obsvar'):
-        no = np.clip(n, 0, 1)
-        var = a_ + b_ * np.maximum(q, no * (1 - no))
-    var = var * P.get('varscale', 1.0)
-    if P['sig'] is not None:
-        P['sig'].append((sig, a_, b_, float(res[band].sum())))
+    (rings, allp, H, W, m, u0, v0, u1, v1, w, h, img, cov0, full, empty, dark, lit, n,
+     band, lap, s2, sig, pred, res, q, var) = model
     import shapely
     from shapely.geometry import Polygon as _Poly
     outs = [Polygon(o).buffer(0) for o in c.outer_img]

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from pwb.pointing.hand_kernels import _close_row, _last_exit
-from pwb.pointing.kernels import _f32, _median, _sample_row
+from pwb.pointing.kernels import _f32, _line, _median, _sample_row
 
 #: Profiles across the fist, this far (m) behind its front's centre (its body, not the
 #: forearm), half a pixel apart; samples along them out to this (m) either side; the
@@ -88,23 +88,7 @@ def _front_slope(img, cx, cy, dx, dy, ts, ss, ks, fracs, level, r_close):
         if n < 3:
             return False, 0.0, dx, dy
         width = _median(widths, n)
-        m0x = 0.0
-        m0y = 0.0
-        for i in range(n):
-            m0x += mx[i]
-            m0y += my[i]
-        m0x /= n
-        m0y /= n
-        sxx = 0.0
-        syy = 0.0
-        sxy = 0.0
-        for i in range(n):
-            qx, qy = mx[i] - m0x, my[i] - m0y
-            sxx += qx * qx
-            syy += qy * qy
-            sxy += qx * qy
-        a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-        ux, uy = math.cos(a), math.sin(a)
+        m0x, m0y, ux, uy = _line(mx, my, n)
         if ux * dx + uy * dy < 0:
             ux, uy = -ux, -uy
         dx, dy = ux, uy
