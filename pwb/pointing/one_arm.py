@@ -11,14 +11,19 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`pwb.pointing.body.elbow_ray`: the shoulder through the side view's elbow);
   where the anchor lies on the forearm (the upper arm's shadow off the desk), before
   that, the shoulder measured in the side view
-  (:func:`pwb.pointing.shoulder.side_shoulder_ray`);
+  (:func:`pwb.pointing.shoulder.side_shoulder_ray`; no elbow model on such an anchor);
+  a body model's shoulder moved onto the side view's shoulder image, and where neither
+  body model fits, the shoulder on that image's side ray
+  (:mod:`pwb.pointing.seen_shoulder`);
 - a wide hand (a flat hand or a fist): its tip on the light's ray through the shadow's tip
   (:func:`pwb.pointing.hand.light_ray_tip`; the shadow's tip is the middle fingertip,
   :func:`pwb.pointing.limb.far_end_tips`); where the shadow behind it is a wrist
   (:func:`fist_front`, probed behind that light-ray point) a fist: the ray redone from its
   front's centre and its pointing tip at the front's lower corner
-  (:func:`~pwb.pointing.hand.fist_ray`); where the centre's ray fails or is no fist from
-  there, the wide hand's answer.
+  (:func:`~pwb.pointing.hand.fist_ray`, the joint swung by the fist's roll that its
+  shadow's front shows, :func:`pwb.pointing.fist.fist_roll`); where the centre's ray
+  fails or is no fist from there (probed behind its tip, and again behind its light-ray
+  point), the wide hand's answer.
 """
 
 from __future__ import annotations
@@ -31,11 +36,13 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
 from pwb.pointing.border import cached_table
 from pwb.pointing.finger import finger_axis_tip
+from pwb.pointing.fist import fist_roll
 from pwb.pointing.hand import fist_ray, light_ray_point, tip_moved
 from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
+from pwb.pointing.seen_shoulder import side_line_shoulder_ray, snapped_shoulder_ray
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.pointing.shoulder import forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend
@@ -105,13 +112,31 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
         return not_fist()
     front = fist_front(ray, shadow, side, under_model, side_model, light_world,
                        desk_z=desk_z, params=params)
+    retried = False
+    if front is None and centre is not arm:
+        # probed behind the centre's ray's tip, the probes may have fallen on the hand
+        # where that tip slid along the arm (the shadow plane's cut of an arm pointing
+        # toward the side camera): probed again behind the centre's light-ray point
+        # (light_ray_point), and then kept only where the fist model holds
+        p2 = light_ray_point(centre, side_arm, side_model, light_world, desk_z=desk_z,
+                             params=params)
+        if p2 is not None:
+            front = fist_front(ray, shadow, side, under_model, side_model, light_world,
+                               desk_z=desk_z, params=params, probe_tip=p2)
+            retried = True
     if front is None:  # not a fist seen from its front's centre (a pointing finger's
         return not_fist()  # extreme point ahead of the centre: the probes on its hand)
+    # its roll about its axis from the slant of its shadow's front (pwb.pointing.fist)
+    roll = fist_roll(shadow.change, under_model, ray.fingertip_world,
+                     ray.elbow_world if ray.elbow_world is not None else ray.arm_world,
+                     centre.tip_desk, light_world, desk_z=desk_z, params=params)
     fist = fist_ray(ray, front, side_model,
                     shadow_plane(light_world, centre.origin_desk, centre.tip_desk),
                     desk_z=desk_z, params=params, light_world=light_world,
-                    centre_desk=centre.tip_desk)
-    return fist if fist is not None else ray
+                    centre_desk=centre.tip_desk, roll=roll)
+    if fist is None:
+        return not_fist() if retried else ray
+    return fist
 
 
 #: Rays whose tip a flat hand's middle finger moves: a body model's shoulder too.
@@ -161,22 +186,41 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    if (ray.ok and ray.arm_source == "shoulder_model" and not arm.wide_hand
+            and len(shadow.arms) == 1):
+        # the body model's shoulder across the side camera's line of sight: where the
+        # side view shows it (pwb.pointing.seen_shoulder.snapped_shoulder_ray)
+        return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                    desk_z=desk_z, params=params)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
             and len(shadow.arms) == 1 and forearm_only(ray, params)):
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
         # from the side view's upper arm (pwb.pointing.shoulder)
         shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                     desk_z=desk_z, params=params)
+                                     desk_z=desk_z, params=params, light_world=light_world)
         if shoulder is not None:
             return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
-            and not arm.wide_hand and len(shadow.arms) == 1):
+            and not arm.wide_hand and len(shadow.arms) == 1
+            and not forearm_only(ray, params)):
+        # (not where the anchor lies on the forearm: the elbow model's upper arm runs from
+        # the upper-arm point to the elbow, and a forearm's point gives it the forearm's
+        # direction; development seeds: 3.5 -> 15.5, 4.4 -> 22.8, 6.1 -> 16.5 degrees)
         # bent in the side view, but no shoulder model kept: the elbow model's (one user:
         # where the side view merges two, its straight stretch may run into the other's)
         elbow = elbow_ray(ray, side_arm, side.regions.change, shadow.change, side_model,
                           under_model, light_world, desk_z=desk_z, params=params)
         if elbow is not None:
-            ray = elbow
+            # its shoulder, too, where the side view shows it
+            ray = snapped_shoulder_ray(elbow, side_arm, side.regions.change, side_model,
+                                       desk_z=desk_z, params=params)
+        else:
+            # no body model fits: the shoulder on the side view's shoulder ray, where it
+            # passes the line from the tip through the upper-arm point
+            line = side_line_shoulder_ray(ray, side_arm, side.regions.change, side_model,
+                                          desk_z=desk_z, params=params)
+            if line is not None:
+                ray = line
     return ray
 
 
