@@ -284,7 +284,9 @@ def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
     ``len(ss) // 2``): the same ``(jc, jl, jr)`` and samples at ``jl, jl + 1, jr - 1, jr``
     in ``prof`` and ``inside``. Where both ends' cells lie inside the image (every
     sample's then does, :func:`_sample_row`) only the samples read are taken: outward from
-    the middle to the nearest one above ``level``, then out to its run's ends."""
+    the middle to the nearest one above ``level``, then out to its run's ends (not to the
+    right end where the run reaches the row's start: ``jr`` is then ``ns``, a row
+    :func:`_limb_edges` drops either way)."""
     h, w = img.shape
     ns = len(ss)
     if not (ns > 0 and _cell_inside(bx + ss[0] * px, by + ss[0] * py, w, h)
@@ -317,6 +319,8 @@ def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
         if not v > level:
             jl = j
             break
+    if jl < 0:  # the run reaches the row's start: a row the caller drops (its right
+        return jc, jl, jr  # end unread: a wide trunk's rows cost half)
     for j in range(jc + 1, ns):
         v = _bl_in(img, bx + ss[j] * px, by + ss[j] * py)
         prof[j] = v
@@ -330,9 +334,36 @@ def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
     return jc, jl, jr
 
 
+@njit(cache=True, inline="always")
+def _row_off_box(img, bx, by, px, py, ss, r0, r1, c0, c1):
+    """Whether the row ``b + ss[j] p`` is known to hold no run (``jc = -1``:
+    :func:`_run_sampled`, :func:`_run_around`) unsampled: every sample lies off the image
+    (none is ``inside``, :func:`_sample_row`), or every sample reads (bilinear, its cell's
+    pixels clamped to the image as :func:`_bl` does) only pixels outside rows
+    ``[r0, r1)`` x columns ``[c0, c1)``, a pixel to spare each side (the float32
+    rounding): where the image is 0 outside that box, every sample is then 0. The samples
+    run monotonically from the row's first to its last, so its ends bound them all."""
+    h, w = img.shape
+    ns = len(ss)
+    ax, ay = bx + ss[0] * px, by + ss[0] * py
+    ex, ey = bx + ss[ns - 1] * px, by + ss[ns - 1] * py
+    if not (abs(ax) < 1e6 and abs(ay) < 1e6 and abs(ex) < 1e6 and abs(ey) < 1e6):
+        return False  # (not finite, or far: sampled as before)
+    if (max(ax, ex) < 0 or min(ax, ex) > w - 1 or max(ay, ey) < 0
+            or min(ay, ey) > h - 1):
+        return True  # every sample off the image (none inside: _sample_row's above False)
+    # the pixel columns and rows the samples' cells read (the samples run monotonically
+    # from a to e), clamped as the border replicates
+    lo_x = min(max(math.floor(min(ax, ex)) - 1.0, 0.0), w - 1.0)
+    hi_x = min(max(math.floor(max(ax, ex)) + 2.0, 0.0), w - 1.0)
+    lo_y = min(max(math.floor(min(ay, ey)) - 1.0, 0.0), h - 1.0)
+    hi_y = min(max(math.floor(max(ay, ey)) + 2.0, 0.0), h - 1.0)
+    return hi_x < c0 or lo_x >= c1 or hi_y < r0 or lo_y >= r1
+
+
 @njit(cache=True)
 def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
-                iterations):
+                iterations, r0, r1, c0, c1):
     nt, ns = len(ts), len(ss)
     el = np.empty((nt, 2))
     er = np.empty((nt, 2))
@@ -345,6 +376,9 @@ def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
         k = 0
         for i in range(nt):
             bx, by = p0x + ts[i] * dx, p0y + ts[i] * dy
+            if ns > 0 and level >= 0.0 and _row_off_box(img, bx, by, px, py, ss, r0, r1,
+                                                        c0, c1):
+                continue  # all 0 there: no run (a trunk's search past its outline)
             # the run holding the line, else the one nearest it (first on a tie), only
             # its samples taken (as _sample_row then _run_around)
             jc, jl, jr = _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above)
@@ -383,17 +417,31 @@ def _limb_edges(img, p0x, p0y, dx, dy, ts, ss, level, straight_px, min_profiles,
 def limb_edges(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
                *, t_range: tuple[float, float], step_px: float = 1.0,
                half_width_px: float = 20.0, straight_px: float = 1.0, min_profiles: int = 5,
-               iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """:func:`pwb.pointing.limb.limb_edges`, compiled (same parameters and result)."""
+               iterations: int = 2, box: tuple[slice, slice] | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`pwb.pointing.limb.limb_edges`, compiled (same parameters and result).
+
+    ``box``: (rows, cols) slices outside which ``change`` is 0 (a view's ``change_box``,
+    :class:`pwb.pointing.border.BorderAnalysis`), or None: the profiles that lie wholly
+    outside it are known to find nothing and are not sampled (the same result, sooner: a
+    trunk's search runs mostly past its outline)."""
     dx, dy = float(dir_img[0]), float(dir_img[1])
     n = math.hypot(dx, dy)
     if n < 1e-9:
         return None
     ts = _arange(float(t_range[0]), float(t_range[1]), float(step_px))
     ss = _arange(-float(half_width_px), float(half_width_px), 0.5)
-    el, er, ux, uy, ok = _limb_edges(_f32(change), float(start_img[0]), float(start_img[1]),
+    img = _f32(change)
+    h, w = img.shape
+    r0, r1, c0, c1 = 0, h, 0, w  # no box: no profile skipped (nothing lies outside)
+    if box is not None:
+        rows, cols = box
+        r0, r1 = rows.start or 0, h if rows.stop is None else rows.stop
+        c0, c1 = cols.start or 0, w if cols.stop is None else cols.stop
+    el, er, ux, uy, ok = _limb_edges(img, float(start_img[0]), float(start_img[1]),
                                      dx / n, dy / n, ts, ss, float(level), float(straight_px),
-                                     int(min_profiles), int(iterations))
+                                     int(min_profiles), int(iterations), int(r0), int(r1),
+                                     int(c0), int(c1))
     return (el, er, np.array([ux, uy])) if ok else None
 
 

@@ -186,18 +186,21 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         ray = triangulate(arm.origin_desk, arm.tip_desk, side_arm, side_model,
                           light_world, desk_z=desk_z, timestamp=timestamp,
                           params=p_arm)
+    # the side view's change is 0 outside this box (its profiles there are skipped)
+    box = side.regions.change_box
     if (ray.ok and ray.arm_source == "shoulder_model" and not arm.wide_hand
             and len(shadow.arms) == 1):
         # the body model's shoulder across the side camera's line of sight: where the
         # side view shows it (pwb.pointing.seen_shoulder.snapped_shoulder_ray)
         return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                    desk_z=desk_z, params=params)
+                                    desk_z=desk_z, params=params, change_box=box)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
             and len(shadow.arms) == 1 and forearm_only(ray, params)):
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
         # from the side view's upper arm (pwb.pointing.shoulder)
         shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                     desk_z=desk_z, params=params, light_world=light_world)
+                                     desk_z=desk_z, params=params, light_world=light_world,
+                                     change_box=box)
         if shoulder is not None:
             return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
@@ -213,12 +216,12 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         if elbow is not None:
             # its shoulder, too, where the side view shows it
             ray = snapped_shoulder_ray(elbow, side_arm, side.regions.change, side_model,
-                                       desk_z=desk_z, params=params)
+                                       desk_z=desk_z, params=params, change_box=box)
         else:
             # no body model fits: the shoulder on the side view's shoulder ray, where it
             # passes the line from the tip through the upper-arm point
             line = side_line_shoulder_ray(ray, side_arm, side.regions.change, side_model,
-                                          desk_z=desk_z, params=params)
+                                          desk_z=desk_z, params=params, change_box=box)
             if line is not None:
                 ray = line
     return ray

@@ -33,14 +33,18 @@ __all__ = ["side_line_shoulder_ray", "snapped_shoulder_ray", "upper_arm_shoulder
 
 
 def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
-                             params: Pointing = POINTING) -> np.ndarray | None:
+                             params: Pointing = POINTING,
+                             change_box: tuple[slice, slice] | None = None
+                             ) -> np.ndarray | None:
     """(2,) px: the shoulder's image found from the side view's upper arm at the crossing.
 
     The upper arm's edges at the crossing (``axis_left_img``, ``axis_right_img``,
     ``axis_dir_img``) give its midline; its straight stretch away from the tip ends where
     the silhouette turns into the trunk (:func:`turn_direction`), whose midline meets the
     upper arm's at the shoulder (as in :func:`shoulder_image`). None where the crossing's
-    edges are not measured or the turn or the trunk is not found."""
+    edges are not measured or the turn or the trunk is not found. ``change_box``: (rows,
+    cols) outside which ``change`` is 0 (the side view's ``regions.change_box``), or None:
+    the same result, sooner (:func:`pwb.pointing.kernels.limb_edges`' ``box``)."""
     if (change is None or side_arm.crossing_img is None or side_arm.axis_dir_img is None
             or side_arm.axis_left_img is None or side_arm.axis_right_img is None):
         return None
@@ -52,16 +56,18 @@ def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
     up = (0.5 * (np.asarray(side_arm.axis_left_img) + np.asarray(side_arm.axis_right_img))
           ).mean(axis=0)
     ue = limb_edges(change, x, ud, level, t_range=(0.0, params.shoulder_upper_px),
-                    half_width_px=25.0)
+                    half_width_px=25.0, box=change_box)
     s_end = x if ue is None else _midline(ue)[2]
     t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
                        max_px=params.shoulder_search_px)
-    return None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params)
+    return None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params,
+                                              change_box)
 
 
 def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                          side_model: CameraModel, *, desk_z: float = 0.0,
-                         params: Pointing = POINTING) -> PointingRay:
+                         params: Pointing = POINTING,
+                         change_box: tuple[slice, slice] | None = None) -> PointingRay:
     """A body model's ray (``"shoulder_model"``, ``"elbow_model"``) whose shoulder is moved
     across the side camera's line of sight onto the side ray through the side view's
     shoulder image (:func:`upper_arm_shoulder_image`), at the model's depth (the point of
@@ -72,11 +78,12 @@ def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
 
     The side camera sees the shoulder, to a few px; the model places it from the upper
     arm's axis measured at the crossing, carried ``upper_arm_m`` and more back, whose
-    error of a few degrees puts it 5-15 cm off (``docs/pointing.md``, session 9)."""
+    error of a few degrees puts it 5-15 cm off (``docs/pointing.md``, session 9).
+    ``change_box``: as :func:`upper_arm_shoulder_image` takes it."""
     if ray.elbow_world is None or _flexion(ray.arm_world, ray.elbow_world,
                                            ray.fingertip_world) < params.shoulder_min_bend:
         return ray
-    s_img = upper_arm_shoulder_image(side_arm, change, params)
+    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
     if s_img is None:
         return ray
     model_img = project_points(side_model, ray.arm_world[None])[0]
@@ -96,15 +103,18 @@ def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
 
 def side_line_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                            side_model: CameraModel, *, desk_z: float = 0.0,
-                           params: Pointing = POINTING) -> PointingRay | None:
+                           params: Pointing = POINTING,
+                           change_box: tuple[slice, slice] | None = None
+                           ) -> PointingRay | None:
     """An ok ray anchored on the upper-arm point re-anchored on the side view's shoulder:
     the point of the side ray through the shoulder's image
     (:func:`upper_arm_shoulder_image`) nearest the line from the tip through the anchor,
     carried on (``arm_source == "side_shoulder"``). For an arm the side view shows bent but
     no body model fits: the anchor lies on the upper arm, 5-25 cm from the shoulder, and
     the ray from it runs 5-15 degrees off (``docs/pointing.md``, session 9). None where the
-    image is not found or that point lies more than ``upper_arm_m`` from the anchor."""
-    s_img = upper_arm_shoulder_image(side_arm, change, params)
+    image is not found or that point lies more than ``upper_arm_m`` from the anchor.
+    ``change_box``: as :func:`upper_arm_shoulder_image` takes it."""
+    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
     if s_img is None or side_model is None:
         return None
     c = camera_center(side_model)

@@ -166,8 +166,13 @@ def _nearest_on_ray(c, r, a, e) -> np.ndarray:
 
 
 def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
-                   side_model: CameraModel, params: Pointing = POINTING) -> dict | None:
+                   side_model: CameraModel, params: Pointing = POINTING,
+                   change_box: tuple[slice, slice] | None = None) -> dict | None:
     """The elbow's and the shoulder's images in the side view (module header).
+
+    ``change_box``: (rows, cols) outside which ``change`` is 0 (the side view's
+    ``regions.change_box``), or None: the same result, sooner
+    (:func:`pwb.pointing.kernels.limb_edges`' ``box``).
 
     Returns
     -------
@@ -196,7 +201,7 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
         for g in ((d,) if local is None else (local if local @ d > 0 else -local, d)):
             fe = limb_edges(change, start, g, level,
                             t_range=(0.0, frac * n + params.elbow_search_px),
-                            half_width_px=20.0)
+                            half_width_px=20.0, box=change_box)
             if fe is not None:
                 break
         if fe is not None:
@@ -211,12 +216,13 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
     if u is None:
         return None
     ue = limb_edges(change, f_end + params.shoulder_skip_px * u, u, level,
-                    t_range=(0.0, params.shoulder_search_px), half_width_px=25.0)
+                    t_range=(0.0, params.shoulder_search_px), half_width_px=25.0,
+                    box=change_box)
     def end_on() -> dict | None:
         # a forearm seen end-on (pointing at the side camera): the stretch was the upper
         # arm's and the turn at its end the trunk's; the elbow is then placed in 3D
         # (side_shoulder: where the forearm's 3D line meets the upper arm's plane)
-        s_img = _trunk_meet(change, fp, fd, f_end, u, level, params)
+        s_img = _trunk_meet(change, fp, fd, f_end, u, level, params, change_box)
         return None if s_img is None else {"elbow_img": None, "shoulder_img": s_img,
                                            "width_px": _midline(fe)[3],
                                            "upper_img": (fp, fd)}
@@ -230,7 +236,8 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
     # side, the shoulder joint lies on the trunk's midline, where the upper arm's meets it
     t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
                        max_px=params.shoulder_search_px)
-    s_img = None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params)
+    s_img = None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params,
+                                               change_box)
     if s_img is None:  # no trunk past the second stretch: it was the trunk itself
         return end_on()
     e_img = _meet(fp, fd, up, ud)
@@ -240,14 +247,15 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
             "upper_img": (up, ud)}
 
 
-def _trunk_meet(change, up, ud, s_end, t, level, params) -> np.ndarray | None:
+def _trunk_meet(change, up, ud, s_end, t, level, params, box=None) -> np.ndarray | None:
     """Where the upper arm's midline (``up + s ud``) meets the trunk's, whose stretch
     starts past ``s_end`` along ``t``; None where it is not found or lies far from
-    ``s_end``."""
+    ``s_end``. ``box``: ``change``'s ``change_box`` (or None), as
+    :func:`pwb.pointing.kernels.limb_edges` takes it."""
     for straight in params.shoulder_trunk_straight_px:  # its lower outline shaded
         te = limb_edges(change, s_end + params.shoulder_trunk_skip_px * t, t, level,
                         t_range=(0.0, params.shoulder_search_px), half_width_px=40.0,
-                        straight_px=straight)
+                        straight_px=straight, box=box)
         if te is not None:
             break
     else:
@@ -261,7 +269,8 @@ def _trunk_meet(change, up, ud, s_end, t, level, params) -> np.ndarray | None:
 
 def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
                   side_model: CameraModel, params: Pointing = POINTING,
-                  light_world: np.ndarray | None = None) -> dict | None:
+                  light_world: np.ndarray | None = None,
+                  change_box: tuple[slice, slice] | None = None) -> dict | None:
     """The shoulder of a forearm-only arm (module header), with what it was made from.
 
     Returns
@@ -273,7 +282,7 @@ def side_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
         ``forearm_hand_m`` from the tip (within ``shoulder_elbow_tol_m``), the side ray
         misses the sphere around the elbow, or the width is no upper arm's.
     """
-    found = shoulder_image(ray, side_arm, change, side_model, params)
+    found = shoulder_image(ray, side_arm, change, side_model, params, change_box)
     if found is None:
         return None
     e_img, s_img, width = found["elbow_img"], found["shoulder_img"], found["width_px"]
@@ -390,13 +399,15 @@ def end_on_elbow(tip_world: np.ndarray, anchor_world: np.ndarray, light_world: n
 def side_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                       side_model: CameraModel, *, desk_z: float = 0.0,
                       params: Pointing = POINTING,
-                      light_world: np.ndarray | None = None) -> PointingRay | None:
+                      light_world: np.ndarray | None = None,
+                      change_box: tuple[slice, slice] | None = None) -> PointingRay | None:
     """An ok ray re-anchored on :func:`side_shoulder`'s shoulder where its anchor lies on
     the forearm (:func:`forearm_only`); None where it does not or no shoulder is found, or
-    the model's arm bends by less than ``shoulder_min_bend``."""
+    the model's arm bends by less than ``shoulder_min_bend``. ``change_box``: as
+    :func:`shoulder_image` takes it."""
     if not forearm_only(ray, params):
         return None
-    found = side_shoulder(ray, side_arm, change, side_model, params, light_world)
+    found = side_shoulder(ray, side_arm, change, side_model, params, light_world, change_box)
     if found is None:
         return None
     shoulder, elbow, tip = found["shoulder"], found["elbow"], ray.fingertip_world
