@@ -515,3 +515,42 @@ def test_contour_arm_is_the_step_by_step_reference(rng):
                     assert tuple(got) == tuple(ref)
                     states.add(got[0])
     assert states == {0, 1, 2, 3}, "every state met"
+
+
+def test_limb_edges_given_the_box_are_the_whole_images(rng):
+    """limb_edges on an image 0 outside a box, told the box (its profiles off the box or
+    off the image not sampled), gives exactly the result it gives unbounded: drawn limbs
+    (a bar, its end bent), searched from along them with stretches that run out of the
+    silhouette, the box and the image."""
+    import cv2
+
+    found = 0
+    for _ in range(150):
+        img = np.zeros((120, 160), np.float32)
+        a = rng.uniform((-10.0, 10.0), (30.0, 110.0))
+        e = rng.uniform((40.0, 20.0), (150.0, 100.0))
+        if rng.random() < 0.5:  # level, from the left border (a side view's arm)
+            a[0], e[1] = rng.uniform(-10.0, 2.0), a[1] + rng.uniform(-3.0, 3.0)
+        b = e + rng.uniform(-40.0, 40.0, 2)
+        w = int(rng.integers(6, 30))
+        cv2.line(img, tuple(int(v) for v in a), tuple(int(v) for v in e), 1.0, w)
+        cv2.line(img, tuple(int(v) for v in e), tuple(int(v) for v in b), 1.0, w)
+        img = cv2.GaussianBlur(img, (5, 5), 1.0)
+        ys, xs = np.nonzero(img)
+        if not len(ys):
+            continue
+        box = (slice(int(ys.min()), int(ys.max()) + 1), slice(int(xs.min()), int(xs.max()) + 1))
+        # along the bar, or back along it off the image (an arm enters at its border)
+        d = rng.choice([-1.0, 1.0]) * (e - a) + rng.normal(0.0, 3.0, 2)
+        start = a + rng.uniform(-0.2, 0.6) * (e - a)
+        for hw, t1, straight in ((20.0, 80.0, 1.0), (40.0, 160.0, 2.0), (25.0, 200.0, 1.0)):
+            whole = kernels.limb_edges(img, start, d, 0.5, t_range=(0.0, t1),
+                                       half_width_px=hw, straight_px=straight)
+            boxed = kernels.limb_edges(img, start, d, 0.5, t_range=(0.0, t1),
+                                       half_width_px=hw, straight_px=straight, box=box)
+            assert (whole is None) == (boxed is None)
+            if whole is not None:
+                found += 1
+                for u, v in zip(whole, boxed, strict=True):
+                    assert np.array_equal(u, v)
+    assert found > 50  # the searches found limbs (the comparison is not of Nones only)
