@@ -62,7 +62,10 @@ def hand_frame(top_world: np.ndarray, base_world: np.ndarray
     if n_up < 1e-6:
         return None
     up = up / n_up
-    return axis, up, np.cross(axis, up)
+    # np.cross(axis, up), coordinate by coordinate (its products and differences, as
+    # floats: the same values, without its overhead on (3,) arrays)
+    (a0, a1, a2), (b0, b1, b2) = axis.tolist(), up.tolist()
+    return axis, up, np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
