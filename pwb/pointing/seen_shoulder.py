@@ -26,7 +26,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.kernels import limb_edges
 from pwb.pointing.projection import camera_center, camera_rays, project_points
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.shoulder import _flexion, _midline, _nearest_on_ray, _trunk_meet, turn_direction
+from pwb.pointing.shoulder import _flexion, _nearest_on_ray, _trunk_meet, turn_direction
 from pwb.types import CameraModel
 
 __all__ = ["side_line_shoulder_ray", "snapped_shoulder_ray", "upper_arm_shoulder_image"]
@@ -57,7 +57,7 @@ def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
           ).mean(axis=0)
     ue = limb_edges(change, x, ud, level, t_range=(0.0, params.shoulder_upper_px),
                     half_width_px=25.0, box=change_box)
-    s_end = x if ue is None else _midline(ue)[2]
+    s_end = x if ue is None else 0.5 * (ue[0][-1] + ue[1][-1])  # its last midpoint
     t = turn_direction(change, s_end, ud, level, min_turn=params.elbow_min_bend,
                        max_px=params.shoulder_search_px)
     return None if t is None else _trunk_meet(change, up, ud, s_end, t, level, params,

@@ -136,12 +136,13 @@ def _turn(change, x0, y0, b, level, min_turn, max_px, step, k):
     return best
 
 
-def _midline(edges) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """A stretch's midline: (mean point, unit direction, last midpoint, median width px)."""
+def _midline(edges, width: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A stretch's midline: (mean point, unit direction, last midpoint, median width px;
+    NaN where ``width`` is False: its median not taken where it is not used)."""
     left, right, d = edges
     mids = 0.5 * (left + right)
-    width = float(np.median(np.sqrt(((left - right) ** 2).sum(axis=1))))
-    return mids.mean(axis=0), np.asarray(d, np.float64), mids[-1], width
+    w = float(np.median(np.sqrt(((left - right) ** 2).sum(axis=1)))) if width else math.nan
+    return mids.mean(axis=0), np.asarray(d, np.float64), mids[-1], w
 
 
 def _meet(p, u, q, v) -> np.ndarray | None:
@@ -208,7 +209,7 @@ def shoulder_image(ray: PointingRay, side_arm, change: np.ndarray | None,
             break
     if fe is None:
         return None
-    fp, fd, f_end, _ = _midline(fe)
+    fp, fd, f_end, _ = _midline(fe, width=False)
     if fd @ d < 0:
         fd = -fd
     u = turn_direction(change, f_end, fd, level, min_turn=params.elbow_min_bend,
@@ -260,7 +261,7 @@ def _trunk_meet(change, up, ud, s_end, t, level, params, box=None) -> np.ndarray
             break
     else:
         return None
-    tp, td, _, _ = _midline(te)
+    tp, td, _, _ = _midline(te, width=False)
     s_img = _meet(up, ud, tp, td)
     if s_img is None or float(np.linalg.norm(s_img - s_end)) > params.shoulder_search_px / 4:
         return None
