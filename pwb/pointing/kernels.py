@@ -286,13 +286,15 @@ def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
     sample's then does, :func:`_sample_row`) only the samples read are taken: outward from
     the middle to the nearest one above ``level``, then out to its run's ends (not to the
     right end where the run reaches the row's start: ``jr`` is then ``ns``, a row
-    :func:`_limb_edges` drops either way)."""
+    :func:`_limb_edges` drops either way); elsewhere the same, clamped
+    (:func:`_run_sampled_edge`)."""
     h, w = img.shape
     ns = len(ss)
-    if not (ns > 0 and _cell_inside(bx + ss[0] * px, by + ss[0] * py, w, h)
+    if ns == 0:
+        return -1, -1, ns
+    if not (_cell_inside(bx + ss[0] * px, by + ss[0] * py, w, h)
             and _cell_inside(bx + ss[ns - 1] * px, by + ss[ns - 1] * py, w, h)):
-        _sample_row(img, bx, by, px, py, ss, level, prof, inside, above)
-        return _run_around(above, ns // 2)
+        return _run_sampled_edge(img, bx, by, px, py, ss, level, prof, inside)
     mid = ns // 2
     jc = -1
     for d in range(mid + 1):  # mid - d and mid + d cover the row (ns - 1 <= 2 mid)
@@ -331,6 +333,62 @@ def _run_sampled(img, bx, by, px, py, ss, level, prof, inside, above):
         inside[jl] = True
     if jr < ns:
         inside[jr] = True
+    return jc, jl, jr
+
+
+@njit(cache=True, inline="always")
+def _sample_at(img, x, y, level):
+    """One sample of :func:`_sample_row`'s second loop (a row reaching off the image):
+    ``(above, inside, value)``, the value bilinear with the border replicated."""
+    h, w = img.shape
+    ins = x >= 0 and x <= w - 1 and y >= 0 and y <= h - 1
+    v = _bl(img, x, y)
+    return v > level and ins, ins, v
+
+
+@njit(cache=True, inline="always")
+def _run_sampled_edge(img, bx, by, px, py, ss, level, prof, inside):
+    """:func:`_run_sampled` of a row whose end cells are not both inside the image: the
+    samples :func:`_sample_row` takes there (clamped, ``inside`` per sample), only those
+    read (as :func:`_run_sampled`'s: outward from the middle, then out to the run's
+    ends); the same ``(jc, jl, jr)`` as :func:`_run_around` of the whole row's ``above``
+    and the same ``prof`` and ``inside`` at ``jl, jl + 1, jr - 1, jr`` (``jr = ns``
+    unread where ``jl`` is -1, a row :func:`_limb_edges` drops)."""
+    ns = len(ss)
+    mid = ns // 2
+    jc = -1
+    for d in range(mid + 1):  # mid - d and mid + d cover the row (ns - 1 <= 2 mid)
+        j = mid - d
+        ab, ins, v = _sample_at(img, bx + ss[j] * px, by + ss[j] * py, level)
+        prof[j], inside[j] = v, ins
+        if ab:
+            jc = j
+            break
+        j = mid + d
+        if d > 0 and j < ns:
+            ab, ins, v = _sample_at(img, bx + ss[j] * px, by + ss[j] * py, level)
+            prof[j], inside[j] = v, ins
+            if ab:
+                jc = j
+                break
+    jl = -1
+    jr = ns
+    if jc < 0:
+        return jc, jl, jr
+    for j in range(jc - 1, -1, -1):
+        ab, ins, v = _sample_at(img, bx + ss[j] * px, by + ss[j] * py, level)
+        prof[j], inside[j] = v, ins
+        if not ab:
+            jl = j
+            break
+    if jl < 0:
+        return jc, jl, jr
+    for j in range(jc + 1, ns):
+        ab, ins, v = _sample_at(img, bx + ss[j] * px, by + ss[j] * py, level)
+        prof[j], inside[j] = v, ins
+        if not ab:
+            jr = j
+            break
     return jc, jl, jr
 
 
