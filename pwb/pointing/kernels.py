@@ -1,6 +1,10 @@
 """Compiled twins of the per-frame profile searches: the same maths, without numpy's
 per-call overhead on small arrays.
 
+Long module: the profile searches and the sampling they share (the bilinear samples, a
+row's run found from its middle, the rows known empty unsampled) stay together; the other
+twin modules import these helpers from here.
+
 Stage: pointing, speed (issue 15). A frame pair runs a dozen searches along and across
 short image lines (a few hundred bilinear samples each); as numpy expressions each costs
 tens of microseconds of call overhead, compiled (numba, ``cache=True``: compiled once per
