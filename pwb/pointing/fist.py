@@ -37,6 +37,7 @@ from pwb.config import POINTING, Pointing
 from pwb.pointing.fist_kernels import FRONT_FRACS, GAP_PX, grids
 from pwb.pointing.fist_kernels import front_slope as compiled_front_slope
 from pwb.pointing.flat_hand import hand_profiles, line_exits
+from pwb.pointing.limb import _line
 from pwb.pointing.projection import project_points
 from pwb.pointing.triangulation import shadow_of
 from pwb.types import CameraModel
@@ -117,12 +118,7 @@ def front_slope(change: np.ndarray, centre_img: np.ndarray, dir_img: np.ndarray,
         width = float(np.median(hi - lo))
         perp = np.array([-d[1], d[0]])
         mids = c + ts[rows, None] * d + (0.5 * (lo + hi))[:, None] * perp
-        m0 = mids.mean(axis=0)
-        q = mids - m0
-        sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(
-            q[:, 0] @ q[:, 1])
-        a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)  # the midpoints' principal axis
-        u = np.array([math.cos(a), math.sin(a)])
+        m0, u = _line(mids)  # the midpoints' principal axis
         if u @ d < 0:
             u = -u
         d = u

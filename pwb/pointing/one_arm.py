@@ -194,8 +194,9 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         # side view shows it (pwb.pointing.seen_shoulder.snapped_shoulder_ray)
         return snapped_shoulder_ray(ray, side_arm, side.regions.change, side_model,
                                     desk_z=desk_z, params=params, change_box=box)
+    on_forearm = forearm_only(ray, params)
     if (ray.ok and ray.arm_source == "shadow_origin" and not arm.wide_hand
-            and len(shadow.arms) == 1 and forearm_only(ray, params)):
+            and len(shadow.arms) == 1 and on_forearm):
         # the anchor lies on the forearm (its shadow alone on the desk): the shoulder
         # from the side view's upper arm (pwb.pointing.shoulder)
         shoulder = side_shoulder_ray(ray, side_arm, side.regions.change, side_model,
@@ -204,8 +205,7 @@ def _body_ray(shadow: ShadowObservation, i: int, arm, side_arm, side: SideObserv
         if shoulder is not None:
             return shoulder
     if (ray.ok and ray.arm_source == "shadow_origin" and shadow_axis is not None
-            and not arm.wide_hand and len(shadow.arms) == 1
-            and not forearm_only(ray, params)):
+            and not arm.wide_hand and len(shadow.arms) == 1 and not on_forearm):
         # (not where the anchor lies on the forearm: the elbow model's upper arm runs from
         # the upper-arm point to the elbow, and a forearm's point gives it the forearm's
         # direction; development seeds: 3.5 -> 15.5, 4.4 -> 22.8, 6.1 -> 16.5 degrees)
