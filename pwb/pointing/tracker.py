@@ -294,6 +294,7 @@ class PointingTracker:
         self.stage_s: dict[str, list[float]] | None = (
             {k: [] for k in self.STAGES} if profile else None)
         self._lap_t = 0.0
+        self._kf_args: dict[float, tuple[float, float, float]] = {}  # _kf's, per scale
         # the change images are used within one update and not kept: built in place
         self._under_change, self._side_change = ChangeBuffer(), ChangeBuffer()
 
@@ -306,9 +307,12 @@ class PointingTracker:
             self._lap_t = now
 
     def _kf(self, scale: float) -> ConstantVelocityKalman:
-        p = self.params
-        return ConstantVelocityKalman(p.kf_accel_px / scale**2, p.kf_meas_px / scale,
-                                      p.max_gap_s)
+        args = self._kf_args.get(scale)
+        if args is None:  # made once per scale (a new filter starts with most new arms)
+            p = self.params
+            args = self._kf_args[scale] = (p.kf_accel_px / scale**2, p.kf_meas_px / scale,
+                                           p.max_gap_s)
+        return ConstantVelocityKalman(*args)
 
     def update(self, frame: Frame) -> list[PointingRay]:
         """Take one frame; returns the rays made by it (side frames) or ``[]``.
@@ -341,16 +345,20 @@ class PointingTracker:
             self.rays = [PointingRay.failed("no_data", t)]
             return self.rays
         ids = self.arm_ids if len(self.arm_ids) == len(shadow.arms) else None
-        prev = {i: tip for i, (tip, seen) in self._last_tips.items() if t - seen <= p.max_gap_s}
-        prev_rays = {i: r for i, (r, seen) in self._last_rays.items() if t - seen <= p.max_gap_s}
+        # the answers within max_gap_s of t (the older ones dropped for good)
+        gap = p.max_gap_s
+        self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= gap}
+        self._last_rays = {i: v for i, v in self._last_rays.items() if t - v[1] <= gap}
+        prev = {i: v[0] for i, v in self._last_tips.items()}
+        prev_rays = {i: v[0] for i, v in self._last_rays.items()}
         rays = pair_rays(shadow, side, self.side_model, self.light_world, desk_z=self.desk_z,
                          timestamp=t, params=p, ids=ids, under_model=self.under_model,
                          previous_tips=prev, lines=lines, previous_rays=prev_rays)
-        self._last_tips = {i: v for i, v in self._last_tips.items() if t - v[1] <= p.max_gap_s}
-        self._last_tips.update({r.arm_id: (r.fingertip_world, t) for r in rays if r.ok})
-        self._last_rays = {i: v for i, v in self._last_rays.items() if t - v[1] <= p.max_gap_s}
-        self._last_rays.update({r.arm_id: (r, t) for r in rays
-                                if r.ok and r.arm_source != "continuity"})
+        for r in rays:
+            if r.ok:
+                self._last_tips[r.arm_id] = (r.fingertip_world, t)
+                if r.arm_source != "continuity":
+                    self._last_rays[r.arm_id] = (r, t)
         self._lap("triangulation")
         self.rays = self._filter_rays(rays, t) if self.filtered else rays
         self._lap("ray_filter")
@@ -393,18 +401,36 @@ class PointingTracker:
         with another's, or cut) keeps its id for ``max_gap_s``: continuity, not the order
         of the regions, tells the users apart; after that its filters are dropped."""
         ppm, gap = self.params.px_per_m, self.params.max_gap_s
-        known, prev = [], []
-        for i, (desk, seen) in self._last_desk.items():
-            if t - seen <= gap:
-                known.append(i)
-                f = self._shadow_filters.get(i)
-                prev.append(f.predict_list(t, ppm) if self.filtered and f is not None
-                            and f.ready else desk)
+        gate = self.params.track_gate_m
         # each arm's (ox, oy, tx, ty) as floats (match_arms takes lists; kept for the
         # filters' update, _update_shadow)
         new = self._new_desk = [a.origin_desk.tolist()[:2] + a.tip_desk.tolist()[:2]
                                 for a in arms]
-        match = match_arms(prev, new, self.params.track_gate_m)
+        known, prev = [], []
+        filters = self._shadow_filters if self.filtered else {}
+        if len(new) == 1:
+            # one arm (the common case): match_arms' one-pairing search, each known arm's
+            # predicted position costed as it is made (the same floats, in one pass)
+            (nx, ny, nu, nv), cap = new[0], 2 * gate
+            best_c, best_q = math.inf, 0
+            for i, (desk, seen) in self._last_desk.items():
+                if t - seen <= gap:
+                    f = filters.get(i)
+                    px, py, pu, pv = (desk if f is None or not f.ready
+                                      else f.predict_list(t, ppm))
+                    c = min(math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
+                            + math.sqrt((nu - pu) ** 2 + (nv - pv) ** 2), cap)
+                    if c < best_c:
+                        best_c, best_q = c, len(known)
+                    known.append(i)
+            match = [best_q if known and best_c <= gate else None]
+        else:
+            for i, (desk, seen) in self._last_desk.items():
+                if t - seen <= gap:
+                    known.append(i)
+                    f = filters.get(i)
+                    prev.append(desk if f is None or not f.ready else f.predict_list(t, ppm))
+            match = match_arms(prev, new, gate)
         ids = []
         for m in match:
             if m is None:
