@@ -90,6 +90,10 @@ def warm_up() -> float:
                   np.eye(3), 20, 1e-12, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.1, 0.0,
                   0.5, 0.05)
     tk.light_axis_plane(rays, rays[::-1].copy(), 0.0, 0.0, 2.0, 0.1, 0.0, 0.0)
+    for crossing in (False, True):  # the triangulation's cut (its arguments' types)
+        tk.cut(0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.3, 0.1, 0.0, crossing, 0.1, crossing, edges,
+               edges + 1.0, 2.0, 12.0, 19.0, 12.0, 1.0, 12.0, 100.0, 100.0, 16.0, 12.0, kk,
+               np.eye(3), 20, 1e-12, 0.0, 0.0, 0.0, 0.05, 0.1, 0.0)
     tip = np.array([19.5, 12.0])
     hk.far_end_fingers(img, tip, d, 0.5, back_px=(2.0, 6.0), half_width_px=6.0,
                        max_shift_px=4.0, min_width_px=2.0, index_frac=0.11,

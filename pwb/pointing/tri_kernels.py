@@ -177,3 +177,110 @@ def _floats3(p) -> tuple[float, float, float]:
     if type(p) is np.ndarray and p.dtype.kind == "f":
         return p.tolist()  # the same floats, in one call
     return float(p[0]), float(p[1]), float(p[2])
+
+
+#: :func:`cut` states: the plane through the light and the shadow is degenerate, the
+#: side rays cut it too obliquely, the cut lies behind the camera or above the light,
+#: the cut is made; or the reference must answer (the plane fit's fallback, the light
+#: ray's tip where the cut is oblique).
+CUT_TOO_SHORT, CUT_PARALLEL, CUT_BEHIND, CUT_OK, CUT_REFERENCE = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def cut(lx, ly, lz, ox, oy, oz, gx, gy, gz, crossing, t_c, edges, left, right, qx, qy,
+        tx, ty, sx, sy, fx, fy, cx, cy, k, Rt, max_count, eps, c0, c1, c2, max_shift,
+        min_angle, desk_z):
+    """The first half of :func:`pwb.pointing.triangulation.triangulate` in one call: the
+    shadow plane, the upper-arm point (on the axis plane where the side view's edges are
+    given, :func:`axis_point`), the side rays' cuts of the plane and the checks on them;
+    the same operations in the same order as
+    :func:`pwb.pointing.triangulation._cut_reference`.
+
+    Parameters
+    ----------
+    lx, ly, lz, ox, oy, oz, gx, gy, gz : float
+        The light, the shadow's origin and its tip on the glass (world m).
+    crossing : bool
+        The side view found the crossing (its parameter ``t_c`` on the origin's light
+        ray); ``edges``: with the axis edges ``left``, ``right`` (K, 2) float64 px and the
+        crossing's pixel ``(qx, qy)`` (else ``left``, ``right`` are not read).
+    tx, ty, sx, sy : float
+        The side view's tip and origin (px).
+    fx, fy, cx, cy, k, Rt, max_count, eps
+        As :func:`pwb.pointing.camera_kernels.rays`; ``c*`` the side camera's centre (m).
+    max_shift, min_angle, desk_z : float
+        ``axis_max_shift_m``, ``min_ray_plane_angle`` (rad), the glass's height (m).
+
+    Returns
+    -------
+    (state, angle, tip x, y, z, arm x, y, z, on_shadow, has_normal, nx, ny, nz,
+     dx, dy, dz)
+        ``state`` one of the ``CUT_*``; ``angle`` (rad, not CUT_TOO_SHORT) the smallest
+        ray-plane angle; the tip's and the upper-arm point's cuts (CUT_OK); whether that
+        point is the shadow origin's (else the side origin's); the side camera's axis
+        plane's unit normal where fitted; the tip's unit side ray.
+    """
+    # the shadow plane (shadow_plane)
+    ax_, ay_, az_ = ox - lx, oy - ly, oz - lz
+    bx, by, bz = gx - lx, gy - ly, gz - lz
+    nx, ny, nz = ay_ * bz - az_ * by, az_ * bx - ax_ * bz, ax_ * by - ay_ * bx
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    z = 0.0
+    if norm < 1e-9:
+        return CUT_TOO_SHORT, z, z, z, z, z, z, z, False, False, z, z, z, z, z, z
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    off = nx * lx + ny * ly + nz * lz
+    # the upper-arm point casting the shadow's origin, on the axis plane where fitted
+    on_shadow = has_n = has_tip_ray = False
+    pax = pay = paz = snx = sny = snz = dx = dy = dz = 0.0
+    if crossing:
+        on_shadow = True
+        pax, pay, paz = lx + t_c * (ox - lx), ly + t_c * (oy - ly), lz + t_c * (oz - lz)
+        if edges:
+            state, px, py, pz, snx, sny, snz, r = axis_point(
+                left, right, qx, qy, tx, ty, fx, fy, cx, cy, k, Rt, max_count, eps, c0,
+                c1, c2, lx, ly, lz, ox, oy, oz, pax, pay, paz, max_shift)
+            if state == NO_PLANE:
+                return CUT_REFERENCE, z, z, z, z, z, z, z, False, False, z, z, z, z, z, z
+            has_n = has_tip_ray = True
+            last = len(r) - 1
+            dx, dy, dz = r[last, 0], r[last, 1], r[last, 2]
+            if state == ON_AXIS:
+                pax, pay, paz = px, py, pz
+    # the side rays (the side origin's only where the shadow origin's point is missing)
+    ex = ey = ez = 0.0
+    if on_shadow:
+        if not has_tip_ray:
+            pts = np.empty((1, 2))
+            pts[0, 0], pts[0, 1] = tx, ty
+            r1 = _rays(pts, fx, fy, cx, cy, k, Rt, max_count, eps)
+            dx, dy, dz = r1[0, 0], r1[0, 1], r1[0, 2]
+    else:
+        pts = np.empty((2, 2))
+        pts[0, 0], pts[0, 1], pts[1, 0], pts[1, 1] = sx, sy, tx, ty
+        r2 = _rays(pts, fx, fy, cx, cy, k, Rt, max_count, eps)
+        ex, ey, ez = r2[0, 0], r2[0, 1], r2[0, 2]
+        dx, dy, dz = r2[1, 0], r2[1, 1], r2[1, 2]
+    num = off - (nx * c0 + ny * c1 + nz * c2)
+    nd = nx * dx + ny * dy + nz * dz
+    s_tip = num / nd if nd != 0.0 else math.inf
+    tip_x, tip_y, tip_z = c0 + s_tip * dx, c1 + s_tip * dy, c2 + s_tip * dz
+    sin_min = abs(nd)
+    s_first = s_tip
+    if not on_shadow:
+        nd0 = nx * ex + ny * ey + nz * ez
+        s_first = num / nd0 if nd0 != 0.0 else math.inf
+        pax, pay, paz = c0 + s_first * ex, c1 + s_first * ey, c2 + s_first * ez
+        sin0 = abs(nd0)
+        sin_min = sin_min if sin_min < sin0 else sin0  # min(sin0, sin_tip)
+    a = 0.0 if 0.0 > sin_min else sin_min  # max(sin_min, 0.0), then min(.., 1.0)
+    a = 1.0 if 1.0 < a else a
+    angle = math.asin(a)
+    if angle < min_angle:
+        st = CUT_REFERENCE if on_shadow else CUT_PARALLEL
+        return st, angle, z, z, z, z, z, z, False, False, z, z, z, z, z, z
+    if (s_first <= 0 or s_tip <= 0 or tip_z >= lz or paz >= lz
+            or tip_z < desk_z - 0.01):
+        return CUT_BEHIND, angle, z, z, z, z, z, z, False, False, z, z, z, z, z, z
+    return (CUT_OK, angle, tip_x, tip_y, tip_z, pax, pay, paz, on_shadow, has_n, snx, sny,
+            snz, dx, dy, dz)

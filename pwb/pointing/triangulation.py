@@ -58,7 +58,18 @@ from pwb.pointing.observations import LightLines, SideArm
 from pwb.pointing.plane_kernels import axis_plane
 from pwb.pointing.projection import camera_center, camera_rays, project_points, unproject_desk
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.tri_kernels import _f64, _floats3
+from pwb.pointing.projection import _UNDISTORT_CRITERIA, model_consts
+from pwb.pointing.tri_kernels import (
+    CUT_BEHIND,
+    CUT_OK,
+    CUT_PARALLEL,
+    CUT_REFERENCE,
+    CUT_TOO_SHORT,
+    _f64,
+    _floats2,
+    _floats3,
+)
+from pwb.pointing.tri_kernels import cut as _cut
 from pwb.pointing.tri_kernels import axis_point_of as _axis_point
 from pwb.pointing.tri_kernels import light_axis_plane as _light_axis_plane
 from pwb.types import CameraModel
@@ -337,7 +348,7 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
                 side_model: CameraModel, light_world: np.ndarray, *, desk_z: float = 0.0,
                 timestamp: float = 0.0, params: Pointing = POINTING,
                 shadow_axis: tuple[np.ndarray | None, np.ndarray | None] | None = None,
-                light_tip_m: float | None = None) -> PointingRay:
+                light_tip_m: float | None = None, compiled: bool = True) -> PointingRay:
     """The 3D pointing ray of one arm from its shadow and its side view.
 
     Parameters
@@ -370,6 +381,10 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         (:func:`tip_on_light_ray`); None: ``max_tip_mismatch_m`` (only where the cut
         would be refused). A single pointing hand passes ``finger_light_tip_m``
         (:func:`pwb.pointing.one_arm.arm_ray`, session 10).
+    compiled : bool
+        The plane's cut in one compiled call (:func:`pwb.pointing.tri_kernels.cut`) where
+        the side camera's model qualifies; False: step by step (:func:`_cut_reference`,
+        the definition; the same results).
 
     Returns
     -------
@@ -378,11 +393,88 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         a reason: ``too_short`` (collinear plane), ``parallel``, ``behind``,
         ``inconsistent``.
     """
-    plane = shadow_plane(light_world, origin_desk, tip_desk)
-    if plane is None:
-        return PointingRay.failed("too_short", timestamp)
-    n, off = plane
     L = np.asarray(light_world, np.float64)
+    cut = (_cut_compiled(origin_desk, tip_desk, side, side_model, L, desk_z, params)
+           if compiled else None)
+    if cut is None:
+        cut = _cut_reference(origin_desk, tip_desk, side, side_model, L, desk_z, params)
+    reason, angle, (tx, ty, tz), (ax, ay, az), source, side_normal, center, tip_dir = cut
+    if reason == "too_short":
+        return PointingRay.failed(reason, timestamp)
+    if reason:
+        return PointingRay.failed(reason, timestamp, ray_plane_angle=angle)
+    cx, cy, cz = center
+    lx, ly, lz = L.tolist()
+    on_shadow = source == "shadow_origin"
+    # the 3D fingertip's shadow (from the light onto the glass) against the observed one
+    k = (desk_z - lz) / (tz - lz)
+    mismatch = math.hypot(lx + k * (tx - lx) - float(tip_desk[0]),
+                          ly + k * (ty - ly) - float(tip_desk[1]))
+    if mismatch > (params.max_tip_mismatch_m if light_tip_m is None else light_tip_m
+                   ) and on_shadow:
+        # an oblique cut of the plane carried a side-tip error far along it: the light's
+        # ray through the shadow's tip, where the side ray passes it, when it does
+        tip_ll = tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
+                                   tip_dir, params)
+        if tip_ll is not None:
+            tx, ty, tz = (float(v) for v in tip_ll)
+            mismatch = 0.0
+    ex, ey, ez = tx - ax, ty - ay, tz - az
+    length = math.sqrt(ex * ex + ey * ey + ez * ez)
+    lo, hi = params.arm_length_m
+    if mismatch > params.max_tip_mismatch_m or not lo <= length <= hi:
+        return PointingRay.failed("inconsistent", timestamp, ray_plane_angle=angle,
+                                  tip_mismatch_m=mismatch)
+    tip = np.array([tx, ty, tz])
+    arm = np.array([ax, ay, az])
+    direction = np.array([ex / length, ey / length, ez / length])
+    elbow = None
+    if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
+        # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
+        on_axis, up = upper_arm_axis(side_normal, (cx, cy, cz), L,
+                                     shadow_axis[0], shadow_axis[1],
+                                     np.asarray(origin_desk, np.float64), tip - arm, arm)
+        if float(up @ direction) < math.cos(params.axis_max_bend):
+            # through the axis' point nearest the upper-arm point (that one is 0.5-0.7 cm
+            # off the axis, the shoulder a few cm from it; upper_arm_axis)
+            shoulder = (shoulder_point(on_axis, up, tip, params=params)
+                        if float(up @ direction) > math.cos(_max_turn(params)) else None)
+            if shoulder is not None:
+                arm, source = shoulder, "shoulder_model"
+                elbow = shoulder + params.upper_arm_m * up
+                direction = tip - arm
+                direction /= math.sqrt(direction.dot(direction))
+    return PointingRay(True, "", timestamp, tip, arm, direction,
+                       desk_cursor(tip, direction, desk_z), angle, mismatch, source,
+                       elbow_world=elbow)
+
+
+#: A cut of the shadow plane by the side rays (:func:`_cut_reference`): ``(reason, angle,
+#: tip, arm, source, side_normal, center, tip_dir)``, ``reason`` "" where it is made.
+Cut = tuple
+
+
+def _cut_reference(origin_desk, tip_desk, side: SideArm, side_model: CameraModel,
+                   L: np.ndarray, desk_z: float, params: Pointing) -> Cut:
+    """The first half of :func:`triangulate`, step by step: the shadow plane, the
+    upper-arm point, the side rays' cuts of the plane and the checks on them.
+
+    Returns
+    -------
+    (reason, angle, tip, arm, source, side_normal, center, tip_dir)
+        ``reason``: "" (made), ``too_short``, ``parallel`` or ``behind``; ``angle`` (rad)
+        the smallest ray-plane angle (0.0 for ``too_short``); ``tip``, ``arm`` (3,) float
+        tuples: the fingertip's and the upper-arm point's cuts (world m; made only);
+        ``source`` ``"shadow_origin"`` or ``"side_origin"``: whose the upper-arm point
+        is; ``side_normal`` the side camera's axis plane's unit normal (3,) where fitted,
+        else None; ``center`` the side camera's centre and ``tip_dir`` the tip's unit side
+        ray, (3,) float tuples.
+    """
+    none3 = (0.0, 0.0, 0.0)
+    plane = shadow_plane(L, origin_desk, tip_desk)
+    if plane is None:
+        return "too_short", 0.0, none3, none3, "", None, none3, none3
+    n, off = plane
     arm_po = side_normal = None
     tip_img = np.asarray(side.tip_img, np.float64)
     tip_ray = None
@@ -415,11 +507,12 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         hits.append(((cx + sd * dx, cy + sd * dy, cz + sd * dz), sd, abs(nd)))
     sin_min = hits[0][2] if len(hits) == 1 else min(hits[0][2], hits[1][2])
     angle = math.asin(min(max(sin_min, 0.0), 1.0))
+    tip_dir = tuple(_floats3(dirs[-1]))
     if angle < params.min_ray_plane_angle:
         tip_ll = (tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
                                     dirs[-1], params) if arm_po is not None else None)
         if tip_ll is None:
-            return PointingRay.failed("parallel", timestamp, ray_plane_angle=angle)
+            return "parallel", angle, none3, none3, "", None, none3, none3
         s_tip = float(np.dot(tip_ll - (cx, cy, cz), dirs[-1]))
         hits[-1] = (tuple(float(v) for v in tip_ll), s_tip, hits[-1][2])
     tx, ty, tz = hits[-1][0]
@@ -429,48 +522,50 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
     else:
         ax, ay, az = hits[0][0]
         source = "side_origin"
-    lx, ly, lz = L.tolist()
-    if (hits[0][1] <= 0 or hits[-1][1] <= 0 or tz >= lz or az >= lz
+    if (hits[0][1] <= 0 or hits[-1][1] <= 0 or tz >= L.item(2) or az >= L.item(2)
             or tz < desk_z - 0.01):
-        return PointingRay.failed("behind", timestamp, ray_plane_angle=angle)
-    # the 3D fingertip's shadow (from the light onto the glass) against the observed one
-    k = (desk_z - lz) / (tz - lz)
-    mismatch = math.hypot(lx + k * (tx - lx) - float(tip_desk[0]),
-                          ly + k * (ty - ly) - float(tip_desk[1]))
-    if mismatch > (params.max_tip_mismatch_m if light_tip_m is None else light_tip_m
-                   ) and arm_po is not None:
-        # an oblique cut of the plane carried a side-tip error far along it: the light's
-        # ray through the shadow's tip, where the side ray passes it, when it does
-        tip_ll = tip_on_light_ray(L, np.asarray(tip_desk, np.float64), (cx, cy, cz),
-                                   dirs[-1], params)
-        if tip_ll is not None:
-            tx, ty, tz = (float(v) for v in tip_ll)
-            mismatch = 0.0
-    ex, ey, ez = tx - ax, ty - ay, tz - az
-    length = math.sqrt(ex * ex + ey * ey + ez * ez)
-    lo, hi = params.arm_length_m
-    if mismatch > params.max_tip_mismatch_m or not lo <= length <= hi:
-        return PointingRay.failed("inconsistent", timestamp, ray_plane_angle=angle,
-                                  tip_mismatch_m=mismatch)
-    tip = np.array([tx, ty, tz])
-    arm = arm_po if arm_po is not None else np.array([ax, ay, az])
-    direction = np.array([ex / length, ey / length, ez / length])
-    elbow = None
-    if side_normal is not None and shadow_axis is not None and shadow_axis[0] is not None:
-        # a bent arm: the model's line runs from the shoulder, not from this upper-arm point
-        on_axis, up = upper_arm_axis(side_normal, (cx, cy, cz), L,
-                                     shadow_axis[0], shadow_axis[1],
-                                     np.asarray(origin_desk, np.float64), tip - arm, arm)
-        if float(up @ direction) < math.cos(params.axis_max_bend):
-            # through the axis' point nearest the upper-arm point (that one is 0.5-0.7 cm
-            # off the axis, the shoulder a few cm from it; upper_arm_axis)
-            shoulder = (shoulder_point(on_axis, up, tip, params=params)
-                        if float(up @ direction) > math.cos(_max_turn(params)) else None)
-            if shoulder is not None:
-                arm, source = shoulder, "shoulder_model"
-                elbow = shoulder + params.upper_arm_m * up
-                direction = tip - arm
-                direction /= math.sqrt(direction.dot(direction))
-    return PointingRay(True, "", timestamp, tip, arm, direction,
-                       desk_cursor(tip, direction, desk_z), angle, mismatch, source,
-                       elbow_world=elbow)
+        return "behind", angle, none3, none3, "", None, none3, none3
+    return "", angle, (tx, ty, tz), (ax, ay, az), source, side_normal, (cx, cy, cz), tip_dir
+
+
+#: :func:`pwb.pointing.tri_kernels.cut`'s failed states, by reason.
+_CUT_REASONS = {CUT_TOO_SHORT: "too_short", CUT_PARALLEL: "parallel", CUT_BEHIND: "behind"}
+
+
+def _cut_compiled(origin_desk, tip_desk, side: SideArm, side_model: CameraModel,
+                  L: np.ndarray, desk_z: float, params: Pointing) -> Cut | None:
+    """:func:`_cut_reference` in one compiled call (:func:`pwb.pointing.tri_kernels.cut`);
+    None where the reference must answer (a camera model the compiled maths does not
+    cover, the reference plane fit, an oblique cut's light-ray tip)."""
+    consts = model_consts(side_model)
+    fast = consts[8]
+    if fast is None:
+        return None
+    crossing = side.crossing_t is not None
+    edges = crossing and side.axis_left_img is not None
+    if edges:
+        left, right = _f64(side.axis_left_img), _f64(side.axis_right_img)
+        qx, qy = _floats2(side.crossing_img)
+    else:
+        left = right = _NO_EDGES
+        qx = qy = 0.0
+    (tx, ty), (sx, sy) = _floats2(side.tip_img), _floats2(side.origin_img)
+    c0, c1, c2 = center = consts[7].tolist()
+    out = _cut(*L.tolist(), *_floats3(origin_desk), *_floats3(tip_desk), crossing,
+               float(side.crossing_t) if crossing else 0.0, edges, left, right, qx, qy,
+               tx, ty, sx, sy, *fast[:5], consts[6], _UNDISTORT_CRITERIA[1],
+               _UNDISTORT_CRITERIA[2], c0, c1, c2, params.axis_max_shift_m,
+               params.min_ray_plane_angle, float(desk_z))
+    state = out[0]
+    if state == CUT_OK:
+        return ("", out[1], out[2:5], out[5:8], "shadow_origin" if out[8] else "side_origin",
+                out[10:13] if out[9] else None, tuple(center), out[13:16])
+    if state == CUT_REFERENCE:
+        return None
+    none3 = (0.0, 0.0, 0.0)
+    return _CUT_REASONS[state], out[1], none3, none3, "", None, none3, none3
+
+
+#: No axis edges: a (0, 2) float64 array of the edges' numba type (writeable, as theirs:
+#: one compiled signature; :func:`pwb.pointing.tri_kernels.cut` does not read it).
+_NO_EDGES = np.zeros((0, 2))

@@ -50,7 +50,7 @@ def calls(rig):
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
                (shv, "limb_edges"), (border, "_refine_tip"),
                (tri, "_axis_point"), (shv, "far_end_fingers"), (one_arm, "hand_width"),
-               (one_arm, "fist_corner"), (trk, "light_lines")]
+               (one_arm, "fist_corner"), (trk, "light_lines"), (tri, "_cut_compiled")]
     mp = pytest.MonkeyPatch()
     for mod, name in patches:
         fn = getattr(mod, name)
@@ -86,6 +86,11 @@ def calls(rig):
             rec.setdefault("frames", []).append((iu, is_))
             tracker.update(Frame(iu, i, i / 30, "under"))
             tracker.update(Frame(is_, i, i / 30 + 1 / 60, "side"))
+        # the compiled cut (tri_kernels.cut) runs the axis point's kernel itself: its
+        # calls replayed through the step-by-step cut, which makes them through
+        # _axis_point (recorded, and checked against the numpy reference below)
+        for a, kw, _ in list(rec.get("triangulation._cut_compiled", [])):
+            tri._cut_reference(*a, **kw)
     finally:
         mp.undo()
     rec["backgrounds"] = (tracker.inv_under, tracker.side_background)
@@ -559,3 +564,15 @@ def test_limb_edges_given_the_box_are_the_whole_images(rng):
                 for u, v in zip(whole, boxed, strict=True):
                     assert np.array_equal(u, v)
     assert found > 50  # the searches found limbs (the comparison is not of Nones only)
+
+
+def test_triangulation_cut_is_the_step_by_step_cut(calls):
+    """Every compiled cut of the shadow plane the tracker made (tri_kernels.cut) is the
+    step by step cut's, every float the same; None hands over to the reference."""
+    made = 0
+    for a, kw, out in calls["triangulation._cut_compiled"]:
+        if out is None:
+            continue
+        assert repr(out) == repr(tri._cut_reference(*a, **kw))
+        made += out[0] == ""
+    assert made

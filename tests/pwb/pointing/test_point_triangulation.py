@@ -245,3 +245,42 @@ def test_a_tip_whose_shadow_lands_off_is_taken_on_the_light_ray(side):
     # below the threshold the cut stands
     assert np.array_equal(triangulate(o, f, arm, side, LIGHT, light_tip_m=0.03).fingertip_world,
                           cut.fingertip_world)
+
+
+def test_compiled_cut_is_the_step_by_step_cut(side, rng):
+    """triangulate's first half in one compiled call (tri_kernels.cut) gives the step by
+    step cut's values exactly (every float the same), or hands over to it; so do the
+    whole rays, with and without the crossing and the side view's axis edges."""
+    from pwb.config import POINTING
+    from pwb.pointing import triangulation as tri
+    from pwb.pointing.observations import SideArm
+
+    states = set()
+    for _ in range(300):
+        arm = rng.uniform([-0.4, -0.62, 0.3], [0.4, -0.5, 0.45])
+        tip = rng.uniform([-0.5, -0.4, 0.08], [0.5, 0.0, 0.3])
+        o, f, uo, ut = _views(arm, tip, side)
+        kind = rng.integers(3)
+        kw = {}
+        if kind > 0:  # a crossing near the arm point, with (2) or without (1) edges
+            kw = dict(crossing_t=float(rng.uniform(0.5, 0.9)), crossing_img=uo + rng.normal(0, 2, 2))
+        if kind == 2:
+            k = int(rng.integers(4, 12))
+            along = uo + np.outer(np.linspace(0, 40, k), (ut - uo) / np.linalg.norm(ut - uo))
+            normal = np.array([-(ut - uo)[1], (ut - uo)[0]]) / np.linalg.norm(ut - uo)
+            kw.update(axis_left_img=along + 8 * normal + rng.normal(0, 0.3, (k, 2)),
+                      axis_right_img=along - 8 * normal + rng.normal(0, 0.3, (k, 2)))
+        s = SideArm(uo + rng.normal(0, 1, 2), ut + rng.normal(0, 1, 2), **kw)
+        L = np.asarray(LIGHT, np.float64)
+        ref = tri._cut_reference(o, f, s, side, L, 0.0, POINTING)
+        fast = tri._cut_compiled(o, f, s, side, L, 0.0, POINTING)
+        states.add("reference" if fast is None else fast[0] or "ok")
+        if fast is not None:
+            assert repr(fast) == repr(ref), (fast, ref)
+        a = tri.triangulate(o, f, s, side, L)
+        b = tri.triangulate(o, f, s, side, L, compiled=False)
+        assert repr(a) == repr(b)
+        for name in ("fingertip_world", "arm_world", "direction_world", "cursor_desk"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert (x is None and y is None) or x.tolist() == y.tolist()
+    assert "ok" in states
