@@ -69,8 +69,11 @@ class ArmObservation:
 
     @property
     def length_px(self) -> float:
-        d = self.tip_img - self.origin_img
-        return math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
+        """Origin to fingertip (px): ``np.linalg.norm(tip_img - origin_img)``, as floats
+        (its dot product of two coordinates is their products' plain sum)."""
+        (tx, ty), (ox, oy) = self.tip_img.tolist(), self.origin_img.tolist()
+        dx, dy = tx - ox, ty - oy
+        return math.sqrt(dx * dx + dy * dy)
 
 
 @fast_init

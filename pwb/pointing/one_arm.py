@@ -31,6 +31,7 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -294,8 +295,7 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
     on_desk = shadow_of(tip - np.outer((0.0, *params.fist_probe_m), d), light_world, desk_z)
     pts = project_points(under_model, on_desk)
     dir_img = pts[0] - pts[-1]  # the arm's shadow in the image, from the probes to the tip
-    px_per_m = float(np.linalg.norm(dir_img)) / max(
-        float(np.linalg.norm(on_desk[0] - on_desk[-1])), 1e-9)
+    px_per_m = _norm(dir_img) / max(_norm(on_desk[0] - on_desk[-1]), 1e-9)
     level = 1.0 - params.shadow_level
     width_px = max(hand_width(shadow.change, p, dir_img, level,
                               params.hand_half_width_m * px_per_m) for p in pts[1:])
@@ -304,7 +304,7 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
     tip = ray.fingertip_world
     top, back, up = project_points(side_model, np.stack(
         [tip, tip - 0.05 * d, tip + np.array([0.0, 0.0, params.fist_search_m])]))
-    side_px_per_m = float(np.linalg.norm(up - top)) / params.fist_search_m
+    side_px_per_m = _norm(up - top) / params.fist_search_m
     kw = dict(radius_px=params.fist_search_m * side_px_per_m,
               round_px=params.finger_radius_m * side_px_per_m)
     lower = fist_corner(side.regions.change, top, top - back, params.side_level, **kw)
@@ -313,3 +313,13 @@ def fist_front(ray: PointingRay, shadow: ShadowObservation, side: SideObservatio
     upper = fist_corner(side.regions.change, top, top - back, params.side_level, upper=True,
                         **kw)
     return lower if upper is None else np.stack([lower, upper])
+
+
+def _norm(v: np.ndarray) -> float:
+    """``float(np.linalg.norm(v))`` of a (2,) or (3,) float64 vector, as floats: the
+    square root of its dot product, which for so few coordinates is their squares'
+    plain sum in order (numpy's dot and this agree bit for bit)."""
+    s = 0.0
+    for x in v.tolist():
+        s += x * x
+    return math.sqrt(s)

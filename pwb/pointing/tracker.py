@@ -463,11 +463,13 @@ class PointingTracker:
             # the (6,) measurement times ppm, coordinate by coordinate (the same products)
             f.update_list([v * ppm for v in r.arm_world.tolist()
                            + r.fingertip_world.tolist()], t)
-            z = f.predict_list(ahead, ppm)
-            arm, tip = np.array(z[:3]), np.array(z[3:])
-            d = tip - arm
-            d /= math.sqrt(d.dot(d))  # np.linalg.norm's sum, without its overhead
-            out.append(PointingRay(True, "", ahead, tip, arm, d, desk_cursor(tip, d, self.desk_z),
-                                   r.ray_plane_angle, r.tip_mismatch_m, r.arm_source,
-                                   r.arm_id))
+            ax, ay, az, tx, ty, tz = f.predict_list(ahead, ppm)
+            # the unit direction tip - arm as floats (numpy's subtraction, its norm's dot
+            # product as the plain sum of the products, the division)
+            dx, dy, dz = tx - ax, ty - ay, tz - az
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+            tip, d = np.array([tx, ty, tz]), np.array([dx / n, dy / n, dz / n])
+            out.append(PointingRay(True, "", ahead, tip, np.array([ax, ay, az]), d,
+                                   desk_cursor(tip, d, self.desk_z), r.ray_plane_angle,
+                                   r.tip_mismatch_m, r.arm_source, r.arm_id))
         return out

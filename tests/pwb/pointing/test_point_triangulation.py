@@ -284,3 +284,18 @@ def test_compiled_cut_is_the_step_by_step_cut(side, rng):
             x, y = getattr(a, name), getattr(b, name)
             assert (x is None and y is None) or x.tolist() == y.tolist()
     assert "ok" in states
+
+
+def test_float_norms_are_numpys(rng):
+    """The few-coordinate norms done as floats (one_arm._norm, ArmObservation.length_px)
+    are np.linalg.norm's bit for bit: its dot product of 2 or 3 coordinates is their
+    squares' plain sum."""
+    from pwb.pointing.border import ArmObservation
+    from pwb.pointing.one_arm import _norm
+
+    for n in (2, 3):
+        for v in rng.normal(0, 1, (20000, n)) * rng.choice([1e-3, 1.0, 300.0], (20000, 1)):
+            assert _norm(v) == float(np.linalg.norm(v))
+    for a, b in rng.uniform(-500, 500, (20000, 2, 2)):
+        obs = ArmObservation(a, b, np.zeros((2, 2)), 0)
+        assert obs.length_px == float(np.linalg.norm(b - a))
