@@ -66,8 +66,11 @@ def forearm_only(ray: PointingRay, params: Pointing = POINTING) -> bool:
     ``forearm_hand_m`` from it)."""
     if not ray.ok or ray.arm_world is None:
         return False
-    d = ray.fingertip_world - ray.arm_world
-    return math.sqrt(float(d @ d)) < params.forearm_hand_m + params.shoulder_anchor_margin_m
+    # |tip - anchor| as floats (numpy's d @ d of three coordinates is their plain sum)
+    (tx, ty, tz), (ax, ay, az) = ray.fingertip_world.tolist(), ray.arm_world.tolist()
+    dx, dy, dz = tx - ax, ty - ay, tz - az
+    return (math.sqrt(dx * dx + dy * dy + dz * dz)
+            < params.forearm_hand_m + params.shoulder_anchor_margin_m)
 
 
 def run_length(change: np.ndarray, start_img: np.ndarray, dir_img: np.ndarray, level: float,
