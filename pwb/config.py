@@ -492,6 +492,18 @@ class Pointing:
     right_handed: bool = True
     #: A fist's roll measured from its shadow's front is kept within this (rad, 45 deg).
     fist_roll_max: float = 0.785
+    #: A fist's shoulder (``pwb.pointing.seen_shoulder.grazing_shoulder_ray``) where its
+    #: tip's side ray meets the shadow plane at less than this (rad, 10 deg; the ray's
+    #: ``ray_plane_angle``): the knuckles' top slides along that ray, and the line from the
+    #: upper-arm point through it, on which the model's shoulder lies 0.66 m back, turns
+    #: with it (development fists: the models' shoulders 10-18 cm low at 1.3-9.4 degrees;
+    #: the side view's shoulder image was right at all of them and 10-47 px off at 4 of
+    #: the 6 poses between 13.5 and 20 degrees where it lay 8 px or more from the model's).
+    #: The shoulder is then moved onto that image's side ray where the model's shoulder
+    #: images at least ``fist_shoulder_min_px`` from it (the image's own scatter: 1 px
+    #: median, 6.7 px at the 90th percentile from the true shoulder's on those fists).
+    fist_grazing_angle: float = 0.175
+    fist_shoulder_min_px: float = 8.0
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified
     #: ~1.3 by the light at 2 m).

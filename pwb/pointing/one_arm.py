@@ -24,7 +24,9 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`fist_front`, probed behind that light-ray point) a fist: the ray redone from its
   front's centre and its pointing tip at the front's lower corner
   (:func:`~pwb.pointing.hand.fist_ray`, the joint swung by the fist's roll that its
-  shadow's front shows, :func:`pwb.pointing.fist.fist_roll`); where the centre's ray
+  shadow's front shows, :func:`pwb.pointing.fist.fist_roll`; its shoulder on the side
+  view's shoulder image where the top's side ray grazes the shadow plane,
+  :func:`pwb.pointing.seen_shoulder.grazing_shoulder_ray`); where the centre's ray
   fails or is no fist from there (probed behind its tip, and again behind its light-ray
   point), the wide hand's answer.
 """
@@ -45,7 +47,8 @@ from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
-from pwb.pointing.seen_shoulder import side_line_shoulder_ray, snapped_shoulder_ray
+from pwb.pointing.seen_shoulder import (grazing_shoulder_ray, side_line_shoulder_ray,
+                                         snapped_shoulder_ray)
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.pointing.shoulder import flexion, forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend
@@ -139,6 +142,15 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
                     centre_desk=centre.tip_desk, roll=roll)
     if fist is None:
         return not_fist() if retried else ray
+    if len(shadow.arms) == 1 and not retried:
+        # its shoulder where the top's side ray grazed the shadow plane: on the side view's
+        # shoulder image, at the fist's reach from the tip (pwb.pointing.seen_shoulder; one
+        # arm: two users' merged side views put that image on the other's outline; not a
+        # hand told a fist by the retried probe alone, where pointing hands whose shadow
+        # looks wide pass, whose reach is a pointing arm's, 8-10 cm longer)
+        fist = grazing_shoulder_ray(fist, side_arm, side.regions.change, side_model,
+                                    desk_z=desk_z, params=params,
+                                    change_box=side.regions.change_box)
     return fist
 
 

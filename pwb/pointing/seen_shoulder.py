@@ -12,7 +12,9 @@ camera's line of sight onto the side ray through the shoulder's image, keeping i
 where the model's arm is bent (a straight arm's model is near its line already). Where
 the side view shows a bend but no body model fits, :func:`side_line_shoulder_ray` anchors
 the ray on that side ray where it passes the line from the tip through the upper-arm
-point. Both run only on pointing hands the side view shows bent.
+point. Both run only on pointing hands the side view shows bent. A fist's shoulder
+(:func:`pwb.pointing.hand.fist_ray`, straight or bent) is moved onto that image's side ray
+where its tip's side ray grazes the shadow plane (:func:`grazing_shoulder_ray`).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from pwb.pointing.ray import PointingRay, desk_cursor
 from pwb.pointing.shoulder import _nearest_on_ray, _trunk_meet, flexion, turn_direction
 from pwb.types import CameraModel
 
-__all__ = ["side_line_shoulder_ray", "snapped_shoulder_ray", "upper_arm_shoulder_image"]
+__all__ = ["grazing_shoulder_ray", "side_line_shoulder_ray", "snapped_shoulder_ray",
+           "upper_arm_shoulder_image"]
 
 
 def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
@@ -129,3 +132,67 @@ def side_line_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None
     v = v / math.sqrt(float(v @ v))
     return replace(ray, arm_world=shoulder, direction_world=v,
                    cursor_desk=desk_cursor(tip, v, desk_z), arm_source="side_shoulder")
+
+
+def grazing_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
+                         side_model: CameraModel, *, desk_z: float = 0.0,
+                         params: Pointing = POINTING,
+                         change_box: tuple[slice, slice] | None = None) -> PointingRay:
+    """A fist's ray (:func:`pwb.pointing.hand.fist_ray`) whose shoulder is moved onto the
+    side ray through the side view's shoulder image (:func:`upper_arm_shoulder_image`),
+    at the model's reach from the tip, where the triangulation grazed the shadow plane.
+
+    The fist model's shoulder lies ``upper_arm_m + forearm_fist_m`` behind the knuckles'
+    top on the line from the upper-arm point (or the body model's, ``elbow_world`` set),
+    so it turns with that top, whose cut slides along its side ray where that ray meets
+    the shadow plane at less than ``fist_grazing_angle`` (``ray.ray_plane_angle``): on the
+    development fists 10-18 cm low, 6-16 degrees off. The side camera still sees the
+    shoulder to a pixel or two there: the shoulder is the point of its side ray at the
+    model shoulder's distance from the tip (of the two, the one nearer the model's; the
+    elbow moved with it). ``ray`` itself where the angle is not that small, the image is
+    not found, the model's shoulder images within ``fist_shoulder_min_px`` of it (the
+    image's own scatter), or the side ray passes farther from the tip than that distance.
+
+    Parameters
+    ----------
+    ray : PointingRay
+        An ok fist ray (``arm_source == "shoulder_model"``).
+    side_arm : SideArm
+        Its side view, with the upper arm's edges at the crossing.
+    change : (H, W) float32 or None
+        The side view's change image; ``change_box`` as :func:`upper_arm_shoulder_image`.
+
+    Returns
+    -------
+    PointingRay
+        The moved ray (``arm_source`` unchanged), or ``ray``.
+    """
+    if not ray.ok or not ray.ray_plane_angle < params.fist_grazing_angle:
+        return ray
+    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
+    if s_img is None:
+        return ray
+    model_img = project_points(side_model, ray.arm_world[None])[0]
+    off = model_img - s_img
+    if math.hypot(float(off[0]), float(off[1])) < params.fist_shoulder_min_px:
+        return ray
+    c = camera_center(side_model)
+    r_s = camera_rays(side_model, s_img[None])[0]
+    tip = ray.fingertip_world
+    reach = float(np.linalg.norm(ray.arm_world - tip))
+    # the side ray c + s r_s at ``reach`` from the tip: s^2 - 2 b s + |w|^2 - reach^2 = 0
+    w = tip - c
+    b = float(r_s @ w)
+    disc = b * b - float(w @ w) + reach * reach
+    if disc < 0.0:
+        return ray
+    cands = [c + s * r_s for s in (b - math.sqrt(disc), b + math.sqrt(disc)) if s > 0.0]
+    if not cands:
+        return ray
+    shoulder = min(cands, key=lambda p: float(np.linalg.norm(p - ray.arm_world)))
+    v = tip - shoulder
+    v = v / math.sqrt(float(v @ v))
+    elbow = (None if ray.elbow_world is None
+             else ray.elbow_world + (shoulder - ray.arm_world))
+    return replace(ray, arm_world=shoulder, direction_world=v,
+                   cursor_desk=desk_cursor(tip, v, desk_z), elbow_world=elbow)

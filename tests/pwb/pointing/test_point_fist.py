@@ -181,3 +181,45 @@ def test_fist_ray_puts_the_middle_finger_on_the_thumbs_side(rig):
     assert left is not None
     # the left hand's joint: on the same corner's ray, its light line 2 off to the right
     assert float((left.fingertip_world - out.fingertip_world) @ right) > off
+
+
+def _grazing_fist_ray(angle: float, shoulder: np.ndarray, tip: np.ndarray) -> PointingRay:
+    d = (tip - shoulder) / np.linalg.norm(tip - shoulder)
+    return PointingRay(True, "", 0.0, tip, shoulder, d, desk_cursor(tip, d), angle, 0.0,
+                       "shoulder_model")
+
+
+def test_a_grazing_fists_shoulder_moves_onto_the_side_views_shoulder_image(rig, monkeypatch):
+    """Where the top's side ray grazed the shadow plane (``ray_plane_angle`` below
+    ``fist_grazing_angle``) the fist model's shoulder, 14 cm low, is moved onto the side
+    ray through the side view's shoulder image at its reach from the tip
+    (:func:`pwb.pointing.seen_shoulder.grazing_shoulder_ray`); a well-conditioned ray, or a
+    model shoulder imaged within ``fist_shoulder_min_px`` of that image, keeps its own."""
+    import pwb.pointing.seen_shoulder as seen
+
+    side = rig.side_camera.model()
+    tip = np.array([0.05, 0.02, 0.12])
+    true = np.array([-0.10, -0.62, 0.46])
+    reach = float(np.linalg.norm(true - tip))
+    # the model's shoulder: the same reach from the tip, on a line turned 12 degrees down
+    d = (true - tip) / reach
+    down = np.cross(d, np.cross(np.array([0.0, 0.0, 1.0]), d))
+    down /= np.linalg.norm(down)
+    a = math.radians(12.0)
+    model = tip + reach * (math.cos(a) * d - math.sin(a) * down)
+    assert model[2] < true[2] - 0.1
+    s_img = side.project(true[None])[0]
+    monkeypatch.setattr(seen, "upper_arm_shoulder_image", lambda *a, **k: s_img)
+    grazing = _grazing_fist_ray(0.05, model, tip)
+    out = seen.grazing_shoulder_ray(grazing, None, None, side)
+    assert np.linalg.norm(out.arm_world - true) < 1e-3
+    assert np.linalg.norm(out.direction_world - (tip - true) / reach) < 2e-3
+    assert out.arm_source == "shoulder_model" and out.cursor_desk is not None
+    steep = _grazing_fist_ray(POINTING.fist_grazing_angle + 0.01, model, tip)
+    assert seen.grazing_shoulder_ray(steep, None, None, side) is steep
+    near = tip + reach * (math.cos(0.003) * d - math.sin(0.003) * down)
+    close = _grazing_fist_ray(0.05, near, tip)
+    assert np.linalg.norm(side.project(near[None])[0] - s_img) < POINTING.fist_shoulder_min_px
+    assert seen.grazing_shoulder_ray(close, None, None, side) is close
+    monkeypatch.setattr(seen, "upper_arm_shoulder_image", lambda *a, **k: None)
+    assert seen.grazing_shoulder_ray(grazing, None, None, side) is grazing

@@ -384,3 +384,26 @@ def test_two_arms_side_by_side_stay_ambiguous_past_the_edge(scene, arms):
     rays, _ = _rays(scene, tracker, poses, 441)
     assert len(tracker.shadow.arms) == 1
     assert all(not r.ok and r.reason == "ambiguous" for r in rays)
+
+
+def test_a_grazing_fists_shoulder_is_taken_from_the_side_views_shoulder_image(scene):
+    """A straight arm with a fist held toward the side camera: the knuckles' side ray
+    meets the shadow plane at 4.5 degrees, so the fist model's shoulder, on the line from
+    the upper-arm point through the knuckles, lay 12 cm off and the ray 11.6 degrees off
+    here (development seed 7117, fist pose 15: 10.9); on the side view's shoulder image at
+    the fist's reach (:func:`pwb.pointing.seen_shoulder.grazing_shoulder_ray`) the
+    shoulder is 1.9 cm off and the ray 1.4 degrees (that seed: 1.3)."""
+    from twin.arm import ArmPose
+
+    pose = ArmPose(shoulder=(0.20377364, -0.74884822, 0.48534271), yaw=-0.8907904817816059,
+                   pitch=-0.5774860173938199, elbow=0.04956929791810407,
+                   wrist_pitch=-0.02394571028013165, wrist_yaw=0.20409785621439286,
+                   hand="fist", roll=-0.41533509475672453)
+    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 470)
+    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
+    assert ray.ok, ray.reason
+    assert ray.arm_source == "shoulder_model"
+    assert ray.ray_plane_angle < 0.175
+    tip_e, dir_e, _ = _errors(ray, kp)
+    assert np.linalg.norm(ray.arm_world - kp["shoulder"]) < 0.05
+    assert tip_e < 3.0 and dir_e < 3.0
