@@ -26,10 +26,9 @@ Stage: pointing, 3D with look-ups in the views' change images (issue 16). The bo
   (:func:`~pwb.pointing.hand.fist_ray`, the joint swung by the fist's roll that its
   shadow's front shows, :func:`pwb.pointing.fist.fist_roll`; its shoulder on the side
   view's shoulder image where the top's side ray grazes the shadow plane,
-  :func:`pwb.pointing.seen_shoulder.grazing_shoulder_ray`; where the centre's ray is
-  refused, the extreme point's ray with its tip on the centre's light-ray point); where the
-  centre's ray fails (and that point is not found) or is no fist from there
-  (probed behind its tip, and again behind its light-ray point), the wide hand's answer.
+  :func:`pwb.pointing.seen_shoulder.grazing_shoulder_ray`); where the centre's ray
+  fails or is no fist from there (probed behind its tip, and again behind its light-ray
+  point), the wide hand's answer.
 """
 
 from __future__ import annotations
@@ -115,15 +114,6 @@ def arm_ray(shadow: ShadowObservation, i: int, side_arm, side: SideObservation,
     ray = flat if centre is arm else _body_ray(
         shadow, i, centre, side_arm, side, side_model, light_world, desk_z=desk_z,
         timestamp=timestamp, params=params, under_model=under_model)
-    if not ray.ok and centre is not arm:
-        # the centre's plane cut refused (its side ray grazing the shadow plane carried the
-        # cut 15-20 cm along it, "inconsistent"): the extreme point's ray with its tip on
-        # the centre's light-ray point, where the centre's light ray grazes the knuckles
-        # (light_ray_point; session 11)
-        p_c = light_ray_point(centre, side_arm, side_model, light_world, desk_z=desk_z,
-                              params=params)
-        if p_c is not None:
-            ray = tip_moved(flat, p_c, desk_z=desk_z)
     if not ray.ok:  # the front's centre's ray fails where the extreme point's did not
         return not_fist()
     front = fist_front(ray, shadow, side, under_model, side_model, light_world,

@@ -407,23 +407,3 @@ def test_a_grazing_fists_shoulder_is_taken_from_the_side_views_shoulder_image(sc
     tip_e, dir_e, _ = _errors(ray, kp)
     assert np.linalg.norm(ray.arm_world - kp["shoulder"]) < 0.05
     assert tip_e < 3.0 and dir_e < 3.0
-
-
-def test_a_fist_whose_centre_cut_is_refused_takes_the_centres_light_ray_point(scene):
-    """A fist whose front centre's plane cut is refused (``inconsistent``: its side ray
-    grazes the shadow plane and the cut slides along it) is not a wide hand's answer: the
-    extreme point's ray with its tip on the centre's light-ray point goes on to the fist
-    model (:func:`pwb.pointing.one_arm.arm_ray`; before, here the upper-arm point's ray at
-    3.9 cm tip and 9.6 cm cursor error; development seed 3131, fist pose 12: 3.9 and 9.3)."""
-    from twin.arm import ArmPose
-
-    pose = ArmPose(shoulder=(-0.31850493, -0.74910574, 0.40197284), yaw=-0.8133372342531846,
-                   pitch=-0.46038775954804334, elbow=0.05787079368376825,
-                   wrist_pitch=-0.028299756767991513, wrist_yaw=0.019186939221124022,
-                   hand="fist", roll=0.43907986930734644)
-    (ray,), tr = _rays(scene, _tracker(scene), {"a": pose}, 492)
-    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
-    assert ray.ok, ray.reason
-    assert ray.arm_source == "shoulder_model"
-    tip_e, dir_e, cur_e = _errors(ray, kp)
-    assert tip_e < 3.0 and dir_e < 3.5 and cur_e < 5.0
