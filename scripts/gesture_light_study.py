@@ -178,7 +178,9 @@ def render_light(k: int, rig, cal_model, under_model, poses, sets, seed: int) ->
 
 
 def replay(D: dict, light_world: np.ndarray) -> dict[str, dict]:
-    """Per set: the benchmark's figures, refusal reasons and arm sources of one rendering."""
+    """Per set: the benchmark's figures, refusal reasons and arm sources of one rendering,
+    and ``per_pose``: (pose number in the set, arm source or refusal reason, direction
+    error in degrees or None)."""
     from pwb.pointing.tracker import PointingTracker
     from pwb.types import Frame
 
@@ -190,16 +192,18 @@ def replay(D: dict, light_world: np.ndarray) -> dict[str, dict]:
     for pre, pairs in by_set.items():
         tr = PointingTracker(D["under_model"], D["side_model"], light_world, D["bg_u"],
                              D["bg_s"], filtered=False)
-        tip_e, dir_e, cur_e, reasons, sources = [], [], [], {}, {}
+        tip_e, dir_e, cur_e, reasons, sources, per_pose = [], [], [], {}, {}, []
         for j, (_, iu, is_, kp) in enumerate(pairs):
             t = j * period
             tr.update(Frame(iu, j, t, "under"))
             (ray,) = tr.update(Frame(is_, j, t + period / 2, "side"))[:1]
             if not ray.ok:
                 reasons[ray.reason] = reasons.get(ray.reason, 0) + 1
+                per_pose.append((j, ray.reason, None))
                 continue
             sources[ray.arm_source] = sources.get(ray.arm_source, 0) + 1
             tip, d, cur = bp.score(ray, kp, D["desk_z"])
+            per_pose.append((j, ray.arm_source, d))
             tip_e.append(tip)
             dir_e.append(d)
             if cur is not None:
@@ -207,7 +211,7 @@ def replay(D: dict, light_world: np.ndarray) -> dict[str, dict]:
         fig: dict = {}
         bp.summarise(fig, "", tip_e, dir_e, cur_e, len(tip_e) / len(pairs))
         out[pre or "straight"] = dict(figures=fig, poses=len(pairs), refused=reasons,
-                                      arm_source=sources, direction_err_deg=dir_e)
+                                      arm_source=sources, per_pose=per_pose)
     return out
 
 
