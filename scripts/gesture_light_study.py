@@ -74,6 +74,9 @@ def parse() -> argparse.Namespace:
     p.add_argument("--quick", action="store_true", help="20 bent, 15 straight/flat/fist poses")
     p.add_argument("--geometry", action="store_true", help="no renders: what each light allows")
     p.add_argument("--cache", type=Path, default=None, help="keep / reuse renderings here")
+    p.add_argument("--rig", type=Path, default=ROOT / "scenes" / "rigs" / "reference.toml",
+                   help="rig file (default: the reference rig; another rig's ceiling "
+                   "positions may add candidate lights, e.g. outside the ring)")
     p.add_argument("--out", type=Path, default=None, help="JSON of the figures")
     return p.parse_args()
 
@@ -237,7 +240,7 @@ def main() -> None:
     configure_llvm()
     from pwb.rig import load_rig
 
-    rig = load_rig(ROOT / "scenes" / "rigs" / "reference.toml")
+    rig = load_rig(args.rig)
     sets = wanted(args)
     poses = draw_poses(args.seed)
     if args.geometry:
