@@ -1,7 +1,8 @@
 """Which ceiling light should be the gesture light? Pointing accuracy with each of the seven.
 
 Run: ``python scripts/gesture_light_study.py --seed N [--lights 0,1,6] [--sets bent_,straight]
-[--n-straight 60] [--n-bent 100] [--quick] [--geometry] [--cache DIR] [--out FILE]``.
+[--n-straight 60] [--n-bent 100] [--quick] [--geometry] [--cache DIR] [--rig FILE]
+[--out FILE]``.
 
 The question (docs/pointing.md, "Limits", bent arms): does a gesture light other than the
 reference rig's (``ceiling.gesture_light`` = 0, above and behind the user) fix the bent
@@ -30,11 +31,17 @@ of poses whose upper arm casts none there (forearm-only shadows, the bent arms' 
 class), where along the arm the shadow enters the desk, and the angle between the light's
 ray and the upper arm (how across the light sees it).
 
-``--cache DIR`` keeps each (light, seed, set) rendering as ``DIR/l{k}_{seed}_{set}.pkl`` in
-``/tmp/pc/cache.py``'s format (under_model, side_model, light, bg_u, bg_s, desk_z, fps,
-pairs) and reuses it on the next run; ``--quick`` renders 20 bent and 15 straight poses
-(about two minutes a light on one core). A study, not a benchmark: nothing under
-``benchmarks/results`` is written, and the rig file is not changed. Results: docs/pointing.md,
+``--cache DIR`` keeps each (light, seed, set) rendering as ``DIR/l{k}_{seed}_{set}.pkl``
+in ``/tmp/pc/cache.py``'s format (under_model, side_model, light, bg_u, bg_s, desk_z, fps,
+pairs) and reuses it on the next run, and the side calibration as
+``DIR/calibration.pkl`` (1-3 minutes the first time); a render pair takes about 0.25 s on
+one core, so 200 pairs and their replay take 2-3 minutes a light. ``--quick`` renders 20
+bent and 15 straight poses. ``--rig`` replaces the reference rig (e.g. a file that
+``extends`` it and lists more ``[ceiling_lights] positions``: candidate lights outside the
+ring; cache such runs in their own folder, since the cache is keyed by light index).
+``--out`` adds, per set, ``per_pose``: (pose number, arm source or refusal reason,
+direction error). A study, not a benchmark: nothing under ``benchmarks/results`` is
+written, and no rig file is changed. Results: docs/pointing.md,
 "Which gesture light (session 11, branch i21-light)".
 """
 
