@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from pwb.pointing.frozen import fast_init
+from pwb.pointing.line_kernels import _arange
 from pwb.pointing.line_kernels import mask_box as _mask_box
 from pwb.pointing.line_kernels import refine_tip as _refine_tip
 from pwb.pointing.region_kernels import ARM as _ARM
@@ -40,6 +41,7 @@ from pwb.pointing.region_kernels import MERGED as _MERGED
 from pwb.pointing.region_kernels import SMALL as _SMALL
 from pwb.pointing.region_kernels import UNTOUCHED as _UNTOUCHED
 from pwb.pointing.region_kernels import contour_arm as _contour_arm
+from pwb.pointing.region_kernels import contour_arm_tip as _contour_arm_tip
 
 #: Borders of an image: the row or column the user's arm enters through.
 BORDERS = ("top", "left")
@@ -435,12 +437,22 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     level_f, min_area, min_seg = float(level), int(min_area_px), float(min_segment_px)
     arms: list[ArmObservation] = []
     merged = untouched = 0
+    fused = refine_tips and change.dtype == np.float32
+    if fused:  # refine_tip's offsets and steps (reach_px 4 + bridge_px, step 0.125 px)
+        reach = 4.0 + bridge_px
+        offs, ts = _arange(-3.0, 3.0, 0.5), _arange(-reach, reach, 0.125)
     for c in contours:
         pts_i = c.reshape(-1, 2)
         # its pixel count, the border's runs it touches and its farthest point, in one
-        # compiled call (contour_arm_reference: the same steps in Python)
-        state, area, lo, hi, k = _contour_arm(pts_i, axis, line, prof, level_f, lo_r, hi_r,
-                                              min_area, min_seg, bool(join_segments))
+        # compiled call (contour_arm_reference: the same steps in Python); with
+        # refine_tips the fingertip refined in that call too (refine_tip's steps)
+        if fused:
+            state, area, lo, hi, k, rx, ry = _contour_arm_tip(
+                pts_i, axis, line, prof, level_f, lo_r, hi_r, min_area, min_seg,
+                bool(join_segments), change, offs, ts, 0.125)
+        else:
+            state, area, lo, hi, k = _contour_arm(pts_i, axis, line, prof, level_f, lo_r,
+                                                  hi_r, min_area, min_seg, bool(join_segments))
         if state == _SMALL:
             continue
         if state == _UNTOUCHED:
@@ -458,9 +470,12 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
             seg = np.array([[0.0, lo], [0.0, hi]])
         origin = np.array([ox, oy])
         # the contour point farthest from the origin (squared distances, as floats)
-        far = pts_i[k].astype(np.float64)  # a new array
-        tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px) if refine_tips
-               else far)
+        if fused:
+            tip = np.array([rx, ry])
+        else:
+            far = pts_i[k].astype(np.float64)  # a new array
+            tip = (_refine_tip(change, origin, far, level, reach_px=4.0 + bridge_px)
+                   if refine_tips else far)
         arms.append(ArmObservation(origin, tip, seg, area))
     if len(arms) > 1:
         key = 0 if border == "top" else 1

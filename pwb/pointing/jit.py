@@ -75,6 +75,9 @@ def warm_up() -> float:
     for axis, on, prof in ((1, m[12], img[12]), (0, m[:, 3], img[:, 3])):  # row, column
         rk.contour_arm(c, axis, on, prof, 0.5, 2, 20, POINTING.min_area_px,
                        POINTING.min_segment_px, axis == 0)
+        rk.contour_arm_tip(c, axis, on, prof, 0.5, 2, 20, POINTING.min_area_px,
+                           POINTING.min_segment_px, axis == 0, img, lk._arange(-3.0, 3.0, 0.5),
+                           lk._arange(-4.0, 4.0, 0.125), 0.125)
     W = np.eye(4)[[0, 1, 1, 2, 3]] * 1.0
     W.flags.writeable = False
     lk.knot_interp(W, np.ones((4, 4)))

@@ -22,7 +22,9 @@ that also writes a full mask, and a second pass over that mask for its box.
 
 :func:`contour_arm` is the body of :func:`pwb.pointing.border.analyze_border`'s loop over
 the traced contours (its step-by-step twin :func:`pwb.pointing.border.contour_arm_reference`):
-pixel count, the border's runs touched, the farthest point, in one call per contour.
+pixel count, the border's runs touched, the farthest point, in one call per contour;
+:func:`contour_arm_tip` the same with the fingertip refined in that call (the shadow
+view's: :func:`pwb.pointing.line_kernels.refine_tip` of the farthest point).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pwb.pointing.line_kernels import contour_scan, farthest
+from pwb.pointing.line_kernels import _refine_tip, contour_scan, farthest
 
 #: Stretches of rows :func:`_box_lt` reads side by side: a frame comes
 #: from memory (the camera's), and several streams of rows keep more of it in flight.
@@ -389,3 +391,27 @@ def contour_arm(pts, axis, line, prof, level, lo, hi, min_area_px, min_segment_p
     else:
         k = farthest(pts, 0.0, mid)
     return ARM, area, s0, s1, k
+
+
+@njit(cache=True)
+def contour_arm_tip(pts, axis, line, prof, level, lo, hi, min_area_px, min_segment_px,
+                    join_segments, img, offs, ts, step):
+    """:func:`contour_arm` and, for an arm, its refined fingertip in the same call:
+    :func:`pwb.pointing.line_kernels.refine_tip` of ``img`` (float32, the change image)
+    from the touching segment's middle (on the border) to the farthest contour point,
+    with its lateral offsets ``offs`` and steps ``ts`` of ``step`` px (``across_px`` 2).
+
+    Returns
+    -------
+    (state, area, lo, hi, k, tip_x, tip_y)
+        As :func:`contour_arm`, and the refined tip (0, 0 unless ``state`` is ARM).
+    """
+    state, area, s0, s1, k = contour_arm(pts, axis, line, prof, level, lo, hi, min_area_px,
+                                         min_segment_px, join_segments)
+    tx, ty = 0.0, 0.0
+    if state == ARM:
+        mid = 0.5 * (s0 + s1)
+        ox, oy = (mid, 0.0) if axis == 1 else (0.0, mid)
+        tx, ty = _refine_tip(img, ox, oy, np.float64(pts[k, 0]), np.float64(pts[k, 1]),
+                             level, offs, ts, step, 2.0)
+    return state, area, s0, s1, k, tx, ty

@@ -48,7 +48,7 @@ def calls(rig):
     rec: dict = {}
     patches = [(sv, "edge_points"), (sv, "limb_edges"), (sv, "_first_crossing"),
                (sv, "_last_exit"), (sv, "_local_tip"), (sv, "_refine_tip"),
-               (shv, "limb_edges"), (border, "_refine_tip"),
+               (shv, "limb_edges"), (border, "_contour_arm_tip"),
                (tri, "_axis_point"), (shv, "far_end_fingers"), (one_arm, "hand_width"),
                (one_arm, "fist_corner"), (trk, "light_lines"), (tri, "_cut_compiled")]
     mp = pytest.MonkeyPatch()
@@ -105,7 +105,7 @@ REFERENCES = {
     "side_view._last_exit": sv.last_exit,
     "side_view._local_tip": sv.local_tip,
     "side_view._refine_tip": border.refine_tip,
-    "border._refine_tip": border.refine_tip,
+    "border._contour_arm_tip": lambda *a: _contour_arm_tip_reference(*a),
     "triangulation._axis_point": lambda *a: _axis_point_reference(*a),
     "shadow_view.far_end_fingers": limb.far_end_fingers,
     "one_arm.hand_width": limb.hand_width,
@@ -126,6 +126,24 @@ def _axis_point_reference(*args):
         return tri_kernels._axis_point_numpy(*args)
     finally:
         mp.undo()
+
+
+def _contour_arm_tip_reference(pts, axis, line, prof, level, lo, hi, min_area, min_seg, join,
+                               change, offs, ts, step):
+    """analyze_border's fused contour call step by step: border_runs_in,
+    contour_arm_reference, then refine_tip (numpy) of the farthest point from the middle."""
+    from pwb.pointing.region_kernels import ARM, border_runs_in
+
+    runs, spans = border_runs_in(line, prof, level, lo, hi)
+    state, area, s0, s1, k = border.contour_arm_reference(pts, axis, runs, spans, min_area,
+                                                         min_seg, join)
+    tx = ty = 0.0
+    if state == ARM:
+        mid = 0.5 * (s0 + s1)
+        origin = np.array([mid, 0.0] if axis == 1 else [0.0, mid])
+        tx, ty = border.refine_tip(change, origin, pts[k].astype(np.float64), level,
+                                   reach_px=-float(ts[0]), step_px=step)
+    return state, area, s0, s1, k, tx, ty
 
 
 #: Called only where the first search fails (the side view's edges, its fingertip).
@@ -491,7 +509,9 @@ def test_contour_arm_is_the_step_by_step_reference(rng):
     random masks touching the top row or the left column, small and merged regions too."""
     import cv2
 
-    from pwb.pointing.region_kernels import border_runs_in, contour_arm
+    from pwb.pointing.kernels import _arange
+    from pwb.pointing.line_kernels import refine_tip
+    from pwb.pointing.region_kernels import ARM, border_runs_in, contour_arm, contour_arm_tip
 
     states = set()
     for _ in range(150):
@@ -523,6 +543,21 @@ def test_contour_arm_is_the_step_by_step_reference(rng):
                     ref = border.contour_arm_reference(pts, axis, runs, spans, min_area,
                                                        min_seg, join)
                     assert tuple(got) == tuple(ref)
+                    # with the fingertip refined in the same call: refine_tip's (compiled)
+                    # answer bit for bit
+                    reach = float(rng.choice([4.0, 6.0]))
+                    offs, ts = _arange(-3.0, 3.0, 0.5), _arange(-reach, reach, 0.125)
+                    fused = contour_arm_tip(pts, axis, line, prof, 0.5, lo, hi, min_area,
+                                            min_seg, join, change, offs, ts, 0.125)
+                    assert tuple(fused[:5]) == tuple(got)
+                    if got[0] == ARM:
+                        mid = 0.5 * (got[2] + got[3])
+                        o = np.array([mid, 0.0] if axis == 1 else [0.0, mid])
+                        tip = refine_tip(change, o, pts[got[4]].astype(np.float64), 0.5,
+                                         reach_px=reach)
+                        assert fused[5:] == tuple(tip.tolist())
+                    else:
+                        assert fused[5:] == (0.0, 0.0)
                     states.add(got[0])
     assert states == {0, 1, 2, 3}, "every state met"
 
