@@ -439,8 +439,12 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     merged = untouched = 0
     fused = refine_tips and change.dtype == np.float32
     if fused:  # refine_tip's offsets and steps (reach_px 4 + bridge_px, step 0.125 px)
-        reach = 4.0 + bridge_px
-        offs, ts = _arange(-3.0, 3.0, 0.5), _arange(-reach, reach, 0.125)
+        steps = _TIP_STEPS.get(bridge_px)
+        if steps is None:
+            reach = 4.0 + bridge_px
+            steps = _TIP_STEPS[bridge_px] = (_arange(-3.0, 3.0, 0.5),
+                                             _arange(-reach, reach, 0.125))
+        offs, ts = steps
     for c in contours:
         pts_i = c.reshape(-1, 2)
         # its pixel count, the border's runs it touches and its farthest point, in one
@@ -464,10 +468,10 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
         mid = 0.5 * (lo + hi)
         if border == "top":
             ox, oy = mid, 0.0
-            seg = np.array([[lo, 0.0], [hi, 0.0]])
+            seg = np.array([lo, 0.0, hi, 0.0]).reshape(2, 2)  # (flat: a faster np.array)
         else:
             ox, oy = 0.0, mid
-            seg = np.array([[0.0, lo], [0.0, hi]])
+            seg = np.array([0.0, lo, 0.0, hi]).reshape(2, 2)
         origin = np.array([ox, oy])
         # the contour point farthest from the origin (squared distances, as floats)
         if fused:
@@ -484,6 +488,11 @@ def analyze_border(change: np.ndarray, mask: np.ndarray, border: str, *, level: 
     if not arms:
         reason = "merged_arms" if merged else "not_at_border" if untouched else "no_arm"
     return BorderAnalysis(tuple(arms), merged, untouched, reason, change, change_box)
+
+
+#: bridge_px: refine_tip's lateral offsets and steps along (read-only arrays), as
+#: analyze_border passes them to the fused contour call
+_TIP_STEPS: dict = {}
 
 
 def contour_arm_reference(pts_i: np.ndarray, axis: int, runs, spans_all, min_area_px: int,
