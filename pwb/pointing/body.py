@@ -2,7 +2,7 @@
 
 Stage: pointing, 3D with one image look-up (issue 16). The side camera sees the whole arm,
 the shoulder included (its left border lies behind it), so the body model's shoulder and
-the middle of its upper arm (:func:`pwb.pointing.triangulation.shoulder_point`,
+the middle of its upper arm (:func:`pwb.pointing.upper_arm.shoulder_point`,
 ``PointingRay.elbow_world``) must project onto the side view's arm: its change image above
 ``side_level`` (the elbow and the forearm are not checked: a model elbow a little off a
 thin forearm's image is common on good rays). A model arm off it was built on an upper-arm axis

@@ -41,7 +41,8 @@ from pwb.pointing.fist import hand_frame
 from pwb.pointing.observations import ShadowArm, SideArm, evolve
 from pwb.pointing.projection import camera_center, camera_rays
 from pwb.pointing.ray import PointingRay, desk_cursor
-from pwb.pointing.triangulation import shoulder_point, tip_on_light_ray
+from pwb.pointing.triangulation import tip_on_light_ray
+from pwb.pointing.upper_arm import shoulder_point
 from pwb.types import CameraModel
 
 

@@ -47,7 +47,7 @@ def warm_up() -> float:
     k.shadow_change_into(out, img, img, box)
     for above in (False, True):
         rk.threshold_box(img, img * 0.5, above)
-    from pwb.pointing.border import ChangeBuffer
+    from pwb.pointing.change_buffer import ChangeBuffer
 
     buf = ChangeBuffer()
     for b in (box, (slice(2, 10), slice(3, 30))):  # a second box: the last one re-zeroed

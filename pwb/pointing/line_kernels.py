@@ -12,7 +12,7 @@ samples, the same results to float rounding, checked by
 - :func:`knot_interp`, the light lines' interpolation matrix applied to the knots;
 - :func:`contour_scan` and :func:`farthest`, a traced region's area, its points on the
   border and its farthest point (:func:`pwb.pointing.border.analyze_border`).
-- :func:`mask_box`, ``cv2.boundingRect`` of a mask (:func:`pwb.pointing.border.roi_of`).
+- :func:`mask_box`, ``cv2.boundingRect`` of a mask (:func:`pwb.pointing.change_buffer.roi_of`).
 """
 
 from __future__ import annotations

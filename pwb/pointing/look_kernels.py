@@ -27,8 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
-from pwb.pointing.border import cached_table
 from pwb.pointing.camera_kernels import project
+from pwb.pointing.change_buffer import cached_table
 from pwb.pointing.kernels import _arange, _edge_points
 from pwb.pointing.line_kernels import _first_crossing_in, _last_exit_in, _local_tip, _refine_tip
 

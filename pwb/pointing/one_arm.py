@@ -40,7 +40,7 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.pointing.body import elbow_ray, on_side_arm
-from pwb.pointing.border import cached_table
+from pwb.pointing.change_buffer import cached_table
 from pwb.pointing.finger import finger_axis_tip
 from pwb.pointing.fist import fist_roll
 from pwb.pointing.hand import fist_ray, light_ray_point, tip_moved
@@ -48,8 +48,11 @@ from pwb.pointing.hand_kernels import fist_corner, hand_width
 from pwb.pointing.observations import ShadowObservation, SideObservation, evolve
 from pwb.pointing.projection import project_points
 from pwb.pointing.ray import PointingRay
-from pwb.pointing.seen_shoulder import (grazing_shoulder_ray, side_line_shoulder_ray,
-                                         snapped_shoulder_ray)
+from pwb.pointing.seen_shoulder import (
+    grazing_shoulder_ray,
+    side_line_shoulder_ray,
+    snapped_shoulder_ray,
+)
 from pwb.pointing.shadow_view import shadow_axis_edges
 from pwb.pointing.shoulder import flexion, forearm_only, side_shoulder_ray
 from pwb.pointing.side_view import image_bend

@@ -5,7 +5,7 @@ Stage: pointing, speed (issue 15); as :mod:`pwb.pointing.kernels` (the same resu
 checked by ``tests/pwb/pointing/test_kernels.py``). The reference
 (:func:`pwb.pointing.shadow_view.analyze_shadow`, :func:`pwb.pointing.side_view.analyze_side`
 with ``compiled=False``) thresholds the whole frame into a mask (``cv2.compare``), takes
-the mask's bounding box (:func:`pwb.pointing.border.roi_of`) and computes the change image
+the mask's bounding box (:func:`pwb.pointing.change_buffer.roi_of`) and computes the change image
 inside it. Here:
 
 - :func:`threshold_box` reads the frame and its per-camera threshold table once, writing
@@ -153,7 +153,7 @@ def shadow_fill(image: np.ndarray, inv: np.ndarray, thr: np.ndarray,
 
     Parameters
     ----------
-    buffer : pwb.pointing.border.ChangeBuffer, optional
+    buffer : pwb.pointing.change_buffer.ChangeBuffer, optional
         Where both are built (only the part of the last box outside this one re-zeroed);
         else new arrays.
 
@@ -200,7 +200,7 @@ def side_fill(image: np.ndarray, background: np.ndarray, thr: np.ndarray,
 
 @njit(cache=True)
 def _grown(x, y, w, h, margin, H, W):
-    """:func:`pwb.pointing.border.grown_box` as ``(r0, r1, c0, c1)``."""
+    """:func:`pwb.pointing.change_buffer.grown_box` as ``(r0, r1, c0, c1)``."""
     if w == 0 or h == 0:
         return 0, 0, 0, 0
     return max(y - margin, 0), min(y + h + margin, H), max(x - margin, 0), min(x + w + margin, W)
@@ -246,7 +246,7 @@ def shadow_regions(image: np.ndarray, inv: np.ndarray, thr: np.ndarray, margin: 
                    buffer=None) -> tuple[tuple[int, int, int, int], tuple[slice, slice],
                                          np.ndarray, np.ndarray]:
     """:func:`threshold_box` (below ``thr``), its box grown by ``margin``
-    (:func:`pwb.pointing.border.grown_box`) and :func:`shadow_fill` there, in one call.
+    (:func:`pwb.pointing.change_buffer.grown_box`) and :func:`shadow_fill` there, in one call.
 
     Returns
     -------

@@ -22,12 +22,10 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.border import (
+from pwb.pointing.border import ArmObservation, BorderAnalysis, analyze_border
+from pwb.pointing.change_buffer import (
     ROI_MARGIN_PX,
-    ArmObservation,
-    BorderAnalysis,
     ChangeBuffer,
-    analyze_border,
     cached_table,
     roi_of,
     zeros_outside,

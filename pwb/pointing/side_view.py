@@ -40,14 +40,11 @@ import numpy as np
 
 from pwb.config import POINTING, Pointing
 from pwb.errors import FrameError
-from pwb.pointing.border import (
+from pwb.pointing.border import BorderAnalysis, analyze_border, bilinear, refine_tip
+from pwb.pointing.change_buffer import (
     ROI_MARGIN_PX,
-    BorderAnalysis,
     ChangeBuffer,
-    analyze_border,
-    bilinear,
     cached_table,
-    refine_tip,
     roi_of,
     zeros_outside,
 )
@@ -85,7 +82,7 @@ def analyze_side(image: np.ndarray, background: np.ndarray, *,
     """Arms in a side frame: bright regions touching the left column.
 
     The mask is one comparison with ``background + side_level * side_full_level``; the
-    change image is computed only around it (:func:`pwb.pointing.border.roi_of`), 0
+    change image is computed only around it (:func:`pwb.pointing.change_buffer.roi_of`), 0
     elsewhere.
 
     Parameters

@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from pwb.config import POINTING, Pointing
-from pwb.pointing.border import ChangeBuffer
+from pwb.pointing.change_buffer import ChangeBuffer
 from pwb.pointing.continuity import held_ray, retry_refused
 from pwb.pointing.filters import ConstantVelocityKalman
 from pwb.pointing.light_kernels import light_lines

@@ -6,7 +6,7 @@ Stage: pointing, speed (issue 15). :func:`axis_point` is the body of
 edges, the crossing and the tip, :func:`pwb.pointing.camera_kernels.rays`; the axis plane,
 :func:`pwb.pointing.plane_kernels._axis_plane`; its cut of the light's ray through the
 shadow's origin) and :func:`light_axis_plane` the axis plane of
-:func:`pwb.pointing.triangulation.upper_arm_axis` (edges on the glass seen from the
+:func:`pwb.pointing.upper_arm.upper_arm_axis` (edges on the glass seen from the
 light): the same operations in the same order as the numpy and Python-float code they
 replace, so the same results bit for bit, without the dozen small arrays and calls a
 frame's Python paid for them. :func:`axis_point_of` is the triangulation's call (its

@@ -24,6 +24,7 @@ from pwb.pointing import shadow_view as shv
 from pwb.pointing import side_view as sv
 from pwb.pointing import tracker as trk
 from pwb.pointing import triangulation as tri
+from pwb.pointing.change_buffer import ChangeBuffer, grown_box
 from pwb.pointing.tracker import PointingTracker
 from pwb.types import Frame, LightState
 
@@ -334,7 +335,7 @@ def test_compiled_regions_are_opencvs(calls):
     the box, buffers re-zeroed only outside the new box) are OpenCV's over the whole frame,
     frame after frame in reused buffers."""
     inv, bg = calls["backgrounds"]
-    bufs = {c: (border.ChangeBuffer(), border.ChangeBuffer()) for c in (True, False)}
+    bufs = {c: (ChangeBuffer(), ChangeBuffer()) for c in (True, False)}
     frames = calls["frames"]
     for iu, is_ in frames + frames[::-1]:  # boxes growing and shrinking
         out = {}
@@ -374,7 +375,7 @@ def test_threshold_box_and_fills_are_the_reference(rng):
     inv = shv.shadow_reference(bg + 0.2)
     inv[10, :7] = 0.0
     thr = (rng.random((40, 50)) * 0.8).astype(np.float32)
-    buf = border.ChangeBuffer()
+    buf = ChangeBuffer()
     for box in ((slice(5, 30), slice(0, 44)), (slice(0, 12), slice(20, 50)),
                 (slice(0, 0), slice(0, 0)), (slice(8, 40), slice(3, 9))):
         for fill, ref_change, cmp in (
@@ -439,7 +440,7 @@ def test_regions_in_one_call_are_box_then_fill(rng):
     from pwb.config import POINTING
     from pwb.pointing import region_kernels as rk
 
-    bufs = [border.ChangeBuffer() for _ in range(4)]
+    bufs = [ChangeBuffer() for _ in range(4)]
     for shape in ((60, 80), (37, 64)):
         bg = (rng.random(shape) * 0.3).astype(np.float32)
         inv = shv.shadow_reference(bg + 0.2)
@@ -453,7 +454,7 @@ def test_regions_in_one_call_are_box_then_fill(rng):
             for above in (False, True):
                 t = thr if not above else 1.0 - thr
                 box = rk.threshold_box(img, t, above)
-                roi = border.grown_box(box, m, shape)
+                roi = grown_box(box, m, shape)
                 b_one, b_two = (bufs[:2] if above else bufs[2:])
                 if above:
                     got = rk.side_regions(img, bg, t, m, POINTING.side_full_level, b_one)

@@ -10,7 +10,7 @@ import numpy as np
 
 from pwb.config import POINTING
 from pwb.pointing.finger import finger_axis_tip, mass_direction, mass_direction_reference
-from pwb.pointing.triangulation import upper_arm_axis
+from pwb.pointing.upper_arm import upper_arm_axis
 
 SCALE = 16  # drawn at 16x and averaged down: partly covered edge pixels, as rendered
 

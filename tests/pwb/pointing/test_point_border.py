@@ -115,7 +115,7 @@ def test_refine_tip_and_change_bounds():
 
 
 def test_reused_change_buffer_gives_the_same_analysis():
-    from pwb.pointing.border import ChangeBuffer
+    from pwb.pointing.change_buffer import ChangeBuffer
 
     buf_u, buf_s = ChangeBuffer(), ChangeBuffer()
     scenes = [[((100.3, -20), (100.3, 150.0))], [((250, -10), (220, 140))],

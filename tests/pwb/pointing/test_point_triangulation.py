@@ -263,7 +263,8 @@ def test_compiled_cut_is_the_step_by_step_cut(side, rng):
         kind = rng.integers(3)
         kw = {}
         if kind > 0:  # a crossing near the arm point, with (2) or without (1) edges
-            kw = dict(crossing_t=float(rng.uniform(0.5, 0.9)), crossing_img=uo + rng.normal(0, 2, 2))
+            kw = dict(crossing_t=float(rng.uniform(0.5, 0.9)),
+                      crossing_img=uo + rng.normal(0, 2, 2))
         if kind == 2:
             k = int(rng.integers(4, 12))
             along = uo + np.outer(np.linspace(0, 40, k), (ut - uo) / np.linalg.norm(ut - uo))
