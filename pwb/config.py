@@ -503,6 +503,9 @@ class Pointing:
     #: images at least ``fist_shoulder_min_px`` from it (the image's own scatter: 1 px
     #: median, 6.7 px at the 90th percentile from the true shoulder's on those fists).
     fist_grazing_angle: float = 0.175
+    #: The least distance (px) between the model shoulder's side image and the shoulder
+    #: image for :func:`~pwb.pointing.seen_shoulder.grazing_shoulder_ray` to move it (the
+    #: image's own scatter, above).
     fist_shoulder_min_px: float = 8.0
     #: A shadow touching the desk's front edge over more than this (m) is two arms side by
     #: side merged into one region (one arm's shadow there is ~0.12 m: 9 cm of arm, magnified

@@ -4,8 +4,8 @@ Stage: pointing, the image primitives' memory (split from :mod:`pwb.pointing.bor
 Each view computes its normalised change image only inside the box of its change mask
 grown by a margin (:func:`roi_of`, :func:`grown_box`), into a frame-sized buffer reused
 from frame to frame whose outside is kept zero (:class:`ChangeBuffer`,
-:func:`zeros_outside`); :func:`cached_table` keeps a per-frame-size table (of a reference
-array) made once.
+:func:`zeros_outside`); :func:`cached_table` keeps a table made once per camera (keyed by what
+it is and by the identity of its reference array).
 """
 
 from __future__ import annotations

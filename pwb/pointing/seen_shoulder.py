@@ -165,7 +165,9 @@ def grazing_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
     Returns
     -------
     PointingRay
-        The moved ray (``arm_source`` unchanged), or ``ray``.
+        The moved ray (``arm_source`` unchanged), or ``ray``. The elbow moves with the
+        shoulder (the upper arm's length kept; its distance to the knuckles,
+        ``forearm_fist_m``, is not: nothing reads the elbow after this).
     """
     if not ray.ok or not ray.ray_plane_angle < params.fist_grazing_angle:
         return ray

@@ -476,7 +476,8 @@ class PointingTracker:
             # the unit direction tip - arm as floats (numpy's subtraction, its norm's dot
             # product as the plain sum of the products, the division)
             dx, dy, dz = tx - ax, ty - ay, tz - az
-            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+            # (floored: a filter predicting the arm point onto the tip must not raise)
+            n = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
             tip, d = np.array([tx, ty, tz]), np.array([dx / n, dy / n, dz / n])
             out.append(PointingRay(True, "", ahead, tip, np.array([ax, ay, az]), d,
                                    desk_cursor(tip, d, self.desk_z), r.ray_plane_angle,

@@ -12,7 +12,10 @@ replace, so the same results bit for bit, without the dozen small arrays and cal
 frame's Python paid for them. :func:`axis_point_of` is the triangulation's call (its
 numpy and Python-float twin, :func:`_axis_point_numpy`, answers for camera models the
 compiled maths does not cover and where the compiled plane fit falls back to the
-reference's).
+reference's). :func:`cut` is the first half of
+:func:`pwb.pointing.triangulation.triangulate` in one call (the shadow plane, the
+upper-arm point, the side rays' cuts and their checks), the compiled twin of
+:func:`pwb.pointing.triangulation._cut_reference`.
 """
 
 from __future__ import annotations

@@ -38,11 +38,13 @@ And the pointing model's (``docs/pointing.md``): the ray runs from the shoulder 
 pointing tip. For a straight arm the upper-arm point lies on that line. For a bent arm the
 upper arm's 3D axis is the intersection of the side camera's axis plane and the light's
 (fitted to the edges of the shadow's straight stretch next to the border,
-``ShadowArm.axis_left_desk``/``axis_right_desk``; :func:`upper_arm_axis`); where it
+``ShadowArm.axis_left_desk``/``axis_right_desk``;
+:func:`pwb.pointing.upper_arm.upper_arm_axis`); where it
 turns from the line to the fingertip by more than ``axis_max_bend``, the body model puts
 the elbow on that axis (through its point nearest the upper-arm point: that point's own
 cut is off the axis by 0.5-0.7 cm) ``forearm_hand_m`` from the tip and the shoulder
-``upper_arm_m`` behind it (:func:`shoulder_point`), and the ray runs from there
+``upper_arm_m`` behind it (:func:`pwb.pointing.upper_arm.shoulder_point`), and the ray
+runs from there
 (``arm_source = "shoulder_model"``).
 """
 
@@ -284,7 +286,8 @@ def triangulate(origin_desk: np.ndarray, tip_desk: np.ndarray, side: SideArm,
         ``ShadowArm.axis_left_desk``, ``axis_right_desk``: with the side view's upper-arm
         edges they give the upper arm's 3D axis; where it turns from the line to the
         fingertip by more than ``axis_max_bend`` (a bent arm) the ray runs from the
-        shoulder of the body model (:func:`shoulder_point`, ``arm_source`` is
+        shoulder of the body model (:func:`~pwb.pointing.upper_arm.shoulder_point`,
+        ``arm_source`` is
         ``"shoulder_model"``), as the pointing model asks (``docs/pointing.md``).
     light_tip_m : float or None
         Where the plane's cut puts the tip's shadow farther than this (m) from the

@@ -284,13 +284,16 @@ def test_compiled_cut_is_the_step_by_step_cut(side, rng):
         for name in ("fingertip_world", "arm_world", "direction_world", "cursor_desk"):
             x, y = getattr(a, name), getattr(b, name)
             assert (x is None and y is None) or x.tolist() == y.tolist()
-    assert "ok" in states
+    # the draw reaches the made cut, a refused one and the reference's hand-over
+    assert {"ok", "parallel", "reference"} <= states, states
 
 
 def test_float_norms_are_numpys(rng):
     """The few-coordinate norms done as floats (one_arm._norm, ArmObservation.length_px)
     are np.linalg.norm's bit for bit: its dot product of 2 or 3 coordinates is their
-    squares' plain sum."""
+    squares' plain sum. That is a property of the pinned numpy wheel's BLAS (no fused
+    multiply-add for so few terms): on a numpy built on another BLAS this test fails to
+    say the float norms may differ from numpy's in the last bit, not that a ray is wrong."""
     from pwb.pointing.border import ArmObservation
     from pwb.pointing.one_arm import _norm
 
