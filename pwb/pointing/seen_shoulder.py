@@ -67,6 +67,20 @@ def upper_arm_shoulder_image(side_arm, change: np.ndarray | None,
                                               change_box)
 
 
+def _seen_shoulder(ray: PointingRay, side_arm, change: np.ndarray | None,
+                   side_model: CameraModel, params: Pointing,
+                   change_box: tuple[slice, slice] | None
+                   ) -> tuple[np.ndarray, float] | None:
+    """The side view's shoulder image (:func:`upper_arm_shoulder_image`; (2,) px) and its
+    distance (px) from the image of the ray's model shoulder (``ray.arm_world``); None
+    where the image is not found."""
+    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
+    if s_img is None:
+        return None
+    off = project_points(side_model, ray.arm_world[None])[0] - s_img
+    return s_img, math.hypot(float(off[0]), float(off[1]))
+
+
 def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
                          side_model: CameraModel, *, desk_z: float = 0.0,
                          params: Pointing = POINTING,
@@ -86,13 +100,10 @@ def snapped_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
     if ray.elbow_world is None or flexion(ray.arm_world, ray.elbow_world,
                                            ray.fingertip_world) < params.shoulder_min_bend:
         return ray
-    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
-    if s_img is None:
+    seen = _seen_shoulder(ray, side_arm, change, side_model, params, change_box)
+    if seen is None or seen[1] > params.shoulder_snap_px:
         return ray
-    model_img = project_points(side_model, ray.arm_world[None])[0]
-    off = model_img - s_img
-    if math.hypot(float(off[0]), float(off[1])) > params.shoulder_snap_px:
-        return ray
+    s_img = seen[0]
     c = camera_center(side_model)
     r_s = camera_rays(side_model, s_img[None])[0]
     shoulder = c + float((ray.arm_world - c) @ r_s) * r_s
@@ -171,13 +182,10 @@ def grazing_shoulder_ray(ray: PointingRay, side_arm, change: np.ndarray | None,
     """
     if not ray.ok or not ray.ray_plane_angle < params.fist_grazing_angle:
         return ray
-    s_img = upper_arm_shoulder_image(side_arm, change, params, change_box)
-    if s_img is None:
+    seen = _seen_shoulder(ray, side_arm, change, side_model, params, change_box)
+    if seen is None or seen[1] < params.fist_shoulder_min_px:
         return ray
-    model_img = project_points(side_model, ray.arm_world[None])[0]
-    off = model_img - s_img
-    if math.hypot(float(off[0]), float(off[1])) < params.fist_shoulder_min_px:
-        return ray
+    s_img = seen[0]
     c = camera_center(side_model)
     r_s = camera_rays(side_model, s_img[None])[0]
     tip = ray.fingertip_world
