@@ -411,20 +411,14 @@ class PointingTracker:
         if len(new) == 1:
             # one arm (the common case): match_arms' one-pairing search, each known arm's
             # predicted position costed as it is made (the same floats, in one pass)
-            # (each filter's predict_list(t, ppm) written out: the same operations)
             (nx, ny, nu, nv), cap = new[0], 2 * gate
             best_c, best_q = math.inf, 0
-            sqrt, tf = math.sqrt, float(t)
+            sqrt = math.sqrt
             for i, (desk, seen) in self._last_desk.items():
                 if t - seen <= gap:
                     f = filters.get(i)
-                    if f is None or f._xl is None:
-                        px, py, pu, pv = desk
-                    else:
-                        dt = tf - f.t
-                        (x0, x1, x2, x3), (v0, v1, v2, v3) = f._xl, f._vl
-                        px, py = (x0 + v0 * dt) / ppm, (x1 + v1 * dt) / ppm
-                        pu, pv = (x2 + v2 * dt) / ppm, (x3 + v3 * dt) / ppm
+                    q = None if f is None else f.predict_list(t, ppm)  # None: not ready
+                    px, py, pu, pv = desk if q is None else q
                     c = (sqrt((nx - px) ** 2 + (ny - py) ** 2)
                          + sqrt((nu - pu) ** 2 + (nv - pv) ** 2))
                     if c > cap:  # min(c, cap)

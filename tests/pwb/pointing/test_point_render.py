@@ -334,13 +334,7 @@ def test_a_bent_arm_crossing_the_edge_obliquely_is_one_arm(scene):
     yaw, pitch, elbow, wp, wy, roll = np.radians((50.7, -47.5, 40.2, -17.5, -10.5, 18.3))
     pose = ArmPose(shoulder=(0.391, -0.73, 0.492), yaw=yaw, pitch=pitch, elbow=elbow,
                    wrist_pitch=wp, wrist_yaw=wy, roll=roll)
-    tracker = _tracker(scene)
-    (ray,), tr = _rays(scene, tracker, {"a": pose}, 430)
-    kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
-    assert ray.ok, ray.reason
-    assert tracker.shadow.arms[0].width_m < 0.2
-    tip_e, dir_e, _ = _errors(ray, kp)
-    assert tip_e < 1.5 and dir_e < 5.0
+    _assert_one_bent_arm(scene, pose, 430)
 
 
 def test_a_bent_arm_entering_with_its_elbow_at_the_edge_is_one_arm(scene):
@@ -354,8 +348,14 @@ def test_a_bent_arm_entering_with_its_elbow_at_the_edge_is_one_arm(scene):
 
     pose = ArmPose(shoulder=(-0.2482, -0.7300, 0.4937), yaw=-0.44889, pitch=-1.31233,
                    elbow=0.96656, wrist_pitch=0.26187, wrist_yaw=-0.04541, roll=-0.35026)
+    _assert_one_bent_arm(scene, pose, 440)
+
+
+def _assert_one_bent_arm(scene, pose, index: int) -> None:
+    """The pose rendered at ``index`` is answered as one arm (its border width measured
+    under ``max_border_width_m``, 0.2 m), its tip within 1.5 cm and its direction 5 deg."""
     tracker = _tracker(scene)
-    (ray,), tr = _rays(scene, tracker, {"a": pose}, 440)
+    (ray,), tr = _rays(scene, tracker, {"a": pose}, index)
     kp = {k: np.asarray(v) for k, v in tr["arms"][0]["keypoints"].items()}
     assert ray.ok, ray.reason
     assert tracker.shadow.arms[0].width_m < 0.2
